@@ -1,0 +1,547 @@
+"""The terresoro bus: Zenoh sessions, typed publishers and subscribers, liveliness, queries.
+
+Never Zenoh's default configuration (multicast scouting onto the host network, a router
+listening on every interface): by default every agent is a client of one router at
+``tcp/127.0.0.1:7447`` (``terresoro router`` runs one), with multicast scouting off.
+
+Subscriber callbacks never run on Zenoh's thread: a sample is copied into a bounded queue
+and decoded and handed on by the subscriber's own worker thread, so a slow consumer costs
+queue slots (counted as drops), never a stalled network. Frames and poses keep only the
+newest; control topics keep up to ``queue`` samples. Control topics are published reliable
+with congestion control BLOCK; frames may DROP.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import os
+import re
+import socket
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import msgpack
+import zenoh
+
+from common import keys as keys_mod
+from common.keys import Keys
+from common.messages import Message, MessageError, decode_for_key, type_for_key
+
+log = logging.getLogger("terresoro.bus")
+
+__all__ = [
+    "BusConfig",
+    "BusError",
+    "Bus",
+    "TypedPublisher",
+    "Subscription",
+    "zenoh_config",
+    "open_session",
+]
+
+_VERSION = "0.1.0"
+# Topics whose subscribers keep only the newest sample by default.
+_KEEP_NEWEST = frozenset({"camera/frame", "pose", "sim/truth"})
+_log_initialised = False
+
+
+class BusError(RuntimeError):
+    """The bus cannot be opened or used; the text says what to do."""
+
+
+@dataclass
+class BusConfig:
+    """How to reach the Zenoh network (the ``[bus]`` section and the shared flags)."""
+
+    mode: str = "client"
+    connect: list[str] = field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
+    listen: list[str] = field(default_factory=list)
+    robot: str = keys_mod.DEFAULT_ROBOT
+    multicast_scouting: bool = False
+    wait: bool = False
+    zenoh_config: str = ""
+
+    @classmethod
+    def from_section(cls, section: Any) -> BusConfig:
+        """Build from a :class:`common.config.BusSection` (or anything with its fields)."""
+        return cls(
+            mode=section.mode,
+            connect=list(section.connect),
+            listen=list(section.listen),
+            robot=section.robot,
+            multicast_scouting=section.multicast_scouting,
+            wait=section.wait,
+            zenoh_config=section.zenoh_config,
+        )
+
+
+def _json(value: Any) -> str:
+    import json
+
+    return json.dumps(value)
+
+
+def zenoh_config(cfg: BusConfig) -> zenoh.Config:
+    """The Zenoh configuration of ``cfg``: explicit endpoints, no multicast unless asked."""
+    if cfg.mode not in ("client", "peer", "router"):
+        raise BusError(f"bus mode {cfg.mode!r} is not one of client, peer, router")
+    if cfg.zenoh_config:
+        try:
+            zc = zenoh.Config.from_file(cfg.zenoh_config)
+        except Exception as e:
+            raise BusError(f"cannot read Zenoh config file {cfg.zenoh_config}: {e}") from None
+    else:
+        zc = zenoh.Config()
+    zc.insert_json5("mode", _json(cfg.mode))
+    connect = list(cfg.connect)
+    if cfg.mode == "router" and connect == ["tcp/127.0.0.1:7447"] and not cfg.listen:
+        # A router started with defaults listens there rather than connecting to itself.
+        connect = []
+    zc.insert_json5("connect/endpoints", _json(connect))
+    listen = list(cfg.listen)
+    if cfg.mode == "router" and not listen:
+        listen = ["tcp/127.0.0.1:7447"]
+    zc.insert_json5("listen/endpoints", _json(listen))
+    zc.insert_json5("scouting/multicast/enabled", _json(bool(cfg.multicast_scouting)))
+    if cfg.wait:
+        zc.insert_json5("connect/timeout_ms", "-1")
+    if cfg.mode == "peer" and not cfg.multicast_scouting:
+        # Peers find each other through the listed endpoints and gossip only.
+        zc.insert_json5("scouting/gossip/enabled", "true")
+    return zc
+
+
+def open_session(cfg: BusConfig) -> zenoh.Session:
+    """Open a Zenoh session; raise :class:`BusError` with guidance when nothing answers."""
+    global _log_initialised
+    if not _log_initialised:
+        # Zenoh's own warnings (reconnect attempts) are noise for our users; errors stay.
+        zenoh.init_log_from_env_or("error")
+        _log_initialised = True
+    zc = zenoh_config(cfg)
+    try:
+        return zenoh.open(zc)
+    except zenoh.ZError as e:
+        # Zenoh appends the Rust source location; users need the sentence only.
+        text = re.sub(r"\s+at /\S+\.rs:\d+\.?", "", str(e)).rstrip(". ")
+        if cfg.mode == "client" or "connect" in text.lower():
+            eps = ", ".join(cfg.connect) or "(none)"
+            first = cfg.connect[0] if cfg.connect else "tcp/127.0.0.1:7447"
+            raise BusError(
+                f"cannot reach a Zenoh router at {eps}: {text}. Start one with "
+                f"`terresoro router --listen {first}` (on that host), or pass --wait to wait "
+                f"for it."
+            ) from None
+        if "listen" in text.lower() or "address" in text.lower() or "bind" in text.lower():
+            raise BusError(
+                f"cannot listen on {', '.join(cfg.listen) or 'the default endpoint'}: {text} "
+                f"(is another router already running there?)"
+            ) from None
+        raise BusError(f"cannot open a Zenoh session ({cfg.mode}): {text}") from None
+
+
+class TypedPublisher:
+    """Publishes messages of one type on one key, numbering them (``seq``) and stamping
+    them when the producer did not."""
+
+    def __init__(self, session: zenoh.Session, key: str, droppable: bool):
+        self.key = key
+        cc = zenoh.CongestionControl.DROP if droppable else zenoh.CongestionControl.BLOCK
+        self._pub = session.declare_publisher(
+            key,
+            congestion_control=cc,
+            reliability=zenoh.Reliability.BEST_EFFORT if droppable else zenoh.Reliability.RELIABLE,
+        )
+        self._seq = 0
+        self._lock = threading.Lock()
+        self.published = 0
+
+    def put(self, msg: Message) -> Message:
+        """Publish ``msg`` (seq and stamp filled when unset) and return it."""
+        with self._lock:
+            if msg.seq < 0:
+                msg.seq = self._seq
+            self._seq = msg.seq + 1
+        if not msg.stamp:
+            msg.stamp = time.time()
+        self._pub.put(msg.encode())
+        self.published += 1
+        return msg
+
+    def put_bytes(self, payload: bytes) -> None:
+        """Publish an already encoded payload as it is (replay, tests of bad input)."""
+        self._pub.put(payload)
+        self.published += 1
+
+    def close(self) -> None:
+        try:
+            self._pub.undeclare()
+        except Exception:  # already closed with its session
+            pass
+
+
+@dataclass
+class Received:
+    """One sample as handed to a raw subscriber: key, payload bytes, receive time."""
+
+    key: str
+    payload: bytes
+    received: float
+
+
+class Subscription:
+    """A subscriber with its own bounded queue and worker thread.
+
+    ``callback(item)`` runs on the worker thread, where ``item`` is a decoded message (typed
+    subscriptions), a ``(key, message_or_map)`` pair (``any`` subscriptions) or a
+    :class:`Received` (raw). Without a callback, take items with :meth:`get`.
+
+    Counters: ``received``, ``malformed`` (rejected payloads; ``last_error`` says why),
+    ``dropped`` (queue overflow), ``callback_errors``.
+    """
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        keyexpr: str,
+        *,
+        kind: str,
+        callback: Callable[[Any], None] | None,
+        queue: int,
+        on_error: Callable[[MessageError], None] | None = None,
+        expected: type[Message] | None = None,
+    ):
+        self.keyexpr = keyexpr
+        self._kind = kind  # "typed" | "any" | "raw"
+        self._expected = expected
+        self._callback = callback
+        self._on_error = on_error
+        self._raw: collections.deque[Received] = collections.deque(maxlen=max(1, queue))
+        self._out: collections.deque[Any] = collections.deque(maxlen=max(1, queue))
+        self._cond = threading.Condition()
+        self._closed = False
+        self.received = 0
+        self.malformed = 0
+        self.dropped = 0
+        self.callback_errors = 0
+        self.last_error: str = ""
+        self._worker = threading.Thread(target=self._run, name=f"sub:{keyexpr}", daemon=True)
+        self._worker.start()
+        self._sub = session.declare_subscriber(keyexpr, self._on_sample)
+
+    # Zenoh's thread: copy out and return at once.
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        item = Received(str(sample.key_expr), sample.payload.to_bytes(), time.time())
+        with self._cond:
+            if len(self._raw) == self._raw.maxlen:
+                self.dropped += 1
+            self._raw.append(item)
+            self._cond.notify()
+
+    def _decode(self, item: Received) -> Any:
+        if self._kind == "raw":
+            return item
+        if self._kind == "typed":
+            return self._expected.decode(item.payload, key=item.key)
+        return (item.key, decode_for_key(item.key, item.payload))
+
+    def _run(self) -> None:
+        while True:
+            with self._cond:
+                while not self._raw and not self._closed:
+                    self._cond.wait()
+                if self._closed and not self._raw:
+                    return
+                item = self._raw.popleft()
+            self.received += 1
+            try:
+                value = self._decode(item)
+            except MessageError as e:
+                self.malformed += 1
+                self.last_error = str(e)
+                if self._on_error is not None:
+                    try:
+                        self._on_error(e)
+                    except Exception:
+                        log.exception("error handler of %s failed", self.keyexpr)
+                elif self.malformed <= 5 or self.malformed % 100 == 0:
+                    log.warning("dropped malformed message (%d so far): %s", self.malformed, e)
+                continue
+            if self._callback is not None:
+                try:
+                    self._callback(value)
+                except Exception:
+                    self.callback_errors += 1
+                    log.exception("callback of subscription %s failed", self.keyexpr)
+            else:
+                with self._cond:
+                    if len(self._out) == self._out.maxlen:
+                        self.dropped += 1
+                    self._out.append(value)
+                    self._cond.notify_all()
+
+    def get(self, timeout: float | None = None) -> Any | None:
+        """The next item (subscriptions without a callback), or None after ``timeout`` s."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        with self._cond:
+            while not self._out:
+                if self._closed:
+                    return None
+                remaining = None if deadline is None else deadline - time.monotonic()
+                if remaining is not None and remaining <= 0:
+                    return None
+                self._cond.wait(remaining)
+            return self._out.popleft()
+
+    def drain(self) -> list[Any]:
+        """All items waiting now (subscriptions without a callback)."""
+        with self._cond:
+            items = list(self._out)
+            self._out.clear()
+            return items
+
+    def pending(self) -> int:
+        with self._cond:
+            return len(self._raw) + len(self._out)
+
+    def close(self) -> None:
+        try:
+            self._sub.undeclare()
+        except Exception:
+            pass
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+        if threading.current_thread() is not self._worker:
+            self._worker.join(timeout=2.0)
+
+    def stats(self) -> dict[str, Any]:
+        return {
+            "keyexpr": self.keyexpr,
+            "received": self.received,
+            "malformed": self.malformed,
+            "dropped": self.dropped,
+            "callback_errors": self.callback_errors,
+            "last_error": self.last_error,
+        }
+
+
+class Bus:
+    """One agent's connection to the bus: a Zenoh session plus the robot's keys.
+
+    >>> bus = Bus(BusConfig(connect=["tcp/127.0.0.1:7447"]), agent="myscript")  # doctest: +SKIP
+    >>> bus.publisher("pose").put(Pose(x=0.1, y=0.2, theta=0.0))                  # doctest: +SKIP
+    """
+
+    def __init__(self, cfg: BusConfig | None = None, *, agent: str | None = None):
+        self.cfg = cfg or BusConfig()
+        self.keys = Keys(self.cfg.robot)
+        self.session = open_session(self.cfg)
+        self.agent = agent
+        self._closeables: list[Any] = []
+        self._publishers: dict[str, TypedPublisher] = {}
+        self._lock = threading.Lock()
+        if agent:
+            self.declare_alive(agent)
+
+    # -- publish ---------------------------------------------------------------------------
+    def publisher(self, topic: str, *, droppable: bool | None = None) -> TypedPublisher:
+        """Publisher for ``topic`` of this robot (e.g. ``"pose"``), one per topic."""
+        with self._lock:
+            pub = self._publishers.get(topic)
+            if pub is None:
+                if droppable is None:
+                    droppable = topic in keys_mod.DROPPABLE_TOPICS
+                pub = TypedPublisher(self.session, self.keys.topic(topic), droppable)
+                self._publishers[topic] = pub
+                self._closeables.append(pub)
+            return pub
+
+    def publish(self, msg: Message) -> Message:
+        """Publish ``msg`` on its type's topic for this robot."""
+        return self.publisher(msg.TOPIC).put(msg)
+
+    # -- subscribe -------------------------------------------------------------------------
+    def subscribe(
+        self,
+        topic: str,
+        callback: Callable[[Message], None] | None = None,
+        *,
+        queue: int | None = None,
+        on_error: Callable[[MessageError], None] | None = None,
+    ) -> Subscription:
+        """Subscribe to ``topic`` of this robot, decoding into its message type.
+
+        ``queue`` defaults to 1 (keep newest) for frames, poses and truth, 10000 otherwise.
+        """
+        key = self.keys.topic(topic)
+        cls = type_for_key(key)
+        if cls is None:
+            raise BusError(f"topic {topic!r} has no message type; use subscribe_any")
+        if queue is None:
+            queue = 1 if topic in _KEEP_NEWEST else 10000
+        sub = Subscription(
+            self.session,
+            key,
+            kind="typed",
+            callback=callback,
+            queue=queue,
+            on_error=on_error,
+            expected=cls,
+        )
+        self._closeables.append(sub)
+        return sub
+
+    def subscribe_any(
+        self,
+        keyexpr: str,
+        callback: Callable[[tuple[str, Any]], None] | None = None,
+        *,
+        queue: int = 10000,
+        on_error: Callable[[MessageError], None] | None = None,
+    ) -> Subscription:
+        """Subscribe to any key expression; items are ``(key, message or plain map)``."""
+        sub = Subscription(
+            self.session, keyexpr, kind="any", callback=callback, queue=queue, on_error=on_error
+        )
+        self._closeables.append(sub)
+        return sub
+
+    def subscribe_raw(
+        self,
+        keyexpr: str,
+        callback: Callable[[Received], None] | None = None,
+        *,
+        queue: int = 100000,
+    ) -> Subscription:
+        """Subscribe without decoding; items are :class:`Received` (key, bytes, time)."""
+        sub = Subscription(self.session, keyexpr, kind="raw", callback=callback, queue=queue)
+        self._closeables.append(sub)
+        return sub
+
+    # -- liveliness ------------------------------------------------------------------------
+    def declare_alive(self, agent: str) -> None:
+        """Declare the liveliness token ``terresoro/<robot>/alive/<agent>`` and answer
+        ``terresoro/<robot>/info/<agent>`` with host, pid and version."""
+        token = self.session.liveliness().declare_token(self.keys.alive(agent))
+        info = {
+            "agent": agent,
+            "robot": self.keys.robot,
+            "host": socket.gethostname(),
+            "pid": os.getpid(),
+            "version": _VERSION,
+            "started": time.time(),
+        }
+        payload = msgpack.packb(info)
+        info_key = self.keys.info(agent)
+
+        def on_query(query: zenoh.Query) -> None:
+            query.reply(info_key, payload)
+
+        q = self.session.declare_queryable(info_key, on_query)
+        self._closeables.extend([token, q])
+
+    def alive_agents(self, robot: str = "*", timeout: float = 1.0) -> list[dict[str, Any]]:
+        """The agents alive now: one map per token (agent, robot, host, pid, version)."""
+        found: dict[str, dict[str, Any]] = {}
+        for reply in self.session.liveliness().get(
+            f"{keys_mod.PREFIX}/{robot}/alive/*", timeout=timeout
+        ):
+            if reply.ok is None:
+                continue
+            key = str(reply.ok.key_expr)
+            parts = key.split("/")
+            found[key] = {"agent": parts[-1], "robot": parts[1], "key": key}
+        for entry in found.values():
+            info_key = f"{keys_mod.PREFIX}/{entry['robot']}/info/{entry['agent']}"
+            for reply in self.session.get(info_key, timeout=timeout):
+                if reply.ok is None:
+                    continue
+                try:
+                    entry.update(msgpack.unpackb(reply.ok.payload.to_bytes()))
+                except Exception:
+                    pass
+        return sorted(found.values(), key=lambda e: (e["robot"], e["agent"]))
+
+    def watch_alive(self, agent: str, callback: Callable[[bool], None]) -> Any:
+        """Call ``callback(True)`` when ``agent`` of this robot appears, ``False`` when it
+        goes (process killed, network lost). Already present agents are reported at once."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            alive = sample.kind == zenoh.SampleKind.PUT
+            # Hand off: user code must not run on Zenoh's thread.
+            threading.Thread(target=callback, args=(alive,), daemon=True).start()
+
+        sub = self.session.liveliness().declare_subscriber(
+            self.keys.alive(agent), on_sample, history=True
+        )
+        self._closeables.append(sub)
+        return sub
+
+    # -- queries ---------------------------------------------------------------------------
+    def serve(self, key: str, handler: Callable[[dict], dict]) -> Any:
+        """Answer queries on ``key`` with ``handler(request_map) -> reply_map`` (msgpack).
+
+        The handler runs on Zenoh's thread: keep it short (set a flag, read a counter).
+        """
+
+        def on_query(query: zenoh.Query) -> None:
+            request: dict = {}
+            if query.payload is not None:
+                try:
+                    request = msgpack.unpackb(query.payload.to_bytes(), raw=False)
+                    if not isinstance(request, dict):
+                        raise ValueError("request must be a map")
+                except Exception as e:
+                    query.reply_err(msgpack.packb({"error": f"bad request: {e}"}))
+                    return
+            try:
+                reply = handler(request)
+            except Exception as e:
+                log.exception("query handler on %s failed", key)
+                query.reply_err(msgpack.packb({"error": str(e)}))
+                return
+            query.reply(key, msgpack.packb(reply, use_bin_type=True))
+
+        q = self.session.declare_queryable(key, on_query)
+        self._closeables.append(q)
+        return q
+
+    def query(self, key: str, request: dict | None = None, timeout: float = 2.0) -> list[dict]:
+        """Send a query; return the decoded replies (error replies as ``{"error": ...}``)."""
+        payload = msgpack.packb(request, use_bin_type=True) if request is not None else None
+        out = []
+        for reply in self.session.get(key, payload=payload, timeout=timeout):
+            sample = reply.ok if reply.ok is not None else reply.err
+            try:
+                value = msgpack.unpackb(sample.payload.to_bytes(), raw=False)
+            except Exception as e:
+                value = {"error": f"undecodable reply: {e}"}
+            out.append(value)
+        return out
+
+    def close(self) -> None:
+        """Undeclare everything and close the session (idempotent)."""
+        for obj in reversed(self._closeables):
+            try:
+                if isinstance(obj, (TypedPublisher, Subscription)):
+                    obj.close()
+                else:
+                    obj.undeclare()
+            except Exception:
+                pass
+        self._closeables.clear()
+        try:
+            self.session.close()
+        except Exception:
+            pass
+
+    def __enter__(self) -> Bus:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

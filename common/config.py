@@ -1,0 +1,297 @@
+"""TOML configuration with defaults for everything and command-line overrides.
+
+One file, ``terresoro.toml``, found by ``--config PATH``, else ``$TERRESORO_CONFIG``, else
+``./terresoro.toml`` when it exists; without any file every default applies. The file has a
+section per agent (``[bus]``, ``[camera]``, ``[planner]``, ``[supervisor]``, ``[actuator]``,
+``[recorder]``, ``[sim]``); a key the project does not know, or a value of the wrong type, is
+an error that names the key. Command-line flags override the file (``--set section.key=VALUE``
+for any key, plus each command's own flags). ``terresoro config show`` prints the result.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import tomllib
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+ENV_VAR = "TERRESORO_CONFIG"
+DEFAULT_FILE = "terresoro.toml"
+
+
+class ConfigError(ValueError):
+    """A configuration file or override that is not valid; the text names the key."""
+
+
+@dataclass
+class BusSection:
+    """How every agent reaches the Zenoh network."""
+
+    mode: str = "client"  # client | peer | router
+    connect: list[str] = field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
+    listen: list[str] = field(default_factory=list)
+    robot: str = "r1"
+    multicast_scouting: bool = False
+    wait: bool = False  # wait for the router instead of failing at once
+    zenoh_config: str = ""  # optional JSON5 file of extra Zenoh settings, applied first
+
+
+@dataclass
+class CameraSection:
+    """Frame source, camera settings, segmentation and tracking."""
+
+    source: str = "bus"  # bus | device index ("0") | video file | image folder
+    width: int = 640
+    height: int = 480
+    fps: float = 30.0
+    # Camera controls passed to cv2.VideoCapture; -1 leaves the driver's value.
+    exposure: float = -1.0
+    gain: float = -1.0
+    contrast: float = -1.0
+    brightness: float = -1.0
+    saturation: float = -1.0
+    white_balance: float = -1.0
+    calibration: str = ""  # calibration file; empty = the sim's default scale
+    marker_hsv_low: list[int] = field(default_factory=lambda: [100, 120, 60])
+    marker_hsv_high: list[int] = field(default_factory=lambda: [130, 255, 255])
+    marker_min_area: float = 6.0  # px^2
+    marker_max_area: float = 5000.0  # px^2
+    # Body-frame marker positions (m), one [x, y] per marker; empty = learned from the first frame.
+    marker_layout: list[list[float]] = field(default_factory=list)
+    gate: float = 0.03  # m, nearest-neighbour identity gate between frames
+    hd_record: str = ""  # path of an HD video recorded by a second source process
+    publish_world: bool = False  # detect obstacles and goal in the first frame
+
+
+@dataclass
+class PlannerSection:
+    """Cost map, cost-to-go and lattice search."""
+
+    world: str = "world1"  # shipped world name or path to a world file
+    gaits: str = "published"  # shipped library name or path to a library file
+    resolution: float = 0.005  # m per cost-map cell
+    decay_length: float = 0.05  # m, radial decay of obstacle cost
+    occupied_threshold: float = 0.5  # cost above which a cell is occupied
+    delta_goal: float = 0.05  # m, acceptance radius when the goal message has none
+    allow_no_rotation: bool = True  # n_R = 0 is a candidate (rotation-free expansions)
+    max_translation_cycles: int = 12  # N_T
+    collision_samples: int = 8  # sub-samples per segment for collision tests
+    max_expansions: int = 20000
+
+
+@dataclass
+class SupervisorSection:
+    """Closed-loop execution and re-planning policy."""
+
+    replan_on_error: bool = True  # at gait switches when position error > threshold
+    error_threshold: float = 0.03  # m
+    replan_interval: int = 0  # re-plan every n gait cycles (0 = off)
+    chunk_cycles: int = 3  # at most this many cycles per gait command
+    pose_timeout: float = 3.0  # s without a pose -> stop
+    max_replans: int = 100
+    status_rate: float = 5.0  # Hz
+
+
+@dataclass
+class ActuatorSection:
+    """Serial bridge to the robot's board."""
+
+    port: str = ""  # /dev/ttyACM0, socket://host:port, a pty path
+    dialect: str = "legacy"  # legacy | v1
+    baud: int = 9600
+    reply_timeout: float = 8.0  # s to wait for a reply to a command
+    reconnect_interval: float = 1.0  # s, first back-off when the port is missing
+    heartbeat_interval: float = 0.5  # s (v1)
+    state_duration: float = 0.45  # s per limb state
+
+
+@dataclass
+class RecorderSection:
+    """MCAP recording."""
+
+    output: str = "runs/run.mcap"
+    topics: list[str] = field(default_factory=lambda: ["terresoro/**"])
+    exclude: list[str] = field(default_factory=list)
+    frames: bool = False
+    frame_rate: float = 0.0  # Hz of recorded frames when re-encoding (0 = every frame)
+    jpeg_quality: int = 80
+    flush_interval: float = 0.5  # s
+    split_size: int = 0  # bytes (0 = off)
+    split_duration: float = 0.0  # s (0 = off)
+
+
+@dataclass
+class SimSection:
+    """Simulated robot body and overhead camera."""
+
+    world: str = "world1"
+    seed: int = 0
+    speed: float = 1.0
+    noise_scale: float = 1.0
+    model: str = "default"  # shipped motion model name or path
+    frame_width: int = 640
+    frame_height: int = 480
+    fps: float = 30.0
+
+
+SECTIONS: dict[str, type] = {
+    "bus": BusSection,
+    "camera": CameraSection,
+    "planner": PlannerSection,
+    "supervisor": SupervisorSection,
+    "actuator": ActuatorSection,
+    "recorder": RecorderSection,
+    "sim": SimSection,
+}
+
+
+@dataclass
+class Config:
+    """The effective configuration: one attribute per section."""
+
+    bus: BusSection = field(default_factory=BusSection)
+    camera: CameraSection = field(default_factory=CameraSection)
+    planner: PlannerSection = field(default_factory=PlannerSection)
+    supervisor: SupervisorSection = field(default_factory=SupervisorSection)
+    actuator: ActuatorSection = field(default_factory=ActuatorSection)
+    recorder: RecorderSection = field(default_factory=RecorderSection)
+    sim: SimSection = field(default_factory=SimSection)
+    path: str = ""  # the file it was read from ("" = defaults only)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        return {name: dataclasses.asdict(getattr(self, name)) for name in SECTIONS}
+
+    def to_toml(self) -> str:
+        """The configuration as TOML text (what ``terresoro config show`` prints)."""
+        lines = []
+        if self.path:
+            lines.append(f"# read from {self.path}, with command-line overrides")
+        else:
+            lines.append("# defaults (no configuration file), with command-line overrides")
+        for name, values in self.to_dict().items():
+            lines.append("")
+            lines.append(f"[{name}]")
+            for k, v in values.items():
+                lines.append(f"{k} = {_toml_value(v)}")
+        return "\n".join(lines) + "\n"
+
+    def set(self, dotted: str, value: Any) -> None:
+        """Set ``section.key`` to ``value``, checking the type (raises ConfigError)."""
+        section_name, _, key = dotted.partition(".")
+        if section_name not in SECTIONS or not key:
+            raise ConfigError(
+                f"config key {dotted!r}: expected section.key with section one of "
+                f"{', '.join(SECTIONS)}"
+            )
+        section = getattr(self, section_name)
+        hints = typing.get_type_hints(type(section))
+        if key not in hints:
+            known = ", ".join(hints)
+            raise ConfigError(f"config key {dotted!r} is unknown; [{section_name}] has: {known}")
+        setattr(section, key, _coerce(value, hints[key], dotted))
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} as TOML")
+
+
+def _coerce(value: Any, tp: Any, key: str) -> Any:
+    origin = typing.get_origin(tp)
+    if tp is bool:
+        if isinstance(value, bool):
+            return value
+        raise ConfigError(f"config key {key!r} must be true or false, got {value!r}")
+    if tp is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        raise ConfigError(f"config key {key!r} must be an integer, got {value!r}")
+    if tp is float:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+        raise ConfigError(f"config key {key!r} must be a number, got {value!r}")
+    if tp is str:
+        if isinstance(value, str):
+            return value
+        # A device index given as a number is still a source name.
+        if isinstance(value, int) and not isinstance(value, bool):
+            return str(value)
+        raise ConfigError(f"config key {key!r} must be a string, got {value!r}")
+    if origin is list:
+        (item,) = typing.get_args(tp)
+        if isinstance(value, str) and typing.get_origin(item) is None and item is str:
+            # A single endpoint on the command line is a one-item list.
+            return [value]
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"config key {key!r} must be a list, got {value!r}")
+        return [_coerce(v, item, f"{key}[{i}]") for i, v in enumerate(value)]
+    raise TypeError(f"unsupported config type {tp!r}")
+
+
+def _parse_override_value(text: str) -> Any:
+    """A ``--set`` value: TOML syntax when it parses (numbers, true, lists), else a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def find_config_file(path: str | os.PathLike | None = None) -> Path | None:
+    """The configuration file to read: ``path``, else $TERRESORO_CONFIG, else ./terresoro.toml."""
+    if path:
+        return Path(path)
+    env = os.environ.get(ENV_VAR)
+    if env:
+        return Path(env)
+    local = Path(DEFAULT_FILE)
+    return local if local.is_file() else None
+
+
+def load_config(
+    path: str | os.PathLike | None = None, overrides: list[str] | None = None
+) -> Config:
+    """Read the configuration (see module doc) and apply ``section.key=value`` overrides.
+
+    Raises ConfigError naming the file and key on anything wrong.
+    """
+    cfg = Config()
+    file = find_config_file(path)
+    if file is not None:
+        try:
+            text = file.read_text(encoding="utf-8")
+        except OSError as e:
+            raise ConfigError(f"cannot read config file {file}: {e.strerror or e}") from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            raise ConfigError(f"config file {file} is not valid TOML: {e}") from None
+        for section, values in data.items():
+            if section not in SECTIONS:
+                raise ConfigError(
+                    f"config file {file}: unknown section [{section}]; "
+                    f"known sections: {', '.join(SECTIONS)}"
+                )
+            if not isinstance(values, dict):
+                raise ConfigError(f"config file {file}: {section!r} must be a [section]")
+            for key, value in values.items():
+                try:
+                    cfg.set(f"{section}.{key}", value)
+                except ConfigError as e:
+                    raise ConfigError(f"config file {file}: {e}") from None
+        cfg.path = str(file)
+    for item in overrides or []:
+        dotted, sep, raw = item.partition("=")
+        if not sep:
+            raise ConfigError(f"override {item!r} must be section.key=value")
+        cfg.set(dotted.strip(), _parse_override_value(raw.strip()))
+    return cfg

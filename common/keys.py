@@ -1,0 +1,130 @@
+"""Zenoh key expressions of the terresoro bus.
+
+Every key is ``terresoro/<robot>/<topic>``; the robot id defaults to ``r1``. Liveliness tokens
+are ``terresoro/<robot>/alive/<agent>``; each agent also answers a query on
+``terresoro/<robot>/info/<agent>`` with its host, pid and version.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+PREFIX = "terresoro"
+DEFAULT_ROBOT = "r1"
+ALL = f"{PREFIX}/**"
+
+# Topic name -> what it carries. The message type of each lives in common.messages.TOPIC_TYPES.
+TOPICS: dict[str, str] = {
+    "camera/frame": "overhead camera frames (raw BGR or JPEG)",
+    "pose": "measured hub pose of the robot in the world frame",
+    "world": "obstacle map, start, goal and acceptance radius",
+    "goal": "goal position and acceptance radius",
+    "plan": "a gait plan with the predicted pose after every gait cycle",
+    "gait/command": "a gait to run on the robot: states and number of cycles",
+    "gait/status": "progress of the running gait command, per state and per cycle",
+    "supervisor/status": "closed-loop supervisor mode, errors and distance to goal",
+    "estop": "emergency stop (active) or its release",
+    "sim/truth": "ground-truth pose of the simulated robot",
+    "events": "notable happenings: lost tracking, collisions, faults, re-plans",
+}
+
+# Topics whose samples may be dropped under congestion (high rate, newest is what matters).
+DROPPABLE_TOPICS = frozenset({"camera/frame"})
+
+_ROBOT_RE = re.compile(r"^[A-Za-z0-9_-]+$")
+
+
+def check_robot_id(robot: str) -> str:
+    """Return ``robot`` if it is a valid single key chunk, else raise ValueError."""
+    if not isinstance(robot, str) or not _ROBOT_RE.match(robot):
+        raise ValueError(
+            f"robot id {robot!r} is not valid: use letters, digits, '_' or '-' (e.g. 'r1')"
+        )
+    return robot
+
+
+@dataclass(frozen=True)
+class Keys:
+    """The key expressions of one robot.
+
+    >>> Keys("r1").pose
+    'terresoro/r1/pose'
+    """
+
+    robot: str = DEFAULT_ROBOT
+
+    def __post_init__(self) -> None:
+        check_robot_id(self.robot)
+
+    def topic(self, topic: str) -> str:
+        """Key of ``topic`` (one of :data:`TOPICS`, or any sub-path) for this robot."""
+        return f"{PREFIX}/{self.robot}/{topic}"
+
+    @property
+    def root(self) -> str:
+        return f"{PREFIX}/{self.robot}"
+
+    @property
+    def all(self) -> str:
+        return f"{PREFIX}/{self.robot}/**"
+
+    frame = property(lambda self: self.topic("camera/frame"))
+    pose = property(lambda self: self.topic("pose"))
+    world = property(lambda self: self.topic("world"))
+    goal = property(lambda self: self.topic("goal"))
+    plan = property(lambda self: self.topic("plan"))
+    gait_command = property(lambda self: self.topic("gait/command"))
+    gait_status = property(lambda self: self.topic("gait/status"))
+    supervisor_status = property(lambda self: self.topic("supervisor/status"))
+    estop = property(lambda self: self.topic("estop"))
+    sim_truth = property(lambda self: self.topic("sim/truth"))
+    events = property(lambda self: self.topic("events"))
+
+    def alive(self, agent: str) -> str:
+        """Liveliness token key of ``agent`` (e.g. ``actuator``)."""
+        return self.topic(f"alive/{agent}")
+
+    @property
+    def alive_all(self) -> str:
+        return self.topic("alive/*")
+
+    def info(self, agent: str) -> str:
+        """Queryable answering who ``agent`` is (host, pid, version)."""
+        return self.topic(f"info/{agent}")
+
+    def service(self, agent: str, name: str) -> str:
+        """Queryable key of a service of ``agent``, e.g. ``recorder/status``."""
+        return self.topic(f"{agent}/{name}")
+
+
+def split_key(key: str) -> tuple[str, str]:
+    """Split ``terresoro/<robot>/<topic...>`` into (robot, topic).
+
+    Raises ValueError naming the key when it is not a terresoro key.
+    """
+    parts = str(key).split("/", 2)
+    if len(parts) < 3 or parts[0] != PREFIX or not parts[1] or not parts[2]:
+        raise ValueError(f"key {key!r} is not of the form {PREFIX}/<robot>/<topic>")
+    return parts[1], parts[2]
+
+
+def topic_of(key: str) -> str:
+    """The topic part of a terresoro key (``terresoro/r1/gait/status`` -> ``gait/status``)."""
+    return split_key(key)[1]
+
+
+def robot_of(key: str) -> str:
+    """The robot id of a terresoro key."""
+    return split_key(key)[0]
+
+
+def remap_robot(key: str, old: str, new: str) -> str:
+    """Replace the robot id ``old`` by ``new`` in ``key`` (other keys are returned unchanged)."""
+    try:
+        robot, topic = split_key(key)
+    except ValueError:
+        return key
+    if robot != old:
+        return key
+    return f"{PREFIX}/{check_robot_id(new)}/{topic}"

@@ -1,0 +1,318 @@
+"""Obstacle worlds: floor size, obstacles, start, goal and acceptance radius.
+
+Frames and units: world metres, x right, y up, theta counter-clockwise from +x. The shipped
+worlds keep the reference data's frame: origin at the bottom-left corner of the 1920x1080
+reference image, 1.06314 mm per pixel, so the floor is 2.0412 m x 1.1482 m.
+
+Obstacles are rotated rectangles (centre, half-extents, angle) and/or an occupancy grid.
+Grids are stored bottom row first: cell (row i, col j) covers
+``x in [origin_x + j*res, origin_x + (j+1)*res)`` and ``y in [origin_y + i*res, ...)``.
+
+World files are TOML (``worlds/world1.toml``); :func:`load_world` takes a path or a shipped
+world's name. Nothing here knows about the bus beyond converting to and from
+:class:`common.messages.World`.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from common import messages
+
+__all__ = [
+    "WorldError",
+    "Obstacle",
+    "Grid",
+    "WorldMap",
+    "load_world",
+    "WORLDS_DIR",
+    "MM_PER_PX",
+]
+
+WORLDS_DIR = Path(__file__).resolve().parent.parent / "worlds"
+MM_PER_PX = 1.06314  # scale of the reference images
+
+
+class WorldError(ValueError):
+    """A world file or message that is not valid; the text names the file and field."""
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A rotated rectangle: centre (m), half-extents (m), angle (rad, CCW)."""
+
+    cx: float
+    cy: float
+    half_w: float
+    half_h: float
+    angle: float = 0.0
+
+    def contains(self, x, y, margin: float = 0.0):
+        """Whether points (arrays) lie inside the rectangle grown by ``margin`` metres."""
+        dx = np.asarray(x, dtype=float) - self.cx
+        dy = np.asarray(y, dtype=float) - self.cy
+        c, s = math.cos(self.angle), math.sin(self.angle)
+        u = c * dx + s * dy
+        v = -s * dx + c * dy
+        return (np.abs(u) <= self.half_w + margin) & (np.abs(v) <= self.half_h + margin)
+
+    def distance(self, x, y):
+        """Euclidean distance (m) from points to the rectangle (0 inside)."""
+        dx = np.asarray(x, dtype=float) - self.cx
+        dy = np.asarray(y, dtype=float) - self.cy
+        c, s = math.cos(self.angle), math.sin(self.angle)
+        u = np.abs(c * dx + s * dy) - self.half_w
+        v = np.abs(-s * dx + c * dy) - self.half_h
+        return np.hypot(np.maximum(u, 0.0), np.maximum(v, 0.0))
+
+    def corners(self) -> np.ndarray:
+        """The four corners (4, 2), counter-clockwise."""
+        c, s = math.cos(self.angle), math.sin(self.angle)
+        local = np.array(
+            [
+                [-self.half_w, -self.half_h],
+                [self.half_w, -self.half_h],
+                [self.half_w, self.half_h],
+                [-self.half_w, self.half_h],
+            ]
+        )
+        rot = np.array([[c, -s], [s, c]])
+        return local @ rot.T + [self.cx, self.cy]
+
+
+@dataclass
+class Grid:
+    """An occupancy grid (bool array, bottom row first) with its resolution and origin."""
+
+    occupied: np.ndarray
+    resolution: float
+    origin_x: float = 0.0
+    origin_y: float = 0.0
+
+    def cell_of(self, x, y):
+        """(row, col) integer indices of points; may be out of range."""
+        col = np.floor((np.asarray(x, dtype=float) - self.origin_x) / self.resolution)
+        row = np.floor((np.asarray(y, dtype=float) - self.origin_y) / self.resolution)
+        return row.astype(int), col.astype(int)
+
+    def contains(self, x, y):
+        """Whether points fall in occupied cells (outside the grid counts as free)."""
+        row, col = self.cell_of(x, y)
+        h, w = self.occupied.shape
+        inside = (row >= 0) & (row < h) & (col >= 0) & (col < w)
+        out = np.zeros(np.shape(row), dtype=bool)
+        out[inside] = self.occupied[row[inside], col[inside]]
+        return out
+
+
+@dataclass
+class WorldMap:
+    """A scenario: floor of ``width`` x ``height`` metres with obstacles, start and goal."""
+
+    name: str
+    width: float
+    height: float
+    obstacles: list[Obstacle] = field(default_factory=list)
+    grid: Grid | None = None
+    start: tuple[float, float, float] | None = None
+    goal: tuple[float, float] | None = None
+    goal_radius: float = 0.05
+    dilation: float = 0.0  # m; the authors grew obstacles by 50 mm for planning
+    description: str = ""
+    path: str = ""
+
+    def in_obstacle(self, x, y, margin: float = 0.0):
+        """Whether points lie in an obstacle (grown by ``margin``) or off the floor."""
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        hit = (x < 0) | (y < 0) | (x > self.width) | (y > self.height)
+        for ob in self.obstacles:
+            hit = hit | ob.contains(x, y, margin)
+        if self.grid is not None:
+            hit = hit | self.grid.contains(x, y)
+        return hit
+
+    def clearance(self, x, y):
+        """Distance (m) from points to the nearest rectangle obstacle (grids not counted)."""
+        x = np.asarray(x, dtype=float)
+        d = np.full(np.shape(x), np.inf)
+        for ob in self.obstacles:
+            d = np.minimum(d, ob.distance(x, y))
+        return d
+
+    def rasterize(self, resolution: float, margin: float = 0.0) -> Grid:
+        """Occupancy grid of the floor at ``resolution`` m per cell (cell centres tested)."""
+        if resolution <= 0:
+            raise WorldError(f"world {self.name!r}: resolution must be > 0, got {resolution}")
+        nx = max(1, int(math.ceil(self.width / resolution)))
+        ny = max(1, int(math.ceil(self.height / resolution)))
+        xs = (np.arange(nx) + 0.5) * resolution
+        ys = (np.arange(ny) + 0.5) * resolution
+        X, Y = np.meshgrid(xs, ys)
+        occ = np.zeros((ny, nx), dtype=bool)
+        for ob in self.obstacles:
+            occ |= ob.contains(X, Y, margin)
+        if self.grid is not None:
+            occ |= self.grid.contains(X, Y)
+        return Grid(occ, resolution, 0.0, 0.0)
+
+    # -- messages ---------------------------------------------------------------------------
+    def to_message(self) -> messages.World:
+        grid = None
+        if self.grid is not None:
+            g = self.grid
+            h, w = g.occupied.shape
+            grid = messages.Grid(
+                resolution=g.resolution,
+                origin_x=g.origin_x,
+                origin_y=g.origin_y,
+                width=w,
+                height=h,
+                data=np.ascontiguousarray(g.occupied, dtype=np.uint8).tobytes(),
+            )
+        return messages.World(
+            name=self.name,
+            width=self.width,
+            height=self.height,
+            obstacles=[
+                messages.Rect(o.cx, o.cy, o.half_w, o.half_h, o.angle) for o in self.obstacles
+            ],
+            grid=grid,
+            start=list(self.start) if self.start is not None else None,
+            goal=list(self.goal) if self.goal is not None else None,
+            goal_radius=self.goal_radius,
+        )
+
+    @classmethod
+    def from_message(cls, msg: messages.World) -> WorldMap:
+        grid = None
+        if msg.grid is not None:
+            g = msg.grid
+            occ = np.frombuffer(g.data, dtype=np.uint8).reshape(g.height, g.width) != 0
+            grid = Grid(occ, g.resolution, g.origin_x, g.origin_y)
+        return cls(
+            name=msg.name,
+            width=msg.width,
+            height=msg.height,
+            obstacles=[Obstacle(r.cx, r.cy, r.half_w, r.half_h, r.angle) for r in msg.obstacles],
+            grid=grid,
+            start=tuple(msg.start) if msg.start is not None else None,
+            goal=tuple(msg.goal) if msg.goal is not None else None,
+            goal_radius=msg.goal_radius,
+        )
+
+    # -- files ------------------------------------------------------------------------------
+    def to_toml(self) -> str:
+        lines = [
+            "# terresoro world: metres and radians, origin at the floor's bottom-left corner.",
+            f'name = "{self.name}"',
+        ]
+        if self.description:
+            lines.append('description = "' + self.description.replace('"', '\\"') + '"')
+        lines.append(f"width = {self.width!r}")
+        lines.append(f"height = {self.height!r}")
+        if self.start is not None:
+            lines.append(f"start = [{', '.join(repr(float(v)) for v in self.start)}]")
+        if self.goal is not None:
+            lines.append(f"goal = [{', '.join(repr(float(v)) for v in self.goal)}]")
+        lines.append(f"goal_radius = {self.goal_radius!r}")
+        lines.append(f"dilation = {self.dilation!r}")
+        for o in self.obstacles:
+            lines += [
+                "",
+                "[[obstacle]]",
+                f"cx = {o.cx!r}",
+                f"cy = {o.cy!r}",
+                f"half_w = {o.half_w!r}",
+                f"half_h = {o.half_h!r}",
+                f"angle = {o.angle!r}",
+            ]
+        return "\n".join(lines) + "\n"
+
+
+def _num(t: dict, key: str, where: str, default=None) -> float:
+    v = t.get(key, default)
+    if v is None:
+        raise WorldError(f"{where}: missing '{key}'")
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise WorldError(f"{where}: '{key}' must be a finite number, got {v!r}")
+    return float(v)
+
+
+def _vec(t: dict, key: str, n: int, where: str):
+    v = t.get(key)
+    if v is None:
+        return None
+    if not isinstance(v, list) or len(v) != n:
+        raise WorldError(f"{where}: '{key}' must be a list of {n} numbers, got {v!r}")
+    return tuple(_num({"v": x}, "v", f"{where}: '{key}'") for x in v)
+
+
+def load_world(name_or_path: str | Path = "world1") -> WorldMap:
+    """Load a world from a TOML file, or a shipped world by name (``world1`` .. ``world4``).
+
+    Raises WorldError naming the file and what is wrong.
+    """
+    p = Path(name_or_path)
+    if not p.suffix and not p.exists():
+        p = WORLDS_DIR / f"{name_or_path}.toml"
+    if not p.is_file():
+        shipped = sorted(x.stem for x in WORLDS_DIR.glob("*.toml"))
+        raise WorldError(
+            f"world {str(name_or_path)!r} not found (looked for {p}); "
+            f"shipped worlds: {', '.join(shipped) or 'none'}"
+        )
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as e:
+        raise WorldError(f"world file {p} is not valid TOML: {e}") from None
+    except OSError as e:
+        raise WorldError(f"cannot read world file {p}: {e.strerror or e}") from None
+    where = f"world file {p}"
+    known = {"name", "description", "width", "height", "start", "goal", "goal_radius"}
+    known |= {"dilation", "obstacle"}
+    unknown = set(data) - known
+    if unknown:
+        raise WorldError(f"{where}: unknown keys {sorted(unknown)}")
+    width = _num(data, "width", where)
+    height = _num(data, "height", where)
+    if width <= 0 or height <= 0:
+        raise WorldError(f"{where}: width and height must be > 0")
+    obstacles = []
+    for i, t in enumerate(data.get("obstacle", [])):
+        w = f"{where}, obstacle #{i + 1}"
+        if not isinstance(t, dict):
+            raise WorldError(f"{w}: must be a table")
+        extra = set(t) - {"cx", "cy", "half_w", "half_h", "angle"}
+        if extra:
+            raise WorldError(f"{w}: unknown keys {sorted(extra)}")
+        ob = Obstacle(
+            _num(t, "cx", w),
+            _num(t, "cy", w),
+            _num(t, "half_w", w),
+            _num(t, "half_h", w),
+            _num(t, "angle", w, 0.0),
+        )
+        if ob.half_w <= 0 or ob.half_h <= 0:
+            raise WorldError(f"{w}: half_w and half_h must be > 0")
+        obstacles.append(ob)
+    goal_radius = _num(data, "goal_radius", where, 0.05)
+    if goal_radius <= 0:
+        raise WorldError(f"{where}: goal_radius must be > 0")
+    return WorldMap(
+        name=str(data.get("name", p.stem)),
+        width=width,
+        height=height,
+        obstacles=obstacles,
+        start=_vec(data, "start", 3, where),
+        goal=_vec(data, "goal", 2, where),
+        goal_radius=goal_radius,
+        dilation=_num(data, "dilation", where, 0.0),
+        description=str(data.get("description", "")),
+        path=str(p),
+    )
