@@ -21,6 +21,7 @@ AGENT_COMMAND_MODULES = (
     "agents.actuator.cli",
     "agents.recorder.cli",
     "agents.sim.cli",
+    "agents.tools.cli",
 )
 
 

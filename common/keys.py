@@ -26,6 +26,7 @@ TOPICS: dict[str, str] = {
     "supervisor/status": "closed-loop supervisor mode, errors and distance to goal",
     "estop": "emergency stop (active) or its release",
     "sim/truth": "ground-truth pose of the simulated robot",
+    "sim/limbs": "limb state entered by the emulated board (drives the simulated body)",
     "events": "notable happenings: lost tracking, collisions, faults, re-plans",
 }
 
@@ -79,6 +80,7 @@ class Keys:
     supervisor_status = property(lambda self: self.topic("supervisor/status"))
     estop = property(lambda self: self.topic("estop"))
     sim_truth = property(lambda self: self.topic("sim/truth"))
+    sim_limbs = property(lambda self: self.topic("sim/limbs"))
     events = property(lambda self: self.topic("events"))
 
     def alive(self, agent: str) -> str:

@@ -44,6 +44,7 @@ __all__ = [
     "Estop",
     "Frame",
     "SimTruth",
+    "LimbState",
     "Event",
     "TOPIC_TYPES",
     "type_for_topic",
@@ -641,6 +642,23 @@ class SimTruth(Message):
 
 
 @dataclass
+class LimbState(Message):
+    """The limb state a board (the emulator, or real firmware's telemetry) has just entered:
+    robot state number 1..16 (limb 1 the most significant bit). The simulated body follows
+    these, so the bridge talks real bytes to an emulated board that moves a simulated robot."""
+
+    TOPIC: ClassVar[str] = "sim/limbs"
+    state: int
+    board_millis: int = -1
+    source: str = ""
+    stamp: float = 0.0
+    seq: int = -1
+
+    def _validate(self) -> None:
+        _require(1 <= self.state <= 16, "state", f"must be in 1..16, got {self.state}")
+
+
+@dataclass
 class Event(Message):
     """Something notable: ``kind`` is a short machine-readable tag (``tracking_lost``,
     ``collision``, ``replan``, ``serial_fault``...), ``message`` the human sentence,
@@ -673,6 +691,7 @@ TOPIC_TYPES: dict[str, type[Message]] = {
         SupervisorStatus,
         Estop,
         SimTruth,
+        LimbState,
         Event,
     )
 }
