@@ -1,0 +1,252 @@
+"""The simulated robot body: limb-state changes move it by random motion primitives.
+
+Paper, Sec. "Gait Synthesis": each transition ``i -> j`` between robot states (a motion
+primitive, an edge e of the digraph) moves the body by a draw ``w_e ~ N(mu_e, Sigma_e)``
+expressed in the body frame of the starting state. :class:`Body` applies exactly that to its
+hub pose ``g``: ``g <- g * w_e``, with these knobs on top of the model
+(:class:`agents.sim.model.MotionModel`):
+
+- ``noise_scale``: multiplies every standard deviation (0 = the means, exactly);
+- ``limb_asymmetry``: four factors a_k; a transition that changes limbs C moves
+  ``1 + mean(a_k, k in C)`` times as far (a weaker or stronger limb);
+- ``drift``: a slow change of the substrate, an Ornstein-Uhlenbeck process over simulated
+  time (time constant ``drift_time``) that scales translations by ``1 + d_s`` and adds a
+  rotation bias ``d_r`` per primitive (0 = off);
+- ``seed``: every draw comes from one ``numpy.random.Generator``; the same seed and the same
+  state sequence give the same poses, bit for bit.
+
+Obstacles are physical: the body is a disc of ``model.body_radius`` around the hub that
+slides along the primitive's path (the SE(2) geodesic ``g * exp(s log w)``, s in [0, 1]) and
+stops at the last free sample before it would overlap an obstacle or leave the floor. Each
+blocked primitive counts one collision.
+
+:class:`TimedBody` adds time for the sim agent: a primitive that starts at time t moves the
+body along its path during ``motion_time`` seconds, so rendered frames see it move.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.sim.model import MotionModel
+from common import se2
+from common.gaits import state_bits
+from common.world import WorldMap
+
+__all__ = ["Body", "TimedBody", "Step", "BodyKnobs"]
+
+_PATH_STEP = 0.002  # m between collision samples along a primitive's path
+_ANGLE_STEP = 0.05  # rad between collision samples
+
+
+@dataclass
+class BodyKnobs:
+    """The body's knobs (see the module doc)."""
+
+    noise_scale: float = 1.0
+    limb_asymmetry: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    drift: float = 0.0  # standard deviation of the stationary drift (fraction, rad/primitive)
+    drift_time: float = 120.0  # s, time constant of the drift
+    seed: int = 0
+
+    def validate(self) -> None:
+        if not (math.isfinite(self.noise_scale) and self.noise_scale >= 0):
+            raise ValueError(f"noise_scale must be >= 0, got {self.noise_scale}")
+        if len(self.limb_asymmetry) != 4 or not all(
+            math.isfinite(a) and -1.0 < a < 1.0 for a in self.limb_asymmetry
+        ):
+            raise ValueError(
+                f"limb_asymmetry must be 4 numbers in (-1, 1), got {list(self.limb_asymmetry)}"
+            )
+        if not (math.isfinite(self.drift) and self.drift >= 0):
+            raise ValueError(f"drift must be >= 0, got {self.drift}")
+        if not self.drift_time > 0:
+            raise ValueError(f"drift_time must be > 0 s, got {self.drift_time}")
+
+
+@dataclass
+class Step:
+    """What one limb-state change did: the primitive, the drawn motion, where it ended."""
+
+    from_state: int
+    to_state: int
+    drawn: np.ndarray  # w_e as drawn (body frame of from_state)
+    start: np.ndarray  # hub pose before
+    end: np.ndarray  # hub pose after (short of ``start * drawn`` when blocked)
+    fraction: float  # of the drawn path travelled (1.0 unless blocked)
+    collided: bool
+
+
+class Body:
+    """The discrete body: :meth:`transition` applies one primitive at once (the evaluator's
+    fast path; :class:`TimedBody` spreads it over time)."""
+
+    def __init__(
+        self,
+        model: MotionModel,
+        world: WorldMap | None = None,
+        pose=(0.0, 0.0, 0.0),
+        state: int = 1,
+        knobs: BodyKnobs | None = None,
+    ):
+        self.model = model
+        self.world = world
+        self.knobs = knobs or BodyKnobs()
+        self.knobs.validate()
+        self.rng = np.random.default_rng(self.knobs.seed)
+        self.pose = np.asarray(pose, dtype=float).copy()
+        self.state = int(state)
+        state_bits(self.state)  # validates
+        self.collisions = 0
+        self.transitions = 0
+        self.sim_time = 0.0
+        self._drift = np.zeros(2)  # (translation scale, rotation bias)
+        # Cholesky factors per edge, computed once (PSD: add a tiny jitter where needed).
+        self._chol = np.zeros_like(model.cov)
+        for i in range(16):
+            for j in range(16):
+                if i != j:
+                    self._chol[i, j] = _psd_sqrt(model.cov[i, j])
+
+    # -- the model ----------------------------------------------------------------------------
+    def draw(self, i: int, j: int, dt: float) -> np.ndarray:
+        """One draw w_e of primitive ``i -> j`` with the knobs applied (advances the RNG)."""
+        mu = self.model.mean[i - 1, j - 1]
+        z = self.rng.standard_normal(3)
+        w = mu + self.knobs.noise_scale * (self._chol[i - 1, j - 1] @ z)
+        changed = [
+            k for k, (a, b) in enumerate(zip(state_bits(i), state_bits(j), strict=True)) if a != b
+        ]
+        gain = 1.0 + float(np.mean([self.knobs.limb_asymmetry[k] for k in changed]))
+        if self.knobs.drift > 0:
+            self._advance_drift(dt)
+            gain *= 1.0 + self._drift[0]
+            w[2] += self._drift[1]
+        w[:2] *= gain
+        return w
+
+    def _advance_drift(self, dt: float) -> None:
+        # Exact discretisation of an OU process with stationary std ``drift``.
+        a = math.exp(-max(dt, 0.0) / self.knobs.drift_time)
+        s = self.knobs.drift * math.sqrt(max(1.0 - a * a, 0.0))
+        scale = np.array([1.0, 0.02])  # rotation bias in rad is ~1/50 of the fractional gain
+        self._drift = a * self._drift + s * scale * self.rng.standard_normal(2)
+
+    # -- collisions ---------------------------------------------------------------------------
+    def blocked(self, x, y) -> np.ndarray:
+        """Whether the body disc centred at hub points (x, y) overlaps an obstacle."""
+        if self.world is None:
+            return np.zeros(np.shape(x), dtype=bool)
+        r = self.model.body_radius
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        w = self.world
+        hit = (x < r) | (y < r) | (x > w.width - r) | (y > w.height - r)
+        for ob in w.obstacles:
+            hit |= ob.contains(x, y, r)  # rectangle grown by r: close to the disc test
+        if w.grid is not None:
+            hit |= w.grid.contains(x, y)
+        return hit
+
+    def clearance(self, x: float, y: float) -> float:
+        """Distance (m) from the body disc's edge to the nearest obstacle (negative inside)."""
+        if self.world is None or not self.world.obstacles:
+            return math.inf
+        return float(self.world.clearance(x, y)) - self.model.body_radius
+
+    def _resolve(self, start: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, float, bool]:
+        """Slide along start * exp(s log w); stop before the first blocked sample."""
+        xi = se2.log(w)
+        n = max(
+            1, int(math.ceil(max(math.hypot(xi[0], xi[1]) / _PATH_STEP, abs(xi[2]) / _ANGLE_STEP)))
+        )
+        s = np.linspace(0.0, 1.0, n + 1)[1:]
+        path = se2.compose(start, se2.exp(xi[None, :] * s[:, None]))
+        hit = self.blocked(path[:, 0], path[:, 1])
+        if not hit.any():
+            return path[-1], 1.0, False
+        k = int(np.argmax(hit))
+        if k == 0:
+            return start.copy(), 0.0, True
+        return path[k - 1], float(s[k - 1]), True
+
+    # -- stepping -----------------------------------------------------------------------------
+    def transition(self, new_state: int, dt: float = 0.45) -> Step | None:
+        """Enter ``new_state`` (1..16) ``dt`` s after the previous change; None if unchanged."""
+        new_state = int(new_state)
+        state_bits(new_state)
+        self.sim_time += dt
+        if new_state == self.state:
+            return None
+        i, j = self.state, new_state
+        w = self.draw(i, j, dt)
+        start = self.pose.copy()
+        end, frac, hit = self._resolve(start, w)
+        self.pose = end
+        self.state = j
+        self.transitions += 1
+        if hit:
+            self.collisions += 1
+        return Step(i, j, w, start, end, frac, hit)
+
+    def run_states(self, states, cycles: int = 1, dt: float = 0.45) -> list[Step]:
+        """Run a cycle of states ``cycles`` times, as the firmware does (the evaluator's path)."""
+        out = []
+        for _ in range(int(cycles)):
+            for s in states:
+                st = self.transition(s, dt)
+                if st is not None:
+                    out.append(st)
+        return out
+
+
+class TimedBody:
+    """A :class:`Body` in simulated time: each primitive moves the hub along its (resolved)
+    path during ``model.motion_time`` seconds after the limb change."""
+
+    def __init__(self, body: Body):
+        self.body = body
+        self._last_change = 0.0
+        self._moving: Step | None = None
+        self._t0 = 0.0
+
+    def set_state(self, state: int, t: float) -> Step | None:
+        """The board entered ``state`` at simulated time ``t`` (s)."""
+        dt = max(t - self._last_change, 0.0) if self.body.transitions else 0.45
+        self._last_change = t
+        step = self.body.transition(state, dt)
+        if step is not None:
+            self._moving = step
+            self._t0 = t
+        return step
+
+    def pose_at(self, t: float) -> np.ndarray:
+        """Hub pose at simulated time ``t`` (interpolated during the current primitive)."""
+        m = self._moving
+        if m is None:
+            return self.body.pose.copy()
+        s = (t - self._t0) / self.body.model.motion_time
+        if s >= 1.0:
+            return self.body.pose.copy()
+        s = max(s, 0.0)
+        xi = se2.log(se2.between(m.start, m.end))
+        return se2.compose(m.start, se2.exp(xi * s))
+
+    def curl_at(self, t: float) -> tuple[float, float, float, float]:
+        """Per-limb curl 0..1 at time ``t`` (limbs curl or relax over the motion time)."""
+        bits = state_bits(self.body.state)
+        m = self._moving
+        if m is None:
+            return tuple(float(b) for b in bits)
+        s = min(max((t - self._t0) / self.body.model.motion_time, 0.0), 1.0)
+        prev = state_bits(m.from_state)
+        return tuple(float(a + (b - a) * s) for a, b in zip(prev, bits, strict=True))
+
+
+def _psd_sqrt(c: np.ndarray) -> np.ndarray:
+    """A factor L with L L^T = c for a symmetric PSD c (eigen-decomposition, robust to rank)."""
+    w, v = np.linalg.eigh(0.5 * (c + c.T))
+    return v @ np.diag(np.sqrt(np.clip(w, 0.0, None)))

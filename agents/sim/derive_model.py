@@ -1,0 +1,142 @@
+"""Derive the simulator's default motion model from the reference trials and a gait library.
+
+    python -m agents.sim.derive_model [--primitives PATH] [--library published] [--out FILE]
+
+1. Edge weights (paper, Eq. "ArcWeight"): for each of the 240 primitives ``i -> j``, mu_e is
+   the mean over the five Euler-tour trials of ``motion_primitives.npz`` (cm -> m) and
+   Sigma_e their sample covariance (ddof = 1) plus a small ridge so that it is positive
+   definite.
+2. Consistency with the gait library: the README warns that composing the mean primitives
+   of G does not reproduce G's published row (other day, other tether). For every gait of
+   the library, the edges its cycle traverses (as the firmware runs it: the edge into the
+   first state, then each following edge) get one common right correction ``exp(c)``,
+   ``mu_e' = mu_e * exp(c)``, with ``c`` in se(2) solved so that the product of the corrected
+   edge means equals the gait's published per-cycle motion exactly. Their covariances are
+   replaced by ``Sigma_gait / k`` (k edges), so that a cycle's spread is the library's.
+   A primitive used by two gaits cannot satisfy both: that is an error.
+Other primitives (the transitions between gaits, for instance) keep the measured weights.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from agents.sim.model import MODELS_DIR, N_STATES, MotionModel, primitive_edge
+from common import se2
+from common.gaits import GaitLibrary, load_library
+
+__all__ = ["derive", "cycle_edges", "compose_edges", "DEFAULT_PRIMITIVES"]
+
+DEFAULT_PRIMITIVES = (
+    Path(__file__).resolve().parents[3] / "shared/data/reference/motion_primitives.npz"
+)
+RIDGE = np.diag([1e-8, 1e-8, 1e-6])  # (0.1 mm)^2, (0.1 mm)^2, (1 mrad)^2
+
+
+def cycle_edges(states) -> list[tuple[int, int]]:
+    """The primitives one cycle of a gait traverses, in the order the firmware runs them."""
+    s = [int(v) for v in states]
+    return [(s[k - 1], s[k]) for k in range(len(s))]
+
+
+def compose_edges(means) -> np.ndarray:
+    """Product mu_1 * mu_2 * ... of body-frame motions (SE(2) composition)."""
+    g = se2.identity()
+    for m in means:
+        g = se2.compose(g, m)
+    return g
+
+
+def _correction(means: list[np.ndarray], target: np.ndarray) -> np.ndarray:
+    def residual(c):
+        g = compose_edges([se2.compose(m, se2.exp(c)) for m in means])
+        r = se2.log(se2.between(target, g))
+        return r * np.array([100.0, 100.0, 1.0])  # cm and rad weigh alike
+
+    k = len(means)
+    guess = se2.log(se2.between(compose_edges(means), target)) / k
+    sol = least_squares(residual, guess, xtol=1e-14, ftol=1e-14, gtol=1e-14)
+    return sol.x
+
+
+def derive(primitives: np.ndarray, library: GaitLibrary, name: str = "default") -> MotionModel:
+    """The motion model of the module doc from trials ``(n, 240, 3)`` (cm, cm, rad)."""
+    p = np.asarray(primitives, dtype=float)
+    if p.ndim != 3 or p.shape[1:] != (240, 3) or p.shape[0] < 2:
+        raise ValueError(f"primitives must have shape (trials >= 2, 240, 3), got {p.shape}")
+    trials = p * np.array([0.01, 0.01, 1.0])  # cm -> m
+    mean = np.zeros((N_STATES, N_STATES, 3))
+    cov = np.zeros((N_STATES, N_STATES, 3, 3))
+    for label in range(1, 241):
+        i, j = primitive_edge(label)
+        x = trials[:, label - 1, :]
+        mean[i - 1, j - 1] = x.mean(axis=0)
+        cov[i - 1, j - 1] = np.cov(x, rowvar=False, ddof=1) + RIDGE
+    corrections: dict[str, dict] = {}
+    owner: dict[tuple[int, int], str] = {}
+    for gait in library:
+        edges = cycle_edges(gait.states)
+        for e in edges:
+            if e in owner:
+                raise ValueError(
+                    f"primitive {e[0]} -> {e[1]} is used by gaits {owner[e]} and {gait.name}; "
+                    "one correction cannot serve both"
+                )
+            owner[e] = gait.name
+        measured = [mean[i - 1, j - 1].copy() for i, j in edges]
+        before = compose_edges(measured)
+        c = _correction(measured, gait.mean)
+        for (i, j), m in zip(edges, measured, strict=True):
+            mean[i - 1, j - 1] = se2.compose(m, se2.exp(c))
+            cov[i - 1, j - 1] = gait.cov / len(edges) + RIDGE * 1e-4
+        after = compose_edges([mean[i - 1, j - 1] for i, j in edges])
+        corrections[gait.name] = {
+            "states": list(gait.states),
+            "edges": [f"{i}->{j}" for i, j in edges],
+            "composed_measured": [float(v) for v in before],
+            "target": [float(v) for v in gait.mean],
+            "composed_corrected": [float(v) for v in after],
+            "correction_twist": [float(v) for v in c],
+        }
+    return MotionModel(
+        mean=mean,
+        cov=cov,
+        name=name,
+        description=(
+            f"derived by agents/sim/derive_model.py from {p.shape[0]} Euler-tour trials of "
+            f"motion_primitives.npz, gait edges corrected to library {library.name!r}"
+        ),
+        gait_corrections=corrections,
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--primitives", default=str(DEFAULT_PRIMITIVES), help="motion_primitives.npz")
+    ap.add_argument("--library", default="published", help="gait library name or file")
+    ap.add_argument("--out", default=str(MODELS_DIR / "default.json"), help="model file")
+    args = ap.parse_args(argv)
+    try:
+        data = np.load(args.primitives)["primitives"]
+    except (OSError, KeyError) as e:
+        print(f"derive_model: cannot read {args.primitives}: {e}", file=sys.stderr)
+        return 2
+    model = derive(data, load_library(args.library))
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    model.save(args.out)
+    for g, c in model.gait_corrections.items():
+        print(
+            f"gait {g}: composed mean primitives {np.round(c['composed_measured'], 4).tolist()}"
+            f" -> library {np.round(c['target'], 4).tolist()}"
+        )
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
