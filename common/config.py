@@ -135,6 +135,19 @@ class SimSection:
     frame_width: int = 640
     frame_height: int = 480
     fps: float = 30.0
+    # Body knobs (agents/sim/body.py): four per-limb gains, substrate drift.
+    limb_asymmetry: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0])
+    drift: float = 0.0  # stationary std of the substrate drift (fraction of motion)
+    drift_time: float = 120.0  # s (sim time), time constant of the drift
+    max_wall_fps: float = 15.0  # frames per wall second at most (above --speed 1)
+    truth_rate: float = 30.0  # Hz of sim time for sim/truth between limb changes
+    frames: bool = True  # publish rendered frames on camera/frame
+    # terresoro demo / eval
+    demo_speed: float = 20.0
+    demo_timeout: float = 170.0  # s of wall time before the demo gives up
+    eval_runs: int = 50
+    eval_pose_noise: float = 0.001  # m, std of the noisy-truth pose (eval without --vision)
+    eval_max_cycles: int = 1500  # gait cycles before an eval run counts as failed
 
 
 SECTIONS: dict[str, type] = {
