@@ -1,0 +1,214 @@
+"""The recorder's and the replayer's bus shells.
+
+:func:`run_recorder` subscribes (raw, no decoding) to the recorded key expressions and feeds
+a :class:`~agents.recorder.recorder.Recorder`; each subscription copies samples off Zenoh's
+thread into its own bounded queue, whose overflow is counted and reported as drops. It
+answers ``terresoro/<robot>/recorder/{start,stop,status}``.
+
+:func:`run_replay` publishes a log through a :class:`~agents.recorder.replay.Replayer` and
+answers ``terresoro/<robot>/replay/{pause,resume,seek,status}``.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from typing import Any
+
+import zenoh
+
+from agents.recorder.recorder import Recorder, RecorderSettings, key_matches
+from agents.recorder.replay import Replayer, ReplayReport, ReplaySettings
+from common.bus import Bus, BusConfig, TypedPublisher
+from common.keys import DROPPABLE_TOPICS, PREFIX
+
+__all__ = ["RecorderAgent", "run_recorder", "ReplayAgent", "run_replay", "SUBSCRIPTION_QUEUE"]
+
+# Samples held between Zenoh's thread and the writer: ~10 s of a busy bus at 10k msg/s.
+SUBSCRIPTION_QUEUE = 200_000
+
+
+def _covered(pattern: str, others: list[str]) -> bool:
+    """Whether another pattern already matches everything ``pattern`` does (so we do not
+    subscribe twice and record duplicates): exact duplicates and ``**`` prefixes."""
+    for o in others:
+        if o == pattern:
+            continue
+        if o.endswith("/**") and key_matches(o, pattern.replace("*", "x")):
+            return True
+        if o == "**":
+            return True
+    return False
+
+
+class RecorderAgent:
+    """Recording on a bus: subscriptions, flush timer and control queryables."""
+
+    def __init__(self, bus: Bus, settings: RecorderSettings, *, start: bool = True):
+        self.bus = bus
+        self.settings = settings
+        self.subs = []
+        self.recorder = Recorder(settings, queue_drops=self.queue_drops)
+        if start:
+            # Before subscribing: an unwritable path fails here, with the reason.
+            self.recorder.start()
+        patterns = list(dict.fromkeys(settings.topics))
+        for pattern in patterns:
+            if _covered(pattern, patterns):
+                continue
+            self.subs.append(bus.subscribe_raw(pattern, self._on_sample, queue=SUBSCRIPTION_QUEUE))
+        k = bus.keys
+        bus.serve(k.service("recorder", "start"), self._on_start)
+        bus.serve(k.service("recorder", "stop"), self._on_stop)
+        bus.serve(k.service("recorder", "status"), self._on_status)
+        self._stop = threading.Event()
+        self._ticker = threading.Thread(target=self._tick, name="recorder-flush", daemon=True)
+        self._ticker.start()
+
+    def queue_drops(self) -> int:
+        return sum(s.dropped for s in self.subs)
+
+    def _on_sample(self, item) -> None:
+        self.recorder.handle(item.key, item.payload, item.received)
+
+    def _tick(self) -> None:
+        period = max(0.02, min(0.2, self.settings.flush_interval / 2))
+        while not self._stop.wait(period):
+            self.recorder.tick()
+
+    # Queryables run on Zenoh's thread: each does one short thing.
+    def _on_start(self, request: dict) -> dict:
+        output = request.get("output") if isinstance(request, dict) else None
+        if output is not None and not isinstance(output, str):
+            raise ValueError("'output' must be a file path string")
+        path = self.recorder.start(output)
+        return {"ok": True, "file": str(path), **self.recorder.status()}
+
+    def _on_stop(self, request: dict) -> dict:
+        files = self.recorder.stop()
+        return {"ok": True, "closed": [str(f) for f in files], **self.recorder.status()}
+
+    def _on_status(self, request: dict) -> dict:
+        return self.recorder.status()
+
+    def close(self) -> dict[str, Any]:
+        """Drain the queues into the log, close it, and return the final status."""
+        self._stop.set()
+        for s in self.subs:
+            s.close()  # the worker drains what is queued before it exits
+        self.recorder.stop()
+        self._ticker.join(timeout=2)
+        return self.recorder.status()
+
+
+def run_recorder(
+    cfg: BusConfig,
+    settings: RecorderSettings,
+    stop: threading.Event,
+    *,
+    start: bool = True,
+    on_ready: Callable[[RecorderAgent], None] | None = None,
+) -> dict[str, Any]:
+    """Record until ``stop`` is set; return the final status (counters, files)."""
+    from agents.recorder.log_writer import check_writable
+
+    if start:
+        check_writable(settings.output)  # before opening any session
+    bus = Bus(cfg, agent="recorder")
+    try:
+        agent = RecorderAgent(bus, settings, start=start)
+        if on_ready:
+            on_ready(agent)
+        stop.wait()
+        return agent.close()
+    finally:
+        bus.close()
+
+
+class ReplayAgent:
+    """Publishes a log on the bus; pause/resume/seek/status queryables."""
+
+    def __init__(self, bus: Bus, path: str, settings: ReplaySettings):
+        self.bus = bus
+        self._pubs: dict[str, TypedPublisher] = {}
+        self.replayer = Replayer(path, self._publish, settings)
+        k = bus.keys
+        bus.serve(k.service("replay", "pause"), self._on_pause)
+        bus.serve(k.service("replay", "resume"), self._on_resume)
+        bus.serve(k.service("replay", "seek"), self._on_seek)
+        bus.serve(k.service("replay", "status"), lambda req: self.replayer.status())
+
+    def _publish(self, key: str, payload: bytes) -> None:
+        pub = self._pubs.get(key)
+        if pub is None:
+            parts = key.split("/", 2)
+            droppable = len(parts) == 3 and parts[0] == PREFIX and parts[2] in DROPPABLE_TOPICS
+            pub = TypedPublisher(self.bus.session, key, droppable)
+            self._pubs[key] = pub
+        pub.put_bytes(payload)
+
+    def _on_pause(self, request: dict) -> dict:
+        self.replayer.pause()
+        return {"ok": True, **self.replayer.status()}
+
+    def _on_resume(self, request: dict) -> dict:
+        self.replayer.resume()
+        return {"ok": True, **self.replayer.status()}
+
+    def _on_seek(self, request: dict) -> dict:
+        if "offset" not in request:
+            raise ValueError("seek needs {'offset': seconds from the start of the log}")
+        offset = request["offset"]
+        if isinstance(offset, bool) or not isinstance(offset, (int, float)):
+            raise ValueError("'offset' must be a number of seconds")
+        self.replayer.seek(float(offset))
+        return {"ok": True, **self.replayer.status()}
+
+    def close(self) -> None:
+        for p in self._pubs.values():
+            p.close()
+
+
+def run_replay(
+    cfg: BusConfig,
+    path: str,
+    settings: ReplaySettings,
+    stop: threading.Event,
+    *,
+    on_ready: Callable[[ReplayAgent], None] | None = None,
+    wait_subscribers: float = 0.0,
+) -> ReplayReport:
+    """Replay ``path`` until done or ``stop``; return the report."""
+    bus = Bus(cfg, agent=None)
+    try:
+        agent = ReplayAgent(bus, path, settings)
+        watcher = threading.Thread(target=lambda: (stop.wait(), agent.replayer.stop()), daemon=True)
+        watcher.start()
+        if wait_subscribers > 0:
+            _wait_for_subscribers(bus, agent, wait_subscribers)
+        if on_ready:
+            on_ready(agent)
+        report = agent.replayer.run()
+        agent.close()
+        return report
+    finally:
+        bus.close()
+
+
+def _wait_for_subscribers(bus: Bus, agent: ReplayAgent, timeout: float) -> None:
+    """Let subscriber declarations reach us so the first messages are not routed nowhere."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    pubs = [bus.session.declare_publisher(k) for k in agent.replayer.keys[:50]]
+    try:
+        while time.monotonic() < deadline:
+            if any(p.matching_status for p in pubs):
+                return
+            time.sleep(0.01)
+    finally:
+        for p in pubs:
+            try:
+                p.undeclare()
+            except zenoh.ZError:
+                pass

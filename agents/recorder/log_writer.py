@@ -1,0 +1,267 @@
+"""An MCAP log being written: one channel per key, a schema per message type, zstd chunks,
+split by size or duration, flushed on demand. No Zenoh here: the recorder agent feeds it.
+
+Each record is ``(key, payload, log_time)``: the payload is stored exactly as it arrived
+(msgpack bytes), ``log_time`` is the receive time, ``publish_time`` the message's ``stamp``
+and ``sequence`` its ``seq`` (both read from the payload; 0 when absent).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import msgpack
+from mcap.writer import MCAP0_MAGIC, CompressionType, Writer
+
+from agents.recorder.schemas import SCHEMA_ENCODING, schema_for_key
+
+__all__ = [
+    "MCAP_MAGIC",
+    "LogWriter",
+    "SeqTracker",
+    "check_writable",
+    "read_stamp_seq",
+    "split_path",
+]
+
+MESSAGE_ENCODING = "msgpack"
+MCAP_MAGIC = MCAP0_MAGIC
+PROFILE = ""  # no well-known MCAP profile fits msgpack; the library string names us
+LIBRARY = "terresoro-recorder/0.1"
+# Metadata record written on close: counters of the recording (read by `log info`).
+METADATA_NAME = "terresoro.recorder"
+
+
+def check_writable(path: str | os.PathLike) -> Path:
+    """Return ``path`` as a Path if a log can be written there, else raise OSError saying why.
+
+    Checked before subscribing, so that a bad path fails at once instead of after data
+    has arrived and been lost.
+    """
+    p = Path(path)
+    if p.exists() and p.is_dir():
+        raise OSError(f"output {p} is a directory; give a file name such as {p}/run.mcap")
+    parent = p.parent if str(p.parent) else Path(".")
+    probe = parent
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise OSError(f"cannot create folder {parent}: {probe} is not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise OSError(f"cannot write to {parent}: permission denied on {probe}")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise OSError(f"cannot overwrite {p}: permission denied")
+    return p
+
+
+def split_path(path: Path, index: int) -> Path:
+    """The name of part ``index`` of a split log: ``run.mcap`` -> ``run_000.mcap``."""
+    return path.with_name(f"{path.stem}_{index:03d}{path.suffix or '.mcap'}")
+
+
+def read_stamp_seq(payload: bytes) -> tuple[float, int]:
+    """``(stamp, seq)`` of a msgpack map payload, ``(0.0, -1)`` when absent or unreadable.
+
+    Malformed payloads are still recorded as they are (the log keeps what was on the bus).
+    """
+    try:
+        data = msgpack.unpackb(payload, raw=False)
+    except Exception:
+        return 0.0, -1
+    if not isinstance(data, dict):
+        return 0.0, -1
+    stamp = data.get("stamp")
+    seq = data.get("seq")
+    stamp = float(stamp) if isinstance(stamp, (int, float)) and not isinstance(stamp, bool) else 0.0
+    seq = seq if isinstance(seq, int) and not isinstance(seq, bool) else -1
+    if stamp != stamp or stamp in (float("inf"), float("-inf")):  # NaN or infinite
+        stamp = 0.0
+    return stamp, seq
+
+
+@dataclass
+class SeqTracker:
+    """Counts sequence gaps per key: messages a publisher numbered but we never received.
+
+    A ``seq`` lower than the last one means the publisher restarted; it is not a gap.
+    """
+
+    last: dict[str, int] = field(default_factory=dict)
+    gaps: dict[str, int] = field(default_factory=dict)
+
+    def see(self, key: str, seq: int) -> int:
+        """Record ``seq`` on ``key``; return the number of messages missing before it."""
+        if seq < 0:
+            return 0
+        prev = self.last.get(key)
+        self.last[key] = seq
+        if prev is None or seq <= prev:
+            return 0
+        missing = seq - prev - 1
+        if missing:
+            self.gaps[key] = self.gaps.get(key, 0) + missing
+        return missing
+
+    @property
+    def total(self) -> int:
+        return sum(self.gaps.values())
+
+
+class LogWriter:
+    """Writes records to ``path`` (or to numbered parts of it when splitting).
+
+    ``split_size`` (bytes) and ``split_duration`` (seconds of log time) start a new part when
+    exceeded (0 = never). :meth:`flush` finishes the open chunk and pushes it to the OS, so a
+    process killed afterwards loses nothing written before the flush.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        *,
+        split_size: int = 0,
+        split_duration: float = 0.0,
+        chunk_size: int = 1024 * 1024,
+        metadata: dict[str, str] | None = None,
+    ):
+        self.path = check_writable(path)
+        self.split_size = int(split_size)
+        self.split_duration = float(split_duration)
+        self.chunk_size = chunk_size
+        self.metadata = dict(metadata or {})
+        self.seq = SeqTracker()
+        self.files: list[Path] = []
+        self.messages = 0
+        self.bytes_in = 0
+        self.part_messages = 0
+        self._part = 0
+        self._writer: Writer | None = None
+        self._stream = None
+        self._channels: dict[str, int] = {}
+        self._schemas: dict[str, int] = {}
+        self._part_start: float | None = None
+        self._dirty = False
+        self._open_part()
+
+    # -- parts ---------------------------------------------------------------------------------
+    @property
+    def splitting(self) -> bool:
+        return bool(self.split_size or self.split_duration)
+
+    @property
+    def current_file(self) -> Path:
+        return self.files[-1]
+
+    def _open_part(self) -> None:
+        path = split_path(self.path, self._part) if self.splitting else self.path
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self._stream = open(path, "wb")
+        self._writer = Writer(
+            self._stream, chunk_size=self.chunk_size, compression=CompressionType.ZSTD
+        )
+        self._writer.start(profile=PROFILE, library=LIBRARY)
+        self._channels.clear()
+        self._schemas.clear()
+        self._part_start = None
+        self.part_messages = 0
+        self.files.append(path)
+        self._stream.flush()
+
+    def _close_part(self, extra: dict[str, str] | None = None) -> None:
+        if self._writer is None:
+            return
+        meta = dict(self.metadata)
+        meta.update(extra or {})
+        meta["part"] = str(self._part)
+        meta["part_messages"] = str(self.part_messages)
+        meta["closed"] = repr(time.time())
+        self._writer.add_metadata(METADATA_NAME, meta)
+        self._writer.finish()
+        self._stream.close()
+        self._writer = None
+        self._stream = None
+
+    def _maybe_split(self, log_time: float) -> None:
+        if not self.splitting or self.part_messages == 0:
+            return
+        too_big = self.split_size and self._stream.tell() >= self.split_size
+        too_long = (
+            self.split_duration
+            and self._part_start is not None
+            and log_time - self._part_start >= self.split_duration
+        )
+        if too_big or too_long:
+            self._close_part()
+            self._part += 1
+            self._open_part()
+
+    # -- records -------------------------------------------------------------------------------
+    def _channel(self, key: str) -> int:
+        schema_id = 0
+        found = schema_for_key(key)
+        if found is not None:
+            name, data = found
+            schema_id = self._schemas.get(name, 0)
+            if not schema_id:
+                schema_id = self._writer.register_schema(name, SCHEMA_ENCODING, data)
+                self._schemas[name] = schema_id
+        cid = self._writer.register_channel(key, MESSAGE_ENCODING, schema_id)
+        self._channels[key] = cid
+        return cid
+
+    def write(
+        self,
+        key: str,
+        payload: bytes,
+        log_time: float,
+        stamp: float | None = None,
+        seq: int | None = None,
+    ) -> None:
+        """Append one message (``log_time`` and ``stamp`` in seconds since the epoch).
+
+        ``stamp``/``seq`` are read from the payload when not given.
+        """
+        if stamp is None or seq is None:
+            s, q = read_stamp_seq(payload)
+            stamp = s if stamp is None else stamp
+            seq = q if seq is None else seq
+        self.seq.see(key, seq)
+        self._maybe_split(log_time)
+        cid = self._channels.get(key) or self._channel(key)
+        if self._part_start is None:
+            self._part_start = log_time
+        self._writer.add_message(
+            cid,
+            log_time=int(log_time * 1e9),
+            data=payload,
+            publish_time=int(stamp * 1e9) if stamp > 0 else 0,
+            sequence=seq & 0xFFFFFFFF if seq >= 0 else 0,
+        )
+        self.messages += 1
+        self.part_messages += 1
+        self.bytes_in += len(payload)
+        self._dirty = True
+
+    def flush(self) -> bool:
+        """Finish the open chunk and hand it to the OS; return whether anything was written."""
+        if self._writer is None or not self._dirty:
+            return False
+        self._writer.flush()
+        self._dirty = False
+        return True
+
+    def close(self, extra: dict[str, str] | None = None) -> list[Path]:
+        """Write indexes, summary and the recorder's counters; return the files written."""
+        extra = dict(extra or {})
+        extra.setdefault("seq_gaps", str(self.seq.total))
+        extra.setdefault("seq_gaps_by_key", json.dumps(self.seq.gaps, sort_keys=True))
+        self._close_part(extra)
+        return list(self.files)
+
+    @property
+    def closed(self) -> bool:
+        return self._writer is None

@@ -1,0 +1,287 @@
+"""Replaying a log: publish each recorded sample on its key at its recorded time.
+
+:class:`Replayer` knows nothing of Zenoh: it calls ``publish(key, payload)`` for every
+message, on the schedule ``due = t_wall0 + (log_time - t_log0) / rate``. Pause, resume and
+seek may be called from any thread; the schedule is re-anchored after each. At ``rate`` 0
+it publishes as fast as it can. The lateness of each publish (actual minus due time) is
+measured so the timing claim ("within 2 ms of schedule at rate 1") is checked, not assumed.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agents.recorder.log_reader import LogError, open_summary, read_messages
+from agents.recorder.recorder import key_matches
+from common.keys import remap_robot
+
+__all__ = ["ReplaySettings", "Replayer", "ReplayReport", "parse_remap", "Lateness"]
+
+# Sleep until this close to the due time, then spin: time.sleep overshoots by 50-100 us
+# when the machine is quiet and by milliseconds when it is not.
+_SPIN = 0.0015
+
+
+def parse_remap(text: str) -> tuple[str, str]:
+    """``"OLD=NEW"`` -> ``(old, new)``; ValueError naming the text when malformed."""
+    old, sep, new = text.partition("=")
+    if not sep or not old or not new:
+        raise ValueError(f"--remap-robot {text!r}: expected OLD=NEW, e.g. r1=r2")
+    from common.keys import check_robot_id
+
+    return check_robot_id(old), check_robot_id(new)
+
+
+@dataclass
+class ReplaySettings:
+    """How to replay (the command's flags)."""
+
+    rate: float = 1.0
+    loop: bool = False
+    start_offset: float = 0.0  # s after the first message
+    duration: float = 0.0  # s of log time (0 = to the end)
+    include: list[str] = field(default_factory=list)  # key expressions (empty = all)
+    exclude: list[str] = field(default_factory=list)
+    remap: tuple[str, str] | None = None
+    paused: bool = False
+
+
+@dataclass
+class Lateness:
+    """Publish lateness statistics (seconds) over ``count`` scheduled messages."""
+
+    count: int = 0
+    p50: float = 0.0
+    p99: float = 0.0
+    max: float = 0.0
+
+    @classmethod
+    def of(cls, values: Iterable[float]) -> Lateness:
+        a = np.asarray(list(values), dtype=float)
+        if a.size == 0:
+            return cls()
+        return cls(
+            int(a.size),
+            float(np.percentile(a, 50)),
+            float(np.percentile(a, 99)),
+            float(a.max()),
+        )
+
+    def as_dict(self) -> dict:
+        return {"count": self.count, "p50": self.p50, "p99": self.p99, "max": self.max}
+
+
+@dataclass
+class ReplayReport:
+    published: int = 0
+    loops: int = 0
+    errors: int = 0
+    elapsed: float = 0.0
+    lateness: Lateness = field(default_factory=Lateness)
+
+
+class Replayer:
+    """Replays the log at ``path`` through ``publish`` (see the module docstring)."""
+
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        publish: Callable[[str, bytes], None],
+        settings: ReplaySettings | None = None,
+    ):
+        self.path = path
+        self.publish = publish
+        self.s = settings or ReplaySettings()
+        if self.s.rate < 0:
+            raise ValueError(f"--rate {self.s.rate}: must be >= 0 (0 = as fast as possible)")
+        summary = open_summary(path)  # raises LogError for bad files
+        stats = summary.statistics
+        if stats is None or stats.message_count == 0:
+            raise LogError(f"{path}: the log holds no messages")
+        self.t_first_ns = stats.message_start_time
+        self.t_first = stats.message_start_time / 1e9
+        self.t_last = stats.message_end_time / 1e9
+        keys = sorted({c.topic for c in summary.channels.values()})
+        self.keys = [
+            k
+            for k in keys
+            if (not self.s.include or any(key_matches(p, k) for p in self.s.include))
+            and not any(key_matches(p, k) for p in self.s.exclude)
+        ]
+        if not self.keys:
+            raise ValueError(
+                f"{path}: no recorded key passes the topic filters; recorded: {', '.join(keys)}"
+            )
+        self.t_begin = self.t_first + max(0.0, self.s.start_offset)
+        if self.t_begin > self.t_last:
+            raise ValueError(
+                f"--start-offset {self.s.start_offset} s is past the end of the log "
+                f"({self.t_last - self.t_first:.3f} s long)"
+            )
+        self.t_end = (
+            self.t_last if not self.s.duration else min(self.t_last, self.t_begin + self.s.duration)
+        )
+        self._cond = threading.Condition()
+        self._paused = bool(self.s.paused)
+        self._seek_to: float | None = None
+        self._position = self.t_begin  # log time of the next message
+        self._stop = threading.Event()
+        self._late: list[float] = []
+        self.report = ReplayReport()
+
+    # -- control (any thread) ------------------------------------------------------------------
+    def pause(self) -> None:
+        with self._cond:
+            self._paused = True
+            self._cond.notify_all()
+
+    def resume(self) -> None:
+        with self._cond:
+            self._paused = False
+            self._cond.notify_all()
+
+    def seek(self, offset: float) -> None:
+        """Continue from ``offset`` seconds after the first message of the log."""
+        t = self.t_first + float(offset)
+        if not self.t_first <= t <= self.t_last:
+            raise ValueError(
+                f"seek to {offset} s is outside the log (0..{self.t_last - self.t_first:.3f} s)"
+            )
+        with self._cond:
+            self._seek_to = t
+            self._cond.notify_all()
+
+    def stop(self) -> None:
+        self._stop.set()
+        with self._cond:
+            self._cond.notify_all()
+
+    @property
+    def paused(self) -> bool:
+        return self._paused
+
+    def status(self) -> dict:
+        """State and counters, as answered on ``replay/status``."""
+        return {
+            "file": str(self.path),
+            "paused": self._paused,
+            "position": self._position - self.t_first,
+            "length": self.t_last - self.t_first,
+            "published": self.report.published,
+            "loops": self.report.loops,
+            "rate": self.s.rate,
+            "lateness": Lateness.of(self._late[-10000:]).as_dict(),
+        }
+
+    # -- running ------------------------------------------------------------------------------
+    def _wait_unpaused(self) -> bool:
+        """Block while paused; return False when stopping."""
+        with self._cond:
+            while self._paused and not self._stop.is_set() and self._seek_to is None:
+                self._cond.wait(0.5)
+        return not self._stop.is_set()
+
+    def run(self) -> ReplayReport:
+        """Replay until the end (or forever with ``loop``) or :meth:`stop`; return counters."""
+        t0 = time.monotonic()
+        start = self.t_begin
+        while not self._stop.is_set():
+            restart = self._pass(start)
+            if restart is not None:
+                start = restart
+                continue
+            self.report.loops += 1
+            if not self.s.loop:
+                break
+            start = self.t_begin
+        self.report.elapsed = time.monotonic() - t0
+        self.report.lateness = Lateness.of(self._late)
+        return self.report
+
+    def _pass(self, start: float) -> float | None:
+        """One pass from log time ``start``; return a seek target if interrupted by one."""
+        rate = self.s.rate
+        remap = self.s.remap
+        publish = self.publish
+        anchor_wall = None
+        anchor_log = start
+        if not self._wait_unpaused():
+            return None
+        late = self._late
+        # Exact nanoseconds where it matters: the first message and the end of the log.
+        start_ns = self.t_first_ns if start <= self.t_first else int(start * 1e9)
+        end_ns = int(self.t_end * 1e9) + 1 if self.s.duration else None
+        for m in read_messages(self.path, topics=self.keys, start_ns=start_ns, end_ns=end_ns):
+            if self._stop.is_set():
+                return None
+            if self._seek_to is not None or self._paused:
+                with self._cond:
+                    target, self._seek_to = self._seek_to, None
+                if target is not None:
+                    self._position = target
+                    return target
+                if not self._wait_unpaused():
+                    return None
+                with self._cond:
+                    target, self._seek_to = self._seek_to, None
+                if target is not None:
+                    self._position = target
+                    return target
+                # Resume: the next message goes out now; the schedule continues from it.
+                anchor_wall = None
+            if rate > 0:
+                if anchor_wall is None:
+                    anchor_wall = time.monotonic()
+                    anchor_log = m.log_time
+                due = anchor_wall + (m.log_time - anchor_log) / rate
+                now = time.monotonic()
+                if due - now > _SPIN:
+                    # Wake early for control requests, then spin the last stretch.
+                    with self._cond:
+                        self._cond.wait(due - now - _SPIN)
+                    if self._seek_to is not None or self._paused or self._stop.is_set():
+                        # Handled at the top of the loop; this message is replayed after.
+                        pending = self._interrupt(m)
+                        if pending is not True:
+                            return pending
+                        anchor_wall = time.monotonic()
+                        anchor_log = m.log_time
+                        due = anchor_wall
+                while time.monotonic() < due:
+                    pass
+            key = m.key if remap is None else remap_robot(m.key, *remap)
+            try:
+                publish(key, m.payload)
+            except Exception:
+                self.report.errors += 1
+            if rate > 0:
+                late.append(time.monotonic() - due)
+            self.report.published += 1
+            self._position = m.log_time
+        return None
+
+    def _interrupt(self, m) -> float | None | bool:
+        """Handle pause/seek/stop that came while waiting for message ``m``.
+
+        Returns a seek target, None to stop, or True to go on with ``m`` now."""
+        if self._stop.is_set():
+            return None
+        with self._cond:
+            target, self._seek_to = self._seek_to, None
+        if target is not None:
+            self._position = target
+            return target
+        if not self._wait_unpaused():
+            return None
+        with self._cond:
+            target, self._seek_to = self._seek_to, None
+        if target is not None:
+            self._position = target
+            return target
+        return True
