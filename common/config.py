@@ -64,6 +64,18 @@ class CameraSection:
     gate: float = 0.03  # m, nearest-neighbour identity gate between frames
     hd_record: str = ""  # path of an HD video recorded by a second source process
     publish_world: bool = False  # detect obstacles and goal in the first frame
+    # Added by the camera agent (issue 3); all optional with defaults.
+    hd_source: str = ""  # device index or path of the HD recording camera ("" = none)
+    window: bool = True  # segment only a window around the last pose when tracking
+    max_residual: float = 0.004  # m, a marker further than this from the fit is dropped
+    partial_area: float = 0.6  # a blob under this fraction of its marker's area is occluded
+    obstacle_hsv_low: list[int] = field(default_factory=lambda: [145, 80, 80])
+    obstacle_hsv_high: list[int] = field(default_factory=lambda: [178, 255, 255])
+    goal_hsv_low: list[int] = field(default_factory=lambda: [45, 80, 60])
+    goal_hsv_high: list[int] = field(default_factory=lambda: [85, 255, 255])
+    world_resolution: float = 0.005  # m per cell of the detected occupancy grid
+    world_file: str = ""  # publish this world file instead of detecting one
+    reopen_interval: float = 1.0  # s between attempts to reopen a lost camera
 
 
 @dataclass
