@@ -1,0 +1,55 @@
+"""``terresoro sim``: the simulated robot body and overhead camera."""
+
+from __future__ import annotations
+
+import argparse
+
+from common.cliflags import config_from_args, guarded
+
+__all__ = ["register"]
+
+
+def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -> None:
+    """Add ``terresoro sim``."""
+    p = sub.add_parser(
+        "sim",
+        parents=[parent],
+        help="run the simulated robot body and overhead camera",
+        description="Simulate TerreSoRo's body and the overhead camera. The body follows the "
+        "limb states the firmware emulator publishes on sim/limbs (run `terresoro actuator "
+        "emulate ... --publish-limbs`); ground truth goes to sim/truth, rendered frames to "
+        "camera/frame, collisions to events. Settings: the [sim] section of the config.",
+    )
+    p.add_argument("--world", help="shipped world name or world file (default [sim] world)")
+    p.add_argument("--speed", type=float, help="sim seconds per wall second (default 1)")
+    p.add_argument("--seed", type=int, help="random seed of the body and the renderer")
+    p.add_argument("--model", help="motion model name or file (default: default)")
+    p.add_argument("--noise-scale", type=float, help="multiplies every primitive's spread")
+    p.add_argument("--no-frames", action="store_true", help="publish truth only, no frames")
+    p.add_argument("--max-wall-fps", type=float, help="frames per wall second at most")
+    p.add_argument("--publish-world", action="store_true", help="publish the world once on start")
+    p.set_defaults(func=guarded(cmd_sim))
+
+
+def cmd_sim(args: argparse.Namespace) -> int:
+    from agents.sim.agent import run_sim
+
+    cfg = config_from_args(args)
+    sc = cfg.sim
+    if args.world:
+        sc.world = args.world
+    if args.speed is not None:
+        if not args.speed > 0:
+            raise ValueError(f"--speed must be > 0, got {args.speed}")
+        sc.speed = args.speed
+    if args.seed is not None:
+        sc.seed = args.seed
+    if args.model:
+        sc.model = args.model
+    if args.noise_scale is not None:
+        sc.noise_scale = args.noise_scale
+    if args.max_wall_fps is not None:
+        sc.max_wall_fps = args.max_wall_fps
+    if args.no_frames:
+        sc.frames = False
+    return run_sim(cfg, publish_world=args.publish_world)
