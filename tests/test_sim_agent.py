@@ -6,11 +6,11 @@ import subprocess
 
 import numpy as np
 import pytest
+from conftest import ROOT, terresoro_cmd, wait_until
 
 from agents.sim.simulation import FramePacer
 from common.bus import Bus
 from common.messages import Event, Frame, LimbState, SimTruth
-from conftest import ROOT, terresoro_cmd, wait_until
 
 
 def test_frame_pacer_bounds_wall_rate():

@@ -136,7 +136,7 @@ def run_sim(
     )
     print(
         f"terresoro sim: world {world.name}, speed {sc.speed:g}x, seed {sc.seed}, "
-        f"frames {'%.1f fps wall' % pacer.target_wall_fps if camera else 'off'}",
+        f"frames {f'{pacer.target_wall_fps:.1f} fps wall' if camera else 'off'}",
         flush=True,
     )
     truth_interval = max(1.0 / (sc.truth_rate * sc.speed), 0.02)
