@@ -85,13 +85,17 @@ class PlannerSection:
     world: str = "world1"  # shipped world name or path to a world file
     gaits: str = "published"  # shipped library name or path to a library file
     resolution: float = 0.005  # m per cost-map cell
-    decay_length: float = 0.05  # m, radial decay of obstacle cost
-    occupied_threshold: float = 0.5  # cost above which a cell is occupied
+    decay_length: float = 0.05  # m, radial decay of obstacle cost C = exp(-d / decay_length)
+    # cost above which a cell is occupied; e^-1 makes the clearance = decay_length (50 mm,
+    # the authors' obstacle dilation)
+    occupied_threshold: float = 0.36787944117144233
     delta_goal: float = 0.05  # m, acceptance radius when the goal message has none
     allow_no_rotation: bool = True  # n_R = 0 is a candidate (rotation-free expansions)
     max_translation_cycles: int = 12  # N_T
-    collision_samples: int = 8  # sub-samples per segment for collision tests
-    max_expansions: int = 20000
+    collision_samples: int = 4  # collision sub-samples per gait cycle along both segments
+    max_expansions: int = 20000  # per search (greedy, then best-first fallback)
+    closed_cell: float = 0.01  # m, best-first closed-set cell
+    theta_bins: int = 32  # best-first closed-set heading bins
 
 
 @dataclass

@@ -24,7 +24,7 @@ SCENARIOS = {
     "world1": ("zig around one obstacle", (0.20, 0.30, 0.0), (0.75, 0.30), 0.05),
     "world2": ("zig-zag between two obstacles", (0.20, 0.20, 0.0), (1.50, 0.80), 0.05),
     "world3": ("through the gap between two obstacles", (0.20, 0.60, 0.0), (0.95, 0.60), 0.05),
-    "world4": ("around two offset obstacles", (0.20, 0.80, 0.0), (1.60, 0.40), 0.05),
+    "world4": ("through the gap between two offset obstacles", (0.20, 0.80, 0.0), (1.60, 0.40), 0.05),
 }
 
 

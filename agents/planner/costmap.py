@@ -1,0 +1,130 @@
+"""Cost map C(x, y): high at obstacles, decaying radially, occupied above a threshold.
+
+Paper, Sec. "Trajectory Planning": the obstacle scenario is transcribed to a grid world cost
+map ``C(x, y)``; obstacle locations have high cost that falls off radially with distance, a
+tunable parameter governs how quickly it decays (and so effectively dilates the obstacles),
+and cells are *occupied* where the cost exceeds a threshold. The occupied set is the
+configuration space of a point robot.
+
+Here ``C = exp(-d / L)`` with ``d`` the Euclidean distance (m) from a cell centre to the
+nearest obstacle cell (the floor's edge counts as an obstacle) and ``L`` the decay length, so
+``C = 1`` on obstacles and a cell is occupied where ``C > threshold``, i.e. closer than
+``L * ln(1 / threshold)`` to an obstacle. With the defaults (L = 50 mm, threshold = e^-1)
+that clearance is 50 mm, the authors' obstacle dilation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from common.world import WorldMap
+
+__all__ = ["CostMap", "build_costmap"]
+
+
+@dataclass
+class CostMap:
+    """A cost map on a grid of ``resolution`` m cells, row 0 at y = ``origin_y`` (bottom).
+
+    ``cost`` is C(x, y) in [0, 1]; ``obstacle`` marks the world's obstacle cells themselves
+    (off the floor included when looked up); ``occupied`` the configuration-space obstacles
+    (``cost > threshold``).
+    """
+
+    cost: np.ndarray  # (H, W) float
+    obstacle: np.ndarray  # (H, W) bool: inside an obstacle (no dilation)
+    occupied: np.ndarray  # (H, W) bool: cost > threshold
+    resolution: float
+    threshold: float
+    decay_length: float
+    origin_x: float = 0.0
+    origin_y: float = 0.0
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.cost.shape
+
+    @property
+    def clearance(self) -> float:
+        """Distance (m) from an obstacle below which a cell is occupied."""
+        return self.decay_length * math.log(1.0 / self.threshold)
+
+    def cell_of(self, x, y) -> tuple[np.ndarray, np.ndarray]:
+        """(row, col) integer indices of points (may be outside the grid)."""
+        col = np.floor((np.asarray(x, dtype=float) - self.origin_x) / self.resolution)
+        row = np.floor((np.asarray(y, dtype=float) - self.origin_y) / self.resolution)
+        return row.astype(np.int64), col.astype(np.int64)
+
+    def inside(self, row, col) -> np.ndarray:
+        h, w = self.cost.shape
+        return (row >= 0) & (row < h) & (col >= 0) & (col < w)
+
+    def cost_at(self, x, y) -> np.ndarray:
+        """C at points; 1 (an obstacle) off the grid."""
+        row, col = self.cell_of(x, y)
+        ok = self.inside(row, col)
+        out = np.ones(np.shape(row))
+        out[ok] = self.cost[row[ok], col[ok]]
+        return out
+
+    def occupied_at(self, x, y, threshold: float | None = None) -> np.ndarray:
+        """Whether points fall in occupied cells (``cost > threshold``); off the grid is."""
+        thr = self.threshold if threshold is None else threshold
+        return self.cost_at(x, y) > thr
+
+    def obstacle_at(self, x, y) -> np.ndarray:
+        """Whether points fall in an obstacle cell itself (no dilation) or off the grid."""
+        row, col = self.cell_of(x, y)
+        ok = self.inside(row, col)
+        out = np.ones(np.shape(row), dtype=bool)
+        out[ok] = self.obstacle[row[ok], col[ok]]
+        return out
+
+    def centre_of(self, row, col) -> tuple[np.ndarray, np.ndarray]:
+        """World coordinates of cell centres."""
+        x = self.origin_x + (np.asarray(col) + 0.5) * self.resolution
+        y = self.origin_y + (np.asarray(row) + 0.5) * self.resolution
+        return x, y
+
+
+def build_costmap(
+    world: WorldMap,
+    resolution: float = 0.005,
+    decay_length: float = 0.05,
+    threshold: float = math.exp(-1.0),
+) -> CostMap:
+    """Rasterize ``world`` at ``resolution`` m per cell and compute C(x, y) = exp(-d / L).
+
+    Raises ValueError naming the parameter when one is out of range.
+    """
+    if not (resolution > 0 and math.isfinite(resolution)):
+        raise ValueError(f"cost map resolution must be > 0 m, got {resolution}")
+    if not (decay_length > 0 and math.isfinite(decay_length)):
+        raise ValueError(f"cost map decay_length must be > 0 m, got {decay_length}")
+    if not 0.0 < threshold < 1.0:
+        raise ValueError(f"cost map occupied_threshold must be in (0, 1), got {threshold}")
+    grid = world.rasterize(resolution)
+    obstacle = grid.occupied
+    # The floor's edge is an obstacle: pad by one obstacle cell on every side so the distance
+    # transform sees it, then crop.
+    padded = np.pad(~obstacle, 1, mode="constant", constant_values=False)
+    d = ndimage.distance_transform_edt(padded)[1:-1, 1:-1] * resolution
+    # Distances are measured between cell centres; a free cell touching an obstacle cell is at
+    # one cell, i.e. its centre lies half a cell from the obstacle's edge.
+    d = np.maximum(d - 0.5 * resolution, 0.0)
+    d[obstacle] = 0.0
+    cost = np.exp(-d / decay_length)
+    return CostMap(
+        cost=cost,
+        obstacle=obstacle,
+        occupied=cost > threshold,
+        resolution=resolution,
+        threshold=threshold,
+        decay_length=decay_length,
+        origin_x=grid.origin_x,
+        origin_y=grid.origin_y,
+    )

@@ -1,0 +1,382 @@
+"""The gait lattice search: the paper's greedy rotate-then-translate search, then a complete
+best-first fallback over the same lattice.
+
+Paper, Sec. "Trajectory Synthesis". From an expansion pose ``g_expand`` the rotation gait R
+runs ``n_R = 1 .. N_R`` periods, ``N_R`` the largest integer with
+``|xi^R_omega| * Q_R * N_R < pi/2``; here ``n_R = 0`` (no rotation) is a candidate as well
+unless ``allow_no_rotation`` is off. From each ``g^R_{n_R}`` every translation gait ``T_i``
+runs ``n_T = 1 .. N_T`` periods. The candidate end poses are
+
+    g(n_R, i, n_T) = g_expand * g^R_{n_R} * g^{T_i}_{n_T},  g^X_n = exp(xi^X * n * Q_X),
+
+with the exact SE(2) exponential. The end points and sub-sampled points along both segments
+(``samples`` per gait cycle) are tested against the occupied cells; among the collision-free
+ends the one with the least cost-to-go ``C_go`` is the next expansion pose, until the
+selected pose lies within ``delta_goal`` of ``x_goal``.
+
+The greedy search stops making progress when no candidate lowers C_go (a dead end, or the
+start of a cycle). Then a best-first search over the same lattice, ordered by C_go with a
+closed set on the pose discretised to ``closed_cell`` metres and ``theta_bins`` headings,
+finds a plan whenever the discretised lattice admits one.
+
+Every candidate's sample points relative to ``g_expand`` are the same at every expansion,
+so they are computed once per gait library (:class:`Primitives`) and only transformed.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.planner.costmap import CostMap
+from agents.planner.plan import GaitPlan, merge_steps, predict
+from common import se2
+from common.gaits import GaitLibrary
+
+__all__ = ["LatticeOptions", "Primitives", "rotation_limit", "search"]
+
+
+@dataclass
+class LatticeOptions:
+    """Search parameters (the ``[planner]`` configuration section supplies most)."""
+
+    allow_no_rotation: bool = True  # n_R = 0 is a candidate (on by default; the paper starts at 1)
+    max_translation_cycles: int = 12  # N_T
+    samples: int = 4  # collision sub-samples per gait cycle, along both segments
+    max_expansions: int = 20000  # expansion budget of each search (greedy, best-first)
+    closed_cell: float = 0.01  # m, closed-set discretisation of position (best-first)
+    theta_bins: int = 32  # closed-set discretisation of heading (best-first)
+    record: bool = False  # keep every expansion's candidates for drawing
+
+    def validate(self) -> None:
+        if self.max_translation_cycles < 1:
+            raise ValueError(
+                f"planner max_translation_cycles (N_T) must be >= 1, got "
+                f"{self.max_translation_cycles}"
+            )
+        if self.samples < 1:
+            raise ValueError(f"planner collision_samples must be >= 1, got {self.samples}")
+        if self.max_expansions < 1:
+            raise ValueError(f"planner max_expansions must be >= 1, got {self.max_expansions}")
+        if not self.closed_cell > 0 or self.theta_bins < 1:
+            raise ValueError("planner closed_cell must be > 0 and theta_bins >= 1")
+
+
+def rotation_limit(library: GaitLibrary) -> int:
+    """N_R: the largest n with |xi^R_omega| * Q_R * n < pi/2 (at least 1)."""
+    r = library.rotation
+    per_cycle = abs(float(r.twist[2])) * r.period
+    if per_cycle <= 1e-9:
+        raise ValueError(f"rotation gait {r.name!r} does not rotate (dtheta = {r.mean[2]})")
+    n = math.ceil((math.pi / 2) / per_cycle) - 1
+    return max(1, n)
+
+
+class Primitives:
+    """Sample points and end poses of every candidate, relative to ``g_expand``.
+
+    ``n_r``: the rotation counts (0..N_R or 1..N_R). For rotation index a, gait index i and
+    sub-sample k (k = 1 .. N_T * samples, every ``samples``-th an end of a cycle):
+    ``trans[a, i, k-1]`` is the pose ``g^R_{n_R} * exp(xi^Ti * (k / samples) * Q_Ti)``;
+    ``rot[a]`` the sub-sampled points of the rotation segment (padded with its end).
+    """
+
+    def __init__(self, library: GaitLibrary, options: LatticeOptions):
+        options.validate()
+        self.library = library
+        self.options = options
+        self.rotation = library.rotation
+        self.translations = library.translations
+        self.n_max = rotation_limit(library)
+        start = 0 if options.allow_no_rotation else 1
+        self.n_r = np.arange(start, self.n_max + 1)
+        k = options.samples
+        nt = options.max_translation_cycles
+        r = self.rotation
+        # Rotation segment: points at s = 1/k .. n_R cycles; padded with the end pose.
+        s_rot = np.arange(1, self.n_max * k + 1) / k  # cycles
+        rot_all = se2.exp(np.outer(s_rot * r.period, r.twist))  # (n_max*k, 3)
+        self.rot_end = np.array(
+            [se2.exp(r.twist * (n * r.period)) if n else np.zeros(3) for n in self.n_r]
+        )
+        rot = np.zeros((len(self.n_r), max(1, self.n_max * k), 2))
+        for a, n in enumerate(self.n_r):
+            m = n * k
+            if m:
+                rot[a, :m] = rot_all[:m, :2]
+                rot[a, m:] = rot_all[m - 1, :2]
+        self.rot = rot
+        # Translation segments from each rotation end.
+        s_tr = np.arange(1, nt * k + 1) / k
+        trans = np.zeros((len(self.n_r), len(self.translations), nt * k, 3))
+        for i, t in enumerate(self.translations):
+            rel = se2.exp(np.outer(s_tr * t.period, t.twist))  # (nt*k, 3)
+            for a in range(len(self.n_r)):
+                trans[a, i] = se2.compose(self.rot_end[a], rel)
+        self.trans = trans
+        self.end_index = np.arange(1, nt + 1) * k - 1  # sub-sample index of each cycle end
+        self.n_t = np.arange(1, nt + 1)
+
+    def actions(self, a: int, i: int, j: int) -> list[tuple[str, int]]:
+        """The gait steps of candidate (rotation index a, translation i, n_T index j)."""
+        steps = []
+        if self.n_r[a]:
+            steps.append((self.rotation.name, int(self.n_r[a])))
+        steps.append((self.translations[i].name, int(self.n_t[j])))
+        return steps
+
+
+@dataclass
+class _Expansion:
+    """The candidates of one expansion: end poses (A, d, N_T, 3), which are valid, C_go."""
+
+    pose: np.ndarray
+    ends: np.ndarray
+    valid: np.ndarray
+    cgo: np.ndarray
+    paths: np.ndarray | None = None  # (A, d, N_T*k, 2) world points (record only)
+    rot_paths: np.ndarray | None = None
+
+
+def _expand(
+    g: np.ndarray,
+    prim: Primitives,
+    costmap: CostMap,
+    cgo: np.ndarray,
+    threshold: float,
+    record: bool,
+) -> _Expansion:
+    c, s = math.cos(g[2]), math.sin(g[2])
+    cost = costmap.cost
+    h, w = cost.shape
+    res = costmap.resolution
+    ox, oy = costmap.origin_x, costmap.origin_y
+
+    def blocked(px, py):
+        col = np.floor((px - ox) / res).astype(np.int64)
+        row = np.floor((py - oy) / res).astype(np.int64)
+        inside = (row >= 0) & (row < h) & (col >= 0) & (col < w)
+        out = np.ones(px.shape, dtype=bool)
+        out[inside] = cost[row[inside], col[inside]] > threshold
+        return out, row, col, inside
+
+    rx = g[0] + c * prim.rot[..., 0] - s * prim.rot[..., 1]
+    ry = g[1] + s * prim.rot[..., 0] + c * prim.rot[..., 1]
+    rot_hit, _, _, _ = blocked(rx, ry)
+    rot_hit = rot_hit.any(axis=1)
+    if prim.n_r[0] == 0:
+        rot_hit[0] = False  # n_R = 0 has no rotation segment
+    tr = prim.trans
+    tx = g[0] + c * tr[..., 0] - s * tr[..., 1]
+    ty = g[1] + s * tr[..., 0] + c * tr[..., 1]
+    hit, row, col, inside = blocked(tx, ty)
+    hit = np.logical_or.accumulate(hit, axis=-1)[..., prim.end_index]  # (A, d, N_T)
+    hit |= rot_hit[:, None, None]
+    ei = prim.end_index
+    erow, ecol, ein = row[..., ei], col[..., ei], inside[..., ei]
+    values = np.full(erow.shape, np.inf)
+    values[ein] = cgo[erow[ein], ecol[ein]]
+    valid = ~hit & np.isfinite(values)
+    ends = np.stack(
+        [tx[..., ei], ty[..., ei], se2.wrap(g[2] + tr[..., ei, 2])],
+        axis=-1,
+    )
+    exp = _Expansion(pose=g, ends=ends, valid=valid, cgo=np.where(valid, values, np.inf))
+    if record:
+        exp.paths = np.stack([tx, ty], axis=-1)
+        exp.rot_paths = np.stack([rx, ry], axis=-1)
+    return exp
+
+
+def _within(g, goal, radius) -> bool:
+    return math.hypot(g[0] - goal[0], g[1] - goal[1]) <= radius
+
+
+def _no_plan(base: dict, code: str, sentence: str, expansions: int = 0, **kw) -> GaitPlan:
+    return GaitPlan(
+        status="no_plan",
+        no_plan_reason=f"{code}: {sentence}",
+        expansions=expansions,
+        predicted=np.asarray([base["start"]], dtype=float),
+        **base,
+        **kw,
+    )
+
+
+def search(
+    start,
+    goal,
+    radius: float,
+    costmap: CostMap,
+    cgo: np.ndarray,
+    prim: Primitives,
+    reason: str = "initial",
+) -> GaitPlan:
+    """Plan from pose ``start`` to position ``goal`` (within ``radius``) on ``costmap`` with
+    cost-to-go ``cgo``. Returns a :class:`GaitPlan` (``status`` ``ok`` or ``no_plan``)."""
+    t0 = time.perf_counter()
+    opts = prim.options
+    start = np.array([float(start[0]), float(start[1]), se2.wrap(float(start[2]))])
+    goal = (float(goal[0]), float(goal[1]))
+    base = {
+        "start": tuple(float(v) for v in start),
+        "goal": goal,
+        "goal_radius": float(radius),
+        "reason": reason,
+    }
+
+    def finish(plan: GaitPlan) -> GaitPlan:
+        plan.planning_time = time.perf_counter() - t0
+        return plan
+
+    if bool(costmap.obstacle_at(start[0], start[1])):
+        return finish(
+            _no_plan(
+                base,
+                "start_in_collision",
+                f"the start ({start[0]:.3f}, {start[1]:.3f}) is inside an obstacle or off the floor",
+            )
+        )
+    if bool(costmap.occupied_at(goal[0], goal[1])):
+        return finish(
+            _no_plan(
+                base,
+                "goal_in_obstacle",
+                f"the goal ({goal[0]:.3f}, {goal[1]:.3f}) is within {costmap.clearance * 1000:.0f}"
+                " mm of an obstacle (occupied cost-map cell) or off the floor",
+            )
+        )
+    # A start in the occupied margin (drifted close to an obstacle, not into it) may still
+    # leave it: for this search a sample is blocked only where the cost exceeds both the
+    # threshold and the start's own cost, so the robot can move away but not closer.
+    start_cost = float(costmap.cost_at(start[0], start[1]))
+    threshold = costmap.threshold
+    if start_cost > threshold:
+        threshold = start_cost + 1e-9
+    else:
+        r, c = costmap.cell_of(start[0], start[1])
+        if not math.isfinite(cgo[int(r), int(c)]):
+            return finish(
+                _no_plan(
+                    base,
+                    "goal_unreachable",
+                    "no path of free cells joins the start to the goal (cost-to-go is "
+                    "infinite at the start)",
+                )
+            )
+    if _within(start, goal, radius):
+        return finish(GaitPlan(status="ok", predicted=np.asarray([start]), **base))
+
+    explored: list[_Expansion] = []
+    record = opts.record
+    # 1) The paper's greedy search.
+    steps: list[tuple[str, int]] = []
+    g = start
+    r, c = costmap.cell_of(g[0], g[1])
+    current = float(cgo[int(r), int(c)]) if costmap.inside(r, c) else math.inf
+    expansions = 0
+    reached = False
+    while expansions < opts.max_expansions:
+        e = _expand(g, prim, costmap, cgo, threshold, record)
+        expansions += 1
+        if record:
+            explored.append(e)
+        flat = int(np.argmin(e.cgo))
+        best = float(e.cgo.flat[flat])
+        if not math.isfinite(best) or best >= current - 1e-12:
+            break  # dead end, or no progress (a cycle would follow)
+        a, i, j = np.unravel_index(flat, e.cgo.shape)
+        steps += prim.actions(a, i, j)
+        g = e.ends[a, i, j]
+        current = best
+        if _within(g, goal, radius):
+            reached = True
+            break
+    search_kind = "greedy"
+    if not reached:
+        # 2) Complete best-first search over the same lattice from the start.
+        search_kind = "best_first"
+        found = _best_first(start, goal, radius, costmap, cgo, prim, threshold, record, explored)
+        expansions += found[1]
+        if found[0] is None:
+            limit = found[1] >= opts.max_expansions
+            return finish(
+                _no_plan(
+                    base,
+                    "lattice_exhausted",
+                    (
+                        f"the expansion limit ({opts.max_expansions}) was reached"
+                        if limit
+                        else "every collision-free pose the gait lattice reaches was expanded"
+                    )
+                    + " without coming within the goal radius",
+                    expansions=expansions,
+                    explored=explored,
+                    search=search_kind,
+                )
+            )
+        steps = found[0]
+    steps = merge_steps(steps)
+    lib = prim.library
+    plan = GaitPlan(
+        status="ok",
+        steps=steps,
+        predicted=predict(start, steps, lib),
+        cost=float(sum(n * lib[gname].period for gname, n in steps)),
+        expansions=expansions,
+        search=search_kind,
+        explored=explored,
+        **base,
+    )
+    return finish(plan)
+
+
+def _best_first(start, goal, radius, costmap, cgo, prim, threshold, record, explored):
+    """Best-first over the lattice by C_go with a closed set; returns (steps | None, count)."""
+    opts = prim.options
+    budget = opts.max_expansions
+    cell = opts.closed_cell
+    bins = opts.theta_bins
+
+    def key(g):
+        b = int(math.floor((g[2] + math.pi) / (2 * math.pi) * bins)) % bins
+        return (int(math.floor(g[0] / cell)), int(math.floor(g[1] / cell)), b)
+
+    # Nodes: pose and (parent index, steps of the edge from the parent).
+    poses = [start]
+    parents: list[tuple[int, list[tuple[str, int]]]] = [(-1, [])]
+    r, c = costmap.cell_of(start[0], start[1])
+    h0 = float(cgo[int(r), int(c)]) if costmap.inside(r, c) else math.inf
+    heap = [(h0 if math.isfinite(h0) else 1e18, 0)]
+    closed: set[tuple[int, int, int]] = set()
+    count = 0
+    while heap and count < budget:
+        _, n = heapq.heappop(heap)
+        g = poses[n]
+        if _within(g, goal, radius):
+            steps: list[tuple[str, int]] = []
+            while n > 0:
+                p, edge = parents[n]
+                steps = edge + steps
+                n = p
+            return steps, count
+        k = key(g)
+        if k in closed:
+            continue
+        closed.add(k)
+        e = _expand(g, prim, costmap, cgo, threshold, record)
+        count += 1
+        if record:
+            explored.append(e)
+        for a, i, j in zip(*np.nonzero(e.valid), strict=True):
+            end = e.ends[a, i, j]
+            if key(end) in closed:
+                continue
+            poses.append(end)
+            parents.append((n, prim.actions(a, i, j)))
+            heapq.heappush(heap, (float(e.cgo[a, i, j]), len(poses) - 1))
+    return None, count

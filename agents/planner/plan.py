@@ -1,0 +1,122 @@
+"""A gait plan: steps (gait, cycles), the predicted pose after every cycle, cost and reason.
+
+Convertible to the bus message :class:`common.messages.Plan` and to plain JSON.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from common import messages, se2
+from common.gaits import GaitLibrary
+
+__all__ = ["GaitPlan", "NO_PLAN_CODES", "merge_steps", "predict"]
+
+# Why there is no plan (the code starts ``no_plan_reason``; a sentence follows).
+NO_PLAN_CODES = ("start_in_collision", "goal_in_obstacle", "goal_unreachable", "lattice_exhausted")
+
+
+def merge_steps(steps: list[tuple[str, int]]) -> list[tuple[str, int]]:
+    """Join consecutive steps of the same gait (exp(n1 xi Q) exp(n2 xi Q) = exp((n1+n2) xi Q))."""
+    out: list[tuple[str, int]] = []
+    for gait, n in steps:
+        if n <= 0:
+            continue
+        if out and out[-1][0] == gait:
+            out[-1] = (gait, out[-1][1] + n)
+        else:
+            out.append((gait, n))
+    return out
+
+
+def predict(start, steps: list[tuple[str, int]], library: GaitLibrary) -> np.ndarray:
+    """Poses (1 + total cycles, 3): ``start`` then after every gait cycle, integrated exactly
+    with each gait's mean per-cycle motion ``exp(xi Q)``."""
+    g = np.asarray(start, dtype=float)
+    out = [g[None, :]]
+    for gait, n in steps:
+        gt = library[gait]
+        # exp(xi * k * Q) for k = 1..n at once: the same as composing k single cycles.
+        rel = se2.exp(np.outer(np.arange(1, n + 1) * gt.period, gt.twist))
+        poses = se2.compose(g, rel)
+        out.append(poses)
+        g = poses[-1]
+    return np.concatenate(out, axis=0)
+
+
+@dataclass
+class GaitPlan:
+    """What the planner returns.
+
+    ``status`` is ``ok`` or ``no_plan``; with ``no_plan``, ``no_plan_reason`` starts with one
+    of :data:`NO_PLAN_CODES` followed by a sentence. ``cost`` is the plan's duration (s, the
+    sum of cycles times periods). ``reason`` says why the plan was made (``initial``,
+    ``error_threshold``, ``interval``, ``goal_changed``, ``world_changed``, ``recovery``).
+    ``search`` is ``greedy`` (the paper's search) or ``best_first`` (the fallback).
+    """
+
+    status: str
+    start: tuple[float, float, float]
+    goal: tuple[float, float]
+    goal_radius: float
+    steps: list[tuple[str, int]] = field(default_factory=list)
+    predicted: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    cost: float = 0.0
+    reason: str = "initial"
+    no_plan_reason: str = ""
+    expansions: int = 0
+    search: str = "greedy"
+    planning_time: float = 0.0
+    explored: list[Any] = field(default_factory=list)  # for drawing (record=True)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @property
+    def cycles(self) -> int:
+        return sum(n for _, n in self.steps)
+
+    @property
+    def end(self) -> np.ndarray:
+        return self.predicted[-1] if len(self.predicted) else np.asarray(self.start, dtype=float)
+
+    def to_message(self, plan_id: int, stamp: float = 0.0) -> messages.Plan:
+        """The bus message (``predicted`` holds the start and the pose after every cycle)."""
+        return messages.Plan(
+            plan_id=int(plan_id),
+            steps=[messages.PlanStep(gait=g, cycles=int(n)) for g, n in self.steps],
+            predicted=[[float(v) for v in p] for p in self.predicted] if self.ok else [],
+            reason=self.reason,
+            cost=float(self.cost),
+            start=[float(v) for v in self.start],
+            goal=[float(v) for v in self.goal],
+            goal_radius=float(self.goal_radius),
+            status=self.status,
+            no_plan_reason=self.no_plan_reason,
+            expansions=int(self.expansions),
+            planning_time=float(self.planning_time),
+            stamp=stamp,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for ``--json``."""
+        return {
+            "status": self.status,
+            "no_plan_reason": self.no_plan_reason,
+            "reason": self.reason,
+            "search": self.search,
+            "start": [float(v) for v in self.start],
+            "goal": [float(v) for v in self.goal],
+            "goal_radius": float(self.goal_radius),
+            "steps": [{"gait": g, "cycles": int(n)} for g, n in self.steps],
+            "cycles": self.cycles,
+            "cost_s": round(float(self.cost), 6),
+            "end": [float(v) for v in self.end],
+            "expansions": int(self.expansions),
+            "planning_time_s": round(float(self.planning_time), 6),
+            "predicted": [[round(float(v), 6) for v in p] for p in self.predicted],
+        }
