@@ -122,6 +122,11 @@ class ActuatorSection:
     reconnect_interval: float = 1.0  # s, first back-off when the port is missing
     heartbeat_interval: float = 0.5  # s (v1)
     state_duration: float = 0.45  # s per limb state
+    heartbeat_timeout: float = 2.0  # s without heartbeat before a v1 board relaxes all limbs
+    unspool_duration: float = 0.05  # s of reverse drive when a limb relaxes (v1)
+    chunk_cycles: int = 1  # legacy: cycles per `start`, the granularity of a stop
+    reconnect_max: float = 10.0  # s, longest back-off between attempts to open the port
+    banner_wait: float = 2.0  # legacy: s to wait for the boot banner after opening the port
 
 
 @dataclass
