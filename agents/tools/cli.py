@@ -1,0 +1,111 @@
+"""``terresoro demo``, ``terresoro eval`` and ``terresoro gaits characterize``."""
+
+from __future__ import annotations
+
+import argparse
+
+from common.cliflags import config_from_args, guarded
+
+__all__ = ["register"]
+
+
+def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -> None:
+    """Add the tools that compose agents."""
+    p = sub.add_parser(
+        "demo",
+        parents=[parent],
+        help="run the whole closed loop on the simulator (every agent a process)",
+        description="Start a private router, the recorder, the sim, the firmware emulator, "
+        "the camera, the planner and the actuator bridge as separate processes; show "
+        "progress; stop them all at the end or on Ctrl-C; print a summary; write "
+        "OUT/<world>-seed<N>/run.mcap and run.png. With no arguments: world1 at 20x.",
+    )
+    p.add_argument("--world", default=None, help="world to run (default world1)")
+    p.add_argument("--all", action="store_true", help="run worlds 1, 2 and 3 in turn")
+    p.add_argument("--speed", type=float, help="sim speed-up (default [sim] demo_speed, 20)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the simulated body (0)")
+    p.add_argument("--out", default="runs", help="folder for the run's files (runs/)")
+    p.add_argument("--timeout", type=float, help="give up after S s wall ([sim] demo_timeout)")
+    p.add_argument("--frames", action="store_true", help="also record the camera frames")
+    p.add_argument("--quiet", action="store_true", help="summary only, no progress lines")
+    p.set_defaults(func=guarded(cmd_demo))
+
+    p = sub.add_parser(
+        "eval",
+        parents=[parent],
+        help="Monte Carlo evaluation of the closed loop, in-process",
+        description="Run seeded closed loops in-process (sim body + the planner's supervisor, "
+        "no bus, no processes) and print success rate, collisions, re-plans, gait cycles and "
+        "time to goal (median, p90), closed loop beside open loop (no re-planning).",
+    )
+    p.add_argument("--world", action="append", help="world(s) to evaluate (default world1)")
+    p.add_argument("--runs", type=int, help="runs per world and mode ([sim] eval_runs, 50)")
+    p.add_argument("--seed", type=int, default=0, help="first seed (runs use seed..seed+N-1)")
+    p.add_argument("--vision", action="store_true", help="render and localize frames")
+    p.add_argument(
+        "--open-loop", action="store_true", help="evaluate open loop only (default: both)"
+    )
+    p.add_argument("--closed-loop", action="store_true", help="evaluate closed loop only")
+    p.add_argument("--json", action="store_true", help="print one JSON object per world/mode")
+    p.set_defaults(func=guarded(cmd_eval))
+
+    p = sub.add_parser("gaits", parents=[parent], help="gait library tools")
+    gsub = p.add_subparsers(dest="gaits_command", metavar="{characterize}")
+    c = gsub.add_parser(
+        "characterize",
+        parents=[parent],
+        help="measure a gait's per-cycle motion through the bus and write it to a library",
+        description="Run one gait for N cycles through the bus (gait commands to the bridge, "
+        "poses from the camera), on the sim or the real robot, and write the measured "
+        "per-cycle motion, covariance and period into a gait library file. Needs the "
+        "actuator and camera agents running (and the recorder if the run is to be kept: "
+        "--record starts one).",
+    )
+    c.add_argument("--gait", required=True, help="gait name or label (G, T1, ...)")
+    c.add_argument("--cycles", type=int, default=120, help="cycles to run (120, as the paper)")
+    c.add_argument("--library", default="published", help="library to read (published)")
+    c.add_argument("--out", help="library file to write (default: --library's file)")
+    c.add_argument("--chunk", type=int, default=10, help="cycles per gait command (10)")
+    c.add_argument("--record", metavar="MCAP", help="record the run to this file")
+    c.add_argument("--timeout", type=float, default=0.0, help="give up after S s (0: none)")
+    c.set_defaults(func=guarded(cmd_characterize))
+
+    def no_sub(args):
+        p.print_help()
+        return 2
+
+    p.set_defaults(func=no_sub)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from agents.tools.demo import DemoOptions, demo_main
+
+    cfg = config_from_args(args)
+    if args.all and args.world:
+        raise ValueError("give either --world or --all, not both")
+    worlds = ["world1", "world2", "world3"] if args.all else [args.world or "world1"]
+    speed = args.speed if args.speed is not None else cfg.sim.demo_speed
+    opts = DemoOptions(
+        world=worlds[0],
+        speed=speed,
+        seed=args.seed,
+        out=args.out,
+        timeout=args.timeout if args.timeout is not None else cfg.sim.demo_timeout,
+        config=args.config,
+        overrides=tuple(args.set or ()),
+        quiet=args.quiet,
+        frames=args.frames,
+    )
+    return demo_main(opts, worlds, cfg)
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from agents.tools.evaluate import eval_main
+
+    return eval_main(args, config_from_args(args))
+
+
+def cmd_characterize(args: argparse.Namespace) -> int:
+    from agents.tools.characterize import characterize_main
+
+    return characterize_main(args, config_from_args(args))
