@@ -13,6 +13,7 @@ The library holds one rotation gait R and translation gaits T1..Td. Files are TO
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -276,7 +277,7 @@ def _gait_from_table(t: dict, where: str) -> Gait:
 
 
 def load_library(name_or_path: str | Path = "published") -> GaitLibrary:
-    """Load a gait library from a TOML file, or a shipped one by name (``published``).
+    """Load a gait library from a TOML (or JSON) file, or a shipped one by name (``published``).
 
     Raises GaitError naming the file and what is wrong.
     """
@@ -290,11 +291,17 @@ def load_library(name_or_path: str | Path = "published") -> GaitLibrary:
             f"shipped libraries: {', '.join(shipped) or 'none'}"
         )
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
+        text = p.read_text(encoding="utf-8")
+        # JSON libraries have the TOML file's shape: {"name": ..., "gait": [{...}, ...]}.
+        data = json.loads(text) if p.suffix.lower() == ".json" else tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise GaitError(f"gait library {p} is not valid TOML: {e}") from None
+    except json.JSONDecodeError as e:
+        raise GaitError(f"gait library {p} is not valid JSON: {e}") from None
     except OSError as e:
         raise GaitError(f"cannot read gait library {p}: {e.strerror or e}") from None
+    if not isinstance(data, dict):
+        raise GaitError(f"gait library {p}: must be a table/object at the top level")
     tables = data.get("gait")
     if not isinstance(tables, list) or not tables:
         raise GaitError(f"gait library {p}: has no [[gait]] tables")

@@ -1,0 +1,275 @@
+"""Planner: cost map, wavefront cost-to-go, lattice search (shipped worlds, random fields)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from agents.planner.costmap import build_costmap
+from agents.planner.lattice import LatticeOptions, Primitives, rotation_limit
+from agents.planner.planner import Planner
+from agents.planner.wavefront import Wavefront
+from common import se2
+from common.config import PlannerSection
+from common.gaits import load_library
+from common.world import Grid, Obstacle, WorldMap, load_world
+
+LIB = load_library("published")
+WORLDS = ["world1", "world2", "world3", "world4"]
+
+
+@pytest.fixture(scope="module")
+def planners():
+    return {w: Planner(load_world(w), LIB) for w in WORLDS}
+
+
+def integrate_exactly(start, steps, library, per_cycle=20):
+    """Dense poses along the plan's gait motions, from each gait's mean per-cycle motion
+    (independently of the planner: compose the exact exponential in small sub-steps)."""
+    g = np.asarray(start, dtype=float)
+    dense, ends = [g], [g]
+    for name, n in steps:
+        gait = library[name]
+        sub = se2.exp(gait.twist * (gait.period / per_cycle))
+        for _ in range(n):
+            for _ in range(per_cycle):
+                g = se2.compose(g, sub)
+                dense.append(g)
+            ends.append(g)
+    return np.array(dense), np.array(ends)
+
+
+def check_plan(planner, plan, library=LIB):
+    """Collision-free when integrated exactly, ends within delta_goal, library gaits only."""
+    assert plan.ok, plan.no_plan_reason
+    names = {g.name for g in library}
+    assert all(g in names and n >= 1 for g, n in plan.steps)
+    dense, ends = integrate_exactly(plan.start, plan.steps, library)
+    np.testing.assert_allclose(ends[:, :2], plan.predicted[:, :2], atol=1e-9)
+    np.testing.assert_allclose(se2.wrap(ends[:, 2] - plan.predicted[:, 2]), 0, atol=1e-9)
+    cm = planner.costmap
+    # Never inside an obstacle, and never deeper into the occupied margin than a cell.
+    assert not planner.world.in_obstacle(dense[:, 0], dense[:, 1]).any()
+    d = -cm.decay_length * np.log(cm.cost_at(dense[:, 0], dense[:, 1]))
+    assert d.min() >= cm.clearance - 2 * cm.resolution, d.min()
+    end = plan.predicted[-1]
+    assert math.hypot(end[0] - plan.goal[0], end[1] - plan.goal[1]) <= plan.goal_radius
+
+
+@pytest.mark.parametrize("name", WORLDS)
+def test_shipped_worlds_plan(planners, name):
+    w = load_world(name)
+    p = planners[name]
+    plan = p.plan(w.start, w.goal, w.goal_radius)
+    check_plan(p, plan)
+    # The plan message validates (1 + cycles predicted poses) and round-trips.
+    msg = plan.to_message(plan_id=7)
+    back = type(msg).decode(msg.encode())
+    assert back.plan_id == 7 and len(back.predicted) == 1 + plan.cycles
+    assert [(s.gait, s.cycles) for s in back.steps] == plan.steps
+
+
+def test_replan_reuses_cost_to_go(planners):
+    w = load_world("world3")
+    p = planners["world3"]
+    p.plan(w.start, w.goal, w.goal_radius)
+    before = p.wavefront.computed
+    plan = p.plan((0.4, 0.6, 1.0), w.goal, w.goal_radius, reason="error_threshold")
+    assert p.wavefront.computed == before
+    assert plan.reason == "error_threshold"
+    check_plan(p, plan)
+
+
+def test_rotation_limit_is_the_papers():
+    # |xi_R_omega| Q_R = 0.188 rad per cycle: 8 * 0.188 = 1.504 < pi/2 <= 9 * 0.188.
+    assert rotation_limit(LIB) == 8
+    prim = Primitives(LIB, LatticeOptions())
+    assert list(prim.n_r) == list(range(0, 9))
+    assert list(Primitives(LIB, LatticeOptions(allow_no_rotation=False)).n_r) == list(range(1, 9))
+    # End poses are g_R(n_R) * g_Ti(n_T) from the exact exponential.
+    r, t = LIB.rotation, LIB.translations[2]
+    expect = se2.compose(se2.exp(r.twist * 3 * r.period), se2.exp(t.twist * 5 * t.period))
+    np.testing.assert_allclose(prim.trans[3, 2, prim.end_index[4]], expect, atol=1e-12)
+
+
+def test_without_n_r_zero_every_translation_follows_a_rotation():
+    w = load_world("world3")
+    section = PlannerSection(allow_no_rotation=False)
+    p = Planner(w, LIB, section)
+    plan = p.plan(w.start, w.goal, w.goal_radius)
+    check_plan(p, plan)
+    rot = LIB.rotation.name
+    kinds = [g == rot for g, _ in plan.steps]
+    assert kinds[0] and all(a != b for a, b in zip(kinds, kinds[1:], strict=False))
+
+
+def test_greedy_dead_end_falls_back_to_best_first(planners):
+    # world1: the greedy descent stalls at the top of the first wall; the best-first
+    # search over the same lattice still finds the way around it.
+    w = load_world("world1")
+    p = planners["world1"]
+    plan = p.plan(w.start, w.goal, w.goal_radius)
+    assert plan.search == "best_first"
+    check_plan(p, plan)
+
+
+def test_costmap_decays_radially():
+    w = WorldMap("box", 1.0, 1.0, [Obstacle(0.5, 0.5, 0.1, 0.1)])
+    cm = build_costmap(w, 0.005, decay_length=0.05, threshold=math.exp(-1))
+    assert cm.clearance == pytest.approx(0.05)
+    assert cm.cost_at(0.5, 0.5) == 1.0
+    c = [float(cm.cost_at(0.6 + d, 0.5)) for d in (0.01, 0.03, 0.07, 0.2)]
+    assert c == sorted(c, reverse=True)
+    assert cm.occupied_at(0.63, 0.5) and not cm.occupied_at(0.67, 0.5)
+    assert float(cm.cost_at(0.7, 0.5)) == pytest.approx(math.exp(-0.1 / 0.05), rel=0.1)
+    assert cm.occupied_at(0.02, 0.5) and cm.occupied_at(-1.0, 0.5)  # floor edge, off floor
+    with pytest.raises(ValueError, match="occupied_threshold"):
+        build_costmap(w, 0.005, 0.05, 1.5)
+
+
+def test_wavefront_is_a_geodesic_distance():
+    w = WorldMap("wall", 1.0, 1.0, [Obstacle(0.5, 0.4, 0.02, 0.4)])
+    cm = build_costmap(w, 0.01, 0.02)
+    wf = Wavefront(cm)
+    f = wf.cost_to_go((0.2, 0.2))
+    # Same side of the wall: 8-connected distance is within 8.3 % of Euclidean.
+    d = float(f[cm.cell_of(0.2, 0.6)])
+    assert 0.4 <= d <= 0.4 * 1.083 + 0.02
+    # Other side: around the wall's top, longer than the straight line.
+    around = float(f[cm.cell_of(0.8, 0.2)])
+    assert around > 1.2
+    assert np.isinf(f[cm.occupied]).all()
+    wf.cost_to_go((0.2, 0.2))
+    assert wf.computed == 1  # second call came from the cache
+
+
+def test_walled_off_goal_is_unreachable_at_once():
+    box = [
+        Obstacle(1.0, 0.75, 0.25, 0.02),
+        Obstacle(1.0, 0.25, 0.25, 0.02),
+        Obstacle(0.75, 0.5, 0.02, 0.25),
+        Obstacle(1.25, 0.5, 0.02, 0.25),
+    ]
+    w = WorldMap("box", 2.0, 1.0, box)
+    p = Planner(w, LIB)
+    plan = p.plan((0.2, 0.5, 0.0), (1.0, 0.5), 0.05)
+    assert plan.status == "no_plan" and plan.no_plan_reason.startswith("goal_unreachable")
+    assert plan.expansions == 0
+    msg = plan.to_message(1)
+    assert msg.status == "no_plan" and msg.steps == []
+
+
+def test_no_plan_reasons():
+    w = load_world("world3")
+    p = Planner(w, LIB)
+    ob = w.obstacles[0]
+    plan = p.plan((ob.cx, ob.cy, 0.0), w.goal, 0.05)
+    assert plan.no_plan_reason.startswith("start_in_collision")
+    plan = p.plan(w.start, (ob.cx, ob.cy), 0.05)
+    assert plan.no_plan_reason.startswith("goal_in_obstacle")
+    plan = p.plan(w.start, (5.0, 5.0), 0.05)
+    assert plan.no_plan_reason.startswith("goal_in_obstacle")
+    tight = Planner(w, LIB, PlannerSection(max_expansions=3))
+    plan = tight.plan(w.start, w.goal, 0.05)
+    assert plan.no_plan_reason.startswith("lattice_exhausted")
+    assert "limit" in plan.no_plan_reason
+    with pytest.raises(ValueError, match="start"):
+        p.plan((0.1, math.nan, 0.0), w.goal)
+
+
+def test_start_in_the_margin_can_leave_it():
+    w = load_world("world3")
+    p = Planner(w, LIB)
+    ob = w.obstacles[4]  # the right-hand block; stand 25 mm left of its edge
+    start = (ob.cx - ob.half_w - 0.025, ob.cy, math.pi)
+    assert p.costmap.occupied_at(start[0], start[1])
+    plan = p.plan(start, (1.2, 0.6), 0.05)
+    assert plan.ok, plan.no_plan_reason
+    dense, _ = integrate_exactly(plan.start, plan.steps, LIB)
+    assert not w.in_obstacle(dense[:, 0], dense[:, 1]).any()
+
+
+def test_start_within_goal_radius_is_an_empty_plan():
+    w = load_world("world3")
+    plan = Planner(w, LIB).plan((0.95, 0.61, 0.0), w.goal, 0.05)
+    assert plan.ok and plan.steps == [] and len(plan.predicted) == 1
+
+
+def test_grid_world_from_a_message():
+    # A camera-style world: an occupancy grid at 1 cm, sent as a World message.
+    occ = np.zeros((60, 100), dtype=bool)
+    occ[10:45, 45:52] = True  # a wall from below
+    w = WorldMap("grid", 1.0, 0.6, grid=Grid(occ, 0.01))
+    back = WorldMap.from_message(type(w.to_message()).decode(w.to_message().encode()))
+    p = Planner(back, LIB)
+    plan = p.plan((0.2, 0.2, 0.0), (0.8, 0.2), 0.05)
+    check_plan(p, plan)
+    assert max(plan.predicted[:, 1]) > 0.45  # went over the wall's top end
+
+
+def random_field(rng, n):
+    obs = []
+    for _ in range(n):
+        obs.append(
+            Obstacle(
+                rng.uniform(0.3, 1.7),
+                rng.uniform(0.1, 1.0),
+                rng.uniform(0.02, 0.2),
+                rng.uniform(0.02, 0.3),
+                rng.uniform(-0.5, 0.5),
+            )
+        )
+    return WorldMap(f"random{n}", 2.0, 1.1, obs)
+
+
+def test_random_obstacle_fields():
+    rng = np.random.default_rng(4)
+    section = PlannerSection(max_expansions=3000)
+    counts = {"ok": 0, "goal_unreachable": 0, "lattice_exhausted": 0, "other": 0}
+    trials = 20
+    for _ in range(trials):
+        w = random_field(rng, int(rng.integers(3, 12)))
+        p = Planner(w, LIB, section)
+        free = ~p.costmap.occupied
+        rows, cols = np.nonzero(free)
+        pick = rng.choice(len(rows), size=2, replace=False)
+        xs, ys = p.costmap.centre_of(rows[pick], cols[pick])
+        start = (float(xs[0]), float(ys[0]), float(rng.uniform(-math.pi, math.pi)))
+        goal = (float(xs[1]), float(ys[1]))
+        plan = p.plan(start, goal, 0.05)
+        if plan.ok:
+            counts["ok"] += 1
+            check_plan(p, plan)
+        else:
+            code = plan.no_plan_reason.split(":")[0]
+            counts[code if code in counts else "other"] += 1
+            if code == "goal_unreachable":
+                assert plan.expansions == 0
+                assert not np.isfinite(p.cost_to_go(goal)[p.costmap.cell_of(*start[:2])])
+    print(f"random fields: {counts}")
+    assert counts["other"] == 0
+    # Every goal the wavefront reaches is planned, bar a rare discretisation miss.
+    assert counts["ok"] >= 0.9 * (trials - counts["goal_unreachable"])
+
+
+def test_cli_plan_json_and_png(tmp_path, capsys):
+    from agents.cli import main
+
+    png = tmp_path / "plan.png"
+    assert main(["plan", "--world", "world3", "--json", "--png", str(png)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["status"] == "ok" and out["world"] == "world3"
+    assert len(out["predicted"]) == 1 + out["cycles"]
+    import cv2
+
+    img = cv2.imread(str(png))
+    assert img is not None and img.shape[1] == 1400
+    assert main(["plan", "--world", "world3", "--goal", "0.43,0.33"]) == 1
+    assert "goal_in_obstacle" in capsys.readouterr().out
+    assert main(["plan", "--world", "world3", "--start", "1,2"]) == 2
+    assert "--start must be 3 comma-separated numbers" in capsys.readouterr().err
+    assert main(["plan", "--world", "nowhere"]) == 2
+    assert "not found" in capsys.readouterr().err
