@@ -1,0 +1,178 @@
+"""The camera agent: frames (device, video, folder or the bus) -> ``pose`` and ``world``.
+
+Thin shell around :class:`agents.camera.localizer.Localizer`. Publishes on every frame a
+``pose`` whose ``stamp`` is the frame's capture stamp; ``events`` for tracking lost /
+re-acquired, a camera lost / reopened, and bad frames (counted, the agent keeps running);
+``world`` on start (from ``camera.world_file``, or detected in the first frame when
+``camera.publish_world``) and on request through the queryable
+``terresoro/<robot>/camera/world`` (which detects in the newest frame unless a world file
+was given). ``terresoro/<robot>/camera/status`` answers the counters.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+
+import numpy as np
+
+from agents.camera.calibration import load_calibration
+from agents.camera.localizer import LocalizeError, Localizer
+from agents.camera.sources import SourceError, decode_frame, open_source
+from agents.camera.world_detect import detect_world
+from common.bus import Bus, BusConfig
+from common.messages import Event, Frame, MessageError
+
+log = logging.getLogger("terresoro.camera")
+
+__all__ = ["CameraAgent"]
+
+
+class CameraAgent:
+    """Wires a frame source and the localizer to the bus. ``cfg`` is a full
+    :class:`common.config.Config`; ``source`` overrides ``cfg.camera.source``."""
+
+    def __init__(self, cfg, *, source: str | None = None, bus: Bus | None = None):
+        self.cfg = cfg
+        self.cam = cfg.camera
+        self.source_spec = source or self.cam.source
+        self.cal = load_calibration(self.cam.calibration or None)
+        self.localizer = Localizer(self.cal, self.cam)
+        self.bus = bus or Bus(BusConfig.from_section(cfg.bus), agent="camera")
+        self.pose_pub = self.bus.publisher("pose")
+        self.event_pub = self.bus.publisher("events")
+        self.world_pub = self.bus.publisher("world")
+        self.frames = 0
+        self.poses = 0
+        self.bad_frames = 0
+        self.malformed = 0
+        self.last_error = ""
+        self._bad_reasons: set[str] = set()
+        self._last_image: np.ndarray | None = None
+        self._world_sent = False
+        self._lock = threading.Lock()
+        self._source = None
+        self._hd = None
+        self.bus.serve(self.bus.keys.topic("camera/world"), self._on_world_query)
+        self.bus.serve(self.bus.keys.topic("camera/status"), lambda _req: self.status())
+
+    # -- events ----------------------------------------------------------------------------
+    def event(self, kind: str, level: str, message: str, data=None) -> None:
+        try:
+            self.event_pub.put(
+                Event(kind=kind, message=message, source="camera", level=level, data=data or {})
+            )
+        except Exception:  # never let a report stop the loop
+            log.exception("cannot publish event %s", kind)
+
+    def status(self) -> dict:
+        st = self.localizer.stats
+        return {
+            "source": str(self.source_spec),
+            "frames": self.frames,
+            "poses": self.poses,
+            "lost_frames": st.lost_frames,
+            "reconstructed_frames": st.reconstructed_frames,
+            "bad_frames": self.bad_frames,
+            "malformed": self.malformed,
+            "last_error": self.last_error,
+        }
+
+    # -- per frame -------------------------------------------------------------------------
+    def process(self, image: np.ndarray, stamp: float) -> None:
+        """Localize one frame and publish its pose (and any events)."""
+        with self._lock:
+            self.frames += 1
+            try:
+                est = self.localizer.step(image, stamp)
+            except LocalizeError as e:
+                self._bad(str(e))
+                return
+            self._last_image = image
+            if est is not None:
+                self.pose_pub.put(est.to_message("camera"))
+                self.poses += 1
+            for ev in self.localizer.take_events():
+                ev.stamp = 0.0  # publish time; the frame's stamp is in the data
+                ev.data = dict(ev.data, frame_stamp=stamp)
+                self.event_pub.put(ev)
+            if not self._world_sent and self.cam.publish_world and not self.cam.world_file:
+                self._publish_world(detect_world(image, self.cal, self.cam).to_message())
+                self._world_sent = True
+
+    def _bad(self, reason: str) -> None:
+        self.bad_frames += 1
+        self.last_error = reason
+        if reason not in self._bad_reasons and len(self._bad_reasons) < 20:
+            self._bad_reasons.add(reason)
+            self.event("bad_frame", "warning", f"frame dropped: {reason}")
+
+    def on_frame(self, frame: Frame) -> None:
+        try:
+            image = decode_frame(frame)
+        except (SourceError, ValueError) as e:
+            self._bad(str(e))
+            return
+        self.process(image, frame.stamp)
+
+    def on_malformed(self, err: MessageError) -> None:
+        self.malformed += 1
+        self.last_error = str(err)
+        if self.malformed <= 3 or self.malformed % 100 == 0:
+            self.event("bad_frame", "warning", f"malformed frame message dropped: {err}")
+
+    # -- world -----------------------------------------------------------------------------
+    def _publish_world(self, msg) -> None:
+        msg.source = "camera"
+        self.world_pub.put(msg)
+
+    def _world_message(self):
+        if self.cam.world_file:
+            from common.world import load_world
+
+            return load_world(self.cam.world_file).to_message()
+        img = self._last_image
+        if img is None:
+            raise ValueError("no frame received yet: cannot detect the world")
+        return detect_world(img, self.cal, self.cam).to_message()
+
+    def _on_world_query(self, _request: dict) -> dict:
+        msg = self._world_message()
+        msg.stamp = time.time()
+        # Publish from another thread: the query handler runs on Zenoh's thread.
+        threading.Thread(target=self._publish_world, args=(msg,), daemon=True).start()
+        return msg.to_dict()
+
+    # -- run -------------------------------------------------------------------------------
+    def run(self, stop: threading.Event) -> int:
+        """Run until ``stop`` is set (or a file source ends). Returns an exit code."""
+        if self.cam.world_file:
+            self._publish_world(self._world_message())
+            self._world_sent = True
+        if self.cam.hd_source and self.cam.hd_record:
+            from agents.camera.hd_record import start_hd_recorder
+
+            self._hd = start_hd_recorder(self.cam.hd_source, self.cam.hd_record)
+        try:
+            if self.source_spec == "bus":
+                self.bus.subscribe("camera/frame", self.on_frame, on_error=self.on_malformed)
+                stop.wait()
+                return 0
+            self._source = open_source(self.source_spec, self.cam, self.event)
+            while not stop.is_set():
+                cap = self._source.read()
+                if cap is None:
+                    if getattr(self._source, "finished", False):
+                        break
+                    continue
+                self.process(cap.image, cap.stamp)
+            return 0
+        finally:
+            if self._hd is not None:
+                self._hd.stop()
+            if self._source is not None:
+                self._source.close()
+
+    def close(self) -> None:
+        self.bus.close()

@@ -1,0 +1,369 @@
+"""Per-frame localization of the robot hub: markers -> identities -> SE(2) pose.
+
+Paper, Sec. "Localization": markers are segmented, the pose is Arun's least-squares fit of
+the body-frame marker layout to the measured markers, occluded markers are identified in
+the next frame by nearest neighbour and reconstructed from the estimated pose.
+
+:class:`Localizer` is an in-process class with no bus (the agent, ``terresoro localize``
+and the Monte Carlo evaluator all use it):
+
+>>> loc = Localizer(load_calibration(), CameraSection())          # doctest: +SKIP
+>>> est = loc.step(image, stamp)   # PoseEstimate, or None when tracking is lost
+
+Per frame:
+
+1. Segment (:func:`agents.camera.markers.find_blobs`) in a window around the predicted
+   markers when tracking (the whole image otherwise, or when the window finds too few).
+2. Pixels -> floor metres through the calibration (undistortion, then ``H^-1``).
+3. Identities: each tracked marker takes the nearest blob within ``gate`` metres of where it
+   was (greedy, closest pairs first); a blob much smaller than that marker usually is (the
+   tether over it) counts as occluded, since its centroid would be biased.
+4. Arun's fit (:func:`agents.camera.rigid.rigid_fit`) of the layout to the matched markers;
+   while more than two remain, a marker further than ``max_residual`` from the fit is
+   dropped and the fit repeated. Missing markers are reconstructed from the pose.
+5. With fewer than two markers (or after losing track) no pose is returned, a
+   ``tracking_lost`` event is queued, and the next frames re-acquire: every assignment of
+   3 or 4 blobs to the (asymmetric) layout is fitted and the best taken only if it fits
+   within ``max_residual``, so a re-acquired marker keeps its identity.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agents.camera.calibration import Calibration
+from agents.camera.markers import Blob, find_blobs
+from agents.camera.rigid import rigid_fit
+from common.messages import Event, Pose
+
+__all__ = ["LocalizeError", "PoseEstimate", "Localizer"]
+
+
+class LocalizeError(ValueError):
+    """A frame the localizer cannot use (wrong size, not an image); the text says why."""
+
+
+@dataclass
+class PoseEstimate:
+    """A measured hub pose (m, m, rad) with its frame's capture ``stamp``.
+
+    ``markers_seen``: markers measured in this frame; ``reconstructed``: identities (0-based)
+    of the markers filled in from the pose; ``quality``: RMS fit residual (m);
+    ``markers``: world positions of all markers (measured or reconstructed).
+    """
+
+    x: float
+    y: float
+    theta: float
+    stamp: float
+    markers_seen: int
+    reconstructed: list[int]
+    quality: float
+    markers: np.ndarray
+    seq: int = -1
+
+    def to_message(self, source: str = "camera") -> Pose:
+        return Pose(
+            x=self.x,
+            y=self.y,
+            theta=self.theta,
+            stamp=self.stamp,
+            markers_seen=self.markers_seen,
+            reconstructed=list(self.reconstructed),
+            quality=self.quality,
+            source=source,
+        )
+
+    def to_dict(self) -> dict:
+        return {
+            "stamp": self.stamp,
+            "seq": self.seq,
+            "x": self.x,
+            "y": self.y,
+            "theta": self.theta,
+            "markers_seen": self.markers_seen,
+            "reconstructed": list(self.reconstructed),
+            "quality": self.quality,
+        }
+
+
+@dataclass
+class _Track:
+    pose: np.ndarray  # x, y, theta
+    markers: np.ndarray  # (n, 2) world
+    areas: np.ndarray  # (n,) reference blob area per marker (px^2)
+    stamp: float = 0.0
+
+
+@dataclass
+class LocalizerStats:
+    frames: int = 0
+    poses: int = 0
+    lost_frames: int = 0
+    reconstructed_frames: int = 0
+    acquisitions: int = 0
+    window_misses: int = 0
+    events: list[str] = field(default_factory=list)
+
+
+class Localizer:
+    """Frames -> hub poses (see module doc). ``config`` is a
+    :class:`common.config.CameraSection` (or anything with its fields)."""
+
+    def __init__(self, calibration: Calibration, config, *, source: str = "camera"):
+        self.cal = calibration
+        self.cfg = config
+        self.source = source
+        self.low = np.array(config.marker_hsv_low, np.uint8)
+        self.high = np.array(config.marker_hsv_high, np.uint8)
+        layout = config.marker_layout or calibration.marker_layout
+        self.layout: np.ndarray | None = np.array(layout, float) if layout else None
+        if self.layout is not None and (self.layout.ndim != 2 or self.layout.shape[1] != 2):
+            raise LocalizeError("marker_layout must be a list of [x, y] pairs (m)")
+        if self.layout is not None and len(self.layout) < 2:
+            raise LocalizeError("marker_layout needs at least 2 markers")
+        self.gate = float(config.gate)
+        self.max_residual = float(getattr(config, "max_residual", 0.004))
+        self.partial_area = float(getattr(config, "partial_area", 0.6))
+        self.use_window = bool(getattr(config, "window", True))
+        self.track: _Track | None = None
+        self.lost = False
+        self.events: deque[Event] = deque(maxlen=100)
+        self.stats = LocalizerStats()
+        self._mpp = calibration.metres_per_pixel()
+
+    # -- public ----------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the track (the next frame acquires from scratch)."""
+        self.track = None
+
+    def check_frame(self, image) -> None:
+        """Raise LocalizeError unless ``image`` is a BGR uint8 frame of the calibrated size."""
+        if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
+            raise LocalizeError("frame must be a uint8 numpy image")
+        if image.ndim != 3 or image.shape[2] != 3:
+            raise LocalizeError(f"frame must be BGR (h, w, 3), got shape {image.shape}")
+        h, w = image.shape[:2]
+        if (w, h) != (self.cal.width, self.cal.height):
+            raise LocalizeError(
+                f"frame is {w}x{h} but the calibration is for {self.cal.width}x{self.cal.height}"
+            )
+
+    def step(self, image: np.ndarray, stamp: float = 0.0) -> PoseEstimate | None:
+        """Localize the hub in one frame; None when fewer than two markers can be used."""
+        self.check_frame(image)
+        self.stats.frames += 1
+        est = None
+        if self.track is not None:
+            blobs = self._blobs_near_track(image)
+            est = self._track_step(blobs, stamp)
+        if est is None:
+            blobs = self._blobs(image)
+            est = self._acquire(blobs, stamp)
+        if est is None:
+            self.stats.lost_frames += 1
+            if not self.lost:
+                self.lost = True
+                self._event(
+                    "tracking_lost",
+                    "fewer than two markers can be identified; no pose until they return",
+                    "warning",
+                    stamp,
+                )
+            return None
+        if self.lost:
+            self.lost = False
+            self._event("tracking_reacquired", "markers identified again", "info", stamp)
+        self.stats.poses += 1
+        if est.reconstructed:
+            self.stats.reconstructed_frames += 1
+        return est
+
+    def take_events(self) -> list[Event]:
+        """Events queued since the last call (tracking lost / re-acquired)."""
+        out = list(self.events)
+        self.events.clear()
+        return out
+
+    # -- segmentation ----------------------------------------------------------------------
+    def _find(self, image, offset=(0, 0)) -> list[Blob]:
+        return find_blobs(
+            image,
+            self.low,
+            self.high,
+            min_area=self.cfg.marker_min_area,
+            max_area=self.cfg.marker_max_area,
+            offset=offset,
+        )
+
+    def _blobs(self, image) -> list[tuple[np.ndarray, float]]:
+        blobs = self._find(image)
+        return self._to_world(blobs)
+
+    def _to_world(self, blobs: list[Blob]):
+        if not blobs:
+            return []
+        px = np.array([[b.u, b.v] for b in blobs])
+        world = self.cal.pixel_to_world(px)
+        return [(world[i], blobs[i].area) for i in range(len(blobs))]
+
+    def _blobs_near_track(self, image):
+        if not self.use_window:
+            return self._blobs(image)
+        px = self.cal.world_to_pixel(self.track.markers)
+        margin = (self.gate + 0.01) / self._mpp
+        h, w = image.shape[:2]
+        x0 = int(max(0, math.floor(px[:, 0].min() - margin)))
+        y0 = int(max(0, math.floor(px[:, 1].min() - margin)))
+        x1 = int(min(w, math.ceil(px[:, 0].max() + margin)))
+        y1 = int(min(h, math.ceil(px[:, 1].max() + margin)))
+        if x1 - x0 < 4 or y1 - y0 < 4:
+            return self._blobs(image)
+        return self._to_world(self._find(image[y0:y1, x0:x1], offset=(x0, y0)))
+
+    # -- tracking --------------------------------------------------------------------------
+    def _track_step(self, blobs, stamp) -> PoseEstimate | None:
+        tr = self.track
+        n = len(tr.markers)
+        if not blobs:
+            return None
+        pts = np.array([b[0] for b in blobs])
+        areas = np.array([b[1] for b in blobs])
+        d = np.linalg.norm(tr.markers[:, None, :] - pts[None, :, :], axis=2)  # (n, m)
+        match = -np.ones(n, int)
+        used = set()
+        for flat in np.argsort(d, axis=None):
+            i, j = divmod(int(flat), d.shape[1])
+            if d[i, j] > self.gate:
+                break
+            if match[i] >= 0 or j in used:
+                continue
+            match[i] = j
+            used.add(j)
+        # A blob far smaller than its marker's reference is partly covered: its centroid is
+        # biased, so treat the marker as occluded and reconstruct it.
+        for i in range(n):
+            if match[i] >= 0 and areas[match[i]] < self.partial_area * tr.areas[i]:
+                match[i] = -1
+        ids = [i for i in range(n) if match[i] >= 0]
+        if len(ids) < 2:
+            return None
+        return self._fit(ids, pts[match[ids]], areas[match[ids]], stamp)
+
+    def _fit(self, ids, world_pts, areas, stamp) -> PoseEstimate | None:
+        layout = self.layout
+        ids = list(ids)
+        world_pts = np.asarray(world_pts)
+        areas = np.asarray(areas)
+        while True:
+            fit = rigid_fit(layout[ids], world_pts)
+            worst = int(np.argmax(fit.residuals))
+            if fit.residuals[worst] <= self.max_residual:
+                break
+            if len(ids) <= 2:
+                return None  # two markers that disagree with the layout: trust neither
+            keep = [k for k in range(len(ids)) if k != worst]
+            ids = [ids[k] for k in keep]
+            world_pts = world_pts[keep]
+            areas = areas[keep]
+        markers = layout @ fit.R.T + fit.t
+        markers[ids] = world_pts
+        n = len(layout)
+        ref = self.track.areas.copy() if self.track is not None else np.full(n, np.nan)
+        for k, i in enumerate(ids):
+            # Reference area: the larger blobs are the unoccluded ones; follow slowly.
+            a = areas[k]
+            if not np.isfinite(ref[i]):
+                ref[i] = a
+            elif a >= ref[i]:
+                ref[i] = 0.7 * ref[i] + 0.3 * a
+            else:
+                ref[i] = 0.97 * ref[i] + 0.03 * a
+        if np.any(~np.isfinite(ref)):
+            known = ref[np.isfinite(ref)]
+            ref[~np.isfinite(ref)] = float(np.median(known)) if known.size else 0.0
+        pose = np.array([fit.t[0], fit.t[1], fit.theta])
+        self.track = _Track(pose, markers, ref, stamp)
+        return PoseEstimate(
+            x=float(fit.t[0]),
+            y=float(fit.t[1]),
+            theta=float(fit.theta),
+            stamp=float(stamp),
+            markers_seen=len(ids),
+            reconstructed=[i for i in range(n) if i not in ids],
+            quality=fit.rms,
+            markers=markers,
+        )
+
+    # -- acquisition -----------------------------------------------------------------------
+    def _acquire(self, blobs, stamp) -> PoseEstimate | None:
+        self.track = None
+        if self.layout is None:
+            return self._learn_layout(blobs, stamp)
+        n = len(self.layout)
+        if len(blobs) < min(3, n):
+            return None
+        pts = np.array([b[0] for b in blobs[:8]])
+        areas = np.array([b[1] for b in blobs[:8]])
+        m = len(pts)
+        layout_d = np.linalg.norm(self.layout[:, None] - self.layout[None], axis=2)
+        blob_d = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+        tol = 2.5 * self.max_residual
+        best = None
+        for r in range(min(n, m), min(3, n) - 1, -1):
+            for lids in itertools.combinations(range(n), r):
+                for bids in itertools.permutations(range(m), r):
+                    # Prune by pairwise distances before fitting.
+                    if np.any(
+                        np.abs(blob_d[np.ix_(bids, bids)] - layout_d[np.ix_(lids, lids)]) > tol
+                    ):
+                        continue
+                    fit = rigid_fit(self.layout[list(lids)], pts[list(bids)])
+                    if fit.residuals.max() <= self.max_residual and (
+                        best is None or fit.rms < best[0]
+                    ):
+                        best = (fit.rms, lids, bids)
+            if best is not None:
+                break  # prefer assignments that explain more markers
+        if best is None:
+            return None
+        self.stats.acquisitions += 1
+        _, lids, bids = best
+        return self._fit(list(lids), pts[list(bids)], areas[list(bids)], stamp)
+
+    def _learn_layout(self, blobs, stamp) -> PoseEstimate | None:
+        """No layout configured: take the first frame with exactly four markers as the body
+        frame (origin at their centroid, heading 0 along world x), identities by angle."""
+        if len(blobs) != 4:
+            return None
+        pts = np.array([b[0] for b in blobs])
+        c = pts.mean(axis=0)
+        ang = np.arctan2(pts[:, 1] - c[1], pts[:, 0] - c[0])
+        order = np.argsort(ang)
+        self.layout = pts[order] - c
+        self._event(
+            "layout_learned",
+            "marker layout learned from this frame: poses are relative to its heading",
+            "info",
+            stamp,
+            {"layout": self.layout.tolist()},
+        )
+        return self._fit(list(range(4)), pts[order], np.array([blobs[i][1] for i in order]), stamp)
+
+    def _event(self, kind: str, message: str, level: str, stamp: float, data=None) -> None:
+        self.stats.events.append(kind)
+        self.events.append(
+            Event(
+                kind=kind,
+                message=message,
+                source=self.source,
+                level=level,
+                data=data or {},
+                stamp=stamp,
+            )
+        )
