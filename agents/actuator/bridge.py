@@ -512,10 +512,14 @@ class Bridge:
             if self.garbage <= 5 or self.garbage % 100 == 0:
                 log.warning("ignored %d garbage line(s), last %r", self.garbage, item.data[:40])
             return
-        if self.cfg.dialect == "legacy":
-            self._handle_legacy(item)
-        else:
-            self._handle_v1(item)
+        try:
+            if self.cfg.dialect == "legacy":
+                self._handle_legacy(item)
+            else:
+                self._handle_v1(item)
+        except P.ProtocolError as e:
+            if self._job is not None:
+                self._final(self._job, "error", str(e))
 
     def _handle_v1(self, r: P.V1Reply) -> None:
         job = self._job

@@ -411,12 +411,12 @@ def _check_cmd(cmd: V1Command) -> None:
             raise ProtocolError(f"v1 slot {a[0]} is not in 0..{V1_SLOTS - 1}")
         if not 0 <= a[1] <= 65535:
             raise ProtocolError(f"cycle count {a[1]} is not in 0..65535")
-        if len(a) == 3 and not 50 <= a[2] <= 60000:
-            raise ProtocolError(f"transition time {a[2]} ms is not in 50..60000")
+        if len(a) == 3 and not 10 <= a[2] <= 60000:
+            raise ProtocolError(f"transition time {a[2]} ms is not in 10..60000")
     elif cmd.verb == "cfg":
         t, u, h = a
-        if not 50 <= t <= 60000:
-            raise ProtocolError(f"transition time {t} ms is not in 50..60000")
+        if not 10 <= t <= 60000:
+            raise ProtocolError(f"transition time {t} ms is not in 10..60000")
         if not 0 <= u <= t:
             raise ProtocolError(f"unspool time {u} ms is not in 0..transition ({t})")
         if not 100 <= h <= 60000:
