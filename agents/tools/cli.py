@@ -68,6 +68,18 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     c.add_argument("--chunk", type=int, default=10, help="cycles per gait command (10)")
     c.add_argument("--record", metavar="MCAP", help="record the run to this file")
     c.add_argument("--timeout", type=float, default=0.0, help="give up after S s (0: none)")
+    c.add_argument(
+        "--poses",
+        choices=["camera", "truth"],
+        default="camera",
+        help="pose source: the camera's pose topic, or the sim's ground truth (camera)",
+    )
+    c.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="sim speed-up, to convert wall time to robot time when the board reports none",
+    )
     c.set_defaults(func=guarded(cmd_characterize))
 
     def no_sub(args):
