@@ -413,7 +413,11 @@ class Bridge:
             level="error",
         )
         if self._job is not None:
-            self._final(self._job, "error", "the board went silent")
+            self._final(
+                self._job,
+                "error",
+                f"no reply from the board within {self.cfg.reply_timeout} s (it went silent)",
+            )
         self._ready = False
         self._hello_first = now
         self._send_hello()
