@@ -1,0 +1,527 @@
+"""The closed-loop supervisor: a pure, event-driven core (no threads, no clock, no Zenoh).
+
+Paper, Sec. "Path Recalculation". The supervisor turns a plan into gait commands, follows
+their progress, compares the measured pose with the plan's prediction after every gait cycle,
+re-plans by policy, and stops the robot when something is unsafe.
+
+API. Construct ``Supervisor(world, library, planner_section, supervisor_section)`` (or pass a
+shared ``planner=`` to reuse its cost map across many runs). Then feed it events, each with the
+time ``now`` (seconds, any monotonic origin; the same inputs give the same outputs, bar
+the measured ``planning_time`` of plans):
+
+- ``set_goal(goal, now)``: a :class:`common.messages.Goal` or ``(x, y[, radius])``;
+- ``on_pose(pose, now)``: a measured :class:`common.messages.Pose`;
+- ``on_gait_status(status, now)``: a :class:`common.messages.GaitStatus` from the bridge;
+- ``on_estop(msg, now)``: an :class:`common.messages.Estop` seen on the bus (our own, with
+  ``source`` equal to ours, are ignored);
+- ``on_bridge_alive(alive, now)``: liveliness of the ``actuator`` agent;
+- ``on_world(world, now)``: a new :class:`common.world.WorldMap` or ``World`` message;
+- ``tick(now)``: call periodically (e.g. 10 Hz) for the pose timeout.
+
+Each returns the list of messages to publish, in order: :class:`~common.messages.GaitCommand`,
+:class:`~common.messages.Plan`, :class:`~common.messages.Estop`,
+:class:`~common.messages.SupervisorStatus` (whenever mode or reason change) and
+:class:`~common.messages.Event`. ``status(now)`` gives the current status for a steady rate.
+
+Behaviour.
+
+- Chunks: a plan step is sent as gait commands of at most ``chunk_cycles`` cycles (the
+  published firmware cannot be interrupted mid-command), and never past the next interval
+  re-plan. The next chunk goes out when the bridge reports the command ``done``.
+- Prediction: after each completed cycle (``cycle`` counts of ``gait/status``) the plan's
+  predicted pose is compared with the latest measured pose: position and heading error.
+- Re-planning (from the measured pose; each counts against ``max_replans``):
+  ``error_threshold`` at a gait switch when the position error exceeds ``error_threshold``
+  (worlds 1 and 2 of the paper) and when a plan ends short of the goal; ``interval`` every
+  ``replan_interval`` cycles (world 3); ``goal_changed`` / ``world_changed`` as soon as the
+  robot can take a command (at once when idle, else when the running chunk ends);
+  ``recovery`` after a stop is cleared or a command failed. With both policies off the run is
+  open loop: a plan that ends short of the goal fails the run.
+- Goal: reached when a measured position lies within ``delta_goal`` of the goal: no further
+  commands, mode ``reached``.
+- Safety: no pose for ``pose_timeout`` s, a measured pose inside an obstacle (the world's
+  obstacle cells, not the cost map's margin, which re-planning handles), the bridge gone, or
+  an ``estop`` from anyone: publish an active ``Estop`` (except for someone else's estop,
+  which is already out), mode ``stopped``. When every cause has cleared (a pose again, a pose
+  outside obstacles, the bridge back, the estop released) the stop is released and the
+  supervisor re-plans from the measured pose (``recovery``).
+- ``failed``: no plan (its reason), the re-plan limit, or an open-loop miss.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.planner.plan import GaitPlan
+from agents.planner.planner import Planner
+from common import messages, se2
+from common.config import PlannerSection, SupervisorSection
+from common.gaits import GaitLibrary
+from common.world import WorldMap
+
+__all__ = ["Supervisor", "CycleRecord"]
+
+
+@dataclass
+class CycleRecord:
+    """One completed gait cycle: the plan's prediction and the measured pose then."""
+
+    plan_id: int
+    index: int  # index into the plan's predicted poses
+    gait: str
+    predicted: tuple[float, float, float]
+    measured: tuple[float, float, float] | None
+    position_error: float | None
+    heading_error: float | None
+    time: float
+
+
+@dataclass
+class _Command:
+    command_id: int
+    gait: str
+    cycles: int
+    completed: int = 0
+
+
+class Supervisor:
+    """Event-driven closed-loop supervisor; see the module docstring for the API."""
+
+    def __init__(
+        self,
+        world: WorldMap | None,
+        library: GaitLibrary,
+        planner_section: PlannerSection | None = None,
+        supervisor_section: SupervisorSection | None = None,
+        *,
+        planner: Planner | None = None,
+        source: str = "planner",
+    ):
+        self.library = library
+        self.psec = planner_section or PlannerSection()
+        self.cfg = supervisor_section or SupervisorSection()
+        if self.cfg.chunk_cycles < 1:
+            raise ValueError(f"supervisor chunk_cycles must be >= 1, got {self.cfg.chunk_cycles}")
+        self.source = source
+        self.planner = planner
+        self.world: WorldMap | None = None
+        if planner is not None:
+            self.world = planner.world
+        elif world is not None:
+            self._set_world(world)
+        self.mode = "idle"
+        self.reason = "no goal yet"
+        self.goal: tuple[float, float, float] | None = None
+        self.pose: np.ndarray | None = None
+        self.pose_time: float | None = None
+        self.plan: GaitPlan | None = None
+        self.plan_id = 0
+        self.plans_made = 0
+        self.replans = 0
+        self.step_index = 0
+        self.step_done = 0
+        self.plan_cycle = 0  # completed cycles of the current plan = index into predicted
+        self.cycles_since_plan = 0
+        self.cycles_done = 0  # over the whole run
+        self.command: _Command | None = None
+        self.next_command_id = 1
+        self.pending: str | None = None
+        self.stops: dict[str, str] = {}
+        self.estop_out = False  # we published an active estop that is not released yet
+        self.bridge_alive: bool | None = None
+        self.position_error: float | None = None
+        self.heading_error: float | None = None
+        self.history: list[CycleRecord] = []
+        self._last_reported: tuple[str, str] | None = None
+
+    # -- inputs ------------------------------------------------------------------------------
+    def set_goal(self, goal, now: float) -> list[messages.Message]:
+        """Pursue ``goal`` (a Goal message or ``(x, y[, radius])``): a new run."""
+        out: list[messages.Message] = []
+        if isinstance(goal, messages.Goal):
+            g = (float(goal.x), float(goal.y), float(goal.radius))
+        else:
+            vals = [float(v) for v in goal]
+            radius = vals[2] if len(vals) > 2 else self.psec.delta_goal
+            g = (vals[0], vals[1], radius)
+        if not all(math.isfinite(v) for v in g) or g[2] <= 0:
+            raise ValueError(f"goal must be finite x, y and a radius > 0, got {goal!r}")
+        if g == self.goal and self.mode in ("executing", "planning", "stopped"):
+            return out  # the same goal again (republished): nothing new
+        had_goal = self.goal is not None
+        self.goal = g
+        self.replans = 0
+        self.plans_made = 0
+        reason = "goal_changed" if had_goal else "initial"
+        if self.mode in ("reached", "failed", "idle"):
+            self.mode = "planning"
+            self.reason = "new goal"
+        self._replan_when_possible(reason, now, out)
+        return self._finish(out, now)
+
+    def on_pose(self, pose, now: float) -> list[messages.Message]:
+        """A measured pose (Pose message or (x, y, theta))."""
+        out: list[messages.Message] = []
+        if isinstance(pose, messages.Pose):
+            p = np.array([pose.x, pose.y, pose.theta], dtype=float)
+        else:
+            p = np.asarray(pose, dtype=float)[:3]
+        if not np.all(np.isfinite(p)):
+            return out
+        self.pose = p
+        self.pose_time = now
+        self._clear("pose_timeout", now, out, resume=False)
+        if self.planner is not None:
+            inside = bool(self.planner.costmap.obstacle_at(p[0], p[1]))
+            if inside and self.mode in ("executing", "planning"):
+                self._stop(
+                    "collision",
+                    f"measured pose ({p[0]:.3f}, {p[1]:.3f}) is inside an obstacle",
+                    now,
+                    out,
+                )
+            elif not inside:
+                self._clear("collision", now, out, resume=False)
+        if self.goal is not None and self.mode in ("executing", "planning"):
+            if self._distance_to_goal() <= self.goal[2]:
+                self._reached(now, out)
+                return self._finish(out, now)
+        if not self.stops and self.mode == "stopped":
+            self._resume(now, out)
+        elif self.mode == "planning" and self.command is None and not self.stops:
+            self._replan_when_possible(self.pending or "initial", now, out)
+        return self._finish(out, now)
+
+    def on_gait_status(self, st: messages.GaitStatus, now: float) -> list[messages.Message]:
+        """Progress of the running command (statuses of other commands are ignored)."""
+        out: list[messages.Message] = []
+        cmd = self.command
+        if cmd is None:
+            return out
+        if st.command_id != cmd.command_id and not (st.command_id < 0 and st.gait == cmd.gait):
+            return out
+        if st.kind == "error":
+            self.command = None
+            self._event(
+                out,
+                now,
+                "gait_error",
+                f"gait command {cmd.command_id} failed: {st.error}",
+                "warning",
+            )
+            if self.mode == "executing":
+                self._plan(now, "recovery", out)
+            return self._finish(out, now)
+        if st.kind == "stopped":
+            self.command = None
+            if not self.stops and self.mode == "executing":
+                self._stop("bridge_stopped", "the bridge stopped the gait command", now, out)
+            return self._finish(out, now)
+        finished = st.kind == "done" or st.done
+        completed = cmd.cycles if finished else min(int(st.cycle), cmd.cycles)
+        while cmd.completed < completed:
+            cmd.completed += 1
+            self._cycle_completed(cmd, now)
+        if finished:
+            self.command = None
+            switch = False
+            if self.plan is not None and self.step_index < len(self.plan.steps):
+                if self.step_done >= self.plan.steps[self.step_index][1]:
+                    self.step_index += 1
+                    self.step_done = 0
+                    switch = True
+            self._after_chunk(now, switch, out)
+        return self._finish(out, now)
+
+    def on_estop(self, msg: messages.Estop, now: float) -> list[messages.Message]:
+        """An estop seen on the bus. Our own (same ``source``) are ignored."""
+        out: list[messages.Message] = []
+        if msg.source == self.source:
+            return out
+        if msg.active:
+            who = msg.source or "the bus"
+            self._stop("estop", f"estop from {who}: {msg.reason}", now, out, publish=False)
+        else:
+            self._clear("bridge_stopped", now, out, resume=False)
+            self._clear("estop", now, out)
+        return self._finish(out, now)
+
+    def on_bridge_alive(self, alive: bool, now: float) -> list[messages.Message]:
+        """Liveliness of the bridge (agent ``actuator``)."""
+        out: list[messages.Message] = []
+        previous = self.bridge_alive
+        self.bridge_alive = bool(alive)
+        if not alive and previous is not False:
+            self.command = None  # whatever was running is lost with the bridge
+            self._stop("bridge", "the bridge (agent actuator) is gone", now, out)
+        elif alive and previous is False:
+            self._clear("bridge", now, out)
+        return self._finish(out, now)
+
+    def on_world(self, world, now: float) -> list[messages.Message]:
+        """A new obstacle map (WorldMap or World message); a goal in it becomes the goal."""
+        out: list[messages.Message] = []
+        if isinstance(world, messages.World):
+            world = WorldMap.from_message(world)
+        if self.world is not None and _same_world(self.world, world):
+            return out
+        self._set_world(world)
+        self._event(out, now, "world", f"new world {world.name!r}", "info")
+        if world.goal is not None:
+            g = (float(world.goal[0]), float(world.goal[1]), float(world.goal_radius))
+            if self.goal is None or g != self.goal:
+                return out + self.set_goal(g, now)
+        if self.goal is not None and self.mode in ("executing", "planning"):
+            reason = "world_changed" if self.plans_made else (self.pending or "initial")
+            self._replan_when_possible(reason, now, out)
+        return self._finish(out, now)
+
+    def tick(self, now: float) -> list[messages.Message]:
+        """Periodic check: the pose timeout."""
+        out: list[messages.Message] = []
+        if self.mode in ("executing", "planning") and self.goal is not None:
+            if self.pose_time is not None and now - self.pose_time > self.cfg.pose_timeout:
+                self._stop(
+                    "pose_timeout",
+                    f"no pose for {now - self.pose_time:.1f} s (timeout {self.cfg.pose_timeout} s)",
+                    now,
+                    out,
+                )
+        return self._finish(out, now)
+
+    def status(self, now: float) -> messages.SupervisorStatus:
+        """The current status (publish at a steady rate)."""
+        gait = self.command.gait if self.command is not None else ""
+        return messages.SupervisorStatus(
+            mode=self.mode,
+            distance_to_goal=self._distance_to_goal(),
+            position_error=self.position_error,
+            heading_error=self.heading_error,
+            replans=self.replans,
+            plan_id=self.plan_id if self.plan is not None else -1,
+            gait=gait,
+            cycles_done=self.cycles_done,
+            reason=self.reason,
+            stamp=now,
+        )
+
+    # -- internals ---------------------------------------------------------------------------
+    def _set_world(self, world: WorldMap) -> None:
+        if self.planner is None:
+            self.planner = Planner(world, self.library, self.psec)
+        else:
+            self.planner.set_world(world)
+        self.world = world
+
+    def _distance_to_goal(self) -> float | None:
+        if self.goal is None or self.pose is None:
+            return None
+        return math.hypot(self.pose[0] - self.goal[0], self.pose[1] - self.goal[1])
+
+    def _replan_when_possible(self, reason: str, now: float, out: list) -> None:
+        """Plan now if the robot can take a command, else when the running chunk ends."""
+        if self.command is not None or self.stops:
+            self.pending = reason
+            return
+        self._plan(now, reason, out)
+
+    def _plan(self, now: float, reason: str, out: list) -> None:
+        self.pending = None
+        if self.goal is None:
+            self.mode, self.reason = "idle", "no goal yet"
+            return
+        missing = [n for n, v in (("world", self.planner), ("pose", self.pose)) if v is None]
+        if missing:
+            self.mode = "planning"
+            self.reason = f"waiting for a {' and a '.join(missing)}"
+            self.pending = reason
+            return
+        if self._distance_to_goal() <= self.goal[2]:
+            self._reached(now, out)
+            return
+        if self.plans_made > 0:
+            if self.replans >= self.cfg.max_replans:
+                self._fail(f"re-plan limit reached ({self.cfg.max_replans} re-plans)", now, out)
+                return
+            self.replans += 1
+        self.plans_made += 1
+        plan = self.planner.plan(tuple(self.pose), self.goal[:2], self.goal[2], reason)
+        self.plan_id += 1
+        self.plan = plan
+        out.append(plan.to_message(self.plan_id, stamp=now))
+        self.step_index = self.step_done = self.plan_cycle = self.cycles_since_plan = 0
+        self.position_error = 0.0 if plan.ok else None
+        self.heading_error = 0.0 if plan.ok else None
+        if self.plans_made > 1:
+            self._event(
+                out,
+                now,
+                "replan",
+                f"re-plan #{self.replans} ({reason}): plan {self.plan_id}",
+                "info",
+                {"reason": reason, "plan_id": self.plan_id, "status": plan.status},
+            )
+        if not plan.ok:
+            self._fail(f"no plan: {plan.no_plan_reason}", now, out)
+            return
+        self.mode = "executing"
+        self.reason = f"plan {self.plan_id} ({reason}, {plan.cycles} cycles)"
+        self._send_chunk(now, out)
+
+    def _send_chunk(self, now: float, out: list) -> None:
+        plan = self.plan
+        if plan is None or self.step_index >= len(plan.steps) or self.stops:
+            return
+        name, n = plan.steps[self.step_index]
+        cycles = min(n - self.step_done, self.cfg.chunk_cycles)
+        if self.cfg.replan_interval > 0:
+            cycles = min(cycles, max(1, self.cfg.replan_interval - self.cycles_since_plan))
+        gait = self.library[name]
+        cmd = _Command(self.next_command_id, name, int(cycles))
+        self.next_command_id += 1
+        self.command = cmd
+        out.append(
+            messages.GaitCommand(
+                gait=name,
+                states=[int(s) for s in gait.states],
+                cycles=cmd.cycles,
+                command_id=cmd.command_id,
+                state_duration=gait.state_duration,
+                plan_id=self.plan_id,
+                stamp=now,
+            )
+        )
+
+    def _cycle_completed(self, cmd: _Command, now: float) -> None:
+        self.cycles_done += 1
+        if self.plan is None or not self.plan.ok:
+            return
+        self.step_done += 1
+        self.cycles_since_plan += 1
+        self.plan_cycle = min(self.plan_cycle + 1, len(self.plan.predicted) - 1)
+        pred = self.plan.predicted[self.plan_cycle]
+        pe = he = None
+        meas = None
+        if self.pose is not None:
+            meas = tuple(float(v) for v in self.pose)
+            pe = math.hypot(self.pose[0] - pred[0], self.pose[1] - pred[1])
+            he = abs(se2.wrap(self.pose[2] - pred[2]))
+            self.position_error, self.heading_error = pe, he
+        self.history.append(
+            CycleRecord(
+                self.plan_id,
+                self.plan_cycle,
+                cmd.gait,
+                tuple(float(v) for v in pred),
+                meas,
+                pe,
+                he,
+                now,
+            )
+        )
+
+    def _after_chunk(self, now: float, switch: bool, out: list) -> None:
+        if self.mode != "executing":
+            return
+        if self.pending:
+            self._plan(now, self.pending, out)
+            return
+        closed_loop = self.cfg.replan_on_error or self.cfg.replan_interval > 0
+        err = self.position_error or 0.0
+        if self.plan is None or self.step_index >= len(self.plan.steps):
+            if closed_loop:
+                self._plan(now, "error_threshold", out)
+            else:
+                d = self._distance_to_goal()
+                where = f"{d * 1000:.0f} mm" if d is not None else "an unknown distance"
+                self._fail(f"plan completed {where} from the goal (re-planning off)", now, out)
+            return
+        if self.cfg.replan_interval > 0 and self.cycles_since_plan >= self.cfg.replan_interval:
+            self._plan(now, "interval", out)
+        elif self.cfg.replan_on_error and switch and err > self.cfg.error_threshold:
+            self._plan(now, "error_threshold", out)
+        else:
+            self._send_chunk(now, out)
+
+    def _reached(self, now: float, out: list) -> None:
+        self.mode = "reached"
+        d = self._distance_to_goal()
+        self.reason = f"goal reached ({d * 1000:.0f} mm from it)"
+        self.pending = None
+        self._event(out, now, "goal_reached", self.reason, "info", {"replans": self.replans})
+
+    def _fail(self, why: str, now: float, out: list) -> None:
+        self.mode = "failed"
+        self.reason = why
+        self.pending = None
+        self._event(out, now, "run_failed", why, "error", {"replans": self.replans})
+
+    def _stop(self, cause: str, text: str, now: float, out: list, publish: bool = True) -> None:
+        if cause in self.stops:
+            return
+        self.stops[cause] = text
+        if publish:
+            out.append(messages.Estop(reason=text, active=True, source=self.source, stamp=now))
+            self.estop_out = True
+        if self.mode in ("executing", "planning", "stopped"):
+            if self.command is not None:
+                self.command = None  # the stop relaxes the limbs; its cycles no longer count
+            if self.plan is not None and self.mode != "stopped":
+                self.pending = self.pending or "recovery"
+            self.mode = "stopped"
+            self.reason = text
+        self._event(out, now, "stopped", text, "warning", {"cause": cause})
+
+    def _clear(self, cause: str, now: float, out: list, resume: bool = True) -> None:
+        if cause not in self.stops:
+            return
+        del self.stops[cause]
+        self._event(out, now, "stop_cleared", f"cleared: {cause}", "info", {"cause": cause})
+        if resume and not self.stops:
+            if self.mode == "stopped":
+                self._resume(now, out)
+            elif self.mode == "planning" and self.pending and self.command is None:
+                self._plan(now, self.pending, out)
+
+    def _resume(self, now: float, out: list) -> None:
+        if self.estop_out:
+            out.append(
+                messages.Estop(
+                    reason="supervisor resumes", active=False, source=self.source, stamp=now
+                )
+            )
+            self.estop_out = False
+        self.mode = "planning"
+        self.reason = "resuming"
+        self._event(out, now, "resumed", "every stop cause cleared; re-planning", "info")
+        self._plan(now, "recovery" if self.plans_made else (self.pending or "initial"), out)
+
+    def _event(self, out, now, kind, text, level, data=None) -> None:
+        out.append(
+            messages.Event(
+                kind=kind,
+                message=text,
+                source=self.source,
+                level=level,
+                data=dict(data or {}),
+                stamp=now,
+            )
+        )
+
+    def _finish(self, out: list, now: float) -> list[messages.Message]:
+        state = (self.mode, self.reason)
+        if state != self._last_reported:
+            self._last_reported = state
+            out.append(self.status(now))
+        return out
+
+
+def _same_world(a: WorldMap, b: WorldMap) -> bool:
+    da, db = a.to_message().to_dict(), b.to_message().to_dict()
+    for d in (da, db):
+        d.pop("stamp", None)
+        d.pop("seq", None)
+    return da == db

@@ -1,0 +1,339 @@
+"""Supervisor: the pure event-driven core against an in-process simulated robot."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from agents.planner.planner import Planner
+from agents.planner.supervisor import Supervisor
+from common import messages, se2
+from common.config import PlannerSection, SupervisorSection
+from common.gaits import load_library
+from common.world import Obstacle, WorldMap, load_world
+
+LIB = load_library("published")
+WORLD3 = load_world("world3")
+
+
+@pytest.fixture(scope="module")
+def planner3():
+    return Planner(WORLD3, LIB)
+
+
+class SimRobot:
+    """A robot whose gaits differ from the library: biased means, sampled per cycle."""
+
+    def __init__(self, start, rng, scale=1.0, dtheta_bias=0.0, noise=1.0, pose_noise=0.001):
+        self.g = np.asarray(start, dtype=float)
+        self.rng = rng
+        self.pose_noise = pose_noise
+        self.noise = noise
+        self.means = {}
+        for gait in LIB:
+            m = gait.mean.copy()
+            m[:2] *= scale
+            m[2] += dtheta_bias
+            self.means[gait.name] = m
+
+    def cycle(self, gait: str) -> None:
+        cov = LIB[gait].cov * self.noise**2
+        d = self.rng.multivariate_normal(self.means[gait], cov) if self.noise else self.means[gait]
+        self.g = se2.compose(self.g, d)
+
+    def measure(self) -> messages.Pose:
+        n = self.rng.normal(0, self.pose_noise, 3) if self.pose_noise else np.zeros(3)
+        return messages.Pose(x=self.g[0] + n[0], y=self.g[1] + n[1], theta=self.g[2] + n[2] * 5)
+
+
+def run(sup, robot, world, max_cycles=2000):
+    """Drive the supervisor with the robot; the bridge's part is played here (statuses)."""
+    t = 0.0
+    log: list[messages.Message] = []
+    collisions = 0
+    log += sup.on_bridge_alive(True, t)
+    log += sup.on_pose(robot.measure(), t)
+    log += sup.set_goal((world.goal[0], world.goal[1], world.goal_radius), t)
+    queue = [m for m in log if isinstance(m, messages.GaitCommand)]
+    cycles = 0
+    while queue and cycles < max_cycles:
+        cmd = queue.pop(0)
+        period = cmd.state_duration * len(cmd.states)
+        out = sup.on_gait_status(
+            messages.GaitStatus(
+                gait=cmd.gait,
+                cycle=0,
+                state=0,
+                done=False,
+                kind="accepted",
+                command_id=cmd.command_id,
+            ),
+            t,
+        )
+        for c in range(1, cmd.cycles + 1):
+            robot.cycle(cmd.gait)
+            cycles += 1
+            t += period
+            if world.in_obstacle(robot.g[0], robot.g[1]):
+                collisions += 1
+            out += sup.on_pose(robot.measure(), t)
+            last = c == cmd.cycles
+            out += sup.on_gait_status(
+                messages.GaitStatus(
+                    gait=cmd.gait,
+                    cycle=c,
+                    state=cmd.states[-1],
+                    done=last,
+                    kind="done" if last else "cycle",
+                    cycles=cmd.cycles,
+                    command_id=cmd.command_id,
+                ),
+                t,
+            )
+        out += sup.tick(t)
+        log += out
+        queue += [m for m in out if isinstance(m, messages.GaitCommand)]
+    return log, collisions
+
+
+def kinds(log, cls):
+    return [m for m in log if isinstance(m, cls)]
+
+
+def test_follows_the_plan_in_chunks_when_the_robot_matches_the_library(planner3):
+    sup = Supervisor(None, LIB, planner=planner3, supervisor_section=SupervisorSection())
+    robot = SimRobot(WORLD3.start, np.random.default_rng(0), noise=0.0, pose_noise=0.0)
+    log, collisions = run(sup, robot, WORLD3)
+    plans = kinds(log, messages.Plan)
+    assert len(plans) == 1 and plans[0].reason == "initial"
+    cmds = kinds(log, messages.GaitCommand)
+    assert all(1 <= c.cycles <= 3 for c in cmds)
+    # The commands, joined, are exactly the plan's steps, with the library's states.
+    joined: list[list] = []
+    for c in cmds:
+        assert c.states == list(LIB[c.gait].states) and c.plan_id == plans[0].plan_id
+        if joined and joined[-1][0] == c.gait:
+            joined[-1][1] += c.cycles
+        else:
+            joined.append([c.gait, c.cycles])
+    # ... up to the last step, which stops early once the robot is within delta_goal.
+    steps = [(s.gait, s.cycles) for s in plans[0].steps]
+    assert [tuple(s) for s in joined[:-1]] == steps[: len(joined) - 1]
+    assert joined[-1][0] == steps[len(joined) - 1][0]
+    assert joined[-1][1] <= steps[len(joined) - 1][1]
+    assert sup.mode == "reached" and sup.replans == 0 and collisions == 0
+    assert max(r.position_error for r in sup.history) < 1e-9
+    status = sup.status(1.0)
+    assert status.mode == "reached" and status.distance_to_goal <= WORLD3.goal_radius
+
+
+def test_same_inputs_same_outputs(planner3):
+    def once():
+        sup = Supervisor(None, LIB, planner=planner3)
+        robot = SimRobot(WORLD3.start, np.random.default_rng(3), scale=1.1, dtheta_bias=0.01)
+        log, _ = run(sup, robot, WORLD3)
+        dicts = [m.to_dict() for m in log]
+        for d in dicts:
+            d.pop("planning_time", None)  # measured wall time, the one non-deterministic field
+        return dicts
+
+    assert once() == once()
+
+
+def success_rate(planner, section, seeds, bias=0.012, scale=1.15):
+    ok = replans = 0
+    for seed in seeds:
+        sup = Supervisor(None, LIB, planner=planner, supervisor_section=section)
+        robot = SimRobot(WORLD3.start, np.random.default_rng(seed), scale, bias)
+        _, collisions = run(sup, robot, WORLD3)
+        ok += sup.mode == "reached" and collisions == 0
+        replans += sup.replans
+    return ok, replans
+
+
+def test_replanning_reaches_the_goal_where_open_loop_misses(planner3):
+    seeds = range(8)
+    closed = SupervisorSection(replan_on_error=True, error_threshold=0.03)
+    interval = SupervisorSection(replan_on_error=False, replan_interval=12)
+    open_loop = SupervisorSection(replan_on_error=False, replan_interval=0)
+    ok_c, rp_c = success_rate(planner3, closed, seeds)
+    ok_i, rp_i = success_rate(planner3, interval, seeds)
+    ok_o, rp_o = success_rate(planner3, open_loop, seeds)
+    print(
+        f"\nworld3, robot gaits 15 % longer and +0.012 rad/cycle, 8 seeded runs each: "
+        f"re-plan on error {ok_c}/8 reached ({rp_c} re-plans), every 12 cycles "
+        f"{ok_i}/8 ({rp_i} re-plans), open loop {ok_o}/8"
+    )
+    assert rp_c > 0 and rp_i > 0 and rp_o == 0
+    assert ok_c >= 7 and ok_i >= 7
+    assert ok_o < ok_c
+
+
+def test_open_loop_miss_fails_with_a_reason(planner3):
+    sup = Supervisor(
+        None, LIB, planner=planner3, supervisor_section=SupervisorSection(replan_on_error=False)
+    )
+    robot = SimRobot(WORLD3.start, np.random.default_rng(1), 1.15, 0.02)
+    log, _ = run(sup, robot, WORLD3)
+    assert sup.mode == "failed" and "re-planning off" in sup.reason
+    assert kinds(log, messages.SupervisorStatus)[-1].mode == "failed"
+
+
+def test_interval_replans_every_n_cycles(planner3):
+    section = SupervisorSection(replan_on_error=False, replan_interval=5, chunk_cycles=3)
+    sup = Supervisor(None, LIB, planner=planner3, supervisor_section=section)
+    robot = SimRobot(WORLD3.start, np.random.default_rng(2), 1.1, 0.01)
+    log, _ = run(sup, robot, WORLD3)
+    plans = kinds(log, messages.Plan)
+    assert {p.reason for p in plans[1:]} <= {"interval", "error_threshold"}
+    assert sum(p.reason == "interval" for p in plans) >= 3
+    # Chunks never run past an interval boundary: cycles per plan <= 5 until the last.
+    per_plan: dict[int, int] = {}
+    for c in kinds(log, messages.GaitCommand):
+        per_plan[c.plan_id] = per_plan.get(c.plan_id, 0) + c.cycles
+    assert all(n <= 5 for n in per_plan.values())
+
+
+def test_replan_limit_ends_the_run(planner3):
+    section = SupervisorSection(error_threshold=0.001, max_replans=2)
+    sup = Supervisor(None, LIB, planner=planner3, supervisor_section=section)
+    robot = SimRobot(WORLD3.start, np.random.default_rng(5), 1.3, 0.03)
+    log, _ = run(sup, robot, WORLD3)
+    assert sup.mode == "failed" and "re-plan limit" in sup.reason and sup.replans == 2
+    assert any(isinstance(m, messages.Event) and m.kind == "run_failed" for m in log)
+
+
+def start(planner, **kw):
+    sup = Supervisor(None, LIB, planner=planner, supervisor_section=SupervisorSection(**kw))
+    out = sup.on_pose(messages.Pose(x=0.2, y=0.6, theta=0.0), 0.0)
+    out += sup.set_goal(messages.Goal(x=0.95, y=0.6, radius=0.05), 0.0)
+    return sup, out
+
+
+def test_waits_for_pose_and_world_then_plans():
+    sup = Supervisor(None, LIB)
+    out = sup.set_goal((0.95, 0.6), 0.0)
+    assert sup.mode == "planning" and "world" in sup.reason
+    assert kinds(out, messages.SupervisorStatus)[-1].mode == "planning"
+    sup.on_world(WORLD3.to_message(), 0.1)
+    assert sup.mode == "planning" and "pose" in sup.reason
+    out = sup.on_pose(messages.Pose(x=0.2, y=0.6, theta=0.0), 0.2)
+    assert sup.mode == "executing"
+    assert kinds(out, messages.Plan)[0].reason == "initial"
+    assert len(kinds(out, messages.GaitCommand)) == 1
+
+
+def test_pose_timeout_stops_and_resumes(planner3):
+    sup, out = start(planner3, pose_timeout=3.0)
+    assert sup.mode == "executing"
+    assert sup.tick(2.0) == []
+    out = sup.tick(3.5)
+    stop = kinds(out, messages.Estop)
+    assert stop and stop[0].active and "no pose" in stop[0].reason
+    assert sup.mode == "stopped"
+    assert sup.tick(4.0) == []  # not twice
+    out = sup.on_pose(messages.Pose(x=0.21, y=0.6, theta=0.0), 5.0)
+    release = kinds(out, messages.Estop)
+    assert release and not release[0].active
+    assert kinds(out, messages.Plan)[0].reason == "recovery"
+    assert kinds(out, messages.GaitCommand) and sup.mode == "executing" and sup.replans == 1
+
+
+def test_bridge_gone_and_back(planner3):
+    sup, _ = start(planner3)
+    out = sup.on_bridge_alive(False, 1.0)
+    assert kinds(out, messages.Estop)[0].active and sup.mode == "stopped"
+    assert "actuator" in sup.status(1.0).reason
+    out = sup.on_bridge_alive(True, 2.0)
+    assert not kinds(out, messages.Estop)[0].active
+    assert sup.mode == "executing" and kinds(out, messages.GaitCommand)
+
+
+def test_estop_from_elsewhere_stops_without_echo(planner3):
+    sup, _ = start(planner3)
+    assert sup.on_estop(messages.Estop(reason="mine", source="planner"), 1.0) == []
+    out = sup.on_estop(messages.Estop(reason="hand on the robot", source="cli"), 1.0)
+    assert sup.mode == "stopped" and not kinds(out, messages.Estop)
+    assert "hand on the robot" in sup.reason
+    # Late statuses of the stopped command change nothing.
+    st = messages.GaitStatus(gait="G", cycle=1, state=1, done=True, kind="done", command_id=1)
+    assert not kinds(sup.on_gait_status(st, 1.5), messages.GaitCommand)
+    out = sup.on_estop(messages.Estop(reason="ok", active=False, source="cli"), 2.0)
+    assert sup.mode == "executing" and kinds(out, messages.GaitCommand)
+    assert not kinds(out, messages.Estop)  # nothing of ours to release
+
+
+def test_pose_in_an_obstacle_stops(planner3):
+    sup, _ = start(planner3)
+    ob = WORLD3.obstacles[0]
+    out = sup.on_pose(messages.Pose(x=ob.cx, y=ob.cy, theta=0.0), 1.0)
+    assert sup.mode == "stopped" and "inside an obstacle" in sup.reason
+    assert kinds(out, messages.Estop)[0].active
+
+
+def test_new_goal_waits_for_the_running_chunk(planner3):
+    sup, out = start(planner3)
+    cmd = kinds(out, messages.GaitCommand)[0]
+    out = sup.set_goal((1.2, 0.4, 0.05), 1.0)
+    assert not kinds(out, messages.Plan)  # the firmware cannot be interrupted
+    st = messages.GaitStatus(
+        gait=cmd.gait,
+        cycle=cmd.cycles,
+        state=1,
+        done=True,
+        kind="done",
+        command_id=cmd.command_id,
+    )
+    out = sup.on_gait_status(st, 5.0)
+    plan = kinds(out, messages.Plan)[0]
+    assert plan.reason == "goal_changed" and plan.goal == [1.2, 0.4]
+
+
+def test_world_change_replans_and_same_world_is_ignored(planner3):
+    sup = Supervisor(WORLD3, LIB)
+    sup.on_pose(messages.Pose(x=0.2, y=0.6, theta=0.0), 0.0)
+    out = sup.set_goal((0.95, 0.6), 0.0)
+    cmd = kinds(out, messages.GaitCommand)[0]
+    assert sup.on_world(WORLD3.to_message(), 0.5) == []
+    blocked = WorldMap(
+        "w3b", WORLD3.width, WORLD3.height, WORLD3.obstacles + [Obstacle(0.6, 0.6, 0.03, 0.03)]
+    )
+    sup.on_world(blocked, 1.0)
+    st = messages.GaitStatus(
+        gait=cmd.gait,
+        cycle=cmd.cycles,
+        state=1,
+        done=True,
+        kind="done",
+        command_id=cmd.command_id,
+    )
+    out = sup.on_gait_status(st, 2.0)
+    assert kinds(out, messages.Plan)[0].reason == "world_changed"
+
+
+def test_no_plan_fails_with_its_reason(planner3):
+    sup = Supervisor(None, LIB, planner=planner3)
+    sup.on_pose(messages.Pose(x=0.2, y=0.6, theta=0.0), 0.0)
+    ob = WORLD3.obstacles[4]
+    out = sup.set_goal((ob.cx, ob.cy), 0.0)
+    assert sup.mode == "failed" and "goal_in_obstacle" in sup.reason
+    assert kinds(out, messages.Plan)[0].status == "no_plan"
+
+
+def test_gait_error_replans_for_recovery(planner3):
+    sup, out = start(planner3)
+    cmd = kinds(out, messages.GaitCommand)[0]
+    st = messages.GaitStatus(
+        gait=cmd.gait,
+        cycle=0,
+        state=0,
+        done=True,
+        kind="error",
+        error="serial timeout",
+        command_id=cmd.command_id,
+    )
+    out = sup.on_gait_status(st, 1.0)
+    assert kinds(out, messages.Plan)[0].reason == "recovery"
+    assert math.isfinite(sup.status(1.0).distance_to_goal)
