@@ -10,7 +10,7 @@ import pytest
 from agents.planner.planner import Planner
 from agents.planner.supervisor import Supervisor
 from common import messages, se2
-from common.config import PlannerSection, SupervisorSection
+from common.config import SupervisorSection
 from common.gaits import load_library
 from common.world import Obstacle, WorldMap, load_world
 
