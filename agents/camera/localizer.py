@@ -210,7 +210,7 @@ class Localizer:
             return []
         px = np.array([[b.u, b.v] for b in blobs])
         world = self.cal.pixel_to_world(px)
-        return [(world[i], blobs[i].area) for i in range(len(blobs))]
+        return [(world[i], blobs[i].area, blobs[i].touches_dark) for i in range(len(blobs))]
 
     def _blobs_near_track(self, image):
         if not self.use_window:
@@ -250,6 +250,12 @@ class Localizer:
         for i in range(n):
             if match[i] >= 0 and areas[match[i]] < self.partial_area * tr.areas[i]:
                 match[i] = -1
+        # A marker touching dark pixels has the tether across it: drop it when three clean
+        # markers remain (else keep it and let the residual test decide).
+        dark = np.array([b[2] for b in blobs])
+        clean = [i for i in range(n) if match[i] >= 0 and not dark[match[i]]]
+        if len(clean) >= 3:
+            match = np.where(np.isin(np.arange(n), clean), match, -1)
         ids = [i for i in range(n) if match[i] >= 0]
         if len(ids) < 2:
             return None

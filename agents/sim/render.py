@@ -202,6 +202,7 @@ def marker_points(pose, layout=MARKER_LAYOUT) -> np.ndarray:
 _SHIFT = 4  # fixed-point bits for sub-pixel drawing
 _SCALE = 1 << _SHIFT
 _NOISE_PAD = 32
+_SUPER = 4  # supersampling of the robot's patch
 _cache: OrderedDict[bytes, dict] = OrderedDict()
 
 
@@ -400,17 +401,9 @@ def render_frame(
     polys = [_body_to_world(_limb_polygon(k, bool(bits[k])), pose) for k in range(4)]
     hub = _body_to_world(_circle(0.0, 0.0, HUB_RADIUS, 32), pose)
     body_px = [camera.world_to_pixel(p) for p in polys] + [camera.world_to_pixel(hub)]
-    # One call per polygon: a single fillPoly call leaves overlaps unfilled (even-odd rule).
-    for p in body_px:
-        cv2.fillPoly(img, [_fixed(p)], COLORS["body"], cv2.LINE_AA, _SHIFT)
     markers = marker_points(pose, camera.marker_layout)
     marker_px = [camera.world_to_pixel(_circle(mx, my, MARKER_RADIUS, 20)) for mx, my in markers]
-    for p in marker_px:
-        cv2.fillPoly(img, [_fixed(p)], COLORS["marker"], cv2.LINE_AA, _SHIFT)
-
-    allpx = np.vstack(body_px)
-    lo = np.floor(allpx.min(axis=0)).astype(int) - 6
-    hi = np.ceil(allpx.max(axis=0)).astype(int) + 6
+    tether_px, thick = None, 0.0
     if tether:
         hub_px = camera.world_to_pixel([pose[:2]])[0]
         path = [hub_px]
@@ -420,17 +413,55 @@ def render_frame(
         last = path[-1]
         direction = math.atan2(anchor[1] - last[1], anchor[0] - last[0])
         path.append(_tether_end(camera, last, direction))
+        tether_px = np.array(path)
         # Width in pixels from the local scale of the homography at the hub.
         scale = np.linalg.norm(camera.world_to_pixel([[pose[0] + 0.01, pose[1]]]) - hub_px) / 0.01
-        thick = max(1, int(round(tether_width * scale)))
-        pts = _fixed(np.array(path))
-        cv2.polylines(img, [pts], False, COLORS["tether"], thick, cv2.LINE_AA, _SHIFT)
-    # Blur what was drawn this frame (the static scene is blurred already).
-    x0, y0 = max(lo[0], 0), max(lo[1], 0)
-    x1, y1 = min(hi[0], camera.width), min(hi[1], camera.height)
-    if blur > 0 and x1 > x0 and y1 > y0:
+        thick = tether_width * scale
+        # Outside the robot's patch the tether is drawn at image resolution.
+        cv2.polylines(
+            img,
+            [_fixed(tether_px)],
+            False,
+            COLORS["tether"],
+            max(1, round(thick)),
+            cv2.LINE_AA,
+            _SHIFT,
+        )
+    allpx = np.vstack(body_px)
+    lo = np.floor(allpx.min(axis=0)).astype(int) - 6
+    hi = np.ceil(allpx.max(axis=0)).astype(int) + 6
+    x0, y0 = max(int(lo[0]), 0), max(int(lo[1]), 0)
+    x1, y1 = min(int(hi[0]), camera.width), min(int(hi[1]), camera.height)
+    if x1 > x0 and y1 > y0:
+        # The robot is drawn 4x supersampled and averaged down: OpenCV's anti-aliased fill
+        # is coarse across scanlines, which would bias marker centroids by ~0.1 px.
+        S = _SUPER
         roi = img[y0:y1, x0:x1]
-        cv2.GaussianBlur(roi, (0, 0), blur, dst=roi)
+        big = cv2.resize(roi, ((x1 - x0) * S, (y1 - y0) * S), interpolation=cv2.INTER_NEAREST)
+        off = np.array([x0, y0], float)
+
+        def sup(p):
+            return _fixed((np.asarray(p) - off) * S + (S - 1) / 2)
+
+        for p in body_px:  # one call per polygon: one call fills overlaps even-odd
+            cv2.fillPoly(big, [sup(p)], COLORS["body"], cv2.LINE_AA, _SHIFT)
+        for p in marker_px:
+            cv2.fillPoly(big, [sup(p)], COLORS["marker"], cv2.LINE_AA, _SHIFT)
+        if tether_px is not None:
+            cv2.polylines(
+                big,
+                [sup(tether_px)],
+                False,
+                COLORS["tether"],
+                max(1, round(thick * S)),
+                cv2.LINE_AA,
+                _SHIFT,
+            )
+        small = cv2.resize(big, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
+        # Blur what was drawn this frame (the static scene is blurred already).
+        if blur > 0:
+            small = cv2.GaussianBlur(small, (0, 0), blur)
+        roi[:] = small
     if noise > 0:
         plus, minus = _noise_planes(entry, float(noise))
         oy, ox = (int(v) for v in rng.integers(0, _NOISE_PAD, 2))
