@@ -74,7 +74,10 @@ class Calibration:
 
     def __post_init__(self) -> None:
         self.H = np.asarray(self.H, dtype=float)
-        self.H_inv = np.linalg.inv(self.H)
+        try:
+            self.H_inv = np.linalg.inv(self.H)
+        except np.linalg.LinAlgError:
+            raise CalibrationError("the homography is singular (not invertible)") from None
 
     # -- projection ------------------------------------------------------------------------
     def undistort(self, px: np.ndarray) -> np.ndarray:
@@ -307,10 +310,30 @@ def from_points(
     err = np.linalg.norm(proj - upx, axis=1)
     cal.rms_px = float(np.sqrt(np.mean(err**2)))
     if cal.rms_px > max_rms_px:
-        worst = int(np.argmax(err))
+        worst, worst_rms = int(np.argmax(err)), None
+        if len(px) >= 5:
+            # Least squares spreads one wrong point over all: find the one whose removal
+            # helps most (leave-one-out).
+            best = None
+            for i in range(len(px)):
+                keep = np.arange(len(px)) != i
+                Hi, _ = cv2.findHomography(wd[keep], upx[keep], 0)
+                if Hi is None:
+                    continue
+                pr = wd[keep] @ Hi[:, :2].T + Hi[:, 2]
+                r = float(np.sqrt(np.mean(np.sum((pr[:, :2] / pr[:, 2:3] - upx[keep]) ** 2, 1))))
+                if best is None or r < best[1]:
+                    best = (i, r)
+            if best is not None:
+                worst, worst_rms = best
+        hint = (
+            f"; without point #{worst + 1} it would be {worst_rms:.2f} px"
+            if worst_rms is not None
+            else f"; point #{worst + 1} is off by {err[worst]:.1f} px"
+        )
         raise CalibrationError(
-            f"the homography misses its points by {cal.rms_px:.2f} px RMS (limit {max_rms_px}); "
-            f"point #{worst + 1} is off by {err[worst]:.1f} px: check its coordinates"
+            f"the homography misses its points by {cal.rms_px:.2f} px RMS (limit {max_rms_px})"
+            f"{hint}: check point #{worst + 1}'s coordinates"
         )
     check_conditioning(cal)
     return cal

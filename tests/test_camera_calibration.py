@@ -1,0 +1,186 @@
+"""Calibration: floor points, scale, checkerboard; files; refusing ill-conditioned input."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+
+import cv2
+import numpy as np
+import pytest
+
+from agents.camera.calibration import (
+    CalibrationError,
+    board_floor_points,
+    calibrate_intrinsics,
+    from_points,
+    from_scale,
+    load_calibration,
+)
+from agents.sim.render import CameraModel
+from conftest import ROOT, terresoro_cmd
+
+
+def _floor_points(cam: CameraModel, n: int = 8, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    world = np.column_stack([rng.uniform(0.05, 2.0, n), rng.uniform(0.05, 1.1, n)])
+    return cam.world_to_pixel(world), world
+
+
+def test_points_recover_the_homography(tmp_path):
+    cam = CameraModel.default()
+    px, world = _floor_points(cam)
+    px_noisy = px + np.random.default_rng(1).normal(0, 0.2, px.shape)
+    cal = from_points(px_noisy, world, 640, 480)
+    assert cal.rms_px < 0.5
+    test = np.array([[0.2, 0.2], [1.8, 1.0], [1.0, 0.6]])
+    err = np.linalg.norm(cal.pixel_to_world(cam.world_to_pixel(test)) - test, axis=1)
+    assert err.max() < 0.002  # m
+    path = cal.save(tmp_path / "cal.json")
+    again = load_calibration(path)
+    np.testing.assert_allclose(again.H, cal.H / cal.H[2, 2])
+    assert again.method == "homography" and (again.width, again.height) == (640, 480)
+
+
+def test_points_refused_with_reason():
+    cam = CameraModel.default()
+    px, world = _floor_points(cam)
+    with pytest.raises(CalibrationError, match="at least 4"):
+        from_points(px[:3], world[:3], 640, 480)
+    line = np.column_stack([np.linspace(0.1, 1.9, 6), np.full(6, 0.5)])
+    with pytest.raises(CalibrationError, match="collinear"):
+        from_points(cam.world_to_pixel(line), line, 640, 480)
+    bad = world.copy()
+    bad[3] += [0.4, -0.3]  # one point typed wrong
+    with pytest.raises(CalibrationError, match="point #4"):
+        from_points(px, bad, 640, 480)
+    with pytest.raises(CalibrationError, match="pixel points but"):
+        from_points(px, world[:5], 640, 480)
+
+
+def test_horizon_inside_the_image_is_refused():
+    # A homography whose horizon (w = 0) crosses the image: no valid floor mapping.
+    H = np.array([[300.0, 0, 320], [0, 300.0, 240], [0, 1.0, 1.0]])
+    cam = CameraModel(640, 480, H)
+    world = np.array([[0.0, -0.5], [1, -0.5], [1, 0.4], [0, 0.4], [0.5, 0.0]])
+    with pytest.raises(CalibrationError, match="horizon"):
+        from_points(cam.world_to_pixel(world), world, 640, 480)
+
+
+def test_scale_like_the_paper():
+    cal = from_scale(1.06314, (0, 1080), 1920, 1080)
+    np.testing.assert_allclose(
+        cal.pixel_to_world([[0, 1080], [1000, 80]]), [[0, 0], [1.06314, 1.06314]]
+    )
+    assert cal.floor_size() == pytest.approx((1920 * 1.06314e-3, 1080 * 1.06314e-3))
+    with pytest.raises(CalibrationError, match="positive"):
+        from_scale(-1, (0, 0), 640, 480)
+
+
+@pytest.mark.parametrize(
+    "edit, match",
+    [
+        ({"format": "other"}, "'format'"),
+        ({"width": "640"}, "'width'"),
+        ({"homography": [[1, 0], [0, 1]]}, "'homography' must be 3x3"),
+        ({"homography": None}, "intrinsics-only"),
+        ({"homography": [[0, 0, 0], [0, 0, 0], [0, 0, 0]]}, "singular"),
+        ({"marker_layout": [[0.1]]}, "marker_layout"),
+        ({"floor": [-1, 2]}, "'floor'"),
+    ],
+)
+def test_bad_calibration_files(tmp_path, edit, match):
+    data = json.loads(load_calibration().path and open(load_calibration().path).read())
+    data.update(edit)
+    p = tmp_path / "bad.json"
+    p.write_text(json.dumps(data))
+    with pytest.raises(CalibrationError, match=match):
+        load_calibration(p)
+
+
+def test_unreadable_calibration_files(tmp_path):
+    p = tmp_path / "x.json"
+    p.write_text("{not json")
+    with pytest.raises(CalibrationError, match="not valid JSON"):
+        load_calibration(p)
+    with pytest.raises(CalibrationError, match="cannot read"):
+        load_calibration(tmp_path / "missing.json")
+
+
+def _board_views(K, pattern=(7, 5), square=0.03, n=8):
+    """Synthetic checkerboard photos: a board texture warped by K [r1 r2 t] per view."""
+    cols, rows = pattern[0] + 1, pattern[1] + 1
+    ppm = 1000  # texture pixels per metre
+    sq = int(square * ppm)
+    tex = np.full(((rows + 2) * sq, (cols + 2) * sq), 255, np.uint8)
+    for r in range(rows):
+        for c in range(cols):
+            if (r + c) % 2 == 0:
+                tex[(r + 1) * sq : (r + 2) * sq, (c + 1) * sq : (c + 2) * sq] = 0
+    # texture pixel -> board metres (origin at the first inner corner)
+    T = np.array([[1 / ppm, 0, -2 * square], [0, 1 / ppm, -2 * square], [0, 0, 1]])
+    rng = np.random.default_rng(5)
+    views = []
+    for _ in range(n):
+        rvec = rng.uniform(-0.35, 0.35, 3)
+        R, _ = cv2.Rodrigues(rvec)
+        t = np.array([rng.uniform(-0.08, 0.0), rng.uniform(-0.06, 0.0), rng.uniform(0.45, 0.6)])
+        H = K @ np.column_stack([R[:, 0], R[:, 1], t]) @ T
+        views.append(cv2.warpPerspective(tex, H, (640, 480), borderValue=255))
+    return views
+
+
+def test_checkerboard_intrinsics_and_floor_homography():
+    K = np.array([[600.0, 0, 320], [0, 600.0, 240], [0, 0, 1]])
+    views = _board_views(K)
+    Kest, dist, rms, used = calibrate_intrinsics(views, (7, 5), 0.03)
+    assert used >= 6 and rms < 0.5
+    assert Kest[0, 0] == pytest.approx(600, rel=0.03)
+    assert Kest[0, 2] == pytest.approx(320, abs=15)
+    px, world = board_floor_points(views[0], (7, 5), 0.03, origin=(0.5, 0.4, 0.0))
+    assert len(px) == 35 and world[0] == pytest.approx([0.5, 0.4])
+    cal = from_points(px, world, 640, 480, K=Kest, dist=dist)
+    assert cal.rms_px < 0.5
+    with pytest.raises(CalibrationError, match="found in 0"):
+        calibrate_intrinsics([np.full((480, 640), 128, np.uint8)] * 3, (7, 5), 0.03)
+
+
+def test_calibrate_cli_points_and_refusal(tmp_path):
+    cam = CameraModel.default()
+    px, world = _floor_points(cam, 5)
+    args = []
+    for (u, v), (x, y) in zip(px, world, strict=True):
+        args += ["--point", f"{u},{v}={x},{y}"]
+    out = tmp_path / "cal.json"
+    r = subprocess.run(
+        terresoro_cmd(
+            "camera", "calibrate", "points", *args, "--size", "640x480", "--out", str(out)
+        ),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 0, r.stderr
+    assert load_calibration(out).rms_px < 0.01
+    line = [f"{100 + 50 * i},{200}={0.1 * i},{0.5}" for i in range(4)]
+    r = subprocess.run(
+        terresoro_cmd(
+            "camera",
+            "calibrate",
+            "points",
+            *sum([["--point", p] for p in line], []),
+            "--size",
+            "640x480",
+            "--out",
+            str(tmp_path / "bad.json"),
+        ),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2 and "collinear" in r.stderr
+    assert not (tmp_path / "bad.json").exists()
+    assert math.isfinite(load_calibration(out).metres_per_pixel())
