@@ -9,6 +9,7 @@ import subprocess
 import cv2
 import numpy as np
 import pytest
+from conftest import ROOT, terresoro_cmd
 
 from agents.camera.calibration import (
     CalibrationError,
@@ -19,7 +20,6 @@ from agents.camera.calibration import (
     load_calibration,
 )
 from agents.sim.render import CameraModel
-from conftest import ROOT, terresoro_cmd
 
 
 def _floor_points(cam: CameraModel, n: int = 8, seed: int = 0):
