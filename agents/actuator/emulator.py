@@ -91,9 +91,15 @@ class V1Firmware:
         return P.encode_v1_reply(P.V1Reply("st", self.run_id, (self.done, state, now)))
 
     def on_line(self, line: bytes, now: int) -> bytes:
+        line = bytes(line).rstrip(b"\r")
+        if not line:
+            return b""  # an empty line is no command (a host's stray line end)
         cmd = P.decode_v1_command(line)
         if isinstance(cmd, str):
-            return P.encode_v1_reply(P.V1Reply("nack", 0, (), cmd))
+            # Refusals carry the id once it is known (after the checksum and the id word).
+            known = cmd in ("verb", "args", "range") or (cmd == "syntax" and P.v1_line_id(line))
+            rid = P.v1_line_id(line) if known else 0
+            return P.encode_v1_reply(P.V1Reply("nack", rid, (), cmd))
         self.last_rx = now
         self.armed = True
         ack = P.encode_v1_reply(P.V1Reply("ack", cmd.id))

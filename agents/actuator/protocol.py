@@ -57,6 +57,7 @@ __all__ = [
     "encode_v1_reply",
     "decode_v1_reply",
     "V1Decoder",
+    "v1_line_id",
     "SlotMap",
 ]
 
@@ -391,6 +392,14 @@ def _int(word: str) -> int | None:
     return int(word)
 
 
+def _uint(word: str) -> int | None:
+    """A plain decimal number that fits 32 bits unsigned (as the firmware parses it)."""
+    if not word or len(word) > 10 or not word.isdigit() or not word.isascii():
+        return None
+    v = int(word)
+    return v if v <= 0xFFFFFFFF else None
+
+
 def _check_cmd(cmd: V1Command) -> None:
     if cmd.verb not in HOST_VERBS:
         raise ProtocolError(f"v1 verb {cmd.verb!r} is not one of {sorted(HOST_VERBS)}")
@@ -442,7 +451,7 @@ def decode_v1_command(line: bytes) -> V1Command | str:
     words = body.split(" ")
     if len(words) < 2:
         return "syntax"
-    cid = _int(words[0])
+    cid = _uint(words[0])
     if cid is None or not 0 <= cid <= V1_MAX_ID:
         return "syntax"
     verb = words[1]
@@ -450,7 +459,7 @@ def decode_v1_command(line: bytes) -> V1Command | str:
         return "verb"
     args = []
     for w in words[2:]:
-        v = _int(w)
+        v = _uint(w)
         if v is None:
             return "syntax"
         args.append(v)
@@ -463,6 +472,16 @@ def decode_v1_command(line: bytes) -> V1Command | str:
     except ProtocolError:
         return "range"
     return cmd
+
+
+def v1_line_id(line: bytes) -> int:
+    """The command id of a well-framed line whose first word is an id, else 0 (what a nack
+    answers to a line it refuses)."""
+    body, _ = v1_unframe(line)
+    if body is None:
+        return 0
+    cid = _uint(body.split(" ", 1)[0])
+    return cid if cid is not None and 0 <= cid <= V1_MAX_ID else 0
 
 
 def encode_v1_reply(rep: V1Reply) -> bytes:
