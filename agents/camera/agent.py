@@ -39,7 +39,9 @@ class CameraAgent:
         self.source_spec = source or self.cam.source
         self.cal = load_calibration(self.cam.calibration or None)
         self.localizer = Localizer(self.cal, self.cam)
-        self.bus = bus or Bus(BusConfig.from_section(cfg.bus), agent="camera")
+        # Liveliness is declared in run(), once the frame subscription exists: "alive" then
+        # means "ready for frames".
+        self.bus = bus or Bus(BusConfig.from_section(cfg.bus))
         self.pose_pub = self.bus.publisher("pose")
         self.event_pub = self.bus.publisher("events")
         self.world_pub = self.bus.publisher("world")
@@ -157,9 +159,11 @@ class CameraAgent:
         try:
             if self.source_spec == "bus":
                 self.bus.subscribe("camera/frame", self.on_frame, on_error=self.on_malformed)
+                self.bus.declare_alive("camera")
                 stop.wait()
                 return 0
             self._source = open_source(self.source_spec, self.cam, self.event)
+            self.bus.declare_alive("camera")
             while not stop.is_set():
                 cap = self._source.read()
                 if cap is None:
