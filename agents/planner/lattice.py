@@ -336,47 +336,91 @@ def search(
 
 
 def _best_first(start, goal, radius, costmap, cgo, prim, threshold, record, explored):
-    """Best-first over the lattice by C_go with a closed set; returns (steps | None, count)."""
+    """Best-first over the lattice by C_go; returns (steps | None, expansions).
+
+    The closed set is a flat boolean table over the discretised pose (``closed_cell`` m,
+    ``theta_bins`` headings): a pose whose bin was already expanded is not expanded again,
+    and of the candidates of one expansion that share a bin only the lowest-C_go one is kept.
+    Successors enter the open list lazily: each expansion's candidates are sorted once and
+    only its next-best one sits in the heap, so the heap grows by O(1) per pop. The search
+    ends at the first generated pose within ``radius`` of the goal.
+    """
     opts = prim.options
     budget = opts.max_expansions
     cell = opts.closed_cell
     bins = opts.theta_bins
+    h, w = costmap.shape
+    nx = int(math.ceil(w * costmap.resolution / cell)) + 1
+    ny = int(math.ceil(h * costmap.resolution / cell)) + 1
+    closed = np.zeros(nx * ny * bins, dtype=bool)
+    ox, oy = costmap.origin_x, costmap.origin_y
 
-    def key(g):
-        b = int(math.floor((g[2] + math.pi) / (2 * math.pi) * bins)) % bins
-        return (int(math.floor(g[0] / cell)), int(math.floor(g[1] / cell)), b)
+    def keys(x, y, t):
+        kx = np.clip(np.floor((x - ox) / cell).astype(np.int64), 0, nx - 1)
+        ky = np.clip(np.floor((y - oy) / cell).astype(np.int64), 0, ny - 1)
+        kb = np.floor((np.asarray(t) + math.pi) / (2 * math.pi) * bins).astype(np.int64) % bins
+        return (kx * ny + ky) * bins + kb
 
-    # Nodes: pose and (parent index, steps of the edge from the parent).
+    # Nodes: pose, parent index and the lattice action (a, i, j) that reached it.
     poses = [start]
-    parents: list[tuple[int, list[tuple[str, int]]]] = [(-1, [])]
-    r, c = costmap.cell_of(start[0], start[1])
-    h0 = float(cgo[int(r), int(c)]) if costmap.inside(r, c) else math.inf
-    heap = [(h0 if math.isfinite(h0) else 1e18, 0)]
-    closed: set[tuple[int, int, int]] = set()
-    count = 0
-    while heap and count < budget:
-        _, n = heapq.heappop(heap)
-        g = poses[n]
-        if _within(g, goal, radius):
-            steps: list[tuple[str, int]] = []
-            while n > 0:
-                p, edge = parents[n]
-                steps = edge + steps
-                n = p
-            return steps, count
-        k = key(g)
-        if k in closed:
-            continue
-        closed.add(k)
-        e = _expand(g, prim, costmap, cgo, threshold, record)
-        count += 1
+    parents = [-1]
+    acts: list[tuple[int, int, int] | None] = [None]
+    # Successor lists: (values, ends, actions, keys, parent node), sorted by value.
+    succ: list[tuple[list, np.ndarray, np.ndarray, list, int]] = []
+    heap: list[tuple[float, int, int]] = []
+
+    def steps_to(n: int) -> list[tuple[str, int]]:
+        out: list[tuple[str, int]] = []
+        while n > 0:
+            out = prim.actions(*acts[n]) + out
+            n = parents[n]
+        return out
+
+    def add(pose, parent, act) -> int:
+        poses.append(pose)
+        parents.append(parent)
+        acts.append(act)
+        return len(poses) - 1
+
+    def expand(n: int):
+        e = _expand(poses[n], prim, costmap, cgo, threshold, record)
         if record:
             explored.append(e)
-        for a, i, j in zip(*np.nonzero(e.valid), strict=True):
-            end = e.ends[a, i, j]
-            if key(end) in closed:
-                continue
-            poses.append(end)
-            parents.append((n, prim.actions(a, i, j)))
-            heapq.heappush(heap, (float(e.cgo[a, i, j]), len(poses) - 1))
-    return None, count
+        a, i, j = np.nonzero(e.valid)
+        if not len(a):
+            return None
+        ends = e.ends[a, i, j]
+        vals = e.cgo[a, i, j]
+        dist = np.hypot(ends[:, 0] - goal[0], ends[:, 1] - goal[1])
+        inside = np.nonzero(dist <= radius)[0]
+        if len(inside):
+            s = int(inside[np.argmin(vals[inside])])
+            return add(ends[s], n, (int(a[s]), int(i[s]), int(j[s])))
+        k = keys(ends[:, 0], ends[:, 1], ends[:, 2])
+        order = np.argsort(vals, kind="stable")
+        _, first = np.unique(k[order], return_index=True)
+        sel = order[np.sort(first)]  # lowest value per bin, in value order
+        sel = sel[~closed[k[sel]]]
+        if len(sel):
+            act = np.stack([a[sel], i[sel], j[sel]], axis=1)
+            succ.append((vals[sel].tolist(), ends[sel], act, k[sel].tolist(), n))
+            heapq.heappush(heap, (succ[-1][0][0], len(succ) - 1, 0))
+        return None
+
+    closed[keys(start[0], start[1], start[2])] = True
+    found = expand(0)
+    count = 1
+    while found is None and heap and count < budget:
+        _, x, r = heapq.heappop(heap)
+        vals, ends, act, ks, parent = succ[x]
+        if r + 1 < len(vals):
+            heapq.heappush(heap, (vals[r + 1], x, r + 1))
+        if closed[ks[r]]:
+            continue
+        closed[ks[r]] = True
+        n = add(ends[r], parent, tuple(int(v) for v in act[r]))
+        found = expand(n)
+        count += 1
+    if found is None:
+        return None, count
+    return steps_to(found), count

@@ -1,0 +1,96 @@
+"""Plan time on worlds 1-4 at 5 mm cells, beside one distance transform of the same grid.
+
+    python benchmarks/plan.py [--repeat 15] [--resolution 0.005]
+
+For each shipped world (start and goal from the world file):
+- full plan: a fresh :class:`~agents.planner.planner.Planner` (rasterize + cost map) and one
+  plan (cost-to-go wavefront + lattice search);
+- re-plan: a plan with the cost-to-go cached (same world and goal), from the plan's own
+  predicted pose a third of the way along (what the supervisor does after drifting);
+- floor: one ``scipy.ndimage.distance_transform_edt`` of the world's occupancy grid.
+Medians over ``--repeat`` runs, and their ratio to the floor. Targets: full <= 50 ms,
+re-plan <= 10 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from scipy import ndimage  # noqa: E402
+
+from agents.planner.planner import Planner  # noqa: E402
+from common.config import PlannerSection  # noqa: E402
+from common.gaits import load_library  # noqa: E402
+from common.world import load_world  # noqa: E402
+
+FULL_TARGET = 0.050
+REPLAN_TARGET = 0.010
+
+
+def median_time(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=15)
+    ap.add_argument("--resolution", type=float, default=0.005)
+    args = ap.parse_args()
+    lib = load_library("published")
+    section = PlannerSection(resolution=args.resolution)
+    print(f"cells {args.resolution * 1000:g} mm, median of {args.repeat} runs")
+    print(
+        f"{'world':<8} {'grid':>9} {'search':>10} {'floor ms':>9} {'full ms':>8} {'x floor':>8}"
+        f" {'replan ms':>9} {'x floor':>8}"
+    )
+    worst_full = worst_replan = 0.0
+    for name in ("world1", "world2", "world3", "world4"):
+        w = load_world(name)
+        grid = w.rasterize(args.resolution).occupied
+        floor = median_time(lambda g=grid: ndimage.distance_transform_edt(~g), args.repeat)
+
+        def full(w=w):
+            p = Planner(w, lib, section)
+            return p.plan(w.start, w.goal, w.goal_radius)
+
+        t_full = median_time(full, args.repeat)
+        p = Planner(w, lib, section)
+        plan = p.plan(w.start, w.goal, w.goal_radius)
+        if not plan.ok:
+            print(f"{name}: no plan: {plan.no_plan_reason}")
+            return 1
+        mid = tuple(plan.predicted[len(plan.predicted) // 3])
+        t_replan = median_time(
+            lambda p=p, w=w, mid=mid: p.plan(mid, w.goal, w.goal_radius, "error_threshold"),
+            args.repeat,
+        )
+        worst_full = max(worst_full, t_full)
+        worst_replan = max(worst_replan, t_replan)
+        h, wd = grid.shape
+        print(
+            f"{name:<8} {wd:>4}x{h:<4} {plan.search:>10} {floor * 1e3:>9.2f} {t_full * 1e3:>8.1f}"
+            f" {t_full / floor:>8.1f} {t_replan * 1e3:>9.2f} {t_replan / floor:>8.1f}"
+        )
+    print(
+        f"worst full plan {worst_full * 1e3:.1f} ms (target {FULL_TARGET * 1e3:.0f}: "
+        f"{'met' if worst_full <= FULL_TARGET else 'MISSED'}), worst re-plan "
+        f"{worst_replan * 1e3:.2f} ms (target {REPLAN_TARGET * 1e3:.0f}: "
+        f"{'met' if worst_replan <= REPLAN_TARGET else 'MISSED'})"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
