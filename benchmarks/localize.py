@@ -1,0 +1,191 @@
+"""Benchmark of the camera's localizer (issue 3).
+
+1. Frames per second of the full per-frame pose step (segmentation to pose) on one thread
+   (``cv2.setNumThreads(1)``) at 640x480 and 1920x1080, tracking with the window around the
+   last pose (the agent's default) and on the whole image, beside the bare
+   ``cvtColor + inRange`` on the same frames in the same run (the floor).
+   Targets: >= 500 fps at 640x480, >= 120 fps at 1920x1080.
+2. Capture-to-pose latency over the bus: a real router and a real ``terresoro camera``
+   process; frames stamped at capture are published on ``camera/frame``; latency = time the
+   pose arrives - its stamp (same clock). Target p99 < 5 ms on loopback.
+
+Run: ``.venv/bin/python benchmarks/localize.py`` (about 30 s).
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from agents.camera.calibration import Calibration, load_calibration  # noqa: E402
+from agents.camera.localizer import Localizer  # noqa: E402
+from agents.sim.render import CameraModel, render_frame  # noqa: E402
+from common.config import CameraSection  # noqa: E402
+from common.world import load_world  # noqa: E402
+
+
+def frames_for(cam: CameraModel, n: int, seed: int = 0) -> list[np.ndarray]:
+    world = load_world("world1")
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        pose = (0.5 + 0.003 * k, 0.4 + 0.001 * k, 0.02 * k)
+        out.append(render_frame(world, pose, 1 + k % 16, cam, rng))
+    return out
+
+
+def rate(fn, frames, repeat: int) -> float:
+    fn(frames[0])
+    t0 = time.perf_counter()
+    for _ in range(repeat):
+        for f in frames:
+            fn(f)
+    return repeat * len(frames) / (time.perf_counter() - t0)
+
+
+def bench_fps() -> None:
+    cv2.setNumThreads(1)
+    cfg = CameraSection()
+    low, high = np.array(cfg.marker_hsv_low, np.uint8), np.array(cfg.marker_hsv_high, np.uint8)
+    base = load_calibration()
+    for w, h, repeat in ((640, 480, 10), (1920, 1080, 3)):
+        cam = CameraModel.default().scaled(w, h)
+        S = np.diag([w / base.width, h / base.height, 1.0])
+        cal = Calibration(w, h, S @ base.H, marker_layout=base.marker_layout)
+        frames = frames_for(cam, 100)
+
+        def floor(img):
+            cv2.inRange(cv2.cvtColor(img, cv2.COLOR_BGR2HSV), low, high)
+
+        results = {"floor (cvtColor+inRange, whole image)": rate(floor, frames, repeat)}
+        for window in (True, False):
+            cfg_w = CameraSection(window=window)
+            loc = Localizer(cal, cfg_w)
+            lost = [0]
+
+            def step(img, loc=loc, lost=lost):
+                if loc.step(img, 0.0) is None:
+                    lost[0] += 1
+
+            name = "pose step, window around last pose" if window else "pose step, whole image"
+            results[name] = rate(step, frames, repeat)
+            assert lost[0] == 0, f"{lost[0]} frames without a pose"
+        floor_fps = results["floor (cvtColor+inRange, whole image)"]
+        print(f"{w}x{h}, one thread, {len(frames)} frames x {repeat}:")
+        for name, fps in results.items():
+            print(
+                f"  {name:<40} {fps:8.0f} fps  {1000 / fps:6.3f} ms  x{fps / floor_fps:5.2f} of floor"
+            )
+        target = 500 if w == 640 else 120
+        best = results["pose step, window around last pose"]
+        print(f"  target >= {target} fps: {'met' if best >= target else 'NOT met'} ({best:.0f})")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_port(port: int, timeout: float = 15.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=0.2):
+                return
+        except OSError:
+            time.sleep(0.05)
+    raise RuntimeError(f"router on port {port} did not start")
+
+
+def bench_latency(n: int = 300, rate_hz: float = 30.0) -> None:
+    from common.bus import Bus, BusConfig
+    from common.messages import Frame
+
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    cli = [sys.executable, "-m", "agents.cli"]
+    router = subprocess.Popen(
+        [*cli, "router", "--listen", ep],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    agent = None
+    bus = None
+    try:
+        wait_port(port)
+        agent = subprocess.Popen(
+            [*cli, "camera", "--connect", ep, "--source", "bus"],
+            cwd=ROOT,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        bus = Bus(BusConfig(connect=[ep]))
+        lat: dict[float, float] = {}
+        lock = threading.Lock()
+
+        def on_pose(p):
+            now = time.time()
+            with lock:
+                lat.setdefault(p.stamp, now - p.stamp)
+
+        bus.subscribe("pose", on_pose, queue=1000)
+        deadline = time.monotonic() + 30
+        while not any(a["agent"] == "camera" for a in bus.alive_agents(timeout=0.3)):
+            if time.monotonic() > deadline:
+                raise RuntimeError("camera agent did not come up")
+        pub = bus.publisher("camera/frame")
+        frames = frames_for(CameraModel.default(), 60, seed=1)
+        payloads = [f.tobytes() for f in frames]
+        sent = 0
+        t_next = time.monotonic()
+        for k in range(n + 30):  # the first 30 warm up
+            stamp = time.time()
+            pub.put(
+                Frame(width=640, height=480, encoding="bgr8", data=payloads[k % 60], stamp=stamp)
+            )
+            if k >= 30:
+                sent += 1
+            t_next += 1.0 / rate_hz
+            time.sleep(max(0.0, t_next - time.monotonic()))
+        time.sleep(0.5)
+        with lock:
+            stamps = sorted(lat)
+        vals = np.array([lat[s] for s in stamps[30:]]) * 1000
+        if len(vals) == 0:
+            print("latency: no poses received")
+            return
+        p50, p99 = np.percentile(vals, [50, 99])
+        print(
+            f"capture-to-pose latency over the bus (router + camera process, 640x480 bgr8, "
+            f"{rate_hz:.0f} Hz): {len(vals)} of {sent} poses, p50 {p50:.2f} ms, p99 {p99:.2f} ms, "
+            f"max {vals.max():.2f} ms; target p99 < 5 ms: {'met' if p99 < 5 else 'NOT met'}"
+        )
+    finally:
+        if bus is not None:
+            bus.close()
+        for proc in (agent, router):
+            if proc is not None:
+                proc.terminate()
+                try:
+                    proc.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+
+
+if __name__ == "__main__":
+    bench_fps()
+    bench_latency()
+    _ = math  # (kept for quick interactive use)
