@@ -61,10 +61,16 @@ def run_actuator(cfg: Config, stop: threading.Event | None = None, ready=None) -
             if not alive:
                 bridge.stop("supervisor (agent 'planner') disappeared")
 
-        bus.subscribe("gait/command", bridge.submit)
-        bus.subscribe("estop", on_estop)
+        subs = [bus.subscribe("gait/command", bridge.submit), bus.subscribe("estop", on_estop)]
         bus.watch_alive(SUPERVISOR_AGENT, on_supervisor)
-        bus.serve(bus.keys.service("actuator", "status"), lambda _req: bridge.stats())
+
+        def status(_req: dict) -> dict:
+            out = bridge.stats()
+            out["malformed"] = sum(s.malformed for s in subs)
+            out["last_malformed"] = next((s.last_error for s in subs if s.last_error), "")
+            return out
+
+        bus.serve(bus.keys.service("actuator", "status"), status)
         print(
             f"terresoro actuator: {bcfg.dialect} board on {bcfg.port} at {bcfg.baud} baud",
             flush=True,
