@@ -14,7 +14,11 @@
    edge means equals the gait's published per-cycle motion exactly. Their covariances are
    replaced by ``Sigma_gait / k`` (k edges), so that a cycle's spread is the library's.
    A primitive used by two gaits cannot satisfy both: that is an error.
-Other primitives (the transitions between gaits, for instance) keep the measured weights.
+3. The rotation part of those corrections is the same sign and size for every gait (the
+   trials' day turned the robot ~0.04 rad less per primitive: substrate and tether), while
+   the translation parts differ. So every other primitive (the transitions between gaits,
+   for instance) gets the mean rotation correction as well, ``mu_e' = mu_e * exp((0, 0,
+   mean c_theta))``, and keeps its measured covariance.
 """
 
 from __future__ import annotations
@@ -64,7 +68,9 @@ def _correction(means: list[np.ndarray], target: np.ndarray) -> np.ndarray:
     return sol.x
 
 
-def derive(primitives: np.ndarray, library: GaitLibrary, name: str = "default") -> MotionModel:
+def derive(
+    primitives: np.ndarray, library: GaitLibrary, name: str = "default", body_radius: float = 0.02
+) -> MotionModel:
     """The motion model of the module doc from trials ``(n, 240, 3)`` (cm, cm, rad)."""
     p = np.asarray(primitives, dtype=float)
     if p.ndim != 3 or p.shape[1:] != (240, 3) or p.shape[0] < 2:
@@ -103,6 +109,13 @@ def derive(primitives: np.ndarray, library: GaitLibrary, name: str = "default") 
             "composed_corrected": [float(v) for v in after],
             "correction_twist": [float(v) for v in c],
         }
+    bias = float(np.mean([c["correction_twist"][2] for c in corrections.values()]))
+    for label in range(1, 241):
+        e = primitive_edge(label)
+        if e not in owner:
+            i, j = e
+            mean[i - 1, j - 1] = se2.compose(mean[i - 1, j - 1], se2.exp([0.0, 0.0, bias]))
+    corrections["_other_primitives"] = {"rotation_bias": bias}
     return MotionModel(
         mean=mean,
         cov=cov,
@@ -112,6 +125,7 @@ def derive(primitives: np.ndarray, library: GaitLibrary, name: str = "default") 
             f"motion_primitives.npz, gait edges corrected to library {library.name!r}"
         ),
         gait_corrections=corrections,
+        body_radius=body_radius,
     )
 
 
@@ -119,6 +133,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--primitives", default=str(DEFAULT_PRIMITIVES), help="motion_primitives.npz")
     ap.add_argument("--library", default="published", help="gait library name or file")
+    ap.add_argument(
+        "--body-radius", type=float, default=0.02, help="m, disc that touches obstacles (0.02)"
+    )
     ap.add_argument("--out", default=str(MODELS_DIR / "default.json"), help="model file")
     args = ap.parse_args(argv)
     try:
@@ -126,10 +143,13 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, KeyError) as e:
         print(f"derive_model: cannot read {args.primitives}: {e}", file=sys.stderr)
         return 2
-    model = derive(data, load_library(args.library))
+    model = derive(data, load_library(args.library), body_radius=args.body_radius)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     model.save(args.out)
     for g, c in model.gait_corrections.items():
+        if g.startswith("_"):
+            print(f"other primitives: rotation bias {c['rotation_bias']:+.4f} rad each")
+            continue
         print(
             f"gait {g}: composed mean primitives {np.round(c['composed_measured'], 4).tolist()}"
             f" -> library {np.round(c['target'], 4).tolist()}"

@@ -70,7 +70,7 @@ class MotionModel:
     mean: np.ndarray  # (16, 16, 3)
     cov: np.ndarray  # (16, 16, 3, 3)
     name: str = "default"
-    body_radius: float = 0.025
+    body_radius: float = 0.02
     motion_time: float = 0.40  # s of each 0.45 s state during which the body moves
     description: str = ""
     gait_corrections: dict[str, dict] = field(default_factory=dict)
@@ -187,7 +187,7 @@ def load_model(name_or_path: str | Path = "default") -> MotionModel:
             mean=mean,
             cov=cov,
             name=str(doc.get("name", p.stem)),
-            body_radius=float(doc.get("body_radius", 0.025)),
+            body_radius=float(doc.get("body_radius", 0.02)),
             motion_time=float(doc.get("motion_time", 0.40)),
             description=str(doc.get("description", "")),
             gait_corrections=dict(doc.get("gait_corrections", {})),
