@@ -273,3 +273,36 @@ def test_cli_plan_json_and_png(tmp_path, capsys):
     assert "--start must be 3 comma-separated numbers" in capsys.readouterr().err
     assert main(["plan", "--world", "nowhere"]) == 2
     assert "not found" in capsys.readouterr().err
+
+
+def _path_at_x(plan, x):
+    """y of the predicted path where it crosses abscissa x (first crossing)."""
+    p = plan.predicted
+    i = int(np.nonzero(p[:, 0] >= x)[0][0])
+    return float(p[i, 1])
+
+
+def test_shipped_scenarios_reproduce_the_papers_maneuvers(planners):
+    plans = {}
+    for name in WORLDS:
+        w = load_world(name)
+        plans[name] = (w, planners[name].plan(w.start, w.goal, w.goal_radius))
+    # world1: a zig around one obstacle (over the top end of the first wall).
+    w, plan = plans["world1"]
+    wall = w.obstacles[0]
+    assert _path_at_x(plan, wall.cx) > wall.cy + wall.half_h
+    # world2: a zig-zag: below the first obstacle, then above the second.
+    w, plan = plans["world2"]
+    a, b = w.obstacles
+    assert _path_at_x(plan, a.cx) < a.cy - a.half_h
+    assert _path_at_x(plan, b.cx) > b.cy + b.half_h
+    # world3: through the gap between the lower and the upper obstacle.
+    w, plan = plans["world3"]
+    below, above = w.obstacles[1], w.obstacles[2]
+    y = _path_at_x(plan, (below.cx + above.cx) / 2)
+    assert below.cy + below.half_h < y < above.cy - above.half_h
+    # world4: through the gap between two offset obstacles: over one, under the other.
+    w, plan = plans["world4"]
+    a, b = w.obstacles
+    assert _path_at_x(plan, a.cx) > a.cy + a.half_h
+    assert _path_at_x(plan, b.cx) < b.cy - b.half_h

@@ -20,11 +20,21 @@ sys.path.insert(0, str(HERE.parent))
 from common.world import MM_PER_PX, Obstacle, WorldMap  # noqa: E402
 
 # name -> (description, start (x, y, theta), goal (x, y), goal radius), metres and radians.
+# Chosen so that the lattice planner reproduces the paper's maneuvers (checked by
+# tests/test_planner.py::test_shipped_scenarios_reproduce_the_papers_maneuvers):
+# world1 a zig over the top end of the first wall; world2 a zig-zag, under the first
+# obstacle and over the second; world3 through the gap between the lower and the upper
+# obstacle; world4 through the gap between two offset obstacles.
 SCENARIOS = {
     "world1": ("zig around one obstacle", (0.20, 0.30, 0.0), (0.75, 0.30), 0.05),
     "world2": ("zig-zag between two obstacles", (0.20, 0.20, 0.0), (1.50, 0.80), 0.05),
     "world3": ("through the gap between two obstacles", (0.20, 0.60, 0.0), (0.95, 0.60), 0.05),
-    "world4": ("through the gap between two offset obstacles", (0.20, 0.80, 0.0), (1.60, 0.40), 0.05),
+    "world4": (
+        "through the gap between two offset obstacles",
+        (0.20, 0.80, 0.0),
+        (1.60, 0.40),
+        0.05,
+    ),
 }
 
 
