@@ -95,11 +95,13 @@ class ProcessSet:
         """Children that have exited."""
         return [c for c in self.children if not c.alive()]
 
-    def stop(self, child: Child, grace: float = 5.0) -> int | None:
-        """SIGTERM the child's group, SIGKILL it after ``grace`` s; its exit code."""
+    def stop(self, child: Child, grace: float = 5.0, *, signalled: bool = False) -> int | None:
+        """SIGTERM the child's group (unless ``signalled`` already: a second SIGTERM means
+        "exit at once" to our agents), SIGKILL it after ``grace`` s; its exit code."""
         p = child.proc
         if p.poll() is None:
-            _signal_group(p, signal.SIGTERM)
+            if not signalled:
+                _signal_group(p, signal.SIGTERM)
             try:
                 p.wait(timeout=grace)
             except subprocess.TimeoutExpired:
@@ -126,7 +128,9 @@ class ProcessSet:
                 _signal_group(c.proc, signal.SIGTERM)
         deadline = time.monotonic() + grace
         for c in first:
-            codes[c.name] = self.stop(c, grace=max(deadline - time.monotonic(), 0.1))
+            codes[c.name] = self.stop(
+                c, grace=max(deadline - time.monotonic(), 0.1), signalled=True
+            )
         for name in last:
             for c in self.children:
                 if c.name == name:

@@ -31,7 +31,7 @@ class RunSummary:
     gait_cycles: int
     replans: int
     plans: int
-    path_length: float  # m, true hub path
+    path_length: float  # m, true hub path sampled at gait-cycle ends
     closest_approach: float  # m, hub centre to the nearest obstacle edge (inf: none)
     collisions: int
     final_distance: float  # m, true hub to goal at the end
@@ -46,7 +46,7 @@ class RunSummary:
             f"time:              {self.sim_time:.1f} s simulated ({self.wall_time:.1f} s wall)",
             f"gait cycles:       {self.gait_cycles}",
             f"re-plans:          {self.replans} ({self.plans} plans)",
-            f"path length:       {self.path_length:.3f} m",
+            f"path length:       {self.path_length:.3f} m (true hub, per gait cycle)",
             f"closest approach:  {ca} (hub centre to obstacle edge)",
             f"collisions:        {self.collisions}",
             f"final distance:    {self.final_distance * 1000:.0f} mm to the goal",
@@ -68,7 +68,8 @@ class RunTracker:
     gait: str = ""
     plans: int = 0
     collisions: int = 0
-    path_length: float = 0.0
+    path_length: float = 0.0  # m, between the true poses at cycle ends
+    _last_cycle_xy: tuple[float, float] | None = None
     closest: float = math.inf
     first_command_sim: float | None = None
     cycle_keys: set = field(default_factory=set)
@@ -82,8 +83,8 @@ class RunTracker:
 
     def feed(self, msg) -> None:
         if isinstance(msg, SimTruth):
-            if self.last_truth is not None:
-                self.path_length += math.hypot(msg.x - self.last_truth.x, msg.y - self.last_truth.y)
+            if self.last_truth is None:
+                self._last_cycle_xy = (msg.x, msg.y)
             self.last_truth = msg
             self.collisions = max(self.collisions, msg.collisions)
             if self.world.obstacles:
@@ -97,7 +98,14 @@ class RunTracker:
             if msg.kind == "accepted" and self.first_command_sim is None and self.last_truth:
                 self.first_command_sim = self.last_truth.sim_time
             if msg.kind == "cycle" or (msg.kind == "done" and msg.cycle > 0):
-                self.cycle_keys.add((msg.command_id, msg.gait, msg.cycle))
+                key = (msg.command_id, msg.gait, msg.cycle)
+                if key not in self.cycle_keys and self.last_truth is not None:
+                    # Per gait cycle: within a cycle the hub sways by each primitive.
+                    t, last = self.last_truth, self._last_cycle_xy
+                    if last is not None:
+                        self.path_length += math.hypot(t.x - last[0], t.y - last[1])
+                    self._last_cycle_xy = (t.x, t.y)
+                self.cycle_keys.add(key)
         elif isinstance(msg, Plan):
             self.plans += 1
             if msg.goal:

@@ -1,0 +1,60 @@
+"""`terresoro demo` end to end: every agent a real process on a real router, on an easy
+world; the run reaches the goal and leaves a readable MCAP log."""
+
+from __future__ import annotations
+
+import subprocess
+
+from conftest import ROOT, terresoro_cmd
+from mcap.reader import make_reader
+
+EASY = """name = "easy"
+description = "open floor, the goal 12 cm ahead"
+width = 1.0
+height = 1.0
+start = [0.3, 0.5, 0.0]
+goal = [0.42, 0.5]
+goal_radius = 0.05
+
+[[obstacle]]
+cx = 0.8
+cy = 0.85
+half_w = 0.05
+half_h = 0.05
+"""
+
+
+def test_demo_reaches_goal_of_easy_world_and_records(tmp_path):
+    world = tmp_path / "easy.toml"
+    world.write_text(EASY)
+    out = tmp_path / "runs"
+    res = subprocess.run(
+        terresoro_cmd(
+            "demo", "--world", str(world), "--speed", "20", "--seed", "1",
+            "--out", str(out), "--timeout", "90",
+        ),
+        cwd=ROOT, capture_output=True, text=True, timeout=150,
+    )  # fmt: skip
+    text = res.stdout + res.stderr
+    assert res.returncode == 0, text
+    assert "outcome:           reached the goal" in text
+    assert "collisions:        0" in text
+    assert "distance" in text and "re-plans" in text  # live progress lines
+    # Every agent was stopped by us (no orphans, exit codes reported).
+    stopped = next(line for line in text.splitlines() if line.startswith("terresoro demo: stopped"))
+    for agent in ("actuator", "planner", "camera", "emulator", "sim", "recorder", "router"):
+        assert agent in stopped
+    mcap = out / "easy-seed1" / "run.mcap"
+    with open(mcap, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        topics = {ch.topic for ch in summary.channels.values()}
+        counts = {
+            summary.channels[k].topic: v
+            for k, v in summary.statistics.channel_message_counts.items()
+        }
+    for t in ("pose", "plan", "gait/command", "gait/status", "supervisor/status", "sim/truth"):
+        key = f"terresoro/r1/{t}"
+        assert key in topics, (key, sorted(topics))
+        assert counts[key] > 0
+    assert counts["terresoro/r1/pose"] > 10
