@@ -4,9 +4,10 @@ Never Zenoh's default configuration (multicast scouting onto the host network, a
 listening on every interface): by default every agent is a client of one router at
 ``tcp/127.0.0.1:7447`` (``terresoro router`` runs one), with multicast scouting off.
 
-Subscriber callbacks never run on Zenoh's thread: a sample is copied into a bounded queue
-and decoded and handed on by the subscriber's own worker thread, so a slow consumer costs
-queue slots (counted as drops), never a stalled network. Frames and poses keep only the
+Subscriber callbacks never run on Zenoh's thread: Zenoh puts each sample into a bounded
+ring channel (in Rust, without taking Python's GIL) and the subscription's own worker thread
+decodes it and hands it on, so a slow consumer costs queue slots (oldest dropped, counted
+from seq gaps), never a stalled network. Frames and poses keep only the
 newest; control topics keep up to ``queue`` samples. Control topics are published reliable
 with congestion control BLOCK; frames may DROP.
 """
@@ -194,14 +195,18 @@ class Received:
 
 
 class Subscription:
-    """A subscriber with its own bounded queue and worker thread.
+    """A subscriber with a bounded queue and its own worker thread.
 
-    ``callback(item)`` runs on the worker thread, where ``item`` is a decoded message (typed
-    subscriptions), a ``(key, message_or_map)`` pair (``any`` subscriptions) or a
-    :class:`Received` (raw). Without a callback, take items with :meth:`get`.
+    Zenoh's thread only pushes each sample into a Rust ring channel of ``queue`` slots (it
+    never takes the GIL, never blocks; when full the oldest sample is dropped, so a queue of
+    1 keeps the newest). The worker thread takes samples out, decodes them and runs
+    ``callback(item)``, where ``item`` is a decoded message (typed subscriptions), a
+    ``(key, message_or_map)`` pair (``any`` subscriptions) or a :class:`Received` (raw).
+    Without a callback, take items with :meth:`get`.
 
     Counters: ``received``, ``malformed`` (rejected payloads; ``last_error`` says why),
-    ``dropped`` (queue overflow), ``callback_errors``.
+    ``dropped`` (messages known lost: gaps in a key's ``seq`` numbers — ring overflow or the
+    network — and overflow of the :meth:`get` queue), ``callback_errors``.
     """
 
     def __init__(
@@ -220,43 +225,42 @@ class Subscription:
         self._expected = expected
         self._callback = callback
         self._on_error = on_error
-        self._raw: collections.deque[Received] = collections.deque(maxlen=max(1, queue))
         self._out: collections.deque[Any] = collections.deque(maxlen=max(1, queue))
         self._cond = threading.Condition()
         self._closed = False
+        self._last_seq: dict[str, int] = {}
         self.received = 0
         self.malformed = 0
         self.dropped = 0
         self.callback_errors = 0
         self.last_error: str = ""
+        self._sub = session.declare_subscriber(keyexpr, zenoh.handlers.RingChannel(max(1, queue)))
+        self._handler = self._sub.handler
         self._worker = threading.Thread(target=self._run, name=f"sub:{keyexpr}", daemon=True)
         self._worker.start()
-        self._sub = session.declare_subscriber(keyexpr, self._on_sample)
-
-    # Zenoh's thread: copy out and return at once.
-    def _on_sample(self, sample: zenoh.Sample) -> None:
-        item = Received(str(sample.key_expr), sample.payload.to_bytes(), time.time())
-        with self._cond:
-            if len(self._raw) == self._raw.maxlen:
-                self.dropped += 1
-            self._raw.append(item)
-            self._cond.notify()
 
     def _decode(self, item: Received) -> Any:
         if self._kind == "raw":
             return item
         if self._kind == "typed":
-            return self._expected.decode(item.payload, key=item.key)
-        return (item.key, decode_for_key(item.key, item.payload))
+            msg = self._expected.decode(item.payload, key=item.key)
+        else:
+            msg = decode_for_key(item.key, item.payload)
+        seq = msg.seq if isinstance(msg, Message) else -1
+        if seq >= 0:
+            last = self._last_seq.get(item.key)
+            if last is not None and seq > last + 1:
+                self.dropped += seq - last - 1
+            self._last_seq[item.key] = seq
+        return msg if self._kind == "typed" else (item.key, msg)
 
     def _run(self) -> None:
         while True:
-            with self._cond:
-                while not self._raw and not self._closed:
-                    self._cond.wait()
-                if self._closed and not self._raw:
-                    return
-                item = self._raw.popleft()
+            try:
+                sample = self._handler.recv()
+            except Exception:  # the channel closed: subscription undeclared
+                break
+            item = Received(str(sample.key_expr), sample.payload.to_bytes(), time.time())
             self.received += 1
             try:
                 value = self._decode(item)
@@ -283,6 +287,9 @@ class Subscription:
                         self.dropped += 1
                     self._out.append(value)
                     self._cond.notify_all()
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
 
     def get(self, timeout: float | None = None) -> Any | None:
         """The next item (subscriptions without a callback), or None after ``timeout`` s."""
@@ -304,18 +311,12 @@ class Subscription:
             self._out.clear()
             return items
 
-    def pending(self) -> int:
-        with self._cond:
-            return len(self._raw) + len(self._out)
-
     def close(self) -> None:
+        """Undeclare; the worker finishes the item in hand and stops."""
         try:
             self._sub.undeclare()
         except Exception:
             pass
-        with self._cond:
-            self._closed = True
-            self._cond.notify_all()
         if threading.current_thread() is not self._worker:
             self._worker.join(timeout=2.0)
 

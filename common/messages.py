@@ -23,6 +23,7 @@ import math
 import time
 import types
 import typing
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Union
 
@@ -194,39 +195,86 @@ def _to_plain(value: Any) -> Any:
     return value
 
 
-_HINTS: dict[type, dict[str, Any]] = {}
+_PLAIN_TYPES = (float, int, str, bool, bytes, type(None))
+
+
+def _compile(tp: Any, name: str) -> Callable[[Any, str], Any]:
+    """A checker for values of annotation ``tp``; fast paths for the common scalar types."""
+    if tp is float:
+
+        def check_float(v, fname):
+            if type(v) is float:
+                if v - v == 0.0:  # finite: inf - inf and nan - nan are nan
+                    return v
+                raise MessageError(f"must be finite, got {v}", field=fname)
+            return _check_value(v, float, fname)
+
+        return check_float
+    if tp is int:
+
+        def check_int(v, fname):
+            if type(v) is int and -(2**63) <= v < 2**64:
+                return v
+            return _check_value(v, int, fname)
+
+        return check_int
+    if tp is str:
+
+        def check_str(v, fname):
+            if type(v) is str:
+                return v
+            return _check_value(v, str, fname)
+
+        return check_str
+    return lambda v, fname: _check_value(v, tp, fname)
+
+
+class _FieldSpec(typing.NamedTuple):
+    name: str
+    check: Callable[[Any, str], Any]
+    required: bool
+
+
+_SPECS: dict[type, tuple[_FieldSpec, ...]] = {}
+
+
+def _specs(cls: type) -> tuple[_FieldSpec, ...]:
+    specs = _SPECS.get(cls)
+    if specs is None:
+        hints = typing.get_type_hints(cls)
+        specs = tuple(
+            _FieldSpec(
+                f.name,
+                _compile(hints[f.name], f.name),
+                f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING,
+            )
+            for f in dataclasses.fields(cls)
+        )
+        _SPECS[cls] = specs
+    return specs
 
 
 class _Record:
     """Base of messages and their nested records: dict conversion with validation."""
 
-    @classmethod
-    def _hints(cls) -> dict[str, Any]:
-        hints = _HINTS.get(cls)
-        if hints is None:
-            hints = typing.get_type_hints(cls)
-            _HINTS[cls] = hints
-        return hints
-
     def to_dict(self) -> dict[str, Any]:
         """The message as a plain map (what goes on the wire)."""
-        return {f.name: _to_plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
+        out = {}
+        for spec in _specs(type(self)):
+            v = getattr(self, spec.name)
+            out[spec.name] = v if type(v) in _PLAIN_TYPES else _to_plain(v)
+        return out
 
     @classmethod
     def _from_map(cls, data: dict, prefix: str = ""):
         if not isinstance(data, dict):
             raise MessageError(f"payload must be a map, got {type(data).__name__}")
-        for k in data:
-            if not isinstance(k, str):
-                raise MessageError(f"map keys must be strings, got {type(k).__name__}")
-        hints = cls._hints()
-        known = {f.name: f for f in dataclasses.fields(cls)}
         kwargs = {}
-        for fname, f in known.items():
-            if fname in data:
-                kwargs[fname] = _check_value(data[fname], hints[fname], prefix + fname)
-            elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-                raise MessageError("is missing", field=prefix + fname)
+        for spec in _specs(cls):
+            if spec.name in data:
+                kwargs[spec.name] = spec.check(data[spec.name], prefix + spec.name)
+            elif spec.required:
+                raise MessageError("is missing", field=prefix + spec.name)
         # Unknown fields are ignored so that newer publishers can add fields.
         obj = cls(**kwargs)
         try:
@@ -268,7 +316,7 @@ class Message(_Record):
         ``stamp`` defaults to now and ``seq`` to -1 when absent.
         """
         try:
-            if isinstance(data, dict):
+            if isinstance(data, dict) and (data.get("stamp") is None or data.get("seq") is None):
                 data = dict(data)
                 if data.get("stamp") is None:
                     data["stamp"] = time.time()

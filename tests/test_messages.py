@@ -1,0 +1,192 @@
+"""Message codec: round trips, clear errors, and a fuzz test over every decoder."""
+
+import math
+import random
+
+import msgpack
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from common import messages as m
+from common.messages import MessageError
+
+
+def samples():
+    """One valid message of every type."""
+    grid = m.Grid(resolution=0.01, origin_x=0.0, origin_y=0.0, width=3, height=2, data=bytes(6))
+    return [
+        m.Frame(width=4, height=2, encoding="bgr8", data=bytes(24), stamp=1.0, seq=3),
+        m.Frame(width=4, height=2, encoding="jpeg", data=b"\xff\xd8\xff\xe0rest"),
+        m.Pose(x=1.0, y=0.5, theta=-0.3, stamp=2.0, seq=7, markers_seen=3, reconstructed=[2]),
+        m.World(
+            name="w",
+            width=2.0,
+            height=1.1,
+            obstacles=[m.Rect(0.5, 0.5, 0.1, 0.2, 0.01)],
+            grid=grid,
+            start=[0.1, 0.2, 0.0],
+            goal=[1.5, 0.8],
+        ),
+        m.Goal(x=1.2, y=0.4, radius=0.05),
+        m.Plan(
+            plan_id=1,
+            steps=[m.PlanStep("B", 2), m.PlanStep("G", 1)],
+            predicted=[[0.0, 0.0, 0.0], [0.0, 0.01, 0.1], [0.0, 0.02, 0.2], [0.01, 0.02, 0.25]],
+            reason="error_threshold",
+        ),
+        m.GaitCommand(gait="G", states=[3, 15, 1], cycles=4, command_id=9),
+        m.GaitStatus(gait="G", cycle=2, state=15, done=False, kind="state", cycles=4),
+        m.SupervisorStatus(mode="executing", distance_to_goal=0.3, position_error=0.01),
+        m.Estop(reason="operator"),
+        m.SimTruth(x=0.2, y=0.3, theta=0.1, state=16),
+        m.LimbState(state=5, board_millis=1234),
+        m.Event(kind="tracking_lost", message="2 markers", level="warning", data={"n": 2}),
+    ]
+
+
+@pytest.mark.parametrize("msg", samples(), ids=lambda x: type(x).__name__)
+def test_round_trip(msg):
+    data = msg.encode()
+    back = type(msg).decode(data)
+    assert back == msg
+    # Any script can read it with plain msgpack: a map with string keys.
+    plain = msgpack.unpackb(data)
+    assert isinstance(plain, dict) and all(isinstance(k, str) for k in plain)
+
+
+def test_every_topic_has_a_type_and_sample():
+    assert {type(s) for s in samples()} == set(m.TOPIC_TYPES.values())
+
+
+def test_hand_written_message_gets_stamp_and_seq():
+    msg = m.Goal.decode(msgpack.packb({"x": 1.0, "y": 2.0}))
+    assert msg.seq == -1 and msg.stamp > 1e9 and msg.radius == 0.05
+
+
+@pytest.mark.parametrize(
+    "cls, payload, field, reason",
+    [
+        (m.Pose, {"x": 1.0, "y": 2.0}, "theta", "missing"),
+        (m.Pose, {"x": "1", "y": 2.0, "theta": 0.0}, "x", "number"),
+        (m.Pose, {"x": math.nan, "y": 2.0, "theta": 0.0}, "x", "finite"),
+        (m.Pose, {"x": 1.0, "y": math.inf, "theta": 0.0}, "y", "finite"),
+        (m.Goal, {"x": 1.0, "y": 1.0, "radius": -1.0}, "radius", "> 0"),
+        (m.GaitCommand, {"gait": "G", "states": [3, 17], "cycles": 1}, "states[1]", "1..16"),
+        (m.GaitCommand, {"gait": "G", "states": [3, 1], "cycles": True}, "cycles", "integer"),
+        (m.Frame, {"width": 4, "height": 2, "encoding": "bgr8", "data": b"x"}, "data", "24"),
+        (m.Frame, {"width": 4, "height": 2, "encoding": "rgb", "data": b"x"}, "encoding", "one of"),
+        (m.SupervisorStatus, {"mode": "dancing"}, "mode", "one of"),
+        (
+            m.World,
+            {"name": "w", "width": 1.0, "height": 1.0, "obstacles": [{"cx": 0}]},
+            "obstacles[0].cy",
+            "missing",
+        ),
+        (
+            m.Plan,
+            {"plan_id": 1, "steps": [{"gait": "B", "cycles": 2}], "predicted": [[0, 0, 0]]},
+            "predicted",
+            "expected 1 + total cycles",
+        ),
+    ],
+)
+def test_errors_name_field_and_reason(cls, payload, field, reason):
+    with pytest.raises(MessageError) as e:
+        cls.decode(msgpack.packb(payload), key="terresoro/r1/x")
+    assert e.value.field == field
+    assert reason in str(e.value)
+    assert "terresoro/r1/x" in str(e.value)
+
+
+def test_size_limit():
+    big = msgpack.packb({"kind": "x", "message": "a" * (m.MAX_PAYLOAD + 10)})
+    with pytest.raises(MessageError, match="over the"):
+        m.Event.decode(big)
+
+
+def test_not_a_map_and_not_msgpack():
+    with pytest.raises(MessageError, match="map"):
+        m.Pose.decode(msgpack.packb([1, 2, 3]))
+    with pytest.raises(MessageError, match="msgpack"):
+        m.Pose.decode(b"\xc1\xc1\xc1")
+    with pytest.raises(MessageError, match="empty"):
+        m.Pose.decode(b"")
+
+
+def test_decode_for_key():
+    p = m.Pose(x=1.0, y=2.0, theta=0.0).encode()
+    assert isinstance(m.decode_for_key("terresoro/r1/pose", p), m.Pose)
+    assert m.decode_for_key("lab/other", msgpack.packb({"a": 1})) == {"a": 1}
+    with pytest.raises(MessageError, match="terresoro/r1/pose"):
+        m.decode_for_key("terresoro/r1/pose", b"junk")
+
+
+def _mutations(rng: random.Random, data: bytes):
+    b = bytearray(data)
+    for _ in range(rng.randint(1, 4)):
+        op = rng.random()
+        if op < 0.4 and b:
+            b[rng.randrange(len(b))] = rng.randrange(256)
+        elif op < 0.6 and b:
+            del b[rng.randrange(len(b)) :]
+        elif op < 0.8:
+            b.insert(rng.randrange(len(b) + 1), rng.randrange(256))
+        else:
+            b += bytes(rng.randrange(256) for _ in range(rng.randint(1, 8)))
+    return bytes(b)
+
+
+def _decode_only_message_error(cls, payload):
+    try:
+        cls.decode(payload, key="terresoro/r1/fuzz")
+    except MessageError:
+        pass
+
+
+def test_fuzz_mutated_payloads_raise_only_message_error():
+    rng = random.Random(1234)
+    valid = samples()
+    n = 0
+    for _ in range(400):
+        msg = rng.choice(valid)
+        data = msg.encode()
+        for cls in m.TOPIC_TYPES.values():
+            _decode_only_message_error(cls, _mutations(rng, data))
+            n += 1
+    assert n >= 4000
+
+
+json_like = st.recursive(
+    st.none()
+    | st.booleans()
+    | st.integers(-(2**70), 2**70)
+    | st.floats()
+    | st.text(max_size=8)
+    | st.binary(max_size=16),
+    lambda children: (
+        st.lists(children, max_size=4) | st.dictionaries(st.text(max_size=8), children, max_size=5)
+    ),
+    max_leaves=20,
+)
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.sampled_from(sorted(m.TOPIC_TYPES)), st.dictionaries(st.text(max_size=10), json_like))
+def test_fuzz_random_maps(topic, data):
+    cls = m.TOPIC_TYPES[topic]
+    # Mix random fields with the real field names so validation paths are reached.
+    real = {f: v for f, v in zip(cls.__dataclass_fields__, data.values(), strict=False)}
+    for payload in (data, real):
+        try:
+            packed = msgpack.packb(payload, use_bin_type=True)
+        except (OverflowError, ValueError):
+            continue
+        _decode_only_message_error(cls, packed)
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.binary(max_size=200))
+def test_fuzz_random_bytes(data):
+    for cls in m.TOPIC_TYPES.values():
+        _decode_only_message_error(cls, data)
