@@ -8,8 +8,8 @@ For each shipped world (start and goal from the world file):
 - re-plan: a plan with the cost-to-go cached (same world and goal), from the plan's own
   predicted pose a third of the way along (what the supervisor does after drifting);
 - floor: one ``scipy.ndimage.distance_transform_edt`` of the world's occupancy grid.
-Medians over ``--repeat`` runs, and their ratio to the floor. Targets: full <= 50 ms,
-re-plan <= 10 ms.
+Medians over ``--repeat`` runs (the fastest run too: the machine may be shared), and their
+ratio to the floor. Targets (on the medians): full <= 50 ms, re-plan <= 10 ms.
 """
 
 from __future__ import annotations
@@ -34,12 +34,16 @@ FULL_TARGET = 0.050
 REPLAN_TARGET = 0.010
 
 
+BEST: list[float] = []  # the fastest run of each measurement, printed beside the medians
+
+
 def median_time(fn, repeat: int) -> float:
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
+    BEST.append(min(times))
     return statistics.median(times)
 
 
@@ -53,7 +57,7 @@ def main() -> int:
     print(f"cells {args.resolution * 1000:g} mm, median of {args.repeat} runs")
     print(
         f"{'world':<8} {'grid':>9} {'search':>10} {'floor ms':>9} {'full ms':>8} {'x floor':>8}"
-        f" {'replan ms':>9} {'x floor':>8}"
+        f" {'replan ms':>9} {'x floor':>8}   (fastest run: full, replan ms)"
     )
     worst_full = worst_replan = 0.0
     for name in ("world1", "world2", "world3", "world4"):
@@ -82,6 +86,7 @@ def main() -> int:
         print(
             f"{name:<8} {wd:>4}x{h:<4} {plan.search:>10} {floor * 1e3:>9.2f} {t_full * 1e3:>8.1f}"
             f" {t_full / floor:>8.1f} {t_replan * 1e3:>9.2f} {t_replan / floor:>8.1f}"
+            f"   ({BEST[-2] * 1e3:.1f}, {BEST[-1] * 1e3:.2f})"
         )
     print(
         f"worst full plan {worst_full * 1e3:.1f} ms (target {FULL_TARGET * 1e3:.0f}: "

@@ -280,16 +280,19 @@ def search(
     current = float(cgo[int(r), int(c)]) if costmap.inside(r, c) else math.inf
     expansions = 0
     reached = False
+    chain: list[list] = []  # [expansion, action taken from it], handed to the fallback
     while expansions < opts.max_expansions:
         e = _expand(g, prim, costmap, cgo, threshold, record)
         expansions += 1
+        chain.append([e, None])
         if record:
             explored.append(e)
         flat = int(np.argmin(e.cgo))
         best = float(e.cgo.flat[flat])
         if not math.isfinite(best) or best >= current - 1e-12:
             break  # dead end, or no progress (a cycle would follow)
-        a, i, j = np.unravel_index(flat, e.cgo.shape)
+        a, i, j = (int(v) for v in np.unravel_index(flat, e.cgo.shape))
+        chain[-1][1] = (a, i, j)
         steps += prim.actions(a, i, j)
         g = e.ends[a, i, j]
         current = best
@@ -300,7 +303,9 @@ def search(
     if not reached:
         # 2) Complete best-first search over the same lattice from the start.
         search_kind = "best_first"
-        found = _best_first(start, goal, radius, costmap, cgo, prim, threshold, record, explored)
+        found = _best_first(
+            start, goal, radius, costmap, cgo, prim, threshold, record, explored, chain
+        )
         expansions += found[1]
         if found[0] is None:
             limit = found[1] >= opts.max_expansions
@@ -335,7 +340,7 @@ def search(
     return finish(plan)
 
 
-def _best_first(start, goal, radius, costmap, cgo, prim, threshold, record, explored):
+def _best_first(start, goal, radius, costmap, cgo, prim, threshold, record, explored, chain):
     """Best-first over the lattice by C_go; returns (steps | None, expansions).
 
     The closed set is a flat boolean table over the discretised pose (``closed_cell`` m,
@@ -344,6 +349,10 @@ def _best_first(start, goal, radius, costmap, cgo, prim, threshold, record, expl
     Successors enter the open list lazily: each expansion's candidates are sorted once and
     only its next-best one sits in the heap, so the heap grows by O(1) per pop. The search
     ends at the first generated pose within ``radius`` of the goal.
+
+    ``chain`` holds the greedy search's expansions (and the action it took from each): they
+    become the first closed nodes, so the fallback starts where the greedy search left off
+    (still from the start: every successor of those nodes is in the open list).
     """
     opts = prim.options
     budget = opts.max_expansions
@@ -382,10 +391,11 @@ def _best_first(start, goal, radius, costmap, cgo, prim, threshold, record, expl
         acts.append(act)
         return len(poses) - 1
 
-    def expand(n: int):
-        e = _expand(poses[n], prim, costmap, cgo, threshold, record)
-        if record:
-            explored.append(e)
+    def expand(n: int, e: _Expansion | None = None):
+        if e is None:
+            e = _expand(poses[n], prim, costmap, cgo, threshold, record)
+            if record:
+                explored.append(e)
         a, i, j = np.nonzero(e.valid)
         if not len(a):
             return None
@@ -408,8 +418,19 @@ def _best_first(start, goal, radius, costmap, cgo, prim, threshold, record, expl
         return None
 
     closed[keys(start[0], start[1], start[2])] = True
-    found = expand(0)
-    count = 1
+    found = None
+    count = 0
+    n = 0
+    for e, act in chain:  # the greedy path's nodes, already expanded
+        found = expand(n, e)
+        if found is not None or act is None:
+            break
+        end = e.ends[act]
+        closed[keys(end[0], end[1], end[2])] = True
+        n = add(end, n, act)
+    if not chain:
+        found = expand(0)
+        count = 1
     while found is None and heap and count < budget:
         _, x, r = heapq.heappop(heap)
         vals, ends, act, ks, parent = succ[x]
