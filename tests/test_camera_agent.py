@@ -227,6 +227,9 @@ def test_bus_frames_come_back_as_poses(bus_config, router, scene, tmp_path):
             stamp = 1000.0 + k
             truth[stamp] = pose
             frame = Frame(width=640, height=480, encoding="bgr8", data=img.tobytes(), stamp=stamp)
+            if k % 3 == 2:  # JPEG frames too
+                jpeg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 95])[1].tobytes()
+                frame = Frame(width=640, height=480, encoding="jpeg", data=jpeg, stamp=stamp)
             # Frames may be dropped (best effort, keep newest): send again until it is seen.
             wait_until(
                 lambda f=frame: _resend(pub, f, poses),
@@ -252,3 +255,36 @@ def test_bus_frames_come_back_as_poses(bus_config, router, scene, tmp_path):
         out, _ = proc.communicate(timeout=20)
     assert proc.returncode == 0, out
     assert " poses" in out and "1 bad" in out and "1 malformed" in out
+
+
+def test_agent_on_a_video_file_with_a_world_file(bus_config, router, video):
+    """`terresoro camera --source VIDEO --world world1`: the world file is published on
+    start, every frame's pose follows, and the agent exits when the file ends."""
+    from common.bus import Bus
+
+    path, poses, _ = video
+    bus = Bus(bus_config)
+    got, worlds = [], []
+    try:
+        bus.subscribe("pose", got.append, queue=1000)
+        bus.subscribe("world", worlds.append)
+        proc = subprocess.run(
+            terresoro_cmd(
+                "camera", "--connect", router.endpoint, "--source", str(path), "--world", "world1"
+            ),
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        wait_until(lambda: len(got) == len(poses), timeout=10, what="all poses")
+        wait_until(lambda: worlds, timeout=10, what="world message")
+    finally:
+        bus.close()
+    assert worlds[0].name == "world1" and len(worlds[0].obstacles) == 3
+    assert f"{len(poses)} poses" in proc.stdout
+    for p, t in zip(got, poses, strict=True):
+        assert math.hypot(p.x - t[0], p.y - t[1]) < 0.004
+    # Stamps are capture times, increasing with the frames.
+    assert all(b.stamp > a.stamp for a, b in zip(got, got[1:], strict=False))

@@ -247,9 +247,16 @@ class Localizer:
             used.add(j)
         # A blob far smaller than its marker's reference is partly covered: its centroid is
         # biased, so treat the marker as occluded and reconstruct it.
-        for i in range(n):
-            if match[i] >= 0 and areas[match[i]] < self.partial_area * tr.areas[i]:
-                match[i] = -1
+        # The reference follows each marker's unoccluded area; ``scale`` absorbs changes
+        # common to all markers (exposure, JPEG chroma subsampling), so that only markers
+        # shrunk relative to the others count as covered.
+        matched = [i for i in range(n) if match[i] >= 0]
+        if matched:
+            ratios = np.sort([areas[match[i]] / max(tr.areas[i], 1e-9) for i in matched])
+            scale = min(1.0, float(ratios[len(ratios) // 2]))
+            for i in matched:
+                if areas[match[i]] < self.partial_area * scale * tr.areas[i]:
+                    match[i] = -1
         # A marker touching dark pixels has the tether across it: drop it when three clean
         # markers remain (else keep it and let the residual test decide).
         dark = np.array([b[2] for b in blobs])

@@ -63,7 +63,7 @@ MARKER_LAYOUT: tuple[tuple[float, float], ...] = (
     (-0.030, 0.004),
     (0.004, -0.026),
 )
-MARKER_RADIUS = 0.008  # m
+MARKER_RADIUS = 0.010  # m (about 3 px at 640x480: small enough to be hidden by the tether)
 HUB_RADIUS = 0.05  # m
 LIMB_LENGTH = 0.115  # m from the hub centre, relaxed
 LIMB_CURLED_LENGTH = 0.07  # m, curled limb (shorter, ends in a knot)
