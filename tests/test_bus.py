@@ -249,11 +249,14 @@ def test_slow_callback_never_blocks_and_counts_drops(bus_config):
             lambda: pub.put(Pose(x=0.0, y=0.0, theta=0.0)) and sub.received >= 1,
             what="first pose",
         )
+        # The callback is blocked; publishing goes on regardless (nothing waits on it).
         for i in range(200):
             pub.put(Pose(x=float(i + 1), y=0.0, theta=0.0))
-        wait_until(lambda: sub.dropped > 0, what="drops counted while the callback blocks")
         release.set()
         wait_until(lambda: got and got[-1].x == 200.0, what="newest pose delivered")
+        # The poses the ring dropped in between show up as a gap in seq numbers.
+        assert sub.dropped > 0
+        assert len(got) < 150
 
 
 def test_malformed_counted_on_typed_subscription(bus_config):
