@@ -244,6 +244,7 @@ def test_slow_callback_never_blocks_and_counts_drops(bus_config):
 
     with Bus(bus_config) as a, Bus(bus_config) as b:
         sub = b.subscribe("pose", slow, queue=1)  # keep newest
+        witness = b.subscribe("pose", queue=1000)  # same session: sees what reaches `sub`
         pub = a.publisher("pose")
         wait_until(
             lambda: pub.put(Pose(x=0.0, y=0.0, theta=0.0)) and sub.received >= 1,
@@ -252,11 +253,12 @@ def test_slow_callback_never_blocks_and_counts_drops(bus_config):
         # The callback is blocked; publishing goes on regardless (nothing waits on it).
         for i in range(200):
             pub.put(Pose(x=float(i + 1), y=0.0, theta=0.0))
+        wait_until(lambda: witness.received >= 201, what="all poses reached the session")
         release.set()
         wait_until(lambda: got and got[-1].x == 200.0, what="newest pose delivered")
         # The poses the ring dropped in between show up as a gap in seq numbers.
         assert sub.dropped > 0
-        assert len(got) < 150
+        assert len(got) <= 3
 
 
 def test_malformed_counted_on_typed_subscription(bus_config):
