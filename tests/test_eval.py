@@ -1,0 +1,74 @@
+"""`terresoro eval`: in-process Monte Carlo of the sim body and the planner's supervisor."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+
+import pytest
+from conftest import ROOT, terresoro_cmd
+
+from agents.sim.model import load_model
+from agents.tools.evaluate import evaluate, run_once, summarize
+from common.config import Config
+from common.gaits import load_library
+from common.world import Obstacle, WorldMap, load_world
+
+
+@pytest.fixture(scope="module")
+def parts():
+    return load_library(), load_model()
+
+
+def _same(a, b):
+    da, db = dataclasses.asdict(a), dataclasses.asdict(b)
+    da.pop("wall"), db.pop("wall")
+    return da == db
+
+
+def test_same_seed_same_run(parts):
+    lib, model = parts
+    w = load_world("world3")
+    a = run_once(w, lib, model, Config(), seed=11)
+    b = run_once(w, lib, model, Config(), seed=11)
+    c = run_once(w, lib, model, Config(), seed=12)
+    assert _same(a, b)
+    assert not _same(a, c)
+    assert a.cycles > 50 and a.replans >= 0
+
+
+def test_closed_loop_beats_open_loop(parts):
+    lib, model = parts
+    cfg = Config()
+    closed = summarize(evaluate("world1", cfg, 4, library=lib, model=model, closed_loop=True))
+    opened = summarize(evaluate("world1", cfg, 4, library=lib, model=model, closed_loop=False))
+    print("\nworld1 closed:", closed["success"], "open:", opened["success"])
+    assert closed["reached"] >= 3 / 4
+    assert opened["reached"] <= 1 / 4
+    assert closed["replans_median"] >= 1
+    assert opened["replans_median"] == 0
+
+
+def test_vision_run_localizes_rendered_frames(parts):
+    lib, model = parts
+    w = WorldMap(
+        "easy", 2.0412288, 1.1481912, obstacles=[Obstacle(1.5, 0.9, 0.05, 0.05)],
+        start=(0.5, 0.5, 0.3), goal=(0.62, 0.56), goal_radius=0.05,
+    )  # fmt: skip
+    r = run_once(w, lib, model, Config(), seed=2, vision=True)
+    assert r.success, r
+    assert r.poses_lost == 0
+
+
+def test_eval_cli_prints_the_table():
+    res = subprocess.run(
+        terresoro_cmd("eval", "--world", "world3", "--runs", "2", "--seed", "5"),
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert "world3   closed" in res.stdout and "world3   open" in res.stdout
+    bad = subprocess.run(
+        terresoro_cmd("eval", "--world", "nowhere", "--runs", "1"),
+        cwd=ROOT, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert bad.returncode == 2 and "nowhere" in bad.stderr
