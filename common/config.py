@@ -109,6 +109,8 @@ class SupervisorSection:
     pose_timeout: float = 3.0  # s without a pose -> stop
     max_replans: int = 100
     status_rate: float = 5.0  # Hz
+    # s without any gait/status for the running command -> treat it as failed, re-plan
+    command_timeout: float = 10.0
 
 
 @dataclass

@@ -337,3 +337,18 @@ def test_gait_error_replans_for_recovery(planner3):
     out = sup.on_gait_status(st, 1.0)
     assert kinds(out, messages.Plan)[0].reason == "recovery"
     assert math.isfinite(sup.status(1.0).distance_to_goal)
+
+
+def test_silent_command_times_out_and_replans(planner3):
+    sup, out = start(planner3, command_timeout=10.0, pose_timeout=100.0)
+    cmd = kinds(out, messages.GaitCommand)[0]
+    st = messages.GaitStatus(
+        gait=cmd.gait, cycle=1, state=1, done=False, kind="cycle", command_id=cmd.command_id
+    )
+    sup.on_gait_status(st, 8.0)
+    assert sup.tick(15.0) == []  # heard from it at 8 s
+    out = sup.tick(18.5)
+    assert any(isinstance(m, messages.Event) and m.kind == "command_timeout" for m in out)
+    assert kinds(out, messages.Plan)[0].reason == "recovery"
+    new = kinds(out, messages.GaitCommand)[0]
+    assert new.command_id == cmd.command_id + 1

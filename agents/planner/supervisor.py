@@ -16,7 +16,7 @@ the measured ``planning_time`` of plans):
   ``source`` equal to ours, are ignored);
 - ``on_bridge_alive(alive, now)``: liveliness of the ``actuator`` agent;
 - ``on_world(world, now)``: a new :class:`common.world.WorldMap` or ``World`` message;
-- ``tick(now)``: call periodically (e.g. 10 Hz) for the pose timeout.
+- ``tick(now)``: call periodically (e.g. 10 Hz) for the pose and command timeouts.
 
 Each returns the list of messages to publish, in order: :class:`~common.messages.GaitCommand`,
 :class:`~common.messages.Plan`, :class:`~common.messages.Estop`,
@@ -35,7 +35,8 @@ Behaviour.
   (worlds 1 and 2 of the paper) and when a plan ends short of the goal; ``interval`` every
   ``replan_interval`` cycles (world 3); ``goal_changed`` / ``world_changed`` as soon as the
   robot can take a command (at once when idle, else when the running chunk ends);
-  ``recovery`` after a stop is cleared or a command failed. With both policies off the run is
+  ``recovery`` after a stop is cleared, a command failed or a command went silent for
+  ``command_timeout`` s (no ``gait/status`` at all). With both policies off the run is
   open loop: a plan that ends short of the goal fails the run.
 - Goal: reached when a measured position lies within ``delta_goal`` of the goal: no further
   commands, mode ``reached``.
@@ -84,6 +85,8 @@ class _Command:
     command_id: int
     gait: str
     cycles: int
+    sent: float
+    last_heard: float
     completed: int = 0
 
 
@@ -203,6 +206,7 @@ class Supervisor:
             return out
         if st.command_id != cmd.command_id and not (st.command_id < 0 and st.gait == cmd.gait):
             return out
+        cmd.last_heard = now
         if st.kind == "error":
             self.command = None
             self._event(
@@ -280,8 +284,25 @@ class Supervisor:
         return self._finish(out, now)
 
     def tick(self, now: float) -> list[messages.Message]:
-        """Periodic check: the pose timeout."""
+        """Periodic checks: the pose timeout, and a running command gone silent."""
         out: list[messages.Message] = []
+        cmd = self.command
+        if (
+            cmd is not None
+            and self.mode == "executing"
+            and self.cfg.command_timeout > 0
+            and now - cmd.last_heard > self.cfg.command_timeout
+        ):
+            self.command = None
+            self._event(
+                out,
+                now,
+                "command_timeout",
+                f"no gait/status for command {cmd.command_id} for "
+                f"{now - cmd.last_heard:.1f} s; re-planning",
+                "warning",
+            )
+            self._plan(now, "recovery", out)
         if self.mode in ("executing", "planning") and self.goal is not None:
             if self.pose_time is not None and now - self.pose_time > self.cfg.pose_timeout:
                 self._stop(
@@ -380,7 +401,7 @@ class Supervisor:
         if self.cfg.replan_interval > 0:
             cycles = min(cycles, max(1, self.cfg.replan_interval - self.cycles_since_plan))
         gait = self.library[name]
-        cmd = _Command(self.next_command_id, name, int(cycles))
+        cmd = _Command(self.next_command_id, name, int(cycles), now, now)
         self.next_command_id += 1
         self.command = cmd
         out.append(
