@@ -262,7 +262,8 @@ class Localizer:
         dark = np.array([b[2] for b in blobs])
         clean = [i for i in range(n) if match[i] >= 0 and not dark[match[i]]]
         if len(clean) >= 3:
-            match = np.where(np.isin(np.arange(n), clean), match, -1)
+            keep = set(clean)
+            match = np.array([match[i] if i in keep else -1 for i in range(n)])
         ids = [i for i in range(n) if match[i] >= 0]
         if len(ids) < 2:
             return None

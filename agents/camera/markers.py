@@ -77,9 +77,9 @@ def find_blobs(
         total = float(wgt.sum())
         if total <= 0:
             continue
-        ys, xs = np.mgrid[y0:y1, x0:x1]
-        u = float((wgt * xs).sum() / total)
-        v = float((wgt * ys).sum() / total)
+        # Weighted means through the row and column sums (cheaper than coordinate grids).
+        u = float(wgt.sum(axis=0) @ np.arange(x0, x1, dtype=np.float32)) / total
+        v = float(wgt.sum(axis=1) @ np.arange(y0, y1, dtype=np.float32)) / total
         dark = int(np.count_nonzero(val < dark_v))
         blobs.append(Blob(u + x_off, v + y_off, area, dark >= 2))
     blobs.sort(key=lambda b: -b.area)
