@@ -58,3 +58,52 @@ def test_demo_reaches_goal_of_easy_world_and_records(tmp_path):
         assert key in topics, (key, sorted(topics))
         assert counts[key] > 0
     assert counts["terresoro/r1/pose"] > 10
+
+
+def _processes_mentioning(text: str) -> list[str]:
+    import os
+
+    found = []
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as f:
+                cmd = f.read().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if text in cmd:
+            found.append(f"{pid}: {cmd}")
+    return found
+
+
+def test_demo_ctrl_c_stops_every_agent(tmp_path):
+    import re
+    import signal
+
+    from conftest import wait_until
+
+    out = tmp_path / "runs"
+    proc = subprocess.Popen(
+        terresoro_cmd("demo", "--world", "world1", "--out", str(out), "--timeout", "120"),
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )  # fmt: skip
+    lines = []
+    try:
+        # Wait until the loop runs (a progress line), then press Ctrl-C.
+        for line in proc.stdout:
+            lines.append(line)
+            if line.startswith("[") and "executing" in line:
+                break
+        text = "".join(lines)
+        endpoint = re.search(r"router (tcp/127\.0\.0\.1:\d+)", text).group(1)
+        assert len(_processes_mentioning(endpoint)) >= 6, text
+        proc.send_signal(signal.SIGINT)
+        rest, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    text += rest
+    assert "interrupted (Ctrl-C)" in text, text
+    wait_until(lambda: not _processes_mentioning(endpoint), timeout=20, what="no agent left")
+    assert (out / "world1-seed0" / "run.mcap").stat().st_size > 0
