@@ -190,3 +190,18 @@ def test_fuzz_random_maps(topic, data):
 def test_fuzz_random_bytes(data):
     for cls in m.TOPIC_TYPES.values():
         _decode_only_message_error(cls, data)
+
+
+def test_messages_doc_is_up_to_date():
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "docs" / "make_messages_doc.py"), "--check"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
