@@ -306,3 +306,15 @@ def test_shipped_scenarios_reproduce_the_papers_maneuvers(planners):
     a, b = w.obstacles
     assert _path_at_x(plan, a.cx) > a.cy + a.half_h
     assert _path_at_x(plan, b.cx) < b.cy - b.half_h
+
+
+def test_rasterize_matches_the_worlds_own():
+    from agents.planner.costmap import rasterize
+
+    for name in WORLDS:
+        w = load_world(name)
+        np.testing.assert_array_equal(rasterize(w, 0.005), w.rasterize(0.005).occupied)
+    occ = np.zeros((30, 50), dtype=bool)
+    occ[5:9, 20:40] = True
+    g = WorldMap("g", 0.5, 0.3, [Obstacle(0.1, 0.1, 0.03, 0.05, 0.4)], grid=Grid(occ, 0.01))
+    np.testing.assert_array_equal(rasterize(g, 0.004), g.rasterize(0.004).occupied)

@@ -23,7 +23,7 @@ from scipy import ndimage
 
 from common.world import WorldMap
 
-__all__ = ["CostMap", "build_costmap"]
+__all__ = ["CostMap", "build_costmap", "rasterize"]
 
 
 @dataclass
@@ -91,6 +91,32 @@ class CostMap:
         return x, y
 
 
+def rasterize(world: WorldMap, resolution: float) -> np.ndarray:
+    """Obstacle cells of the floor, (H, W) bool, bottom row first: a cell is an obstacle
+    when its centre lies in a rectangle or an occupied grid cell. The same cells as
+    :meth:`common.world.WorldMap.rasterize`, testing each rectangle only over its bounding
+    box (several times faster for the shipped worlds)."""
+    nx = max(1, int(math.ceil(world.width / resolution)))
+    ny = max(1, int(math.ceil(world.height / resolution)))
+    occ = np.zeros((ny, nx), dtype=bool)
+    for ob in world.obstacles:
+        c = ob.corners()
+        # Cells whose centres (j + 0.5) * res can fall inside the corners' bounding box.
+        j0 = max(0, int(math.floor(c[:, 0].min() / resolution - 0.5)))
+        j1 = min(nx, int(math.ceil(c[:, 0].max() / resolution + 0.5)) + 1)
+        i0 = max(0, int(math.floor(c[:, 1].min() / resolution - 0.5)))
+        i1 = min(ny, int(math.ceil(c[:, 1].max() / resolution + 0.5)) + 1)
+        if j1 <= j0 or i1 <= i0:
+            continue
+        xs = (np.arange(j0, j1) + 0.5) * resolution
+        ys = (np.arange(i0, i1) + 0.5) * resolution
+        occ[i0:i1, j0:j1] |= ob.contains(xs[None, :], ys[:, None])
+    if world.grid is not None:
+        xs, ys = np.meshgrid((np.arange(nx) + 0.5) * resolution, (np.arange(ny) + 0.5) * resolution)
+        occ |= world.grid.contains(xs, ys)
+    return occ
+
+
 def build_costmap(
     world: WorldMap,
     resolution: float = 0.005,
@@ -107,8 +133,7 @@ def build_costmap(
         raise ValueError(f"cost map decay_length must be > 0 m, got {decay_length}")
     if not 0.0 < threshold < 1.0:
         raise ValueError(f"cost map occupied_threshold must be in (0, 1), got {threshold}")
-    grid = world.rasterize(resolution)
-    obstacle = grid.occupied
+    obstacle = rasterize(world, resolution)
     # The floor's edge is an obstacle: pad by one obstacle cell on every side so the distance
     # transform sees it, then crop.
     padded = np.pad(~obstacle, 1, mode="constant", constant_values=False)
@@ -125,6 +150,6 @@ def build_costmap(
         resolution=resolution,
         threshold=threshold,
         decay_length=decay_length,
-        origin_x=grid.origin_x,
-        origin_y=grid.origin_y,
+        origin_x=0.0,
+        origin_y=0.0,
     )
