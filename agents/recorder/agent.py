@@ -80,9 +80,12 @@ class RecorderAgent:
     def _on_start(self, request: dict) -> dict:
         output = request.get("output") if isinstance(request, dict) else None
         if output is not None and not isinstance(output, str):
-            raise ValueError("'output' must be a file path string")
-        path = self.recorder.start(output)
-        return {"ok": True, "file": str(path), **self.recorder.status()}
+            return {"ok": False, "error": "'output' must be a file path string"}
+        try:
+            path = self.recorder.start(output)
+        except OSError as e:  # an unwritable path: say why, keep running
+            return {"ok": False, "error": str(e), **self.recorder.status()}
+        return {"ok": True, **self.recorder.status(), "file": str(path)}
 
     def _on_stop(self, request: dict) -> dict:
         files = self.recorder.stop()
@@ -156,12 +159,13 @@ class ReplayAgent:
         return {"ok": True, **self.replayer.status()}
 
     def _on_seek(self, request: dict) -> dict:
-        if "offset" not in request:
-            raise ValueError("seek needs {'offset': seconds from the start of the log}")
-        offset = request["offset"]
+        offset = request.get("offset")
         if isinstance(offset, bool) or not isinstance(offset, (int, float)):
-            raise ValueError("'offset' must be a number of seconds")
-        self.replayer.seek(float(offset))
+            return {"ok": False, "error": "seek needs {'offset': seconds from the log's start}"}
+        try:
+            self.replayer.seek(float(offset))
+        except ValueError as e:
+            return {"ok": False, "error": str(e)}
         return {"ok": True, **self.replayer.status()}
 
     def close(self) -> None:

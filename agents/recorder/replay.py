@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from agents.recorder.log_reader import LogError, open_summary, read_messages
+from agents.recorder.fast_reader import iter_raw
+from agents.recorder.log_reader import LogError, open_summary
 from agents.recorder.recorder import key_matches
 from common.keys import remap_robot
 
@@ -130,7 +131,7 @@ class Replayer:
         self._cond = threading.Condition()
         self._paused = bool(self.s.paused)
         self._seek_to: float | None = None
-        self._position = self.t_begin  # log time of the next message
+        self._position_ns = int(self.t_begin * 1e9)  # log time of the last message sent
         self._stop = threading.Event()
         self._late: list[float] = []
         self.report = ReplayReport()
@@ -171,7 +172,7 @@ class Replayer:
         return {
             "file": str(self.path),
             "paused": self._paused,
-            "position": self._position - self.t_first,
+            "position": self._position_ns / 1e9 - self.t_first,
             "length": self.t_last - self.t_first,
             "published": self.report.published,
             "loops": self.report.loops,
@@ -209,65 +210,59 @@ class Replayer:
         rate = self.s.rate
         remap = self.s.remap
         publish = self.publish
-        anchor_wall = None
-        anchor_log = start
+        report = self.report
         if not self._wait_unpaused():
             return None
         late = self._late
         # Exact nanoseconds where it matters: the first message and the end of the log.
         start_ns = self.t_first_ns if start <= self.t_first else int(start * 1e9)
         end_ns = int(self.t_end * 1e9) + 1 if self.s.duration else None
-        for m in read_messages(self.path, topics=self.keys, start_ns=start_ns, end_ns=end_ns):
-            if self._stop.is_set():
-                return None
-            if self._seek_to is not None or self._paused:
-                with self._cond:
-                    target, self._seek_to = self._seek_to, None
-                if target is not None:
-                    self._position = target
-                    return target
-                if not self._wait_unpaused():
-                    return None
-                with self._cond:
-                    target, self._seek_to = self._seek_to, None
-                if target is not None:
-                    self._position = target
-                    return target
-                # Resume: the next message goes out now; the schedule continues from it.
-                anchor_wall = None
+        anchor_wall: float | None = None
+        anchor_ns = 0
+        monotonic = time.monotonic
+        remapped: dict[str, str] = {}
+        for log_ns, key, payload, _pub, _seq in iter_raw(self.path, self.keys, start_ns, end_ns):
+            if self._seek_to is not None or self._paused or self._stop.is_set():
+                outcome = self._interrupt()
+                if outcome is not True:
+                    return outcome
+                anchor_wall = None  # resume: this message goes out now, the rest follow it
             if rate > 0:
                 if anchor_wall is None:
-                    anchor_wall = time.monotonic()
-                    anchor_log = m.log_time
-                due = anchor_wall + (m.log_time - anchor_log) / rate
-                now = time.monotonic()
-                if due - now > _SPIN:
-                    # Wake early for control requests, then spin the last stretch.
+                    anchor_wall = monotonic()
+                    anchor_ns = log_ns
+                due = anchor_wall + (log_ns - anchor_ns) * 1e-9 / rate
+                wait = due - monotonic()
+                if wait > _SPIN:
+                    # Sleep on the condition so control requests wake us, then spin.
                     with self._cond:
-                        self._cond.wait(due - now - _SPIN)
+                        self._cond.wait(wait - _SPIN)
                     if self._seek_to is not None or self._paused or self._stop.is_set():
-                        # Handled at the top of the loop; this message is replayed after.
-                        pending = self._interrupt(m)
-                        if pending is not True:
-                            return pending
-                        anchor_wall = time.monotonic()
-                        anchor_log = m.log_time
+                        outcome = self._interrupt()
+                        if outcome is not True:
+                            return outcome
+                        anchor_wall = monotonic()
+                        anchor_ns = log_ns
                         due = anchor_wall
-                while time.monotonic() < due:
+                while monotonic() < due:
                     pass
-            key = m.key if remap is None else remap_robot(m.key, *remap)
+            if remap is not None:
+                out_key = remapped.get(key)
+                if out_key is None:
+                    out_key = remapped[key] = remap_robot(key, *remap)
+                key = out_key
             try:
-                publish(key, m.payload)
+                publish(key, payload)
             except Exception:
-                self.report.errors += 1
+                report.errors += 1
             if rate > 0:
-                late.append(time.monotonic() - due)
-            self.report.published += 1
-            self._position = m.log_time
+                late.append(monotonic() - due)
+            report.published += 1
+            self._position_ns = log_ns
         return None
 
-    def _interrupt(self, m) -> float | None | bool:
-        """Handle pause/seek/stop that came while waiting for message ``m``.
+    def _interrupt(self) -> float | None | bool:
+        """Handle a pause, seek or stop that came before the next message.
 
         Returns a seek target, None to stop, or True to go on with ``m`` now."""
         if self._stop.is_set():
@@ -275,13 +270,13 @@ class Replayer:
         with self._cond:
             target, self._seek_to = self._seek_to, None
         if target is not None:
-            self._position = target
+            self._position_ns = int(target * 1e9)
             return target
         if not self._wait_unpaused():
             return None
         with self._cond:
             target, self._seek_to = self._seek_to, None
         if target is not None:
-            self._position = target
+            self._position_ns = int(target * 1e9)
             return target
         return True
