@@ -58,6 +58,7 @@ def test_demo_reaches_goal_of_easy_world_and_records(tmp_path):
         assert key in topics, (key, sorted(topics))
         assert counts[key] > 0
     assert counts["terresoro/r1/pose"] > 10
+    assert (out / "easy-seed1" / "run.png").stat().st_size > 10000
 
 
 def _processes_mentioning(text: str) -> list[str]:

@@ -177,7 +177,9 @@ def _write_plot(mcap: Path, png: Path, opts: DemoOptions) -> None:
         _say(opts, f"terresoro demo: no run.png: the recorder's plot is not available ({e})")
         return
     try:
-        plot_file(mcap, png)
+        from common.canvas import save_png
+
+        save_png(png, plot_file(mcap, title=f"terresoro demo: {mcap.parent.name}"))
     except Exception as e:  # a plot failure must not hide the run's summary
         _say(opts, f"terresoro demo: could not draw {png}: {e}")
 
