@@ -170,6 +170,11 @@ def test_hd_recorder_runs_in_its_own_process(tmp_path, video):
     cap.release()
 
 
+def _status_after(bus, send, item):
+    send(item)
+    return bus.query(bus.keys.topic("camera/status"), timeout=2.0)[0]
+
+
 def _resend(pub, frame, poses):
     if any(p.stamp == frame.stamp for p in poses):
         return True
@@ -185,7 +190,7 @@ def test_bus_frames_come_back_as_poses(bus_config, router, scene, tmp_path):
 
     world, cam = scene
     proc = subprocess.Popen(
-        terresoro_cmd("camera", "--connect", router.endpoint, "--source", "bus"),
+        terresoro_cmd("camera", "--connect", router.endpoint, "--source", "bus", "--publish-world"),
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
@@ -202,6 +207,8 @@ def test_bus_frames_come_back_as_poses(bus_config, router, scene, tmp_path):
 
         bus.subscribe("pose", on_pose, queue=1000)
         bus.subscribe("events", lambda e: events.append(e))
+        worlds = []
+        bus.subscribe("world", worlds.append)
         wait_until(
             lambda: any(a["agent"] == "camera" for a in bus.alive_agents(timeout=0.3)),
             timeout=30,
@@ -212,16 +219,27 @@ def test_bus_frames_come_back_as_poses(bus_config, router, scene, tmp_path):
         truth = {}
         for k, pose in enumerate(_trajectory(12)):
             if k == 4:
-                pub.put_bytes(b"\x93garbage")  # malformed
+                # Bad input in the middle of the stream: each sent (again) until counted,
+                # since frames are best effort and the agent keeps only the newest.
                 small = np.zeros((240, 320, 3), np.uint8)
-                pub.put(
-                    Frame(
-                        width=320,
-                        height=240,
-                        encoding="bgr8",
-                        data=small.tobytes(),
-                        stamp=1000.0 + k - 0.5,
-                    )
+                bad = Frame(
+                    width=320,
+                    height=240,
+                    encoding="bgr8",
+                    data=small.tobytes(),
+                    stamp=1000.0 + k - 0.5,
+                )
+                wait_until(
+                    lambda: _status_after(bus, pub.put_bytes, b"\x93garbage")["malformed"],
+                    timeout=15,
+                    interval=0.2,
+                    what="malformed frame counted",
+                )
+                wait_until(
+                    lambda b=bad: _status_after(bus, pub.put, b)["bad_frames"],
+                    timeout=15,
+                    interval=0.2,
+                    what="wrong-size frame counted",
                 )
             img = render_frame(world, pose, 1, cam, rng)
             stamp = 1000.0 + k
@@ -242,19 +260,22 @@ def test_bus_frames_come_back_as_poses(bus_config, router, scene, tmp_path):
             assert math.hypot(p.x - t[0], p.y - t[1]) < 0.002
             assert p.markers_seen >= 2 and p.source == "camera"
         status = wait_until(lambda: bus.query(bus.keys.topic("camera/status"), timeout=2.0))[0]
-        assert status["malformed"] == 1 and status["bad_frames"] == 1
+        assert status["malformed"] >= 1 and status["bad_frames"] >= 1
         assert status["poses"] == len(poses) >= 12  # a resent frame may count twice
         wait_until(lambda: [e for e in events if e.kind == "bad_frame"], what="bad_frame events")
         reply = bus.query(bus.keys.topic("camera/world"), timeout=5.0)
         assert reply and "error" not in reply[0], reply
         assert reply[0]["grid"]["width"] > 0 and reply[0]["goal"] is not None
         assert math.dist(reply[0]["goal"], world.goal) < 0.01
+        # One world detected from the first frame (--publish-world), one for the request.
+        wait_until(lambda: len(worlds) >= 2, timeout=10, what="world messages")
+        assert all(w.source == "camera" and w.grid is not None for w in worlds)
     finally:
         bus.close()
         proc.terminate()
         out, _ = proc.communicate(timeout=20)
     assert proc.returncode == 0, out
-    assert " poses" in out and "1 bad" in out and "1 malformed" in out
+    assert " poses" in out and " bad" in out and " malformed" in out
 
 
 def test_agent_on_a_video_file_with_a_world_file(bus_config, router, video):
