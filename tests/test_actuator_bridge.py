@@ -280,3 +280,29 @@ def test_pty_port_can_be_opened_by_pyserial_directly():
     finally:
         server.close()
         board.close()
+
+
+@BOTH
+def test_commands_queue_and_run_in_order(rig, dialect):
+    _, _, bridge, rec = rig(dialect, "tcp")
+    bridge.submit(command("G", (3, 15, 1), cycles=1, command_id=1))
+    bridge.submit(command("I", (2, 8, 1), cycles=1, command_id=2))
+    wait_until(lambda: rec.final(2), what="second command")
+    assert rec.final(1).kind == "done" and rec.final(2).kind == "done"
+    first_of_2 = rec.statuses.index(rec.of(2)[0])
+    assert rec.statuses.index(rec.final(1)) < first_of_2
+
+
+def test_v1_nack_from_the_board_fails_the_command_with_its_reason(rig):
+    board, _, bridge, rec = rig("v1", "tcp")
+    bridge.submit(command(cycles=1, command_id=1))
+    wait_until(lambda: rec.final(1), what="defined and run")
+    # Someone else (a second host, a stale line) keeps the board busy.
+    from agents.actuator import protocol as P
+
+    slot = int(board.received.split(b" def ", 1)[1].split()[0])
+    board.receive(P.encode_v1_command(P.V1Command(999, "run", (slot, 1000))))
+    wait_until(lambda: board.limbs != 1, what="busy board")
+    bridge.submit(command(cycles=1, command_id=2))
+    wait_until(lambda: rec.final(2), what="refusal")
+    assert rec.final(2).kind == "error" and "busy" in rec.final(2).error

@@ -15,8 +15,9 @@ within ``reply_timeout`` fails the command.
 
 Stopping: v1 sends ``stop`` at once from the caller's thread (the board relaxes all limbs
 mid-cycle); the legacy firmware cannot interrupt a ``start``, so the bridge sends each
-command in chunks of ``chunk_cycles`` cycles, at most one chunk ahead of the board, and a
-stop takes effect after the running chunk (the status and an event say so).
+command in chunks of ``chunk_cycles`` cycles and sends the next chunk only when the board
+reports the running one complete (never more than one chunk on the board), so a stop takes
+effect after the running chunk (the status and a ``stop_deferred`` event say so).
 """
 
 from __future__ import annotations

@@ -565,9 +565,9 @@ class TcpServer:
             conn.settimeout(0.2)
             with self._lock:
                 self._client = conn
-            self.connections += 1
             if self.reset_on_connect:
                 self.board.reset()
+            self.connections += 1  # counted after the reset: bytes sent from now on arrive
             while not self._closed:
                 try:
                     data = conn.recv(4096)
