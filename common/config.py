@@ -111,6 +111,9 @@ class SupervisorSection:
     status_rate: float = 5.0  # Hz
     # s without any gait/status for the running command -> treat it as failed, re-plan
     command_timeout: float = 10.0
+    # closed loop: before each chunk, re-plan if that chunk run from the measured pose
+    # would enter occupied cells
+    check_next_chunk: bool = True
 
 
 @dataclass

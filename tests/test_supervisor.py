@@ -352,3 +352,22 @@ def test_silent_command_times_out_and_replans(planner3):
     assert kinds(out, messages.Plan)[0].reason == "recovery"
     new = kinds(out, messages.GaitCommand)[0]
     assert new.command_id == cmd.command_id + 1
+
+
+@pytest.mark.parametrize("check", [True, False])
+def test_replans_when_the_next_chunk_would_enter_the_margin(planner3, check):
+    sup, out = start(planner3, error_threshold=1.0, check_next_chunk=check)
+    cmd = kinds(out, messages.GaitCommand)[0]
+    assert cmd.gait == "G"  # world3's plan starts straight ahead (+x)
+    # The robot turns out to be right before the right-hand block, facing it.
+    ob = WORLD3.obstacles[4]
+    sup.on_pose(messages.Pose(x=ob.cx - ob.half_w - 0.06, y=ob.cy, theta=0.0), 4.0)
+    st = messages.GaitStatus(
+        gait=cmd.gait, cycle=cmd.cycles, state=1, done=True, kind="done",
+        command_id=cmd.command_id,
+    )  # fmt: skip
+    out = sup.on_gait_status(st, 5.0)
+    if check:
+        assert kinds(out, messages.Plan)[0].reason == "error_threshold"
+    else:
+        assert not kinds(out, messages.Plan) and kinds(out, messages.GaitCommand)[0].gait == "G"

@@ -35,6 +35,8 @@ Behaviour.
   (worlds 1 and 2 of the paper) and when a plan ends short of the goal; ``interval`` every
   ``replan_interval`` cycles (world 3); ``goal_changed`` / ``world_changed`` as soon as the
   robot can take a command (at once when idle, else when the running chunk ends);
+  ``error_threshold`` also when, in closed loop, the next chunk run from the measured pose
+  would enter occupied cells (``check_next_chunk``);
   ``recovery`` after a stop is cleared, a command failed or a command went silent for
   ``command_timeout`` s (no ``gait/status`` at all). With both policies off the run is
   open loop: a plan that ends short of the goal fails the run.
@@ -396,10 +398,8 @@ class Supervisor:
         plan = self.plan
         if plan is None or self.step_index >= len(plan.steps) or self.stops:
             return
-        name, n = plan.steps[self.step_index]
-        cycles = min(n - self.step_done, self.cfg.chunk_cycles)
-        if self.cfg.replan_interval > 0:
-            cycles = min(cycles, max(1, self.cfg.replan_interval - self.cycles_since_plan))
+        name = plan.steps[self.step_index][0]
+        cycles = self._next_chunk_cycles()
         gait = self.library[name]
         cmd = _Command(self.next_command_id, name, int(cycles), now, now)
         self.next_command_id += 1
@@ -464,8 +464,30 @@ class Supervisor:
             self._plan(now, "interval", out)
         elif self.cfg.replan_on_error and switch and err > self.cfg.error_threshold:
             self._plan(now, "error_threshold", out)
+        elif closed_loop and self.cfg.check_next_chunk and self._next_chunk_blocked():
+            self._plan(now, "error_threshold", out)
         else:
             self._send_chunk(now, out)
+
+    def _next_chunk_cycles(self) -> int:
+        name, n = self.plan.steps[self.step_index]
+        cycles = min(n - self.step_done, self.cfg.chunk_cycles)
+        if self.cfg.replan_interval > 0:
+            cycles = min(cycles, max(1, self.cfg.replan_interval - self.cycles_since_plan))
+        return int(cycles)
+
+    def _next_chunk_blocked(self) -> bool:
+        """Whether the next chunk, run from the measured pose, would enter occupied cells
+        (deeper into the margin than the robot already is)."""
+        if self.pose is None or self.planner is None:
+            return False
+        cm = self.planner.costmap
+        gait = self.library[self.plan.steps[self.step_index][0]]
+        k = max(1, self.psec.collision_samples)
+        s = np.arange(1, self._next_chunk_cycles() * k + 1) / k
+        pts = se2.compose(self.pose, se2.exp(np.outer(s * gait.period, gait.twist)))
+        threshold = max(cm.threshold, float(cm.cost_at(self.pose[0], self.pose[1])) + 1e-9)
+        return bool(np.any(cm.cost_at(pts[:, 0], pts[:, 1]) > threshold))
 
     def _reached(self, now: float, out: list) -> None:
         self.mode = "reached"
