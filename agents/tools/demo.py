@@ -52,7 +52,12 @@ def agent_commands(opts: DemoOptions, endpoint: str, board_port: int, mcap: Path
         record.append("--frames")
     return [
         ("recorder", record),
-        ("sim", ["sim", "--world", opts.world, "--speed", speed, "--seed", str(opts.seed), *common]),
+        # The sim publishes its world once so that the log (and its plot) holds it.
+        (
+            "sim",
+            ["sim", "--world", opts.world, "--speed", speed, "--seed", str(opts.seed),
+             "--publish-world", *common],
+        ),  # fmt: skip
         (
             "emulator",
             [
