@@ -162,6 +162,8 @@ class Localizer:
         if self.track is not None:
             blobs = self._blobs_near_track(image)
             est = self._track_step(blobs, stamp)
+            if est is None:
+                self.stats.window_misses += 1
         if est is None:
             blobs = self._blobs(image)
             est = self._acquire(blobs, stamp)
