@@ -131,10 +131,14 @@ def run_recorder(
 class ReplayAgent:
     """Publishes a log on the bus; pause/resume/seek/status queryables."""
 
-    def __init__(self, bus: Bus, path: str, settings: ReplaySettings):
+    def __init__(self, bus: Bus, log: str | Replayer, settings: ReplaySettings | None = None):
         self.bus = bus
         self._pubs: dict[str, TypedPublisher] = {}
-        self.replayer = Replayer(path, self._publish, settings)
+        if isinstance(log, Replayer):
+            self.replayer = log
+            self.replayer.publish = self._publish
+        else:
+            self.replayer = Replayer(log, self._publish, settings)
         k = bus.keys
         bus.serve(k.service("replay", "pause"), self._on_pause)
         bus.serve(k.service("replay", "resume"), self._on_resume)
@@ -175,14 +179,14 @@ class ReplayAgent:
 
 def run_replay(
     cfg: BusConfig,
-    path: str,
-    settings: ReplaySettings,
+    path: str | Replayer,
+    settings: ReplaySettings | None,
     stop: threading.Event,
     *,
     on_ready: Callable[[ReplayAgent], None] | None = None,
     wait_subscribers: float = 0.0,
 ) -> ReplayReport:
-    """Replay ``path`` until done or ``stop``; return the report."""
+    """Replay ``path`` (or a prepared Replayer) until done or ``stop``; return the report."""
     bus = Bus(cfg, agent=None)
     try:
         agent = ReplayAgent(bus, path, settings)

@@ -234,7 +234,7 @@ def cmd_record(args: argparse.Namespace) -> int:
 def cmd_replay(args: argparse.Namespace) -> int:
     """Replay a log on the bus."""
     from agents.recorder.agent import run_replay
-    from agents.recorder.replay import ReplaySettings, parse_remap
+    from agents.recorder.replay import Replayer, ReplaySettings, parse_remap
     from common.bus import BusConfig
     from common.cliflags import config_from_args
     from common.lifecycle import install_stop_handlers
@@ -250,6 +250,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
         remap=parse_remap(args.remap_robot) if args.remap_robot else None,
         paused=args.paused,
     )
+    # The log and the filters are checked before any session opens.
+    replayer = Replayer(args.file, lambda key, payload: None, settings)
     stop = install_stop_handlers()
 
     def ready(agent):
@@ -263,8 +265,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
     report = run_replay(
         BusConfig.from_section(cfg.bus),
-        args.file,
-        settings,
+        replayer,
+        None,
         stop,
         on_ready=ready,
         wait_subscribers=args.wait_subscribers,

@@ -197,6 +197,8 @@ class Replayer:
             if restart is not None:
                 start = restart
                 continue
+            if self._stop.is_set():
+                break  # stopped part-way: not a complete pass
             self.report.loops += 1
             if not self.s.loop:
                 break
