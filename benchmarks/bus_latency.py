@@ -4,7 +4,9 @@
 
 (a) this project's bus layer (typed publisher, msgpack encode, subscription worker thread,
     decode and validation), (b) plain zenoh-python with the same Zenoh configuration and a
-    payload of the same size, (c) a raw TCP socket. By default both Zenoh cases go through a
+    payload of the same size, callbacks on Zenoh's thread, (b') the same but handing samples
+    through a ring channel to a thread of its own (the bus layer's threading, without its
+    encode/decode/validation), (c) a raw TCP socket. By default both Zenoh cases go through a
     `terresoro router` on a free loopback port (what agents use); --peer measures peer to peer.
 Prints median and p99 round trip of each and the ratios a/b and a/c (target a/b <= 1.25).
 """
@@ -61,9 +63,19 @@ def child(mode: str, cfg: BusConfig, port: int) -> None:
     if mode == "ours":
         pub = TypedPublisher(session, PONG, droppable=False)
         Subscription(session, PING, kind="typed", expected=Pose, queue=1000, callback=pub.put)
-    else:
+    elif mode == "plain":
         zpub = session.declare_publisher(PONG, congestion_control=zenoh.CongestionControl.BLOCK)
         session.declare_subscriber(PING, lambda s: zpub.put(s.payload.to_bytes()))
+    else:  # plain-thread: a ring channel drained by our own thread, as the bus layer does
+        zpub = session.declare_publisher(PONG, congestion_control=zenoh.CongestionControl.BLOCK)
+        sub = session.declare_subscriber(PING, zenoh.handlers.RingChannel(1000))
+        handler = sub.handler
+
+        def pong():
+            while True:
+                zpub.put(handler.recv().payload.to_bytes())
+
+        threading.Thread(target=pong, daemon=True).start()  # ends with an error at exit
     print("ready", flush=True)
     sys.stdin.read()  # until the parent closes our stdin
 
@@ -96,7 +108,18 @@ def measure_zenoh(mode: str, cfg: BusConfig, n: int, cfg_args: list[str]) -> lis
             pub.put(Pose(x=0.123456, y=0.654321, theta=1.2345, stamp=time.time()))
     else:
         zpub = session.declare_publisher(PING, congestion_control=zenoh.CongestionControl.BLOCK)
-        session.declare_subscriber(PONG, lambda s: got.set())
+        if mode == "plain":
+            session.declare_subscriber(PONG, lambda s: got.set())
+        else:
+            sub = session.declare_subscriber(PONG, zenoh.handlers.RingChannel(1000))
+            handler = sub.handler
+
+            def drain():
+                while True:
+                    handler.recv()
+                    got.set()
+
+            threading.Thread(target=drain, daemon=True).start()
         payload = pose_payload()
 
         def send():
@@ -189,12 +212,14 @@ def main() -> int:
         print(f"pose ping-pong, {payload_len}-byte payload, {args.n} round trips, {how}")
         results = {}
         # Interleave the runs so that machine noise hits both Zenoh cases alike.
-        a_all, b_all = [], []
+        a_all, b_all, t_all = [], [], []
         for _ in range(2):
             a_all += measure_zenoh("ours", parent_cfg, args.n // 2, child_args)
             b_all += measure_zenoh("plain", parent_cfg, args.n // 2, child_args)
+            t_all += measure_zenoh("plain-thread", parent_cfg, args.n // 2, child_args)
         results["a terresoro bus"] = stats(a_all)
         results["b plain zenoh"] = stats(b_all)
+        results["b' plain+thread"] = stats(t_all)
         results["c raw TCP"] = stats(measure_tcp(args.n))
     finally:
         if router is not None:
@@ -203,7 +228,12 @@ def main() -> int:
     for name, (med, p99) in results.items():
         print(f"  {name:<16} median {med:8.1f} us   p99 {p99:8.1f} us")
     a, b, c = (results[k][0] for k in ("a terresoro bus", "b plain zenoh", "c raw TCP"))
+    bt = results["b' plain+thread"][0]
     print(f"  ratio a/b (median) {a / b:.2f}  (target <= 1.25)")
+    print(
+        f"  ratio a/b' (median) {a / bt:.2f}  (b': plain zenoh handing samples to its own "
+        "thread, as the bus layer does so that no user code runs on Zenoh's thread)"
+    )
     print(f"  ratio a/c (median) {a / c:.2f}")
     return 0
 
