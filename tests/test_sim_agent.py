@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from conftest import ROOT, terresoro_cmd, wait_until
 
+from agents.sim.model import load_model
 from agents.sim.simulation import FramePacer
 from common.bus import Bus
 from common.messages import Event, Frame, LimbState, SimTruth
@@ -108,7 +109,8 @@ def test_sim_agent_reports_collisions(router, bus_config, tmp_path):
             what="a collision event",
         )
         assert hit.data["collisions"] >= 1
-        assert hit.data["pose"][0] <= 0.26 - 0.025 + 1e-6  # stopped against the wall
+        r = load_model().body_radius
+        assert 0.26 - r - 0.01 < hit.data["pose"][0] <= 0.26 - r + 1e-6  # against the wall
     finally:
         _stop(proc)
         bus.close()
