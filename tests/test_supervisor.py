@@ -371,3 +371,15 @@ def test_replans_when_the_next_chunk_would_enter_the_margin(planner3, check):
         assert kinds(out, messages.Plan)[0].reason == "error_threshold"
     else:
         assert not kinds(out, messages.Plan) and kinds(out, messages.GaitCommand)[0].gait == "G"
+
+
+def test_bridge_stopping_a_command_waits_for_a_release_or_a_new_goal(planner3):
+    sup, out = start(planner3)
+    cmd = kinds(out, messages.GaitCommand)[0]
+    st = messages.GaitStatus(
+        gait=cmd.gait, cycle=0, state=0, done=True, kind="stopped", command_id=cmd.command_id
+    )
+    out = sup.on_gait_status(st, 1.0)
+    assert sup.mode == "stopped" and not kinds(out, messages.Estop)
+    out = sup.set_goal((0.9, 0.6, 0.05), 2.0)
+    assert sup.mode == "executing" and kinds(out, messages.GaitCommand)

@@ -158,6 +158,9 @@ class Supervisor:
             return out  # the same goal again (republished): nothing new
         had_goal = self.goal is not None
         self.goal = g
+        # A new goal is the user's go-ahead after the bridge stopped a command on its own
+        # (an estop, a lost bridge or pose still have to clear).
+        self.stops.pop("bridge_stopped", None)
         self.replans = 0
         self.plans_made = 0
         reason = "goal_changed" if had_goal else "initial"
@@ -224,7 +227,10 @@ class Supervisor:
         if st.kind == "stopped":
             self.command = None
             if not self.stops and self.mode == "executing":
-                self._stop("bridge_stopped", "the bridge stopped the gait command", now, out)
+                # The bridge has already relaxed the limbs: no estop of ours on top.
+                self._stop(
+                    "bridge_stopped", "the bridge stopped the gait command", now, out, publish=False
+                )
             return self._finish(out, now)
         finished = st.kind == "done" or st.done
         completed = cmd.cycles if finished else min(int(st.cycle), cmd.cycles)
