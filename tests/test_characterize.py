@@ -75,7 +75,7 @@ def test_characterize_through_the_bus(router, bus_config, tmp_path):
             terresoro_cmd(
                 "gaits", "characterize", "--connect", ep, "--gait", "T1", "--cycles", "24",
                 "--chunk", "8", "--library", str(lib), "--out", str(out), "--poses", "truth",
-                "--speed", "20", "--timeout", "90",
+                "--speed", "20", "--timeout", "90", "--record", str(tmp_path / "char.mcap"),
             ),
             cwd=ROOT, capture_output=True, text=True, timeout=120,
         )  # fmt: skip
@@ -88,6 +88,14 @@ def test_characterize_through_the_bus(router, bus_config, tmp_path):
         assert np.all(np.abs(g.mean - pub.mean) < 2 * sd)  # the sim runs the library's gait
         assert 1.0 < g.period < 2.0
         assert load_library(out)["B"].cycles_measured == 0  # the others are untouched
+        # The run was recorded: the commands, the statuses and the poses.
+        from mcap.reader import make_reader
+
+        with open(tmp_path / "char.mcap", "rb") as f:
+            summ = make_reader(f).get_summary()
+        topics = {c.topic for c in summ.channels.values()}
+        for t in ("gait/command", "gait/status", "sim/truth"):
+            assert f"terresoro/r1/{t}" in topics
     finally:
         for p in procs:
             p.terminate()

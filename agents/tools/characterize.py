@@ -142,6 +142,7 @@ def characterize_main(args, cfg) -> int:
         raise ValueError(f"--cycles must be at least 3, got {args.cycles}")
     if args.chunk < 2:
         raise ValueError(f"--chunk must be at least 2 cycles, got {args.chunk}")
+    record = None if args.no_record else (args.record or f"runs/characterize-{base.name}.mcap")
     stop = install_stop_handlers()
     poses = PoseBuffer()
     meter = CycleMeter()
@@ -150,15 +151,25 @@ def characterize_main(args, cfg) -> int:
     speed = float(getattr(args, "speed", 1.0) or 1.0)
     bus = Bus(BusConfig.from_section(cfg.bus), agent="characterize")
     try:
-        if args.record:
+        if record:
+            from pathlib import Path
+
             from agents.tools.procs import ProcessSet
 
-            recorder = ProcessSet(_log_dir(args.record))
-            argv = ["record", "-o", args.record, "--connect", *cfg.bus.connect[:1]]
+            Path(record).parent.mkdir(parents=True, exist_ok=True)
+            recorder = ProcessSet(_log_dir(record))
+            argv = ["record", "-o", str(Path(record).resolve())]
+            for ep in cfg.bus.connect:
+                argv += ["--connect", ep]
             recorder.start("recorder", *argv)
             deadline = time.monotonic() + 20
-            while time.monotonic() < deadline and not _alive(bus, "recorder"):
+            while not _alive(bus, "recorder"):
+                if time.monotonic() > deadline or recorder.dead():
+                    raise RuntimeError(
+                        f"characterize: the recorder did not start:\n{recorder.children[0].tail()}"
+                    )
                 time.sleep(0.1)
+            print(f"recording the run to {record}")
         if use_truth:
             bus.subscribe(
                 "sim/truth", lambda t: poses.add(t.stamp, (t.x, t.y, t.theta)), queue=10000

@@ -58,15 +58,20 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         description="Run one gait for N cycles through the bus (gait commands to the bridge, "
         "poses from the camera), on the sim or the real robot, and write the measured "
         "per-cycle motion, covariance and period into a gait library file. Needs the "
-        "actuator and camera agents running (and the recorder if the run is to be kept: "
-        "--record starts one).",
+        "actuator and camera agents running; the run is recorded by a recorder process "
+        "that this command starts (--no-record: not).",
     )
     c.add_argument("--gait", required=True, help="gait name or label (G, T1, ...)")
     c.add_argument("--cycles", type=int, default=120, help="cycles to run (120, as the paper)")
     c.add_argument("--library", default="published", help="library to read (published)")
     c.add_argument("--out", help="library file to write (default: --library's file)")
     c.add_argument("--chunk", type=int, default=10, help="cycles per gait command (10)")
-    c.add_argument("--record", metavar="MCAP", help="record the run to this file")
+    c.add_argument(
+        "--record",
+        metavar="MCAP",
+        help="record the run to this file (default runs/characterize-<gait>.mcap)",
+    )
+    c.add_argument("--no-record", action="store_true", help="do not record the run")
     c.add_argument("--timeout", type=float, default=0.0, help="give up after S s (0: none)")
     c.add_argument(
         "--poses",
