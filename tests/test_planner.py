@@ -318,3 +318,20 @@ def test_rasterize_matches_the_worlds_own():
     occ[5:9, 20:40] = True
     g = WorldMap("g", 0.5, 0.3, [Obstacle(0.1, 0.1, 0.03, 0.05, 0.4)], grid=Grid(occ, 0.01))
     np.testing.assert_array_equal(rasterize(g, 0.004), g.rasterize(0.004).occupied)
+
+
+def test_plan_on_the_reference_obstacle_image(reference):
+    """The paper plans on a binary image: the reference world2.png gives the same
+    configuration space as the rectangles of worlds.json, up to a cell or two."""
+    from agents.planner.image_world import world_from_image
+
+    img_world = world_from_image(reference / "world2.png")
+    rect_world = load_world("world2")
+    assert img_world.width == pytest.approx(rect_world.width)
+    a = Planner(img_world, LIB)
+    b = Planner(rect_world, LIB)
+    differ = np.mean(a.costmap.occupied != b.costmap.occupied)
+    assert differ < 0.01, differ
+    plan = a.plan(rect_world.start, rect_world.goal, rect_world.goal_radius)
+    check_plan(a, plan)
+    assert not rect_world.in_obstacle(plan.predicted[:, 0], plan.predicted[:, 1]).any()

@@ -22,7 +22,17 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         "plan, 1 with 'no plan' (the reason is printed), 2 on bad input.",
         epilog="example: terresoro plan --world world2 --png plan.png",
     )
-    p.add_argument("--world", help="shipped world name or world TOML file ([planner] world)")
+    p.add_argument(
+        "--world",
+        help="shipped world name, world TOML file, or binary obstacle image (PNG: bright = "
+        "obstacle, origin bottom-left) ([planner] world)",
+    )
+    p.add_argument(
+        "--mm-per-px",
+        type=float,
+        default=None,
+        help="scale of an obstacle image (default 1.06314, the reference images')",
+    )
     p.add_argument("--gaits", help="shipped gait library name or TOML file ([planner] gaits)")
     p.add_argument("--start", metavar="X,Y,THETA", help="start pose in m, m, rad")
     p.add_argument("--goal", metavar="X,Y", help="goal position in m")
@@ -72,10 +82,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from agents.planner.planner import Planner
     from common.cliflags import config_from_args
     from common.gaits import load_library
-    from common.world import load_world
 
     cfg = config_from_args(args)
-    world = load_world(args.world or cfg.planner.world)
+    world = _load_any_world(args.world or cfg.planner.world, args.mm_per_px)
     library = load_library(args.gaits or cfg.planner.gaits)
     start = parse_numbers(args.start, 3, "--start") if args.start else world.start
     goal = parse_numbers(args.goal, 2, "--goal") if args.goal else world.goal
@@ -101,6 +110,20 @@ def cmd_plan(args: argparse.Namespace) -> int:
         if args.png:
             print(f"figure: {args.png}")
     return 0 if plan.ok else 1
+
+
+def _load_any_world(name: str, mm_per_px: float | None):
+    """A world file or shipped name, or an obstacle image (by its suffix)."""
+    from pathlib import Path
+
+    from agents.planner.image_world import IMAGE_SUFFIXES, world_from_image
+    from common.world import MM_PER_PX, load_world
+
+    if Path(name).suffix.lower() in IMAGE_SUFFIXES:
+        return world_from_image(name, mm_per_px or MM_PER_PX)
+    if mm_per_px is not None:
+        raise ValueError("--mm-per-px applies to obstacle images only")
+    return load_world(name)
 
 
 def _print_plan(world_name, library, plan, costmap_time) -> None:
