@@ -113,6 +113,13 @@ def test_seq_gaps_are_counted_not_hidden(tmp_path):
     for seq in [0, 1, 2, 5, 6, 9, 0, 1]:  # 2 gaps (3 + 2 missing), then a publisher restart
         log.write("terresoro/r1/pose", Pose(x=0, y=0, theta=0, seq=seq).encode(), 1e9 + 1)
     assert log.seq.total == 4
+    # Two publishers on one key (events from several agents) and a late arrival.
+    for seq, source in [(0, "sim"), (0, "planner"), (2, "sim"), (1, "planner"), (1, "sim")]:
+        ev = Event(kind="k", source=source, seq=seq)
+        log.write("terresoro/r1/events", ev.encode(), 1e9 + 2)
+    assert log.seq.gaps["terresoro/r1/events"] == 0
+    log.write("terresoro/r1/events", Event(kind="k", source="sim", seq=4).encode(), 1e9 + 3)
+    assert log.seq.gaps["terresoro/r1/events"] == 1 and log.seq.total == 5
     log.close()
 
 

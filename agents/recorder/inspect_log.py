@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from agents.recorder.log_reader import metadata, open_summary, read_messages
-from agents.recorder.log_writer import METADATA_NAME
+from agents.recorder.log_writer import METADATA_NAME, SeqTracker, read_header
 from agents.recorder.recorder import key_matches
 from common.messages import MessageError, decode_for_key
 
@@ -72,13 +72,11 @@ def log_info(path: str | os.PathLike, *, count_gaps: bool = True) -> LogInfo:
     compressions = sorted({ci.compression or "none" for ci in summary.chunk_indexes})
     gaps: dict[str, int] = {}
     if count_gaps:
-        last: dict[str, int] = {}
+        tracker = SeqTracker()
         for m in read_messages(path):
-            # sequence 0 is what the recorder writes for "not numbered" as well as seq 0.
-            prev = last.get(m.key)
-            if prev is not None and m.sequence > prev + 1:
-                gaps[m.key] = gaps.get(m.key, 0) + m.sequence - prev - 1
-            last[m.key] = m.sequence
+            _stamp, seq, source = read_header(m.payload)
+            tracker.see(m.key, seq, source)
+        gaps = tracker.gaps
     channels = []
     for cid, ch in sorted(summary.channels.items()):
         sc = summary.schemas.get(ch.schema_id)

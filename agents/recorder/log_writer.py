@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import msgpack
@@ -64,47 +63,80 @@ def split_path(path: Path, index: int) -> Path:
 
 
 def read_stamp_seq(payload: bytes) -> tuple[float, int]:
-    """``(stamp, seq)`` of a msgpack map payload, ``(0.0, -1)`` when absent or unreadable.
+    """``(stamp, seq)`` of a msgpack map payload, ``(0.0, -1)`` when absent or unreadable."""
+    stamp, seq, _ = read_header(payload)
+    return stamp, seq
+
+
+def read_header(payload: bytes) -> tuple[float, int, str]:
+    """``(stamp, seq, source)`` of a msgpack map payload; ``(0.0, -1, "")`` when absent.
 
     Malformed payloads are still recorded as they are (the log keeps what was on the bus).
     """
     try:
         data = msgpack.unpackb(payload, raw=False)
     except Exception:
-        return 0.0, -1
+        return 0.0, -1, ""
     if not isinstance(data, dict):
-        return 0.0, -1
+        return 0.0, -1, ""
+    source = data.get("source")
+    source = source if isinstance(source, str) else ""
     stamp = data.get("stamp")
     seq = data.get("seq")
     stamp = float(stamp) if isinstance(stamp, (int, float)) and not isinstance(stamp, bool) else 0.0
     seq = seq if isinstance(seq, int) and not isinstance(seq, bool) else -1
     if stamp != stamp or stamp in (float("inf"), float("-inf")):  # NaN or infinite
         stamp = 0.0
-    return stamp, seq
+    return stamp, seq, source
 
 
-@dataclass
 class SeqTracker:
-    """Counts sequence gaps per key: messages a publisher numbered but we never received.
+    """Counts sequence gaps per publisher: messages it numbered that we never received.
 
-    A ``seq`` lower than the last one means the publisher restarted; it is not a gap.
+    A publisher is a key plus the payload's ``source`` field when there is one (several
+    agents publish ``events``, each numbering its own). A number seen late (arriving after
+    a higher one: the publisher's threads raced) fills its gap instead of counting as lost.
+    A number far below the last one means the publisher restarted; it is not a gap.
     """
 
-    last: dict[str, int] = field(default_factory=dict)
-    gaps: dict[str, int] = field(default_factory=dict)
+    REORDER_WINDOW = 10_000  # how far back a late number still fills a gap
 
-    def see(self, key: str, seq: int) -> int:
-        """Record ``seq`` on ``key``; return the number of messages missing before it."""
+    def __init__(self) -> None:
+        self.last: dict[tuple[str, str], int] = {}
+        self.missing: dict[tuple[str, str], set[int]] = {}
+        self.gaps: dict[str, int] = {}
+
+    def see(self, key: str, seq: int, source: str = "") -> int:
+        """Record ``seq`` on ``key`` (from ``source``); return the change in the gap count."""
         if seq < 0:
             return 0
-        prev = self.last.get(key)
-        self.last[key] = seq
-        if prev is None or seq <= prev:
+        pub = (key, source)
+        prev = self.last.get(pub)
+        if prev is None:
+            self.last[pub] = seq
             return 0
-        missing = seq - prev - 1
-        if missing:
-            self.gaps[key] = self.gaps.get(key, 0) + missing
-        return missing
+        if seq > prev:
+            self.last[pub] = seq
+            if seq == prev + 1:
+                return 0
+            missing = self.missing.setdefault(pub, set())
+            if seq - prev - 1 <= self.REORDER_WINDOW:
+                missing.update(range(prev + 1, seq))
+                if len(missing) > self.REORDER_WINDOW:  # forget the oldest: stay bounded
+                    for old in sorted(missing)[: len(missing) - self.REORDER_WINDOW]:
+                        missing.discard(old)
+            n = seq - prev - 1
+            self.gaps[key] = self.gaps.get(key, 0) + n
+            return n
+        missing = self.missing.get(pub)
+        if missing and seq in missing:  # late, not lost
+            missing.discard(seq)
+            self.gaps[key] -= 1
+            return -1
+        if prev - seq > self.REORDER_WINDOW or seq == 0:
+            self.last[pub] = seq  # a restart
+            self.missing.pop(pub, None)
+        return 0
 
     @property
     def total(self) -> int:
@@ -220,16 +252,17 @@ class LogWriter:
         log_time: float,
         stamp: float | None = None,
         seq: int | None = None,
+        source: str = "",
     ) -> None:
         """Append one message (``log_time`` and ``stamp`` in seconds since the epoch).
 
-        ``stamp``/``seq`` are read from the payload when not given.
+        ``stamp``/``seq``/``source`` are read from the payload when not given.
         """
         if stamp is None or seq is None:
-            s, q = read_stamp_seq(payload)
+            s, q, source = read_header(payload)
             stamp = s if stamp is None else stamp
             seq = q if seq is None else seq
-        self.seq.see(key, seq)
+        self.seq.see(key, seq, source)
         self._maybe_split(log_time)
         cid = self._channels.get(key) or self._channel(key)
         if self._part_start is None:

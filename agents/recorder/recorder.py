@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from agents.recorder.log_writer import LogWriter, check_writable, read_stamp_seq
+from agents.recorder.log_writer import LogWriter, check_writable, read_header
 from common.keys import PREFIX
 
 __all__ = ["RecorderSettings", "Recorder", "key_matches"]
@@ -171,7 +171,7 @@ class Recorder:
         if not self.wanted(key):
             self.excluded += 1
             return False
-        stamp, seq = read_stamp_seq(payload)
+        stamp, seq, source = read_header(payload)
         if _is_frame_key(key):
             payload = self._frame(key, payload, stamp)
             if payload is None:
@@ -182,7 +182,7 @@ class Recorder:
                 return False
             self.received += 1
             try:
-                log.write(key, payload, received, stamp, seq)
+                log.write(key, payload, received, stamp, seq, source)
             except Exception as e:  # disk full, file removed: count and say, keep going
                 self.write_errors += 1
                 self.last_error = f"{type(e).__name__}: {e}"
