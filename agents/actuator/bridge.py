@@ -122,7 +122,7 @@ class Bridge:
         self._cfg_id = 0
         self._last_rx = 0.0
         self._last_hb = 0.0
-        self._last_banner = 0.0
+        self._in_banner = False
         self._backoff = cfg.reconnect_interval
         self._retry_at = 0.0
         self._missing_reported = False
@@ -194,7 +194,11 @@ class Bridge:
                 job.stop_reason = reason
             if self.cfg.dialect == "v1":
                 if self._ser is not None and self._ready:
-                    self._send_v1("stop", ())
+                    try:
+                        self._send_v1("stop", ())
+                    except (serial.SerialException, OSError) as e:
+                        # The worker notices the lost port and fails the command.
+                        self._event("serial_fault", f"could not send stop: {e}", "error")
                 if job is not None and job.phase in ("queued", "define"):
                     self._final(job, "stopped", reason)
             elif job is not None:
@@ -289,6 +293,7 @@ class Bridge:
             self._decoder = self._new_decoder()
             self._slots.forget()
             self._ready = False
+            self._in_banner = False
             self.connects += 1
             now = time.monotonic()
             self._last_rx = now
@@ -588,14 +593,15 @@ class Bridge:
     # -- legacy --------------------------------------------------------------------------------
     def _handle_legacy(self, item) -> None:
         job = self._job
-        now = time.monotonic()
         if isinstance(item, P.Banner):
-            if now - self._last_banner > 1.0:
+            # One reset per banner: its first line, or the first one that got through.
+            if item.state == 1 or not self._in_banner:
                 self._board_reset("boot banner")
-            self._last_banner = now
+            self._in_banner = True
             # Bytes sent now wait in the receive buffer through the 5 s boot delay.
             self._ready = True
             return
+        self._in_banner = False
         if job is None:
             return
         if job.phase == "define":
