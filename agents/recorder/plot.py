@@ -97,8 +97,9 @@ def _goal(run: RunData) -> tuple[float, float, float] | None:
     return None
 
 
-def _extent(run: RunData) -> tuple[float, float, float, float]:
-    if run.world is not None:
+def _extent(run: RunData, whole_world: bool = True) -> tuple[float, float, float, float]:
+    """The scene's extent: the whole floor, or (``whole_world=False``) the run's paths."""
+    if run.world is not None and whole_world:
         return 0.0, 0.0, run.world.width, run.world.height
     pts = [(p.x, p.y) for p in run.poses]
     pts += [(q[0], q[1]) for p in run.plans for q in p.predicted]
@@ -110,7 +111,13 @@ def _extent(run: RunData) -> tuple[float, float, float, float]:
     a = np.asarray(pts)
     lo, hi = a.min(axis=0), a.max(axis=0)
     pad = max(0.05, 0.1 * float(max(hi - lo)))
-    return lo[0] - pad, lo[1] - pad, hi[0] + pad, hi[1] + pad
+    # Room above for the legend, which the canvas draws in the top-left corner.
+    top = hi[1] + pad + 0.35 * float(max(hi - lo) + 2 * pad)
+    x0, y0, x1, y1 = lo[0] - pad, lo[1] - pad, hi[0] + pad, top
+    if run.world is not None:  # never beyond the floor
+        x0, y0 = max(x0, 0.0), max(y0, 0.0)
+        x1, y1 = min(x1, run.world.width), min(y1, run.world.height)
+    return x0, y0, x1, y1
 
 
 def _pose_at(run: RunData, t: float) -> tuple[float, float] | None:
@@ -134,8 +141,8 @@ def _executed_split(plan: Plan, next_plan: Plan | None) -> int:
     return int(np.argmin(d)) + 1
 
 
-def _scene_base(run: RunData, title: str, width: int) -> Canvas:
-    x0, y0, x1, y1 = _extent(run)
+def _scene_base(run: RunData, title: str, width: int, whole_world: bool = True) -> Canvas:
+    x0, y0, x1, y1 = _extent(run, whole_world)
     c = Canvas(x0, y0, x1, y1, width=width, title=title)
     if run.world is not None:
         from common.world import WorldMap
@@ -162,7 +169,8 @@ def _scene_panel(run: RunData, width: int) -> np.ndarray:
 
 
 def _paths_panel(run: RunData, width: int) -> np.ndarray:
-    c = _scene_base(run, "measured vs planned path", width)
+    # Zoomed on the run, as in the paper's middle panels.
+    c = _scene_base(run, "measured vs planned path", width, whole_world=False)
     ok_plans = [p for p in run.plans if p.status == "ok" and p.predicted]
     for i, plan in enumerate(ok_plans):
         nxt = ok_plans[i + 1] if i + 1 < len(ok_plans) else None
