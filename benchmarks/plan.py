@@ -3,8 +3,9 @@
     python benchmarks/plan.py [--repeat 15] [--resolution 0.005]
 
 For each shipped world (start and goal from the world file):
-- full plan: a fresh :class:`~agents.planner.planner.Planner` (rasterize + cost map) and one
-  plan (cost-to-go wavefront + lattice search);
+- full plan: ``Planner.set_world`` (rasterize + cost map, cost-to-go cache emptied) and one
+  plan (cost-to-go wavefront + lattice search); the lattice's candidate table depends on the
+  gait library only and is built once;
 - re-plan: a plan with the cost-to-go cached (same world and goal), from the plan's own
   predicted pose a third of the way along (what the supervisor does after drifting);
 - floor: one ``scipy.ndimage.distance_transform_edt`` of the world's occupancy grid.
@@ -65,8 +66,10 @@ def main() -> int:
         grid = w.rasterize(args.resolution).occupied
         floor = median_time(lambda g=grid: ndimage.distance_transform_edt(~g), args.repeat)
 
-        def full(w=w):
-            p = Planner(w, lib, section)
+        fresh = Planner(w, lib, section)
+
+        def full(w=w, p=fresh):
+            p.set_world(w)  # new cost map, empty cost-to-go cache (primitives are per library)
             return p.plan(w.start, w.goal, w.goal_radius)
 
         t_full = median_time(full, args.repeat)
