@@ -14,7 +14,6 @@ Run: ``.venv/bin/python benchmarks/localize.py`` (about 30 s).
 
 from __future__ import annotations
 
-import math
 import socket
 import subprocess
 import sys
@@ -109,30 +108,28 @@ def wait_port(port: int, timeout: float = 15.0) -> None:
     raise RuntimeError(f"router on port {port} did not start")
 
 
-def bench_latency(n: int = 300, rate_hz: float = 30.0) -> None:
+def bench_latency(n: int = 300, rate_hz: float = 30.0, via_router: bool = True) -> None:
+    """Through a router (the default deployment), or peer to peer (the benchmark's session
+    listens, the agent connects to it directly)."""
     from common.bus import Bus, BusConfig
     from common.messages import Frame
 
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
     cli = [sys.executable, "-m", "agents.cli"]
-    router = subprocess.Popen(
-        [*cli, "router", "--listen", ep],
-        cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    agent = None
-    bus = None
+    router = agent = bus = None
+    quiet = {"cwd": ROOT, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
     try:
-        wait_port(port)
-        agent = subprocess.Popen(
-            [*cli, "camera", "--connect", ep, "--source", "bus"],
-            cwd=ROOT,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-        bus = Bus(BusConfig(connect=[ep]))
+        if via_router:
+            router = subprocess.Popen([*cli, "router", "--listen", ep], **quiet)
+            wait_port(port)
+            bus = Bus(BusConfig(connect=[ep]))
+            flags = ["--connect", ep]
+        else:
+            bus = Bus(BusConfig(mode="peer", connect=[], listen=[ep]))
+            other = f"tcp/127.0.0.1:{free_port()}"
+            flags = ["--mode", "peer", "--connect", ep, "--listen", other]
+        agent = subprocess.Popen([*cli, "camera", *flags, "--source", "bus"], **quiet)
         lat: dict[float, float] = {}
         lock = threading.Lock()
 
@@ -168,8 +165,9 @@ def bench_latency(n: int = 300, rate_hz: float = 30.0) -> None:
             print("latency: no poses received")
             return
         p50, p99 = np.percentile(vals, [50, 99])
+        how = "router + camera process" if via_router else "peer to peer with the camera process"
         print(
-            f"capture-to-pose latency over the bus (router + camera process, 640x480 bgr8, "
+            f"capture-to-pose latency over the bus ({how}, 640x480 bgr8, "
             f"{rate_hz:.0f} Hz): {len(vals)} of {sent} poses, p50 {p50:.2f} ms, p99 {p99:.2f} ms, "
             f"max {vals.max():.2f} ms; target p99 < 5 ms: {'met' if p99 < 5 else 'NOT met'}"
         )
@@ -187,5 +185,5 @@ def bench_latency(n: int = 300, rate_hz: float = 30.0) -> None:
 
 if __name__ == "__main__":
     bench_fps()
-    bench_latency()
-    _ = math  # (kept for quick interactive use)
+    bench_latency(via_router=True)
+    bench_latency(via_router=False)
