@@ -157,8 +157,24 @@ class Body:
             return math.inf
         return float(self.world.clearance(x, y)) - self.model.body_radius
 
+    def _far_from_everything(self, start: np.ndarray, w: np.ndarray) -> bool:
+        """Whether no point of the primitive's path can touch anything: the hub moves at most
+        about |translation| (the geodesic's arc is within 1.6x its chord for |dtheta| < 1)."""
+        if self.world is None:
+            return True
+        if self.world.grid is not None or abs(w[2]) > 1.0:
+            return False
+        reach = 1.6 * math.hypot(w[0], w[1]) + self.model.body_radius + 1e-3
+        x, y = float(start[0]), float(start[1])
+        wd = self.world
+        if not (reach < x < wd.width - reach and reach < y < wd.height - reach):
+            return False
+        return not wd.obstacles or float(wd.clearance(x, y)) > reach
+
     def _resolve(self, start: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, float, bool]:
         """Slide along start * exp(s log w); stop before the first blocked sample."""
+        if self._far_from_everything(start, w):
+            return se2.compose(start, w), 1.0, False
         xi = se2.log(w)
         n = max(
             1, int(math.ceil(max(math.hypot(xi[0], xi[1]) / _PATH_STEP, abs(xi[2]) / _ANGLE_STEP)))
