@@ -184,3 +184,22 @@ def test_calibrate_cli_points_and_refusal(tmp_path):
     assert r.returncode == 2 and "collinear" in r.stderr
     assert not (tmp_path / "bad.json").exists()
     assert math.isfinite(load_calibration(out).metres_per_pixel())
+
+
+def test_lens_distortion_round_trip(tmp_path):
+    K = np.array([[600.0, 0, 320], [0, 600.0, 240], [0, 0, 1]])
+    dist = np.array([-0.25, 0.08, 0.0, 0.0, 0.0])
+    cam = CameraModel.default()
+    world = np.array([[0.1, 0.1], [1.9, 0.2], [1.8, 1.0], [0.2, 1.05], [1.0, 0.55], [0.6, 0.8]])
+    ideal = cam.world_to_pixel(world)
+    # What a lens with this distortion would show: distort the ideal pixels.
+    norm = np.column_stack([ideal, np.ones(len(ideal))]) @ np.linalg.inv(K).T
+    seen, _ = cv2.projectPoints(norm, np.zeros(3), np.zeros(3), K, dist)
+    seen = seen.reshape(-1, 2)
+    assert np.abs(seen - ideal).max() > 3  # the distortion is not negligible
+    cal = from_points(seen, world, 640, 480, K=K, dist=dist)
+    assert cal.rms_px < 0.05
+    np.testing.assert_allclose(cal.pixel_to_world(seen), world, atol=1e-4)
+    np.testing.assert_allclose(cal.world_to_pixel(world), seen, atol=0.02)
+    again = load_calibration(cal.save(tmp_path / "k.json"))
+    np.testing.assert_allclose(again.pixel_to_world(seen), world, atol=1e-4)
