@@ -20,6 +20,7 @@ def test_frame_pacer_bounds_wall_rate():
     assert p.sim_fps == pytest.approx(0.75)
     slow = FramePacer(fps=30, speed=0.5, max_wall_fps=15)
     assert slow.target_wall_fps == pytest.approx(15)
+    assert FramePacer(fps=30, speed=1.0, max_wall_fps=15).target_wall_fps == pytest.approx(30)
     real = FramePacer(fps=30, speed=1.0, max_wall_fps=60)
     assert real.target_wall_fps == pytest.approx(30)
     t = 100.0

@@ -3,7 +3,7 @@
 :class:`Simulation` turns limb-state changes (from the emulated board) into body motion at
 simulated time ``t_sim = speed * (t_wall - t0)``, renders overhead frames
 (:func:`agents.sim.render.render_frame`) and reports collisions. :class:`FramePacer` decides
-when the next frame is due: ``fps`` frames per second of *sim* time, but never more than
+when the next frame is due: ``fps`` frames per second of *sim* time, but above speed 1 never more than
 ``max_wall_fps`` per wall second (above ``--speed 1`` two cores cannot render and localize
 600 frames a second), and measures the rate it achieved.
 """
@@ -54,7 +54,9 @@ class FramePacer:
 
     @property
     def wall_interval(self) -> float:
-        """Wall seconds between frames."""
+        """Wall seconds between frames (the wall-time bound applies above speed 1 only)."""
+        if self.speed <= 1.0:
+            return 1.0 / (self.fps * self.speed)
         return max(1.0 / (self.fps * self.speed), 1.0 / self.max_wall_fps)
 
     @property
