@@ -128,13 +128,24 @@ def _bar(done: int, total: int, width: int = 30) -> str:
 
 
 def characterize_main(args, cfg) -> int:
-    """The command: run the gait, measure it, write the library."""
+    """The command: run the gait, measure it, write the library (1 when the run failed)."""
+    try:
+        return _characterize(args, cfg)
+    except RuntimeError as e:
+        print(f"\nterresoro gaits characterize: {e}", file=sys.stderr)
+        return 1
+
+
+def _characterize(args, cfg) -> int:
     from common.bus import Bus, BusConfig
     from common.lifecycle import install_stop_handlers
     from common.messages import GaitCommand, GaitStatus
 
     library: GaitLibrary = load_library(args.library)
-    base = library[args.gait]
+    try:
+        base = library[args.gait]
+    except KeyError as e:
+        raise ValueError(e.args[0]) from None
     out = args.out or library.path
     if not out:
         raise ValueError("no library file to write: give --out FILE")
