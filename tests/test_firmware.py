@@ -193,7 +193,7 @@ class Host:
         while True:
             for i, it in enumerate(self.items):
                 if pred(it):
-                    del self.items[: i + 1]
+                    del self.items[i]
                     return it
             if time.monotonic() > deadline:
                 pytest.fail(f"no {what or pred} within {timeout}s; got {self.items}")
@@ -236,13 +236,21 @@ def v1_scenario(path: str, board) -> None:
         # stop relaxes everything mid-cycle
         host.send(5, "def", 1, 16, 7, 5, 11, 14)
         host.reply("ack", 5)
-        host.send(6, "run", 1, 50)
+        host.send(6, "run", 1, 50, 400)
         host.reply("ack", 6)
-        host.expect(lambda r: r.verb == "st" and r.id == 6 and r.args[1] == 7, what="state 7")
+        last_st = host.expect(lambda r: r.verb == "st" and r.id == 6 and r.args[1] == 7)
         host.send(7, "stop")
         host.reply("ack", 7)
-        stopped = host.reply("stopped", 6)
-        assert stopped.text == "stop" and stopped.args[0] == 0
+        while True:
+            r = host.expect(lambda r: r.id == 6, what="run 6 lines")
+            if r.verb == "stopped":
+                break
+            if r.verb == "st":
+                last_st = r
+        # Gait B curls a limb in every state, so any stop cuts a cycle: it came at once,
+        # inside the state (400 ms), not at the cycle's end.
+        assert r.text == "stop" and r.args[0] < 50
+        assert r.args[1] - last_st.args[2] < 400
         assert board.wait_for_limbs(1, timeout=10) is not None
         # refusals name their reason
         host.send(8, "run", 5, 1)
