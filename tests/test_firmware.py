@@ -245,7 +245,7 @@ def v1_scenario(path: str, board) -> None:
             r = host.expect(lambda r: r.id == 6, what="run 6 lines")
             if r.verb == "stopped":
                 break
-            if r.verb == "st":
+            if r.verb == "st" and r.args[2] > last_st.args[2]:
                 last_st = r
         # Gait B curls a limb in every state, so any stop cuts a cycle: it came at once,
         # inside the state (400 ms), not at the cycle's end.
