@@ -293,7 +293,10 @@ def cmd_log_info(args: argparse.Namespace) -> int:
     from agents.recorder.inspect_log import format_info, log_info
 
     info = log_info(args.file)
-    print(json.dumps(info.as_dict()) if args.json else format_info(info))
+    try:
+        print(json.dumps(info.as_dict()) if args.json else format_info(info))
+    except BrokenPipeError:  # `| head`
+        pass
     return 0
 
 

@@ -121,7 +121,7 @@ def format_info(info: LogInfo) -> str:
         return datetime.datetime.fromtimestamp(t, datetime.UTC).isoformat(timespec="milliseconds")
 
     rec = info.recorder
-    if rec:
+    if "queue_drops" in rec:
         drops = (
             f"{rec.get('queue_drops', '?')} queue overflow, {rec.get('seq_gaps', '?')} seq gaps "
             f"seen while recording"
