@@ -383,3 +383,11 @@ def test_bridge_stopping_a_command_waits_for_a_release_or_a_new_goal(planner3):
     assert sup.mode == "stopped" and not kinds(out, messages.Estop)
     out = sup.set_goal((0.9, 0.6, 0.05), 2.0)
     assert sup.mode == "executing" and kinds(out, messages.GaitCommand)
+
+
+def test_a_world_too_large_is_rejected_and_the_old_one_kept(planner3):
+    sup = Supervisor(WORLD3, LIB)
+    out = sup.on_world(messages.World(name="huge", width=500.0, height=500.0), 0.0)
+    ev = [m for m in out if isinstance(m, messages.Event)]
+    assert ev and ev[0].kind == "world_rejected" and "over the limit" in ev[0].message
+    assert sup.world is WORLD3

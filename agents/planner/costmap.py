@@ -23,7 +23,10 @@ from scipy import ndimage
 
 from common.world import WorldMap
 
-__all__ = ["CostMap", "build_costmap", "rasterize"]
+__all__ = ["CostMap", "build_costmap", "rasterize", "MAX_CELLS"]
+
+# A bad world (or resolution) must not exhaust memory: 16M cells is 20 m x 20 m at 5 mm.
+MAX_CELLS = 16_000_000
 
 
 @dataclass
@@ -133,6 +136,12 @@ def build_costmap(
         raise ValueError(f"cost map decay_length must be > 0 m, got {decay_length}")
     if not 0.0 < threshold < 1.0:
         raise ValueError(f"cost map occupied_threshold must be in (0, 1), got {threshold}")
+    cells = math.ceil(world.width / resolution) * math.ceil(world.height / resolution)
+    if cells > MAX_CELLS:
+        raise ValueError(
+            f"world {world.name!r} of {world.width:g} x {world.height:g} m at {resolution:g} m "
+            f"per cell needs {cells} cells, over the limit of {MAX_CELLS}"
+        )
     obstacle = rasterize(world, resolution)
     # The floor's edge is an obstacle: pad by one obstacle cell on every side so the distance
     # transform sees it, then crop.

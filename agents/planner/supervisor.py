@@ -280,7 +280,11 @@ class Supervisor:
             world = WorldMap.from_message(world)
         if self.world is not None and _same_world(self.world, world):
             return out
-        self._set_world(world)
+        try:
+            self._set_world(world)
+        except ValueError as e:  # e.g. too large for the cost map; keep the old world
+            self._event(out, now, "world_rejected", f"world {world.name!r} rejected: {e}", "error")
+            return self._finish(out, now)
         self._event(out, now, "world", f"new world {world.name!r}", "info")
         if world.goal is not None:
             g = (float(world.goal[0]), float(world.goal[1]), float(world.goal_radius))
