@@ -335,3 +335,21 @@ def test_plan_on_the_reference_obstacle_image(reference):
     plan = a.plan(rect_world.start, rect_world.goal, rect_world.goal_radius)
     check_plan(a, plan)
     assert not rect_world.in_obstacle(plan.predicted[:, 0], plan.predicted[:, 1]).any()
+
+
+def test_image_world_scale_origin_and_errors(tmp_path):
+    import cv2
+
+    from agents.planner.image_world import world_from_image
+
+    img = np.zeros((40, 60), dtype=np.uint8)
+    img[0:10, 0:5] = 255  # top-left block (image rows run down)
+    path = tmp_path / "obst.png"
+    cv2.imwrite(str(path), img)
+    w = world_from_image(path, mm_per_px=10.0, origin=(0.1, 0.2))
+    assert w.width == pytest.approx(0.7) and w.height == pytest.approx(0.6)
+    assert w.in_obstacle(0.12, 0.58) and not w.in_obstacle(0.12, 0.22)
+    with pytest.raises(ValueError, match="cannot read obstacle image"):
+        world_from_image(tmp_path / "none.png")
+    with pytest.raises(ValueError, match="mm per pixel"):
+        world_from_image(path, mm_per_px=0)
