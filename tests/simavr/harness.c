@@ -8,11 +8,13 @@
  * The simulation is paced to the wall clock (simavr alone runs ~2x fast), so the
  * firmware's millis() matches real time. Every change of the H-bridge pins (ports B and D)
  * is printed as "PIN <port><bit> <level> <microseconds>". Runs until killed; it does not
- * call uart_pty_stop() (that can hang in simavr 1.6).
+ * call uart_pty_stop() (that can hang in simavr 1.6), and dies with its parent.
  */
+#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/prctl.h>
 #include <time.h>
 
 #include "avr_ioport.h"
@@ -40,6 +42,8 @@ static void pin_changed(struct avr_irq_t *irq, uint32_t value, void *param) {
 static char pin_names[16][4];
 
 int main(int argc, char **argv) {
+  /* Die with the test process: an orphaned simulator would spin a core forever. */
+  prctl(PR_SET_PDEATHSIG, SIGKILL);
   if (argc < 2) {
     fprintf(stderr, "usage: %s FIRMWARE.elf [MCU] [F_CPU]\n", argv[0]);
     return 2;
