@@ -102,6 +102,7 @@ class Grid:
 
     def contains(self, x, y):
         """Whether points fall in occupied cells (outside the grid counts as free)."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
         row, col = self.cell_of(x, y)
         h, w = self.occupied.shape
         inside = (row >= 0) & (row < h) & (col >= 0) & (col < w)
@@ -146,7 +147,10 @@ class WorldMap:
         return d
 
     def rasterize(self, resolution: float, margin: float = 0.0) -> Grid:
-        """Occupancy grid of the floor at ``resolution`` m per cell (cell centres tested)."""
+        """Occupancy grid of the floor at ``resolution`` m per cell (cell centres tested).
+
+        Only obstacles are marked, not the floor's edge (unlike :meth:`in_obstacle`).
+        """
         if resolution <= 0:
             raise WorldError(f"world {self.name!r}: resolution must be > 0, got {resolution}")
         nx = max(1, int(math.ceil(self.width / resolution)))
