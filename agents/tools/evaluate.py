@@ -400,7 +400,7 @@ def eval_main(args, cfg: Config) -> int:
             row = summarize(res)
             rows.append(row)
             if args.json:
-                print(json.dumps(row, allow_nan=False, default=_nan_none))
+                print(json.dumps(_json_safe(row), allow_nan=False))
     if not args.json:
         vis = "vision (rendered frames, localized)" if args.vision else "noisy truth"
         print(f"terresoro eval: {runs} seeded runs per row, poses from {vis}, model {model.name}")
@@ -408,5 +408,10 @@ def eval_main(args, cfg: Config) -> int:
     return 0
 
 
-def _nan_none(v):
-    return None
+def _json_safe(v):
+    """NaN (no successful run to time) becomes null: JSON has no NaN."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _json_safe(x) for k, x in v.items()}
+    return v
