@@ -223,3 +223,32 @@ def test_cli_refuses_a_missing_port_clearly():
         timeout=60,
     )
     assert r.returncode == 2 and "--speed" in r.stderr
+
+
+def test_cli_emulator_on_a_pty_answers_hello():
+    import re
+
+    import serial
+
+    from agents.actuator import protocol as P
+
+    proc = subprocess.Popen(
+        terresoro_cmd("actuator", "emulate", "--dialect", "v1", "--pty"),
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        line = proc.stdout.readline()
+        m = re.search(r"on (/dev/\S+)", line)
+        assert m, line
+        with serial.serial_for_url(m.group(1), timeout=0.05) as port:
+            port.write(P.encode_v1_command(P.V1Command(1, "hello")))
+            got = bytearray()
+            want = P.v1_frame("ack 1 1 8 20")
+            wait_until(lambda: got.extend(port.read(100)) or want in got, what="ack")
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+    assert proc.returncode == 0

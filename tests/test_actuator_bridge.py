@@ -306,3 +306,11 @@ def test_v1_nack_from_the_board_fails_the_command_with_its_reason(rig):
     bridge.submit(command(cycles=1, command_id=2))
     wait_until(lambda: rec.final(2), what="refusal")
     assert rec.final(2).kind == "error" and "busy" in rec.final(2).error
+
+
+def test_legacy_define_over_the_receive_buffer_is_refused(rig):
+    board, _, bridge, rec = rig("legacy", "tcp")
+    bridge.submit(command("G", [16, 15, 14, 13, 12, 11, 10, 9] * 3, cycles=1, command_id=1))
+    wait_until(lambda: rec.final(1), what="refusal")
+    assert rec.final(1).kind == "error" and "63-byte" in rec.final(1).error
+    assert b"define" not in board.received
