@@ -134,6 +134,7 @@ class ReplayAgent:
     def __init__(self, bus: Bus, log: str | Replayer, settings: ReplaySettings | None = None):
         self.bus = bus
         self._pubs: dict[str, TypedPublisher] = {}
+        self._puts: dict[str, Callable[[bytes], None]] = {}
         if isinstance(log, Replayer):
             self.replayer = log
             self.replayer.publish = self._publish
@@ -146,13 +147,15 @@ class ReplayAgent:
         bus.serve(k.service("replay", "status"), lambda req: self.replayer.status())
 
     def _publish(self, key: str, payload: bytes) -> None:
-        pub = self._pubs.get(key)
-        if pub is None:
+        put = self._puts.get(key)
+        if put is None:
             parts = key.split("/", 2)
             droppable = len(parts) == 3 and parts[0] == PREFIX and parts[2] in DROPPABLE_TOPICS
             pub = TypedPublisher(self.bus.session, key, droppable)
             self._pubs[key] = pub
-        pub.put_bytes(payload)
+            # The Zenoh publisher's own put: replay at rate 0 is bound by per-message cost.
+            put = self._puts[key] = pub._pub.put
+        put(payload)
 
     def _on_pause(self, request: dict) -> dict:
         self.replayer.pause()

@@ -10,10 +10,14 @@ from __future__ import annotations
 
 import json
 import os
+import struct
 import time
 from pathlib import Path
 
 import msgpack
+from mcap._chunk_builder import ChunkBuilder
+from mcap.data_stream import RecordBuilder
+from mcap.records import MessageIndex
 from mcap.writer import MCAP0_MAGIC, CompressionType, Writer
 
 from agents.recorder.schemas import SCHEMA_ENCODING, schema_for_key
@@ -33,6 +37,81 @@ PROFILE = ""  # no well-known MCAP profile fits msgpack; the library string name
 LIBRARY = "terresoro-recorder/0.1"
 # Metadata record written on close: counters of the recording (read by `log info`).
 METADATA_NAME = "terresoro.recorder"
+
+
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel, seq, times
+_OP_MESSAGE = 0x05
+
+
+class _FastChunkBuilder(ChunkBuilder):
+    """The mcap Writer's chunk builder with one ``struct.pack`` per message record.
+
+    Same bytes as mcap's own builder (message records, message indexes, channel and schema
+    records); the stock one spends some 2 us per message in generic record writers, which
+    is most of a 100-byte message's recording cost. Installed by :func:`_speed_up` only
+    when the Writer has the builder this was written against (mcap 1.6).
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._buf = bytearray()
+
+    @property
+    def count(self) -> int:
+        return len(self._buf)
+
+    def end(self) -> bytes:
+        out = bytes(self._buf)
+        self._buf.clear()
+        return out
+
+    def _record(self, rec) -> None:
+        rb = RecordBuilder()
+        rec.write(rb)
+        self._buf += rb.end()
+
+    def add_channel(self, channel) -> None:
+        self._record(channel)
+
+    def add_schema(self, schema) -> None:
+        self._record(schema)
+
+    def add_message(self, message) -> None:
+        t = message.log_time
+        if self.num_messages == 0:
+            self.message_start_time = self.message_end_time = t
+        elif t < self.message_start_time:
+            self.message_start_time = t
+        elif t > self.message_end_time:
+            self.message_end_time = t
+        cid = message.channel_id
+        index = self.message_indices.get(cid)
+        if index is None:
+            index = self.message_indices[cid] = MessageIndex(channel_id=cid, records=[])
+        buf = self._buf
+        index.records.append((t, len(buf)))
+        data = message.data
+        buf += _MESSAGE_HEAD.pack(
+            _OP_MESSAGE, 22 + len(data), cid, message.sequence, t, message.publish_time
+        )
+        buf += data
+        self.num_messages += 1
+
+    def reset(self) -> None:
+        self.message_end_time = 0
+        self.message_indices.clear()
+        self.message_start_time = 0
+        self._buf.clear()
+        self.num_messages = 0
+
+
+def _speed_up(writer: Writer) -> bool:
+    """Give ``writer`` the fast chunk builder if it has the expected one (else leave it)."""
+    attr = "_Writer__chunk_builder"
+    if type(getattr(writer, attr, None)) is ChunkBuilder:
+        setattr(writer, attr, _FastChunkBuilder())
+        return True
+    return False
 
 
 def check_writable(path: str | os.PathLike) -> Path:
@@ -195,6 +274,7 @@ class LogWriter:
         self._writer = Writer(
             self._stream, chunk_size=self.chunk_size, compression=CompressionType.ZSTD
         )
+        _speed_up(self._writer)
         self._writer.start(profile=PROFILE, library=LIBRARY)
         self._channels.clear()
         self._schemas.clear()

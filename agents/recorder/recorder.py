@@ -150,29 +150,39 @@ class Recorder:
             return files
 
     # -- data ----------------------------------------------------------------------------------
-    def wanted(self, key: str) -> bool:
-        """Whether ``key`` is recorded (topics, exclusions, frames only when asked)."""
-        hit = self._cache.get(key)
-        if hit is None:
+    def _kind(self, key: str) -> int:
+        """0: not recorded, 1: recorded, 2: a frame to record (cached per key)."""
+        kind = self._cache.get(key)
+        if kind is None:
             s = self.settings
-            hit = (
+            frame = _is_frame_key(key)
+            wanted = (
                 any(key_matches(p, key) for p in s.topics)
                 and not any(key_matches(p, key) for p in s.exclude)
-                and (s.frames or not _is_frame_key(key))
+                and (s.frames or not frame)
             )
+            kind = (2 if frame else 1) if wanted else 0
             if len(self._cache) < 10000:
-                self._cache[key] = hit
-        return hit
+                self._cache[key] = kind
+        return kind
+
+    def wanted(self, key: str) -> bool:
+        """Whether ``key`` is recorded (topics, exclusions, frames only when asked)."""
+        return self._kind(key) != 0
 
     def handle(self, key: str, payload: bytes, received: float) -> bool:
-        """Record one sample received at ``received`` (epoch s); return whether it was kept."""
+        """Record one sample received at ``received`` (epoch s); return whether it was kept.
+
+        Flushing is left to :meth:`tick` (called by the agent's timer), off this hot path.
+        """
         if self._log is None:
             return False
-        if not self.wanted(key):
+        kind = self._kind(key)
+        if kind == 0:
             self.excluded += 1
             return False
         stamp, seq, source = read_header(payload)
-        if _is_frame_key(key):
+        if kind == 2:
             payload = self._frame(key, payload, stamp)
             if payload is None:
                 return False
@@ -187,9 +197,6 @@ class Recorder:
                 self.write_errors += 1
                 self.last_error = f"{type(e).__name__}: {e}"
                 return False
-            now = time.monotonic()
-            if now - self._last_flush >= self.settings.flush_interval:
-                self._flush_locked(now)
         return True
 
     def _frame(self, key: str, payload: bytes, stamp: float) -> bytes | None:

@@ -130,6 +130,8 @@ class Replayer:
         )
         self._cond = threading.Condition()
         self._paused = bool(self.s.paused)
+        # Set by every control call: the hot loop tests this one attribute per message.
+        self._attention = self._paused
         self._seek_to: float | None = None
         self._position_ns = int(self.t_begin * 1e9)  # log time of the last message sent
         self._stop = threading.Event()
@@ -140,11 +142,13 @@ class Replayer:
     def pause(self) -> None:
         with self._cond:
             self._paused = True
+            self._attention = True
             self._cond.notify_all()
 
     def resume(self) -> None:
         with self._cond:
             self._paused = False
+            self._attention = True
             self._cond.notify_all()
 
     def seek(self, offset: float) -> None:
@@ -156,11 +160,13 @@ class Replayer:
             )
         with self._cond:
             self._seek_to = t
+            self._attention = True
             self._cond.notify_all()
 
     def stop(self) -> None:
         self._stop.set()
         with self._cond:
+            self._attention = True
             self._cond.notify_all()
 
     @property
@@ -224,7 +230,7 @@ class Replayer:
         monotonic = time.monotonic
         remapped: dict[str, str] = {}
         for log_ns, key, payload, _pub, _seq in iter_raw(self.path, self.keys, start_ns, end_ns):
-            if self._seek_to is not None or self._paused or self._stop.is_set():
+            if self._attention:
                 outcome = self._interrupt()
                 if outcome is not True:
                     return outcome
@@ -266,11 +272,12 @@ class Replayer:
     def _interrupt(self) -> float | None | bool:
         """Handle a pause, seek or stop that came before the next message.
 
-        Returns a seek target, None to stop, or True to go on with ``m`` now."""
+        Returns a seek target, None to stop, or True to go on with the next message now."""
         if self._stop.is_set():
             return None
         with self._cond:
             target, self._seek_to = self._seek_to, None
+            self._attention = self._paused or self._stop.is_set()
         if target is not None:
             self._position_ns = int(target * 1e9)
             return target
@@ -278,6 +285,7 @@ class Replayer:
             return None
         with self._cond:
             target, self._seek_to = self._seek_to, None
+            self._attention = self._paused or self._stop.is_set() or target is not None
         if target is not None:
             self._position_ns = int(target * 1e9)
             return target
