@@ -143,6 +143,7 @@ class RecorderSection:
     exclude: list[str] = field(default_factory=list)
     frames: bool = False
     frame_rate: float = 0.0  # Hz of recorded frames when re-encoding (0 = every frame)
+    jpeg: bool = False  # re-encode raw frames as JPEG (with frames = true)
     jpeg_quality: int = 80
     flush_interval: float = 0.5  # s
     split_size: int = 0  # bytes (0 = off)

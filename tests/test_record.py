@@ -379,3 +379,32 @@ def test_periodic_flush_makes_data_readable_while_recording(tmp_path):
     report = recover(path, tmp_path / "copy.mcap")  # the open file, as a kill would leave it
     assert report.messages == 1
     rec.stop()
+
+
+def test_fast_chunk_builder_writes_the_same_bytes_as_mcaps_own():
+    import io
+
+    from mcap.writer import CompressionType, Writer
+
+    from agents.recorder.log_writer import _speed_up
+
+    def make(fast: bool) -> bytes:
+        buf = io.BytesIO()
+        w = Writer(buf, chunk_size=4096, compression=CompressionType.ZSTD)
+        if fast:
+            assert _speed_up(w)
+        w.start()
+        sid = w.register_schema("terresoro.Pose", "jsonschema", b"{}")
+        a = w.register_channel("terresoro/r1/pose", "msgpack", sid)
+        b = w.register_channel("other/raw", "msgpack", 0)
+        for i in range(3000):
+            data = Pose(x=i, y=0, theta=0, seq=i).encode()
+            # Log times out of order inside chunks, two channels, a flush mid-way.
+            w.add_message(a if i % 3 else b, 1000 + (i * 7919) % 5000, data, i, i)
+            if i == 1500:
+                w.flush()
+        w.add_metadata("m", {"k": "v"})
+        w.finish()
+        return buf.getvalue()
+
+    assert make(True) == make(False)

@@ -174,7 +174,7 @@ def _recorder_settings(args):
         exclude=list(sec.exclude) + list(args.exclude),
         frames=bool(args.frames or sec.frames),
         frame_rate=sec.frame_rate if args.frame_rate is None else args.frame_rate,
-        jpeg=bool(args.jpeg),
+        jpeg=bool(args.jpeg or getattr(sec, "jpeg", False)),
         jpeg_quality=sec.jpeg_quality if args.jpeg_quality is None else args.jpeg_quality,
         flush_interval=sec.flush_interval if args.flush_interval is None else args.flush_interval,
         split_size=sec.split_size if args.split_size is None else args.split_size,
