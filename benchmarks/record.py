@@ -207,8 +207,8 @@ def main() -> int:
         router.start()
         try:
             best = None
-            for rate in (50_000, 80_000, 100_000, 115_000, 130_000, 145_000, 160_000, 180_000):
-                ok, info = record_at(router.endpoint, rate, 3.0, tmp)
+            for rate in (50_000, 100_000, 140_000, 170_000, 200_000, 230_000, 260_000, 290_000):
+                ok, info = record_at(router.endpoint, rate, 2.0, tmp)
                 print(
                     f"  record at {rate:>7} msg/s offered (publisher achieved "
                     f"{info['published_rate']:.0f}): recorded {info['recorded']}/{info['n']}, "

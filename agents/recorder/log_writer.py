@@ -242,6 +242,7 @@ class LogWriter:
         self.path = check_writable(path)
         self.split_size = int(split_size)
         self.split_duration = float(split_duration)
+        self._splitting = bool(self.split_size or self.split_duration)
         self.chunk_size = chunk_size
         self.metadata = dict(metadata or {})
         self.seq = SeqTracker()
@@ -261,7 +262,7 @@ class LogWriter:
     # -- parts ---------------------------------------------------------------------------------
     @property
     def splitting(self) -> bool:
-        return bool(self.split_size or self.split_duration)
+        return self._splitting
 
     @property
     def current_file(self) -> Path:
@@ -342,17 +343,24 @@ class LogWriter:
             s, q, source = read_header(payload)
             stamp = s if stamp is None else stamp
             seq = q if seq is None else seq
-        self.seq.see(key, seq, source)
-        self._maybe_split(log_time)
+        # The common case inline (next number of a known publisher); the rest in see().
+        pub = (key, source)
+        last = self.seq.last
+        if seq >= 0 and last.get(pub, -2) == seq - 1:
+            last[pub] = seq
+        else:
+            self.seq.see(key, seq, source)
+        if self.splitting:
+            self._maybe_split(log_time)
         cid = self._channels.get(key) or self._channel(key)
         if self._part_start is None:
             self._part_start = log_time
         self._writer.add_message(
             cid,
-            log_time=int(log_time * 1e9),
-            data=payload,
-            publish_time=int(stamp * 1e9) if stamp > 0 else 0,
-            sequence=seq & 0xFFFFFFFF if seq >= 0 else 0,
+            int(log_time * 1e9),
+            payload,
+            int(stamp * 1e9) if stamp > 0 else 0,
+            seq & 0xFFFFFFFF if seq >= 0 else 0,
         )
         self.messages += 1
         self.part_messages += 1
