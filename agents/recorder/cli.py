@@ -205,7 +205,9 @@ def cmd_record(args: argparse.Namespace) -> int:
         check_writable(s.output)
     stop = install_stop_handlers()
     if args.duration:
-        threading.Timer(args.duration, stop.set).start()
+        timer = threading.Timer(args.duration, stop.set)
+        timer.daemon = True  # a Ctrl-C before the end must not wait for it
+        timer.start()
 
     def ready(agent):
         state = f"recording to {agent.recorder.status()['file']}" if not args.idle else "idle"
