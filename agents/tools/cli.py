@@ -18,7 +18,7 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         description="Start a private router, the recorder, the sim, the firmware emulator, "
         "the camera, the planner and the actuator bridge as separate processes; show "
         "progress; stop them all at the end or on Ctrl-C; print a summary; write "
-        "OUT/<world>-seed<N>/run.mcap and run.png. With no arguments: world1 at 20x.",
+        "OUT/<world>-seed<N>/run.mcap and run.png (an earlier run there is kept: -2, -3...). With no arguments: world1 at 20x.",
     )
     p.add_argument("--world", default=None, help="world to run (default world1)")
     p.add_argument("--all", action="store_true", help="run worlds 1, 2 and 3 in turn")

@@ -97,7 +97,12 @@ def run_demo(opts: DemoOptions, stop: threading.Event | None = None) -> tuple[Ru
         raise ValueError(f"world {opts.world!r} needs a start and a goal for the demo")
     if not opts.speed > 0:
         raise ValueError(f"--speed must be > 0, got {opts.speed}")
-    run_dir = Path(opts.out) / f"{world.name}-seed{opts.seed}"
+    # Never overwrite an earlier run's log: the same world and seed again get -2, -3...
+    base = Path(opts.out) / f"{world.name}-seed{opts.seed}"
+    run_dir, k = base, 1
+    while (run_dir / "run.mcap").exists():
+        k += 1
+        run_dir = base.with_name(f"{base.name}-{k}")
     run_dir.mkdir(parents=True, exist_ok=True)
     mcap = run_dir / "run.mcap"
     png = run_dir / "run.png"
