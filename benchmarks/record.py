@@ -2,10 +2,12 @@
 
 Prints, for 100-byte messages (msgpack maps with stamp and seq):
 - floor: the bare ``mcap`` Writer (zstd chunks) writing the same payloads in this process;
+- record core: the recorder's core (``Recorder.handle``) fed in-process, no bus;
 - record: the highest publish rate (from a ladder) that the recorder agent, subscribed
   through a real router, records with zero loss (every seq present, none dropped) and
   keeps up with (done within 1 s of the publisher), with its ratio to the floor
-  (targets >= 0.8 of the floor and >= 50k msg/s);
+  (targets >= 0.8 of the floor and >= 50k msg/s). The publisher and the router share the
+  machine's 2 cores with the recorder here, while the floor has a core to itself;
 - replay: ``Replayer`` at rate 0 publishing a 200k-message log on the bus, in msg/s
   (target >= 100k), beside reading the same log without publishing;
 - replay timing at rate 1: lateness p50/p99/max of a 30 s-like log (200 Hz, 3 s) played
@@ -62,6 +64,21 @@ def floor(msgs: list[bytes], path: Path) -> float:
         for i, p in enumerate(msgs):
             w.add_message(cid, log_time=now + i, data=p, publish_time=now, sequence=i)
         w.finish()
+    return len(msgs) / (time.perf_counter() - t0)
+
+
+def core_rate(msgs: list[bytes], path: Path) -> float:
+    """The recorder's core fed in-process (what it costs beyond the writer, without Zenoh)."""
+    from agents.recorder.recorder import Recorder
+
+    rec = Recorder(RecorderSettings(output=str(path), topics=[KEY]))
+    rec.start()
+    now = time.time()
+    t0 = time.perf_counter()
+    handle = rec.handle
+    for p in msgs:
+        handle(KEY, p, now)
+    rec.stop()
     return len(msgs) / (time.perf_counter() - t0)
 
 
@@ -203,6 +220,11 @@ def main() -> int:
         floors = [floor(msgs, tmp / "floor.mcap") for _ in range(2)]
         f = max(floors)
         print(f"floor: bare mcap Writer, 100-byte msgs:  {f:10.0f} msg/s")
+        core = core_rate(msgs, tmp / "core.mcap")
+        print(
+            f"record core without the bus (Recorder.handle): {core:10.0f} msg/s, "
+            f"ratio to floor {core / f:.2f}"
+        )
         router = RouterProcess()
         router.start()
         try:
