@@ -40,7 +40,8 @@ class DemoOptions:
 
 
 def agent_commands(opts: DemoOptions, endpoint: str, board_port: int, mcap: Path) -> list:
-    """(name, argv after ``terresoro``) of every agent, in starting order."""
+    """(name, argv after ``terresoro``) of every agent, in starting order (the planner last:
+    it starts the run as soon as it has a pose)."""
     common = ["--connect", endpoint]
     if opts.config:
         common += ["--config", opts.config]
@@ -67,11 +68,11 @@ def agent_commands(opts: DemoOptions, endpoint: str, board_port: int, mcap: Path
             ],
         ),
         ("camera", ["camera", "--source", "bus", *common]),
-        ("planner", ["planner", "--world", opts.world, "--world-goal", *common]),
         (
             "actuator",
             ["actuator", "--port", f"socket://127.0.0.1:{board_port}", "--dialect", "legacy", *common],
         ),
+        ("planner", ["planner", "--world", opts.world, "--world-goal", *common]),
     ]  # fmt: skip
 
 
@@ -130,15 +131,27 @@ def run_demo(opts: DemoOptions, stop: threading.Event | None = None) -> tuple[Ru
              f"router {endpoint}, logs in {run_dir / 'logs'}")  # fmt: skip
         for name, argv in agent_commands(opts, endpoint, board_port, mcap):
             procs.start(name, *argv)
-            if name == "recorder":
-                # Everything after this is recorded: wait for the recorder to be up.
-                ok = _wait(lambda: _alive(bus, "recorder") or procs.dead(), 30, stop)
+            # Wait where order matters: everything after the recorder is recorded; the
+            # bridge needs the emulated board listening; the planner, which starts the run
+            # at once, needs the bridge.
+            if name in ("recorder", "emulator", "actuator"):
+                child = procs.children[-1]
+
+                def up(n=name, c=child):
+                    if n == "emulator":  # it says where it serves once it listens
+                        return f"127.0.0.1:{board_port}" in c.tail(5)
+                    return _alive(bus, n)
+
+                ok = _wait(lambda: up() or procs.dead(), 30, stop)
+                if not ok and not procs.dead() and not stop.is_set():
+                    why_not = f"agent {name} did not come up within 30 s"
+                    _say(opts, f"terresoro demo: {why_not}; its last output:\n{child.tail()}")
                 if not ok or procs.dead():
                     break
         want = ("sim", "camera", "planner", "actuator", "emulator")
         _wait(lambda: all(_alive(bus, a) for a in want) or procs.dead(), 40, stop)
         last_print = 0.0
-        while not stop.is_set():
+        while not stop.is_set() and not why_not:
             now = time.monotonic() - t0
             dead = procs.dead()
             if dead:
