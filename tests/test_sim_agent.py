@@ -86,6 +86,7 @@ def test_sim_agent_moves_on_limb_states_and_renders(router, bus_config):
         bus.close()
     assert proc.returncode == 0, out
     assert "stopped after" in out
+    assert "1 malformed limb states dropped" in out
 
 
 def test_sim_agent_reports_collisions(router, bus_config, tmp_path):

@@ -193,7 +193,8 @@ def run_sim(
     print(
         f"terresoro sim: stopped after {sim.sim_time():.1f} s of sim time, "
         f"{counters['limb_changes']} limb changes, {counters['frames']} frames "
-        f"({pacer.achieved_wall_fps():.1f} fps wall), {sim.body.collisions} collisions",
+        f"({pacer.achieved_wall_fps():.1f} fps wall), {sim.body.collisions} collisions, "
+        f"{counters['malformed']} malformed limb states dropped",
         flush=True,
     )
     return 0
