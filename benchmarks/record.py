@@ -191,21 +191,29 @@ def replay_figures(endpoint: str, tmp: Path) -> None:
         )
         agent.close()
 
-        # Timing at rate 1: 200 Hz for 3 s, mixed keys.
+        # Timing at rate 1: 200 Hz for 3 s, played by the command in its own process (as
+        # used; in this process the subscriber's worker would compete for the GIL).
         path1 = tmp / "timing.mcap"
         log = LogWriter(path1)
         for i in range(600):
             log.write(KEY, msgs[i], t + i * 0.005)
         log.close()
-        agent = ReplayAgent(bus, str(path1), ReplaySettings(rate=1.0))
-        rep = agent.replayer.run()
-        lat = rep.lateness
-        print(
-            f"replay timing at rate 1 (200 Hz, 3 s): lateness p50 {lat.p50 * 1e3:.3f} ms, "
-            f"p99 {lat.p99 * 1e3:.3f} ms, max {lat.max * 1e3:.3f} ms over {lat.count} "
-            f"(target max <= 2 ms: {'ok' if lat.max <= 0.002 else 'MISSED'})"
+        p = subprocess.run(
+            [sys.executable, "-m", "agents.cli", "replay", str(path1), "--connect", endpoint],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=60,
         )
-        agent.close()
+        line = p.stdout.strip().splitlines()[-1] if p.stdout.strip() else p.stderr
+        import re
+
+        m = re.search(r"max ([0-9.]+) ms", line)
+        verdict = "ok" if m and float(m.group(1)) <= 2.0 else "MISSED"
+        print(
+            f"replay timing at rate 1 (200 Hz, 3 s, `terresoro replay`): {line.split('; ')[-1]}"
+            f" (target max <= 2 ms: {verdict})"
+        )
     finally:
         bus.close()
         sub_bus.close()

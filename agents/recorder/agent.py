@@ -20,7 +20,7 @@ import zenoh
 from agents.recorder.recorder import Recorder, RecorderSettings, key_matches
 from agents.recorder.replay import Replayer, ReplayReport, ReplaySettings
 from common.bus import Bus, BusConfig, TypedPublisher
-from common.keys import DROPPABLE_TOPICS, PREFIX
+from common.keys import DROPPABLE_TOPICS, PREFIX, remap_robot
 
 __all__ = ["RecorderAgent", "run_recorder", "ReplayAgent", "run_replay", "SUBSCRIPTION_QUEUE"]
 
@@ -140,21 +140,33 @@ class ReplayAgent:
             self.replayer.publish = self._publish
         else:
             self.replayer = Replayer(log, self._publish, settings)
+        # Declared up front: a declaration costs milliseconds, which must not land on the
+        # first message of each key (and subscribers see the publishers early).
+        for key in self.replayer.keys[:1000]:
+            self._declare(self._remapped(key))
         k = bus.keys
         bus.serve(k.service("replay", "pause"), self._on_pause)
         bus.serve(k.service("replay", "resume"), self._on_resume)
         bus.serve(k.service("replay", "seek"), self._on_seek)
         bus.serve(k.service("replay", "status"), lambda req: self.replayer.status())
 
+    def _remapped(self, key: str) -> str:
+        remap = self.replayer.s.remap
+        return key if remap is None else remap_robot(key, *remap)
+
+    def _declare(self, key: str) -> Callable[[bytes], None]:
+        parts = key.split("/", 2)
+        droppable = len(parts) == 3 and parts[0] == PREFIX and parts[2] in DROPPABLE_TOPICS
+        pub = TypedPublisher(self.bus.session, key, droppable)
+        self._pubs[key] = pub
+        # The Zenoh publisher's own put: replay at rate 0 is bound by per-message cost.
+        put = self._puts[key] = pub._pub.put
+        return put
+
     def _publish(self, key: str, payload: bytes) -> None:
         put = self._puts.get(key)
         if put is None:
-            parts = key.split("/", 2)
-            droppable = len(parts) == 3 and parts[0] == PREFIX and parts[2] in DROPPABLE_TOPICS
-            pub = TypedPublisher(self.bus.session, key, droppable)
-            self._pubs[key] = pub
-            # The Zenoh publisher's own put: replay at rate 0 is bound by per-message cost.
-            put = self._puts[key] = pub._pub.put
+            put = self._declare(key)
         put(payload)
 
     def _on_pause(self, request: dict) -> dict:

@@ -252,6 +252,11 @@ def cmd_replay(args: argparse.Namespace) -> int:
         remap=parse_remap(args.remap_robot) if args.remap_robot else None,
         paused=args.paused,
     )
+    import sys
+
+    # Hand the GIL over within 0.5 ms (default 5 ms) so that the replay thread is never
+    # kept waiting behind another thread of this process past its due time.
+    sys.setswitchinterval(0.0005)
     # The log and the filters are checked before any session opens.
     replayer = Replayer(args.file, lambda key, payload: None, settings)
     stop = install_stop_handlers()
