@@ -162,21 +162,30 @@ class TypedPublisher:
         self.published = 0
 
     def put(self, msg: Message) -> Message:
-        """Publish ``msg`` (seq and stamp filled when unset) and return it."""
+        """Publish ``msg`` (seq and stamp filled when unset) and return it.
+
+        Thread-safe; numbering and sending happen under one lock, so messages published from
+        several threads leave in the order of their seq numbers.
+        """
+        if not msg.stamp:
+            msg.stamp = time.time()
         with self._lock:
             if msg.seq < 0:
                 msg.seq = self._seq
             self._seq = msg.seq + 1
-        if not msg.stamp:
-            msg.stamp = time.time()
-        self._pub.put(msg.encode())
-        self.published += 1
+            self._pub.put(msg.encode())
+            self.published += 1
         return msg
 
     def put_bytes(self, payload: bytes) -> None:
         """Publish an already encoded payload as it is (replay, tests of bad input)."""
         self._pub.put(payload)
         self.published += 1
+
+    @property
+    def matching(self) -> bool:
+        """Whether any subscriber matches this publisher's key right now."""
+        return bool(self._pub.matching_status.matching)
 
     def close(self) -> None:
         try:
@@ -205,8 +214,10 @@ class Subscription:
     Without a callback, take items with :meth:`get`.
 
     Counters: ``received``, ``malformed`` (rejected payloads; ``last_error`` says why),
-    ``dropped`` (messages known lost: gaps in a key's ``seq`` numbers — ring overflow or the
-    network — and overflow of the :meth:`get` queue), ``callback_errors``.
+    ``dropped`` (messages known lost: gaps in the ``seq`` numbers of a publisher — one key
+    and ``source`` — caused by ring overflow or the network, and overflow of the :meth:`get`
+    queue; raw subscriptions decode nothing, so their ring overflow is not counted and the
+    consumer must check seq itself, as the recorder does), ``callback_errors``.
     """
 
     def __init__(
@@ -248,11 +259,23 @@ class Subscription:
             msg = decode_for_key(item.key, item.payload)
         seq = msg.seq if isinstance(msg, Message) else -1
         if seq >= 0:
-            last = self._last_seq.get(item.key)
-            if last is not None and seq > last + 1:
-                self.dropped += seq - last - 1
-            self._last_seq[item.key] = seq
+            self._count_gap((item.key, getattr(msg, "source", "")), seq)
         return msg if self._kind == "typed" else (item.key, msg)
+
+    def _count_gap(self, publisher: tuple[str, str], seq: int) -> None:
+        """Count seq numbers skipped by one publisher (key + source) as dropped.
+
+        A late arrival (seq a little below the newest) fills a gap counted before; a seq far
+        below means the publisher restarted and numbers again from 0.
+        """
+        last = self._last_seq.get(publisher)
+        if last is None or seq < last - 1000:
+            self._last_seq[publisher] = seq
+        elif seq > last:
+            self.dropped += seq - last - 1
+            self._last_seq[publisher] = seq
+        elif seq < last and self.dropped > 0:
+            self.dropped -= 1
 
     def _run(self) -> None:
         while True:

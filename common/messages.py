@@ -77,6 +77,9 @@ PLAN_REASONS = (
 )
 
 
+_packb = msgpack.packb
+
+
 class MessageError(ValueError):
     """A payload that is not a valid message. The text names key, field and reason."""
 
@@ -226,6 +229,16 @@ def _compile(tp: Any, name: str) -> Callable[[Any, str], Any]:
             return _check_value(v, str, fname)
 
         return check_str
+    if typing.get_origin(tp) is list:
+        (item_tp,) = typing.get_args(tp)
+        item_check = _compile(item_tp, name)
+
+        def check_list(v, fname):
+            if type(v) is not list:
+                return _check_value(v, tp, fname)
+            return [item_check(x, f"{fname}[{i}]") for i, x in enumerate(v)]
+
+        return check_list
     return lambda v, fname: _check_value(v, tp, fname)
 
 
@@ -233,6 +246,8 @@ class _FieldSpec(typing.NamedTuple):
     name: str
     check: Callable[[Any, str], Any]
     required: bool
+    default: Any  # the default value, or a factory when ``factory`` is true
+    factory: bool
 
 
 _SPECS: dict[type, tuple[_FieldSpec, ...]] = {}
@@ -247,6 +262,8 @@ def _specs(cls: type) -> tuple[_FieldSpec, ...]:
                 f.name,
                 _compile(hints[f.name], f.name),
                 f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING,
+                f.default_factory if f.default_factory is not dataclasses.MISSING else f.default,
+                f.default_factory is not dataclasses.MISSING,
             )
             for f in dataclasses.fields(cls)
         )
@@ -259,24 +276,31 @@ class _Record:
 
     def to_dict(self) -> dict[str, Any]:
         """The message as a plain map (what goes on the wire)."""
-        out = {}
-        for spec in _specs(type(self)):
-            v = getattr(self, spec.name)
-            out[spec.name] = v if type(v) in _PLAIN_TYPES else _to_plain(v)
+        # Dataclass instances keep exactly their fields in __dict__: copy, then convert the
+        # few values that are not plain (nested records, lists of them, numpy scalars).
+        out = self.__dict__.copy()
+        for k, v in out.items():
+            if type(v) not in _PLAIN_TYPES:
+                out[k] = _to_plain(v)
         return out
 
     @classmethod
     def _from_map(cls, data: dict, prefix: str = ""):
         if not isinstance(data, dict):
             raise MessageError(f"payload must be a map, got {type(data).__name__}")
-        kwargs = {}
+        values = {}
         for spec in _specs(cls):
             if spec.name in data:
-                kwargs[spec.name] = spec.check(data[spec.name], prefix + spec.name)
+                fname = prefix + spec.name if prefix else spec.name
+                values[spec.name] = spec.check(data[spec.name], fname)
             elif spec.required:
                 raise MessageError("is missing", field=prefix + spec.name)
-        # Unknown fields are ignored so that newer publishers can add fields.
-        obj = cls(**kwargs)
+            else:
+                values[spec.name] = spec.default() if spec.factory else spec.default
+        # Unknown fields are ignored so that newer publishers can add fields. Every field is
+        # checked above, so the dataclass __init__ is skipped (it is the costliest part).
+        obj = object.__new__(cls)
+        obj.__dict__ = values
         try:
             obj._validate()
         except MessageError as e:
@@ -307,7 +331,7 @@ class Message(_Record):
     def encode(self) -> bytes:
         """msgpack bytes of this message (validated first)."""
         self._validate()
-        return msgpack.packb(self.to_dict(), use_bin_type=True)
+        return _packb(self.to_dict(), use_bin_type=True)
 
     @classmethod
     def from_dict(cls, data: dict, *, key: str | None = None):

@@ -22,7 +22,7 @@ def _status(bus: Bus) -> dict:
 
 def _publish(bus: Bus, topic: str, msg) -> None:
     pub = bus.publisher(topic)
-    wait_until(lambda: pub._pub.matching_status.matching, what=f"a subscriber of {topic}")
+    wait_until(lambda: pub.matching, what=f"a subscriber of {topic}")
     pub.put(msg)
 
 

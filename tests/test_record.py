@@ -195,7 +195,7 @@ def test_records_what_was_published_and_all_of_50k(bus_config, tmp_path):
     try:
         pose = pub_bus.publisher("pose")
         # Publishers find the recorder's subscription through the router: wait for it.
-        wait_until(lambda: pose._pub.matching_status, timeout=10, what="recorder subscription")
+        wait_until(lambda: pose.matching, timeout=10, what="recorder subscription")
         sent = []
         sent.append(pub_bus.publish(Event(kind="test", message="hello", data={"a": [1, 2]})))
         raw = pub_bus.session.declare_publisher("terresoro/r1/custom/raw")
@@ -242,7 +242,7 @@ def test_control_queryables_start_stop_status(bus_config, tmp_path):
         (started,) = cli.query("terresoro/r1/recorder/start", {"output": str(out)})
         assert started["ok"] and started["recording"] and started["file"] == str(out)
         pose = cli.publisher("pose")
-        wait_until(lambda: pose._pub.matching_status, what="recorder subscription")
+        wait_until(lambda: pose.matching, what="recorder subscription")
         for i in range(20):
             pose.put(Pose(x=i, y=0, theta=0))
         wait_until(
@@ -266,7 +266,7 @@ from common.bus import Bus, BusConfig
 from common.messages import Pose
 bus = Bus(BusConfig(connect=[{endpoint!r}]))
 pub = bus.publisher("pose")
-while not pub._pub.matching_status:
+while not pub.matching:
     time.sleep(0.01)
 t0 = time.monotonic(); i = 0
 while True:
@@ -341,7 +341,7 @@ def test_sigterm_closes_the_log_with_index_and_counters(router, tmp_path):
     try:
         assert "recording to" in rec.stdout.readline()
         pose = bus.publisher("pose")
-        wait_until(lambda: pose._pub.matching_status, what="recorder subscription")
+        wait_until(lambda: pose.matching, what="recorder subscription")
         for i in range(100):
             pose.put(Pose(x=i, y=0, theta=0))
         wait_until(

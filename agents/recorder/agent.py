@@ -159,8 +159,7 @@ class ReplayAgent:
         droppable = len(parts) == 3 and parts[0] == PREFIX and parts[2] in DROPPABLE_TOPICS
         pub = TypedPublisher(self.bus.session, key, droppable)
         self._pubs[key] = pub
-        # The Zenoh publisher's own put: replay at rate 0 is bound by per-message cost.
-        put = self._puts[key] = pub._pub.put
+        put = self._puts[key] = pub.put_bytes
         return put
 
     def _publish(self, key: str, payload: bytes) -> None:
