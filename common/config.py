@@ -114,6 +114,8 @@ class SupervisorSection:
     # closed loop: before each chunk, re-plan if that chunk run from the measured pose
     # would enter occupied cells
     check_next_chunk: bool = True
+    # s before re-planning after the 2nd failed command in a row (doubles, up to 16x)
+    command_retry: float = 0.5
 
 
 @dataclass

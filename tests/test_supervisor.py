@@ -339,6 +339,37 @@ def test_gait_error_replans_for_recovery(planner3):
     assert math.isfinite(sup.status(1.0).distance_to_goal)
 
 
+def test_failing_bridge_backs_off_instead_of_using_up_the_replan_limit(planner3):
+    sup, out = start(planner3)
+    t = 1.0
+    plans = 0
+    # A bridge that fails every command at once, for 10 s of ticks every 50 ms.
+    while t < 11.0:
+        for cmd in kinds(out, messages.GaitCommand):
+            out = sup.on_gait_status(
+                messages.GaitStatus(
+                    gait=cmd.gait,
+                    cycle=0,
+                    state=0,
+                    done=True,
+                    kind="error",
+                    error="port not open",
+                    command_id=cmd.command_id,
+                ),
+                t,
+            )
+            plans += len(kinds(out, messages.Plan))
+            break
+        else:
+            out = sup.on_pose(messages.Pose(x=0.2, y=0.6, theta=0.0), t) + sup.tick(t)
+            plans += len(kinds(out, messages.Plan))
+        t += 0.05
+    # Retries at 0, 0.5, 1, 2, 4, 8 s: a handful of re-plans, not one per failure.
+    assert 4 <= plans <= 8, plans
+    assert sup.mode == "executing" and sup.replans < sup.cfg.max_replans
+    assert "retry in" in sup.reason
+
+
 def test_silent_command_times_out_and_replans(planner3):
     sup, out = start(planner3, command_timeout=10.0, pose_timeout=100.0)
     cmd = kinds(out, messages.GaitCommand)[0]

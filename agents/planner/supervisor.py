@@ -38,7 +38,9 @@ Behaviour.
   ``error_threshold`` also when, in closed loop, the next chunk run from the measured pose
   would enter occupied cells (``check_next_chunk``);
   ``recovery`` after a stop is cleared, a command failed or a command went silent for
-  ``command_timeout`` s (no ``gait/status`` at all). With both policies off the run is
+  ``command_timeout`` s (no ``gait/status`` at all). After a second failed command in a
+  row (no cycle completed in between) the re-plan waits ``command_retry`` s, doubling up to
+  16 times that, so a bridge that fails every command does not use up ``max_replans``. With both policies off the run is
   open loop: a plan that ends short of the goal fails the run.
 - Goal: reached when a measured position lies within ``delta_goal`` of the goal: no further
   commands, mode ``reached``.
@@ -141,6 +143,10 @@ class Supervisor:
         self.heading_error: float | None = None
         self.history: list[CycleRecord] = []
         self._last_reported: tuple[str, str] | None = None
+        # Consecutive failed commands with no cycle completed in between, and when to retry:
+        # a bridge that fails every command at once must not burn the re-plan limit in a second.
+        self.command_failures = 0
+        self.retry_at: float | None = None
 
     # -- inputs ------------------------------------------------------------------------------
     def set_goal(self, goal, now: float) -> list[messages.Message]:
@@ -214,15 +220,22 @@ class Supervisor:
         cmd.last_heard = now
         if st.kind == "error":
             self.command = None
+            self.command_failures += 1
+            delay = self._retry_delay()
             self._event(
                 out,
                 now,
                 "gait_error",
-                f"gait command {cmd.command_id} failed: {st.error}",
+                f"gait command {cmd.command_id} failed: {st.error}"
+                + (f"; retrying in {delay:.1f} s" if delay else ""),
                 "warning",
             )
             if self.mode == "executing":
-                self._plan(now, "recovery", out)
+                if delay:
+                    self.retry_at = now + delay
+                    self.reason = f"{self.command_failures} commands failed; retry in {delay:.1f} s"
+                else:
+                    self._plan(now, "recovery", out)
             return self._finish(out, now)
         if st.kind == "stopped":
             self.command = None
@@ -296,8 +309,13 @@ class Supervisor:
         return self._finish(out, now)
 
     def tick(self, now: float) -> list[messages.Message]:
-        """Periodic checks: the pose timeout, and a running command gone silent."""
+        """Periodic checks: the pose timeout, a running command gone silent, and the retry
+        after failed commands."""
         out: list[messages.Message] = []
+        if self.retry_at is not None and now >= self.retry_at:
+            self.retry_at = None
+            if self.mode == "executing" and self.command is None and not self.stops:
+                self._plan(now, "recovery", out)
         cmd = self.command
         if (
             cmd is not None
@@ -426,7 +444,16 @@ class Supervisor:
             )
         )
 
+    def _retry_delay(self) -> float:
+        """Back-off before re-planning after the n-th consecutive failed command: none for
+        the first, then 0.5 s doubling up to 8 s (``command_retry``)."""
+        n = self.command_failures
+        if n <= 1:
+            return 0.0
+        return min(self.cfg.command_retry * 2 ** (n - 2), 16 * self.cfg.command_retry)
+
     def _cycle_completed(self, cmd: _Command, now: float) -> None:
+        self.command_failures = 0
         self.cycles_done += 1
         if self.plan is None or not self.plan.ok:
             return
