@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common import se2
+from common import se2, shipped
 
 __all__ = [
     "GaitError",
@@ -281,15 +281,7 @@ def load_library(name_or_path: str | Path = "published") -> GaitLibrary:
 
     Raises GaitError naming the file and what is wrong.
     """
-    p = Path(name_or_path)
-    if not p.suffix and not p.exists():
-        p = GAITS_DIR / f"{name_or_path}.toml"
-    if not p.is_file():
-        shipped = sorted(x.stem for x in GAITS_DIR.glob("*.toml"))
-        raise GaitError(
-            f"gait library {str(name_or_path)!r} not found (looked for {p}); "
-            f"shipped libraries: {', '.join(shipped) or 'none'}"
-        )
+    p = shipped.resolve(name_or_path, GAITS_DIR, ".toml", "gait library", GaitError)
     try:
         text = p.read_text(encoding="utf-8")
         # JSON libraries have the TOML file's shape: {"name": ..., "gait": [{...}, ...]}.

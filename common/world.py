@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common import messages
+from common import messages, shipped
 
 __all__ = [
     "WorldError",
@@ -262,15 +262,7 @@ def load_world(name_or_path: str | Path = "world1") -> WorldMap:
 
     Raises WorldError naming the file and what is wrong.
     """
-    p = Path(name_or_path)
-    if not p.suffix and not p.exists():
-        p = WORLDS_DIR / f"{name_or_path}.toml"
-    if not p.is_file():
-        shipped = sorted(x.stem for x in WORLDS_DIR.glob("*.toml"))
-        raise WorldError(
-            f"world {str(name_or_path)!r} not found (looked for {p}); "
-            f"shipped worlds: {', '.join(shipped) or 'none'}"
-        )
+    p = shipped.resolve(name_or_path, WORLDS_DIR, ".toml", "world", WorldError)
     try:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as e:

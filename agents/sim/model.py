@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from common import shipped
+
 __all__ = [
     "ModelError",
     "MotionModel",
@@ -149,15 +151,7 @@ def load_model(name_or_path: str | Path = "default") -> MotionModel:
 
     Raises ModelError naming the file and what is wrong.
     """
-    p = Path(name_or_path)
-    if not p.suffix and not p.exists():
-        p = MODELS_DIR / f"{name_or_path}.json"
-    if not p.is_file():
-        shipped = sorted(x.stem for x in MODELS_DIR.glob("*.json"))
-        raise ModelError(
-            f"motion model {str(name_or_path)!r} not found (looked for {p}); "
-            f"shipped models: {', '.join(shipped) or 'none'}"
-        )
+    p = shipped.resolve(name_or_path, MODELS_DIR, ".json", "motion model", ModelError)
     try:
         doc = json.loads(p.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as e:
