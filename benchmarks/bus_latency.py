@@ -72,10 +72,13 @@ def child(mode: str, cfg: BusConfig, port: int) -> None:
         handler = sub.handler
 
         def pong():
-            while True:
-                zpub.put(handler.recv().payload.to_bytes())
+            try:
+                while True:
+                    zpub.put(handler.recv().payload.to_bytes())
+            except zenoh.ZError:  # the channel closed with the session
+                pass
 
-        threading.Thread(target=pong, daemon=True).start()  # ends with an error at exit
+        threading.Thread(target=pong, daemon=True).start()
     print("ready", flush=True)
     sys.stdin.read()  # until the parent closes our stdin
 
@@ -115,9 +118,12 @@ def measure_zenoh(mode: str, cfg: BusConfig, n: int, cfg_args: list[str]) -> lis
             handler = sub.handler
 
             def drain():
-                while True:
-                    handler.recv()
-                    got.set()
+                try:
+                    while True:
+                        handler.recv()
+                        got.set()
+                except zenoh.ZError:  # the channel closed with the session
+                    pass
 
             threading.Thread(target=drain, daemon=True).start()
         payload = pose_payload()
