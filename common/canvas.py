@@ -217,7 +217,7 @@ class Canvas:
             cv2.putText(img, "y (m)", (4, m - 8), _FONT, 0.45, COLORS["black"], 1, cv2.LINE_AA)
         if self.title:
             cv2.putText(img, self.title, (m, m - 18), _FONT, 0.6, COLORS["black"], 1, cv2.LINE_AA)
-        _draw_legend(img, self._legend, (m + 8, m + 8))
+        _draw_legend(img, self._legend, _emptiest_corner(img, self._legend, m + 8, m + 8))
         return img
 
 
@@ -231,12 +231,32 @@ def _nice_step(raw: float) -> float:
     return 10 * exp10
 
 
+def _legend_size(entries) -> tuple[int, int]:
+    w = max(cv2.getTextSize(lbl, _FONT, 0.45, 1)[0][0] for lbl, _ in entries) + 40
+    return w, 20 * len(entries) + 8
+
+
+def _emptiest_corner(img, entries, x0: int, y0: int) -> tuple[int, int]:
+    """The inner corner of the plot frame where the legend hides the least of the picture."""
+    if not entries:
+        return x0, y0
+    w, h = _legend_size(entries)
+    H, W = img.shape[:2]
+    corners = [(x0, y0), (W - x0 - w, y0), (x0, H - y0 - h), (W - x0 - w, H - y0 - h)]
+
+    def ink(c):
+        x, y = c
+        patch = img[max(y, 0) : max(y, 0) + h, max(x, 0) : max(x, 0) + w]
+        return int((patch < 245).any(axis=-1).sum())
+
+    return min(corners, key=ink)
+
+
 def _draw_legend(img, entries, origin) -> None:
     if not entries:
         return
     x, y = origin
-    w = max(cv2.getTextSize(lbl, _FONT, 0.45, 1)[0][0] for lbl, _ in entries) + 40
-    h = 20 * len(entries) + 8
+    w, h = _legend_size(entries)
     overlay = img.copy()
     cv2.rectangle(overlay, (x, y), (x + w, y + h), (255, 255, 255), -1)
     cv2.addWeighted(overlay, 0.8, img, 0.2, 0, img)
