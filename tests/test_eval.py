@@ -60,6 +60,15 @@ def test_vision_run_localizes_rendered_frames(parts):
     assert r.poses_lost == 0
 
 
+def test_vision_does_not_stay_on_a_wrong_two_marker_track(parts):
+    # Seed 9 on world2 used to lock onto a pose 42 mm off with two markers tracked and two
+    # reconstructed for 187 frames, so the supervisor "reached" a goal the hub was 94 mm from.
+    lib, model = parts
+    r = run_once(load_world("world2"), lib, model, Config(), seed=9, vision=True)
+    assert r.success, r
+    assert r.final_distance <= 0.05 + 0.005
+
+
 def test_eval_cli_prints_the_table():
     res = subprocess.run(
         terresoro_cmd("eval", "--world", "world3", "--runs", "2", "--seed", "5"),

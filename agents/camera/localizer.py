@@ -167,6 +167,8 @@ class Localizer:
         if est is None:
             blobs = self._blobs(image)
             est = self._acquire(blobs, stamp)
+        elif self.layout is not None and est.markers_seen < min(3, len(self.layout)):
+            est = self._check_two_marker_track(image, est, stamp)
         if est is None:
             self.stats.lost_frames += 1
             if not self.lost:
@@ -184,6 +186,25 @@ class Localizer:
         self.stats.poses += 1
         if est.reconstructed:
             self.stats.reconstructed_frames += 1
+        return est
+
+    def _check_two_marker_track(self, image, est: PoseEstimate, stamp) -> PoseEstimate:
+        """A track on two markers can be wrong and stay wrong: two points always fit, and a
+        wrong pose puts the other markers outside the gate, so they are never matched
+        again. While only two markers are tracked, try a full acquisition too and take it
+        when it identifies three or more markers within ``max_residual`` and disagrees with
+        the track by more than the gate (when it agrees, the track's own estimate is kept: it
+        has already set aside blobs partly covered by the tether)."""
+        tracked = self.track
+        blobs = self._blobs(image)
+        if len(blobs) >= 3:
+            alt = self._acquire(blobs, stamp)
+            if alt is not None and alt.markers_seen >= 3:
+                apart = math.hypot(alt.x - est.x, alt.y - est.y)
+                turned = abs(math.remainder(alt.theta - est.theta, 2 * math.pi))
+                if apart > self.gate / 2 or turned > math.radians(10):
+                    return alt
+        self.track = tracked
         return est
 
     def take_events(self) -> list[Event]:
