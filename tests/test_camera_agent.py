@@ -143,6 +143,21 @@ def test_device_that_disappears_is_reported_and_reopened(video):
     src.close()
 
 
+def test_device_missing_at_start_is_reported_and_retried(video, tmp_path):
+    path, poses, _ = video
+    missing = tmp_path / "camera.avi"
+    events = []
+    src = DeviceSource(
+        str(missing), CameraSection(reopen_interval=0.01), lambda k, lv, m: events.append((k, m))
+    )
+    assert events and events[0][0] == "camera_lost" and "camera.avi" in events[0][1]
+    assert src.read() is None  # no frame, no exception: the agent keeps running
+    missing.write_bytes(path.read_bytes())  # the camera appears
+    first = wait_until(src.read, timeout=20, what="frames once the camera is there")
+    assert first.seq == 0 and events[-1][0] == "camera_reopened"
+    src.close()
+
+
 def test_world_detection(scene):
     world, cam = scene
     cal = load_calibration()

@@ -103,7 +103,14 @@ class DeviceSource:
         self._next_try = 0.0
         self._lost = False
         if not self._open():
-            raise SourceError(f"cannot open camera {self.device!r}")
+            # Like a camera unplugged later: report it and keep trying, so an agent started
+            # before the camera is plugged in (or while it is busy) comes up by itself.
+            self._lost = True
+            self.on_event(
+                "camera_lost",
+                "error",
+                f"cannot open camera {self.device!r}; retrying every {self.reopen_interval:g} s",
+            )
 
     def _open(self) -> bool:
         cap = cv2.VideoCapture(self.device)
