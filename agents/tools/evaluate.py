@@ -332,6 +332,11 @@ def _failure_counts(results: list[RunResult]) -> dict[str, int]:
     return out
 
 
+def _secs(v: float) -> str:
+    """Seconds for the table; '-' when no run reached the goal."""
+    return "-" if not math.isfinite(v) else f"{v:.0f}"
+
+
 def format_table(rows: list[dict]) -> str:
     """A plain-text table of :func:`summarize` rows."""
     head = (
@@ -346,7 +351,7 @@ def format_table(rows: list[dict]) -> str:
         lines.append(
             f"{r['world']:<8} {r['loop']:<6} {r['runs']:>4} {r['success']:>8.0%} "
             f"{r['runs_with_collision']:>8d} {r['replans_median']:>9.1f} {paper!s:>5} "
-            f"{r['cycles_median']:>7.0f} {r['time_median']:>7.0f} {r['time_p90']:>7.0f} "
+            f"{r['cycles_median']:>7.0f} {_secs(r['time_median']):>7} {_secs(r['time_p90']):>7} "
             f"{r['wall_per_run']:>6.2f}"
         )
         if r["failures"]:
