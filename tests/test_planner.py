@@ -192,6 +192,20 @@ def test_start_in_the_margin_can_leave_it():
     assert not w.in_obstacle(dense[:, 0], dense[:, 1]).any()
 
 
+def test_start_in_the_margin_by_a_corner_can_leave_it(planners):
+    # From a closed-loop run (eval world2, seed 12): the robot drifted to 45 mm of the first
+    # obstacle's corner; every way out crossed a cell one diagonal closer by the grid's
+    # reckoning, and the search found no plan ("lattice exhausted").
+    p = planners["world2"]
+    start = (0.69528634, 0.32453933, 3.11137152)
+    assert p.costmap.occupied_at(start[0], start[1])
+    plan = p.plan(start, (1.5, 0.8), 0.05, "recovery")
+    assert plan.ok, plan.no_plan_reason
+    dense, _ = integrate_exactly(plan.start, plan.steps, LIB)
+    assert not p.world.in_obstacle(dense[:, 0], dense[:, 1]).any()
+    assert p.world.clearance(dense[:, 0], dense[:, 1]).min() > 0.035
+
+
 def test_start_within_goal_radius_is_an_empty_plan():
     w = load_world("world3")
     plan = Planner(w, LIB).plan((0.95, 0.61, 0.0), w.goal, 0.05)

@@ -252,11 +252,14 @@ def search(
         )
     # A start in the occupied margin (drifted close to an obstacle, not into it) may still
     # leave it: for this search a sample is blocked only where the cost exceeds both the
-    # threshold and the start's own cost, so the robot can move away but not closer.
+    # threshold and the start's own cost, so the robot can move away but not closer. The
+    # cost is sampled per cell, so a path that truly moves away can still cross a cell one
+    # diagonal closer by the grid's reckoning: allow that much (one cell's worth of C).
     start_cost = float(costmap.cost_at(start[0], start[1]))
     threshold = costmap.threshold
     if start_cost > threshold:
-        threshold = start_cost + 1e-9
+        one_cell = math.exp(math.sqrt(2.0) * costmap.resolution / costmap.decay_length)
+        threshold = start_cost * one_cell
     else:
         r, c = costmap.cell_of(start[0], start[1])
         if not math.isfinite(cgo[int(r), int(c)]):
