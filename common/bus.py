@@ -362,6 +362,9 @@ class Bus:
     """
 
     def __init__(self, cfg: BusConfig | None = None, *, agent: str | None = None):
+        """Open the session. With ``agent``, its liveliness token is declared at once; an
+        agent that wants "alive" to mean "ready" passes no name and calls
+        :meth:`declare_alive` after its subscriptions (the project's agents do)."""
         self.cfg = cfg or BusConfig()
         self.keys = Keys(self.cfg.robot)
         self.session = open_session(self.cfg)

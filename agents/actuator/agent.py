@@ -47,7 +47,8 @@ def run_actuator(cfg: Config, stop: threading.Event | None = None, ready=None) -
 
     bcfg = bridge_config(cfg)
     stop = install_stop_handlers(stop)
-    bus = Bus(BusConfig.from_section(cfg.bus), agent="actuator")
+    # Alive only once subscribed (below), so that "alive" means "ready for commands".
+    bus = Bus(BusConfig.from_section(cfg.bus))
     try:
         status_pub = bus.publisher("gait/status")
         event_pub = bus.publisher("events")
@@ -71,6 +72,7 @@ def run_actuator(cfg: Config, stop: threading.Event | None = None, ready=None) -
             return out
 
         bus.serve(bus.keys.service("actuator", "status"), status)
+        bus.declare_alive("actuator")
         print(
             f"terresoro actuator: {bcfg.dialect} board on {bcfg.port} at {bcfg.baud} baud",
             flush=True,

@@ -123,10 +123,12 @@ def run_agent(
     world_map: WorldMap = load_world(world or cfg.planner.world)
     library = load_library(gaits or cfg.planner.gaits)
     sup = Supervisor(world_map, library, cfg.planner, cfg.supervisor, source=AGENT)
-    bus = Bus(BusConfig.from_section(cfg.bus), agent=AGENT)
+    # Alive only once subscribed (agent.start), so that "alive" means "ready".
+    bus = Bus(BusConfig.from_section(cfg.bus))
     agent = PlannerAgent(bus, sup)
     try:
         agent.start()
+        bus.declare_alive(AGENT)
         if goal is not None:
             agent.feed(sup.set_goal, goal)
         elif world_goal:

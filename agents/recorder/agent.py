@@ -117,9 +117,10 @@ def run_recorder(
 
     if start:
         check_writable(settings.output)  # before opening any session
-    bus = Bus(cfg, agent="recorder")
+    bus = Bus(cfg)
     try:
         agent = RecorderAgent(bus, settings, start=start)
+        bus.declare_alive("recorder")  # once subscribed: "alive" means "recording"
         if on_ready:
             on_ready(agent)
         stop.wait()

@@ -56,7 +56,7 @@ def run_sim(
             camera = camera.scaled(sc.frame_width, sc.frame_height)
 
     stop = stop or install_stop_handlers()
-    bus = Bus(BusConfig.from_section(cfg.bus), agent="sim")
+    bus = Bus(BusConfig.from_section(cfg.bus))  # alive once subscribed, below
     lock = threading.Lock()
     truth_pub = bus.publisher("sim/truth")
     frame_pub = bus.publisher("camera/frame")
@@ -110,6 +110,7 @@ def run_sim(
             log.warning("sim: dropped malformed limb state: %s", err)
 
     bus.subscribe("sim/limbs", on_limbs, on_error=on_bad)
+    bus.declare_alive("sim")
     if publish_world:
         bus.publisher("world").put(world.to_message())
     event_pub.put(
