@@ -687,6 +687,31 @@ class Frame(Message):
         else:
             _require(self.data[:2] == b"\xff\xd8", "data", "is not a JPEG (no SOI marker)")
 
+    def encode(self) -> bytes:
+        """msgpack bytes of the frame, the same map as every message's.
+
+        The pixel bytes are appended once after a hand-written bin header instead of going
+        through msgpack's growing buffer, which copies a 1 MB frame several times (~1 ms).
+        """
+        self._validate()
+        fields = self.to_dict()
+        data = fields.pop("data")
+        n = len(fields) + 1
+        head = bytes([0x80 | n]) if n < 16 else b"\xde" + n.to_bytes(2, "big")
+        size = len(data)
+        if size < 256:
+            bin_head = b"\xc4" + size.to_bytes(1, "big")
+        elif size < 65536:
+            bin_head = b"\xc5" + size.to_bytes(2, "big")
+        else:
+            bin_head = b"\xc6" + size.to_bytes(4, "big")
+        parts = [head]
+        for k, v in fields.items():
+            parts.append(_packb(k, use_bin_type=True))
+            parts.append(_packb(v, use_bin_type=True))
+        parts += [_packb("data"), bin_head, data]
+        return b"".join(parts)
+
     def summary(self) -> dict[str, Any]:
         """The frame's fields with ``data`` replaced by its length (for printing)."""
         d = self.to_dict()

@@ -205,3 +205,18 @@ def test_messages_doc_is_up_to_date():
         timeout=60,
     )
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+@pytest.mark.parametrize("width", [2, 100, 640])  # bin8, bin16 and bin32 pixel blocks
+def test_frame_encoding_is_plain_msgpack_at_every_size(width):
+    frame = m.Frame(
+        width=width,
+        height=480,
+        encoding="mono8",
+        data=bytes(range(256)) * (width * 480 // 256) + bytes(width * 480 % 256),
+        stamp=1.5,
+        seq=2,
+    )
+    data = frame.encode()
+    assert msgpack.unpackb(data) == frame.to_dict()
+    assert m.Frame.decode(data) == frame
