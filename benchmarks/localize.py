@@ -112,8 +112,10 @@ def bench_latency(n: int = 300, rate_hz: float = 30.0, via_router: bool = True) 
     """Through a router (the default deployment), or peer to peer (the benchmark's session
     listens, the agent connects to it directly)."""
     from common.bus import Bus, BusConfig
+    from common.lifecycle import keep_large_buffers
     from common.messages import Frame
 
+    keep_large_buffers()  # this process stands in for the sim, which does the same
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
     cli = [sys.executable, "-m", "agents.cli"]

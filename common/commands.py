@@ -75,8 +75,9 @@ def _bus(args, agent: str | None):
 def cmd_router(args: argparse.Namespace) -> int:
     """Run a Zenoh router until SIGINT/SIGTERM."""
     from common.bus import BusConfig, open_session
-    from common.lifecycle import install_stop_handlers
+    from common.lifecycle import install_stop_handlers, keep_large_buffers
 
+    keep_large_buffers()  # it reassembles and forwards ~1 MB frames
     cfg = config_from_args(args)
     listen = list(args.listen or []) or ["tcp/127.0.0.1:7447"]
     bcfg = BusConfig(

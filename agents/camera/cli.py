@@ -152,8 +152,9 @@ def cmd_camera(args: argparse.Namespace) -> int:
     """Run the camera agent until SIGINT/SIGTERM (or until a file source ends)."""
     from agents.camera.agent import CameraAgent
     from common.cliflags import config_from_args
-    from common.lifecycle import install_stop_handlers
+    from common.lifecycle import install_stop_handlers, keep_large_buffers
 
+    keep_large_buffers()  # frames: reuse megabyte buffers instead of faulting in new ones
     cfg = config_from_args(args)
     if args.calibration:
         cfg.camera.calibration = args.calibration

@@ -20,7 +20,7 @@ from agents.sim.model import load_model
 from agents.sim.simulation import FramePacer, Simulation
 from common.bus import Bus, BusConfig
 from common.config import Config
-from common.lifecycle import install_stop_handlers
+from common.lifecycle import install_stop_handlers, keep_large_buffers
 from common.messages import Event, Frame, LimbState, SimTruth
 from common.world import load_world
 
@@ -56,6 +56,7 @@ def run_sim(
             camera = camera.scaled(sc.frame_width, sc.frame_height)
 
     stop = stop or install_stop_handlers()
+    keep_large_buffers()  # it renders and sends ~1 MB frames: reuse their buffers
     bus = Bus(BusConfig.from_section(cfg.bus))  # alive once subscribed, below
     lock = threading.Lock()
     truth_pub = bus.publisher("sim/truth")
