@@ -115,6 +115,9 @@ class Localizer:
     """Frames -> hub poses (see module doc). ``config`` is a
     :class:`common.config.CameraSection` (or anything with its fields)."""
 
+    # While only two markers are tracked, re-check by a full acquisition on every n-th frame.
+    TWO_MARKER_CHECK_EVERY = 5
+
     def __init__(self, calibration: Calibration, config, *, source: str = "camera"):
         self.cal = calibration
         self.cfg = config
@@ -132,6 +135,7 @@ class Localizer:
         self.partial_area = float(getattr(config, "partial_area", 0.6))
         self.use_window = bool(getattr(config, "window", True))
         self.track: _Track | None = None
+        self._two_marker_frames = 0  # consecutive frames tracked on two markers only
         self.lost = False
         self.events: deque[Event] = deque(maxlen=100)
         self.stats = LocalizerStats()
@@ -168,7 +172,12 @@ class Localizer:
             blobs = self._blobs(image)
             est = self._acquire(blobs, stamp)
         elif self.layout is not None and est.markers_seen < min(3, len(self.layout)):
-            est = self._check_two_marker_track(image, est, stamp)
+            # A full acquisition costs a whole-image search: every few frames is enough.
+            if self._two_marker_frames % self.TWO_MARKER_CHECK_EVERY == 0:
+                est = self._check_two_marker_track(image, est, stamp)
+            self._two_marker_frames += 1
+        if est is not None and est.markers_seen >= 3:
+            self._two_marker_frames = 0
         if est is None:
             self.stats.lost_frames += 1
             if not self.lost:
