@@ -14,7 +14,7 @@ import sys
 from common import __version__, commands
 from common.cliflags import shared_flags
 
-# Agents' command modules, registered when present.
+# Each agent's command module (argparse only at import; heavy imports inside commands).
 AGENT_COMMAND_MODULES = (
     "agents.camera.cli",
     "agents.planner.cli",
@@ -36,40 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     commands.register(sub, parent)
     for name in AGENT_COMMAND_MODULES:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as e:
-            if e.name == name:  # that agent has no commands yet
-                continue
-            raise
-        module.register(sub, parent)
-    if "demo" not in sub.choices:
-        p = sub.add_parser("demo", parents=[parent], help="(not available yet) closed-loop demo")
-        p.set_defaults(func=_demo_missing)
+        importlib.import_module(name).register(sub, parent)
     return parser
-
-
-def _demo_missing(args: argparse.Namespace) -> int:
-    """Stand-in until the simulator lands: start a router, say honestly what is missing."""
-    import time
-
-    from common.bus import BusConfig, open_session
-
-    port_ep = "tcp/127.0.0.1:7447"
-    try:
-        session = open_session(BusConfig(mode="router", listen=[port_ep]))
-    except Exception as e:
-        print(f"terresoro demo: could not start the router on {port_ep}: {e}", file=sys.stderr)
-        return 1
-    print(f"terresoro demo: router running on {port_ep}")
-    time.sleep(1.0)
-    session.close()
-    print(
-        "terresoro demo: the simulator and the closed-loop demo are not built yet "
-        "(issue 7: agents/sim). Present now: "
-        + ", ".join(sorted(build_parser()._subparsers._group_actions[0].choices))
-    )
-    return 1
 
 
 def main(argv: list[str] | None = None) -> int:
