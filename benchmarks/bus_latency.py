@@ -181,6 +181,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=2000)
     ap.add_argument("--peer", action="store_true", help="peer to peer instead of via a router")
+    ap.add_argument(
+        "--rounds", type=int, default=4, help="alternate the cases this many times (drift)"
+    )
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--port", type=int, default=0, help=argparse.SUPPRESS)
     ap.add_argument("--endpoint", default="", help=argparse.SUPPRESS)
@@ -219,10 +222,11 @@ def main() -> int:
         results = {}
         # Interleave the runs so that machine noise hits both Zenoh cases alike.
         a_all, b_all, t_all = [], [], []
-        for _ in range(2):
-            a_all += measure_zenoh("ours", parent_cfg, args.n // 2, child_args)
-            b_all += measure_zenoh("plain", parent_cfg, args.n // 2, child_args)
-            t_all += measure_zenoh("plain-thread", parent_cfg, args.n // 2, child_args)
+        rounds = args.rounds
+        for _ in range(rounds):
+            a_all += measure_zenoh("ours", parent_cfg, args.n // rounds, child_args)
+            b_all += measure_zenoh("plain", parent_cfg, args.n // rounds, child_args)
+            t_all += measure_zenoh("plain-thread", parent_cfg, args.n // rounds, child_args)
         results["a terresoro bus"] = stats(a_all)
         results["b plain zenoh"] = stats(b_all)
         results["b' plain+thread"] = stats(t_all)
