@@ -283,7 +283,10 @@ class Subscription:
                 sample = self._handler.recv()
             except Exception:  # the channel closed: subscription undeclared
                 break
-            item = Received(str(sample.key_expr), sample.payload.to_bytes(), time.time())
+            # A typed subscription's key has no wildcards: it is the sample's key, so the
+            # per-sample key string (a conversion from Rust) is not needed.
+            key = self.keyexpr if self._kind == "typed" else str(sample.key_expr)
+            item = Received(key, sample.payload.to_bytes(), time.time())
             self.received += 1
             try:
                 value = self._decode(item)
