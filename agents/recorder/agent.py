@@ -20,7 +20,7 @@ import zenoh
 from agents.recorder.recorder import Recorder, RecorderSettings, key_matches
 from agents.recorder.replay import Replayer, ReplayReport, ReplaySettings
 from common.bus import Bus, BusConfig, TypedPublisher
-from common.keys import DROPPABLE_TOPICS, PREFIX, remap_robot
+from common.keys import DROPPABLE_TOPICS, remap_robot, topic_of
 
 __all__ = ["RecorderAgent", "run_recorder", "ReplayAgent", "run_replay", "SUBSCRIPTION_QUEUE"]
 
@@ -135,7 +135,6 @@ class ReplayAgent:
     def __init__(self, bus: Bus, log: str | Replayer, settings: ReplaySettings | None = None):
         self.bus = bus
         self._pubs: dict[str, TypedPublisher] = {}
-        self._puts: dict[str, Callable[[bytes], None]] = {}
         if isinstance(log, Replayer):
             self.replayer = log
             self.replayer.publish = self._publish
@@ -155,19 +154,17 @@ class ReplayAgent:
         remap = self.replayer.s.remap
         return key if remap is None else remap_robot(key, *remap)
 
-    def _declare(self, key: str) -> Callable[[bytes], None]:
-        parts = key.split("/", 2)
-        droppable = len(parts) == 3 and parts[0] == PREFIX and parts[2] in DROPPABLE_TOPICS
-        pub = TypedPublisher(self.bus.session, key, droppable)
-        self._pubs[key] = pub
-        put = self._puts[key] = pub.put_bytes
-        return put
+    def _declare(self, key: str) -> TypedPublisher:
+        try:
+            droppable = topic_of(key) in DROPPABLE_TOPICS
+        except ValueError:  # a key outside terresoro/<robot>/...
+            droppable = False
+        pub = self._pubs[key] = TypedPublisher(self.bus.session, key, droppable)
+        return pub
 
     def _publish(self, key: str, payload: bytes) -> None:
-        put = self._puts.get(key)
-        if put is None:
-            put = self._declare(key)
-        put(payload)
+        pub = self._pubs.get(key) or self._declare(key)
+        pub.put_bytes(payload)
 
     def _on_pause(self, request: dict) -> dict:
         self.replayer.pause()
