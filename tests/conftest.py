@@ -6,6 +6,7 @@ Tests wait by polling with a deadline (:func:`wait_until`), never by fixed sleep
 from __future__ import annotations
 
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -47,6 +48,21 @@ def port_open(port: int, host: str = "127.0.0.1") -> bool:
         return False
 
 
+def stop_processes(procs, sig: int = signal.SIGTERM, timeout: float = 10.0) -> list[int]:
+    """Signal every process still running, wait for each (killing any that will not go),
+    and return their exit codes."""
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(sig)
+    for p in procs:
+        try:
+            p.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(timeout=timeout)
+    return [p.returncode for p in procs]
+
+
 def terresoro_cmd(*args: str) -> list[str]:
     """Command line running the `terresoro` CLI with this interpreter."""
     return [sys.executable, "-m", "agents.cli", *args]
@@ -83,13 +99,8 @@ class RouterProcess:
             self.proc.wait(timeout=10)
 
     def stop(self) -> None:
-        if self.proc and self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=10)
+        if self.proc:
+            stop_processes([self.proc])
 
 
 @pytest.fixture

@@ -6,7 +6,7 @@ import subprocess
 import threading
 
 import pytest
-from conftest import ROOT, free_port, port_open, terresoro_cmd, wait_until
+from conftest import ROOT, free_port, port_open, stop_processes, terresoro_cmd, wait_until
 
 from agents.actuator.agent import run_actuator
 from agents.actuator.emulator import Board, TcpServer
@@ -200,13 +200,7 @@ def test_cli_emulator_publishes_limbs_and_cli_bridge_runs_commands(router, bus_c
             agents = {a["agent"] for a in bus.alive_agents()}
             assert {"actuator", "emulator"} <= agents
     finally:
-        for p in procs:
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        stop_processes(procs)
     assert all(p.returncode == 0 for p in procs), [p.stdout.read() for p in procs]
 
 

@@ -9,7 +9,7 @@ import threading
 
 import msgpack
 import pytest
-from conftest import ROOT, RouterProcess, free_port, terresoro_cmd, wait_until
+from conftest import ROOT, RouterProcess, free_port, stop_processes, terresoro_cmd, wait_until
 
 from common.bus import Bus, BusConfig, BusError
 from common.messages import Pose
@@ -54,14 +54,7 @@ class Proc:
         )
 
     def stop(self, sig=signal.SIGTERM):
-        if self.p.poll() is None:
-            self.p.send_signal(sig)
-            try:
-                self.p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.p.kill()
-                self.p.wait(timeout=10)
-        return self.p.returncode
+        return stop_processes([self.p], sig)[0]
 
 
 @pytest.fixture

@@ -7,7 +7,7 @@ import subprocess
 
 import numpy as np
 import pytest
-from conftest import ROOT, free_port, terresoro_cmd, wait_until
+from conftest import ROOT, free_port, stop_processes, terresoro_cmd, wait_until
 
 from agents.tools.characterize import CycleMeter, PoseBuffer, measured_gait
 from common import se2
@@ -97,11 +97,5 @@ def test_characterize_through_the_bus(router, bus_config, tmp_path):
         for t in ("gait/command", "gait/status", "sim/truth"):
             assert f"terresoro/r1/{t}" in topics
     finally:
-        for p in procs:
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        stop_processes(procs)
         bus.close()
