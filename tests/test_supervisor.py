@@ -102,6 +102,26 @@ def kinds(log, cls):
     return [m for m in log if isinstance(m, cls)]
 
 
+def finished(cmd):
+    """The bridge's last status of a command that ran all its cycles."""
+    return messages.GaitStatus(
+        gait=cmd.gait, cycle=cmd.cycles, state=1, done=True, kind="done", command_id=cmd.command_id
+    )
+
+
+def ended(cmd, kind, error=""):
+    """The bridge's last status of a command that failed (``error``) or was ``stopped``."""
+    return messages.GaitStatus(
+        gait=cmd.gait,
+        cycle=0,
+        state=0,
+        done=True,
+        kind=kind,
+        error=error,
+        command_id=cmd.command_id,
+    )
+
+
 def test_follows_the_plan_in_chunks_when_the_robot_matches_the_library(planner3):
     sup = Supervisor(None, LIB, planner=planner3, supervisor_section=SupervisorSection())
     robot = SimRobot(WORLD3.start, np.random.default_rng(0), noise=0.0, pose_noise=0.0)
@@ -278,14 +298,7 @@ def test_new_goal_waits_for_the_running_chunk(planner3):
     cmd = kinds(out, messages.GaitCommand)[0]
     out = sup.set_goal((1.2, 0.4, 0.05), 1.0)
     assert not kinds(out, messages.Plan)  # the firmware cannot be interrupted
-    st = messages.GaitStatus(
-        gait=cmd.gait,
-        cycle=cmd.cycles,
-        state=1,
-        done=True,
-        kind="done",
-        command_id=cmd.command_id,
-    )
+    st = finished(cmd)
     out = sup.on_gait_status(st, 5.0)
     plan = kinds(out, messages.Plan)[0]
     assert plan.reason == "goal_changed" and plan.goal == [1.2, 0.4]
@@ -301,14 +314,7 @@ def test_world_change_replans_and_same_world_is_ignored(planner3):
         "w3b", WORLD3.width, WORLD3.height, WORLD3.obstacles + [Obstacle(0.6, 0.6, 0.03, 0.03)]
     )
     sup.on_world(blocked, 1.0)
-    st = messages.GaitStatus(
-        gait=cmd.gait,
-        cycle=cmd.cycles,
-        state=1,
-        done=True,
-        kind="done",
-        command_id=cmd.command_id,
-    )
+    st = finished(cmd)
     out = sup.on_gait_status(st, 2.0)
     assert kinds(out, messages.Plan)[0].reason == "world_changed"
 
@@ -325,15 +331,7 @@ def test_no_plan_fails_with_its_reason(planner3):
 def test_gait_error_replans_for_recovery(planner3):
     sup, out = start(planner3)
     cmd = kinds(out, messages.GaitCommand)[0]
-    st = messages.GaitStatus(
-        gait=cmd.gait,
-        cycle=0,
-        state=0,
-        done=True,
-        kind="error",
-        error="serial timeout",
-        command_id=cmd.command_id,
-    )
+    st = ended(cmd, "error", "serial timeout")
     out = sup.on_gait_status(st, 1.0)
     assert kinds(out, messages.Plan)[0].reason == "recovery"
     assert math.isfinite(sup.status(1.0).distance_to_goal)
@@ -346,18 +344,7 @@ def test_failing_bridge_backs_off_instead_of_using_up_the_replan_limit(planner3)
     # A bridge that fails every command at once, for 10 s of ticks every 50 ms.
     while t < 11.0:
         for cmd in kinds(out, messages.GaitCommand):
-            out = sup.on_gait_status(
-                messages.GaitStatus(
-                    gait=cmd.gait,
-                    cycle=0,
-                    state=0,
-                    done=True,
-                    kind="error",
-                    error="port not open",
-                    command_id=cmd.command_id,
-                ),
-                t,
-            )
+            out = sup.on_gait_status(ended(cmd, "error", "port not open"), t)
             plans += len(kinds(out, messages.Plan))
             break
         else:
@@ -393,10 +380,7 @@ def test_replans_when_the_next_chunk_would_enter_the_margin(planner3, check):
     # The robot turns out to be right before the right-hand block, facing it.
     ob = WORLD3.obstacles[4]
     sup.on_pose(messages.Pose(x=ob.cx - ob.half_w - 0.06, y=ob.cy, theta=0.0), 4.0)
-    st = messages.GaitStatus(
-        gait=cmd.gait, cycle=cmd.cycles, state=1, done=True, kind="done",
-        command_id=cmd.command_id,
-    )  # fmt: skip
+    st = finished(cmd)
     out = sup.on_gait_status(st, 5.0)
     if check:
         assert kinds(out, messages.Plan)[0].reason == "error_threshold"
@@ -407,9 +391,7 @@ def test_replans_when_the_next_chunk_would_enter_the_margin(planner3, check):
 def test_bridge_stopping_a_command_waits_for_a_release_or_a_new_goal(planner3):
     sup, out = start(planner3)
     cmd = kinds(out, messages.GaitCommand)[0]
-    st = messages.GaitStatus(
-        gait=cmd.gait, cycle=0, state=0, done=True, kind="stopped", command_id=cmd.command_id
-    )
+    st = ended(cmd, "stopped")
     out = sup.on_gait_status(st, 1.0)
     assert sup.mode == "stopped" and not kinds(out, messages.Estop)
     out = sup.set_goal((0.9, 0.6, 0.05), 2.0)
