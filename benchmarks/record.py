@@ -95,7 +95,7 @@ msgs = []
 for i in range(n):
     base = msgpack.packb({{"stamp": t, "seq": i, "data": b""}})
     msgs.append(msgpack.packb({{"stamp": t, "seq": i, "data": b"x" * (100 - len(base))}}))
-while not pub.matching_status:
+while not pub.matching_status.matching:
     time.sleep(0.01)
 print("ready", flush=True)
 sys.stdin.readline()

@@ -174,16 +174,19 @@ def cmd_pub(args: argparse.Namespace) -> int:
     msg = cls.from_dict(data, key=key)
     bus = _bus(args, agent=None)
     try:
-        pub = bus.session.declare_publisher(key)
+        from common.bus import TypedPublisher
+        from common.keys import DROPPABLE_TOPICS, topic_of
+
+        pub = TypedPublisher(bus.session, key, droppable=topic_of(key) in DROPPABLE_TOPICS)
         # Give the router a moment to tell us about subscribers, so the one message is
         # routed to them rather than dropped before the declaration propagates.
         deadline = time.monotonic() + 1.0
-        while not pub.matching_status and time.monotonic() < deadline:
+        while not pub.matching and time.monotonic() < deadline:
             time.sleep(0.01)
         if not msg.stamp:
             msg.stamp = time.time()
-        pub.put(msg.encode())
-        pub.undeclare()
+        pub.put_bytes(msg.encode())  # as typed: a hand-written message keeps seq -1
+        pub.close()
     finally:
         bus.close()
     print(f"published on {key}: {message_to_json(key, msg)}")

@@ -223,7 +223,7 @@ def _wait_for_subscribers(bus: Bus, agent: ReplayAgent, timeout: float) -> None:
     pubs = [bus.session.declare_publisher(k) for k in agent.replayer.keys[:50]]
     try:
         while time.monotonic() < deadline:
-            if any(p.matching_status for p in pubs):
+            if any(p.matching_status.matching for p in pubs):
                 return
             time.sleep(0.01)
     finally:
