@@ -11,7 +11,7 @@ import pytest
 
 from agents.camera.calibration import load_calibration
 from agents.camera.localizer import LocalizeError, Localizer
-from agents.camera.rigid import rigid_fit
+from agents.camera.rigid import planar_fit, rigid_fit
 from agents.sim.render import MARKER_LAYOUT, CameraModel, marker_points, render_frame
 from common import se2
 from common.config import CameraSection
@@ -180,6 +180,24 @@ def test_arun_fit_recovers_pose_and_handles_reflection():
     fit = rigid_fit(body, mirrored)
     assert np.linalg.det(fit.R) == pytest.approx(1.0)
     assert fit.rms > 0.005
+
+
+def test_closed_form_fit_equals_arun_svd():
+    """planar_fit (the localizer's, on plain floats) is Arun's SVD solution in closed form:
+    the same rotation, translation and residuals, reflections included."""
+    rng = np.random.default_rng(4)
+    for k in range(300):
+        n = int(rng.integers(2, 7))
+        body = rng.normal(size=(n, 2))
+        world = rng.normal(size=(n, 2)) if k % 3 else body @ [[0.6, -0.8], [0.8, 0.6]] + 0.5
+        if k % 5 == 0:
+            world = body * [1, -1]  # mirrored: the raw SVD solution would be a reflection
+        ref = rigid_fit(body, world)
+        fit = planar_fit(body.tolist(), world.tolist())
+        assert _angle_err(fit.theta, ref.theta) < 1e-12
+        np.testing.assert_allclose([fit.tx, fit.ty], ref.t, atol=1e-12)
+        np.testing.assert_allclose(fit.residuals, ref.residuals, atol=1e-12)
+        assert fit.rms == pytest.approx(ref.rms, abs=1e-12)
 
 
 def test_two_markers_give_a_pose_and_reconstruct_the_rest(scene):

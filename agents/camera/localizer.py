@@ -18,7 +18,7 @@ Per frame:
 3. Identities: each tracked marker takes the nearest blob within ``gate`` metres of where it
    was (greedy, closest pairs first); a blob much smaller than that marker usually is (the
    tether over it) counts as occluded, since its centroid would be biased.
-4. Arun's fit (:func:`agents.camera.rigid.rigid_fit`) of the layout to the matched markers;
+4. Arun's fit (:func:`agents.camera.rigid.planar_fit`) of the layout to the matched markers;
    while more than two remain, a marker further than ``max_residual`` from the fit is
    dropped and the fit repeated. Missing markers are reconstructed from the pose.
 5. With fewer than two markers (or after losing track) no pose is returned, a
@@ -38,7 +38,7 @@ import numpy as np
 
 from agents.camera.calibration import Calibration
 from agents.camera.markers import Blob, find_blobs
-from agents.camera.rigid import rigid_fit
+from agents.camera.rigid import planar_fit
 from common.messages import Event, Pose
 
 __all__ = ["LocalizeError", "PoseEstimate", "Localizer"]
@@ -94,10 +94,11 @@ class PoseEstimate:
 
 @dataclass
 class _Track:
-    pose: np.ndarray  # x, y, theta
+    pose: tuple[float, float, float]  # x, y, theta
     markers: np.ndarray  # (n, 2) world
-    areas: np.ndarray  # (n,) reference blob area per marker (px^2)
+    areas: list[float]  # reference blob area per marker (px^2)
     stamp: float = 0.0
+    marker_list: list[tuple[float, float]] = field(default_factory=list)  # = markers
 
 
 @dataclass
@@ -125,11 +126,15 @@ class Localizer:
         self.low = np.array(config.marker_hsv_low, np.uint8)
         self.high = np.array(config.marker_hsv_high, np.uint8)
         layout = config.marker_layout or calibration.marker_layout
-        self.layout: np.ndarray | None = np.array(layout, float) if layout else None
-        if self.layout is not None and (self.layout.ndim != 2 or self.layout.shape[1] != 2):
-            raise LocalizeError("marker_layout must be a list of [x, y] pairs (m)")
-        if self.layout is not None and len(self.layout) < 2:
-            raise LocalizeError("marker_layout needs at least 2 markers")
+        self.layout: np.ndarray | None = None
+        self.layout_list: list[tuple[float, float]] = []
+        if layout:
+            arr = np.array(layout, float)
+            if arr.ndim != 2 or arr.shape[1] != 2:
+                raise LocalizeError("marker_layout must be a list of [x, y] pairs (m)")
+            if len(arr) < 2:
+                raise LocalizeError("marker_layout needs at least 2 markers")
+            self._set_layout(arr)
         self.gate = float(config.gate)
         self.max_residual = float(getattr(config, "max_residual", 0.004))
         self.partial_area = float(getattr(config, "partial_area", 0.6))
@@ -140,6 +145,10 @@ class Localizer:
         self.events: deque[Event] = deque(maxlen=100)
         self.stats = LocalizerStats()
         self._mpp = calibration.metres_per_pixel()
+
+    def _set_layout(self, layout: np.ndarray) -> None:
+        self.layout = layout
+        self.layout_list = [(float(x), float(y)) for x, y in layout]
 
     # -- public ----------------------------------------------------------------------------
     def reset(self) -> None:
@@ -237,12 +246,12 @@ class Localizer:
         blobs = self._find(image)
         return self._to_world(blobs)
 
-    def _to_world(self, blobs: list[Blob]):
+    def _to_world(self, blobs: list[Blob]) -> list[tuple[tuple[float, float], float, bool]]:
+        """(world (x, y), area, touches_dark) of each blob, as plain floats."""
         if not blobs:
             return []
-        px = np.array([[b.u, b.v] for b in blobs])
-        world = self.cal.pixel_to_world(px)
-        return [(world[i], blobs[i].area, blobs[i].touches_dark) for i in range(len(blobs))]
+        world = self.cal.pixel_to_world([[b.u, b.v] for b in blobs]).tolist()
+        return [((w[0], w[1]), b.area, b.touches_dark) for w, b in zip(world, blobs, strict=True)]
 
     def _blobs_near_track(self, image):
         if not self.use_window:
@@ -259,20 +268,26 @@ class Localizer:
         return self._to_world(self._find(image[y0:y1, x0:x1], offset=(x0, y0)))
 
     # -- tracking --------------------------------------------------------------------------
+    # The per-frame work is on two to eight points: plain floats and lists, since numpy's
+    # per-call overhead (several-fold on a core that idles between frames) would cost more
+    # than the arithmetic.
     def _track_step(self, blobs, stamp) -> PoseEstimate | None:
         tr = self.track
         n = len(tr.markers)
         if not blobs:
             return None
-        pts = np.array([b[0] for b in blobs])
-        areas = np.array([b[1] for b in blobs])
-        d = np.linalg.norm(tr.markers[:, None, :] - pts[None, :, :], axis=2)  # (n, m)
-        match = -np.ones(n, int)
+        gate = self.gate
+        pairs = []
+        for i, (mx, my) in enumerate(tr.marker_list):
+            for j, ((bx, by), _, _) in enumerate(blobs):
+                d = math.hypot(mx - bx, my - by)
+                if d <= gate:
+                    pairs.append((d, i, j))
+        pairs.sort()
+        # Greedy nearest neighbour, closest pairs first.
+        match = [-1] * n
         used = set()
-        for flat in np.argsort(d, axis=None):
-            i, j = divmod(int(flat), d.shape[1])
-            if d[i, j] > self.gate:
-                break
+        for _, i, j in pairs:
             if match[i] >= 0 or j in used:
                 continue
             match[i] = j
@@ -282,95 +297,118 @@ class Localizer:
         # The reference follows each marker's unoccluded area; ``scale`` absorbs changes
         # common to all markers (exposure, JPEG chroma subsampling), so that only markers
         # shrunk relative to the others count as covered.
+        areas = tr.areas
         matched = [i for i in range(n) if match[i] >= 0]
         if matched:
-            ratios = np.sort([areas[match[i]] / max(tr.areas[i], 1e-9) for i in matched])
-            scale = min(1.0, float(ratios[len(ratios) // 2]))
+            ratios = sorted(blobs[match[i]][1] / max(areas[i], 1e-9) for i in matched)
+            scale = min(1.0, ratios[len(ratios) // 2])
             for i in matched:
-                if areas[match[i]] < self.partial_area * scale * tr.areas[i]:
+                if blobs[match[i]][1] < self.partial_area * scale * areas[i]:
                     match[i] = -1
         # A marker touching dark pixels has the tether across it: drop it when three clean
         # markers remain (else keep it and let the residual test decide).
-        dark = np.array([b[2] for b in blobs])
-        clean = [i for i in range(n) if match[i] >= 0 and not dark[match[i]]]
+        clean = [i for i in range(n) if match[i] >= 0 and not blobs[match[i]][2]]
         if len(clean) >= 3:
             keep = set(clean)
-            match = np.array([match[i] if i in keep else -1 for i in range(n)])
+            match = [match[i] if i in keep else -1 for i in range(n)]
         ids = [i for i in range(n) if match[i] >= 0]
         if len(ids) < 2:
             return None
-        return self._fit(ids, pts[match[ids]], areas[match[ids]], stamp)
+        return self._fit(
+            ids, [blobs[match[i]][0] for i in ids], [blobs[match[i]][1] for i in ids], stamp
+        )
 
     def _fit(self, ids, world_pts, areas, stamp) -> PoseEstimate | None:
-        layout = self.layout
+        """Fit the layout's markers ``ids`` to ``world_pts`` (lists of (x, y) and areas),
+        dropping the worst marker while it is further than ``max_residual`` and more than
+        two remain; update the track."""
+        layout = self.layout_list
         ids = list(ids)
-        world_pts = np.asarray(world_pts)
-        areas = np.asarray(areas)
+        world_pts = list(world_pts)
+        areas = list(areas)
         while True:
-            fit = rigid_fit(layout[ids], world_pts)
-            worst = int(np.argmax(fit.residuals))
-            if fit.residuals[worst] <= self.max_residual:
+            fit = planar_fit([layout[i] for i in ids], world_pts)
+            res = fit.residuals
+            worst = max(range(len(res)), key=res.__getitem__)
+            if res[worst] <= self.max_residual:
                 break
             if len(ids) <= 2:
                 return None  # two markers that disagree with the layout: trust neither
-            keep = [k for k in range(len(ids)) if k != worst]
-            ids = [ids[k] for k in keep]
-            world_pts = world_pts[keep]
-            areas = areas[keep]
-        markers = layout @ fit.R.T + fit.t
-        markers[ids] = world_pts
+            del ids[worst], world_pts[worst], areas[worst]
+        markers = [fit.apply(x, y) for x, y in layout]
+        for k, i in enumerate(ids):
+            markers[i] = world_pts[k]
         n = len(layout)
-        ref = self.track.areas.copy() if self.track is not None else np.full(n, np.nan)
+        ref = list(self.track.areas) if self.track is not None else [math.nan] * n
         for k, i in enumerate(ids):
             # Reference area: the larger blobs are the unoccluded ones; follow slowly.
             a = areas[k]
-            if not np.isfinite(ref[i]):
+            if math.isnan(ref[i]):
                 ref[i] = a
             elif a >= ref[i]:
                 ref[i] = 0.7 * ref[i] + 0.3 * a
             else:
                 ref[i] = 0.97 * ref[i] + 0.03 * a
-        if np.any(~np.isfinite(ref)):
-            known = ref[np.isfinite(ref)]
-            ref[~np.isfinite(ref)] = float(np.median(known)) if known.size else 0.0
-        pose = np.array([fit.t[0], fit.t[1], fit.theta])
-        self.track = _Track(pose, markers, ref, stamp)
+        known = [r for r in ref if not math.isnan(r)]
+        if len(known) < n:
+            fill = float(np.median(known)) if known else 0.0
+            ref = [fill if math.isnan(r) else r for r in ref]
+        self.track = _Track((fit.tx, fit.ty, fit.theta), np.array(markers), ref, stamp, markers)
+        seen = set(ids)
         return PoseEstimate(
-            x=float(fit.t[0]),
-            y=float(fit.t[1]),
-            theta=float(fit.theta),
+            x=fit.tx,
+            y=fit.ty,
+            theta=fit.theta,
             stamp=float(stamp),
             markers_seen=len(ids),
-            reconstructed=[i for i in range(n) if i not in ids],
+            reconstructed=[i for i in range(n) if i not in seen],
             quality=fit.rms,
-            markers=markers,
+            markers=self.track.markers,
         )
 
     # -- acquisition -----------------------------------------------------------------------
     def _acquire(self, blobs, stamp) -> PoseEstimate | None:
+        """Every assignment of 3 or 4 of the (up to 8 largest) blobs to the layout, pruned by
+        pairwise distances while it is built; the best fit within ``max_residual`` wins,
+        assignments that explain more markers first."""
         self.track = None
         if self.layout is None:
             return self._learn_layout(blobs, stamp)
-        n = len(self.layout)
+        layout = self.layout_list
+        n = len(layout)
         if len(blobs) < min(3, n):
             return None
-        pts = np.array([b[0] for b in blobs[:8]])
-        areas = np.array([b[1] for b in blobs[:8]])
+        pts = [b[0] for b in blobs[:8]]
         m = len(pts)
-        layout_d = np.linalg.norm(self.layout[:, None] - self.layout[None], axis=2)
-        blob_d = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+        layout_d = [[math.dist(p, q) for q in layout] for p in layout]
+        blob_d = [[math.dist(p, q) for q in pts] for p in pts]
         tol = 2.5 * self.max_residual
         best = None
+
+        def assignments(lids, bids):
+            # Blob choices for layout markers ``lids`` in the order of
+            # itertools.permutations, skipping any whose pairwise distances already disagree.
+            k = len(bids)
+            if k == len(lids):
+                yield tuple(bids)
+                return
+            lk = lids[k]
+            for j in range(m):
+                if j in bids:
+                    continue
+                row = blob_d[j]
+                lrow = layout_d[lk]
+                if all(abs(row[bids[q]] - lrow[lids[q]]) <= tol for q in range(k)):
+                    bids.append(j)
+                    yield from assignments(lids, bids)
+                    bids.pop()
+
         for r in range(min(n, m), min(3, n) - 1, -1):
             for lids in itertools.combinations(range(n), r):
-                for bids in itertools.permutations(range(m), r):
-                    # Prune by pairwise distances before fitting.
-                    if np.any(
-                        np.abs(blob_d[np.ix_(bids, bids)] - layout_d[np.ix_(lids, lids)]) > tol
-                    ):
-                        continue
-                    fit = rigid_fit(self.layout[list(lids)], pts[list(bids)])
-                    if fit.residuals.max() <= self.max_residual and (
+                body = [layout[i] for i in lids]
+                for bids in assignments(lids, []):
+                    fit = planar_fit(body, [pts[j] for j in bids])
+                    if max(fit.residuals) <= self.max_residual and (
                         best is None or fit.rms < best[0]
                     ):
                         best = (fit.rms, lids, bids)
@@ -380,7 +418,7 @@ class Localizer:
             return None
         self.stats.acquisitions += 1
         _, lids, bids = best
-        return self._fit(list(lids), pts[list(bids)], areas[list(bids)], stamp)
+        return self._fit(list(lids), [pts[j] for j in bids], [blobs[j][1] for j in bids], stamp)
 
     def _learn_layout(self, blobs, stamp) -> PoseEstimate | None:
         """No layout configured: take the first frame with exactly four markers as the body
@@ -390,8 +428,8 @@ class Localizer:
         pts = np.array([b[0] for b in blobs])
         c = pts.mean(axis=0)
         ang = np.arctan2(pts[:, 1] - c[1], pts[:, 0] - c[0])
-        order = np.argsort(ang)
-        self.layout = pts[order] - c
+        order = [int(i) for i in np.argsort(ang)]
+        self._set_layout(pts[order] - c)
         self._event(
             "layout_learned",
             "marker layout learned from this frame: poses are relative to its heading",
@@ -399,7 +437,9 @@ class Localizer:
             stamp,
             {"layout": self.layout.tolist()},
         )
-        return self._fit(list(range(4)), pts[order], np.array([blobs[i][1] for i in order]), stamp)
+        return self._fit(
+            list(range(4)), [blobs[i][0] for i in order], [blobs[i][1] for i in order], stamp
+        )
 
     def _event(self, kind: str, message: str, level: str, stamp: float, data=None) -> None:
         self.stats.events.append(kind)

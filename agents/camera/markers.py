@@ -14,6 +14,7 @@ tether lying across the marker, whose centroid is then biased.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -52,12 +53,9 @@ def find_blobs(
     """Marker blobs in ``bgr`` (an image or a window of one at ``offset`` = (x0, y0))."""
     hsv, mask = color_mask(bgr, low, high)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    blobs: list[Blob] = []
     h, w = mask.shape
-    x_off, y_off = offset
-    h_lo, h_hi = float(low[0]), float(high[0])
-    s_floor = 0.5 * float(low[1])
     pad = 2
+    boxes = []  # (x0, y0, x1, y1, area): padded box of each blob that passes the tests
     for c in contours:
         x, y, bw, bh = cv2.boundingRect(c)
         if bw * bh < min_area * 0.5:
@@ -65,22 +63,38 @@ def find_blobs(
         area = float(cv2.countNonZero(mask[y : y + bh, x : x + bw]))
         if not min_area <= area <= max_area:
             continue
-        fill = area / float(bw * bh)
-        aspect = max(bw, bh) / max(1.0, min(bw, bh))
-        if fill < 0.35 or aspect > 3.0:
+        if area < 0.35 * bw * bh or max(bw, bh) > 3.0 * max(1, min(bw, bh)):
             continue  # a streak or a ring: not a round marker
-        x0, y0 = max(x - pad, 0), max(y - pad, 0)
-        x1, y1 = min(x + bw + pad, w), min(y + bh + pad, h)
-        patch = hsv[y0:y1, x0:x1].astype(np.float32)
-        hue, sat, val = patch[..., 0], patch[..., 1], patch[..., 2]
-        wgt = np.clip(sat - s_floor, 0, None) * val * ((hue >= h_lo) & (hue <= h_hi))
-        total = float(wgt.sum())
+        boxes.append(
+            (max(x - pad, 0), max(y - pad, 0), min(x + bw + pad, w), min(y + bh + pad, h), area)
+        )
+    if not boxes:
+        return []
+    # The centroid weights, computed once over the union of the boxes (a few C calls,
+    # instead of a dozen numpy calls per blob: the per-frame step is dominated by call
+    # overhead, which grows several-fold when the core idles between frames).
+    ux0 = min(b[0] for b in boxes)
+    uy0 = min(b[1] for b in boxes)
+    ux1 = max(b[2] for b in boxes)
+    uy1 = max(b[3] for b in boxes)
+    hue, sat, val = cv2.split(hsv[uy0:uy1, ux0:ux1])
+    in_hue = cv2.inRange(hue, int(low[0]), int(high[0]))
+    wgt = np.maximum(sat.astype(np.float32) - np.float32(0.5 * float(low[1])), np.float32(0))
+    wgt = cv2.multiply(wgt, val, dtype=cv2.CV_32F)
+    wgt[in_hue == 0] = 0
+    # V < dark_v on integer V is V < ceil(dark_v)
+    dark_img = cv2.compare(val, float(math.ceil(dark_v)), cv2.CMP_LT)
+    blobs: list[Blob] = []
+    x_off, y_off = offset
+    for x0, y0, x1, y1, area in boxes:
+        sl = (slice(y0 - uy0, y1 - uy0), slice(x0 - ux0, x1 - ux0))
+        m = cv2.moments(wgt[sl])
+        total = m["m00"]
         if total <= 0:
             continue
-        # Weighted means through the row and column sums (cheaper than coordinate grids).
-        u = float(wgt.sum(axis=0) @ np.arange(x0, x1, dtype=np.float32)) / total
-        v = float(wgt.sum(axis=1) @ np.arange(y0, y1, dtype=np.float32)) / total
-        dark = int(np.count_nonzero(val < dark_v))
-        blobs.append(Blob(u + x_off, v + y_off, area, dark >= 2))
+        dark = cv2.countNonZero(dark_img[sl])
+        blobs.append(
+            Blob(x0 + m["m10"] / total + x_off, y0 + m["m01"] / total + y_off, area, dark >= 2)
+        )
     blobs.sort(key=lambda b: -b.area)
     return blobs[:max_blobs]
