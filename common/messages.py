@@ -229,6 +229,16 @@ def _compile(tp: Any, name: str) -> Callable[[Any, str], Any]:
             return _check_value(v, str, fname)
 
         return check_str
+    if tp is bytes:
+
+        def check_bytes(v, fname):
+            if type(v) is bytes:
+                return v
+            if type(v) is memoryview and type(v.obj) is bytes and v.format == "B" and v.ndim == 1:
+                return v  # a view of immutable bytes (a decoded frame's pixels): no copy
+            return _check_value(v, bytes, fname)
+
+        return check_bytes
     if typing.get_origin(tp) is list:
         (item_tp,) = typing.get_args(tp)
         item_check = _compile(item_tp, name)
@@ -711,6 +721,45 @@ class Frame(Message):
             parts.append(_packb(v, use_bin_type=True))
         parts += [_packb("data"), bin_head, data]
         return b"".join(parts)
+
+    @classmethod
+    def decode(cls, payload: bytes, *, key: str | None = None):
+        """Decode and validate a frame; raise MessageError on anything malformed.
+
+        When the pixels are the map's last value (as :meth:`encode` writes them), ``data``
+        is a read-only ``memoryview`` of ``payload`` instead of a copy of its megabyte
+        (``bytes(frame.data)`` copies when bytes are needed); any other layout goes through
+        the general decoder.
+        """
+        if isinstance(payload, bytes) and len(payload) > 65536:
+            fast = cls._decode_tail_pixels(payload, key)
+            if fast is not None:
+                return fast
+        return super().decode(payload, key=key)
+
+    @classmethod
+    def _decode_tail_pixels(cls, payload: bytes, key: str | None):
+        # The fields before the pixels are a few small scalars: look for the "data" key with
+        # a bin32 header near the start, whose length runs exactly to the payload's end.
+        i = payload.find(b"\xa4data\xc6", 1, 1024)
+        if i < 0 or len(payload) > cls.MAX_SIZE:
+            return None
+        start = i + 10
+        if int.from_bytes(payload[i + 6 : start], "big") != len(payload) - start:
+            return None
+        # The head with the pixels replaced by nil must be a whole map on its own, else the
+        # match was inside another field: then the general decoder decides.
+        try:
+            data = msgpack.unpackb(payload[: i + 5] + b"\xc0", raw=False, strict_map_key=True)
+        except Exception:
+            return None
+        if not isinstance(data, dict) or "data" not in data or data["data"] is not None:
+            return None
+        data["data"] = memoryview(payload)[start:]
+        try:
+            return cls.from_dict(data)
+        except MessageError as e:
+            raise e.with_key(key) if key else e from None
 
     def summary(self) -> dict[str, Any]:
         """The frame's fields with ``data`` replaced by its length (for printing)."""

@@ -220,3 +220,32 @@ def test_frame_encoding_is_plain_msgpack_at_every_size(width):
     data = frame.encode()
     assert msgpack.unpackb(data) == frame.to_dict()
     assert m.Frame.decode(data) == frame
+
+
+def test_frame_decode_shares_the_payload_and_refuses_what_the_general_decoder_refuses():
+    pixels = bytes(range(256)) * (640 * 480 * 3 // 256)
+    frame = m.Frame(width=640, height=480, encoding="bgr8", data=pixels, stamp=2.5, seq=7)
+    payload = frame.encode()
+    got = m.Frame.decode(payload)
+    # No copy of the megabyte: a read-only view of the payload, equal to the pixels.
+    assert isinstance(got.data, memoryview) and got.data.obj is payload and got.data.readonly
+    assert got == frame and bytes(got.data) == pixels
+    assert m.Frame.decode(got.encode()) == frame  # a decoded frame re-encodes as it came
+    # Another key order (a plain msgpack script) takes the general decoder: bytes.
+    other = msgpack.packb(
+        {"data": pixels, "width": 640, "height": 480, "encoding": "bgr8", "stamp": 1.0}
+    )
+    assert m.Frame.decode(other).data == pixels
+    # A string value "data" in front must not be taken for the pixel key.
+    tricky = msgpack.packb(
+        {"camera": "data", "width": 640, "height": 480, "encoding": "bgr8", "data": pixels}
+    )
+    assert m.Frame.decode(tricky).camera == "data"
+    for bad, why in [
+        (payload[:-1], "msgpack"),
+        (payload + b"x", "msgpack"),
+        (payload.replace(b"\xa5width", b"\xa5wxdth"), "width"),
+        (payload.replace(b"\xa4bgr8", b"\xa4rgb8"), "encoding"),
+    ]:
+        with pytest.raises(m.MessageError, match=why):
+            m.Frame.decode(bad, key="terresoro/r/camera/frame")
