@@ -76,6 +76,9 @@ class CameraSection:
     world_resolution: float = 0.005  # m per cell of the detected occupancy grid
     world_file: str = ""  # publish this world file instead of detecting one
     reopen_interval: float = 1.0  # s between attempts to reopen a lost camera
+    # Play a video file at its own fps (a folder at ``fps``), stamping each frame when it is
+    # due, as a camera delivers them; false = as fast as they decode (offline work).
+    realtime: bool = False
 
 
 @dataclass

@@ -120,6 +120,20 @@ def test_folder_source_skips_unreadable_files(tmp_path, video):
         open_source(str(tmp_path / "nothing"), CameraSection())
 
 
+def test_folder_played_in_real_time(tmp_path, video):
+    _, _, frames = video
+    for k in range(6):
+        cv2.imwrite(str(tmp_path / f"f{k:03d}.bmp"), frames[k])
+    src = open_source(str(tmp_path), CameraSection(fps=20.0), realtime=True)
+    got = [src.read() for _ in range(6)]
+    # Each frame is stamped when it is due: 1/20 s apart at least (never early).
+    gaps = np.diff([g.stamp for g in got])
+    assert np.all(gaps >= 0.05 - 0.002), gaps
+    assert src.read() is None and src.finished
+    fast = open_source(str(tmp_path), CameraSection(fps=20.0))  # offline: no pacing
+    assert fast.fps == 0
+
+
 def test_device_that_disappears_is_reported_and_reopened(video):
     # A capture that ends (a video path opened as a device) stands in for a camera unplugged:
     # the source reports it, reopens, and delivers frames again.

@@ -162,7 +162,9 @@ class CameraAgent:
                 self.bus.declare_alive("camera")
                 stop.wait()
                 return 0
-            self._source = open_source(self.source_spec, self.cam, self.event)
+            self._source = open_source(
+                self.source_spec, self.cam, self.event, realtime=bool(self.cam.realtime)
+            )
             self.bus.declare_alive("camera")
             while not stop.is_set():
                 cap = self._source.read()

@@ -55,6 +55,12 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         "(default: camera.source, 'bus')",
     )
     p.add_argument("--calibration", metavar="FILE", help="calibration file (camera.calibration)")
+    p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="play a video file at its fps (a folder at camera.fps), stamped as a camera "
+        "would; default: as fast as frames decode (camera.realtime)",
+    )
     p.add_argument("--world", metavar="FILE", help="publish this world file instead of detecting")
     p.add_argument(
         "--publish-world",
@@ -162,6 +168,8 @@ def cmd_camera(args: argparse.Namespace) -> int:
         cfg.camera.world_file = args.world
     if args.publish_world:
         cfg.camera.publish_world = True
+    if args.realtime:
+        cfg.camera.realtime = True
     if args.hd_source:
         cfg.camera.hd_source = args.hd_source
     if args.hd_record:

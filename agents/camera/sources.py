@@ -199,10 +199,14 @@ class VideoSource:
 
 
 class FolderSource:
-    """A folder of images, in name order; unreadable files are skipped and counted."""
+    """A folder of images, in name order; unreadable files are skipped and counted.
+    ``fps`` > 0 delivers them at that rate (each stamped when it is due)."""
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, *, fps: float = 0.0):
         self.path = Path(path)
+        self.fps = float(fps)
+        self._t0 = time.monotonic()
+        self._delivered = 0
         self.files = sorted(p for p in self.path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
         if not self.files:
             raise SourceError(f"folder {self.path} holds no images ({', '.join(IMAGE_SUFFIXES)})")
@@ -219,6 +223,11 @@ class FolderSource:
             if img is None:
                 self.skipped.append(p.name)
                 continue
+            if self.fps > 0:
+                delay = self._t0 + self._delivered / self.fps - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+            self._delivered += 1
             return self.counter.stamp(img)
         self.finished = True
         return None
@@ -228,13 +237,15 @@ class FolderSource:
 
 
 def open_source(spec: str, cfg, on_event=None, *, realtime: bool = False):
-    """A source from ``spec``: a device index or ``/dev/video*``, a video file or a folder."""
+    """A source from ``spec``: a device index or ``/dev/video*``, a video file or a folder.
+    ``realtime``: a video plays at its fps and a folder at ``cfg.fps`` (a device always
+    delivers at its own pace)."""
     s = str(spec)
     p = Path(s)
     if s.isdigit() or s.startswith("/dev/"):
         return DeviceSource(s, cfg, on_event)
     if p.is_dir():
-        return FolderSource(p)
+        return FolderSource(p, fps=float(getattr(cfg, "fps", 30.0)) if realtime else 0.0)
     if p.is_file():
         return VideoSource(p, realtime=realtime)
     raise SourceError(
