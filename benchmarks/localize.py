@@ -44,6 +44,14 @@ def frames_for(cam: CameraModel, n: int, seed: int = 0) -> list[np.ndarray]:
     return out
 
 
+def bounce(k: int, n: int) -> int:
+    """Index k of 0, 1, ..., n-1, n-2, ..., 1, 0, 1, ...: frames played forth and back, so
+    that the robot moves continuously (a jump back to the first frame would make the
+    localizer re-acquire, which a real robot never asks of it)."""
+    k %= 2 * n - 2
+    return k if k < n else 2 * n - 2 - k
+
+
 def rate(fn, frames, repeat: int) -> float:
     fn(frames[0])
     t0 = time.perf_counter()
@@ -153,7 +161,13 @@ def bench_latency(n: int = 300, rate_hz: float = 30.0, via_router: bool = True) 
         for k in range(n + 30):  # the first 30 warm up
             stamp = time.time()
             pub.put(
-                Frame(width=640, height=480, encoding="bgr8", data=payloads[k % 60], stamp=stamp)
+                Frame(
+                    width=640,
+                    height=480,
+                    encoding="bgr8",
+                    data=payloads[bounce(k, 60)],
+                    stamp=stamp,
+                )
             )
             if k >= 30:
                 sent += 1
@@ -185,7 +199,71 @@ def bench_latency(n: int = 300, rate_hz: float = 30.0, via_router: bool = True) 
                     proc.kill()
 
 
+def bench_latency_capture(n: int = 300, rate_hz: float = 30.0) -> None:
+    """A camera process that captures its own frames, as with a real camera: an image folder
+    played at ``rate_hz`` (``--realtime``; each frame stamped when it is due, as a device's
+    read returns), poses received by this process through a router."""
+    import tempfile
+
+    from common.bus import Bus, BusConfig
+
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    cli = [sys.executable, "-m", "agents.cli"]
+    router = agent = bus = None
+    quiet = {"cwd": ROOT, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    with tempfile.TemporaryDirectory() as tmp:
+        unique, folder = Path(tmp) / "unique", Path(tmp) / "frames"
+        unique.mkdir()
+        folder.mkdir()
+        for k, f in enumerate(frames_for(CameraModel.default(), 60, seed=1)):
+            cv2.imwrite(str(unique / f"{k:02d}.bmp"), f)
+        total = n + 60  # the first ones go by while this process subscribes
+        for k in range(total):  # the 60 images forth and back: the robot never jumps
+            (folder / f"{k:05d}.bmp").symlink_to(unique / f"{bounce(k, 60):02d}.bmp")
+        try:
+            router = subprocess.Popen([*cli, "router", "--listen", ep], **quiet)
+            wait_port(port)
+            bus = Bus(BusConfig(connect=[ep]))
+            lat: list[float] = []
+            bus.subscribe("pose", lambda p: lat.append(time.time() - p.stamp), queue=1000)
+            agent = subprocess.Popen(
+                [
+                    *cli,
+                    "camera",
+                    "--connect",
+                    ep,
+                    "--source",
+                    str(folder),
+                    "--realtime",
+                    "--set",
+                    f"camera.fps={rate_hz}",
+                ],
+                **quiet,
+            )
+            agent.wait(timeout=total / rate_hz + 60)
+            time.sleep(0.3)
+        finally:
+            if bus is not None:
+                bus.close()
+            for proc in (agent, router):
+                if proc is not None and proc.poll() is None:
+                    proc.terminate()
+                    proc.wait(timeout=10)
+    vals = np.array(lat[30:]) * 1000
+    if len(vals) == 0:
+        print("latency (camera captures): no poses received")
+        return
+    p50, p99 = np.percentile(vals, [50, 99])
+    print(
+        f"capture-to-pose latency over the bus (camera process captures its frames, router, "
+        f"640x480, {rate_hz:.0f} Hz): {len(vals)} poses, p50 {p50:.2f} ms, p99 {p99:.2f} ms, "
+        f"max {vals.max():.2f} ms; target p99 < 5 ms: {'met' if p99 < 5 else 'NOT met'}"
+    )
+
+
 if __name__ == "__main__":
     bench_fps()
+    bench_latency_capture()
     bench_latency(via_router=True)
     bench_latency(via_router=False)
