@@ -5,11 +5,20 @@
    last pose (the agent's default) and on the whole image, beside the bare
    ``cvtColor + inRange`` on the same frames in the same run (the floor).
    Targets: >= 500 fps at 640x480, >= 120 fps at 1920x1080.
-2. Capture-to-pose latency over the bus: a real router and a real ``terresoro camera``
-   process; frames stamped at capture are published on ``camera/frame``; latency = time the
-   pose arrives - its stamp (same clock). Target p99 < 5 ms on loopback.
+2. Capture-to-pose latency over the bus: a real router, a real ``terresoro camera`` process
+   and this process receiving ``pose``; latency = time the pose arrives - its frame's
+   capture stamp (same clock). Target p99 < 5 ms on loopback. Three cases:
 
-Run: ``.venv/bin/python benchmarks/localize.py`` (about 30 s).
+   - the camera process captures its frames, as from a real camera: a folder of raw BMP
+     frames played at 30 Hz (``--realtime``: each stamped when due, as a device's read
+     returns; raw, so that decoding does not load the core the way a camera does not);
+   - the simulator's path: this process publishes 1 MB ``bgr8`` frames on ``camera/frame``
+     (stamped before encoding), one more hop through the router;
+   - the same, peer to peer (no router).
+
+   The rendered frames are played forth and back, so the robot moves without jumps.
+
+Run: ``.venv/bin/python benchmarks/localize.py`` (about 90 s).
 """
 
 from __future__ import annotations
@@ -116,7 +125,7 @@ def wait_port(port: int, timeout: float = 15.0) -> None:
     raise RuntimeError(f"router on port {port} did not start")
 
 
-def bench_latency(n: int = 300, rate_hz: float = 30.0, via_router: bool = True) -> None:
+def bench_latency(n: int = 600, rate_hz: float = 30.0, via_router: bool = True) -> None:
     """Through a router (the default deployment), or peer to peer (the benchmark's session
     listens, the agent connects to it directly)."""
     from common.bus import Bus, BusConfig
@@ -199,7 +208,7 @@ def bench_latency(n: int = 300, rate_hz: float = 30.0, via_router: bool = True) 
                     proc.kill()
 
 
-def bench_latency_capture(n: int = 300, rate_hz: float = 30.0) -> None:
+def bench_latency_capture(n: int = 600, rate_hz: float = 30.0) -> None:
     """A camera process that captures its own frames, as with a real camera: an image folder
     played at ``rate_hz`` (``--realtime``; each frame stamped when it is due, as a device's
     read returns), poses received by this process through a router."""
