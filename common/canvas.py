@@ -95,6 +95,18 @@ class Canvas:
         if x1 > x0 and y1 > y0:
             self.image[y0:y1, x0:x1] = scaled[y0 - p0[1] : y1 - p0[1], x0 - p0[0] : x1 - p0[0]]
 
+    def _grown_outline(self, corners, margin: float, color, thickness: int = 2) -> None:
+        # A polygon grown by a disc: dilate its mask in pixels and draw the contour.
+        pts = self.to_px(np.asarray(corners)[:, 0], np.asarray(corners)[:, 1])
+        mask = np.zeros(self.image.shape[:2], np.uint8)
+        cv2.fillPoly(mask, [pts], 255)
+        r = max(1, int(round(margin * self.scale)))
+        mask = cv2.dilate(
+            mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+        )
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        cv2.polylines(self.image, contours, True, color, thickness, lineType=cv2.LINE_AA)
+
     def polygon(self, corners, color, filled: bool = True, thickness: int = 2) -> None:
         pts = self.to_px(np.asarray(corners)[:, 0], np.asarray(corners)[:, 1])
         if filled:
@@ -103,13 +115,16 @@ class Canvas:
             cv2.polylines(self.image, [pts], True, color, thickness, lineType=cv2.LINE_AA)
 
     def obstacles(self, world, color=COLORS["red"], outline=None, margin: float = 0.0) -> None:
-        """Draw a :class:`common.world.WorldMap`'s rectangles (grown by ``margin``)."""
+        """Draw a :class:`common.world.WorldMap`'s rectangles and polygons (with the outline
+        of each grown by ``margin``) and its grid."""
         from common.world import Obstacle
 
         for ob in world.obstacles:
-            if margin:
+            if margin and isinstance(ob, Obstacle):
                 grown = Obstacle(ob.cx, ob.cy, ob.half_w + margin, ob.half_h + margin, ob.angle)
                 self.polygon(grown.corners(), outline or COLORS["yellow"], filled=False)
+            elif margin:
+                self._grown_outline(ob.corners(), margin, outline or COLORS["yellow"])
             self.polygon(ob.corners(), color, filled=True)
             if outline is not None:
                 self.polygon(ob.corners(), outline, filled=False)

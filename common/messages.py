@@ -34,6 +34,7 @@ __all__ = [
     "Message",
     "Pose",
     "Rect",
+    "Polygon",
     "Grid",
     "World",
     "Goal",
@@ -409,6 +410,19 @@ class Rect(_Record):
 
 
 @dataclass
+class Polygon(_Record):
+    """An obstacle polygon: ``points`` are its vertices [[x, y], ...] (m), in order, at
+    least three, not self-intersecting."""
+
+    points: list[list[float]]
+
+    def _validate(self) -> None:
+        _require(len(self.points) >= 3, "points", f"needs >= 3 vertices, got {len(self.points)}")
+        for i, p in enumerate(self.points):
+            _require(len(p) == 2, f"points[{i}]", f"must be [x, y], got {len(p)} values")
+
+
+@dataclass
 class Grid(_Record):
     """An occupancy grid: ``data`` is ``width*height`` uint8 cells, row-major, row 0 at
     ``origin_y`` (the bottom), 0 = free and anything else = obstacle."""
@@ -486,7 +500,8 @@ class Goal(Message):
 class World(Message):
     """Obstacle map of the floor in world metres, with optional start and goal.
 
-    Obstacles are rectangles, an occupancy grid, or both (their union).
+    Obstacles are rectangles, polygons, an occupancy grid, or any of them together (their
+    union).
     """
 
     TOPIC: ClassVar[str] = "world"
@@ -501,6 +516,7 @@ class World(Message):
     stamp: float = 0.0
     seq: int = -1
     source: str = ""
+    polygons: list[Polygon] = field(default_factory=list)
 
     def _validate(self) -> None:
         _require(self.width > 0, "width", "must be > 0 m")
@@ -512,11 +528,12 @@ class World(Message):
             _require(
                 len(self.goal) == 2, "goal", f"must have 2 values (x, y), got {len(self.goal)}"
             )
-        for i, r in enumerate(self.obstacles):
-            try:
-                r._validate()
-            except MessageError as e:
-                raise MessageError(e.reason, field=f"obstacles[{i}].{e.field}") from None
+        for name, items in (("obstacles", self.obstacles), ("polygons", self.polygons)):
+            for i, r in enumerate(items):
+                try:
+                    r._validate()
+                except MessageError as e:
+                    raise MessageError(e.reason, field=f"{name}[{i}].{e.field}") from None
         if self.grid is not None:
             try:
                 self.grid._validate()

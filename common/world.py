@@ -4,7 +4,9 @@ Frames and units: world metres, x right, y up, theta counter-clockwise from +x. 
 worlds keep the reference data's frame: origin at the bottom-left corner of the 1920x1080
 reference image, 1.06314 mm per pixel, so the floor is 2.0412 m x 1.1482 m.
 
-Obstacles are rotated rectangles (centre, half-extents, angle) and/or an occupancy grid.
+Obstacles are rotated rectangles (centre, half-extents, angle), polygons (vertices) and/or
+an occupancy grid (in a world file: a binary obstacle image with metres per cell and
+origin).
 Grids are stored bottom row first: cell (row i, col j) covers
 ``x in [origin_x + j*res, origin_x + (j+1)*res)`` and ``y in [origin_y + i*res, ...)``.
 
@@ -27,6 +29,7 @@ from common import messages, shipped
 __all__ = [
     "WorldError",
     "Obstacle",
+    "Polygon",
     "Grid",
     "WorldMap",
     "load_world",
@@ -85,6 +88,61 @@ class Obstacle:
         return local @ rot.T + [self.cx, self.cy]
 
 
+@dataclass(frozen=True)
+class Polygon:
+    """A polygon obstacle: vertices (m) in order, either winding, not self-intersecting.
+    Same interface as :class:`Obstacle` (``contains``, ``distance``, ``corners``)."""
+
+    points: tuple[tuple[float, float], ...]
+
+    def __post_init__(self) -> None:
+        if len(self.points) < 3:
+            raise WorldError(f"a polygon needs at least 3 vertices, got {len(self.points)}")
+        pts = np.asarray(self.points, dtype=float)
+        if pts.shape != (len(self.points), 2) or not np.all(np.isfinite(pts)):
+            raise WorldError("polygon vertices must be finite [x, y] pairs")
+        x, y = pts[:, 0], pts[:, 1]
+        area = 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+        if abs(area) < 1e-12:
+            raise WorldError("polygon has zero area (its vertices are collinear)")
+
+    def contains(self, x, y, margin: float = 0.0):
+        """Whether points (arrays) lie inside the polygon or within ``margin`` metres of it."""
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        x, y = np.broadcast_arrays(x, y)
+        inside = np.zeros(x.shape, dtype=bool)
+        pts = self.points
+        for k in range(len(pts)):  # even-odd rule: count edge crossings of a ray along +x
+            (x0, y0), (x1, y1) = pts[k - 1], pts[k]
+            if y0 == y1:
+                continue
+            crosses = (y0 > y) != (y1 > y)
+            at = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+            inside ^= crosses & (x < at)
+        if margin > 0:
+            inside |= self.distance(x, y) <= margin
+        return inside
+
+    def distance(self, x, y):
+        """Euclidean distance (m) from points to the polygon (0 inside)."""
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        x, y = np.broadcast_arrays(x, y)
+        d = np.full(x.shape, np.inf)
+        pts = self.points
+        for k in range(len(pts)):
+            (x0, y0), (x1, y1) = pts[k - 1], pts[k]
+            ex, ey = x1 - x0, y1 - y0
+            t = np.clip(((x - x0) * ex + (y - y0) * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+            d = np.minimum(d, np.hypot(x - (x0 + t * ex), y - (y0 + t * ey)))
+        return np.where(self.contains(x, y), 0.0, d)
+
+    def corners(self) -> np.ndarray:
+        """The vertices (n, 2)."""
+        return np.array(self.points, dtype=float)
+
+
 @dataclass
 class Grid:
     """An occupancy grid (bool array, bottom row first) with its resolution and origin."""
@@ -118,7 +176,7 @@ class WorldMap:
     name: str
     width: float
     height: float
-    obstacles: list[Obstacle] = field(default_factory=list)
+    obstacles: list[Obstacle | Polygon] = field(default_factory=list)
     grid: Grid | None = None
     start: tuple[float, float, float] | None = None
     goal: tuple[float, float] | None = None
@@ -139,7 +197,7 @@ class WorldMap:
         return hit
 
     def clearance(self, x, y):
-        """Distance (m) from points to the nearest rectangle obstacle (grids not counted)."""
+        """Distance (m) from points to the nearest rectangle or polygon (grids not counted)."""
         x = np.asarray(x, dtype=float)
         d = np.full(np.shape(x), np.inf)
         for ob in self.obstacles:
@@ -184,7 +242,14 @@ class WorldMap:
             width=self.width,
             height=self.height,
             obstacles=[
-                messages.Rect(o.cx, o.cy, o.half_w, o.half_h, o.angle) for o in self.obstacles
+                messages.Rect(o.cx, o.cy, o.half_w, o.half_h, o.angle)
+                for o in self.obstacles
+                if isinstance(o, Obstacle)
+            ],
+            polygons=[
+                messages.Polygon([list(p) for p in o.points])
+                for o in self.obstacles
+                if isinstance(o, Polygon)
             ],
             grid=grid,
             start=list(self.start) if self.start is not None else None,
@@ -203,7 +268,11 @@ class WorldMap:
             name=msg.name,
             width=msg.width,
             height=msg.height,
-            obstacles=[Obstacle(r.cx, r.cy, r.half_w, r.half_h, r.angle) for r in msg.obstacles],
+            obstacles=[Obstacle(r.cx, r.cy, r.half_w, r.half_h, r.angle) for r in msg.obstacles]
+            + [
+                _polygon(p.points, f"world message, polygon #{i + 1}")
+                for i, p in enumerate(msg.polygons)
+            ],
             grid=grid,
             start=tuple(msg.start) if msg.start is not None else None,
             goal=tuple(msg.goal) if msg.goal is not None else None,
@@ -211,7 +280,31 @@ class WorldMap:
         )
 
     # -- files ------------------------------------------------------------------------------
-    def to_toml(self) -> str:
+    def save(self, path: str | Path) -> Path:
+        """Write the world as a TOML file; an occupancy grid goes beside it as a PNG
+        (``<stem>_grid.png``, obstacles white on black, as in the reference images) that the
+        file's ``[grid]`` refers to."""
+        path = Path(path)
+        image = None
+        if self.grid is not None:
+            import cv2
+
+            image = path.with_name(path.stem + "_grid.png")
+            # Image row 0 is the top of the floor: the grid's last row.
+            pixels = np.where(self.grid.occupied[::-1], 255, 0).astype(np.uint8)
+            if not cv2.imwrite(str(image), pixels):
+                raise WorldError(f"cannot write the grid image {image}")
+        path.write_text(self.to_toml(grid_image=image.name if image else None), encoding="utf-8")
+        return path
+
+    def to_toml(self, grid_image: str | None = None) -> str:
+        """The world file's text; with a grid, ``grid_image`` names its image file (see
+        :meth:`save`, which writes both)."""
+        if self.grid is not None and grid_image is None:
+            raise WorldError(
+                f"world {self.name!r} has an occupancy grid, which a TOML file holds as an "
+                f"image: use save(), which writes both"
+            )
         lines = [
             "# terresoro world: metres and radians, origin at the floor's bottom-left corner.",
             f'name = "{self.name}"',
@@ -227,6 +320,10 @@ class WorldMap:
         lines.append(f"goal_radius = {self.goal_radius!r}")
         lines.append(f"dilation = {self.dilation!r}")
         for o in self.obstacles:
+            if isinstance(o, Polygon):
+                pts = ", ".join(f"[{x!r}, {y!r}]" for x, y in o.points)
+                lines += ["", "[[polygon]]", f"points = [{pts}]"]
+                continue
             lines += [
                 "",
                 "[[obstacle]]",
@@ -235,6 +332,16 @@ class WorldMap:
                 f"half_w = {o.half_w!r}",
                 f"half_h = {o.half_h!r}",
                 f"angle = {o.angle!r}",
+            ]
+        if self.grid is not None:
+            g = self.grid
+            lines += [
+                "",
+                "[grid]",
+                f'image = "{grid_image}"',
+                f"resolution = {g.resolution!r}",
+                f"origin = [{g.origin_x!r}, {g.origin_y!r}]",
+                'occupied = "bright"',
             ]
         return "\n".join(lines) + "\n"
 
@@ -257,6 +364,51 @@ def _vec(t: dict, key: str, n: int, where: str):
     return tuple(_num({"v": x}, "v", f"{where}: '{key}'") for x in v)
 
 
+def _polygon(points, where: str) -> Polygon:
+    if not isinstance(points, list) or len(points) < 3:
+        raise WorldError(f"{where}: 'points' must be a list of at least 3 [x, y] vertices")
+    verts = []
+    for k, v in enumerate(points):
+        if not isinstance(v, list) or len(v) != 2:
+            raise WorldError(f"{where}: vertex #{k + 1} must be [x, y], got {v!r}")
+        verts.append(tuple(_num({"v": c}, "v", f"{where}: vertex #{k + 1}") for c in v))
+    try:
+        return Polygon(tuple(verts))
+    except WorldError as e:
+        raise WorldError(f"{where}: {e}") from None
+
+
+def _grid_image(t, base: Path, where: str) -> Grid:
+    """The ``[grid]`` table: a binary obstacle image with metres per pixel and origin."""
+    import cv2
+
+    w = f"{where}, [grid]"
+    if not isinstance(t, dict):
+        raise WorldError(f"{w}: must be a table")
+    extra = set(t) - {"image", "resolution", "origin", "occupied"}
+    if extra:
+        raise WorldError(f"{w}: unknown keys {sorted(extra)}")
+    name = t.get("image")
+    if not isinstance(name, str) or not name:
+        raise WorldError(f"{w}: 'image' must name an image file (relative to the world file)")
+    res = _num(t, "resolution", w)
+    if res <= 0:
+        raise WorldError(f"{w}: 'resolution' must be > 0 (metres per pixel)")
+    origin = _vec(t, "origin", 2, w) or (0.0, 0.0)
+    occupied = t.get("occupied", "bright")
+    if occupied not in ("dark", "bright"):
+        raise WorldError(f'{w}: \'occupied\' must be "dark" or "bright", got {occupied!r}')
+    path = (base / name) if not Path(name).is_absolute() else Path(name)
+    if not path.is_file():
+        raise WorldError(f"{w}: image {path} not found")
+    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        raise WorldError(f"{w}: {path} is not an image OpenCV can read")
+    occ = img > 127 if occupied == "bright" else img <= 127
+    # Image row 0 is the top of the floor; grids are stored bottom row first.
+    return Grid(np.ascontiguousarray(occ[::-1]), res, origin[0], origin[1])
+
+
 def load_world(name_or_path: str | Path = "world1") -> WorldMap:
     """Load a world from a TOML file, or a shipped world by name (``world1`` .. ``world4``).
 
@@ -271,7 +423,7 @@ def load_world(name_or_path: str | Path = "world1") -> WorldMap:
         raise WorldError(f"cannot read world file {p}: {e.strerror or e}") from None
     where = f"world file {p}"
     known = {"name", "description", "width", "height", "start", "goal", "goal_radius"}
-    known |= {"dilation", "obstacle"}
+    known |= {"dilation", "obstacle", "polygon", "grid"}
     unknown = set(data) - known
     if unknown:
         raise WorldError(f"{where}: unknown keys {sorted(unknown)}")
@@ -297,6 +449,18 @@ def load_world(name_or_path: str | Path = "world1") -> WorldMap:
         if ob.half_w <= 0 or ob.half_h <= 0:
             raise WorldError(f"{w}: half_w and half_h must be > 0")
         obstacles.append(ob)
+    polygons = data.get("polygon", [])
+    if not isinstance(polygons, list):
+        raise WorldError(f"{where}: 'polygon' must be an array of tables ([[polygon]])")
+    for i, t in enumerate(polygons):
+        w = f"{where}, polygon #{i + 1}"
+        if not isinstance(t, dict):
+            raise WorldError(f"{w}: must be a table")
+        extra = set(t) - {"points"}
+        if extra:
+            raise WorldError(f"{w}: unknown keys {sorted(extra)}")
+        obstacles.append(_polygon(t.get("points"), w))
+    grid = _grid_image(data["grid"], p.parent, where) if "grid" in data else None
     goal_radius = _num(data, "goal_radius", where, 0.05)
     if goal_radius <= 0:
         raise WorldError(f"{where}: goal_radius must be > 0")
@@ -305,6 +469,7 @@ def load_world(name_or_path: str | Path = "world1") -> WorldMap:
         width=width,
         height=height,
         obstacles=obstacles,
+        grid=grid,
         start=_vec(data, "start", 3, where),
         goal=_vec(data, "goal", 2, where),
         goal_radius=goal_radius,

@@ -15,7 +15,7 @@ from agents.planner.wavefront import Wavefront
 from common import se2
 from common.config import PlannerSection
 from common.gaits import load_library
-from common.world import Grid, Obstacle, WorldMap, load_world
+from common.world import Grid, Obstacle, Polygon, WorldMap, load_world
 
 LIB = load_library("published")
 WORLDS = ["world1", "world2", "world3", "world4"]
@@ -222,6 +222,24 @@ def test_grid_world_from_a_message():
     plan = p.plan((0.2, 0.2, 0.0), (0.8, 0.2), 0.05)
     check_plan(p, plan)
     assert max(plan.predicted[:, 1]) > 0.45  # went over the wall's top end
+
+
+def test_polygon_world_from_a_message():
+    # A non-convex obstacle: an L whose notch faces the start, so the way round is long.
+    ell = Polygon(((0.45, 0.1), (0.55, 0.1), (0.55, 0.5), (0.35, 0.5), (0.35, 0.42), (0.45, 0.42)))
+    w = WorldMap("ell", 1.0, 0.8, [ell])
+    back = WorldMap.from_message(type(w.to_message()).decode(w.to_message().encode()))
+    assert back.obstacles == [ell]
+    from agents.planner.costmap import rasterize
+
+    occ = rasterize(back, 0.005)  # cell (i, j) centred at ((j + 0.5) * 0.005, (i + 0.5) * ...)
+    assert occ[int(0.46 / 0.005), int(0.4 / 0.005)]  # the L's arm is in the map
+    assert not occ[int(0.3 / 0.005), int(0.4 / 0.005)]  # its notch is not
+    np.testing.assert_array_equal(occ, back.rasterize(0.005).occupied)
+    p = Planner(back, LIB)
+    plan = p.plan((0.2, 0.3, 0.0), (0.8, 0.3), 0.05)
+    check_plan(p, plan)
+    assert ell.distance(plan.predicted[:, 0], plan.predicted[:, 1]).min() > 0.02
 
 
 def random_field(rng, n):

@@ -18,7 +18,7 @@ from agents.sim.render import (
     render_frame,
 )
 from common.config import CameraSection
-from common.world import load_world
+from common.world import Polygon, WorldMap, load_world
 
 
 @pytest.fixture(scope="module")
@@ -73,6 +73,20 @@ def test_markers_obstacles_and_goal_where_the_homography_puts_them(world):
     assert green[v, u] == 255
     # Nothing orange, pink or green passes for a marker.
     assert np.count_nonzero(blue) < 200
+
+
+def test_polygon_obstacles_are_drawn_and_detected():
+    from agents.camera.calibration import load_calibration
+    from agents.camera.world_detect import detect_world
+
+    ell = Polygon(((0.8, 0.2), (1.0, 0.2), (1.0, 0.8), (0.6, 0.8), (0.6, 0.65), (0.8, 0.65)))
+    w = WorldMap("ell", 2.0412288, 1.1481912, [ell], goal=(1.6, 0.5))
+    cam = CameraModel.default()
+    img = render_frame(w, (0.3, 0.3, 0.0), 1, cam, np.random.default_rng(0), tether=False)
+    seen = detect_world(img, load_calibration(), CameraSection())
+    # The camera's occupancy grid holds the L (arm and bar) but not its notch.
+    assert seen.in_obstacle(0.9, 0.4) and seen.in_obstacle(0.7, 0.72)
+    assert not seen.in_obstacle(0.7, 0.4)
 
 
 def test_curled_limbs_are_drawn_curled(world):

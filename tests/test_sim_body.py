@@ -16,7 +16,7 @@ from agents.sim.model import (
 )
 from common import se2
 from common.gaits import load_library
-from common.world import Obstacle, WorldMap
+from common.world import Obstacle, Polygon, WorldMap
 
 
 @pytest.fixture(scope="module")
@@ -110,6 +110,17 @@ def test_obstacle_stops_the_body_and_counts_collisions(model, library):
     free = Body(model, world, (0.4, 0.5, np.pi), state=g.states[-1], knobs=BodyKnobs(seed=1))
     free.run_states(g.states, 20)
     assert free.collisions == 0
+
+
+def test_polygon_obstacle_stops_the_body(model, library):
+    g = library["G"]
+    wedge = Polygon(((0.6, 0.1), (0.65, 0.9), (0.58, 0.9)))  # a thin slanted wall
+    world = WorldMap("wedge", 1.0, 1.0, obstacles=[wedge])
+    b = Body(model, world, (0.4, 0.5, 0.0), state=g.states[-1], knobs=BodyKnobs(seed=1))
+    b.run_states(g.states, 150)
+    assert b.collisions > 0
+    assert wedge.distance(b.pose[0], b.pose[1]) >= model.body_radius - 1e-9
+    assert b.pose[0] < 0.6
 
 
 def test_limb_asymmetry_scales_motion(model, library):

@@ -404,3 +404,13 @@ def test_a_world_too_large_is_rejected_and_the_old_one_kept(planner3):
     ev = [m for m in out if isinstance(m, messages.Event)]
     assert ev and ev[0].kind == "world_rejected" and "over the limit" in ev[0].message
     assert sup.world is WORLD3
+
+
+def test_a_world_with_a_degenerate_polygon_is_rejected_and_the_old_one_kept():
+    sup = Supervisor(WORLD3, LIB)
+    flat = messages.Polygon([[0.1, 0.1], [0.2, 0.2], [0.3, 0.3]])  # passes the wire checks
+    msg = messages.World(name="flat", width=1.0, height=1.0, polygons=[flat])
+    out = sup.on_world(messages.World.decode(msg.encode()), 0.0)
+    ev = [m for m in out if isinstance(m, messages.Event)]
+    assert ev and ev[0].kind == "world_rejected" and "zero area" in ev[0].message
+    assert sup.world is WORLD3

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from common.messages import World
-from common.world import Grid, Obstacle, WorldError, WorldMap, load_world
+from common.world import Grid, Obstacle, Polygon, WorldError, WorldMap, load_world
 
 
 @pytest.mark.parametrize("name", ["world1", "world2", "world3", "world4"])
@@ -75,3 +75,88 @@ def test_bad_world_files_name_file_and_field(tmp_path, text, needle):
 def test_unknown_world_lists_shipped_ones():
     with pytest.raises(WorldError, match="world1"):
         load_world("world99")
+
+
+def test_polygon_geometry_against_a_rectangle():
+    """A polygon with a rectangle's corners answers every test like the rectangle, and a
+    non-convex one (an L) excludes its notch."""
+    rect = Obstacle(1.0, 0.5, 0.2, 0.1, 0.3)
+    poly = Polygon(tuple(map(tuple, rect.corners())))
+    rng = np.random.default_rng(0)
+    x, y = rng.uniform(0.6, 1.4, 2000), rng.uniform(0.2, 0.8, 2000)
+    assert np.array_equal(poly.contains(x, y), rect.contains(x, y))
+    np.testing.assert_allclose(poly.distance(x, y), rect.distance(x, y), atol=1e-12)
+    grown = poly.contains(x, y, margin=0.05)
+    assert np.array_equal(grown, rect.distance(x, y) <= 0.05)
+    ell = Polygon(((0, 0), (2, 0), (2, 1), (1, 1), (1, 2), (0, 2)))
+    assert ell.contains(0.5, 1.5) and ell.contains(1.5, 0.5) and not ell.contains(1.5, 1.5)
+    assert ell.distance(1.5, 1.5) == pytest.approx(0.5)
+    with pytest.raises(WorldError, match="zero area"):
+        Polygon(((0, 0), (1, 1), (2, 2)))
+
+
+POLY_WORLD = """width = 1.0
+height = 0.8
+goal = [0.9, 0.7]
+[[polygon]]
+points = [[0.2, 0.2], [0.5, 0.2], [0.35, 0.5]]
+[grid]
+image = "obstacles.png"
+resolution = 0.01
+origin = [0.5, 0.0]
+"""
+
+
+def test_world_file_with_polygons_and_an_obstacle_image(tmp_path):
+    import cv2
+
+    img = np.zeros((40, 50), np.uint8)
+    img[0:10, 40:50] = 255  # image top-right: world x 0.9..1.0, y 0.3..0.4 (rows run down)
+    cv2.imwrite(str(tmp_path / "obstacles.png"), img)
+    f = tmp_path / "w.toml"
+    f.write_text(POLY_WORLD)
+    w = load_world(f)
+    assert isinstance(w.obstacles[0], Polygon)
+    assert w.in_obstacle(0.35, 0.3) and not w.in_obstacle(0.25, 0.45)  # inside / beside
+    assert w.in_obstacle(0.95, 0.35) and not w.in_obstacle(0.95, 0.25)
+    assert w.clearance(0.35, 0.1) == pytest.approx(0.1)
+    # Through a message (the planner's input) and back through a file.
+    back = WorldMap.from_message(World.decode(w.to_message().encode()))
+    assert back.obstacles == w.obstacles and np.array_equal(back.grid.occupied, w.grid.occupied)
+    (tmp_path / "copy").mkdir()
+    again = load_world(w.save(tmp_path / "copy" / "w2.toml"))
+    assert again.obstacles == w.obstacles
+    assert np.array_equal(again.grid.occupied, w.grid.occupied)
+    assert (again.grid.origin_x, again.grid.resolution) == (0.5, 0.01)
+    with pytest.raises(WorldError, match="save"):
+        w.to_toml()  # a grid cannot go into the text alone
+
+
+@pytest.mark.parametrize(
+    "edit, needle",
+    [
+        (("[[0.2, 0.2], [0.5, 0.2], [0.35, 0.5]]", "[[0.2, 0.2], [0.5, 0.2]]"), "at least 3"),
+        (("[0.35, 0.5]]", "[0.35]]"), "vertex #3"),
+        (("[0.35, 0.5]]", "[0.8, 0.2]]"), "zero area"),
+        (('"obstacles.png"', '"missing.png"'), "not found"),
+        (("resolution = 0.01", "resolution = 0"), "'resolution' must be > 0"),
+        (("origin = [0.5, 0.0]", "origin = [0.5, 0.0]\noccupied = 'grey'"), "'occupied'"),
+    ],
+)
+def test_bad_polygons_and_grid_images_name_file_and_field(tmp_path, edit, needle):
+    import cv2
+
+    cv2.imwrite(str(tmp_path / "obstacles.png"), np.zeros((4, 4), np.uint8))
+    f = tmp_path / "bad.toml"
+    f.write_text(POLY_WORLD.replace(*edit))
+    with pytest.raises(WorldError) as e:
+        load_world(f)
+    assert needle in str(e.value) and str(f) in str(e.value)
+
+
+def test_unreadable_grid_image_is_refused_with_path(tmp_path):
+    (tmp_path / "obstacles.png").write_bytes(b"not a png")
+    f = tmp_path / "w.toml"
+    f.write_text(POLY_WORLD)
+    with pytest.raises(WorldError, match="not an image OpenCV can read"):
+        load_world(f)

@@ -290,7 +290,12 @@ class Supervisor:
         """A new obstacle map (WorldMap or World message); a goal in it becomes the goal."""
         out: list[messages.Message] = []
         if isinstance(world, messages.World):
-            world = WorldMap.from_message(world)
+            try:
+                world = WorldMap.from_message(world)
+            except ValueError as e:  # WorldError: e.g. a degenerate polygon
+                msg = f"world {world.name!r} rejected: {e}"
+                self._event(out, now, "world_rejected", msg, "error")
+                return self._finish(out, now)
         if self.world is not None and _same_world(self.world, world):
             return out
         try:

@@ -40,6 +40,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from common.world import Polygon
+
 __all__ = [
     "CameraModel",
     "RenderError",
@@ -219,7 +221,10 @@ def _world_key(world) -> bytes:
     if world is None:
         return b"none"
     parts = [world.name, world.width, world.height, world.goal]
-    parts += [(o.cx, o.cy, o.half_w, o.half_h, o.angle) for o in world.obstacles]
+    parts += [
+        o.points if isinstance(o, Polygon) else (o.cx, o.cy, o.half_w, o.half_h, o.angle)
+        for o in world.obstacles
+    ]
     if world.grid is not None:
         g = world.grid
         parts += [g.resolution, g.origin_x, g.origin_y, hashlib.sha1(g.occupied.tobytes()).digest()]
