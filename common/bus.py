@@ -251,16 +251,14 @@ class Subscription:
         self._worker.start()
 
     def _decode(self, item: Received) -> Any:
+        """Raw and ``any`` subscriptions (typed ones decode in :meth:`_run`)."""
         if self._kind == "raw":
             return item
-        if self._kind == "typed":
-            msg = self._expected.decode(item.payload, key=item.key)
-        else:
-            msg = decode_for_key(item.key, item.payload)
+        msg = decode_for_key(item.key, item.payload)
         seq = msg.seq if isinstance(msg, Message) else -1
         if seq >= 0:
             self._count_gap((item.key, getattr(msg, "source", "")), seq)
-        return msg if self._kind == "typed" else (item.key, msg)
+        return item.key, msg
 
     def _count_gap(self, publisher: tuple[str, str], seq: int) -> None:
         """Count seq numbers skipped by one publisher (key + source) as dropped.
@@ -278,18 +276,25 @@ class Subscription:
             self.dropped -= 1
 
     def _run(self) -> None:
+        typed = self._kind == "typed"
+        keyexpr = self.keyexpr
+        decode = self._expected.decode if typed else None
         while True:
             try:
                 sample = self._handler.recv()
             except Exception:  # the channel closed: subscription undeclared
                 break
-            # A typed subscription's key has no wildcards: it is the sample's key, so the
-            # per-sample key string (a conversion from Rust) is not needed.
-            key = self.keyexpr if self._kind == "typed" else str(sample.key_expr)
-            item = Received(key, sample.payload.to_bytes(), time.time())
             self.received += 1
             try:
-                value = self._decode(item)
+                if typed:
+                    # The key has no wildcards, so it is the sample's key: no per-sample key
+                    # string (a conversion from Rust), no Received record, no receive time.
+                    value = decode(sample.payload.to_bytes(), key=keyexpr)
+                    if value.seq >= 0:
+                        self._count_gap((keyexpr, getattr(value, "source", "")), value.seq)
+                else:
+                    key = str(sample.key_expr)
+                    value = self._decode(Received(key, sample.payload.to_bytes(), time.time()))
             except MessageError as e:
                 self.malformed += 1
                 self.last_error = str(e)

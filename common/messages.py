@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 import time
 import types
 import typing
@@ -79,6 +80,18 @@ PLAN_REASONS = (
 
 
 _packb = msgpack.packb
+_packers = threading.local()
+
+
+def _pack(value: Any) -> bytes:
+    """msgpack bytes of ``value`` through this thread's own Packer (``packb`` builds a new
+    Packer on every call, which costs as much as the packing of a small message; a Packer
+    is not thread-safe, hence one per thread)."""
+    try:
+        packer = _packers.packer
+    except AttributeError:
+        packer = _packers.packer = msgpack.Packer(use_bin_type=True)
+    return packer.pack(value)
 
 
 class MessageError(ValueError):
@@ -342,7 +355,7 @@ class Message(_Record):
     def encode(self) -> bytes:
         """msgpack bytes of this message (validated first)."""
         self._validate()
-        return _packb(self.to_dict(), use_bin_type=True)
+        return _pack(self.to_dict())
 
     @classmethod
     def from_dict(cls, data: dict, *, key: str | None = None):
