@@ -79,8 +79,17 @@ PLAN_REASONS = (
 )
 
 
-_packb = msgpack.packb
 _packers = threading.local()
+
+
+def _pack_default(value: Any) -> Any:
+    # What msgpack cannot pack itself: nested records and numpy scalars (what to_dict
+    # converts), met while packing a message's fields.
+    if isinstance(value, _Record):
+        return value.to_dict()
+    if hasattr(value, "item") and callable(value.item):
+        return value.item()
+    raise TypeError(f"cannot encode a value of type {type(value).__name__}")
 
 
 def _pack(value: Any) -> bytes:
@@ -90,7 +99,7 @@ def _pack(value: Any) -> bytes:
     try:
         packer = _packers.packer
     except AttributeError:
-        packer = _packers.packer = msgpack.Packer(use_bin_type=True)
+        packer = _packers.packer = msgpack.Packer(use_bin_type=True, default=_pack_default)
     return packer.pack(value)
 
 
@@ -295,6 +304,64 @@ def _specs(cls: type) -> tuple[_FieldSpec, ...]:
     return specs
 
 
+_MISSING = object()
+_MAP_DECODERS: dict[type, Callable[[dict], Any]] = {}
+
+
+def _map_decoder(cls: type) -> Callable[[dict], Any]:
+    """A function that builds a ``cls`` message from a decoded map, with the same checks,
+    defaults and errors as :meth:`Message.from_dict`, generated once per type as one flat
+    function: the bus decodes every sample through it, and after a thread wakes from idle
+    each further function and closure it walks through costs several microseconds of cold
+    caches (a small message's decode took ~40 us that way, against 4 us warm)."""
+    fn = _MAP_DECODERS.get(cls)
+    if fn is not None:
+        return fn
+    hints = typing.get_type_hints(cls)
+    env: dict[str, Any] = {
+        "MessageError": MessageError,
+        "_new": object.__new__,
+        "_cls": cls,
+        "_time": time.time,
+        "_MISSING": _MISSING,
+    }
+    lines = ["def decode_map(data):", "    get = data.get", "    values = {}"]
+    for k, spec in enumerate(_specs(cls)):
+        name = spec.name
+        env[f"check{k}"] = spec.check
+        env[f"default{k}"] = spec.default
+        lines.append(f"    v = get({name!r}, _MISSING)")
+        if name in ("stamp", "seq"):  # from_dict: absent or null -> now / -1
+            lines.append("    if v is None or v is _MISSING:")
+            lines.append("        v = _time()" if name == "stamp" else "        v = -1")
+        lines.append("    if v is _MISSING:")
+        if spec.required:
+            lines.append(f"        raise MessageError('is missing', field={name!r})")
+        else:
+            lines.append(f"        v = default{k}()" if spec.factory else f"        v = default{k}")
+        tp = hints[name]
+        # Fast paths for plain scalars; anything else goes through the field's checker.
+        if tp is float:
+            lines.append("    elif type(v) is not float or v - v != 0.0:")
+        elif tp is int:
+            lines.append("    elif type(v) is not int or not -9223372036854775808 <= v < 2**64:")
+        elif tp is str:
+            lines.append("    elif type(v) is not str:")
+        else:
+            lines.append("    else:")
+        lines.append(f"        v = check{k}(v, {name!r})")
+        lines.append(f"    values[{name!r}] = v")
+    lines += [
+        "    obj = _new(_cls)",
+        "    obj.__dict__ = values",
+        "    obj._validate()",
+        "    return obj",
+    ]
+    exec("\n".join(lines), env)  # noqa: S102 - source built above from field names only
+    fn = _MAP_DECODERS[cls] = env["decode_map"]
+    return fn
+
+
 class _Record:
     """Base of messages and their nested records: dict conversion with validation."""
 
@@ -355,7 +422,9 @@ class Message(_Record):
     def encode(self) -> bytes:
         """msgpack bytes of this message (validated first)."""
         self._validate()
-        return _pack(self.to_dict())
+        # The fields as they are (the same map as to_dict: msgpack converts what is not
+        # plain through _pack_default), without copying them first.
+        return _pack(self.__dict__)
 
     @classmethod
     def from_dict(cls, data: dict, *, key: str | None = None):
@@ -364,13 +433,9 @@ class Message(_Record):
         ``stamp`` defaults to now and ``seq`` to -1 when absent.
         """
         try:
-            if isinstance(data, dict) and (data.get("stamp") is None or data.get("seq") is None):
-                data = dict(data)
-                if data.get("stamp") is None:
-                    data["stamp"] = time.time()
-                if data.get("seq") is None:
-                    data["seq"] = -1
-            return cls._from_map(data)
+            if isinstance(data, dict):
+                return _map_decoder(cls)(data)
+            return cls._from_map(data)  # says what the payload is instead of a map
         except MessageError as e:
             raise e.with_key(key) if key else e from None
 
@@ -747,9 +812,9 @@ class Frame(Message):
             bin_head = b"\xc6" + size.to_bytes(4, "big")
         parts = [head]
         for k, v in fields.items():
-            parts.append(_packb(k, use_bin_type=True))
-            parts.append(_packb(v, use_bin_type=True))
-        parts += [_packb("data"), bin_head, data]
+            parts.append(_pack(k))
+            parts.append(_pack(v))
+        parts += [_pack("data"), bin_head, data]
         return b"".join(parts)
 
     @classmethod

@@ -249,3 +249,37 @@ def test_frame_decode_shares_the_payload_and_refuses_what_the_general_decoder_re
     ]:
         with pytest.raises(m.MessageError, match=why):
             m.Frame.decode(bad, key="terresoro/r/camera/frame")
+
+
+def _reference_decode(cls, data):
+    """What decoding meant before the per-type decoders were generated: from_dict's
+    defaults, then the field checks one by one (_from_map)."""
+    data = dict(data)
+    if data.get("stamp") is None:
+        data["stamp"] = 123.0
+    if data.get("seq") is None:
+        data["seq"] = -1
+    return cls._from_map(data)
+
+
+@pytest.mark.parametrize("msg", samples(), ids=lambda s: type(s).__name__)
+def test_generated_decoder_agrees_with_the_field_checks(msg, monkeypatch):
+    """Every field dropped, nulled or given a value of the wrong kind: the generated
+    decoder gives the same message, or the same error, as the field-by-field checks."""
+    monkeypatch.setattr(m.time, "time", lambda: 123.0)
+    cls = type(msg)
+    base = msgpack.unpackb(msg.encode())
+    bad_values = [None, "x", 1, 2.5, float("nan"), True, [], {}, b"\x00", 2**70, [1.0, "a"]]
+    variants = [base]
+    for name in base:
+        variants.append({k: v for k, v in base.items() if k != name})
+        variants += [dict(base, **{name: v}) for v in bad_values]
+    for data in variants:
+        try:
+            want = _reference_decode(cls, data)
+        except MessageError as e:
+            with pytest.raises(MessageError) as got:
+                cls.from_dict(data)
+            assert str(got.value) == str(e)
+        else:
+            assert cls.from_dict(data) == want
