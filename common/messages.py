@@ -764,7 +764,9 @@ class Estop(Message):
 @dataclass
 class Frame(Message):
     """An overhead camera frame. ``encoding`` ``bgr8`` (``data`` is height*width*3 bytes),
-    ``mono8`` (height*width) or ``jpeg``."""
+    ``mono8`` (height*width) or ``jpeg``. When a frame is decoded whose pixels come last in
+    the map (as this package writes frames), ``data`` is a read-only ``memoryview`` of the
+    payload, not a copy of its megabyte (``bytes(frame.data)`` makes one)."""
 
     TOPIC: ClassVar[str] = "camera/frame"
     MAX_SIZE: ClassVar[int] = MAX_FRAME_PAYLOAD
