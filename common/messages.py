@@ -322,7 +322,7 @@ def _map_decoder(cls: type) -> Callable[[dict], Any]:
         "MessageError": MessageError,
         "_new": object.__new__,
         "_cls": cls,
-        "_time": time.time,
+        "time": time,  # looked up per call, like from_dict's time.time()
         "_MISSING": _MISSING,
     }
     lines = ["def decode_map(data):", "    get = data.get", "    values = {}"]
@@ -333,7 +333,7 @@ def _map_decoder(cls: type) -> Callable[[dict], Any]:
         lines.append(f"    v = get({name!r}, _MISSING)")
         if name in ("stamp", "seq"):  # from_dict: absent or null -> now / -1
             lines.append("    if v is None or v is _MISSING:")
-            lines.append("        v = _time()" if name == "stamp" else "        v = -1")
+            lines.append("        v = time.time()" if name == "stamp" else "        v = -1")
         lines.append("    if v is _MISSING:")
         if spec.required:
             lines.append(f"        raise MessageError('is missing', field={name!r})")
