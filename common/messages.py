@@ -801,10 +801,10 @@ class Frame(Message):
         through msgpack's growing buffer, which copies a 1 MB frame several times (~1 ms).
         """
         self._validate()
-        fields = self.to_dict()
+        fields = dict(self.__dict__)
         data = fields.pop("data")
-        n = len(fields) + 1
-        head = bytes([0x80 | n]) if n < 16 else b"\xde" + n.to_bytes(2, "big")
+        fields["data"] = None  # packed last as nil (one byte, 0xc0), replaced by the pixels
+        head = _pack(fields)
         size = len(data)
         if size < 256:
             bin_head = b"\xc4" + size.to_bytes(1, "big")
@@ -812,12 +812,7 @@ class Frame(Message):
             bin_head = b"\xc5" + size.to_bytes(2, "big")
         else:
             bin_head = b"\xc6" + size.to_bytes(4, "big")
-        parts = [head]
-        for k, v in fields.items():
-            parts.append(_pack(k))
-            parts.append(_pack(v))
-        parts += [_pack("data"), bin_head, data]
-        return b"".join(parts)
+        return b"".join((memoryview(head)[:-1], bin_head, data))
 
     @classmethod
     def decode(cls, payload: bytes, *, key: str | None = None):

@@ -200,6 +200,26 @@ def test_closed_form_fit_equals_arun_svd():
         assert fit.rms == pytest.approx(ref.rms, abs=1e-12)
 
 
+def test_calibration_with_distortion_takes_the_calibrations_own_transforms(scene):
+    """The localizer maps markers with plain floats when the calibration has no lens
+    distortion; with distortion it must use the calibration's undistortion. A negligible
+    distortion gives the same poses both ways."""
+    import dataclasses
+
+    world, cam, cal = scene
+    K = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])
+    tiny = dataclasses.replace(cal, K=K, dist=np.array([1e-12, 0, 0, 0, 0]))
+    plain, distorted = Localizer(cal, CameraSection()), Localizer(tiny, CameraSection())
+    assert plain._H is not None and distorted._H is None
+    rng = np.random.default_rng(2)
+    for k in range(20):
+        pose = (0.8 + 0.004 * k, 0.5, 0.02 * k)
+        img = render_frame(world, pose, 1 + k % 16, cam, rng)
+        a, b = plain.step(img, 0.0), distorted.step(img, 0.0)
+        assert abs(a.x - b.x) < 1e-9 and abs(a.y - b.y) < 1e-9
+        assert _angle_err(a.theta, b.theta) < 1e-9
+
+
 def test_two_markers_give_a_pose_and_reconstruct_the_rest(scene):
     world, cam, cal = scene
     rng = np.random.default_rng(1)

@@ -112,6 +112,16 @@ class LocalizerStats:
     events: list[str] = field(default_factory=list)
 
 
+def _apply(H, pts) -> list[tuple[float, float]]:
+    """Points (x, y) through the 3x3 homography ``H`` (nested tuples), as plain floats."""
+    (a, b, c), (d, e, f), (g, h, i) = H
+    out = []
+    for x, y in pts:
+        w = g * x + h * y + i
+        out.append(((a * x + b * y + c) / w, (d * x + e * y + f) / w))
+    return out
+
+
 class Localizer:
     """Frames -> hub poses (see module doc). ``config`` is a
     :class:`common.config.CameraSection` (or anything with its fields)."""
@@ -145,6 +155,12 @@ class Localizer:
         self.events: deque[Event] = deque(maxlen=100)
         self.stats = LocalizerStats()
         self._mpp = calibration.metres_per_pixel()
+        # Without lens distortion the homography alone maps pixels and floor points: apply
+        # it to the few markers with plain floats (the calibration's numpy path otherwise).
+        cal = calibration
+        plain = cal.K is None or cal.dist is None or not np.any(cal.dist)
+        self._H = tuple(map(tuple, np.asarray(cal.H, float).tolist())) if plain else None
+        self._H_inv = tuple(map(tuple, np.asarray(cal.H_inv, float).tolist())) if plain else None
 
     def _set_layout(self, layout: np.ndarray) -> None:
         self.layout = layout
@@ -250,19 +266,26 @@ class Localizer:
         """(world (x, y), area, touches_dark) of each blob, as plain floats."""
         if not blobs:
             return []
-        world = self.cal.pixel_to_world([[b.u, b.v] for b in blobs]).tolist()
+        px = [(b.u, b.v) for b in blobs]
+        world = _apply(self._H_inv, px) if self._H_inv else self.cal.pixel_to_world(px).tolist()
         return [((w[0], w[1]), b.area, b.touches_dark) for w, b in zip(world, blobs, strict=True)]
 
     def _blobs_near_track(self, image):
         if not self.use_window:
             return self._blobs(image)
-        px = self.cal.world_to_pixel(self.track.markers)
+        tr = self.track
+        if self._H:
+            px = _apply(self._H, tr.marker_list)
+        else:
+            px = self.cal.world_to_pixel(tr.markers).tolist()
+        us = [p[0] for p in px]
+        vs = [p[1] for p in px]
         margin = (self.gate + 0.01) / self._mpp
         h, w = image.shape[:2]
-        x0 = int(max(0, math.floor(px[:, 0].min() - margin)))
-        y0 = int(max(0, math.floor(px[:, 1].min() - margin)))
-        x1 = int(min(w, math.ceil(px[:, 0].max() + margin)))
-        y1 = int(min(h, math.ceil(px[:, 1].max() + margin)))
+        x0 = int(max(0, math.floor(min(us) - margin)))
+        y0 = int(max(0, math.floor(min(vs) - margin)))
+        x1 = int(min(w, math.ceil(max(us) + margin)))
+        y1 = int(min(h, math.ceil(max(vs) + margin)))
         if x1 - x0 < 4 or y1 - y0 < 4:
             return self._blobs(image)
         return self._to_world(self._find(image[y0:y1, x0:x1], offset=(x0, y0)))
