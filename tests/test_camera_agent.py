@@ -307,9 +307,11 @@ def test_bus_frames_come_back_as_poses(bus_config, router, scene, tmp_path):
     assert " poses" in out and " bad" in out and " malformed" in out
 
 
-def test_agent_on_a_video_file_with_a_world_file(bus_config, router, video):
+@pytest.mark.parametrize("realtime", [False, True], ids=["as-fast-as-decoded", "realtime"])
+def test_agent_on_a_video_file_with_a_world_file(bus_config, router, video, realtime):
     """`terresoro camera --source VIDEO --world world1`: the world file is published on
-    start, every frame's pose follows, and the agent exits when the file ends."""
+    start, every frame's pose follows, and the agent exits when the file ends. With
+    `--realtime` the frames come at the video's 30 fps, stamped when due."""
     from common.bus import Bus
 
     path, poses, _ = video
@@ -321,7 +323,8 @@ def test_agent_on_a_video_file_with_a_world_file(bus_config, router, video):
         proc = subprocess.run(
             terresoro_cmd(
                 "camera", "--connect", router.endpoint, "--source", str(path), "--world", "world1"
-            ),
+            )
+            + (["--realtime"] if realtime else []),
             cwd=ROOT,
             capture_output=True,
             text=True,
@@ -338,3 +341,6 @@ def test_agent_on_a_video_file_with_a_world_file(bus_config, router, video):
         assert math.hypot(p.x - t[0], p.y - t[1]) < 0.004
     # Stamps are capture times, increasing with the frames.
     assert all(b.stamp > a.stamp for a, b in zip(got, got[1:], strict=False))
+    span = got[-1].stamp - got[0].stamp
+    if realtime:  # never early: 39 frame periods at least
+        assert span >= (len(got) - 1) / 30.0 - 0.005, span
