@@ -210,7 +210,7 @@ def test_calibration_with_distortion_takes_the_calibrations_own_transforms(scene
     K = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])
     tiny = dataclasses.replace(cal, K=K, dist=np.array([1e-12, 0, 0, 0, 0]))
     plain, distorted = Localizer(cal, CameraSection()), Localizer(tiny, CameraSection())
-    assert plain._H is not None and distorted._H is None
+    assert cal.distortion_free and not tiny.distortion_free
     rng = np.random.default_rng(2)
     for k in range(20):
         pose = (0.8 + 0.004 * k, 0.5, 0.02 * k)

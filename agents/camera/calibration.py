@@ -54,6 +54,16 @@ class CalibrationError(ValueError):
     """A calibration that is invalid or ill-conditioned; the text gives the reason."""
 
 
+def _through(H, pts) -> list[tuple[float, float]]:
+    """Points (x, y) through the 3x3 homography ``H`` (nested tuples), as plain floats."""
+    (a, b, c), (d, e, f), (g, h, i) = H
+    out = []
+    for x, y in pts:
+        w = g * x + h * y + i
+        out.append(((a * x + b * y + c) / w, (d * x + e * y + f) / w))
+    return out
+
+
 @dataclass
 class Calibration:
     """Pixels <-> world metres for one camera at one resolution (see module doc)."""
@@ -78,12 +88,20 @@ class Calibration:
             self.H_inv = np.linalg.inv(self.H)
         except np.linalg.LinAlgError:
             raise CalibrationError("the homography is singular (not invertible)") from None
+        # The same matrices as nested tuples, for the few-point float paths below.
+        self._H_rows = tuple(map(tuple, self.H.tolist()))
+        self._H_inv_rows = tuple(map(tuple, self.H_inv.tolist()))
+
+    @property
+    def distortion_free(self) -> bool:
+        """Whether pixels and floor points are related by the homography alone."""
+        return self.K is None or self.dist is None or not np.any(self.dist)
 
     # -- projection ------------------------------------------------------------------------
     def undistort(self, px: np.ndarray) -> np.ndarray:
         """Distorted image pixels (n, 2) -> ideal pinhole pixels (identity without K)."""
         px = np.asarray(px, dtype=np.float64).reshape(-1, 2)
-        if self.K is None or self.dist is None or not np.any(self.dist):
+        if self.distortion_free:
             return px
         out = cv2.undistortPoints(px.reshape(-1, 1, 2), self.K, self.dist, P=self.K)
         return out.reshape(-1, 2)
@@ -99,11 +117,25 @@ class Calibration:
         p = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
         q = p @ self.H[:, :2].T + self.H[:, 2]
         px = q[:, :2] / q[:, 2:3]
-        if self.K is None or self.dist is None or not np.any(self.dist):
+        if self.distortion_free:
             return px
         n = np.column_stack([px, np.ones(len(px))]) @ np.linalg.inv(self.K).T
         out, _ = cv2.projectPoints(n, np.zeros(3), np.zeros(3), self.K, self.dist)
         return out.reshape(-1, 2)
+
+    def pixel_to_world_list(self, px) -> list[tuple[float, float]]:
+        """:meth:`pixel_to_world` of a few (u, v) points, as a list of float pairs: plain
+        float arithmetic when there is no lens distortion (the localizer maps 2-8 markers
+        per frame, where numpy's per-call overhead would cost more than the arithmetic)."""
+        if self.distortion_free:
+            return _through(self._H_inv_rows, px)
+        return [(u, v) for u, v in self.pixel_to_world(px).tolist()]
+
+    def world_to_pixel_list(self, pts) -> list[tuple[float, float]]:
+        """:meth:`world_to_pixel` of a few (x, y) points, as a list of float pairs."""
+        if self.distortion_free:
+            return _through(self._H_rows, pts)
+        return [(u, v) for u, v in self.world_to_pixel(pts).tolist()]
 
     def metres_per_pixel(self, at=None) -> float:
         """Local scale (m per pixel) at world point ``at`` (default: the image centre)."""

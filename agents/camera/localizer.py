@@ -112,16 +112,6 @@ class LocalizerStats:
     events: list[str] = field(default_factory=list)
 
 
-def _apply(H, pts) -> list[tuple[float, float]]:
-    """Points (x, y) through the 3x3 homography ``H`` (nested tuples), as plain floats."""
-    (a, b, c), (d, e, f), (g, h, i) = H
-    out = []
-    for x, y in pts:
-        w = g * x + h * y + i
-        out.append(((a * x + b * y + c) / w, (d * x + e * y + f) / w))
-    return out
-
-
 class Localizer:
     """Frames -> hub poses (see module doc). ``config`` is a
     :class:`common.config.CameraSection` (or anything with its fields)."""
@@ -155,12 +145,6 @@ class Localizer:
         self.events: deque[Event] = deque(maxlen=100)
         self.stats = LocalizerStats()
         self._mpp = calibration.metres_per_pixel()
-        # Without lens distortion the homography alone maps pixels and floor points: apply
-        # it to the few markers with plain floats (the calibration's numpy path otherwise).
-        cal = calibration
-        plain = cal.K is None or cal.dist is None or not np.any(cal.dist)
-        self._H = tuple(map(tuple, np.asarray(cal.H, float).tolist())) if plain else None
-        self._H_inv = tuple(map(tuple, np.asarray(cal.H_inv, float).tolist())) if plain else None
 
     def _set_layout(self, layout: np.ndarray) -> None:
         self.layout = layout
@@ -266,18 +250,13 @@ class Localizer:
         """(world (x, y), area, touches_dark) of each blob, as plain floats."""
         if not blobs:
             return []
-        px = [(b.u, b.v) for b in blobs]
-        world = _apply(self._H_inv, px) if self._H_inv else self.cal.pixel_to_world(px).tolist()
+        world = self.cal.pixel_to_world_list([(b.u, b.v) for b in blobs])
         return [((w[0], w[1]), b.area, b.touches_dark) for w, b in zip(world, blobs, strict=True)]
 
     def _blobs_near_track(self, image):
         if not self.use_window:
             return self._blobs(image)
-        tr = self.track
-        if self._H:
-            px = _apply(self._H, tr.marker_list)
-        else:
-            px = self.cal.world_to_pixel(tr.markers).tolist()
+        px = self.cal.world_to_pixel_list(self.track.marker_list)
         us = [p[0] for p in px]
         vs = [p[1] for p in px]
         margin = (self.gate + 0.01) / self._mpp
