@@ -108,9 +108,18 @@ class Polygon:
 
     def contains(self, x, y, margin: float = 0.0):
         """Whether points (arrays) lie inside the polygon or within ``margin`` metres of it."""
-        x = np.asarray(x, dtype=float)
-        y = np.asarray(y, dtype=float)
-        x, y = np.broadcast_arrays(x, y)
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        inside = self._inside(x, y)
+        if margin > 0:
+            inside |= self._edge_distance(x, y) <= margin
+        return inside
+
+    def distance(self, x, y):
+        """Euclidean distance (m) from points to the polygon (0 inside)."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        return np.where(self._inside(x, y), 0.0, self._edge_distance(x, y))
+
+    def _inside(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         inside = np.zeros(x.shape, dtype=bool)
         pts = self.points
         for k in range(len(pts)):  # even-odd rule: count edge crossings of a ray along +x
@@ -120,15 +129,10 @@ class Polygon:
             crosses = (y0 > y) != (y1 > y)
             at = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
             inside ^= crosses & (x < at)
-        if margin > 0:
-            inside |= self.distance(x, y) <= margin
         return inside
 
-    def distance(self, x, y):
-        """Euclidean distance (m) from points to the polygon (0 inside)."""
-        x = np.asarray(x, dtype=float)
-        y = np.asarray(y, dtype=float)
-        x, y = np.broadcast_arrays(x, y)
+    def _edge_distance(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Distance to the nearest edge (inside or out)."""
         d = np.full(x.shape, np.inf)
         pts = self.points
         for k in range(len(pts)):
@@ -136,7 +140,7 @@ class Polygon:
             ex, ey = x1 - x0, y1 - y0
             t = np.clip(((x - x0) * ex + (y - y0) * ey) / (ex * ex + ey * ey), 0.0, 1.0)
             d = np.minimum(d, np.hypot(x - (x0 + t * ex), y - (y0 + t * ey)))
-        return np.where(self.contains(x, y), 0.0, d)
+        return d
 
     def corners(self) -> np.ndarray:
         """The vertices (n, 2)."""
