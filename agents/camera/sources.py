@@ -76,6 +76,13 @@ def apply_settings(cap: cv2.VideoCapture, cfg) -> dict[str, bool]:
     return applied
 
 
+def _wait_until_due(t0: float, index: int, fps: float) -> None:
+    """Sleep until frame ``index`` of a stream started at ``t0`` (monotonic) is due."""
+    delay = t0 + index / fps - time.monotonic()
+    if delay > 0:
+        time.sleep(delay)
+
+
 class _Counter:
     def __init__(self) -> None:
         self.seq = 0
@@ -187,10 +194,7 @@ class VideoSource:
                 self.finished = True
                 return None
         if self.realtime:
-            due = self._t0 + self.frame_index / self.fps
-            delay = due - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
+            _wait_until_due(self._t0, self.frame_index, self.fps)
         self.frame_index += 1
         return self.counter.stamp(img)
 
@@ -224,9 +228,7 @@ class FolderSource:
                 self.skipped.append(p.name)
                 continue
             if self.fps > 0:
-                delay = self._t0 + self._delivered / self.fps - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
+                _wait_until_due(self._t0, self._delivered, self.fps)
             self._delivered += 1
             return self.counter.stamp(img)
         self.finished = True
