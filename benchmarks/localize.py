@@ -125,6 +125,17 @@ def wait_port(port: int, timeout: float = 15.0) -> None:
     raise RuntimeError(f"router on port {port} did not start")
 
 
+def stop(*procs: subprocess.Popen | None) -> None:
+    """Terminate the processes still running (kill what does not end in 10 s)."""
+    for proc in procs:
+        if proc is not None and proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+
+
 def bench_latency(n: int = 600, rate_hz: float = 30.0, via_router: bool = True) -> None:
     """Through a router (the default deployment), or peer to peer (the benchmark's session
     listens, the agent connects to it directly)."""
@@ -199,13 +210,7 @@ def bench_latency(n: int = 600, rate_hz: float = 30.0, via_router: bool = True) 
     finally:
         if bus is not None:
             bus.close()
-        for proc in (agent, router):
-            if proc is not None:
-                proc.terminate()
-                try:
-                    proc.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
+        stop(agent, router)
 
 
 def bench_latency_capture(n: int = 600, rate_hz: float = 30.0) -> None:
@@ -255,10 +260,7 @@ def bench_latency_capture(n: int = 600, rate_hz: float = 30.0) -> None:
         finally:
             if bus is not None:
                 bus.close()
-            for proc in (agent, router):
-                if proc is not None and proc.poll() is None:
-                    proc.terminate()
-                    proc.wait(timeout=10)
+            stop(agent, router)
     vals = np.array(lat[30:]) * 1000
     if len(vals) == 0:
         print("latency (camera captures): no poses received")
