@@ -137,6 +137,9 @@ class ActuatorSection:
     chunk_cycles: int = 1  # legacy: cycles per `start`, the granularity of a stop
     reconnect_max: float = 10.0  # s, longest back-off between attempts to open the port
     banner_wait: float = 2.0  # legacy: s to wait for the boot banner after opening the port
+    # s without the supervisor's status before the robot is stopped (v1: stop at once;
+    # legacy: no further cycle); armed by the first status, 0 = off
+    watchdog: float = 1.0
 
 
 @dataclass

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import threading
+import time
 
 import pytest
 from conftest import ROOT, free_port, port_open, stop_processes, terresoro_cmd, wait_until
@@ -12,7 +13,7 @@ from agents.actuator.agent import run_actuator
 from agents.actuator.emulator import Board, TcpServer
 from common.bus import Bus
 from common.config import Config
-from common.messages import Estop, GaitCommand
+from common.messages import Estop, GaitCommand, SupervisorStatus
 
 
 def _status(bus: Bus) -> dict:
@@ -120,6 +121,29 @@ def test_supervisor_disappearing_stops_the_robot(agent, bus_config):
         wait_until(lambda: final.extend(s for s in got.drain() if s.done) or final, what="stopped")
         assert final[0].kind == "stopped" and "supervisor" in final[0].error
         assert board.limbs == 1
+
+
+def test_supervisor_status_falling_silent_trips_the_watchdog(agent, bus_config):
+    board, bridge = agent
+    with Bus(bus_config) as bus:
+        got = bus.subscribe("gait/status")
+        status = bus.publisher("supervisor/status")
+        wait_until(lambda: status.matching, what="the bridge subscribing supervisor/status")
+        last_word = time.monotonic()  # the supervisor's last status: none after this one
+        status.put(SupervisorStatus(mode="executing"))
+        wait_until(lambda: bridge.stats()["watchdog_armed"], what="watchdog armed")
+        _publish(
+            bus,
+            "gait/command",
+            GaitCommand(gait="B", states=[16, 7, 5, 11, 14], cycles=500, command_id=4),
+        )
+        wait_until(lambda: board.limbs != 1, what="running")
+        final = []
+        wait_until(lambda: final.extend(s for s in got.drain() if s.done) or final, what="stop")
+        t_rest = board.wait_for_limbs(1, timeout=2)
+        assert final[0].kind == "stopped" and "watchdog" in final[0].error
+        assert t_rest is not None and 1.0 <= t_rest - last_word < 1.5, t_rest - last_word
+        assert _status(bus)["watchdog_trips"] == 1
 
 
 def test_cli_emulator_publishes_limbs_and_cli_bridge_runs_commands(router, bus_config):

@@ -314,3 +314,57 @@ def test_legacy_define_over_the_receive_buffer_is_refused(rig):
     wait_until(lambda: rec.final(1), what="refusal")
     assert rec.final(1).kind == "error" and "63-byte" in rec.final(1).error
     assert b"define" not in board.received
+
+
+@BOTH
+def test_watchdog_stops_the_robot_when_the_supervisor_falls_silent(rig, dialect):
+    # Board at 20x: a 3-state cycle is 68 ms of wall time on legacy; the watchdog 0.3 s.
+    board, _, bridge, rec = rig(dialect, "tcp", chunk_cycles=1, watchdog=0.3)
+    states = (16, 7, 5)
+    cycle = len(states) * 0.45 / 20
+    bridge.heartbeat()
+    bridge.submit(command("B", states, cycles=500, command_id=1))
+    wait_until(lambda: "state" in rec.kinds(1), what="running")
+    # The supervisor keeps talking for a while: nothing happens.
+    until = time.monotonic() + 0.6
+    while time.monotonic() < until:
+        bridge.heartbeat()
+        time.sleep(0.05)
+    assert rec.final(1) is None and bridge.stats()["watchdog_trips"] == 0
+    silent_from = time.monotonic()
+    bridge.heartbeat()
+    wait_until(lambda: rec.final(1), timeout=5, what="watchdog stop")
+    final = rec.final(1)
+    if dialect == "v1":
+        at_rest = board.wait_for_limbs(1, timeout=2)  # relaxed
+        assert at_rest is not None
+    else:
+        at_rest = board.changes[-1][0]  # the last limb change of the last cycle it ran
+        assert board.received.count(b"start ") == final.cycle  # no chunk after the stop
+    elapsed = at_rest - silent_from
+    assert final.kind == "stopped" and "watchdog" in final.error, final
+    assert "watchdog" in rec.event_kinds()
+    # v1: the board's stop at once; legacy: the running cycle ends, no further one starts.
+    limit = 0.3 + (0.1 if dialect == "v1" else cycle + 0.15)
+    print(f"{dialect}: at rest {elapsed:.3f} s after the last heartbeat (limit {limit:.3f} s)")
+    assert elapsed < limit
+    assert 0.3 <= time.monotonic() - silent_from
+    # The supervisor speaks again: its next command runs (the watchdog is fed again).
+    bridge.heartbeat()
+    bridge.submit(command("B", states, cycles=1, command_id=2))
+    wait_until(lambda: rec.final(2), what="next command")
+    assert rec.final(2).kind == "done"
+    assert bridge.stats()["watchdog_trips"] == 1
+
+
+def test_watchdog_is_unarmed_without_a_supervisor_and_can_be_disarmed(rig):
+    _, _, bridge, rec = rig("v1", "tcp", watchdog=0.1)
+    # No heartbeat ever (a tool driving the bridge directly): commands run to the end.
+    bridge.submit(command("B", (16, 7, 5), cycles=8, command_id=1))
+    wait_until(lambda: rec.final(1), what="done")
+    assert rec.final(1).kind == "done" and bridge.stats()["watchdog_trips"] == 0
+    bridge.heartbeat()
+    bridge.disarm_watchdog()  # the supervisor left cleanly
+    bridge.submit(command("B", (16, 7, 5), cycles=8, command_id=2))
+    wait_until(lambda: rec.final(2), what="done")
+    assert rec.final(2).kind == "done" and not bridge.stats()["watchdog_armed"]

@@ -1,7 +1,7 @@
 """The actuator agent: the bus on one side, :class:`~agents.actuator.bridge.Bridge` on the other.
 
-Subscribes ``gait/command`` and ``estop``, watches the supervisor's liveliness (agent
-``planner``), publishes ``gait/status`` and ``events``, and answers
+Subscribes ``gait/command`` and ``estop``, feeds the bridge's watchdog with every
+``supervisor/status``, watches the supervisor's liveliness (agent ``planner``), publishes ``gait/status`` and ``events``, and answers
 ``terresoro/<robot>/actuator/status`` with the bridge's counters. Malformed messages are
 counted and dropped by the bus; the bridge survives every serial fault.
 """
@@ -37,6 +37,7 @@ def bridge_config(cfg: Config) -> BridgeConfig:
         state_duration=a.state_duration,
         chunk_cycles=a.chunk_cycles,
         banner_wait=a.banner_wait,
+        watchdog=a.watchdog,
     )
 
 
@@ -61,8 +62,14 @@ def run_actuator(cfg: Config, stop: threading.Event | None = None, ready=None) -
         def on_supervisor(alive: bool) -> None:
             if not alive:
                 bridge.stop("supervisor (agent 'planner') disappeared")
+                bridge.disarm_watchdog()
 
-        subs = [bus.subscribe("gait/command", bridge.submit), bus.subscribe("estop", on_estop)]
+        # The supervisor's steady status feeds the watchdog (queue 1: only "it spoke" counts).
+        subs = [
+            bus.subscribe("gait/command", bridge.submit),
+            bus.subscribe("estop", on_estop),
+            bus.subscribe("supervisor/status", lambda _msg: bridge.heartbeat(), queue=1),
+        ]
         bus.watch_alive(SUPERVISOR_AGENT, on_supervisor)
 
         def status(_req: dict) -> dict:

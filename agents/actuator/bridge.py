@@ -18,6 +18,11 @@ mid-cycle); the legacy firmware cannot interrupt a ``start``, so the bridge send
 command in chunks of ``chunk_cycles`` cycles and sends the next chunk only when the board
 reports the running one complete (never more than one chunk on the board), so a stop takes
 effect after the running chunk (the status and a ``stop_deferred`` event say so).
+
+Watchdog: the agent calls :meth:`Bridge.heartbeat` on every supervisor status (published at
+a steady rate). Once a heartbeat has been seen, ``watchdog`` s without one stop the robot as
+above (a ``watchdog`` event says so): a supervisor cut off by the network cannot leave the
+robot running out the cycles it handed over, whatever the bus's liveliness lease.
 """
 
 from __future__ import annotations
@@ -56,6 +61,9 @@ class BridgeConfig:
     chunk_cycles: int = 1  # legacy: cycles per `start` (the stop granularity)
     banner_wait: float = 2.0  # legacy: s to wait for a boot banner after opening
     hello_retry: float = 0.5  # v1: s between hello attempts while connecting
+    # s without a supervisor heartbeat (Bridge.heartbeat) before the robot is stopped;
+    # armed by the first heartbeat, 0 = off
+    watchdog: float = 1.0
 
     def __post_init__(self) -> None:
         if self.dialect not in ("legacy", "v1"):
@@ -68,6 +76,8 @@ class BridgeConfig:
             raise ValueError(f"actuator chunk_cycles {self.chunk_cycles} must be >= 1")
         if self.reply_timeout <= 0:
             raise ValueError("actuator reply_timeout must be > 0 s")
+        if self.watchdog < 0:
+            raise ValueError(f"actuator watchdog {self.watchdog} must be >= 0 s (0 = off)")
 
 
 @dataclass
@@ -126,6 +136,8 @@ class Bridge:
         self._backoff = cfg.reconnect_interval
         self._retry_at = 0.0
         self._missing_reported = False
+        self._beat_at: float | None = None  # last supervisor heartbeat; None = watchdog unarmed
+        self._watchdog_tripped = False
         # Counters.
         self.garbage = 0
         self.connects = 0
@@ -133,6 +145,7 @@ class Bridge:
         self.faults = 0
         self.commands = 0
         self.board_version = 0
+        self.watchdog_trips = 0
 
     # -- public ------------------------------------------------------------------------------
     def start(self) -> Bridge:
@@ -155,11 +168,28 @@ class Bridge:
         """Connected and (v1) handshaken: commands go to the board now."""
         return self._ser is not None and self._ready
 
+    def heartbeat(self) -> None:
+        """The supervisor is alive (its steady status arrived): arm and feed the watchdog.
+
+        Once armed, ``watchdog`` s without a heartbeat stop the robot as :meth:`stop` does
+        (v1: the board's stop at once; legacy: no further chunk, so at rest within one
+        chunk plus the watchdog). Commands submitted meanwhile count as heartbeats.
+        """
+        self._beat_at = time.monotonic()
+        self._watchdog_tripped = False
+
+    def disarm_watchdog(self) -> None:
+        """Forget the supervisor (it left): commands from others are not watched."""
+        self._beat_at = None
+        self._watchdog_tripped = False
+
     def submit(self, cmd: GaitCommand) -> None:
         """Queue ``cmd``; its statuses follow through ``on_status``."""
         cid = cmd.command_id if cmd.command_id >= 0 else max(cmd.seq, 0)
         job = _Job(cmd.gait, list(cmd.states), cmd.cycles, cid, cmd.state_duration)
         self.commands += 1
+        if self._beat_at is not None:
+            self.heartbeat()  # a command is the commander's word too
         with self._lock:
             if self._estop:
                 self._final(job, "error", f"estop active ({self._estop}); release it first")
@@ -225,6 +255,9 @@ class Bridge:
             "commands": self.commands,
             "queued": len(self._queue),
             "estop": self._estop,
+            "watchdog": self.cfg.watchdog,
+            "watchdog_armed": self._beat_at is not None,
+            "watchdog_trips": self.watchdog_trips,
         }
 
     # -- reporting ---------------------------------------------------------------------------
@@ -372,9 +405,31 @@ class Bridge:
                 self._final(job, "error", f"board not connected on {self.cfg.port}")
             self._queue.clear()
 
+    def _check_watchdog(self, now: float) -> None:
+        beat = self._beat_at
+        if (
+            beat is None
+            or self._watchdog_tripped
+            or not self.cfg.watchdog
+            or now - beat <= self.cfg.watchdog
+            or (self._job is None and not self._queue)
+        ):
+            return
+        self._watchdog_tripped = True
+        self.watchdog_trips += 1
+        why = f"watchdog: no word from the supervisor for {now - beat:.1f} s"
+        self._event(
+            "watchdog",
+            f"{why} (actuator.watchdog {self.cfg.watchdog:g} s); stopping the robot",
+            level="error",
+            silent_for=round(now - beat, 3),
+        )
+        self.stop(why)
+
     def _pump(self) -> None:
-        """Timers: readiness, heartbeat, deadlines, the next job."""
+        """Timers: readiness, heartbeat, watchdog, deadlines, the next job."""
         now = time.monotonic()
+        self._check_watchdog(now)
         if self.cfg.dialect == "legacy":
             if not self._ready and now >= self._ready_at:
                 self._ready = True
