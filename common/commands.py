@@ -99,7 +99,7 @@ def cmd_router(args: argparse.Namespace) -> int:
 
 
 def _jsonable(value):
-    if isinstance(value, (bytes, bytearray)):
+    if isinstance(value, (bytes, bytearray, memoryview)):  # a decoded frame's pixels: a view
         if len(value) <= 64:
             return {"base64": base64.b64encode(value).decode()}
         return f"<{len(value)} bytes>"

@@ -10,25 +10,26 @@ script can read it with ``msgpack.unpackb(sample.payload.to_bytes())``. Every me
 Both may be left out by a hand-written message: the decoder fills ``stamp`` with the time of
 decoding and ``seq`` with -1 ("not numbered").
 
-Decoding anything malformed raises :class:`MessageError`, whose text names the key (when
-known), the field and the reason. Nothing else escapes :func:`decode`.
+The types are :class:`msgspec.Struct` s: msgspec packs their fields in declaration order
+(the map this package has always written) and checks every field's type while it decodes,
+in C. What types cannot say (ranges, lengths, one field against another) each type checks in
+``_validate``, on decode and before encode. Decoding anything malformed raises
+:class:`MessageError`, whose text names the key (when known), the field and the reason.
+Nothing else escapes :func:`decode`.
 
-The field tables, units and meanings are documented in ``docs/messages.md``.
+The field tables, units and meanings are documented in ``docs/messages.md``; the JSON
+Schema of every type comes from :mod:`common.message_schema`.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import math
-import threading
+import re
+import sys
 import time
-import types
-import typing
-from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Any, ClassVar, Union
+from typing import Annotated, Any, ClassVar
 
 import msgpack
+import msgspec
 
 __all__ = [
     "MessageError",
@@ -78,29 +79,10 @@ PLAN_REASONS = (
     "recovery",
 )
 
-
-_packers = threading.local()
-
-
-def _pack_default(value: Any) -> Any:
-    # What msgpack cannot pack itself: nested records and numpy scalars (what to_dict
-    # converts), met while packing a message's fields.
-    if isinstance(value, _Record):
-        return value.to_dict()
-    if hasattr(value, "item") and callable(value.item):
-        return value.item()
-    raise TypeError(f"cannot encode a value of type {type(value).__name__}")
-
-
-def _pack(value: Any) -> bytes:
-    """msgpack bytes of ``value`` through this thread's own Packer (``packb`` builds a new
-    Packer on every call, which costs as much as the packing of a small message; a Packer
-    is not thread-safe, hence one per thread)."""
-    try:
-        packer = _packers.packer
-    except AttributeError:
-        packer = _packers.packer = msgpack.Packer(use_bin_type=True, default=_pack_default)
-    return packer.pack(value)
+# A float that must be finite: msgspec rejects NaN and infinities against these bounds while
+# it decodes (NaN fails every comparison). JSON has neither, so the schema drops the bounds.
+FLOAT_MAX = sys.float_info.max
+Finite = Annotated[float, msgspec.Meta(ge=-FLOAT_MAX, le=FLOAT_MAX)]
 
 
 class MessageError(ValueError):
@@ -123,282 +105,122 @@ class MessageError(ValueError):
 
 
 # ---------------------------------------------------------------------------------------------
-# Field validation driven by the dataclass annotations.
+# The codec.
 
 
-def _check_value(value: Any, tp: Any, name: str) -> Any:
-    """Return ``value`` converted to ``tp`` or raise MessageError naming ``name``."""
-    origin = typing.get_origin(tp)
-    if origin in (Union, types.UnionType):
-        args = typing.get_args(tp)
-        if value is None and type(None) in args:
-            return None
-        errors = []
-        for arg in args:
-            if arg is type(None):
-                continue
-            try:
-                return _check_value(value, arg, name)
-            except MessageError as e:
-                errors.append(e.reason)
-        raise MessageError("; ".join(errors) or "is null", field=name)
-    if tp is Any:
-        return _check_free(value, name, depth=0)
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise MessageError(f"must be a number, got {type(value).__name__}", field=name)
-        v = float(value)
-        if not math.isfinite(v):
-            raise MessageError(f"must be finite, got {v}", field=name)
-        return v
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise MessageError(f"must be an integer, got {type(value).__name__}", field=name)
-        if not -(2**63) <= value < 2**64:
-            raise MessageError("integer out of range", field=name)
-        return value
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise MessageError(f"must be true or false, got {type(value).__name__}", field=name)
-        return value
-    if tp is str:
-        if not isinstance(value, str):
-            raise MessageError(f"must be a string, got {type(value).__name__}", field=name)
-        return value
-    if tp is bytes:
-        if not isinstance(value, (bytes, bytearray, memoryview)):
-            raise MessageError(f"must be bytes, got {type(value).__name__}", field=name)
-        return bytes(value)
-    if origin is list:
-        (item_tp,) = typing.get_args(tp)
-        if not isinstance(value, (list, tuple)):
-            raise MessageError(f"must be a list, got {type(value).__name__}", field=name)
-        return [_check_value(v, item_tp, f"{name}[{i}]") for i, v in enumerate(value)]
-    if origin is dict:
-        if not isinstance(value, dict):
-            raise MessageError(f"must be a map, got {type(value).__name__}", field=name)
-        return _check_free(value, name, depth=0)
-    if isinstance(tp, type) and issubclass(tp, _Record):
-        if not isinstance(value, dict):
-            raise MessageError(f"must be a map, got {type(value).__name__}", field=name)
-        return tp._from_map(value, prefix=f"{name}.")
-    raise TypeError(f"unsupported field type {tp!r} for {name}")  # a bug in this module
+def _enc_hook(value: Any) -> Any:
+    # What msgspec does not encode itself: numpy scalars and arrays (planner and camera
+    # results), as the plain numbers and lists they hold.
+    tolist = getattr(value, "tolist", None)
+    if tolist is None:
+        raise TypeError(f"cannot encode a value of type {type(value).__name__}")
+    return tolist()
 
 
-def _check_free(value: Any, name: str, depth: int) -> Any:
-    """Free-form data (event details): maps with string keys, lists and finite scalars."""
-    if depth > 8:
-        raise MessageError("nested too deeply", field=name)
-    if value is None or isinstance(value, (bool, int, str)):
-        return value
-    if isinstance(value, float):
-        if not math.isfinite(value):
-            raise MessageError(f"must be finite, got {value}", field=name)
-        return value
-    if isinstance(value, (bytes, bytearray)):
-        return bytes(value)
-    if isinstance(value, (list, tuple)):
-        return [_check_free(v, f"{name}[{i}]", depth + 1) for i, v in enumerate(value)]
-    if isinstance(value, dict):
-        out = {}
-        for k, v in value.items():
-            if not isinstance(k, str):
-                raise MessageError("map keys must be strings", field=name)
-            out[k] = _check_free(v, f"{name}.{k}", depth + 1)
-        return out
-    raise MessageError(f"unsupported value of type {type(value).__name__}", field=name)
+# msgspec's Encoder and Decoder keep no state between calls: one of each serves every thread.
+_ENCODER = msgspec.msgpack.Encoder(enc_hook=_enc_hook)
+_DECODERS: dict[type, msgspec.msgpack.Decoder] = {}
+
+# msgspec's names for wire types, as the errors of this package have always said them.
+_NOUNS = {
+    "float": "a number",
+    "int": "an integer",
+    "str": "a string",
+    "bool": "true or false",
+    "bytes": "bytes",
+    "array": "a list",
+    "object": "a map",
+    "null": "null",
+}
+_EXPECTED = re.compile(r"Expected `([^`]*)`, got `([^`]*)`")
+_MISSING_FIELD = re.compile(r"Object missing required field `([^`]*)`")
+_NOT_FINITE = re.compile(r"Expected `float` [<>]= [-+]?1\.7976931348623157e\+308")
 
 
-def _to_plain(value: Any) -> Any:
-    if isinstance(value, _Record):
-        return value.to_dict()
-    if isinstance(value, (list, tuple)):
-        return [_to_plain(v) for v in value]
-    if isinstance(value, dict):
-        return {k: _to_plain(v) for k, v in value.items()}
-    if hasattr(value, "item") and callable(value.item):  # numpy scalars
-        return value.item()
-    return value
+def _message_error(err: msgspec.ValidationError) -> MessageError:
+    """A msgspec validation error in this package's words: field path and reason."""
+    text, _, where = str(err).partition(" - at `")
+    path = where[:-1] if where.endswith("`") else where
+    if path.startswith("key` in `"):  # a map key that is not a string
+        path = path[len("key` in `") :]
+        text = "map keys must be strings"
+    field = path[1:].lstrip(".") if path.startswith("$") else path
+    if m := _MISSING_FIELD.fullmatch(text):
+        field = f"{field}.{m[1]}" if field else m[1]
+        reason = "is missing"
+    elif _NOT_FINITE.match(text):
+        reason = "must be finite (not NaN or infinity)"
+    elif m := _EXPECTED.fullmatch(text):
+        want = " or ".join(_NOUNS.get(t, t) for t in m[1].split(" | "))
+        got = "null" if m[2] == "None" else m[2]
+        reason = f"must be {want}, got {got}"
+    else:
+        reason = text
+    if not field and reason.startswith("must be a map"):
+        reason = "payload " + reason
+    return MessageError(reason, field=field or None)
 
 
-_PLAIN_TYPES = (float, int, str, bool, bytes, type(None))
+def _decode_struct(cls: type, payload: Any) -> Any:
+    decoder = _DECODERS.get(cls)
+    if decoder is None:
+        decoder = _DECODERS[cls] = msgspec.msgpack.Decoder(cls)
+    try:
+        return decoder.decode(payload)
+    except msgspec.ValidationError as e:
+        raise _message_error(e) from None
+    except msgspec.DecodeError as e:
+        raise MessageError(f"not valid msgpack ({e})") from None
 
 
-def _compile(tp: Any, name: str) -> Callable[[Any, str], Any]:
-    """A checker for values of annotation ``tp``; fast paths for the common scalar types."""
-    if tp is float:
-
-        def check_float(v, fname):
-            if type(v) is float:
-                if v - v == 0.0:  # finite: inf - inf and nan - nan are nan
-                    return v
-                raise MessageError(f"must be finite, got {v}", field=fname)
-            return _check_value(v, float, fname)
-
-        return check_float
-    if tp is int:
-
-        def check_int(v, fname):
-            if type(v) is int and -(2**63) <= v < 2**64:
-                return v
-            return _check_value(v, int, fname)
-
-        return check_int
-    if tp is str:
-
-        def check_str(v, fname):
-            if type(v) is str:
-                return v
-            return _check_value(v, str, fname)
-
-        return check_str
-    if tp is bytes:
-
-        def check_bytes(v, fname):
-            if type(v) is bytes:
-                return v
-            if type(v) is memoryview and type(v.obj) is bytes and v.format == "B" and v.ndim == 1:
-                return v  # a view of immutable bytes (a decoded frame's pixels): no copy
-            return _check_value(v, bytes, fname)
-
-        return check_bytes
-    if typing.get_origin(tp) is list:
-        (item_tp,) = typing.get_args(tp)
-        item_check = _compile(item_tp, name)
-
-        def check_list(v, fname):
-            if type(v) is not list:
-                return _check_value(v, tp, fname)
-            return [item_check(x, f"{fname}[{i}]") for i, x in enumerate(v)]
-
-        return check_list
-    return lambda v, fname: _check_value(v, tp, fname)
+def _without_null_stamp(payload: bytes) -> bytes:
+    """``payload`` re-packed without a null ``stamp``/``seq`` (what "left out" means)."""
+    data = msgspec.msgpack.decode(payload)  # a map: the typed decoder got as far as its fields
+    for name in ("stamp", "seq"):
+        if name in data and data[name] is None:
+            del data[name]
+    return _ENCODER.encode(data)
 
 
-class _FieldSpec(typing.NamedTuple):
-    name: str
-    check: Callable[[Any, str], Any]
-    required: bool
-    default: Any  # the default value, or a factory when ``factory`` is true
-    factory: bool
+def _pack_map(data: dict) -> bytes:
+    """msgpack bytes of a plain map; what cannot be packed (an integer beyond 64 bits, an
+    object) is refused naming its field."""
+    try:
+        return msgpack.packb(data, use_bin_type=True)
+    except (OverflowError, TypeError, ValueError) as e:
+        bad = next((k for k, v in data.items() if not _packs(v)), None)
+        raise MessageError(f"cannot be sent as msgpack ({e})", field=bad) from None
 
 
-_SPECS: dict[type, tuple[_FieldSpec, ...]] = {}
+def _packs(value: Any) -> bool:
+    try:
+        msgpack.packb(value, use_bin_type=True)
+    except (OverflowError, TypeError, ValueError):
+        return False
+    return True
 
 
-def _specs(cls: type) -> tuple[_FieldSpec, ...]:
-    specs = _SPECS.get(cls)
-    if specs is None:
-        hints = typing.get_type_hints(cls)
-        specs = tuple(
-            _FieldSpec(
-                f.name,
-                _compile(hints[f.name], f.name),
-                f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING,
-                f.default_factory if f.default_factory is not dataclasses.MISSING else f.default,
-                f.default_factory is not dataclasses.MISSING,
-            )
-            for f in dataclasses.fields(cls)
-        )
-        _SPECS[cls] = specs
-    return specs
+class _StampOnly(msgspec.Struct):
+    stamp: Any = None
 
 
-_MISSING = object()
-_MAP_DECODERS: dict[type, Callable[[dict], Any]] = {}
+_STAMP_DECODER = msgspec.msgpack.Decoder(_StampOnly)
 
 
-def _map_decoder(cls: type) -> Callable[[dict], Any]:
-    """A function that builds a ``cls`` message from a decoded map, with the same checks,
-    defaults and errors as :meth:`Message.from_dict`, generated once per type as one flat
-    function: the bus decodes every sample through it, and after a thread wakes from idle
-    each further function and closure it walks through costs several microseconds of cold
-    caches (a small message's decode took ~40 us that way, against 4 us warm)."""
-    fn = _MAP_DECODERS.get(cls)
-    if fn is not None:
-        return fn
-    hints = typing.get_type_hints(cls)
-    env: dict[str, Any] = {
-        "MessageError": MessageError,
-        "_new": object.__new__,
-        "_cls": cls,
-        "time": time,  # looked up per call, like from_dict's time.time()
-        "_MISSING": _MISSING,
-    }
-    lines = ["def decode_map(data):", "    get = data.get", "    values = {}"]
-    for k, spec in enumerate(_specs(cls)):
-        name = spec.name
-        env[f"check{k}"] = spec.check
-        env[f"default{k}"] = spec.default
-        lines.append(f"    v = get({name!r}, _MISSING)")
-        if name in ("stamp", "seq"):  # from_dict: absent or null -> now / -1
-            lines.append("    if v is None or v is _MISSING:")
-            lines.append("        v = time.time()" if name == "stamp" else "        v = -1")
-        lines.append("    if v is _MISSING:")
-        if spec.required:
-            lines.append(f"        raise MessageError('is missing', field={name!r})")
-        else:
-            lines.append(f"        v = default{k}()" if spec.factory else f"        v = default{k}")
-        tp = hints[name]
-        # Fast paths for plain scalars; anything else goes through the field's checker.
-        if tp is float:
-            lines.append("    elif type(v) is not float or v - v != 0.0:")
-        elif tp is int:
-            lines.append("    elif type(v) is not int or not -9223372036854775808 <= v < 2**64:")
-        elif tp is str:
-            lines.append("    elif type(v) is not str:")
-        else:
-            lines.append("    else:")
-        lines.append(f"        v = check{k}(v, {name!r})")
-        lines.append(f"    values[{name!r}] = v")
-    lines += [
-        "    obj = _new(_cls)",
-        "    obj.__dict__ = values",
-        "    obj._validate()",
-        "    return obj",
-    ]
-    exec("\n".join(lines), env)  # noqa: S102 - source built above from field names only
-    fn = _MAP_DECODERS[cls] = env["decode_map"]
-    return fn
+def _stamp_was_left_out(payload: bytes) -> bool:
+    # Only asked when the decoded stamp is 0.0 (the default): a payload without the bytes
+    # "stamp" cannot hold the key; one with them is read again for that key alone.
+    return b"stamp" not in payload or _STAMP_DECODER.decode(payload).stamp is None
 
 
-class _Record:
-    """Base of messages and their nested records: dict conversion with validation."""
+class _Record(msgspec.Struct):
+    """Base of messages and their nested records: a msgspec Struct with cross-field checks."""
 
     def to_dict(self) -> dict[str, Any]:
-        """The message as a plain map (what goes on the wire)."""
-        # Dataclass instances keep exactly their fields in __dict__: copy, then convert the
-        # few values that are not plain (nested records, lists of them, numpy scalars).
-        out = self.__dict__.copy()
-        for k, v in out.items():
-            if type(v) not in _PLAIN_TYPES:
-                out[k] = _to_plain(v)
-        return out
-
-    @classmethod
-    def _from_map(cls, data: dict, prefix: str = ""):
-        if not isinstance(data, dict):
-            raise MessageError(f"payload must be a map, got {type(data).__name__}")
-        values = {}
-        for spec in _specs(cls):
-            if spec.name in data:
-                fname = prefix + spec.name if prefix else spec.name
-                values[spec.name] = spec.check(data[spec.name], fname)
-            elif spec.required:
-                raise MessageError("is missing", field=prefix + spec.name)
-            else:
-                values[spec.name] = spec.default() if spec.factory else spec.default
-        # Unknown fields are ignored so that newer publishers can add fields. Every field is
-        # checked above, so the dataclass __init__ is skipped (it is the costliest part).
-        obj = object.__new__(cls)
-        obj.__dict__ = values
-        try:
-            obj._validate()
-        except MessageError as e:
-            if e.field and prefix and not e.field.startswith(prefix):
-                raise MessageError(e.reason, field=prefix + e.field) from None
-            raise
-        return obj
+        """The message as a plain map (what goes on the wire); bytes stay bytes."""
+        return msgspec.to_builtins(
+            self, builtin_types=(bytes, bytearray, memoryview), enc_hook=_enc_hook
+        )
 
     def _validate(self) -> None:
         """Cross-field checks; raise MessageError. Overridden where needed."""
@@ -413,8 +235,17 @@ def _pose3(values: list[float], fieldname: str) -> None:
     _require(len(values) == 3, fieldname, f"must have 3 values (x, y, theta), got {len(values)}")
 
 
+def _validate_items(name: str, items: list[_Record]) -> None:
+    """Validate nested records, naming the failing one as ``name[i].field``."""
+    for i, r in enumerate(items):
+        try:
+            r._validate()
+        except MessageError as e:
+            raise MessageError(e.reason, field=f"{name}[{i}].{e.field}") from None
+
+
 class Message(_Record):
-    """Base of every bus message. Subclasses are dataclasses with ``stamp`` and ``seq``."""
+    """Base of every bus message. Subclasses are Structs with ``stamp`` and ``seq``."""
 
     TOPIC: ClassVar[str] = ""
     MAX_SIZE: ClassVar[int] = MAX_PAYLOAD
@@ -422,22 +253,22 @@ class Message(_Record):
     def encode(self) -> bytes:
         """msgpack bytes of this message (validated first)."""
         self._validate()
-        # The fields as they are (the same map as to_dict: msgpack converts what is not
-        # plain through _pack_default), without copying them first.
-        return _pack(self.__dict__)
+        return _ENCODER.encode(self)
 
     @classmethod
     def from_dict(cls, data: dict, *, key: str | None = None):
         """Build and validate a message from a plain map (e.g. JSON typed by a user).
 
-        ``stamp`` defaults to now and ``seq`` to -1 when absent.
+        ``stamp`` defaults to now and ``seq`` to -1 when absent. The map goes through the
+        same checks as a payload off the bus.
         """
         try:
-            if isinstance(data, dict):
-                return _map_decoder(cls)(data)
-            return cls._from_map(data)  # says what the payload is instead of a map
+            if not isinstance(data, dict):
+                raise MessageError(f"payload must be a map, got {type(data).__name__}")
+            payload = _pack_map(data)
         except MessageError as e:
             raise e.with_key(key) if key else e from None
+        return cls.decode(payload, key=key)
 
     @classmethod
     def decode(cls, payload: bytes, *, key: str | None = None):
@@ -451,17 +282,20 @@ class Message(_Record):
                 )
             if len(payload) == 0:
                 raise MessageError("payload is empty")
+            if type(payload) is not bytes:
+                # Decoded views (a frame's pixels) must not see a buffer that can change.
+                payload = bytes(payload)
             try:
-                data = msgpack.unpackb(
-                    bytes(payload),
-                    raw=False,
-                    strict_map_key=True,
-                )
-            except Exception as e:  # msgpack raises many types on garbage
-                raise MessageError(f"not valid msgpack ({type(e).__name__}: {e})") from None
-            if not isinstance(data, dict):
-                raise MessageError(f"payload must be a msgpack map, got {type(data).__name__}")
-            return cls.from_dict(data)
+                msg = _decode_struct(cls, payload)
+            except MessageError as e:
+                if e.field not in ("stamp", "seq") or not e.reason.endswith("got null"):
+                    raise
+                payload = _without_null_stamp(payload)
+                msg = _decode_struct(cls, payload)
+            if msg.stamp == 0.0 and _stamp_was_left_out(payload):
+                msg.stamp = time.time()
+            msg._validate()
+            return msg
         except MessageError as e:
             raise e.with_key(key) if key else e from None
         except RecursionError:
@@ -472,27 +306,25 @@ class Message(_Record):
 # Nested records.
 
 
-@dataclass
 class Rect(_Record):
     """An obstacle rectangle: centre (m), half-extents (m) and rotation (rad, CCW)."""
 
-    cx: float
-    cy: float
-    half_w: float
-    half_h: float
-    angle: float = 0.0
+    cx: Finite
+    cy: Finite
+    half_w: Finite
+    half_h: Finite
+    angle: Finite = 0.0
 
     def _validate(self) -> None:
         _require(self.half_w > 0, "half_w", "must be > 0")
         _require(self.half_h > 0, "half_h", "must be > 0")
 
 
-@dataclass
 class Polygon(_Record):
     """An obstacle polygon: ``points`` are its vertices [[x, y], ...] (m), in order, at
     least three, not self-intersecting."""
 
-    points: list[list[float]]
+    points: list[list[Finite]]
 
     def _validate(self) -> None:
         _require(len(self.points) >= 3, "points", f"needs >= 3 vertices, got {len(self.points)}")
@@ -500,14 +332,13 @@ class Polygon(_Record):
             _require(len(p) == 2, f"points[{i}]", f"must be [x, y], got {len(p)} values")
 
 
-@dataclass
 class Grid(_Record):
     """An occupancy grid: ``data`` is ``width*height`` uint8 cells, row-major, row 0 at
     ``origin_y`` (the bottom), 0 = free and anything else = obstacle."""
 
-    resolution: float
-    origin_x: float
-    origin_y: float
+    resolution: Finite
+    origin_x: Finite
+    origin_y: Finite
     width: int
     height: int
     data: bytes
@@ -523,7 +354,6 @@ class Grid(_Record):
         )
 
 
-@dataclass
 class PlanStep(_Record):
     """One step of a plan: run ``gait`` for ``cycles`` full cycles."""
 
@@ -539,19 +369,18 @@ class PlanStep(_Record):
 # Messages.
 
 
-@dataclass
 class Pose(Message):
     """Measured hub pose in the world frame (m, m, rad)."""
 
     TOPIC: ClassVar[str] = "pose"
-    x: float
-    y: float
-    theta: float
-    stamp: float = 0.0
+    x: Finite
+    y: Finite
+    theta: Finite
+    stamp: Finite = 0.0
     seq: int = -1
     markers_seen: int = 4
-    reconstructed: list[int] = field(default_factory=list)
-    quality: float = 0.0
+    reconstructed: list[int] = []
+    quality: Finite = 0.0
     source: str = ""
 
     def _validate(self) -> None:
@@ -559,22 +388,20 @@ class Pose(Message):
         _require(self.quality >= 0, "quality", "must be >= 0 (fit residual, m)")
 
 
-@dataclass
 class Goal(Message):
     """Goal position (m) and acceptance radius delta_goal (m)."""
 
     TOPIC: ClassVar[str] = "goal"
-    x: float
-    y: float
-    radius: float = 0.05
-    stamp: float = 0.0
+    x: Finite
+    y: Finite
+    radius: Finite = 0.05
+    stamp: Finite = 0.0
     seq: int = -1
 
     def _validate(self) -> None:
         _require(self.radius > 0, "radius", f"must be > 0 m, got {self.radius}")
 
 
-@dataclass
 class World(Message):
     """Obstacle map of the floor in world metres, with optional start and goal.
 
@@ -584,17 +411,17 @@ class World(Message):
 
     TOPIC: ClassVar[str] = "world"
     name: str
-    width: float
-    height: float
-    obstacles: list[Rect] = field(default_factory=list)
+    width: Finite
+    height: Finite
+    obstacles: list[Rect] = []
     grid: Grid | None = None
-    start: list[float] | None = None
-    goal: list[float] | None = None
-    goal_radius: float = 0.05
-    stamp: float = 0.0
+    start: list[Finite] | None = None
+    goal: list[Finite] | None = None
+    goal_radius: Finite = 0.05
+    stamp: Finite = 0.0
     seq: int = -1
     source: str = ""
-    polygons: list[Polygon] = field(default_factory=list)
+    polygons: list[Polygon] = []
 
     def _validate(self) -> None:
         _require(self.width > 0, "width", "must be > 0 m")
@@ -606,12 +433,8 @@ class World(Message):
             _require(
                 len(self.goal) == 2, "goal", f"must have 2 values (x, y), got {len(self.goal)}"
             )
-        for name, items in (("obstacles", self.obstacles), ("polygons", self.polygons)):
-            for i, r in enumerate(items):
-                try:
-                    r._validate()
-                except MessageError as e:
-                    raise MessageError(e.reason, field=f"{name}[{i}].{e.field}") from None
+        _validate_items("obstacles", self.obstacles)
+        _validate_items("polygons", self.polygons)
         if self.grid is not None:
             try:
                 self.grid._validate()
@@ -619,7 +442,6 @@ class World(Message):
                 raise MessageError(e.reason, field=f"grid.{e.field}") from None
 
 
-@dataclass
 class Plan(Message):
     """A gait plan. ``predicted`` holds [x, y, theta] of the start and after every gait cycle
     (so ``len(predicted) == 1 + sum(step.cycles)``). ``status`` is ``ok`` or ``no_plan`` (then
@@ -628,17 +450,17 @@ class Plan(Message):
     TOPIC: ClassVar[str] = "plan"
     plan_id: int
     steps: list[PlanStep]
-    predicted: list[list[float]]
+    predicted: list[list[Finite]]
     reason: str = "initial"
-    cost: float = 0.0
-    start: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    goal: list[float] = field(default_factory=lambda: [0.0, 0.0])
-    goal_radius: float = 0.05
+    cost: Finite = 0.0
+    start: list[Finite] = msgspec.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    goal: list[Finite] = msgspec.field(default_factory=lambda: [0.0, 0.0])
+    goal_radius: Finite = 0.05
     status: str = "ok"
     no_plan_reason: str = ""
     expansions: int = 0
-    planning_time: float = 0.0
-    stamp: float = 0.0
+    planning_time: Finite = 0.0
+    stamp: Finite = 0.0
     seq: int = -1
 
     def _validate(self) -> None:
@@ -648,11 +470,7 @@ class Plan(Message):
         _require(len(self.goal) == 2, "goal", "must have 2 values (x, y)")
         for i, p in enumerate(self.predicted):
             _pose3(p, f"predicted[{i}]")
-        for i, s in enumerate(self.steps):
-            try:
-                s._validate()
-            except MessageError as e:
-                raise MessageError(e.reason, field=f"steps[{i}].{e.field}") from None
+        _validate_items("steps", self.steps)
         if self.status == "ok" and self.predicted:
             n = 1 + sum(s.cycles for s in self.steps)
             _require(
@@ -669,7 +487,6 @@ def _check_states(states: list[int], fieldname: str = "states") -> None:
         _require(1 <= s <= 16, f"{fieldname}[{i}]", f"state must be in 1..16, got {s}")
 
 
-@dataclass
 class GaitCommand(Message):
     """Run ``gait`` (its cycle of robot ``states``, numbers 1..16) for ``cycles`` cycles.
 
@@ -682,9 +499,9 @@ class GaitCommand(Message):
     states: list[int]
     cycles: int
     command_id: int = -1
-    state_duration: float = 0.45
+    state_duration: Finite = 0.45
     plan_id: int = -1
-    stamp: float = 0.0
+    stamp: Finite = 0.0
     seq: int = -1
 
     def _validate(self) -> None:
@@ -694,7 +511,6 @@ class GaitCommand(Message):
         _require(0.01 <= self.state_duration <= 60, "state_duration", "must be in 0.01..60 seconds")
 
 
-@dataclass
 class GaitStatus(Message):
     """Progress of a gait command, published by the bridge.
 
@@ -715,7 +531,7 @@ class GaitStatus(Message):
     command_id: int = -1
     error: str = ""
     board_millis: int = -1
-    stamp: float = 0.0
+    stamp: Finite = 0.0
     seq: int = -1
 
     def _validate(self) -> None:
@@ -724,7 +540,6 @@ class GaitStatus(Message):
         _require(self.cycle >= 0, "cycle", "must be >= 0")
 
 
-@dataclass
 class SupervisorStatus(Message):
     """Closed-loop supervisor state, published at a steady rate.
 
@@ -734,22 +549,21 @@ class SupervisorStatus(Message):
 
     TOPIC: ClassVar[str] = "supervisor/status"
     mode: str
-    distance_to_goal: float | None = None
-    position_error: float | None = None
-    heading_error: float | None = None
+    distance_to_goal: Finite | None = None
+    position_error: Finite | None = None
+    heading_error: Finite | None = None
     replans: int = 0
     plan_id: int = -1
     gait: str = ""
     cycles_done: int = 0
     reason: str = ""
-    stamp: float = 0.0
+    stamp: Finite = 0.0
     seq: int = -1
 
     def _validate(self) -> None:
         _require(self.mode in SUPERVISOR_MODES, "mode", f"must be one of {SUPERVISOR_MODES}")
 
 
-@dataclass
 class Estop(Message):
     """Emergency stop: relax all limbs. ``active=False`` releases a previous stop."""
 
@@ -757,26 +571,29 @@ class Estop(Message):
     reason: str
     active: bool = True
     source: str = ""
-    stamp: float = 0.0
+    stamp: Finite = 0.0
     seq: int = -1
 
 
-@dataclass
-class Frame(Message):
+class Frame(Message, kw_only=True):
     """An overhead camera frame. ``encoding`` ``bgr8`` (``data`` is height*width*3 bytes),
-    ``mono8`` (height*width) or ``jpeg``. When a frame is decoded whose pixels come last in
-    the map (as this package writes frames), ``data`` is a read-only ``memoryview`` of the
-    payload, not a copy of its megabyte (``bytes(frame.data)`` makes one)."""
+    ``mono8`` (height*width) or ``jpeg``. A decoded frame's ``data`` is a read-only
+    ``memoryview`` of the payload, not a copy of its megabyte (``bytes(frame.data)`` makes
+    one); a frame to send may hold ``bytes`` or any buffer.
+
+    The pixels come last in the map (they always have on the wire), so the fields are
+    keyword-only."""
 
     TOPIC: ClassVar[str] = "camera/frame"
     MAX_SIZE: ClassVar[int] = MAX_FRAME_PAYLOAD
     width: int
     height: int
     encoding: str
-    data: bytes
-    stamp: float = 0.0
+    stamp: Finite = 0.0
     seq: int = -1
     camera: str = ""
+    # msgspec decodes a memoryview field as a view of the payload: no copy of the pixels.
+    data: memoryview
 
     def _validate(self) -> None:
         _require(self.encoding in FRAME_ENCODINGS, "encoding", f"must be one of {FRAME_ENCODINGS}")
@@ -794,65 +611,6 @@ class Frame(Message):
         else:
             _require(self.data[:2] == b"\xff\xd8", "data", "is not a JPEG (no SOI marker)")
 
-    def encode(self) -> bytes:
-        """msgpack bytes of the frame, the same map as every message's.
-
-        The pixel bytes are appended once after a hand-written bin header instead of going
-        through msgpack's growing buffer, which copies a 1 MB frame several times (~1 ms).
-        """
-        self._validate()
-        fields = dict(self.__dict__)
-        data = fields.pop("data")
-        fields["data"] = None  # packed last as nil (one byte, 0xc0), replaced by the pixels
-        head = _pack(fields)
-        size = len(data)
-        if size < 256:
-            bin_head = b"\xc4" + size.to_bytes(1, "big")
-        elif size < 65536:
-            bin_head = b"\xc5" + size.to_bytes(2, "big")
-        else:
-            bin_head = b"\xc6" + size.to_bytes(4, "big")
-        return b"".join((memoryview(head)[:-1], bin_head, data))
-
-    @classmethod
-    def decode(cls, payload: bytes, *, key: str | None = None):
-        """Decode and validate a frame; raise MessageError on anything malformed.
-
-        When the pixels are the map's last value (as :meth:`encode` writes them), ``data``
-        is a read-only ``memoryview`` of ``payload`` instead of a copy of its megabyte
-        (``bytes(frame.data)`` copies when bytes are needed); any other layout goes through
-        the general decoder.
-        """
-        if isinstance(payload, bytes) and len(payload) > 65536:
-            fast = cls._decode_tail_pixels(payload, key)
-            if fast is not None:
-                return fast
-        return super().decode(payload, key=key)
-
-    @classmethod
-    def _decode_tail_pixels(cls, payload: bytes, key: str | None):
-        # The fields before the pixels are a few small scalars: look for the "data" key with
-        # a bin32 header near the start, whose length runs exactly to the payload's end.
-        i = payload.find(b"\xa4data\xc6", 1, 1024)
-        if i < 0 or len(payload) > cls.MAX_SIZE:
-            return None
-        start = i + 10
-        if int.from_bytes(payload[i + 6 : start], "big") != len(payload) - start:
-            return None
-        # The head with the pixels replaced by nil must be a whole map on its own, else the
-        # match was inside another field: then the general decoder decides.
-        try:
-            data = msgpack.unpackb(payload[: i + 5] + b"\xc0", raw=False, strict_map_key=True)
-        except Exception:
-            return None
-        if not isinstance(data, dict) or "data" not in data or data["data"] is not None:
-            return None
-        data["data"] = memoryview(payload)[start:]
-        try:
-            return cls.from_dict(data)
-        except MessageError as e:
-            raise e.with_key(key) if key else e from None
-
     def summary(self) -> dict[str, Any]:
         """The frame's fields with ``data`` replaced by its length (for printing)."""
         d = self.to_dict()
@@ -860,26 +618,24 @@ class Frame(Message):
         return d
 
 
-@dataclass
 class SimTruth(Message):
     """Ground-truth state of the simulated robot: hub pose (m, rad), robot state 1..16,
     collisions so far and simulated time (s)."""
 
     TOPIC: ClassVar[str] = "sim/truth"
-    x: float
-    y: float
-    theta: float
+    x: Finite
+    y: Finite
+    theta: Finite
     state: int = 1
     collisions: int = 0
-    sim_time: float = 0.0
-    stamp: float = 0.0
+    sim_time: Finite = 0.0
+    stamp: Finite = 0.0
     seq: int = -1
 
     def _validate(self) -> None:
         _require(1 <= self.state <= 16, "state", f"must be in 1..16, got {self.state}")
 
 
-@dataclass
 class LimbState(Message):
     """The limb state a board (the emulator, or real firmware's telemetry) has just entered:
     robot state number 1..16 (limb 1 the most significant bit). The simulated body follows
@@ -889,14 +645,31 @@ class LimbState(Message):
     state: int
     board_millis: int = -1
     source: str = ""
-    stamp: float = 0.0
+    stamp: Finite = 0.0
     seq: int = -1
 
     def _validate(self) -> None:
         _require(1 <= self.state <= 16, "state", f"must be in 1..16, got {self.state}")
 
 
-@dataclass
+def _check_details(value: Any, name: str, depth: int = 0) -> None:
+    """Free-form data (event details): maps with string keys, lists and finite scalars,
+    which msgspec's ``Any`` does not promise (it takes any key, NaN and ext types)."""
+    if depth > 8:
+        raise MessageError("nested too deeply", field=name)
+    if isinstance(value, float):
+        _require(value - value == 0.0, name, f"must be finite, got {value}")
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            _check_details(v, f"{name}[{i}]", depth + 1)
+    elif isinstance(value, dict):
+        for k, v in value.items():
+            _require(isinstance(k, str), name, "map keys must be strings")
+            _check_details(v, f"{name}.{k}", depth + 1)
+    elif isinstance(value, msgspec.msgpack.Ext):
+        raise MessageError("must not hold msgpack ext types", field=name)
+
+
 class Event(Message):
     """Something notable: ``kind`` is a short machine-readable tag (``tracking_lost``,
     ``collision``, ``replan``, ``serial_fault``...), ``message`` the human sentence,
@@ -907,13 +680,14 @@ class Event(Message):
     message: str = ""
     source: str = ""
     level: str = "info"
-    data: dict[str, Any] = field(default_factory=dict)
-    stamp: float = 0.0
+    data: dict[str, Any] = {}
+    stamp: Finite = 0.0
     seq: int = -1
 
     def _validate(self) -> None:
         _require(self.level in EVENT_LEVELS, "level", f"must be one of {EVENT_LEVELS}")
         _require(bool(self.kind), "kind", "must not be empty")
+        _check_details(self.data, "data")
 
 
 TOPIC_TYPES: dict[str, type[Message]] = {

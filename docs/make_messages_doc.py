@@ -1,125 +1,61 @@
-"""Write docs/messages.md from the message dataclasses of common/messages.py.
+"""Write docs/messages.md and docs/messages.schema.json from the message Structs.
 
-python docs/make_messages_doc.py          # rewrite docs/messages.md
-python docs/make_messages_doc.py --check  # exit 1 if it is out of date (the tests do this)
+Both come from the JSON Schema that msgspec generates (:mod:`common.message_schema`).
+
+python docs/make_messages_doc.py          # rewrite both files
+python docs/make_messages_doc.py --check  # exit 1 if either is out of date (the tests do this)
 """
 
 from __future__ import annotations
 
-import dataclasses
 import inspect
+import json
 import sys
-import typing
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from common import keys, messages  # noqa: E402
-
-# Units and meaning of fields by name (same name, same meaning in every message).
-UNITS = {
-    "stamp": "s since the Unix epoch, when the data was captured",
-    "seq": "per-publisher counter (-1: not numbered)",
-    "x": "m, world frame",
-    "y": "m, world frame",
-    "theta": "rad, CCW from +x, in (-pi, pi]",
-    "radius": "m",
-    "goal_radius": "m",
-    "width": "m",
-    "height": "m",
-    "markers_seen": "hub markers found in the frame (of 4)",
-    "reconstructed": "indices of markers placed from the fitted pose (occluded)",
-    "source": "who produced it (agent or device)",
-    "encoding": "bgr8, mono8 or jpeg",
-    "data": "pixel bytes, row-major from the top-left",
-    "camera": "camera id",
-    "gait": "gait name in the library (e.g. B, G)",
-    "cycles": "number of gait cycles",
-    "cycle": "cycles of the command completed so far",
-    "command_id": "identifies the command in its statuses (-1: the seq is used)",
-    "plan_id": "the plan this belongs to",
-    "kind": "machine-readable tag",
-    "done": "true on the last status of a command",
-    "error": "why the command failed ('' if it did not)",
-    "mode": "idle, planning, executing, stopped, reached, failed",
-    "replans": "re-plans so far in this run",
-    "cycles_done": "gait cycles completed in this run",
-    "reason": "why (free text, or the plan reason tag)",
-    "active": "true: stop now; false: release",
-    "steps": "the gait sequence",
-    "cost": "cost-to-go of the plan's end plus path cost",
-    "status": "ok or no_plan",
-    "no_plan_reason": "why no plan was found",
-    "expansions": "poses expanded by the search",
-    "level": "debug, info, warning, error",
-    "message": "human-readable sentence",
-    "collisions": "collisions so far",
-    "cx": "m",
-    "cy": "m",
-    "half_w": "m",
-    "half_h": "m",
-    "angle": "rad",
-    "resolution": "m per cell",
-    "origin_x": "m",
-    "origin_y": "m",
-    "quality": "m, RMS residual of the marker fit",
-    "distance_to_goal": "m",
-    "position_error": "m",
-    "heading_error": "rad",
-    "state_duration": "s per limb state",
-    "planning_time": "s",
-    "sim_time": "s of simulated time",
-    "board_millis": "ms on the board's clock (-1: unknown)",
-    "start": "[x m, y m, theta rad]",
-    "goal": "[x m, y m]",
-    "predicted": "list of [x m, y m, theta rad]",
-    "states": "robot state numbers 1..16 (limb 1 = most significant bit)",
-    "state": "robot state number 1..16 (0: unknown)",
-}
+from common import keys, message_schema, messages  # noqa: E402
 
 
-def type_name(tp) -> str:
-    origin = typing.get_origin(tp)
-    if origin in (typing.Union, __import__("types").UnionType):
-        args = [type_name(a) for a in typing.get_args(tp) if a is not type(None)]
-        return " \\| ".join(args) + " or null"
-    if origin is list:
-        return f"list[{type_name(typing.get_args(tp)[0])}]"
-    if origin is dict:
+def type_name(node: dict) -> str:
+    """A schema node as the tables name it: number, list[int], Grid or null..."""
+    if "$ref" in node:
+        return node["$ref"].rsplit("/", 1)[1]
+    if "anyOf" in node:
+        named = [type_name(n) for n in node["anyOf"] if n.get("type") != "null"]
+        nullable = len(named) < len(node["anyOf"])
+        return " \\| ".join(named) + (" or null" if nullable else "")
+    kind = node.get("type")
+    if kind == "array":
+        return f"list[{type_name(node['items'])}]"
+    if kind == "object":
         return "map"
-    if tp is typing.Any:
-        return "any"
-    return getattr(tp, "__name__", str(tp))
+    if kind == "string" and "contentEncoding" in node:
+        return "bytes"
+    return {"number": "float", "integer": "int", "string": "str", "boolean": "bool"}.get(
+        kind, "any"
+    )
 
 
-# Where a field's unit depends on the message.
-CLASS_UNITS = {
-    ("Frame", "width"): "px",
-    ("Frame", "height"): "px",
-    ("Grid", "width"): "cells",
-    ("Grid", "height"): "cells",
-    ("Grid", "data"): "width*height uint8, bottom row first, 0 = free",
-    ("Plan", "reason"): ", ".join(messages.PLAN_REASONS),
-    ("GaitStatus", "kind"): ", ".join(messages.GAIT_STATUS_KINDS),
-    ("Plan", "goal"): "[x m, y m]",
-}
-
-
-def table(cls) -> list[str]:
-    hints = typing.get_type_hints(cls)
+def table(schema: dict) -> list[str]:
     rows = ["| field | type | default | unit / meaning |", "| --- | --- | --- | --- |"]
-    for f in dataclasses.fields(cls):
-        if f.default is not dataclasses.MISSING:
-            default = repr(f.default)
-        elif f.default_factory is not dataclasses.MISSING:
-            default = repr(f.default_factory())
-        else:
-            default = "**required**"
-        rows.append(
-            f"| `{f.name}` | {type_name(hints[f.name])} | {default} | {CLASS_UNITS.get((cls.__name__, f.name), UNITS.get(f.name, ''))} |"
-        )
+    required = set(schema.get("required", ()))
+    for name, node in schema["properties"].items():
+        default = "**required**" if name in required else repr(node.get("default"))
+        rows.append(f"| `{name}` | {type_name(node)} | {default} | {node.get('description', '')} |")
     return rows
+
+
+def nested_names(node) -> list[str]:
+    """Names of the records a schema refers to, in order of appearance."""
+    if isinstance(node, dict):
+        own = [node["$ref"].rsplit("/", 1)[1]] if "$ref" in node else []
+        return own + [n for v in node.values() for n in nested_names(v)]
+    if isinstance(node, list):
+        return [n for v in node for n in nested_names(v)]
+    return []
 
 
 def render() -> str:
@@ -127,6 +63,9 @@ def render() -> str:
         "# Messages and keys",
         "",
         "<!-- generated by docs/make_messages_doc.py from common/messages.py; do not edit -->",
+        "",
+        "The JSON Schema of every message (field types, defaults, units) is",
+        "[messages.schema.json](messages.schema.json), also `common.message_schema` in Python.",
         "",
         "Every payload is a msgpack map with string keys (no ext types), so any script can",
         "`msgpack.unpackb(sample.payload.to_bytes())`. Keys are `terresoro/<robot>/<topic>`",
@@ -150,38 +89,42 @@ def render() -> str:
         "Publishing: control topics reliable with congestion control BLOCK; `camera/frame`",
         "best effort with DROP. Subscribers keep only the newest frame, pose and truth.",
         "",
+        "Adding a type or a field (in `common/messages.py`): message types are",
+        "`msgspec.Struct` subclasses of `Message` with a `TOPIC` and a `stamp` and `seq`;",
+        "floats are `Finite` (NaN and infinities refused), ranges and cross-field checks go in",
+        "`_validate`. A new field goes last and has a default, so that old logs still decode;",
+        "never rename or reorder a field (the map's key order is pinned by golden bytes in",
+        "`tests/test_messages_golden.py`). Then run `python docs/make_messages_doc.py`.",
+        "",
     ]
+    defs = message_schema.schema_document()["$defs"]
     seen = set()
     for topic, cls in messages.TOPIC_TYPES.items():
+        schema = defs[cls.__name__]
         out += [f"## `{topic}`: {cls.__name__}", "", inspect.cleandoc(cls.__doc__ or ""), ""]
-        out += table(cls) + [""]
-        for f in dataclasses.fields(cls):
-            nested = typing.get_type_hints(cls)[f.name]
-            for arg in (nested, *typing.get_args(nested)):
-                for inner in (arg, *typing.get_args(arg)):
-                    if isinstance(inner, type) and issubclass(inner, messages._Record):
-                        if not issubclass(inner, messages.Message) and inner not in seen:
-                            seen.add(inner)
-                            out += [
-                                f"### {inner.__name__}",
-                                "",
-                                inspect.cleandoc(inner.__doc__ or ""),
-                                "",
-                            ]
-                            out += table(inner) + [""]
+        out += table(schema) + [""]
+        for name in nested_names(schema["properties"]):
+            if name not in seen:
+                seen.add(name)
+                out += [f"### {name}", "", inspect.cleandoc(defs[name].get("description", ""))]
+                out += [""] + table(defs[name]) + [""]
     return "\n".join(out).rstrip() + "\n"
 
 
+def schema_text() -> str:
+    return json.dumps(message_schema.schema_document(), indent=2) + "\n"
+
+
 def main() -> int:
-    target = HERE / "messages.md"
-    text = render()
+    outputs = {HERE / "messages.md": render(), HERE / "messages.schema.json": schema_text()}
     if "--check" in sys.argv:
-        if not target.exists() or target.read_text() != text:
-            print(f"{target} is out of date: run python docs/make_messages_doc.py")
-            return 1
-        return 0
-    target.write_text(text)
-    print(f"wrote {target}")
+        stale = [p for p, text in outputs.items() if not p.exists() or p.read_text() != text]
+        for p in stale:
+            print(f"{p} is out of date: run python docs/make_messages_doc.py")
+        return 1 if stale else 0
+    for p, text in outputs.items():
+        p.write_text(text)
+        print(f"wrote {p}")
     return 0
 
 

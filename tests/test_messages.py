@@ -176,7 +176,7 @@ json_like = st.recursive(
 def test_fuzz_random_maps(topic, data):
     cls = m.TOPIC_TYPES[topic]
     # Mix random fields with the real field names so validation paths are reached.
-    real = {f: v for f, v in zip(cls.__dataclass_fields__, data.values(), strict=False)}
+    real = {f: v for f, v in zip(cls.__struct_fields__, data.values(), strict=False)}
     for payload in (data, real):
         try:
             packed = msgpack.packb(payload, use_bin_type=True)
@@ -251,35 +251,71 @@ def test_frame_decode_shares_the_payload_and_refuses_what_the_general_decoder_re
             m.Frame.decode(bad, key="terresoro/r/camera/frame")
 
 
-def _reference_decode(cls, data):
-    """What decoding meant before the per-type decoders were generated: from_dict's
-    defaults, then the field checks one by one (_from_map)."""
-    data = dict(data)
-    if data.get("stamp") is None:
-        data["stamp"] = 123.0
-    if data.get("seq") is None:
-        data["seq"] = -1
-    return cls._from_map(data)
-
-
 @pytest.mark.parametrize("msg", samples(), ids=lambda s: type(s).__name__)
-def test_generated_decoder_agrees_with_the_field_checks(msg, monkeypatch):
-    """Every field dropped, nulled or given a value of the wrong kind: the generated
-    decoder gives the same message, or the same error, as the field-by-field checks."""
+def test_every_field_dropped_nulled_or_mistyped_is_named(msg, monkeypatch):
+    """Every field dropped, nulled or given a value of the wrong kind: the decoder gives a
+    message, or a MessageError that names that very field (or a part of it)."""
     monkeypatch.setattr(m.time, "time", lambda: 123.0)
     cls = type(msg)
     base = msgpack.unpackb(msg.encode())
     bad_values = [None, "x", 1, 2.5, float("nan"), True, [], {}, b"\x00", 2**70, [1.0, "a"]]
-    variants = [base]
-    for name in base:
-        variants.append({k: v for k, v in base.items() if k != name})
-        variants += [dict(base, **{name: v}) for v in bad_values]
-    for data in variants:
-        try:
-            want = _reference_decode(cls, data)
-        except MessageError as e:
-            with pytest.raises(MessageError) as got:
-                cls.from_dict(data)
-            assert str(got.value) == str(e)
-        else:
-            assert cls.from_dict(data) == want
+    rejected = 0
+    for name, good in base.items():
+        variants = [(True, {k: v for k, v in base.items() if k != name})]
+        for v in bad_values:
+            same_kind = type(v) is type(good) or (type(v) is int and type(good) is float)
+            variants.append((not same_kind, dict(base, **{name: v})))
+        for kind_changed, data in variants:
+            try:
+                got = cls.from_dict(data, key="terresoro/r1/t")
+            except MessageError as e:
+                rejected += 1
+                assert e.key == "terresoro/r1/t" and e.field is not None
+                top = e.field.split("[")[0].split(".")[0]
+                assert top in base  # always a field of the message
+                if kind_changed and "msgpack" not in e.reason:  # 2**70 cannot be packed
+                    assert top == name
+            else:
+                assert isinstance(got, cls)
+                if name == "stamp" and data.get(name) is None:
+                    assert got.stamp == 123.0
+                if name == "seq" and data.get(name) is None:
+                    assert got.seq == -1
+    assert rejected > len(base)  # most wrong kinds are refused
+
+
+def test_stamp_left_out_is_filled_but_an_explicit_zero_is_kept(monkeypatch):
+    monkeypatch.setattr(m.time, "time", lambda: 123.0)
+    assert m.Goal.decode(msgpack.packb({"x": 1.0, "y": 2.0, "stamp": None})).stamp == 123.0
+    assert m.Goal.decode(msgpack.packb({"x": 1.0, "y": 2.0, "stamp": 0.0})).stamp == 0.0
+    # The word "stamp" in a value is not the key.
+    ev = m.Event.decode(msgpack.packb({"kind": "stamp", "message": "stamp"}))
+    assert ev.stamp == 123.0 and ev.kind == "stamp"
+
+
+def test_json_schema_of_every_type_says_its_fields_defaults_and_units():
+    import json
+
+    import msgspec
+
+    from common import message_schema
+
+    doc = message_schema.schema_document()
+    assert set(doc["topics"]) == set(m.TOPIC_TYPES)
+    for topic, cls in m.TOPIC_TYPES.items():
+        schema = doc["$defs"][doc["topics"][topic]["$ref"].rsplit("/", 1)[1]]
+        fields = msgspec.structs.fields(cls)
+        assert list(schema["properties"]) == [f.name for f in fields]  # the wire's key order
+        assert set(schema.get("required", ())) == {f.name for f in fields if f.required}
+        for f in fields:
+            prop = schema["properties"][f.name]
+            assert prop.get("description"), f"{cls.__name__}.{f.name} has no unit or meaning"
+            if not f.required:
+                want = f.default if f.default_factory is msgspec.NODEFAULT else f.default_factory()
+                assert prop["default"] == want
+        # The self-contained form refers to nothing outside itself.
+        assert "$ref" not in json.dumps(message_schema.message_schema(cls))
+    assert doc["$defs"]["Pose"]["properties"]["x"] == {
+        "type": "number",
+        "description": "m, world frame",
+    }

@@ -37,10 +37,11 @@ def test_schema_per_message_type_lists_every_field():
         assert schema["title"] == cls.__name__
         assert {"stamp", "seq"} <= set(schema["properties"])
     pose = json_schema(Pose)
-    assert pose["properties"]["x"] == {"type": "number"}
+    assert pose["properties"]["x"] == {"type": "number", "description": "m, world frame"}
     assert set(pose["required"]) == {"x", "y", "theta"}
     plan = json_schema(Plan)
-    assert plan["properties"]["steps"]["items"]["properties"]["cycles"] == {"type": "integer"}
+    assert plan["properties"]["steps"]["items"]["properties"]["cycles"]["type"] == "integer"
+    assert "$ref" not in json.dumps(plan)  # self-contained: nested records inlined
     assert schema_for_key("terresoro/r1/pose")[0] == "terresoro.Pose"
     assert schema_for_key("terresoro/r1/custom/thing") is None
     assert schema_for_key("other/key") is None

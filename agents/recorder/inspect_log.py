@@ -151,7 +151,7 @@ def format_info(info: LogInfo) -> str:
 
 
 def _jsonable(value):
-    if isinstance(value, (bytes, bytearray)):
+    if isinstance(value, (bytes, bytearray, memoryview)):  # a decoded frame's pixels: a view
         if len(value) <= 64:
             return {"base64": base64.b64encode(bytes(value)).decode()}
         return f"<{len(value)} bytes>"

@@ -1,74 +1,28 @@
-"""JSON Schemas of the bus messages, derived from the dataclasses in ``common.messages``.
+"""JSON Schemas of the bus messages, for the recorder's MCAP channels.
 
 Each recorded channel of a typed topic carries the schema of its message type (encoding
 ``jsonschema``), so that a log can be understood without this project's source: the
-payloads themselves are msgpack maps with exactly these fields.
+payloads themselves are msgpack maps with exactly these fields. The schemas are msgspec's,
+from the message Structs (:mod:`common.message_schema`), nested records inlined.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import json
-import types
-import typing
-from typing import Any, Union
+from typing import Any
 
-from common.messages import TOPIC_TYPES, Message, _Record, type_for_key
+from common.message_schema import message_schema
+from common.messages import TOPIC_TYPES, Message, type_for_key
 
 __all__ = ["json_schema", "schema_bytes", "schema_for_key", "SCHEMA_ENCODING"]
 
 SCHEMA_ENCODING = "jsonschema"
 
 
-def _type_schema(tp: Any) -> dict[str, Any]:
-    origin = typing.get_origin(tp)
-    if origin in (Union, types.UnionType):
-        return {"anyOf": [_type_schema(a) for a in typing.get_args(tp)]}
-    if tp is type(None):
-        return {"type": "null"}
-    if tp is float:
-        return {"type": "number"}
-    if tp is int:
-        return {"type": "integer"}
-    if tp is bool:
-        return {"type": "boolean"}
-    if tp is str:
-        return {"type": "string"}
-    if tp is bytes:
-        # msgpack bin; JSON Schema has no bytes type, so say so for foreign readers.
-        return {"type": "string", "contentEncoding": "msgpack-bin"}
-    if origin is list:
-        (item,) = typing.get_args(tp)
-        return {"type": "array", "items": _type_schema(item)}
-    if origin is dict or tp is Any:
-        return {"type": "object"} if origin is dict else {}
-    if isinstance(tp, type) and issubclass(tp, _Record):
-        return _record_schema(tp)
-    return {}
-
-
-def _record_schema(cls: type) -> dict[str, Any]:
-    hints = typing.get_type_hints(cls)
-    props: dict[str, Any] = {}
-    required: list[str] = []
-    for f in dataclasses.fields(cls):
-        props[f.name] = _type_schema(hints[f.name])
-        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-            required.append(f.name)
-    out: dict[str, Any] = {"type": "object", "properties": props}
-    if required:
-        out["required"] = required
-    if cls.__doc__:
-        out["description"] = " ".join(cls.__doc__.split())
-    return out
-
-
 def json_schema(cls: type[Message]) -> dict[str, Any]:
     """The JSON Schema (draft 2020-12) of message type ``cls``'s msgpack map."""
-    schema = {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": cls.__name__}
-    schema.update(_record_schema(cls))
-    return schema
+    return message_schema(cls)
 
 
 @functools.cache
