@@ -58,7 +58,10 @@ def test_demo_reaches_goal_of_easy_world_and_records(tmp_path):
         assert key in topics, (key, sorted(topics))
         assert counts[key] > 0
     assert counts["terresoro/r1/pose"] > 10
-    assert (out / "easy-seed1" / "run.png").stat().st_size > 10000
+    import cv2
+
+    figure = cv2.imread(str(out / "easy-seed1" / "run.png"))
+    assert figure is not None and figure.shape == (672, 1920, 3)
 
 
 def _processes_mentioning(text: str) -> list[str]:

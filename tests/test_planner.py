@@ -298,13 +298,50 @@ def test_cli_plan_json_and_png(tmp_path, capsys):
     import cv2
 
     img = cv2.imread(str(png))
-    assert img is not None and img.shape[1] == 1400
+    assert img is not None and img.shape == (840, 1400, 3)
+    pdf = tmp_path / "plan.pdf"
+    assert main(["plan", "--world", "world3", "--png", str(pdf)]) == 0
+    assert pdf.read_bytes().startswith(b"%PDF-")
+    assert main(["plan", "--world", "world3", "--png", str(tmp_path / "plan.gif")]) == 2
+    assert "unknown figure format '.gif'" in capsys.readouterr().err
     assert main(["plan", "--world", "world3", "--goal", "0.43,0.33"]) == 1
     assert "goal_in_obstacle" in capsys.readouterr().out
     assert main(["plan", "--world", "world3", "--start", "1,2"]) == 2
     assert "--start must be 3 comma-separated numbers" in capsys.readouterr().err
     assert main(["plan", "--world", "nowhere"]) == 2
     assert "not found" in capsys.readouterr().err
+
+
+def test_plan_figure_draws_the_plan_over_the_cost_map():
+    from matplotlib import colormaps
+    from test_figures import near, rgb
+
+    from agents.planner.draw import draw_plan
+    from common.figures import to_rgb
+
+    world = load_world("world3")
+    planner = Planner(world, LIB, record=True)
+    plan = planner.plan(world.start, world.goal, world.goal_radius)
+    fig = draw_plan(planner, plan)
+    img = to_rgb(fig)
+    assert img.shape == (840, 1400, 3)
+    (ax,) = [a for a in fig.axes if a.get_label() == "plan"]
+    on_plan = [near(img, ax, x, y, rgb("planned"), r=1) for x, y, _ in plan.predicted]
+    assert sum(on_plan) >= 0.9 * len(on_plan)
+    assert near(img, ax, *world.goal, rgb("goal"), r=1)
+    ob = world.obstacles[0]
+    assert near(img, ax, *ob.corners().mean(axis=0), rgb("obstacle"))
+    # Far from the plan and the obstacles the figure shows the cost map's own colour.
+    cm = planner.costmap
+    rows, cols = np.nonzero(~cm.occupied)
+    xs, ys = cm.centre_of(rows, cols)
+    far = np.hypot(xs[:, None] - plan.predicted[:, 0], ys[:, None] - plan.predicted[:, 1])
+    far = far.min(axis=1) > 0.3
+    k = int(np.flatnonzero(far)[len(np.flatnonzero(far)) // 2])
+    want = np.round(np.array(colormaps["viridis"](cm.cost[rows[k], cols[k]])[:3]) * 255)
+    assert near(img, ax, xs[k], ys[k], want, tol=30)
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert {"plan", "start g0", "goal", "explored T1"} <= set(labels)
 
 
 def _path_at_x(plan, x):

@@ -38,7 +38,11 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     p.add_argument("--goal", metavar="X,Y", help="goal position in m")
     p.add_argument("--radius", type=float, help="goal radius delta_goal in m")
     p.add_argument("--json", action="store_true", help="print the plan as one JSON object")
-    p.add_argument("--png", metavar="FILE", help="draw cost map, expansions and plan to FILE")
+    p.add_argument(
+        "--png",
+        metavar="FILE",
+        help="draw cost map, expansions and plan to FILE (.png, .pdf or .svg by its extension)",
+    )
     p.set_defaults(func=guarded(cmd_plan))
 
     p = sub.add_parser(
@@ -84,6 +88,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from common.gaits import load_library
 
     cfg = config_from_args(args)
+    if args.png:
+        from common.figures import figure_format
+
+        figure_format(args.png)  # refuse an unknown extension before planning
     world = _load_any_world(args.world or cfg.planner.world, args.mm_per_px)
     library = load_library(args.gaits or cfg.planner.gaits)
     start = parse_numbers(args.start, 3, "--start") if args.start else world.start
@@ -97,9 +105,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
     plan = planner.plan(start, goal, radius)
     if args.png:
         from agents.planner.draw import draw_plan
-        from common.canvas import save_png
+        from common.figures import save_figure
 
-        save_png(args.png, draw_plan(planner, plan))
+        save_figure(draw_plan(planner, plan), args.png)
     if args.json:
         d = plan.to_dict()
         d["world"] = world.name

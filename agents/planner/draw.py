@@ -1,6 +1,7 @@
-"""The planner figure (paper, Fig. "Trajectory planner"): cost map C(x, y) as a heatmap,
-explored expansions (one colour per translation gait T1..T4 after the rotation R), the plan,
-the start pose g_0 and the goal x_goal with its radius delta_goal.
+"""The planner figure (paper, Fig. "Trajectory planner"): cost map C(x, y) as a heatmap
+(dark blue low, yellow high) with the configuration-space obstacles outlined, the obstacles,
+explored expansions (one colour per translation gait T1..T4 after the rotation R), the plan
+(dark red), the start pose g_0 and the goal x_goal with its radius delta_goal.
 """
 
 from __future__ import annotations
@@ -9,16 +10,27 @@ import numpy as np
 
 from agents.planner.plan import GaitPlan
 from agents.planner.planner import Planner
-from common.canvas import COLORS, Canvas
+from common.figures import (
+    COLORS,
+    draw_goal,
+    draw_path,
+    draw_points,
+    draw_pose,
+    draw_world,
+    new_figure,
+)
 
 __all__ = ["draw_plan"]
 
 # Cyan, yellow, light green and orange for T1..T4, as in the paper's figure.
-_GAIT_COLORS = [COLORS["cyan"], COLORS["yellow"], (120, 230, 140), COLORS["orange"]]
+_GAIT_COLORS = ["#00bed2", "#f0d200", "#8ce678", "#ff8c00"]
 
 
-def draw_plan(planner: Planner, plan: GaitPlan, width: int = 1400, max_expansions: int = 400):
-    """The figure as a BGR image. Expansions are drawn when the planner recorded them."""
+def draw_plan(planner: Planner, plan: GaitPlan, max_expansions: int = 400, dpi: float = 140):
+    """The figure as a matplotlib ``Figure`` (10 x 6 in: 1400 x 840 px at the default
+    dpi). Expansions are drawn when the planner recorded them (``record=True``)."""
+    from matplotlib.collections import LineCollection
+
     world = planner.world
     cm = planner.costmap
     title = f"{world.name}: " + (
@@ -26,53 +38,77 @@ def draw_plan(planner: Planner, plan: GaitPlan, width: int = 1400, max_expansion
         if plan.ok
         else f"no plan: {plan.no_plan_reason}"
     )
-    canvas = Canvas(0.0, 0.0, world.width, world.height, width=width, title=title[:110])
-    canvas.heatmap(cm.cost, cm.resolution, (cm.origin_x, cm.origin_y), lo=0.0, hi=1.0)
-    # The occupied boundary (configuration-space obstacles) as a thin outline.
-    inner = cm.occupied.copy()
-    inner[1:-1, 1:-1] &= (
-        cm.occupied[:-2, 1:-1]
-        & cm.occupied[2:, 1:-1]
-        & cm.occupied[1:-1, :-2]
-        & cm.occupied[1:-1, 2:]
+    fig = new_figure(10.0, 6.0, dpi=dpi)
+    ax = fig.add_subplot(label="plan")
+    ax.set_title(title[:110])
+    h, w = cm.cost.shape
+    extent = (
+        cm.origin_x,
+        cm.origin_x + w * cm.resolution,
+        cm.origin_y,
+        cm.origin_y + h * cm.resolution,
     )
-    edge = cm.occupied & ~inner
-    rows, cols = np.nonzero(edge)
-    if len(rows):
-        xs, ys = cm.centre_of(rows, cols)
-        px = canvas.to_px(xs, ys)
-        ok = (
-            (px[:, 0] >= 0)
-            & (px[:, 0] < canvas.width)
-            & (px[:, 1] >= 0)
-            & (px[:, 1] < canvas.height)
+    heat = ax.imshow(
+        cm.cost,
+        cmap="viridis",
+        vmin=0.0,
+        vmax=1.0,
+        origin="lower",
+        extent=extent,
+        interpolation="nearest",
+        zorder=0,
+    )
+    fig.colorbar(heat, ax=ax, shrink=0.8, label="cost C(x, y)")
+    # The configuration-space obstacles (cost above the threshold) as a thin white outline.
+    if cm.occupied.any() and not cm.occupied.all():
+        xs = cm.origin_x + (np.arange(w) + 0.5) * cm.resolution
+        ys = cm.origin_y + (np.arange(h) + 0.5) * cm.resolution
+        ax.contour(
+            xs,
+            ys,
+            cm.occupied.astype(float),
+            levels=[0.5],
+            colors="white",
+            linewidths=0.8,
+            zorder=1,
         )
-        canvas.image[px[ok, 1], px[ok, 0]] = COLORS["white"]
-    canvas.obstacles(world, color=COLORS["red"])
+    draw_world(ax, world)
     names = [t.label or t.name for t in planner.library.translations]
+    segments: list[list[np.ndarray]] = [[] for _ in names]
+    k = planner.primitives.options.samples
     for e in plan.explored[:max_expansions]:
         if e.paths is None:
             continue
-        k = planner.primitives.options.samples
         for a in range(e.valid.shape[0]):
             for i in range(e.valid.shape[1]):
                 ok = np.nonzero(e.valid[a, i])[0]
                 if not len(ok):
                     continue
                 last = (int(ok.max()) + 1) * k
-                pts = np.vstack([e.rot_paths[a, -1:], e.paths[a, i, :last]])
-                canvas.polyline(pts, _GAIT_COLORS[i % len(_GAIT_COLORS)], thickness=1)
+                pts = np.vstack([e.rot_paths[a, -1:, :2], e.paths[a, i, :last, :2]])
+                segments[i % len(segments)].append(pts)
     for i, n in enumerate(names):
-        if plan.explored:
-            canvas.add_legend(f"explored {n}", _GAIT_COLORS[i % len(_GAIT_COLORS)])
+        if segments[i]:
+            color = _GAIT_COLORS[i % len(_GAIT_COLORS)]
+            ax.add_collection(
+                LineCollection(
+                    segments[i], colors=color, linewidths=0.8, label=f"explored {n}", zorder=3
+                )
+            )
     if plan.ok and len(plan.predicted) > 1:
-        fine = _fine_path(planner, plan)
-        canvas.polyline(fine, COLORS["maroon"], thickness=3, label="plan")
-        canvas.dots(plan.predicted[:, :2], COLORS["maroon"], radius=2)
-    canvas.pose(plan.start, COLORS["pink"], label="start g0")
-    canvas.cross(plan.goal[0], plan.goal[1], COLORS["green"], label="goal")
-    canvas.circle(plan.goal[0], plan.goal[1], plan.goal_radius, COLORS["green"], thickness=1)
-    return canvas.finish()
+        draw_path(
+            ax,
+            _fine_path(planner, plan),
+            color=COLORS["planned"],
+            width=3.0,
+            label="plan",
+            zorder=4,
+        )
+        draw_points(ax, plan.predicted, color=COLORS["planned"], size=3, zorder=4)
+    draw_pose(ax, plan.start, color=COLORS["abandoned"], label="start g0")
+    draw_goal(ax, plan.goal, plan.goal_radius, label="goal")
+    ax.legend(loc="best", fontsize="small", framealpha=0.85)
+    return fig
 
 
 def _fine_path(planner: Planner, plan: GaitPlan, per_cycle: int = 6) -> np.ndarray:

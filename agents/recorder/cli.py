@@ -157,7 +157,13 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         "heading error against time.",
     )
     p.add_argument("file", help="the MCAP log")
-    p.add_argument("-o", "--output", default="run.png", metavar="PNG", help="(run.png)")
+    p.add_argument(
+        "-o",
+        "--output",
+        default="run.png",
+        metavar="FILE",
+        help="the figure; its extension picks the format: .png, .pdf or .svg (run.png)",
+    )
     p.add_argument("--title", default="", help="figure title (default: the file name)")
     p.set_defaults(func=guarded(cmd_plot))
 
@@ -331,9 +337,11 @@ def cmd_log_recover(args: argparse.Namespace) -> int:
 
 def cmd_plot(args: argparse.Namespace) -> int:
     from agents.recorder.plot import plot_file
-    from common.canvas import save_png
+    from common.figures import figure_format, save_figure
 
-    image = plot_file(args.file, title=args.title or None)
-    path = save_png(args.output, image)
-    print(f"terresoro plot: wrote {path} ({image.shape[1]}x{image.shape[0]})")
+    figure_format(args.output)  # an unusable output name is refused before the log is read
+    fig = plot_file(args.file, title=args.title or None)
+    path = save_figure(fig, args.output)
+    w, h = fig.get_size_inches() * fig.dpi
+    print(f"terresoro plot: wrote {path} ({round(w)}x{round(h)} px at {fig.dpi:g} dpi)")
     return 0

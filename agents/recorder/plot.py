@@ -8,11 +8,17 @@ Three panels, as in the paper's closed-loop figure:
    plan that was executed, with the abandoned rest of re-planned plans dotted pink, gait
    switches (blue dots) and path recalculations (red);
 3. *errors*: position error |p - p_hat| (m) and heading error |theta - theta_hat| (deg)
-   between the measured pose and the plan's predicted pose, against time, with the
-   re-plans marked (the sudden corrections).
+   between the measured pose and the plan's predicted pose, against the robot's time, with
+   the re-plans marked (the sudden corrections).
+
+Time is the robot's, read off the messages' stamps (capture times): real seconds on the
+robot, simulated seconds in a simulated run (the sim's clock, from its ``sim/truth``
+messages or ``sim_status`` events, runs ``speed`` times faster than the stamps), from zero
+at the run's first pose, plan or status. See :func:`robot_clock`.
 
 :func:`plot_run` takes decoded messages (from a log or collected live), :func:`plot_file`
-reads a log. Both return a BGR image (save it with ``common.canvas.save_png``).
+reads a log. Both return a matplotlib ``Figure``; save it with
+``common.figures.save_figure(fig, "run.png")`` (or ``.pdf``, ``.svg``).
 """
 
 from __future__ import annotations
@@ -24,8 +30,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from common.canvas import COLORS, Canvas, TimePanel, hstack, vstack
+from common.figures import (
+    COLORS,
+    draw_goal,
+    draw_path,
+    draw_points,
+    draw_pose,
+    draw_world,
+    new_figure,
+)
 from common.messages import (
+    Event,
     GaitCommand,
     GaitStatus,
     Goal,
@@ -33,12 +48,16 @@ from common.messages import (
     MessageError,
     Plan,
     Pose,
+    SimTruth,
     SupervisorStatus,
     World,
     decode_for_key,
 )
 
-__all__ = ["RunData", "collect", "plot_run", "plot_file"]
+__all__ = ["RunData", "RobotClock", "collect", "robot_clock", "plot_run", "plot_file"]
+
+# Axes labels of the figure, for whoever looks for a panel in ``fig.axes``.
+PANELS = ("scene", "paths", "position error", "heading error")
 
 
 @dataclass
@@ -50,6 +69,8 @@ class RunData:
     statuses: list[SupervisorStatus] = field(default_factory=list)
     commands: list[GaitCommand] = field(default_factory=list)
     gait_statuses: list[GaitStatus] = field(default_factory=list)
+    truths: list[SimTruth] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
     world: World | None = None
     goal: Goal | None = None
 
@@ -65,25 +86,71 @@ def collect(messages: Iterable) -> RunData:
     Items may be messages, ``(key, message)`` pairs, or anything else (ignored).
     """
     run = RunData()
+    lists = {
+        Pose: run.poses,
+        Plan: run.plans,
+        SupervisorStatus: run.statuses,
+        GaitCommand: run.commands,
+        GaitStatus: run.gait_statuses,
+        SimTruth: run.truths,
+        Event: run.events,
+    }
     for item in messages:
         msg = item[1] if isinstance(item, tuple) and len(item) == 2 else item
-        if isinstance(msg, Pose):
-            run.poses.append(msg)
-        elif isinstance(msg, Plan):
-            run.plans.append(msg)
-        elif isinstance(msg, SupervisorStatus):
-            run.statuses.append(msg)
-        elif isinstance(msg, GaitCommand):
-            run.commands.append(msg)
-        elif isinstance(msg, GaitStatus):
-            run.gait_statuses.append(msg)
+        if type(msg) in lists:
+            lists[type(msg)].append(msg)
         elif isinstance(msg, World):
             run.world = msg  # the last one wins: the map the run ended with
         elif isinstance(msg, Goal):
             run.goal = msg
-    for lst in (run.poses, run.plans, run.statuses, run.commands, run.gait_statuses):
+    for lst in lists.values():
         lst.sort(key=lambda m: m.stamp)
     return run
+
+
+@dataclass(frozen=True)
+class RobotClock:
+    """Message stamps to the robot's seconds since the run's start: ``rate * (stamp - t0)``.
+
+    ``rate`` is 1 on a real robot and the sim's speed in a simulated run; ``label`` names
+    the axis accordingly."""
+
+    t0: float
+    rate: float = 1.0
+    simulated: bool = False
+
+    def __call__(self, stamps) -> np.ndarray:
+        return self.rate * (np.asarray(stamps, dtype=float) - self.t0)
+
+    @property
+    def label(self) -> str:
+        return "sim time (s)" if self.simulated else "time (s)"
+
+
+def robot_clock(run: RunData) -> RobotClock:
+    """The run's clock. In a simulated run the sim's clock is fitted (least squares, a
+    straight line) to its ``(stamp, sim_time)`` samples: ``sim/truth`` messages and
+    ``sim_status`` events; with fewer than two samples the ``sim_started`` event's speed is
+    used. Without any of them the run is real and its time is the stamps'."""
+    samples = [(m.stamp, m.sim_time) for m in run.truths]
+    sim_events = [e for e in run.events if e.source == "sim"]
+    samples += [
+        (e.stamp, float(e.data["sim_time"]))
+        for e in sim_events
+        if e.kind == "sim_status" and isinstance(e.data.get("sim_time"), int | float)
+    ]
+    if len(samples) >= 2:
+        s = np.asarray(samples, dtype=float)
+        dt = s[:, 0] - s[0, 0]  # fit on small numbers: stamps are ~1.8e9 s
+        if np.ptp(dt) > 0:
+            rate = float(np.polyfit(dt, s[:, 1], 1)[0])
+            if math.isfinite(rate) and rate > 0:
+                return RobotClock(run.t0, rate, simulated=True)
+    for e in sim_events:
+        speed = e.data.get("speed") if e.kind == "sim_started" else None
+        if isinstance(speed, int | float) and math.isfinite(speed) and speed > 0:
+            return RobotClock(run.t0, float(speed), simulated=True)
+    return RobotClock(run.t0)
 
 
 def _goal(run: RunData) -> tuple[float, float, float] | None:
@@ -97,23 +164,19 @@ def _goal(run: RunData) -> tuple[float, float, float] | None:
     return None
 
 
-def _extent(run: RunData, whole_world: bool = True) -> tuple[float, float, float, float]:
-    """The scene's extent: the whole floor, or (``whole_world=False``) the run's paths."""
-    if run.world is not None and whole_world:
-        return 0.0, 0.0, run.world.width, run.world.height
+def _run_extent(run: RunData) -> tuple[float, float, float, float]:
+    """The extent of the run's paths and goal, padded (the zoomed panel's)."""
     pts = [(p.x, p.y) for p in run.poses]
     pts += [(q[0], q[1]) for p in run.plans for q in p.predicted]
     g = _goal(run)
     if g:
-        pts.append((g[0], g[1]))
+        pts += [(g[0] - g[2], g[1] - g[2]), (g[0] + g[2], g[1] + g[2])]
     if not pts:
         return 0.0, 0.0, 1.0, 1.0
     a = np.asarray(pts)
     lo, hi = a.min(axis=0), a.max(axis=0)
-    pad = max(0.05, 0.1 * float(max(hi - lo)))
-    # Room above for the legend, which the canvas draws in the top-left corner.
-    top = hi[1] + pad + 0.35 * float(max(hi - lo) + 2 * pad)
-    x0, y0, x1, y1 = lo[0] - pad, lo[1] - pad, hi[0] + pad, top
+    pad = max(0.05, 0.08 * float(max(hi - lo)))
+    x0, y0, x1, y1 = lo[0] - pad, lo[1] - pad, hi[0] + pad, hi[1] + pad
     if run.world is not None:  # never beyond the floor
         x0, y0 = max(x0, 0.0), max(y0, 0.0)
         x1, y1 = min(x1, run.world.width), min(y1, run.world.height)
@@ -141,58 +204,6 @@ def _executed_split(plan: Plan, next_plan: Plan | None) -> int:
     return int(np.argmin(d)) + 1
 
 
-def _scene_base(run: RunData, title: str, width: int, whole_world: bool = True) -> Canvas:
-    x0, y0, x1, y1 = _extent(run, whole_world)
-    c = Canvas(x0, y0, x1, y1, width=width, title=title)
-    if run.world is not None:
-        from common.world import WorldMap
-
-        c.obstacles(WorldMap.from_message(run.world), color=COLORS["red"])
-    g = _goal(run)
-    if g:
-        c.circle(g[0], g[1], g[2], COLORS["green"], thickness=2)
-        c.cross(g[0], g[1], COLORS["green"], label="target, acceptance circle")
-    return c
-
-
-def _scene_panel(run: RunData, width: int) -> np.ndarray:
-    c = _scene_base(run, "scene: start, end, path", width)
-    if run.poses:
-        path = [(p.x, p.y) for p in run.poses]
-        c.polyline(path, COLORS["cyan"], thickness=3, label="measured path")
-        first, last = run.poses[0], run.poses[-1]
-        c.pose((first.x, first.y, first.theta), COLORS["orange"], label="start pose")
-        c.pose((last.x, last.y, last.theta), COLORS["purple"], label="end pose")
-    elif run.world is not None and run.world.start is not None:
-        c.pose(run.world.start, COLORS["orange"], label="start pose")
-    return c.finish()
-
-
-def _paths_panel(run: RunData, width: int) -> np.ndarray:
-    # Zoomed on the run, as in the paper's middle panels.
-    c = _scene_base(run, "measured vs planned path", width, whole_world=False)
-    ok_plans = [p for p in run.plans if p.status == "ok" and p.predicted]
-    for i, plan in enumerate(ok_plans):
-        nxt = ok_plans[i + 1] if i + 1 < len(ok_plans) else None
-        pred = np.asarray(plan.predicted, float)
-        k = _executed_split(plan, nxt)
-        if k < len(pred):
-            c.polyline(pred[k - 1 :, :2], COLORS["pink"], thickness=2, dashed=True)
-            c.add_legend("abandoned plan", COLORS["pink"])
-        c.polyline(pred[:k, :2], COLORS["maroon"], thickness=2, label="planned path")
-    if run.poses:
-        c.polyline([(p.x, p.y) for p in run.poses], COLORS["blue"], 2, label="measured path")
-    switches = _gait_switch_times(run)
-    pts = [p for p in (_pose_at(run, t) for t in switches) if p is not None]
-    if pts:
-        c.dots(pts, COLORS["blue"], radius=5, label="gait switch")
-    replans = [p for p in ok_plans[1:]]
-    if replans:
-        rp = [(p.start[0], p.start[1]) for p in replans]
-        c.dots(rp, COLORS["red"], radius=6, label=f"re-plan ({len(replans)})")
-    return c.finish()
-
-
 def _gait_switch_times(run: RunData) -> list[float]:
     """Times at which a different gait began (from commands; else from gait statuses)."""
     out, last = [], None
@@ -205,61 +216,162 @@ def _gait_switch_times(run: RunData) -> list[float]:
     return out
 
 
-def _error_panels(run: RunData, width: int) -> np.ndarray:
-    t0 = run.t0
-    st = [s for s in run.statuses]
-    t = [s.stamp - t0 for s in st]
-    pos = [s.position_error if s.position_error is not None else math.nan for s in st]
-    head = [math.degrees(s.heading_error) if s.heading_error is not None else math.nan for s in st]
-    replan_t = [p.stamp - t0 for p in run.plans[1:]]
-    p1 = TimePanel(width, 300, "position error", "m")
-    p1.line(t, pos, COLORS["blue"], "position error")
-    p2 = TimePanel(width, 300, "orientation error", "deg")
-    p2.line(t, np.abs(head), COLORS["maroon"], "heading error")
-    for panel in (p1, p2):
-        for rt in replan_t:
-            panel.vline(rt, COLORS["red"], "re-plan")
-    imgs = [p1.render(), p2.render()]
-    if not st:
-        import cv2
+def _legend_below(ax) -> None:
+    # Below the axes and their x label, so that it hides nothing of the scene (constrained
+    # layout makes room for it): anchored a fixed 30 points under the axes, whatever their
+    # height.
+    from matplotlib.transforms import offset_copy
 
-        for img in imgs:
-            cv2.putText(
-                img,
-                "no supervisor/status in this log",
-                (80, 150),
-                cv2.FONT_HERSHEY_SIMPLEX,
-                0.6,
-                COLORS["grey"],
-                1,
-                cv2.LINE_AA,
+    below = offset_copy(ax.transAxes, fig=ax.figure, y=-30, units="points")
+    ax.legend(
+        loc="upper center",
+        bbox_to_anchor=(0.5, 0.0),
+        bbox_transform=below,
+        ncol=3,
+        fontsize="small",
+        frameon=False,
+    )
+
+
+def _scene_base(ax, run: RunData, title: str) -> None:
+    """Obstacles and goal; the axes are the whole floor when the log holds the world."""
+    ax.set_title(title)
+    if run.world is not None:
+        draw_world(ax, run.world)
+    else:
+        x0, y0, x1, y1 = _run_extent(run)
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+    g = _goal(run)
+    if g:
+        draw_goal(ax, g[:2], g[2], label="target, acceptance circle")
+
+
+def _measured_path(ax, run: RunData, panel: str, color: str, **kw) -> None:
+    # Its SVG group is named, for scripts that restyle the path in a paper's figure.
+    points = [(p.x, p.y) for p in run.poses]
+    draw_path(ax, points, color=color, label="measured path", gid=f"{panel}-measured-path", **kw)
+
+
+def _scene_panel(ax, run: RunData) -> None:
+    _scene_base(ax, run, "scene: start, end, path")
+    if run.poses:
+        _measured_path(ax, run, "scene", COLORS["measured"], width=2.5)
+        first, last = run.poses[0], run.poses[-1]
+        for p, name in ((first, "start"), (last, "end")):
+            draw_pose(
+                ax, (p.x, p.y, p.theta), color=COLORS[name], label=f"{name} pose", length=0.08
             )
-    return vstack(imgs)
+    elif run.world is not None and run.world.start is not None:
+        draw_pose(ax, run.world.start, color=COLORS["start"], label="start pose")
+    _legend_below(ax)
 
 
-def plot_run(messages: Iterable, title: str | None = None, panel_width: int = 640) -> np.ndarray:
-    """The Fig. 5 row for one run (scene | paths | errors) as a BGR image.
+def _paths_panel(ax, run: RunData) -> None:
+    # Zoomed on the run, as in the paper's middle panels.
+    _scene_base(ax, run, "measured vs planned path")
+    x0, y0, x1, y1 = _run_extent(run)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ok_plans = [p for p in run.plans if p.status == "ok" and p.predicted]
+    labelled = set()
+
+    def once(label: str) -> str | None:
+        if label in labelled:
+            return None
+        labelled.add(label)
+        return label
+
+    for i, plan in enumerate(ok_plans):
+        nxt = ok_plans[i + 1] if i + 1 < len(ok_plans) else None
+        pred = np.asarray(plan.predicted, float)
+        k = _executed_split(plan, nxt)
+        if k < len(pred):
+            draw_path(
+                ax,
+                pred[k - 1 :],
+                color=COLORS["abandoned"],
+                style=":",
+                label=once("abandoned plan"),
+            )
+        draw_path(ax, pred[:k], color=COLORS["planned"], label=once("planned path"))
+    if run.poses:
+        _measured_path(ax, run, "paths", COLORS["executed"], zorder=3.5)
+    pts = [p for p in (_pose_at(run, t) for t in _gait_switch_times(run)) if p is not None]
+    draw_points(ax, pts, color=COLORS["executed"], label="gait switch", size=5)
+    replans = ok_plans[1:]
+    draw_points(
+        ax,
+        [p.start[:2] for p in replans],
+        color=COLORS["replan"],
+        size=7,
+        zorder=4.5,
+        label=f"re-plan ({len(replans)})",
+    )
+    _legend_below(ax)
+
+
+def _error_panels(ax_pos, ax_head, run: RunData) -> None:
+    clock = robot_clock(run)
+    st = run.statuses
+    t = clock([s.stamp for s in st])
+    pos = [s.position_error if s.position_error is not None else math.nan for s in st]
+    head = [
+        abs(math.degrees(s.heading_error)) if s.heading_error is not None else math.nan for s in st
+    ]
+    replan_t = clock([p.stamp for p in run.plans[1:]])
+    for ax, values, color, name, unit in (
+        (ax_pos, pos, COLORS["executed"], "position error", "m"),
+        (ax_head, head, COLORS["heading"], "heading error", "deg"),
+    ):
+        ax.set_title(name)
+        ax.set_ylabel(f"{name} ({unit})")
+        ax.grid(True, color="#e1e1e1", lw=0.8)
+        if len(st):
+            ax.plot(t, values, color=color, lw=1.8, label=name)
+        else:
+            ax.text(
+                0.5,
+                0.5,
+                "no supervisor/status in this log",
+                transform=ax.transAxes,
+                ha="center",
+                va="center",
+                color=COLORS["note"],
+            )
+        for i, rt in enumerate(replan_t):
+            ax.axvline(rt, color=COLORS["replan"], lw=1.5, label="re-plan" if i == 0 else None)
+        ax.set_ylim(bottom=0.0)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="best", fontsize="small", framealpha=0.85)
+    ax_head.set_xlabel(clock.label)
+
+
+def plot_run(messages: Iterable, title: str | None = None, dpi: float = 120):
+    """The Fig. 5 row for one run (scene | paths | errors) as a matplotlib ``Figure``
+    (16 x 5.6 in: 1920 x 672 px at the default dpi).
 
     ``messages``: decoded messages (or ``(key, message)`` pairs) of the run; poses, plans,
-    supervisor statuses, gait commands/statuses, world and goal are used, the rest ignored.
+    supervisor statuses, gait commands/statuses, sim truths and events (for the sim's
+    clock), world and goal are used, the rest ignored. The axes are labelled (``get_label``)
+    with the names in :data:`PANELS`.
     """
     run = messages if isinstance(messages, RunData) else collect(messages)
-    row = hstack(
-        [
-            _scene_panel(run, panel_width),
-            _paths_panel(run, panel_width),
-            _error_panels(run, panel_width),
-        ]
-    )
-    if not title:
-        return row
-    import cv2
-
-    band = np.full((40, row.shape[1], 3), 255, np.uint8)
-    cv2.putText(
-        band, title, (10, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.8, COLORS["black"], 2, cv2.LINE_AA
-    )
-    return vstack([band, row])
+    fig = new_figure(16.0, 5.6, dpi=dpi)
+    gs = fig.add_gridspec(2, 3, width_ratios=[1.25, 1.0, 1.0])
+    scene = fig.add_subplot(gs[:, 0], label=PANELS[0])
+    paths = fig.add_subplot(gs[:, 1], label=PANELS[1])
+    ax_pos = fig.add_subplot(gs[0, 2], label=PANELS[2])
+    ax_head = fig.add_subplot(gs[1, 2], sharex=ax_pos, label=PANELS[3])
+    _scene_panel(scene, run)
+    _paths_panel(paths, run)
+    _error_panels(ax_pos, ax_head, run)
+    if title:
+        fig.suptitle(title, fontweight="bold")
+    return fig
 
 
 def read_run(path: str | os.PathLike, robot: str | None = None) -> RunData:
@@ -267,7 +379,17 @@ def read_run(path: str | os.PathLike, robot: str | None = None) -> RunData:
     when given, else the robot of the first pose."""
     from agents.recorder.log_reader import read_messages
 
-    wanted = {"pose", "plan", "supervisor/status", "gait/command", "gait/status", "world", "goal"}
+    wanted = {
+        "pose",
+        "plan",
+        "supervisor/status",
+        "gait/command",
+        "gait/status",
+        "world",
+        "goal",
+        "sim/truth",
+        "events",
+    }
     items = []
     for m in read_messages(path):
         parts = m.key.split("/", 2)
@@ -285,9 +407,7 @@ def read_run(path: str | os.PathLike, robot: str | None = None) -> RunData:
     return collect(v for r, v in items if r == robot and isinstance(v, Message))
 
 
-def plot_file(
-    path: str | os.PathLike, title: str | None = None, robot: str | None = None
-) -> np.ndarray:
+def plot_file(path: str | os.PathLike, title: str | None = None, robot: str | None = None):
     """:func:`plot_run` of the log at ``path`` (titled with its file name by default)."""
     from pathlib import Path
 

@@ -200,9 +200,9 @@ def _write_plot(mcap: Path, png: Path, opts: DemoOptions) -> None:
         _say(opts, f"terresoro demo: no run.png: the recorder's plot is not available ({e})")
         return
     try:
-        from common.canvas import save_png
+        from common.figures import save_figure
 
-        save_png(png, plot_file(mcap, title=f"terresoro demo: {mcap.parent.name}"))
+        save_figure(plot_file(mcap, title=f"terresoro demo: {mcap.parent.name}"), png)
     except Exception as e:  # a plot failure must not hide the run's summary
         _say(opts, f"terresoro demo: could not draw {png}: {e}")
 
