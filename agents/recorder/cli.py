@@ -342,6 +342,11 @@ def cmd_plot(args: argparse.Namespace) -> int:
     figure_format(args.output)  # an unusable output name is refused before the log is read
     fig = plot_file(args.file, title=args.title or None)
     path = save_figure(fig, args.output)
-    w, h = fig.get_size_inches() * fig.dpi
-    print(f"terresoro plot: wrote {path} ({round(w)}x{round(h)} px at {fig.dpi:g} dpi)")
+    w, h = fig.get_size_inches()
+    size = (
+        f"{round(w * fig.dpi)}x{round(h * fig.dpi)} px at {fig.dpi:g} dpi"
+        if path.suffix.lower() == ".png"
+        else f"{w:g} x {h:g} in"
+    )
+    print(f"terresoro plot: wrote {path} ({size})")
     return 0

@@ -348,6 +348,8 @@ def _error_panels(ax_pos, ax_head, run: RunData) -> None:
         if ax.get_legend_handles_labels()[0]:
             ax.legend(loc="best", fontsize="small", framealpha=0.85)
     ax_head.set_xlabel(clock.label)
+    if len(t):  # time zero (the run's first message) in view, even before the first status
+        ax_pos.set_xlim(left=min(0.0, float(np.min(t))))
 
 
 def plot_run(messages: Iterable, title: str | None = None, dpi: float = 120):
