@@ -3,7 +3,7 @@
 One file, ``terresoro.toml``, found by ``--config PATH``, else ``$TERRESORO_CONFIG``, else
 ``./terresoro.toml`` when it exists; without any file every default applies. The file has a
 section per agent (``[bus]``, ``[camera]``, ``[planner]``, ``[supervisor]``, ``[actuator]``,
-``[recorder]``, ``[sim]``); a key the project does not know, or a value of the wrong type, is
+``[recorder]``, ``[sim]``, ``[synthesis]``); a key the project does not know, or a value of the wrong type, is
 an error that names the key. Command-line flags override the file (``--set section.key=VALUE``
 for any key, plus each command's own flags). ``terresoro config show`` prints the result.
 """
@@ -185,6 +185,28 @@ class SimSection:
     eval_max_cycles: int = 1500  # gait cycles before an eval run counts as failed
 
 
+@dataclass
+class SynthesisSection:
+    """Gait synthesis weights and tolerances (``terresoro gaits synthesize``, docs/gaits.md).
+
+    Translation objective ``(-alpha_t (cos phi, sin phi) P + beta_t S_p + gamma_t 1^T) z``
+    with ``|Theta z| <= eps_theta``; rotation ``(alpha_theta Theta + beta_theta S_theta +
+    gamma_theta 1^T) z`` with ``|P_x z|, |P_y z| <= eps_p``; P in cm, Theta in rad.
+    """
+
+    alpha_t: float = 2.0  # per cm travelled along phi
+    beta_t: float = 0.5  # per cm^2 of translation variance
+    gamma_t: float = 1.0  # per edge (per state of the cycle)
+    alpha_theta: float = 2.0  # per rad; both senses are solved (+-|alpha_theta|)
+    beta_theta: float = 0.5  # per rad^2 of rotation variance
+    gamma_theta: float = 1.0  # per edge
+    eps_theta_deg: float = 5.0  # translation gaits turn at most this per cycle (deg)
+    eps_p_cm: float = 1.0  # rotation gaits drift at most this per cycle along x and y (cm)
+    directions_deg: list[float] = field(
+        default_factory=lambda: [0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0]
+    )
+
+
 SECTIONS: dict[str, type] = {
     "bus": BusSection,
     "camera": CameraSection,
@@ -193,6 +215,7 @@ SECTIONS: dict[str, type] = {
     "actuator": ActuatorSection,
     "recorder": RecorderSection,
     "sim": SimSection,
+    "synthesis": SynthesisSection,
 }
 
 
@@ -207,6 +230,7 @@ class Config:
     actuator: ActuatorSection = field(default_factory=ActuatorSection)
     recorder: RecorderSection = field(default_factory=RecorderSection)
     sim: SimSection = field(default_factory=SimSection)
+    synthesis: SynthesisSection = field(default_factory=SynthesisSection)
     path: str = ""  # the file it was read from ("" = defaults only)
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
