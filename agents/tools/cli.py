@@ -1,9 +1,10 @@
-"""``terresoro demo``, ``terresoro eval`` and ``terresoro gaits characterize``."""
+"""``terresoro demo``, ``terresoro eval`` and ``terresoro gaits`` (characterize, synthesize)."""
 
 from __future__ import annotations
 
 import argparse
 
+from agents.gaits.cli import add_synthesize
 from common.cliflags import config_from_args, guarded
 
 __all__ = ["register"]
@@ -50,7 +51,7 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     p.set_defaults(func=guarded(cmd_eval))
 
     p = sub.add_parser("gaits", parents=[parent], help="gait library tools")
-    gsub = p.add_subparsers(dest="gaits_command", metavar="{characterize}")
+    gsub = p.add_subparsers(dest="gaits_command", metavar="{characterize,synthesize}")
     c = gsub.add_parser(
         "characterize",
         parents=[parent],
@@ -86,6 +87,7 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         help="sim speed-up, to convert wall time to robot time when the board reports none",
     )
     c.set_defaults(func=guarded(cmd_characterize))
+    add_synthesize(gsub, parent)
 
     def no_sub(args):
         p.print_help()
