@@ -54,8 +54,9 @@ Weights = SynthesisSection  # alpha_t ... directions_deg, defaults in common.con
 WARN_ABS = 0.002
 WARN_REL = 0.25
 
-_TAILS = np.array([edge_of(e + 1)[0] - 1 for e in range(N_EDGES)])
-_HEADS = np.array([edge_of(e + 1)[1] - 1 for e in range(N_EDGES)])
+# 0-based tail and head state of every edge (index = label - 1)
+TAILS = np.array([edge_of(e + 1)[0] - 1 for e in range(N_EDGES)])
+HEADS = np.array([edge_of(e + 1)[1] - 1 for e in range(N_EDGES)])
 
 
 class SynthesisError(ValueError):
@@ -77,6 +78,7 @@ class SynthesizedGait:
     alpha_theta: float | None = None
     label: str = ""
     cuts: int = 0
+    solves: int = 0  # MILP solves (1 + subtour rounds); 0 when derived by symmetry
     seconds: float = 0.0
     source: str = "BILP"
 
@@ -246,6 +248,7 @@ def _solution(kind, name, states0, objective, em, prims, sol=None, **kw) -> Synt
         mean=mean,
         cov=cov,
         cuts=sol.cuts if sol else 0,
+        solves=sol.solves if sol else 0,
         seconds=sol.seconds if sol else 0.0,
         **kw,
     )
@@ -278,7 +281,7 @@ def synthesize(prims: Primitives, weights: Weights | None = None, log=None) -> S
 
     def solve(cost, A, lo, hi, what):
         try:
-            return solve_cycle(cost, _TAILS, _HEADS, N_STATES, A=A, lo=lo, hi=hi,
+            return solve_cycle(cost, TAILS, HEADS, N_STATES, A=A, lo=lo, hi=hi,
                                allowed=em["usable"], what=what)  # fmt: skip
         except BilpError as e:
             raise SynthesisError(str(e)) from None
