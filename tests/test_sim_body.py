@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from agents.sim.body import Body, BodyKnobs, TimedBody
-from agents.sim.derive_model import compose_edges, cycle_edges, derive
+from agents.sim.derive_model import DAMAGED_TRIALS, compose_edges, cycle_edges, derive
 from agents.sim.model import (
     ModelError,
     load_model,
@@ -16,6 +16,7 @@ from agents.sim.model import (
 )
 from common import se2
 from common.gaits import load_library
+from common.primitives import load_reference_npz
 from common.world import Obstacle, Polygon, WorldMap
 
 
@@ -40,15 +41,15 @@ def test_label_formula_matches_readme():
 
 
 def test_shipped_model_is_the_derivation_of_the_reference(reference, model, library):
-    trials = np.load(reference / "motion_primitives.npz")["primitives"]
-    fresh = derive(trials, library)
+    path = reference / "motion_primitives.npz"
+    fresh = derive(load_reference_npz(path, drop_trials=DAMAGED_TRIALS), library)
     np.testing.assert_allclose(fresh.mean, model.mean, atol=1e-12)
     np.testing.assert_allclose(fresh.cov, model.cov, atol=1e-15)
-    # A primitive outside every gait keeps the trials' mean (cm -> m).
+    # A primitive outside every gait keeps the mean of trials 1, 2, 4, 5 converted from cm
+    # and image axes (y down) to m and y up.
     i, j = 2, 3  # 2 -> 3 is in no gait of the published library
-    np.testing.assert_allclose(
-        model.mean[i - 1, j - 1, :2], trials[:, primitive_label(i, j) - 1, :2].mean(0) / 100
-    )
+    raw = np.load(path)["primitives"][[0, 1, 3, 4], primitive_label(i, j) - 1]
+    np.testing.assert_allclose(model.mean[i - 1, j - 1], raw.mean(0) * [0.01, -0.01, -1.0])
 
 
 def test_corrected_gait_edges_compose_to_the_library(model, library):

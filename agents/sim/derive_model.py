@@ -1,11 +1,14 @@
 """Derive the simulator's default motion model from the reference trials and a gait library.
 
-    python -m agents.sim.derive_model [--primitives PATH] [--library published] [--out FILE]
+    python -m agents.sim.derive_model [--primitives PATH] [--library published]
+                                      [--keep-trial-3] [--out FILE]
 
 1. Edge weights (paper, Eq. "ArcWeight"): for each of the 240 primitives ``i -> j``, mu_e is
-   the mean over the five Euler-tour trials of ``motion_primitives.npz`` (cm -> m) and
-   Sigma_e their sample covariance (ddof = 1) plus a small ridge so that it is positive
-   definite.
+   the mean over the Euler-tour trials of ``motion_primitives.npz`` and Sigma_e their sample
+   covariance (ddof = 1) plus a small ridge so that it is positive definite. The file is in
+   cm and image axes (y down); :func:`common.primitives.load_reference_npz` converts it to
+   metres and the world frame's y up. Trial 3 is left out: the reference README says its run
+   skipped two transitions and every later edge is shifted by two.
 2. Consistency with the gait library: the README warns that composing the mean primitives
    of G does not reproduce G's published row (other day, other tether). For every gait of
    the library, the edges its cycle traverses (as the firmware runs it: the edge into the
@@ -14,11 +17,10 @@
    edge means equals the gait's published per-cycle motion exactly. Their covariances are
    replaced by ``Sigma_gait / k`` (k edges), so that a cycle's spread is the library's.
    A primitive used by two gaits cannot satisfy both: that is an error.
-3. The rotation part of those corrections is the same sign and size for every gait (the
-   trials' day turned the robot ~0.04 rad less per primitive: substrate and tether), while
-   the translation parts differ. So every other primitive (the transitions between gaits,
-   for instance) gets the mean rotation correction as well, ``mu_e' = mu_e * exp((0, 0,
-   mean c_theta))``, and keeps its measured covariance.
+3. Every other primitive (the transitions between gaits, for instance) keeps the trials'
+   mean and covariance. (Before the axes were converted, the rotation corrections were all
+   +0.03..0.05 rad per primitive and were applied to every primitive as a bias; in y up
+   they are -0.01..+0.01 rad and no bias is applied.)
 """
 
 from __future__ import annotations
@@ -33,12 +35,14 @@ from scipy.optimize import least_squares
 from agents.sim.model import MODELS_DIR, N_STATES, MotionModel, primitive_edge
 from common import se2
 from common.gaits import GaitLibrary, load_library
+from common.primitives import Primitives, PrimitivesError, load_reference_npz
 
-__all__ = ["derive", "cycle_edges", "compose_edges", "DEFAULT_PRIMITIVES"]
+__all__ = ["derive", "cycle_edges", "compose_edges", "correction_table", "DEFAULT_PRIMITIVES"]
 
 DEFAULT_PRIMITIVES = (
     Path(__file__).resolve().parents[3] / "shared/data/reference/motion_primitives.npz"
 )
+DAMAGED_TRIALS = (2,)  # 0-based: the reference README's "trial 3" skipped two transitions
 RIDGE = np.diag([1e-8, 1e-8, 1e-6])  # (0.1 mm)^2, (0.1 mm)^2, (1 mrad)^2
 
 
@@ -72,17 +76,18 @@ def derive(
     primitives: np.ndarray, library: GaitLibrary, name: str = "default", body_radius: float = 0.02
 ) -> MotionModel:
     """The motion model of the module doc from trials ``(n, 240, 3)`` (cm, cm, rad)."""
-    p = np.asarray(primitives, dtype=float)
-    if p.ndim != 3 or p.shape[1:] != (240, 3) or p.shape[0] < 2:
-        raise ValueError(f"primitives must have shape (trials >= 2, 240, 3), got {p.shape}")
-    trials = p * np.array([0.01, 0.01, 1.0])  # cm -> m
+    if not isinstance(primitives, Primitives):
+        raise ValueError(f"primitives must be a Primitives table, got {type(primitives).__name__}")
+    if np.any(primitives.n < 2):
+        e = primitive_edge(int(np.flatnonzero(primitives.n < 2)[0]) + 1)
+        raise ValueError(f"primitive {e[0]} -> {e[1]} has fewer than 2 samples: no covariance")
+    used = ", ".join(t["source"] for t in primitives.trials if t.get("used", True)) or "trials"
     mean = np.zeros((N_STATES, N_STATES, 3))
     cov = np.zeros((N_STATES, N_STATES, 3, 3))
     for label in range(1, 241):
         i, j = primitive_edge(label)
-        x = trials[:, label - 1, :]
-        mean[i - 1, j - 1] = x.mean(axis=0)
-        cov[i - 1, j - 1] = np.cov(x, rowvar=False, ddof=1) + RIDGE
+        mean[i - 1, j - 1] = primitives.mean[label - 1]
+        cov[i - 1, j - 1] = primitives.cov[label - 1] + RIDGE
     corrections: dict[str, dict] = {}
     owner: dict[tuple[int, int], str] = {}
     for gait in library:
@@ -109,20 +114,13 @@ def derive(
             "composed_corrected": [float(v) for v in after],
             "correction_twist": [float(v) for v in c],
         }
-    bias = float(np.mean([c["correction_twist"][2] for c in corrections.values()]))
-    for label in range(1, 241):
-        e = primitive_edge(label)
-        if e not in owner:
-            i, j = e
-            mean[i - 1, j - 1] = se2.compose(mean[i - 1, j - 1], se2.exp([0.0, 0.0, bias]))
-    corrections["_other_primitives"] = {"rotation_bias": bias}
     return MotionModel(
         mean=mean,
         cov=cov,
         name=name,
         description=(
-            f"derived by agents/sim/derive_model.py from {p.shape[0]} Euler-tour trials of "
-            f"motion_primitives.npz, gait edges corrected to library {library.name!r}"
+            f"derived by agents/sim/derive_model.py from {used} of motion_primitives.npz "
+            f"(y up), gait edges corrected to library {library.name!r}"
         ),
         gait_corrections=corrections,
         body_radius=body_radius,
@@ -134,28 +132,46 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--primitives", default=str(DEFAULT_PRIMITIVES), help="motion_primitives.npz")
     ap.add_argument("--library", default="published", help="gait library name or file")
     ap.add_argument(
+        "--keep-trial-3", action="store_true", help="use the damaged trial 3 too (left out)"
+    )
+    ap.add_argument(
         "--body-radius", type=float, default=0.02, help="m, disc that touches obstacles (0.02)"
     )
     ap.add_argument("--out", default=str(MODELS_DIR / "default.json"), help="model file")
     args = ap.parse_args(argv)
     try:
-        data = np.load(args.primitives)["primitives"]
-    except (OSError, KeyError) as e:
-        print(f"derive_model: cannot read {args.primitives}: {e}", file=sys.stderr)
+        prims = load_reference_npz(args.primitives, () if args.keep_trial_3 else DAMAGED_TRIALS)
+    except PrimitivesError as e:
+        print(f"derive_model: {e}", file=sys.stderr)
         return 2
-    model = derive(data, load_library(args.library), body_radius=args.body_radius)
+    model = derive(prims, load_library(args.library), body_radius=args.body_radius)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     model.save(args.out)
-    for g, c in model.gait_corrections.items():
-        if g.startswith("_"):
-            print(f"other primitives: rotation bias {c['rotation_bias']:+.4f} rad each")
-            continue
-        print(
-            f"gait {g}: composed mean primitives {np.round(c['composed_measured'], 4).tolist()}"
-            f" -> library {np.round(c['target'], 4).tolist()}"
-        )
+    print(correction_table(model))
     print(f"wrote {args.out}")
     return 0
+
+
+def correction_table(model: MotionModel) -> str:
+    """Composed mean primitives against the library, per gait (cm, cm, deg per cycle), and the
+    correction that closes the gap (per primitive)."""
+    lines = [
+        "| gait | composed mean primitives (dx cm, dy cm, dθ deg) | library | correction per "
+        "primitive (cm, cm, deg) |",
+        "| --- | --- | --- | --- |",
+    ]
+    scale = np.array([100.0, 100.0, 180.0 / np.pi])
+
+    def fmt(v):
+        a = np.asarray(v) * scale
+        return f"({a[0]:.2f}, {a[1]:.2f}, {a[2]:.1f})"
+
+    for g, c in model.gait_corrections.items():
+        lines.append(
+            f"| {g} | {fmt(c['composed_measured'])} | {fmt(c['target'])} | "
+            f"{fmt(c['correction_twist'])} |"
+        )
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
