@@ -23,7 +23,13 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     p.add_argument("--world", help="shipped world name or world file (default [sim] world)")
     p.add_argument("--speed", type=float, help="sim seconds per wall second (default 1)")
     p.add_argument("--seed", type=int, help="random seed of the body and the renderer")
-    p.add_argument("--model", help="motion model name or file (default: default)")
+    p.add_argument(
+        "--model",
+        "--robot-model",
+        dest="model",
+        help="motion model: default, a file, or a robot variant (variant:SEED, lopsided, "
+        "slippery; docs/simulator.md)",
+    )
     p.add_argument("--noise-scale", type=float, help="multiplies every primitive's spread")
     p.add_argument("--no-frames", action="store_true", help="publish truth only, no frames")
     p.add_argument("--max-wall-fps", type=float, help="frames per wall second at most")

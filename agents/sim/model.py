@@ -147,10 +147,15 @@ class MotionModel:
 
 
 def load_model(name_or_path: str | Path = "default") -> MotionModel:
-    """Load a motion model from a JSON file, or a shipped one by name (``default``).
+    """Load a motion model from a JSON file, a shipped one by name (``default``), or a
+    robot variant (``variant:SEED``, ``lopsided``...: :mod:`agents.sim.variants`).
 
     Raises ModelError naming the file and what is wrong.
     """
+    from agents.sim import variants  # here: variants build on this module
+
+    if variants.is_variant(str(name_or_path)):
+        return variants.load_variant(str(name_or_path))
     p = shipped.resolve(name_or_path, MODELS_DIR, ".json", "motion model", ModelError)
     try:
         doc = json.loads(p.read_text(encoding="utf-8"))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from agents.gaits.cli import add_synthesize
 from common.cliflags import config_from_args, guarded
@@ -29,6 +30,7 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     p.add_argument("--timeout", type=float, help="give up after S s wall ([sim] demo_timeout)")
     p.add_argument("--frames", action="store_true", help="also record the camera frames")
     p.add_argument("--quiet", action="store_true", help="summary only, no progress lines")
+    _robot_flags(p)
     p.set_defaults(func=guarded(cmd_demo))
 
     p = sub.add_parser(
@@ -48,6 +50,7 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     )
     p.add_argument("--closed-loop", action="store_true", help="evaluate closed loop only")
     p.add_argument("--json", action="store_true", help="print one JSON object per world/mode")
+    _robot_flags(p)
     p.set_defaults(func=guarded(cmd_eval))
 
     p = sub.add_parser("gaits", parents=[parent], help="gait library tools")
@@ -96,9 +99,21 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     p.set_defaults(func=no_sub)
 
 
+def _robot_flags(p: argparse.ArgumentParser) -> None:
+    """``--robot-model`` and ``--gaits``, shared by demo and eval (see robot_overrides)."""
+    p.add_argument(
+        "--robot-model",
+        metavar="MODEL",
+        help="simulated robot: default, a model file, or a variant (variant:SEED, lopsided, "
+        "slippery) ([sim] model)",
+    )
+    p.add_argument("--gaits", metavar="LIB", help="gait library name or file ([planner] gaits)")
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from agents.tools.demo import DemoOptions, demo_main
 
+    args.set = list(args.set or ()) + robot_overrides(args)
     cfg = config_from_args(args)
     if args.all and args.world:
         raise ValueError("give either --world or --all, not both")
@@ -121,7 +136,19 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def cmd_eval(args: argparse.Namespace) -> int:
     from agents.tools.evaluate import eval_main
 
+    args.set = list(args.set or ()) + robot_overrides(args)
     return eval_main(args, config_from_args(args))
+
+
+def robot_overrides(args: argparse.Namespace) -> list[str]:
+    """``--robot-model`` and ``--gaits`` as ``--set`` overrides (the demo passes them on to
+    every agent it starts)."""
+    out = []
+    for key, value in (("sim.model", args.robot_model), ("planner.gaits", args.gaits)):
+        if value:
+            # A relative file means the same file to agents started elsewhere.
+            out.append(f"{key}={Path(value).resolve() if Path(value).is_file() else value}")
+    return out
 
 
 def cmd_characterize(args: argparse.Namespace) -> int:

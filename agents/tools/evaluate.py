@@ -408,7 +408,10 @@ def eval_main(args, cfg: Config) -> int:
                 print(json.dumps(_json_safe(row), allow_nan=False))
     if not args.json:
         vis = "vision (rendered frames, localized)" if args.vision else "noisy truth"
-        print(f"terresoro eval: {runs} seeded runs per row, poses from {vis}, model {model.name}")
+        print(
+            f"terresoro eval: {runs} seeded runs per row, poses from {vis}, "
+            f"robot model {model.name}, gaits {library.name}"
+        )
         print(format_table(rows))
     return 0
 
