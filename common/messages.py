@@ -492,6 +492,8 @@ class GaitCommand(Message):
 
     ``command_id`` identifies the command in every status that answers it (-1: the bridge
     uses ``seq``). ``state_duration`` is the time per state in seconds (0.45 on the robot).
+    ``source`` names the sender (``planner`` for the supervisor); a bridge may be told to
+    accept commands from given sources only.
     """
 
     TOPIC: ClassVar[str] = "gait/command"
@@ -501,6 +503,7 @@ class GaitCommand(Message):
     command_id: int = -1
     state_duration: Finite = 0.45
     plan_id: int = -1
+    source: str = ""
     stamp: Finite = 0.0
     seq: int = -1
 

@@ -149,9 +149,11 @@ GOLDEN = [
     (
         lambda: m.GaitCommand(gait="G", states=[3, 15, 1], cycles=4, command_id=9),
         (
-            "88a467616974a147a673746174657393030f01a66379636c657304aa636f6d6d616e645f696409ae73746174"
-            "655f6475726174696f6ecb3fdccccccccccccda7706c616e5f6964ffa57374616d70cb0000000000000000a3"
-            "736571ff"
+            # The captured bytes with ``source: ""`` (added after the capture) before stamp;
+            # the bytes as captured still decode: test_gait_commands_from_before_source_decode.
+            "89a467616974a147a673746174657393030f01a66379636c657304aa636f6d6d616e645f696409ae73746174"
+            "655f6475726174696f6ecb3fdccccccccccccda7706c616e5f6964ffa6736f75726365a0a57374616d70cb00"
+            "00000000000000a3736571ff"
         ),
     ),
     (
@@ -166,9 +168,9 @@ GOLDEN = [
             seq=300,
         ),
         (
-            "88a467616974a142a6737461746573951008040201a66379636c6573ce000186a0aa636f6d6d616e645f6964"
-            "ce00011170ae73746174655f6475726174696f6ecb3fdccccccccccccda7706c616e5f696403a57374616d70"
-            "cb41da501ac9300000a3736571cd012c"
+            "89a467616974a142a6737461746573951008040201a66379636c6573ce000186a0aa636f6d6d616e645f6964"
+            "ce00011170ae73746174655f6475726174696f6ecb3fdccccccccccccda7706c616e5f696403a6736f757263"
+            "65a0a57374616d70cb41da501ac9300000a3736571cd012c"
         ),
     ),
     (
@@ -392,6 +394,28 @@ def test_decoder_reads_the_golden_bytes(make, golden):
     assert msgpack.unpackb(data) == msg.to_dict()
 
 
+# GaitCommand bytes as captured at d5eab23, before its ``source`` field (default "").
+GAIT_COMMANDS_BEFORE_SOURCE = [
+    (
+        "88a467616974a147a673746174657393030f01a66379636c657304aa636f6d6d616e645f696409ae73746174655f6475726174696f6ecb3fdccccccccccccda7706c616e5f6964ffa57374616d70cb0000000000000000a3736571ff",
+        9,
+    ),
+    (
+        "88a467616974a142a6737461746573951008040201a66379636c6573ce000186a0aa636f6d6d616e645f6964ce00011170ae73746174655f6475726174696f6ecb3fdccccccccccccda7706c616e5f696403a57374616d70cb41da501ac9300000a3736571cd012c",
+        70000,
+    ),
+]
+
+
+@pytest.mark.parametrize("data, command_id", GAIT_COMMANDS_BEFORE_SOURCE)
+def test_gait_commands_from_before_source_decode(data, command_id):
+    msg = m.GaitCommand.decode(bytes.fromhex(data))
+    assert msg.command_id == command_id and msg.source == ""
+    assert msg.encode() == bytes.fromhex(
+        next(g for make, g in GOLDEN if getattr(make(), "command_id", None) == command_id)
+    )
+
+
 def test_golden_bytes_cover_every_topic():
     assert {type(make()) for make, _ in GOLDEN} == set(m.TOPIC_TYPES.values())
 
@@ -399,6 +423,7 @@ def test_golden_bytes_cover_every_topic():
 # The recorded closed-loop run: every message decoded, as plain JSON, hashed line by line.
 # Captured with the dataclass codec at d5eab23 (see _log_lines for the exact recipe).
 LOG_SHA256 = "9e74bf8e4c9a3d3198a2f4e8e7263ea457c0bcd60bd8b779a49ea2a2f8060220"
+ADDED_SINCE_CAPTURE = {"GaitCommand": {"source": ""}}
 LOG_COUNTS = {
     "terresoro/r1/events": 20,
     "terresoro/r1/world": 1,
@@ -429,7 +454,11 @@ def test_recorded_log_decodes_to_the_same_values_as_before():
     counts: dict[str, int] = {}
     for lm in read_messages(ROOT / "tests" / "data" / "supervisor_run.mcap"):
         msg = m.decode_for_key(lm.key, lm.payload)
-        line = json.dumps([lm.key, type(msg).__name__, _plain(msg.to_dict())])
+        fields = msg.to_dict()
+        # Fields added since the capture are left out: the old log gives them their default.
+        for name, default in ADDED_SINCE_CAPTURE.get(type(msg).__name__, {}).items():
+            assert fields.pop(name) == default
+        line = json.dumps([lm.key, type(msg).__name__, _plain(fields)])
         digest.update(line.encode() + b"\n")
         counts[lm.key] = counts.get(lm.key, 0) + 1
     assert counts == LOG_COUNTS

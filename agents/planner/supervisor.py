@@ -445,6 +445,7 @@ class Supervisor:
                 command_id=cmd.command_id,
                 state_duration=gait.state_duration,
                 plan_id=self.plan_id,
+                source=self.source,
                 stamp=now,
             )
         )

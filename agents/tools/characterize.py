@@ -203,7 +203,13 @@ def _characterize(args, cfg) -> int:
             n = min(args.chunk, args.cycles - done_cycles)
             cid = 100000 + chunk
             cmd_pub.put(
-                GaitCommand(gait=base.name, states=list(base.states), cycles=n, command_id=cid)
+                GaitCommand(
+                    gait=base.name,
+                    states=list(base.states),
+                    cycles=n,
+                    command_id=cid,
+                    source="characterize",
+                )
             )
             while not stop.is_set():
                 if args.timeout and time.monotonic() - t_start > args.timeout:
