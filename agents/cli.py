@@ -22,6 +22,7 @@ AGENT_COMMAND_MODULES = (
     "agents.recorder.cli",
     "agents.sim.cli",
     "agents.tools.cli",
+    "agents.tools.deploy_cli",
 )
 
 

@@ -65,6 +65,12 @@ class BusConfig:
     multicast_scouting: bool = False
     wait: bool = False
     zenoh_config: str = ""
+    certs: str = ""  # folder of ca.pem, HOST.pem, HOST.key: mutual TLS on tls/ endpoints
+    host: str = ""  # this host's name ("" = the machine's hostname)
+
+    @property
+    def host_name(self) -> str:
+        return self.host or socket.gethostname()
 
     @classmethod
     def from_section(cls, section: Any) -> BusConfig:
@@ -77,6 +83,8 @@ class BusConfig:
             multicast_scouting=section.multicast_scouting,
             wait=section.wait,
             zenoh_config=section.zenoh_config,
+            certs=section.certs,
+            host=section.host,
         )
 
 
@@ -113,7 +121,87 @@ def zenoh_config(cfg: BusConfig) -> zenoh.Config:
     if cfg.mode == "peer" and not cfg.multicast_scouting:
         # Peers find each other through the listed endpoints and gossip only.
         zc.insert_json5("scouting/gossip/enabled", "true")
+    if cfg.certs:
+        zc.insert_json5("transport/link/tls", _json(tls_settings(cfg)))
     return zc
+
+
+def tls_settings(cfg: BusConfig) -> dict[str, Any]:
+    """Zenoh's ``transport/link/tls`` for mutual TLS with this host's certificate.
+
+    The same certificate serves listening (routers) and connecting: peers must present a
+    certificate of the lab CA (``enable_mtls``), a server's must name the address it is
+    reached at (``verify_name_on_connect``), and a link closes when a certificate expires.
+    """
+    from common import certs
+
+    files = certs.host_files(cfg.certs, cfg.host_name)
+    return {
+        "root_ca_certificate": str(files.ca),
+        "listen_certificate": str(files.cert),
+        "listen_private_key": str(files.key),
+        "connect_certificate": str(files.cert),
+        "connect_private_key": str(files.key),
+        "enable_mtls": True,
+        "verify_name_on_connect": True,
+        "close_link_on_expiration": True,
+    }
+
+
+def _check_tls(cfg: BusConfig) -> None:
+    """Refuse, with the reason, what the TLS handshake would refuse without saying why."""
+    endpoints = [*cfg.connect, *cfg.listen]
+    tls = [e for e in endpoints if e.startswith("tls/")]
+    if tls and not cfg.certs:
+        raise BusError(
+            f"{tls[0]} is a TLS endpoint but no certificates are configured: set "
+            f"[bus] certs = DIR (made with `terresoro certs init/issue`)"
+        )
+    if not cfg.certs:
+        return
+    from common import certs
+
+    try:
+        certs.check_certificate(certs.host_files(cfg.certs, cfg.host_name), cfg.host_name)
+    except certs.CertError as e:
+        raise BusError(f"host {cfg.host_name!r}: {e}") from None
+    plain = [e for e in endpoints if not e.startswith("tls/")]
+    if plain:
+        raise BusError(
+            f"[bus] certs is set (mutual TLS) but {plain[0]} is not a tls/ endpoint; "
+            f"use tls/{plain[0].partition('/')[2]}"
+        )
+
+
+def _tls_reason(cfg: BusConfig, endpoint: str) -> str:
+    """Why a TLS connection to ``endpoint`` fails, found by a handshake of Python's own
+    (Zenoh says only "unable to connect"); "" when it succeeds or tells nothing."""
+    import ssl
+
+    from common import certs
+
+    host, _, port = endpoint.partition("/")[2].split("#")[0].rpartition(":")
+    host = host.strip("[]")
+    files = certs.host_files(cfg.certs, cfg.host_name)
+    ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT)
+    try:
+        ctx.load_verify_locations(str(files.ca))
+        ctx.load_cert_chain(str(files.cert), str(files.key))
+        with socket.create_connection((host, int(port)), timeout=2.0) as raw:
+            with ctx.wrap_socket(raw, server_hostname=host) as s:
+                s.settimeout(1.0)
+                try:
+                    s.recv(1)  # TLS 1.3: the server's verdict on our certificate comes now
+                except TimeoutError:
+                    return ""
+    except ssl.SSLCertVerificationError as e:
+        return f"the router's certificate was refused: {e.verify_message}"
+    except ssl.SSLError as e:
+        text = (e.reason or str(e)).lower().replace("_", " ")
+        return f"the router refused this host's certificate ({text})"
+    except (OSError, ValueError):
+        return ""
+    return ""
 
 
 def open_session(cfg: BusConfig) -> zenoh.Session:
@@ -123,12 +211,17 @@ def open_session(cfg: BusConfig) -> zenoh.Session:
         # Zenoh's own warnings (reconnect attempts) are noise for our users; errors stay.
         zenoh.init_log_from_env_or("error")
         _log_initialised = True
+    _check_tls(cfg)
     zc = zenoh_config(cfg)
     try:
         return zenoh.open(zc)
     except zenoh.ZError as e:
         # Zenoh appends the Rust source location; users need the sentence only.
         text = re.sub(r"\s+at /\S+\.rs:\d+\.?", "", str(e)).rstrip(". ")
+        if cfg.certs and cfg.connect:
+            why = next(filter(None, (_tls_reason(cfg, ep) for ep in cfg.connect)), "")
+            if why:
+                text = f"{text} ({why})"
         if cfg.mode == "client" or "connect" in text.lower():
             eps = ", ".join(cfg.connect) or "(none)"
             first = cfg.connect[0] if cfg.connect else "tcp/127.0.0.1:7447"
@@ -466,7 +559,7 @@ class Bus:
         info = {
             "agent": agent,
             "robot": self.keys.robot,
-            "host": socket.gethostname(),
+            "host": self.cfg.host_name,
             "pid": os.getpid(),
             "version": _VERSION,
             "started": time.time(),

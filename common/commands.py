@@ -86,7 +86,12 @@ def cmd_router(args: argparse.Namespace) -> int:
         listen=listen,
         robot=cfg.bus.robot,
         multicast_scouting=cfg.bus.multicast_scouting,
+        zenoh_config=cfg.bus.zenoh_config,
+        certs=cfg.bus.certs,
+        host=cfg.bus.host,
     )
+    for warning in exposure_warnings(listen):
+        print(f"terresoro router: warning: {warning}", file=sys.stderr, flush=True)
     stop = install_stop_handlers()
     session = open_session(bcfg)
     print(f"terresoro router: listening on {', '.join(listen)}", flush=True)
@@ -96,6 +101,29 @@ def cmd_router(args: argparse.Namespace) -> int:
         session.close()
     print("terresoro router: stopped", flush=True)
     return 0
+
+
+def exposure_warnings(listen: list[str]) -> list[str]:
+    """One sentence per endpoint that anyone on the network can reach without TLS."""
+    import ipaddress
+
+    out = []
+    for ep in listen:
+        proto, _, addr = ep.partition("/")
+        if proto == "tls":
+            continue
+        host = addr.split("#")[0].rpartition(":")[0].strip("[]")
+        try:
+            loopback = host == "localhost" or ipaddress.ip_address(host).is_loopback
+        except ValueError:
+            loopback = False
+        if not loopback:
+            out.append(
+                f"{ep} is reachable beyond this machine without TLS: anyone on that network "
+                f"can publish gait/command and move the robot. Use a deployment file with "
+                f"[security] certs (mutual TLS and access control; see the README)"
+            )
+    return out
 
 
 def _jsonable(value):

@@ -37,6 +37,10 @@ class BusSection:
     multicast_scouting: bool = False
     wait: bool = False  # wait for the router instead of failing at once
     zenoh_config: str = ""  # optional JSON5 file of extra Zenoh settings, applied first
+    # Mutual TLS: folder of the lab CA and host certificates (`terresoro certs`); "" = none.
+    # With it, tls/ endpoints present certs/<host>.pem and accept only the lab CA's peers.
+    certs: str = ""
+    host: str = ""  # this host's name: its certificate and what `agents` shows ("" = hostname)
 
 
 @dataclass
@@ -140,6 +144,8 @@ class ActuatorSection:
     # s without the supervisor's status before the robot is stopped (v1: stop at once;
     # legacy: no further cycle); armed by the first status, 0 = off
     watchdog: float = 1.0
+    # accept gait commands whose source is one of these only (e.g. ["planner"]); [] = any
+    command_sources: list[str] = field(default_factory=list)
 
 
 @dataclass
