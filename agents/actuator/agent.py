@@ -38,6 +38,7 @@ def bridge_config(cfg: Config) -> BridgeConfig:
         chunk_cycles=a.chunk_cycles,
         banner_wait=a.banner_wait,
         watchdog=a.watchdog,
+        command_sources=tuple(a.command_sources),
     )
 
 

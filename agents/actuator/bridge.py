@@ -64,6 +64,8 @@ class BridgeConfig:
     # s without a supervisor heartbeat (Bridge.heartbeat) before the robot is stopped;
     # armed by the first heartbeat, 0 = off
     watchdog: float = 1.0
+    # accept commands whose ``source`` is one of these only (empty = from anyone)
+    command_sources: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.dialect not in ("legacy", "v1"):
@@ -146,6 +148,7 @@ class Bridge:
         self.commands = 0
         self.board_version = 0
         self.watchdog_trips = 0
+        self.refused = 0
 
     # -- public ------------------------------------------------------------------------------
     def start(self) -> Bridge:
@@ -188,6 +191,18 @@ class Bridge:
         cid = cmd.command_id if cmd.command_id >= 0 else max(cmd.seq, 0)
         job = _Job(cmd.gait, list(cmd.states), cmd.cycles, cid, cmd.state_duration)
         self.commands += 1
+        if self.cfg.command_sources and cmd.source not in self.cfg.command_sources:
+            self.refused += 1
+            who = repr(cmd.source) if cmd.source else "no source"
+            self._event(
+                "command_refused",
+                f"refused gait command {cmd.gait!r} from {who}: actuator.command_sources "
+                f"accepts {', '.join(self.cfg.command_sources)} only",
+                level="warning",
+                source=cmd.source,
+            )
+            self._final(job, "error", f"command from {who} refused (not in command_sources)")
+            return
         if self._beat_at is not None:
             self.heartbeat()  # a command is the commander's word too
         with self._lock:
@@ -258,6 +273,7 @@ class Bridge:
             "watchdog": self.cfg.watchdog,
             "watchdog_armed": self._beat_at is not None,
             "watchdog_trips": self.watchdog_trips,
+            "refused": self.refused,
         }
 
     # -- reporting ---------------------------------------------------------------------------
