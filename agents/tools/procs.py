@@ -70,25 +70,31 @@ class ProcessSet:
         self.env["PYTHONPATH"] = str(ROOT) + os.pathsep + self.env.get("PYTHONPATH", "")
         self.env.setdefault("PYTHONUNBUFFERED", "1")
 
-    def start(self, name: str, *args: str) -> Child:
-        """Start ``terresoro ARGS`` as agent ``name`` in its own process group."""
+    def start(self, name: str, *args: str, append: bool = False, cwd: Path | None = None) -> Child:
+        """Start ``terresoro ARGS`` as agent ``name`` in its own process group.
+
+        Its output goes to ``LOG_DIR/NAME.log`` (``append``: after what is there, as a
+        restarted agent's does). The child gets SIGTERM if this process dies, even by
+        SIGKILL, so nothing is orphaned.
+        """
         argv = [sys.executable, "-m", "agents.cli", *args]
         log_path = self.log_dir / f"{name}.log"
-        log = open(log_path, "w", encoding="utf-8")  # noqa: SIM115 - the child owns it
+        log = open(log_path, "a" if append else "w", encoding="utf-8")  # noqa: SIM115
         try:
             proc = subprocess.Popen(
                 argv,
-                cwd=ROOT,
+                cwd=cwd or ROOT,
                 stdin=subprocess.DEVNULL,
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 env=self.env,
                 start_new_session=True,
+                preexec_fn=_die_with_parent,
             )
         finally:
             log.close()
         child = Child(name, argv, proc, log_path)
-        self.children.append(child)
+        self.children = [c for c in self.children if c.name != name] + [child]
         return child
 
     def dead(self) -> list[Child]:
@@ -136,6 +142,17 @@ class ProcessSet:
                 if c.name == name:
                     codes[c.name] = self.stop(c, grace=grace)
         return codes
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: SIGTERM when the parent dies (Linux prctl)."""
+    try:
+        import ctypes
+
+        pr_set_pdeathsig = 1
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass  # not Linux/glibc: the stop handlers still stop every child
 
 
 def _signal_group(p: subprocess.Popen, sig: int) -> None:

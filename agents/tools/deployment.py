@@ -1,0 +1,407 @@
+"""Deployment files: which host runs which agents, where the routers are, how links are secured.
+
+A deployment file is TOML (a worked example is in the README)::
+
+    robot = "r1"
+    log_dir = "logs"              # per-host agent logs: logs/<host>/<agent>.log
+
+    [security]
+    certs = "pki"                 # lab CA + host certificates (`terresoro certs`): mutual
+                                  # TLS on every link and the router's access control
+
+    [hosts.desktop]
+    address = "192.168.1.20"
+    router = true                 # a router listens on address:port (port 7447)
+    [hosts.desktop.agents.planner]
+    args = ["--world", "world1", "--world-goal"]
+
+    [hosts.robot]
+    address = "192.168.1.22"
+    [hosts.robot.agents.actuator]
+    args = ["--port", "/dev/ttyACM0"]
+    set = ["actuator.watchdog=1.0"]
+
+An agent entry runs ``terresoro COMMAND ARGS`` (``command`` defaults to the entry's name,
+e.g. ``command = ["actuator", "emulate"]``), with the bus flags of its host added. Hosts
+without a router connect to the routers in file order (``connect = ["desktop"]`` picks);
+several routers mesh router to router. Paths (``certs``, ``log_dir``) are relative to the
+file. Every unknown key is an error naming it.
+
+Access control (with ``certs``): a host may publish the topics of the agents it runs:
+planner ``gait/command``, ``plan``, ``supervisor/status``, ``goal``; camera ``pose``,
+``world``, ``camera/frame``; actuator ``gait/status``; sim ``camera/frame``, ``sim/truth``,
+``world``; ``actuator emulate`` ``sim/limbs``. Every authenticated host may publish
+``estop`` and ``events``, subscribe to everything, declare liveliness and query; routers
+(certificate ``HOST-router``) forward everything to each other. Anything else is denied.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from common.keys import PREFIX, check_robot_id
+
+__all__ = [
+    "DeploymentError",
+    "AgentSpec",
+    "HostSpec",
+    "Deployment",
+    "load_deployment",
+    "PUBLISHES",
+]
+
+DEFAULT_PORT = 7447
+
+# What each kind of agent publishes (its first one or two command words).
+PUBLISHES: dict[str, tuple[str, ...]] = {
+    "planner": ("gait/command", "plan", "supervisor/status", "goal"),
+    "camera": ("pose", "world", "camera/frame"),
+    "actuator": ("gait/status",),
+    "actuator emulate": ("sim/limbs",),
+    "sim": ("camera/frame", "sim/truth", "world"),
+    "record": (),
+}
+ANYONE_PUBLISHES = ("estop", "events")
+
+
+class DeploymentError(ValueError):
+    """A deployment file that is not valid; the text names the file and the key."""
+
+
+@dataclass
+class AgentSpec:
+    """One agent process of a host."""
+
+    name: str
+    host: str
+    command: list[str]
+    args: list[str] = field(default_factory=list)
+    set: list[str] = field(default_factory=list)
+    restart: bool = True
+
+    @property
+    def kind(self) -> str:
+        """``planner``, ``actuator emulate``, ...: what it publishes is looked up by it."""
+        two = " ".join(self.command[:2])
+        return two if two in PUBLISHES else self.command[0]
+
+
+@dataclass
+class HostSpec:
+    """One machine: its address, maybe a router, its agents."""
+
+    name: str
+    address: str = "127.0.0.1"
+    router: bool = False
+    port: int = DEFAULT_PORT
+    connect: list[str] = field(default_factory=list)  # host names of routers ([] = all)
+    agents: list[AgentSpec] = field(default_factory=list)
+
+
+@dataclass
+class Deployment:
+    """A parsed deployment file (see the module doc)."""
+
+    path: Path
+    robot: str = "r1"
+    log_dir: Path = Path("logs")
+    certs: Path | None = None
+    access_control: bool = True
+    hosts: dict[str, HostSpec] = field(default_factory=dict)
+
+    @property
+    def secure(self) -> bool:
+        return self.certs is not None
+
+    @property
+    def routers(self) -> list[HostSpec]:
+        return [h for h in self.hosts.values() if h.router]
+
+    def host(self, name: str) -> HostSpec:
+        if name not in self.hosts:
+            raise DeploymentError(
+                f"{self.path}: no host {name!r}; hosts are {', '.join(self.hosts)}"
+            )
+        return self.hosts[name]
+
+    def endpoint(self, router: HostSpec) -> str:
+        scheme = "tls" if self.secure else "tcp"
+        addr = f"[{router.address}]" if ":" in router.address else router.address
+        return f"{scheme}/{addr}:{router.port}"
+
+    def connect_for(self, host: HostSpec) -> list[str]:
+        """The routers ``host``'s agents connect to, its own first."""
+        if host.connect:
+            chosen = [self.hosts[n] for n in host.connect]
+        else:
+            chosen = sorted(self.routers, key=lambda r: r.name != host.name)
+        return [self.endpoint(r) for r in chosen]
+
+    def bus_flags(self, host: HostSpec) -> list[str]:
+        """The shared flags every agent of ``host`` gets."""
+        flags = []
+        for ep in self.connect_for(host):
+            flags += ["--connect", ep]
+        flags += ["--robot", self.robot, "--wait", "--set", f"bus.host={host.name}"]
+        if self.certs is not None:
+            flags += ["--set", f"bus.certs={self.certs}"]
+        return flags
+
+    def router_argv(self, host: HostSpec, acl_file: Path | None) -> list[str]:
+        """``terresoro router ...`` for ``host``; it connects to the routers listed before
+        it (one link per pair of routers: the later one dials the earlier)."""
+        argv = ["router", "--listen", self.endpoint(host), "--robot", self.robot]
+        for other in self.routers:
+            if other.name == host.name:
+                break
+            argv += ["--connect", self.endpoint(other)]
+        argv += ["--set", f"bus.host={self.router_identity(host)}"]
+        if self.certs is not None:
+            argv += ["--set", f"bus.certs={self.certs}"]
+        if acl_file is not None:
+            argv += ["--set", f"bus.zenoh_config={acl_file}"]
+        return argv
+
+    @staticmethod
+    def router_identity(host: HostSpec) -> str:
+        """The certificate name of ``host``'s router: not the host's own, so that its
+        agents do not get the routers' right to forward everything."""
+        return f"{host.name}-router"
+
+    def identities(self) -> list[tuple[str, str]]:
+        """(certificate name, address) of every host and router: what to issue."""
+        out = [(h.name, h.address) for h in self.hosts.values()]
+        out += [(self.router_identity(h), h.address) for h in self.routers]
+        return out
+
+    def agent_argv(self, agent: AgentSpec) -> list[str]:
+        argv = [*agent.command, *agent.args, *self.bus_flags(self.hosts[agent.host])]
+        if (
+            self.secure
+            and agent.kind == "actuator"
+            and any(a.kind == "planner" for h in self.hosts.values() for a in h.agents)
+            and not any(s.startswith("actuator.command_sources") for s in agent.set)
+        ):
+            # Behind the router's policy, the bridge also takes commands from the planner only.
+            argv += ["--set", 'actuator.command_sources=["planner"]']
+        for s in agent.set:
+            argv += ["--set", s]
+        return argv
+
+    def children(self, host_name: str, acl_file: Path | None = None) -> list[tuple[str, list]]:
+        """(name, argv after ``terresoro``) of every process of a host, router first."""
+        host = self.host(host_name)
+        out = []
+        if host.router:
+            out.append(("router", self.router_argv(host, acl_file)))
+        out += [(a.name, self.agent_argv(a)) for a in host.agents]
+        return out
+
+    def agent_hosts(self) -> dict[str, str]:
+        """Agent entry name -> host name."""
+        return {a.name: h.name for h in self.hosts.values() for a in h.agents}
+
+    def access_control_config(self) -> dict[str, Any] | None:
+        """Zenoh's ``access_control`` for the routers (None when off: no ``certs``)."""
+        if not self.secure or not self.access_control:
+            return None
+        robot = f"{PREFIX}/*"  # every robot id of the file's hosts
+        rules: list[dict[str, Any]] = [
+            {
+                "id": "authenticated",
+                "messages": [
+                    "declare_subscriber",
+                    "declare_queryable",
+                    "query",
+                    "reply",
+                    "liveliness_token",
+                    "liveliness_query",
+                    "declare_liveliness_subscriber",
+                ],
+                "flows": ["ingress", "egress"],
+                "permission": "allow",
+                "key_exprs": [f"{PREFIX}/**"],
+            },
+            {
+                "id": "deliver",
+                "messages": ["put", "delete"],
+                "flows": ["egress"],
+                "permission": "allow",
+                "key_exprs": [f"{PREFIX}/**"],
+            },
+            {
+                "id": "anyone_publishes",
+                "messages": ["put"],
+                "flows": ["ingress"],
+                "permission": "allow",
+                "key_exprs": [f"{robot}/{t}" for t in ANYONE_PUBLISHES],
+            },
+            {
+                "id": "router_forwards",
+                "messages": ["put", "delete"],
+                "flows": ["ingress"],
+                "permission": "allow",
+                "key_exprs": [f"{PREFIX}/**"],
+            },
+        ]
+        subjects: list[dict[str, Any]] = [{"id": "any_host"}]
+        policies: list[dict[str, Any]] = [
+            {
+                "id": "every_host",
+                "rules": ["authenticated", "deliver", "anyone_publishes"],
+                "subjects": ["any_host"],
+            }
+        ]
+        router_names = [self.router_identity(r) for r in self.routers]
+        if router_names:
+            subjects.append({"id": "routers", "cert_common_names": router_names})
+            policies.append({"id": "mesh", "rules": ["router_forwards"], "subjects": ["routers"]})
+        for host in self.hosts.values():
+            topics = sorted({t for a in host.agents for t in PUBLISHES.get(a.kind, ())})
+            if not topics:
+                continue
+            rules.append(
+                {
+                    "id": f"publish_{host.name}",
+                    "messages": ["put"],
+                    "flows": ["ingress"],
+                    "permission": "allow",
+                    "key_exprs": [f"{robot}/{t}" for t in topics],
+                }
+            )
+            subjects.append({"id": f"host_{host.name}", "cert_common_names": [host.name]})
+            policies.append(
+                {
+                    "id": f"agents_of_{host.name}",
+                    "rules": [f"publish_{host.name}"],
+                    "subjects": [f"host_{host.name}"],
+                }
+            )
+        return {
+            "enabled": True,
+            "default_permission": "deny",
+            "rules": rules,
+            "subjects": subjects,
+            "policies": policies,
+        }
+
+    def write_router_config(self, folder: Path, host_name: str) -> Path | None:
+        """Write the router's Zenoh config (access control) into ``folder``; its path."""
+        acl = self.access_control_config()
+        if acl is None or not self.host(host_name).router:
+            return None
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"zenoh-router-{host_name}.json5"
+        path.write_text(json.dumps({"access_control": acl}, indent=2) + "\n", encoding="utf-8")
+        return path
+
+
+_TOP = {"robot", "log_dir", "security", "hosts"}
+_SECURITY = {"certs", "access_control"}
+_HOST = {"address", "router", "port", "connect", "agents"}
+_AGENT = {"command", "args", "set", "restart"}
+
+
+def _unknown(where: str, got: dict, known: set[str], path: Path) -> None:
+    extra = sorted(set(got) - known)
+    if extra:
+        raise DeploymentError(
+            f"{path}: unknown key {extra[0]!r} in {where}; known keys: {', '.join(sorted(known))}"
+        )
+
+
+def _typed(value: Any, tp: type | tuple, where: str, path: Path) -> Any:
+    if isinstance(value, bool) and tp is not bool:
+        ok = False
+    else:
+        ok = isinstance(value, tp)
+    if not ok:
+        name = tp.__name__ if isinstance(tp, type) else " or ".join(t.__name__ for t in tp)
+        raise DeploymentError(f"{path}: {where} must be a {name}, got {value!r}")
+    return value
+
+
+def _strings(value: Any, where: str, path: Path) -> list[str]:
+    if isinstance(value, str):
+        return value.split()
+    _typed(value, list, where, path)
+    for i, v in enumerate(value):
+        _typed(v, str, f"{where}[{i}]", path)
+    return list(value)
+
+
+def load_deployment(path: str | os.PathLike) -> Deployment:
+    """Read and check a deployment file (raises DeploymentError naming file and key)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as e:
+        raise DeploymentError(f"cannot read deployment file {path}: {e.strerror or e}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise DeploymentError(f"deployment file {path} is not valid TOML: {e}") from None
+    _unknown("the top level", data, _TOP, path)
+    base = path.resolve().parent
+    dep = Deployment(path=path)
+    dep.robot = _typed(data.get("robot", "r1"), str, "robot", path)
+    try:
+        check_robot_id(dep.robot)
+    except ValueError as e:
+        raise DeploymentError(f"{path}: {e}") from None
+    dep.log_dir = base / _typed(data.get("log_dir", "logs"), str, "log_dir", path)
+    sec = _typed(data.get("security", {}), dict, "[security]", path)
+    _unknown("[security]", sec, _SECURITY, path)
+    if "certs" in sec:
+        dep.certs = base / _typed(sec["certs"], str, "security.certs", path)
+    dep.access_control = _typed(
+        sec.get("access_control", True), bool, "security.access_control", path
+    )
+    hosts = _typed(data.get("hosts", {}), dict, "[hosts]", path)
+    if not hosts:
+        raise DeploymentError(f"{path}: no [hosts.NAME] tables: nothing to run")
+    for name, h in hosts.items():
+        where = f"[hosts.{name}]"
+        _typed(h, dict, where, path)
+        _unknown(where, h, _HOST, path)
+        host = HostSpec(name=name)
+        host.address = _typed(h.get("address", "127.0.0.1"), str, f"{where} address", path)
+        host.router = _typed(h.get("router", False), bool, f"{where} router", path)
+        host.port = _typed(h.get("port", DEFAULT_PORT), int, f"{where} port", path)
+        host.connect = _strings(h.get("connect", []), f"{where} connect", path)
+        for aname, a in _typed(h.get("agents", {}), dict, f"{where} agents", path).items():
+            awhere = f"[hosts.{name}.agents.{aname}]"
+            _typed(a, dict, awhere, path)
+            _unknown(awhere, a, _AGENT, path)
+            host.agents.append(
+                AgentSpec(
+                    name=aname,
+                    host=name,
+                    command=_strings(a.get("command", aname), f"{awhere} command", path),
+                    args=_strings(a.get("args", []), f"{awhere} args", path),
+                    set=_strings(a.get("set", []), f"{awhere} set", path),
+                    restart=_typed(a.get("restart", True), bool, f"{awhere} restart", path),
+                )
+            )
+        dep.hosts[name] = host
+    if not dep.routers:
+        raise DeploymentError(f"{path}: no host has router = true; agents need a router")
+    seen: dict[str, str] = {}
+    for host in dep.hosts.values():
+        for target in host.connect:
+            if target not in dep.hosts or not dep.hosts[target].router:
+                raise DeploymentError(
+                    f"{path}: [hosts.{host.name}] connect names {target!r}, which is not a "
+                    f"host with router = true"
+                )
+        for a in host.agents:
+            if a.name in seen:
+                raise DeploymentError(
+                    f"{path}: agent {a.name!r} is on both {seen[a.name]} and {host.name}; "
+                    f"give one of them another name (and command = [...])"
+                )
+            seen[a.name] = host.name
+    return dep
