@@ -15,7 +15,7 @@ from mcap.reader import make_reader
 
 from agents.recorder.agent import RecorderAgent
 from agents.recorder.log_reader import check_log, read_messages
-from agents.recorder.log_writer import LogWriter, check_writable, read_stamp_seq
+from agents.recorder.log_writer import LogWriter, check_writable, read_header, read_stamp_seq
 from agents.recorder.recorder import Recorder, RecorderSettings, key_matches
 from agents.recorder.schemas import json_schema, schema_for_key
 from common.bus import Bus
@@ -45,6 +45,19 @@ def test_schema_per_message_type_lists_every_field():
     assert schema_for_key("terresoro/r1/pose")[0] == "terresoro.Pose"
     assert schema_for_key("terresoro/r1/custom/thing") is None
     assert schema_for_key("other/key") is None
+
+
+def test_header_of_any_payload_or_its_absence():
+    frame = Frame(width=64, height=48, encoding="mono8", data=bytes(64 * 48), stamp=3.5, seq=9)
+    assert read_header(frame.encode()) == (3.5, 9, "")
+    pose = Pose(x=1.0, y=2.0, theta=0.1, stamp=1.5, seq=4, source="camera").encode()
+    assert read_header(pose) == (1.5, 4, "camera")
+    # Fields of the wrong kind or absent, and payloads that are no map: recorded, no header.
+    assert read_header(msgpack.packb({"stamp": "x", "seq": True, "source": 3})) == (0.0, -1, "")
+    assert read_header(msgpack.packb({"stamp": float("nan"), "seq": 5})) == (0.0, 5, "")
+    assert read_header(msgpack.packb({"stamp": 2, "other": b"\x00"})) == (2.0, -1, "")
+    for bad in (b"", b"\xc1", msgpack.packb([1]), msgpack.packb({1: 2}), pose[:-3]):
+        assert read_header(bad) == (0.0, -1, "")
 
 
 def test_key_matching_follows_zenoh_wildcards():

@@ -13,8 +13,9 @@ import os
 import struct
 import time
 from pathlib import Path
+from typing import Any
 
-import msgpack
+import msgspec
 from mcap._chunk_builder import ChunkBuilder
 from mcap.data_stream import RecordBuilder
 from mcap.records import MessageIndex
@@ -147,21 +148,29 @@ def read_stamp_seq(payload: bytes) -> tuple[float, int]:
     return stamp, seq
 
 
+class _Header(msgspec.Struct):
+    # Any: a field of the wrong kind must not make the header unreadable, only be ignored.
+    stamp: Any = None
+    seq: Any = None
+    source: Any = None
+
+
+# msgspec reads these three keys and skips every other value without building it (a frame's
+# megabyte of pixels is not copied, as a full unpack would).
+_HEADER = msgspec.msgpack.Decoder(_Header)
+
+
 def read_header(payload: bytes) -> tuple[float, int, str]:
     """``(stamp, seq, source)`` of a msgpack map payload; ``(0.0, -1, "")`` when absent.
 
     Malformed payloads are still recorded as they are (the log keeps what was on the bus).
     """
     try:
-        data = msgpack.unpackb(payload, raw=False)
-    except Exception:
+        head = _HEADER.decode(payload)
+    except Exception:  # not msgpack, not a map, cut short: recorded all the same
         return 0.0, -1, ""
-    if not isinstance(data, dict):
-        return 0.0, -1, ""
-    source = data.get("source")
+    stamp, seq, source = head.stamp, head.seq, head.source
     source = source if isinstance(source, str) else ""
-    stamp = data.get("stamp")
-    seq = data.get("seq")
     stamp = float(stamp) if isinstance(stamp, (int, float)) and not isinstance(stamp, bool) else 0.0
     seq = seq if isinstance(seq, int) and not isinstance(seq, bool) else -1
     if stamp != stamp or stamp in (float("inf"), float("-inf")):  # NaN or infinite
