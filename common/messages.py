@@ -110,7 +110,11 @@ class MessageError(ValueError):
 
 def _enc_hook(value: Any) -> Any:
     # What msgspec does not encode itself: numpy scalars and arrays (planner and camera
-    # results), as the plain numbers and lists they hold.
+    # results), as the plain numbers and lists they hold; uint8 arrays (pixels, grid cells)
+    # as the bytes they are, like a buffer.
+    dtype = getattr(value, "dtype", None)
+    if dtype is not None and dtype.kind == "u" and dtype.itemsize == 1 and value.ndim == 1:
+        return value.tobytes()
     tolist = getattr(value, "tolist", None)
     if tolist is None:
         raise TypeError(f"cannot encode a value of type {type(value).__name__}")
@@ -227,12 +231,16 @@ class _Record(msgspec.Struct):
 
 
 def _require(cond: bool, fieldname: str, reason: str) -> None:
+    # For fixed reasons only: a reason that needs formatting is raised by an ``if`` where it
+    # is checked, so that its text is built on failure only (an f-string of a tuple of
+    # names cost more than msgspec's whole decode).
     if not cond:
         raise MessageError(reason, field=fieldname)
 
 
 def _pose3(values: list[float], fieldname: str) -> None:
-    _require(len(values) == 3, fieldname, f"must have 3 values (x, y, theta), got {len(values)}")
+    if len(values) != 3:
+        raise MessageError(f"must have 3 values (x, y, theta), got {len(values)}", field=fieldname)
 
 
 def _validate_items(name: str, items: list[_Record]) -> None:
@@ -327,9 +335,11 @@ class Polygon(_Record):
     points: list[list[Finite]]
 
     def _validate(self) -> None:
-        _require(len(self.points) >= 3, "points", f"needs >= 3 vertices, got {len(self.points)}")
+        if len(self.points) < 3:
+            raise MessageError(f"needs >= 3 vertices, got {len(self.points)}", field="points")
         for i, p in enumerate(self.points):
-            _require(len(p) == 2, f"points[{i}]", f"must be [x, y], got {len(p)} values")
+            if len(p) != 2:
+                raise MessageError(f"must be [x, y], got {len(p)} values", field=f"points[{i}]")
 
 
 class Grid(_Record):
@@ -347,11 +357,11 @@ class Grid(_Record):
         _require(self.resolution > 0, "resolution", "must be > 0 (metres per cell)")
         _require(0 < self.width <= 100_000, "width", "must be in 1..100000 cells")
         _require(0 < self.height <= 100_000, "height", "must be in 1..100000 cells")
-        _require(
-            len(self.data) == self.width * self.height,
-            "data",
-            f"has {len(self.data)} bytes, expected width*height = {self.width * self.height}",
-        )
+        if len(self.data) != self.width * self.height:
+            raise MessageError(
+                f"has {len(self.data)} bytes, expected width*height = {self.width * self.height}",
+                field="data",
+            )
 
 
 class PlanStep(_Record):
@@ -361,7 +371,8 @@ class PlanStep(_Record):
     cycles: int
 
     def _validate(self) -> None:
-        _require(self.cycles >= 1, "cycles", f"must be >= 1, got {self.cycles}")
+        if self.cycles < 1:
+            raise MessageError(f"must be >= 1, got {self.cycles}", field="cycles")
         _require(bool(self.gait), "gait", "must not be empty")
 
 
@@ -399,7 +410,8 @@ class Goal(Message):
     seq: int = -1
 
     def _validate(self) -> None:
-        _require(self.radius > 0, "radius", f"must be > 0 m, got {self.radius}")
+        if not self.radius > 0:  # NaN too
+            raise MessageError(f"must be > 0 m, got {self.radius}", field="radius")
 
 
 class World(Message):
@@ -430,9 +442,8 @@ class World(Message):
         if self.start is not None:
             _pose3(self.start, "start")
         if self.goal is not None:
-            _require(
-                len(self.goal) == 2, "goal", f"must have 2 values (x, y), got {len(self.goal)}"
-            )
+            if len(self.goal) != 2:
+                raise MessageError(f"must have 2 values (x, y), got {len(self.goal)}", field="goal")
         _validate_items("obstacles", self.obstacles)
         _validate_items("polygons", self.polygons)
         if self.grid is not None:
@@ -464,7 +475,8 @@ class Plan(Message):
     seq: int = -1
 
     def _validate(self) -> None:
-        _require(self.reason in PLAN_REASONS, "reason", f"must be one of {PLAN_REASONS}")
+        if self.reason not in PLAN_REASONS:
+            raise MessageError(f"must be one of {PLAN_REASONS}", field="reason")
         _require(self.status in ("ok", "no_plan"), "status", "must be 'ok' or 'no_plan'")
         _pose3(self.start, "start")
         _require(len(self.goal) == 2, "goal", "must have 2 values (x, y)")
@@ -473,18 +485,19 @@ class Plan(Message):
         _validate_items("steps", self.steps)
         if self.status == "ok" and self.predicted:
             n = 1 + sum(s.cycles for s in self.steps)
-            _require(
-                len(self.predicted) == n,
-                "predicted",
-                f"has {len(self.predicted)} poses, expected 1 + total cycles = {n}",
-            )
+            if len(self.predicted) != n:
+                raise MessageError(
+                    f"has {len(self.predicted)} poses, expected 1 + total cycles = {n}",
+                    field="predicted",
+                )
 
 
 def _check_states(states: list[int], fieldname: str = "states") -> None:
     _require(len(states) >= 1, fieldname, "must have at least one state")
     _require(len(states) <= 64, fieldname, "must have at most 64 states")
     for i, s in enumerate(states):
-        _require(1 <= s <= 16, f"{fieldname}[{i}]", f"state must be in 1..16, got {s}")
+        if not (1 <= s <= 16):
+            raise MessageError(f"state must be in 1..16, got {s}", field=f"{fieldname}[{i}]")
 
 
 class GaitCommand(Message):
@@ -510,7 +523,8 @@ class GaitCommand(Message):
     def _validate(self) -> None:
         _require(bool(self.gait), "gait", "must not be empty")
         _check_states(self.states)
-        _require(0 <= self.cycles <= 100_000, "cycles", f"must be in 0..100000, got {self.cycles}")
+        if not (0 <= self.cycles <= 100_000):
+            raise MessageError(f"must be in 0..100000, got {self.cycles}", field="cycles")
         _require(0.01 <= self.state_duration <= 60, "state_duration", "must be in 0.01..60 seconds")
 
 
@@ -538,8 +552,10 @@ class GaitStatus(Message):
     seq: int = -1
 
     def _validate(self) -> None:
-        _require(self.kind in GAIT_STATUS_KINDS, "kind", f"must be one of {GAIT_STATUS_KINDS}")
-        _require(0 <= self.state <= 16, "state", f"must be in 0..16, got {self.state}")
+        if self.kind not in GAIT_STATUS_KINDS:
+            raise MessageError(f"must be one of {GAIT_STATUS_KINDS}", field="kind")
+        if not (0 <= self.state <= 16):
+            raise MessageError(f"must be in 0..16, got {self.state}", field="state")
         _require(self.cycle >= 0, "cycle", "must be >= 0")
 
 
@@ -564,7 +580,8 @@ class SupervisorStatus(Message):
     seq: int = -1
 
     def _validate(self) -> None:
-        _require(self.mode in SUPERVISOR_MODES, "mode", f"must be one of {SUPERVISOR_MODES}")
+        if self.mode not in SUPERVISOR_MODES:
+            raise MessageError(f"must be one of {SUPERVISOR_MODES}", field="mode")
 
 
 class Estop(Message):
@@ -599,18 +616,21 @@ class Frame(Message, kw_only=True):
     data: memoryview
 
     def _validate(self) -> None:
-        _require(self.encoding in FRAME_ENCODINGS, "encoding", f"must be one of {FRAME_ENCODINGS}")
-        _require(0 < self.width <= 16384, "width", f"must be in 1..16384, got {self.width}")
-        _require(0 < self.height <= 16384, "height", f"must be in 1..16384, got {self.height}")
+        if self.encoding not in FRAME_ENCODINGS:
+            raise MessageError(f"must be one of {FRAME_ENCODINGS}", field="encoding")
+        if not (0 < self.width <= 16384):
+            raise MessageError(f"must be in 1..16384, got {self.width}", field="width")
+        if not (0 < self.height <= 16384):
+            raise MessageError(f"must be in 1..16384, got {self.height}", field="height")
         channels = {"bgr8": 3, "mono8": 1}.get(self.encoding)
         if channels is not None:
             expected = self.width * self.height * channels
-            _require(
-                len(self.data) == expected,
-                "data",
-                f"has {len(self.data)} bytes, expected {self.width}x{self.height}x{channels}"
-                f" = {expected} for {self.encoding}",
-            )
+            if len(self.data) != expected:
+                raise MessageError(
+                    f"has {len(self.data)} bytes, expected {self.width}x{self.height}x{channels}"
+                    f" = {expected} for {self.encoding}",
+                    field="data",
+                )
         else:
             _require(self.data[:2] == b"\xff\xd8", "data", "is not a JPEG (no SOI marker)")
 
@@ -636,7 +656,8 @@ class SimTruth(Message):
     seq: int = -1
 
     def _validate(self) -> None:
-        _require(1 <= self.state <= 16, "state", f"must be in 1..16, got {self.state}")
+        if not (1 <= self.state <= 16):
+            raise MessageError(f"must be in 1..16, got {self.state}", field="state")
 
 
 class LimbState(Message):
@@ -652,7 +673,8 @@ class LimbState(Message):
     seq: int = -1
 
     def _validate(self) -> None:
-        _require(1 <= self.state <= 16, "state", f"must be in 1..16, got {self.state}")
+        if not (1 <= self.state <= 16):
+            raise MessageError(f"must be in 1..16, got {self.state}", field="state")
 
 
 def _check_details(value: Any, name: str, depth: int = 0) -> None:
@@ -661,7 +683,8 @@ def _check_details(value: Any, name: str, depth: int = 0) -> None:
     if depth > 8:
         raise MessageError("nested too deeply", field=name)
     if isinstance(value, float):
-        _require(value - value == 0.0, name, f"must be finite, got {value}")
+        if value - value != 0.0:
+            raise MessageError(f"must be finite, got {value}", field=name)
     elif isinstance(value, list):
         for i, v in enumerate(value):
             _check_details(v, f"{name}[{i}]", depth + 1)
@@ -688,7 +711,8 @@ class Event(Message):
     seq: int = -1
 
     def _validate(self) -> None:
-        _require(self.level in EVENT_LEVELS, "level", f"must be one of {EVENT_LEVELS}")
+        if self.level not in EVENT_LEVELS:
+            raise MessageError(f"must be one of {EVENT_LEVELS}", field="level")
         _require(bool(self.kind), "kind", "must not be empty")
         _check_details(self.data, "data")
 

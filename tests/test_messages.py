@@ -319,3 +319,21 @@ def test_json_schema_of_every_type_says_its_fields_defaults_and_units():
         "type": "number",
         "description": "m, world frame",
     }
+
+
+def test_numpy_values_encode_as_the_plain_numbers_and_bytes_they_hold():
+    import numpy as np
+
+    plain = m.Pose(x=0.5, y=-1.25, theta=0.125, stamp=2.0, seq=3, reconstructed=[1, 2])
+    numpy = m.Pose(
+        x=np.float64(0.5),
+        y=np.float32(-1.25),
+        theta=np.float64(0.125),
+        stamp=2.0,
+        seq=np.int64(3),
+        reconstructed=np.array([1, 2]),
+    )
+    assert numpy.encode() == plain.encode() and numpy.to_dict() == plain.to_dict()
+    pixels = np.arange(6, dtype=np.uint8)
+    frame = m.Frame(width=3, height=2, encoding="mono8", data=pixels, stamp=1.0)
+    assert bytes(m.Frame.decode(frame.encode()).data) == pixels.tobytes()
