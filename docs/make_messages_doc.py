@@ -92,9 +92,9 @@ def render() -> str:
         "Adding a type or a field (in `common/messages.py`): message types are",
         "`msgspec.Struct` subclasses of `Message` with a `TOPIC` and a `stamp` and `seq`;",
         "floats are `Finite` (NaN and infinities refused), ranges and cross-field checks go in",
-        "`_validate`. A new field goes last and has a default, so that old logs still decode;",
-        "never rename or reorder a field (the map's key order is pinned by golden bytes in",
-        "`tests/test_messages_golden.py`). Then run `python docs/make_messages_doc.py`.",
+        "`_validate`. A new field has a default, so that old logs still decode; put it last",
+        "(the map keeps its key order, pinned by golden bytes in `tests/test_messages_golden.py`)",
+        "and never rename a field. Then run `python docs/make_messages_doc.py`.",
         "",
     ]
     defs = message_schema.schema_document()["$defs"]
