@@ -280,13 +280,14 @@ def _settle_layout(fig: Figure) -> None:
     """Compute the constrained layout and fix it, so that every later draw (a save in each
     format, :func:`to_rgb`, :func:`data_to_pixel`) puts the axes at the same place.
 
-    With equal-aspect axes the constrained layout moves them a little at every draw (it
-    converges over a few); without this, two saves of one figure would differ."""
+    With equal-aspect axes the constrained layout moves them a little at every draw; it is
+    within a pixel after two (each costs about a draw), and without fixing it two saves of
+    one figure would differ."""
     from matplotlib.layout_engine import ConstrainedLayoutEngine, TightLayoutEngine
 
     if not isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine | TightLayoutEngine):
         return  # no engine, or already fixed
-    for _ in range(3):
+    for _ in range(2):
         fig.draw_without_rendering()
     fig.set_layout_engine("none")
 

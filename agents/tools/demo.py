@@ -202,6 +202,7 @@ def _write_plot(mcap: Path, png: Path, opts: DemoOptions) -> None:
     try:
         from common.figures import save_figure
 
+        _say(opts, f"terresoro demo: drawing {png}")
         save_figure(plot_file(mcap, title=f"terresoro demo: {mcap.parent.name}"), png)
     except Exception as e:  # a plot failure must not hide the run's summary
         _say(opts, f"terresoro demo: could not draw {png}: {e}")
