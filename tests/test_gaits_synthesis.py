@@ -203,6 +203,7 @@ def test_synthesize_command_prints_json_alone_and_writes_a_loadable_library(tmp_
         terresoro_cmd(
             "gaits", "synthesize", "--primitives", str(reference / "motion_primitives.npz"),
             "--drop-trial", "3", "-o", str(out), "--json", "--set", "synthesis.gamma_t=0.8",
+            "--png", str(tmp_path / "synth.png"),
         ),
         capture_output=True, text=True, timeout=120, cwd=ROOT,
     )  # fmt: skip
@@ -216,6 +217,8 @@ def test_synthesize_command_prints_json_alone_and_writes_a_loadable_library(tmp_
     assert labels["R"]["kind"] == "rotation" and "alpha_theta" in labels["R"]
     assert all(len(g["predicted"]["mean"]) == 3 for g in doc["gaits"])
     assert "wrote" in r.stderr
+    png = (tmp_path / "synth.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20000
     lib = load_library(out)
     assert lib.rotation.states == tuple(labels["R"]["states"])
     assert lib["T1"].mean == pytest.approx(labels["T1"]["predicted"]["mean"])

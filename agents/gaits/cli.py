@@ -48,6 +48,11 @@ def add_synthesize(gsub: argparse._SubParsersAction, parent: argparse.ArgumentPa
         action="store_true",
         help="leave out the .npz trials that disagree with the others (agents/gaits/outliers.py)",
     )
+    c.add_argument(
+        "--png",
+        metavar="FILE",
+        help="draw the learned edges and every gait's predicted path (.png, .pdf or .svg)",
+    )
     c.add_argument("--json", action="store_true", help="print the solved gaits as JSON only")
     c.set_defaults(func=guarded(cmd_synthesize))
 
@@ -98,6 +103,12 @@ def synthesize_main(args, cfg) -> int:
     made_by = "terresoro gaits synthesize --primitives " + str(args.primitives)
     save_library(result, out, name=args.name or out.stem, made_by=made_by)
     say(f"wrote {out} (R, T1..T4)")
+    if args.png:
+        from agents.gaits.figure import synthesis_figure
+        from common.figures import save_figure
+
+        save_figure(synthesis_figure(result, prims), args.png)
+        say(f"wrote {args.png}")
     if args.json:
         print(json.dumps(result.to_json()))
         return 0
