@@ -237,3 +237,19 @@ def test_synthesize_command_refuses_a_bad_file(tmp_path):
     assert r.returncode == 2
     assert str(bad) in r.stderr and "(trials, 240, 3)" in r.stderr
     assert not (tmp_path / "l.toml").exists()
+
+
+def test_long_gaits_need_cuts_and_warn_where_se2_and_linear_sums_differ(reference):
+    # gamma 0.1 on the reference primitives: the rotation optimum is a long cycle found only
+    # after subtour cuts, and its SE(2) motion is far from the small-angle linear sum.
+    from common.primitives import load_reference_npz
+
+    prims = load_reference_npz(reference / "motion_primitives.npz", drop_trials=(2,))
+    w = Weights(gamma_t=0.1, gamma_theta=0.1, directions_deg=[90.0])
+    res = synthesize(prims, w)
+    r = res.by_label("R")
+    assert len(r.states) >= 10 and r.cuts > 0
+    assert np.all(np.abs(r.linear[:2]) <= w.eps_p_cm / 100 + 1e-12)
+    assert np.hypot(*(r.mean[:2] - r.linear[:2])) > 0.005
+    assert any(msg.startswith(f"R {r.states}") for msg in res.warnings)
+    assert r.mean[2] == pytest.approx(r.linear[2])  # rotations add up exactly in SE(2)
