@@ -9,8 +9,8 @@ a binary vector ``z in {0,1}^m`` over the m edges. Every gait satisfies
 - ``1^T z >= 2`` (a cycle has at least two edges),
 - and it is **one** simple cycle. That last condition has exponentially many linear forms,
   so it is enforced lazily: solve, split the solution into its cycles, and while there are
-  two or more, add for each cycle ``C`` (vertex set ``S``), each vertex ``u`` of ``S`` and
-  a vertex ``w`` of every other cycle the generalized subtour elimination cut
+  two or more, add for each cycle ``C`` (vertex set ``S``, lowest state ``u``) and the
+  lowest state ``w`` of every other cycle the generalized subtour elimination cut
 
       sum_{e in delta+(S)} z_e  >=  x_u + x_w - 1,      x_v = sum_{e into v} z_e,
 
@@ -95,13 +95,14 @@ def subtour_cuts(cycles, tails, heads, n_states: int) -> list[np.ndarray]:
     rows = []
     for k, s in enumerate(vsets):
         leave = np.isin(tails, list(s)) & ~np.isin(heads, list(s))
-        others = [min(vsets[j]) for j in range(len(vsets)) if j != k]
-        for u in sorted(s):
-            for w in others:
-                a = leave.astype(float)
-                a[heads == u] -= 1.0
-                a[heads == w] -= 1.0
-                rows.append(a)
+        # One cut per ordered pair of cycles (u, w their lowest states): on the reference at
+        # gamma 0.1 as few rounds as a cut for every u of S, with a fifth of the cuts.
+        u = min(s)
+        for w in (min(vsets[j]) for j in range(len(vsets)) if j != k):
+            a = leave.astype(float)
+            a[heads == u] -= 1.0
+            a[heads == w] -= 1.0
+            rows.append(a)
     return rows
 
 
