@@ -83,6 +83,8 @@ UNITS = {
     "predicted": "list of [x m, y m, theta rad]",
     "states": "robot state numbers 1..16 (limb 1 = most significant bit)",
     "state": "robot state number 1..16 (0: unknown)",
+    "sequence": "true: states run once, first to last (a tour), not as a cycle",
+    "index": "position in the command's states of the state that began (-1: unknown)",
 }
 
 # Where a field's unit depends on the message.

@@ -492,9 +492,12 @@ class Plan(Message):
                 )
 
 
-def _check_states(states: list[int], fieldname: str = "states") -> None:
+MAX_SEQUENCE_STATES = 4096  # a GaitCommand with ``sequence`` (a tour is 241 states)
+
+
+def _check_states(states: list[int], fieldname: str = "states", most: int = 64) -> None:
     _require(len(states) >= 1, fieldname, "must have at least one state")
-    _require(len(states) <= 64, fieldname, "must have at most 64 states")
+    _require(len(states) <= most, fieldname, f"must have at most {most} states")
     for i, s in enumerate(states):
         if not (1 <= s <= 16):
             raise MessageError(f"state must be in 1..16, got {s}", field=f"{fieldname}[{i}]")
@@ -507,6 +510,9 @@ class GaitCommand(Message):
     uses ``seq``). ``state_duration`` is the time per state in seconds (0.45 on the robot).
     ``source`` names the sender (``planner`` for the supervisor); a bridge may be told to
     accept commands from given sources only.
+    ``sequence``: ``states`` is a sequence run once from first to last (an Euler tour, up
+    to 4096 states), not a cycle; ``cycles`` must then be 1 (0: nothing). The bridge splits
+    it into what the board can store, every transition executed exactly once.
     """
 
     TOPIC: ClassVar[str] = "gait/command"
@@ -517,14 +523,17 @@ class GaitCommand(Message):
     state_duration: Finite = 0.45
     plan_id: int = -1
     source: str = ""
+    sequence: bool = False
     stamp: Finite = 0.0
     seq: int = -1
 
     def _validate(self) -> None:
         _require(bool(self.gait), "gait", "must not be empty")
-        _check_states(self.states)
+        _check_states(self.states, most=MAX_SEQUENCE_STATES if self.sequence else 64)
         if not (0 <= self.cycles <= 100_000):
             raise MessageError(f"must be in 0..100000, got {self.cycles}", field="cycles")
+        if self.sequence and self.cycles > 1:
+            raise MessageError("a sequence runs once: cycles must be 0 or 1", field="cycles")
         _require(0.01 <= self.state_duration <= 60, "state_duration", "must be in 0.01..60 seconds")
 
 
@@ -535,7 +544,9 @@ class GaitStatus(Message):
     completed), ``done`` (all cycles completed), ``error`` (the command failed, see ``error``),
     ``stopped`` (stopped by estop or a stop request). ``cycle`` counts completed cycles,
     ``state`` is the current state number (0 when unknown), ``done`` is true on the last
-    status of a command.
+    status of a command. ``index`` is the position in the command's ``states`` of the state
+    that began (-1 when unknown); for a sequence, the edge ``states[index-1] -> states[index]``
+    has just begun, and a later status says it completed.
     """
 
     TOPIC: ClassVar[str] = "gait/status"
@@ -548,6 +559,7 @@ class GaitStatus(Message):
     command_id: int = -1
     error: str = ""
     board_millis: int = -1
+    index: int = -1
     stamp: Finite = 0.0
     seq: int = -1
 

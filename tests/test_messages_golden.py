@@ -149,11 +149,12 @@ GOLDEN = [
     (
         lambda: m.GaitCommand(gait="G", states=[3, 15, 1], cycles=4, command_id=9),
         (
-            # The captured bytes with ``source: ""`` (added after the capture) before stamp;
-            # the bytes as captured still decode: test_gait_commands_from_before_source_decode.
-            "89a467616974a147a673746174657393030f01a66379636c657304aa636f6d6d616e645f696409ae73746174"
-            "655f6475726174696f6ecb3fdccccccccccccda7706c616e5f6964ffa6736f75726365a0a57374616d70cb00"
-            "00000000000000a3736571ff"
+            # The captured bytes with ``source: ""`` and ``sequence: false`` (added after the
+            # capture) before stamp; the bytes as captured still decode:
+            # test_gait_commands_from_before_source_decode.
+            "8aa467616974a147a673746174657393030f01a66379636c657304aa636f6d6d616e645f696409ae73746174"
+            "655f6475726174696f6ecb3fdccccccccccccda7706c616e5f6964ffa6736f75726365a0a873657175656e63"
+            "65c2a57374616d70cb0000000000000000a3736571ff"
         ),
     ),
     (
@@ -168,17 +169,17 @@ GOLDEN = [
             seq=300,
         ),
         (
-            "89a467616974a142a6737461746573951008040201a66379636c6573ce000186a0aa636f6d6d616e645f6964"
+            "8aa467616974a142a6737461746573951008040201a66379636c6573ce000186a0aa636f6d6d616e645f6964"
             "ce00011170ae73746174655f6475726174696f6ecb3fdccccccccccccda7706c616e5f696403a6736f757263"
-            "65a0a57374616d70cb41da501ac9300000a3736571cd012c"
+            "65a0a873657175656e6365c2a57374616d70cb41da501ac9300000a3736571cd012c"
         ),
     ),
     (
         lambda: m.GaitStatus(gait="G", cycle=2, state=15, done=False, kind="state", cycles=4),
         (
-            "8ba467616974a147a56379636c6502a573746174650fa4646f6e65c2a46b696e64a57374617465a66379636c"
-            "657304aa636f6d6d616e645f6964ffa56572726f72a0ac626f6172645f6d696c6c6973ffa57374616d70cb00"
-            "00000000000000a3736571ff"
+            "8ca467616974a147a56379636c6502a573746174650fa4646f6e65c2a46b696e64a57374617465a66379636c"
+            "657304aa636f6d6d616e645f6964ffa56572726f72a0ac626f6172645f6d696c6c6973ffa5696e646578ffa5"
+            "7374616d70cb0000000000000000a3736571ff"
         ),
     ),
     (
@@ -196,9 +197,9 @@ GOLDEN = [
             seq=9,
         ),
         (
-            "8ba467616974a147a56379636c6504a5737461746500a4646f6e65c3a46b696e64a56572726f72a66379636c"
+            "8ca467616974a147a56379636c6504a5737461746500a4646f6e65c3a46b696e64a56572726f72a66379636c"
             "657304aa636f6d6d616e645f696409a56572726f72ae73657269616c2074696d656f7574ac626f6172645f6d"
-            "696c6c6973ceffffffffa57374616d70cb4014000000000000a373657109"
+            "696c6c6973ceffffffffa5696e646578ffa57374616d70cb4014000000000000a373657109"
         ),
     ),
     (
@@ -416,6 +417,20 @@ def test_gait_commands_from_before_source_decode(data, command_id):
     )
 
 
+# GaitStatus bytes as captured at d5eab23, before its ``index`` field (default -1).
+GAIT_STATUS_BEFORE_INDEX = (
+    "8ba467616974a147a56379636c6502a573746174650fa4646f6e65c2a46b696e64a57374617465a66379636c"
+    "657304aa636f6d6d616e645f6964ffa56572726f72a0ac626f6172645f6d696c6c6973ffa57374616d70cb00"
+    "00000000000000a3736571ff"
+)
+
+
+def test_gait_status_from_before_index_decodes():
+    msg = m.GaitStatus.decode(bytes.fromhex(GAIT_STATUS_BEFORE_INDEX))
+    assert (msg.state, msg.cycle, msg.index) == (15, 2, -1)
+    assert msg == m.GaitStatus(gait="G", cycle=2, state=15, done=False, kind="state", cycles=4)
+
+
 def test_golden_bytes_cover_every_topic():
     assert {type(make()) for make, _ in GOLDEN} == set(m.TOPIC_TYPES.values())
 
@@ -423,7 +438,10 @@ def test_golden_bytes_cover_every_topic():
 # The recorded closed-loop run: every message decoded, as plain JSON, hashed line by line.
 # Captured with the dataclass codec at d5eab23 (see _log_lines for the exact recipe).
 LOG_SHA256 = "9e74bf8e4c9a3d3198a2f4e8e7263ea457c0bcd60bd8b779a49ea2a2f8060220"
-ADDED_SINCE_CAPTURE = {"GaitCommand": {"source": ""}}
+ADDED_SINCE_CAPTURE = {
+    "GaitCommand": {"source": "", "sequence": False},
+    "GaitStatus": {"index": -1},
+}
 LOG_COUNTS = {
     "terresoro/r1/events": 20,
     "terresoro/r1/world": 1,
