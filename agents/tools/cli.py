@@ -54,7 +54,7 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     p.set_defaults(func=guarded(cmd_eval))
 
     p = sub.add_parser("gaits", parents=[parent], help="gait library tools")
-    gsub = p.add_subparsers(dest="gaits_command", metavar="{characterize,synthesize}")
+    gsub = p.add_subparsers(dest="gaits_command", metavar="{characterize,tour,learn,synthesize}")
     c = gsub.add_parser(
         "characterize",
         parents=[parent],
@@ -90,6 +90,7 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         help="sim speed-up, to convert wall time to robot time when the board reports none",
     )
     c.set_defaults(func=guarded(cmd_characterize))
+    _register_learn(gsub, parent)
     add_synthesize(gsub, parent)
 
     def no_sub(args):
@@ -155,3 +156,53 @@ def cmd_characterize(args: argparse.Namespace) -> int:
     from agents.tools.characterize import characterize_main
 
     return characterize_main(args, config_from_args(args))
+
+
+def _register_learn(gsub, parent) -> None:
+    c = gsub.add_parser(
+        "learn",
+        parents=[parent],
+        help="learn the 240 edge weights (motion primitives) from recorded Euler tours",
+        description="Segment recorded tours by the board's state changes and measure each "
+        "edge's motion from rest before to rest after, in the body frame of the start "
+        "state; per edge the mean, the 3x3 covariance over trials (ddof 1) and the count. "
+        "Or learn from the published raw tracking (--euler-npz ... --state-orders FILE "
+        "--mm-per-px S), recovering the state timing from the motion and aligning each "
+        "run to its state order. SI units, world frame (y up). A trial that disagrees with "
+        "the others is reported and left out (--keep-all keeps it). Messages go to stderr.",
+    )
+    c.add_argument("recordings", nargs="*", metavar="RECORDING", help="MCAP logs of tours")
+    c.add_argument("-o", "--out", help="write the primitives file (.json)")
+    c.add_argument("--json", action="store_true", help="print the primitives JSON on stdout")
+    c.add_argument("--euler-npz", nargs="+", metavar="FILE", help="raw tracking files")
+    c.add_argument("--state-orders", metavar="FILE", help="candidate state orders (.npz)")
+    c.add_argument("--mm-per-px", type=float, help="camera scale of the raw files (mm/px)")
+    c.add_argument(
+        "--poses",
+        choices=["auto", "camera", "truth"],
+        default="auto",
+        help="pose topic of the recordings: camera (pose), truth (sim/truth), auto (camera "
+        "when recorded)",
+    )
+    c.add_argument("--keep-all", action="store_true", help="keep trials that disagree")
+    c.add_argument(
+        "--compare",
+        metavar="PRIMITIVES",
+        help="report the agreement with another table (e.g. the reference "
+        "motion_primitives.npz: another robot, so only the kind should agree)",
+    )
+    c.add_argument(
+        "--compare-drop",
+        type=int,
+        action="append",
+        default=[],
+        metavar="TRIAL",
+        help="0-based trial of --compare's .npz to leave out (the reference's damaged: 2)",
+    )
+    c.set_defaults(func=guarded(cmd_learn))
+
+
+def cmd_learn(args: argparse.Namespace) -> int:
+    from agents.tools.gaits_learn import learn_main
+
+    return learn_main(args)

@@ -1,0 +1,224 @@
+"""Learning edge weights: from state-stamped recordings (real MCAP files written here), from
+synthetic raw tracking with an extra held slot and a skipped transition, and from the five
+real reference runs; bad inputs give clear errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+from conftest import ROOT, terresoro_cmd
+
+from agents.gaits.euler import euler_circuit
+from agents.gaits.learn import LearnError, Trial, learn
+from agents.gaits.raw_tours import Candidate, learn_raw, load_state_orders, run_from_tracking
+from agents.gaits.segment import SegmentError, StateChange, edge_samples, poses_before
+from agents.gaits.synthetic import random_edges, raw_tracking, stamped_tour
+from agents.recorder.log_writer import LogWriter
+from agents.tools.gaits_learn import learn_recordings
+from common.messages import GaitCommand, GaitStatus, Pose, SimTruth
+from common.primitives import N_EDGES, edge_label, load_primitives
+
+MM_PER_PX = 2.426
+
+
+def write_tour_mcap(
+    path, tours, edges, *, topic="pose", seed=0, prefix="", noise=(3e-4, 3e-4, 5e-3)
+):
+    """A recording like `terresoro gaits tour` makes: one sequence command per tour, the
+    bridge's statuses (state with index, then done) and poses, tours one after another."""
+    log = LogWriter(path)
+    t0 = 1_760_000_000.0
+    drawn = []
+    for r, states in enumerate(tours):
+        name = f"{prefix}tour{r + 1}"
+        t, g, change, d = stamped_tour(states, edges, t0=t0, seed=seed + r, noise=noise)
+        drawn.append(d)
+        cid = 100 + r
+        cmd = GaitCommand(gait=name, states=list(states), cycles=1, command_id=cid, sequence=True)
+        log.write("terresoro/r1/gait/command", cmd.encode(), t0 - 0.5)
+        for k, (tt, pose) in enumerate(zip(t, g, strict=True)):
+            if topic == "pose":
+                msg = Pose(x=pose[0], y=pose[1], theta=pose[2], stamp=tt, seq=k)
+            else:
+                msg = SimTruth(x=pose[0], y=pose[1], theta=pose[2], state=1, stamp=tt, seq=k)
+            log.write(f"terresoro/r1/{topic}", msg.encode(), tt)
+        for k, (tc, s) in enumerate(zip(change, states, strict=True)):
+            st = GaitStatus(
+                gait=name, cycle=0, state=s, done=False, kind="state", command_id=cid,
+                index=k, stamp=tc, seq=k,
+            )  # fmt: skip
+            log.write("terresoro/r1/gait/status", st.encode(), tc)
+        end = change[-1] + 0.45
+        done = GaitStatus(
+            gait=name, cycle=1, state=states[-1], done=True, kind="done", command_id=cid,
+            index=len(states) - 1, stamp=end,
+        )  # fmt: skip
+        log.write("terresoro/r1/gait/status", done.encode(), end)
+        t0 = end + 5.0
+    log.close()
+    return drawn
+
+
+def test_learning_recovers_known_edges_from_recorded_tours(tmp_path):
+    edges = random_edges(3)
+    tours = [euler_circuit(s) for s in range(4)]
+    path = tmp_path / "tours.mcap"
+    drawn = write_tour_mcap(path, tours, edges)
+    prim = learn_recordings([path], say=lambda s: None)
+    assert np.all(prim.n == 4)
+    # The exact statistics of the drawn samples: mean, and covariance with ddof 1.
+    samples = np.full((4, N_EDGES, 3), np.nan)
+    for r, states in enumerate(tours):
+        for k, (i, j) in enumerate(zip(states, states[1:], strict=False)):
+            samples[r, edge_label(i, j) - 1] = drawn[r][k]
+    np.testing.assert_allclose(prim.mean, samples.mean(axis=0), atol=2e-6)
+    e = edge_label(3, 15) - 1
+    np.testing.assert_allclose(prim.cov[e], np.cov(samples[:, e], rowvar=False, ddof=1), atol=1e-7)
+    assert [t["used"] for t in prim.trials] == [True] * 4
+    # Near the edges' true means (4 trials, noise 0.3 mm / 0.005 rad).
+    assert np.abs(prim.mean - edges).max(axis=0).tolist() < [1.5e-3, 1.5e-3, 0.025]
+
+
+def test_a_disagreeing_trial_is_reported_and_left_out_unless_kept(tmp_path):
+    edges = random_edges(4)
+    tours = [euler_circuit(s) for s in range(4)]
+    path = tmp_path / "tours.mcap"
+    write_tour_mcap(path, tours, edges)
+    other = tmp_path / "other.mcap"  # a fifth tour, of another robot: unrelated edges
+    write_tour_mcap(other, [euler_circuit(9)], random_edges(99), prefix="robotB-")
+    prim = learn_recordings([path, other], say=lambda s: None)
+    report = {t["source"]: t for t in prim.trials}
+    bad = report["robotB-tour1"]
+    assert not bad["used"] and "disagrees" in bad["reason"] and bad["agreement"] < 0.5
+    assert all(t["used"] for k, t in report.items() if k != "robotB-tour1")
+    assert np.all(prim.n == 4)
+    kept = learn_recordings([path, other], keep_all=True, say=lambda s: None)
+    assert np.all(kept.n == 5)
+    assert "kept" in {t["source"]: t for t in kept.trials}["robotB-tour1"]["reason"]
+
+
+def test_learn_from_sim_truth_and_cli_json_is_alone_on_stdout(tmp_path):
+    edges = random_edges(5)
+    path = tmp_path / "truth.mcap"
+    write_tour_mcap(path, [euler_circuit(1), euler_circuit(2)], edges, topic="sim/truth")
+    out = tmp_path / "prim.json"
+    res = subprocess.run(
+        terresoro_cmd("gaits", "learn", str(path), "--json", "-o", str(out)),
+        cwd=ROOT, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)  # nothing else on stdout
+    assert len(doc["edges"]) == 240 and {"from", "to", "mean", "cov", "n"} <= set(doc["edges"][0])
+    assert [t["source"] for t in doc["trials"]] == ["tour1", "tour2"]
+    assert "sim/truth" in res.stderr and "learned 240 of 240 edges" in res.stderr
+    assert load_primitives(out).n.tolist() == [2] * 240
+
+
+def test_a_tour_cut_short_gives_only_its_completed_edges(tmp_path):
+    edges = random_edges(6)
+    states = euler_circuit(0)
+    t, g, change, _ = stamped_tour(states, edges)
+    changes = [
+        StateChange(tc, "tour1", 1, "state", s, k, True)
+        for k, (tc, s) in enumerate(zip(change[:51], states[:51], strict=True))
+    ]
+    changes.append(StateChange(change[50] + 0.2, "tour1", 1, "error", 0, -1, True))
+    samples = edge_samples(t, g, changes)
+    # States 0..50 began; the one begun last never completed: edges 1..49.
+    assert [s.index for s in samples] == list(range(1, 50))
+
+
+def test_bad_inputs_give_clear_errors(tmp_path):
+    edges = random_edges(7)
+    t, g, change, _ = stamped_tour(euler_circuit(0), edges)
+    g_bad = g.copy()
+    g_bad[10, 1] = np.nan
+    with pytest.raises(SegmentError, match="pose 10 .* not finite"):
+        poses_before(t, g_bad, [t[20]])
+    with pytest.raises(SegmentError, match=r"poses must be \(n, 3\)"):
+        poses_before(t, g[:, :2], [t[20]])
+    with pytest.raises(SegmentError, match="no state changes"):
+        edge_samples(t, g, [StateChange(t[5], "x", 1, "done")])
+    with pytest.raises(LearnError, match=r"must be \(240, 3\)"):
+        Trial("t", np.zeros((239, 3)))
+    half = np.full((N_EDGES, 3), np.nan)
+    half[4, 0] = 1.0
+    with pytest.raises(LearnError, match="edge label 5 has a partly missing sample"):
+        Trial("t", half)
+    with pytest.raises(LearnError, match="no trials"):
+        learn([])
+    # A recording with poses but no state changes: refused, with the file named.
+    path = tmp_path / "no_states.mcap"
+    log = LogWriter(path)
+    for k in range(10):
+        log.write("terresoro/r1/pose", Pose(x=0, y=0, theta=0, stamp=1e9 + k).encode(), 1e9 + k)
+    log.close()
+    res = subprocess.run(
+        terresoro_cmd("gaits", "learn", str(path)), cwd=ROOT, capture_output=True, text=True,
+        timeout=60,
+    )  # fmt: skip
+    assert res.returncode == 2 and str(path) in res.stderr and "no state changes" in res.stderr
+    res = subprocess.run(
+        terresoro_cmd("gaits", "learn", str(tmp_path / "missing.mcap")), cwd=ROOT,
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert res.returncode == 2 and "no such file" in res.stderr
+    npz = tmp_path / "bad.npz"
+    np.savez(npz, all_pt=np.zeros((500, 47)))
+    with pytest.raises(LearnError, match=r"must be \(frames, 48\)"):
+        from agents.gaits.raw_tours import load_tracking
+
+        load_tracking(npz)
+    np.savez(npz, orders=np.ones((2, 241), dtype=int))
+    with pytest.raises(LearnError, match="not an Euler tour"):
+        load_state_orders(npz)
+
+
+def test_raw_tracking_with_an_extra_slot_and_a_skip_costs_only_the_damaged_edges():
+    edges = random_edges(8)
+    tours = [euler_circuit(s) for s in range(5)]
+    runs, drawn = [], []
+    damaged = {1: dict(holds=(50,), skips=(120,))}
+    for r in range(3):
+        a, d = raw_tracking(
+            tours[r], edges, MM_PER_PX, seed=r, lead_slots=9 + 2 * r, **damaged.get(r, {})
+        )
+        runs.append(run_from_tracking(a, MM_PER_PX, f"run{r}"))
+        drawn.append(d)
+    # Candidates in another order than the runs, with two tours nobody ran.
+    cands = [Candidate(f"orders[{k}]", tuple(tours[k])) for k in (4, 2, 0, 3, 1)]
+    trials, als = learn_raw(runs, cands)
+    assert [t.info["order"] for t in trials] == ["orders[0]", "orders[1]", "orders[2]"]
+    assert (als[1].holds, als[1].skips) == (1, 1)
+    # The skip of state 120 removed edges 120 and 121; nothing else is lost.
+    assert trials[1].info["untrusted_positions"] == [120, 121]
+    assert trials[0].info["trusted"] == trials[2].info["trusted"] == 240
+    for r, tr in enumerate(trials):
+        lab = cands[[c.name for c in cands].index(tr.info["order"])].labels
+        got = tr.samples[lab]
+        ok = np.isfinite(got).all(axis=1)
+        # Every trusted sample is its own edge's motion (2 frames' pixel noise apart).
+        assert np.abs(got[ok] - drawn[r][ok]).max(axis=0).tolist() < [3e-4, 3e-4, 5e-3]
+    prim = learn(trials)
+    assert prim.n.min() >= 2 and all(t["used"] for t in prim.trials)
+
+
+def test_the_five_reference_runs(reference):
+    """Each real run matches a row of the published state orders; nearly every edge is
+    trusted; the learned table has the kind of the other robot's (another robot and day)."""
+    from agents.tools.gaits_learn import compare, learn_npz
+
+    files = sorted((reference / "euler_tours").glob("euler_*.npz"))
+    prim = learn_npz(files, reference / "euler_tours/state_orders.npz", MM_PER_PX, say=print)
+    rows = [t["order"].split(" = ")[0] for t in prim.trials]
+    assert rows == [f"state_order[{k}]" for k in range(5)]
+    assert all(t["trusted"] >= 220 and t["used"] for t in prim.trials)
+    assert prim.trials[1]["holds"] == 1  # euler_2 holds one extra slot
+    ref = load_primitives(reference / "motion_primitives.npz", drop_trials=[2])
+    c = compare(prim, ref)
+    assert all(c[k]["correlation"] > 0.75 for k in ("dx", "dy", "dtheta")), c
+    agreement = [t["agreement"] for t in prim.trials]
+    assert min(agreement) > 0.8
