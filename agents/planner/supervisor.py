@@ -124,6 +124,7 @@ class Supervisor:
         self.goal: tuple[float, float, float] | None = None
         self.pose: np.ndarray | None = None
         self.pose_time: float | None = None
+        self.degraded_poses = 0  # poses from one marker, not planned from
         self.plan: GaitPlan | None = None
         self.plan_id = 0
         self.plans_made = 0
@@ -177,8 +178,14 @@ class Supervisor:
         return self._finish(out, now)
 
     def on_pose(self, pose, now: float) -> list[messages.Message]:
-        """A measured pose (Pose message or (x, y, theta))."""
+        """A measured pose (Pose message or (x, y, theta)). A degraded pose (a Pose with
+        ``markers_seen`` below 2: the camera followed one marker and held the heading) is
+        not a pose to plan from: it is counted in ``degraded_poses`` and otherwise ignored,
+        so the pose timeout still runs."""
         out: list[messages.Message] = []
+        if isinstance(pose, messages.Pose) and pose.markers_seen < 2:
+            self.degraded_poses += 1
+            return out
         if isinstance(pose, messages.Pose):
             p = np.array([pose.x, pose.y, pose.theta], dtype=float)
         else:
