@@ -8,16 +8,14 @@ import math
 
 import numpy as np
 import pytest
+from camera_scenes import real_trajectory
 
 from agents.camera.calibration import load_calibration
 from agents.camera.localizer import LocalizeError, Localizer
 from agents.camera.rigid import planar_fit, rigid_fit
 from agents.sim.render import MARKER_LAYOUT, CameraModel, marker_points, render_frame
-from common import se2
 from common.config import CameraSection
 from common.world import load_world
-
-MM_PER_PX_GAIT_RUNS = 2.426
 
 
 @pytest.fixture(scope="module")
@@ -103,36 +101,11 @@ def test_accuracy_over_the_floor_with_occlusion(scene):
     assert head_rmse <= 0.5
 
 
-def _real_trajectory(reference, n: int = 3000) -> np.ndarray:
-    """Hub poses (x, y, theta) of gait run B, continued by gait run E, placed mid-floor.
-
-    Hub = centroid of the 8 tracked markers (2.426 mm/px, image y down -> world y up);
-    heading = Arun's fit of each frame's markers to the first frame's.
-    """
-    poses = []
-    for name in ("gait_B", "gait_E"):
-        a = np.load(reference / "gait_runs" / f"{name}.npz")["all_pt"]
-        m = np.stack([a[:, 0:24:3], -a[:, 1:24:3]], axis=2) * MM_PER_PX_GAIT_RUNS / 1000
-        first = m[0] - m[0].mean(axis=0)
-        rel = []
-        for k in range(len(m)):
-            fit = rigid_fit(first, m[k])
-            rel.append([*m[k].mean(axis=0), fit.theta])
-        rel = np.array(rel)
-        base = poses[-1] if poses else np.array([1.0, 0.55, 0.3])
-        g0_inv = se2.inverse([rel[0, 0], rel[0, 1], 0.0])
-        for r in rel[1 if poses else 0 :]:
-            poses.append(se2.compose(base, se2.compose(g0_inv, r)))
-        if len(poses) >= n:
-            break
-    return np.array(poses[:n])
-
-
 def test_no_identity_swap_along_a_real_trajectory(scene, reference):
     """3000 frames along measured hub motion, with the tether's natural occlusions, extra
     occlusions, and two spells with every marker hidden (tracking lost, re-acquired)."""
     world, cam, cal = scene
-    traj = _real_trajectory(reference)
+    traj = real_trajectory(reference)
     assert len(traj) == 3000
     rng = np.random.default_rng(3)
     loc = Localizer(cal, CameraSection())

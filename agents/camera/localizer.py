@@ -107,6 +107,7 @@ class LocalizerStats:
     poses: int = 0
     lost_frames: int = 0
     reconstructed_frames: int = 0
+    degraded_frames: int = 0  # poses from one marker (markers_seen 1)
     acquisitions: int = 0
     window_misses: int = 0
     events: list[str] = field(default_factory=list)
@@ -118,6 +119,12 @@ class Localizer:
 
     # While only two markers are tracked, re-check by a full acquisition on every n-th frame.
     TWO_MARKER_CHECK_EVERY = 5
+    # With one marker the heading is not measured: a flagged pose for at most this many
+    # frames in a row (1.5 s at 30 fps), then tracking counts as lost.
+    ONE_MARKER_MAX_FRAMES = 45
+    # Nearest-neighbour rule: a blob takes its nearest marker's identity only when the
+    # next-nearest marker is at least this many times further away.
+    AMBIGUITY = 2.0
 
     def __init__(self, calibration: Calibration, config, *, source: str = "camera"):
         self.cal = calibration
@@ -141,6 +148,7 @@ class Localizer:
         self.use_window = bool(getattr(config, "window", True))
         self.track: _Track | None = None
         self._two_marker_frames = 0  # consecutive frames tracked on two markers only
+        self._one_marker_frames = 0  # consecutive frames with one marker (flagged poses)
         self.lost = False
         self.events: deque[Event] = deque(maxlen=100)
         self.stats = LocalizerStats()
@@ -168,18 +176,21 @@ class Localizer:
             )
 
     def step(self, image: np.ndarray, stamp: float = 0.0) -> PoseEstimate | None:
-        """Localize the hub in one frame; None when fewer than two markers can be used."""
+        """Localize the hub in one frame. None when no marker can be identified; a pose with
+        ``markers_seen`` 1 (heading held from the last pose) when only one can."""
         self.check_frame(image)
         self.stats.frames += 1
         est = None
         if self.track is not None:
-            blobs = self._blobs_near_track(image)
-            est = self._track_step(blobs, stamp)
+            allow_one = not self.lost and self._one_marker_frames < self.ONE_MARKER_MAX_FRAMES
+            est = self._track_step(self._blobs_near_track(image), stamp, allow_one)
             if est is None:
                 self.stats.window_misses += 1
-        if est is None:
-            blobs = self._blobs(image)
-            est = self._acquire(blobs, stamp)
+        if est is None or est.markers_seen < 2:
+            # Lost, or down to one marker: look for the whole layout in the whole image.
+            alt = self._acquire(self._blobs(image), stamp)
+            if alt is not None:
+                est = alt
         elif self.layout is not None and est.markers_seen < min(3, len(self.layout)):
             # A full acquisition costs a whole-image search: every few frames is enough.
             if self._two_marker_frames % self.TWO_MARKER_CHECK_EVERY == 0:
@@ -193,14 +204,27 @@ class Localizer:
                 self.lost = True
                 self._event(
                     "tracking_lost",
-                    "fewer than two markers can be identified; no pose until they return",
+                    "no marker can be identified; no pose until two of them return",
                     "warning",
                     stamp,
                 )
             return None
-        if self.lost:
-            self.lost = False
-            self._event("tracking_reacquired", "markers identified again", "info", stamp)
+        if est.markers_seen < 2:
+            self._one_marker_frames += 1
+            self.stats.degraded_frames += 1
+            if self._one_marker_frames == 1:
+                self._event(
+                    "tracking_degraded",
+                    "one marker left: the pose follows it with the heading held "
+                    "(markers_seen 1); not a pose to plan from",
+                    "warning",
+                    stamp,
+                )
+        else:
+            if self.lost or self._one_marker_frames:
+                self._event("tracking_reacquired", "markers identified again", "info", stamp)
+            self._one_marker_frames = 0
+        self.lost = False
         self.stats.poses += 1
         if est.reconstructed:
             self.stats.reconstructed_frames += 1
@@ -273,18 +297,22 @@ class Localizer:
     # The per-frame work is on two to eight points: plain floats and lists, since numpy's
     # per-call overhead (several-fold on a core that idles between frames) would cost more
     # than the arithmetic.
-    def _track_step(self, blobs, stamp) -> PoseEstimate | None:
+    def _track_step(self, blobs, stamp, allow_one: bool = False) -> PoseEstimate | None:
+        """Identities by the nearest-neighbour rule against the track (the last pose), then
+        the fit. Also re-acquires from two blobs after a loss, since the track is kept."""
         tr = self.track
         n = len(tr.markers)
         if not blobs:
             return None
         gate = self.gate
         pairs = []
-        for i, (mx, my) in enumerate(tr.marker_list):
-            for j, ((bx, by), _, _) in enumerate(blobs):
-                d = math.hypot(mx - bx, my - by)
-                if d <= gate:
-                    pairs.append((d, i, j))
+        for j, ((bx, by), _, _) in enumerate(blobs):
+            d = sorted(
+                (math.hypot(mx - bx, my - by), i) for i, (mx, my) in enumerate(tr.marker_list)
+            )
+            # Unambiguous only: the next-nearest marker clearly further than the nearest.
+            if d[0][0] <= gate and (len(d) < 2 or d[1][0] >= self.AMBIGUITY * d[0][0]):
+                pairs.append((d[0][0], d[0][1], j))
         pairs.sort()
         # Greedy nearest neighbour, closest pairs first.
         match = [-1] * n
@@ -294,30 +322,50 @@ class Localizer:
                 continue
             match[i] = j
             used.add(j)
-        # A blob far smaller than its marker's reference is partly covered: its centroid is
-        # biased, so treat the marker as occluded and reconstruct it.
-        # The reference follows each marker's unoccluded area; ``scale`` absorbs changes
-        # common to all markers (exposure, JPEG chroma subsampling), so that only markers
-        # shrunk relative to the others count as covered.
-        areas = tr.areas
         matched = [i for i in range(n) if match[i] >= 0]
-        if matched:
-            ratios = sorted(blobs[match[i]][1] / max(areas[i], 1e-9) for i in matched)
-            scale = min(1.0, ratios[len(ratios) // 2])
-            for i in matched:
-                if blobs[match[i]][1] < self.partial_area * scale * areas[i]:
-                    match[i] = -1
-        # A marker touching dark pixels has the tether across it: drop it when three clean
-        # markers remain (else keep it and let the residual test decide).
-        clean = [i for i in range(n) if match[i] >= 0 and not blobs[match[i]][2]]
-        if len(clean) >= 3:
-            keep = set(clean)
-            match = [match[i] if i in keep else -1 for i in range(n)]
-        ids = [i for i in range(n) if match[i] >= 0]
-        if len(ids) < 2:
+        if not matched:
             return None
+        if len(matched) == 1:
+            return (
+                self._one_marker(matched[0], blobs[match[matched[0]]][0], stamp)
+                if allow_one
+                else None
+            )
+        # Evidence that a marker is partly covered (its centroid biased): a blob far smaller
+        # than its marker's reference, or dark pixels (the tether) beside it. Such markers
+        # are set aside only while enough others remain: dark ones while three clean ones
+        # remain, small ones while two do. Under compression the area of a 3-pixel blob
+        # jumps by a quarter from frame to frame, so area alone never takes the track below
+        # two markers; with two left, the fit's residual (their distance against the
+        # layout's) is the test.
+        areas = tr.areas
+        ratios = sorted(blobs[match[i]][1] / max(areas[i], 1e-9) for i in matched)
+        scale = min(1.0, ratios[len(ratios) // 2])
+        whole = [i for i in matched if blobs[match[i]][1] >= self.partial_area * scale * areas[i]]
+        clean = [i for i in whole if not blobs[match[i]][2]]
+        ids = clean if len(clean) >= 3 else whole if len(whole) >= 2 else matched
         return self._fit(
             ids, [blobs[match[i]][0] for i in ids], [blobs[match[i]][1] for i in ids], stamp
+        )
+
+    def _one_marker(self, i: int, blob: tuple[float, float], stamp) -> PoseEstimate:
+        """One marker left: move the track with it, heading held (paper: the others are
+        reconstructed from the estimated pose). Flagged ``markers_seen`` 1, quality 0."""
+        tr = self.track
+        x, y, theta = tr.pose
+        dx, dy = blob[0] - tr.marker_list[i][0], blob[1] - tr.marker_list[i][1]
+        markers = [(mx + dx, my + dy) for mx, my in tr.marker_list]
+        markers[i] = blob
+        self.track = _Track((x + dx, y + dy, theta), np.array(markers), tr.areas, stamp, markers)
+        return PoseEstimate(
+            x=x + dx,
+            y=y + dy,
+            theta=theta,
+            stamp=float(stamp),
+            markers_seen=1,
+            reconstructed=[k for k in range(len(markers)) if k != i],
+            quality=0.0,
+            markers=self.track.markers,
         )
 
     def _fit(self, ids, world_pts, areas, stamp) -> PoseEstimate | None:
@@ -372,8 +420,8 @@ class Localizer:
     def _acquire(self, blobs, stamp) -> PoseEstimate | None:
         """Every assignment of 3 or 4 of the (up to 8 largest) blobs to the layout, pruned by
         pairwise distances while it is built; the best fit within ``max_residual`` wins,
-        assignments that explain more markers first."""
-        self.track = None
+        assignments that explain more markers first. None (the track untouched) when no
+        assignment fits."""
         if self.layout is None:
             return self._learn_layout(blobs, stamp)
         layout = self.layout_list
