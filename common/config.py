@@ -11,6 +11,7 @@ for any key, plus each command's own flags). ``terresoro config show`` prints th
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import tomllib
 import typing
@@ -83,6 +84,75 @@ class CameraSection:
     # Play a video file at its own fps (a folder at ``fps``), stamping each frame when it is
     # due, as a camera delivers them; false = as fast as they decode (offline work).
     realtime: bool = False
+
+    def check(self) -> None:
+        """Raise ConfigError naming the key and its range for a value out of range (called
+        by :func:`load_config`, and by the localizer for a section built in code)."""
+        for what in ("marker", "obstacle", "goal"):
+            low, high = f"{what}_hsv_low", f"{what}_hsv_high"
+            lo, hi = _hsv(self, low), _hsv(self, high)
+            for c, name in enumerate(("hue", "saturation", "value")):
+                if lo[c] > hi[c]:
+                    wrap = (
+                        " (a hue range across red's wrap-around, e.g. 170-10, is not supported:"
+                        " pick the side the colour mostly falls on)"
+                        if c == 0
+                        else ""
+                    )
+                    raise ConfigError(
+                        f"config keys 'camera.{low}' and 'camera.{high}': the lower {name} "
+                        f"bound {lo[c]} is above the upper one {hi[c]}{wrap}"
+                    )
+        _in_range(self, "width", 1, 16384, "px")
+        _in_range(self, "height", 1, 16384, "px")
+        _in_range(self, "fps", 0, 1000, "frames/s", low_open=True)
+        for key in ("exposure", "gain", "contrast", "brightness", "saturation", "white_balance"):
+            if not math.isfinite(getattr(self, key)):
+                raise ConfigError(
+                    f"config key 'camera.{key}' must be a finite number (-1 = driver's)"
+                )
+        _in_range(self, "marker_min_area", 0, 1e7, "px^2")
+        _in_range(self, "marker_max_area", self.marker_min_area, 1e7, "px^2 (>= marker_min_area)")
+        _in_range(self, "gate", 0, 1, "m", low_open=True)
+        _in_range(self, "max_residual", 0, 0.1, "m", low_open=True)
+        _in_range(self, "partial_area", 0, 1, "(a fraction of the marker's area)")
+        _in_range(self, "world_resolution", 0, 1, "m per cell", low_open=True)
+        _in_range(self, "reopen_interval", 0, 3600, "s", low_open=True)
+        layout = self.marker_layout
+        if layout:
+            if len(layout) < 2:
+                raise ConfigError("config key 'camera.marker_layout' needs at least 2 markers")
+            for i, p in enumerate(layout):
+                if len(p) != 2 or not all(math.isfinite(v) and abs(v) <= 1.0 for v in p):
+                    raise ConfigError(
+                        f"config key 'camera.marker_layout[{i}]' = {p!r} must be [x, y] in "
+                        "metres of the body frame, each within -1..1"
+                    )
+
+
+def _hsv(section, key: str) -> list[int]:
+    """``section.key`` checked as an OpenCV HSV triple (hue 0-179, saturation and value
+    0-255)."""
+    v = getattr(section, key)
+    if len(v) != 3:
+        raise ConfigError(f"config key 'camera.{key}' = {v!r} must be [hue, saturation, value]")
+    for c, (name, top) in enumerate((("hue", 179), ("saturation", 255), ("value", 255))):
+        if not 0 <= v[c] <= top:
+            why = f"{name} must be 0-{top}"
+            if c == 0 and 179 < v[0] <= 360:
+                why += f" (OpenCV's scale, degrees / 2: {v[0]} degrees is {v[0] // 2})"
+            raise ConfigError(f"config key 'camera.{key}' = {list(v)}: {why}")
+    return list(v)
+
+
+def _in_range(section, key: str, low: float, high: float, unit: str, low_open=False) -> None:
+    v = getattr(section, key)
+    ok = math.isfinite(v) and (v > low if low_open else v >= low) and v <= high
+    if not ok:
+        raise ConfigError(
+            f"config key 'camera.{key}' = {v!r} is out of range: must be "
+            f"{'>' if low_open else '>='} {low:g} and <= {high:g} {unit}"
+        )
 
 
 @dataclass
@@ -372,4 +442,8 @@ def load_config(
         if not sep:
             raise ConfigError(f"override {item!r} must be section.key=value")
         cfg.set(dotted.strip(), _parse_override_value(raw.strip()))
+    for name in SECTIONS:  # ranges, once every value is in
+        check = getattr(getattr(cfg, name), "check", None)
+        if check is not None:
+            check()
     return cfg

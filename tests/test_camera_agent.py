@@ -7,6 +7,7 @@ import json
 import math
 import subprocess
 import threading
+import time
 
 import cv2
 import numpy as np
@@ -124,11 +125,13 @@ def test_folder_played_in_real_time(tmp_path, video):
     _, _, frames = video
     for k in range(6):
         cv2.imwrite(str(tmp_path / f"f{k:03d}.bmp"), frames[k])
+    t_open = time.time()
     src = open_source(str(tmp_path), CameraSection(fps=20.0), realtime=True)
     got = [src.read() for _ in range(6)]
-    # Each frame is stamped when it is due: 1/20 s apart at least (never early).
-    gaps = np.diff([g.stamp for g in got])
-    assert np.all(gaps >= 0.05 - 0.002), gaps
+    # Frame k is due k/20 s after the source opened, as a camera delivers them: never
+    # early against that schedule (a frame late under load does not delay the next ones).
+    late = np.array([g.stamp for g in got]) - (t_open + np.arange(6) / 20.0)
+    assert np.all(late >= -0.002) and np.all(late < 0.5), late
     assert src.read() is None and src.finished
     fast = open_source(str(tmp_path), CameraSection(fps=20.0))  # offline: no pacing
     assert fast.fps == 0

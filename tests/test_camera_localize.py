@@ -14,7 +14,7 @@ from agents.camera.calibration import load_calibration
 from agents.camera.localizer import LocalizeError, Localizer
 from agents.camera.rigid import planar_fit, rigid_fit
 from agents.sim.render import MARKER_LAYOUT, CameraModel, marker_points, render_frame
-from common.config import CameraSection
+from common.config import CameraSection, ConfigError
 from common.world import load_world
 
 
@@ -247,5 +247,5 @@ def test_bad_frames(scene):
 def test_bad_layout_config(scene):
     _, _, cal = scene
     cfg = CameraSection(marker_layout=[[0.01, 0.0]])
-    with pytest.raises(LocalizeError, match="at least 2"):
+    with pytest.raises(ConfigError, match="at least 2"):
         Localizer(cal, cfg)

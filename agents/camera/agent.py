@@ -3,7 +3,8 @@
 Thin shell around :class:`agents.camera.localizer.Localizer`. Publishes on every frame a
 ``pose`` whose ``stamp`` is the frame's capture stamp; ``events`` for tracking lost /
 re-acquired, a camera lost / reopened, and bad frames (counted, the agent keeps running);
-``world`` on start (from ``camera.world_file``, or detected in the first frame when
+``few_poses`` when most of the last 100 frames gave no pose; ``world`` on start (from
+``camera.world_file``, or detected in the first frame when
 ``camera.publish_world``) and on request through the queryable
 ``terresoro/<robot>/camera/world`` (which detects in the newest frame unless a world file
 was given). ``terresoro/<robot>/camera/status`` answers the counters.
@@ -19,6 +20,7 @@ import numpy as np
 
 from agents.camera.calibration import load_calibration
 from agents.camera.localizer import LocalizeError, Localizer
+from agents.camera.pose_rate import PoseRate
 from agents.camera.sources import SourceError, decode_frame, open_source
 from agents.camera.world_detect import detect_world
 from common.bus import Bus, BusConfig
@@ -39,6 +41,8 @@ class CameraAgent:
         self.source_spec = source or self.cam.source
         self.cal = load_calibration(self.cam.calibration or None)
         self.localizer = Localizer(self.cal, self.cam)
+        self.pose_rate = PoseRate()
+        self.warning = ""  # the last few-poses warning, while it holds
         # Liveliness is declared in run(), once the frame subscription exists: "alive" then
         # means "ready for frames".
         self.bus = bus or Bus(BusConfig.from_section(cfg.bus))
@@ -76,6 +80,9 @@ class CameraAgent:
             "poses": self.poses,
             "lost_frames": st.lost_frames,
             "reconstructed_frames": st.reconstructed_frames,
+            "degraded_frames": st.degraded_frames,
+            "recent_pose_share": self.pose_rate.share,
+            "warning": self.warning if self.pose_rate.warned else "",
             "bad_frames": self.bad_frames,
             "malformed": self.malformed,
             "last_error": self.last_error,
@@ -95,6 +102,11 @@ class CameraAgent:
             if est is not None:
                 self.pose_pub.put(est.to_message("camera"))
                 self.poses += 1
+            warning = self.pose_rate.add(est is not None)
+            if warning:
+                self.warning = warning
+                log.warning("%s", warning)
+                self.event("few_poses", "warning", warning)
             for ev in self.localizer.take_events():
                 ev.stamp = 0.0  # publish time; the frame's stamp is in the data
                 ev.data = dict(ev.data, frame_stamp=stamp)

@@ -83,6 +83,11 @@ class Calibration:
     path: str = ""
 
     def __post_init__(self) -> None:
+        for key in ("width", "height"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 8 <= v <= 16384:
+                raise CalibrationError(f"image {key} must be an integer in 8..16384, got {v!r}")
+            setattr(self, key, int(v))
         self.H = np.asarray(self.H, dtype=float)
         try:
             self.H_inv = np.linalg.inv(self.H)

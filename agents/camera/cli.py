@@ -4,6 +4,7 @@ calibrate {points,scale,checkerboard}`` and ``terresoro localize VIDEO``."""
 from __future__ import annotations
 
 import argparse
+import sys
 
 from common.cliflags import guarded
 
@@ -26,6 +27,16 @@ def _pattern(text: str) -> tuple[int, int]:
         return int(a), int(b)
     except ValueError:
         raise argparse.ArgumentTypeError(f"pattern {text!r} must be COLSxROWS, e.g. 9x6") from None
+
+
+def _box(text: str) -> tuple[float, float, float, float]:
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        vals = ()
+    if len(vals) != 4:
+        raise argparse.ArgumentTypeError(f"region {text!r} must be X0,Y0,X1,Y1 (pixels)")
+    return vals
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -131,13 +142,31 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     k.add_argument("--out", required=True, metavar="FILE")
     k.set_defaults(func=guarded(cmd_calibrate_checkerboard))
 
+    k = csub.add_parser(
+        "pick",
+        parents=[parent],
+        help="HSV at pixels of a frame, and bounds suggested for [camera]",
+        description="Print BGR and HSV (OpenCV's scale: hue 0-179 = degrees / 2, saturation "
+        "and value 0-255) at the --at pixels of FRAME (an image, or a video's frame --frame), "
+        "suggest camera.<key>_hsv_low / _hsv_high from them or from the dominant colour of "
+        "--region boxes, and list the blobs those bounds find in the whole frame.",
+    )
+    k.add_argument("frame", metavar="FRAME", help="image file, or video file (see --frame)")
+    k.add_argument("--at", type=_pair, action="append", default=[], metavar="U,V")
+    k.add_argument("--radius", type=int, default=1, help="also sample this many px around --at")
+    k.add_argument("--region", type=_box, action="append", default=[], metavar="X0,Y0,X1,Y1")
+    k.add_argument("--frame", dest="index", type=int, default=0, help="video frame index (0)")
+    k.add_argument("--key", choices=("marker", "obstacle", "goal"), default="marker")
+    k.set_defaults(func=guarded(cmd_pick))
+
     p = sub.add_parser(
         "localize",
         parents=[parent],
         help="localize the robot in a video or image folder offline (poses as JSON lines)",
         description="Run the localizer over VIDEO (a video file or an image folder) and write "
         "one JSON line per frame: stamp, seq, x, y, theta, markers_seen, reconstructed, "
-        'quality; frames without a pose have "lost": true. No bus needed.',
+        'quality; frames without a pose have "lost": true. No bus needed. Warns when most '
+        "frames give no pose; exit status 1 when none does, 2 on bad input.",
     )
     p.add_argument("video")
     p.add_argument("--calibration", metavar="FILE", help="default: camera.calibration / sim camera")
@@ -157,6 +186,7 @@ def _calibrate_help(parser):
 def cmd_camera(args: argparse.Namespace) -> int:
     """Run the camera agent until SIGINT/SIGTERM (or until a file source ends)."""
     from agents.camera.agent import CameraAgent
+    from agents.camera.pose_rate import few_poses_message
     from common.cliflags import config_from_args
     from common.lifecycle import install_stop_handlers, keep_large_buffers
 
@@ -191,6 +221,9 @@ def cmd_camera(args: argparse.Namespace) -> int:
             f"{st['lost_frames']} lost, {st['bad_frames']} bad, {st['malformed']} malformed",
             flush=True,
         )
+        msg = few_poses_message(st["frames"], st["poses"])
+        if msg:
+            print(f"terresoro camera: warning: {msg}", file=sys.stderr, flush=True)
 
 
 def _write(cal, out: str) -> int:
@@ -302,16 +335,80 @@ def cmd_calibrate_checkerboard(args: argparse.Namespace) -> int:
     return 0
 
 
+def _read_frame(path: str, index: int):
+    from pathlib import Path
+
+    import cv2
+
+    if not Path(path).is_file():
+        raise ValueError(f"no such file: {path}")
+    img = cv2.imread(path)
+    if img is None:  # not an image: a video
+        cap = cv2.VideoCapture(path)
+        cap.set(cv2.CAP_PROP_POS_FRAMES, index)
+        ok, img = cap.read()
+        cap.release()
+        if not ok:
+            raise ValueError(f"{path}: not an image, and no video frame {index} could be read")
+    return img
+
+
+def cmd_pick(args: argparse.Namespace) -> int:
+    """HSV at pixels; bounds suggested from them or from regions; the blobs they find."""
+    import numpy as np
+
+    from agents.camera.colour_pick import sample_points, sample_region, suggest_bounds
+    from agents.camera.markers import find_blobs
+    from common.cliflags import config_from_args
+
+    cfg = config_from_args(args).camera
+    img = _read_frame(args.frame, args.index)
+    h, w = img.shape[:2]
+    print(f"{args.frame}: {w}x{h}; HSV on OpenCV's scale (hue 0-179 = degrees / 2)")
+    samples = []
+    for p in sample_points(img, [a[:2] for a in args.at], max(0, args.radius)):
+        b, g, r = p["bgr"]
+        hh, ss, vv = p["hsv"]
+        print(f"  pixel ({p['u']}, {p['v']}): BGR ({b}, {g}, {r})  HSV ({hh}, {ss}, {vv})")
+        samples.append(p["pixels"])
+    for box in args.region:
+        px = sample_region(img, box)
+        med = np.median(px, axis=0).astype(int).tolist()
+        print(
+            f"  region {tuple(int(c) for c in box)}: {len(px)} pixels of hue ~{med[0]}, HSV median {med}"
+        )
+        samples.append(px)
+    key = args.key
+    if not samples:
+        low, high = getattr(cfg, f"{key}_hsv_low"), getattr(cfg, f"{key}_hsv_high")
+        print(f"no --at or --region given: the configured camera.{key} bounds {low} .. {high}")
+    else:
+        low, high = suggest_bounds(np.vstack(samples))
+        print(
+            f"suggested bounds for [camera] in terresoro.toml:\n  {key}_hsv_low = {low}\n  {key}_hsv_high = {high}"
+        )
+    blobs = find_blobs(img, low, high, min_area=cfg.marker_min_area, max_area=cfg.marker_max_area)
+    print(
+        f"with these bounds the frame has {len(blobs)} blob(s) of "
+        f"{cfg.marker_min_area:g}-{cfg.marker_max_area:g} px^2"
+        + (" (the robot has four markers)" if key == "marker" else "")
+        + ":"
+    )
+    for bl in blobs[:12]:
+        print(f"  ({bl.u:.1f}, {bl.v:.1f}) area {bl.area:.0f} px^2")
+    return 0
+
+
 def cmd_localize(args: argparse.Namespace) -> int:
     """Localize every frame of a video or folder; one JSON line per frame."""
     import json
-    import sys
     from pathlib import Path
 
     import cv2
 
     from agents.camera.calibration import load_calibration
     from agents.camera.localizer import LocalizeError, Localizer
+    from agents.camera.pose_rate import HINT, few_poses_message
     from agents.camera.sources import FolderSource, VideoSource
     from common.cliflags import config_from_args
 
@@ -322,6 +419,7 @@ def cmd_localize(args: argparse.Namespace) -> int:
     src = FolderSource(args.video) if Path(args.video).is_dir() else VideoSource(args.video)
     fps = args.fps or getattr(src, "fps", 0.0) or 30.0
     n = lost = bad = 0
+    warned = False
     with open(args.out, "w", encoding="utf-8") as out:
         while True:
             cap = src.read()
@@ -342,11 +440,25 @@ def cmd_localize(args: argparse.Namespace) -> int:
                     line = est.to_dict()
             out.write(json.dumps(line) + "\n")
             n += 1
+            if n == 100 and not warned:  # say so early rather than after a long video
+                msg = few_poses_message(n, n - lost - bad, "first frames")
+                if msg:
+                    print(f"terresoro localize: warning: {msg}", file=sys.stderr, flush=True)
+                    warned = True
     src.close()
+    poses = n - lost - bad
+    degraded = loc.stats.degraded_frames
     print(
-        f"terresoro localize: {n} frames, {n - lost - bad} poses, {lost} lost, {bad} bad -> {args.out}"
+        f"terresoro localize: {n} frames, {poses} poses ({degraded} from one marker), "
+        f"{lost} lost, {bad} bad -> {args.out}"
     )
     if n == 0:
         print("terresoro localize: error: no frames could be read", file=sys.stderr)
         return 2
+    if poses == 0:
+        print(f"terresoro localize: error: no frame gave a pose: {HINT}", file=sys.stderr)
+        return 1
+    msg = few_poses_message(n, poses)
+    if msg:
+        print(f"terresoro localize: warning: {msg}", file=sys.stderr)
     return 0

@@ -130,6 +130,9 @@ class Localizer:
         self.cal = calibration
         self.cfg = config
         self.source = source
+        check = getattr(config, "check", None)
+        if check is not None:  # a CameraSection built in code: the ranges load_config checks
+            check()
         self.low = np.array(config.marker_hsv_low, np.uint8)
         self.high = np.array(config.marker_hsv_high, np.uint8)
         layout = config.marker_layout or calibration.marker_layout
