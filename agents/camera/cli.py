@@ -81,7 +81,7 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     p.add_argument("--hd-source", help="second camera recording HD video (camera.hd_source)")
     p.add_argument("--hd-record", metavar="FILE", help="HD video file to write (camera.hd_record)")
     p.set_defaults(func=guarded(cmd_camera))
-    csub = p.add_subparsers(dest="camera_command", metavar="{calibrate}")
+    csub = p.add_subparsers(dest="camera_command", metavar="{calibrate,pick}")
 
     c = csub.add_parser(
         "calibrate",
