@@ -12,12 +12,12 @@ $(BIN)/python:
 
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q -e . 2>&1 | grep -v "is ignored: it is neither" || true
-	$(BIN)/python -c "import common, agents, zenoh, cv2, mcap"
+	$(BIN)/python -c "import common, agents, zenoh, cv2, mcap, foxglove"
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q -e '.[test]' 2>&1 | grep -v "is ignored: it is neither" || true
-	$(BIN)/python -c "import common, agents, zenoh, cv2, mcap, pytest, hypothesis"
+	$(BIN)/python -c "import common, agents, zenoh, cv2, mcap, foxglove, pytest, hypothesis"
 	touch $(VENV)/.installed $@
 
 demo: $(VENV)/.installed
