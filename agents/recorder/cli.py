@@ -1,4 +1,5 @@
-"""Commands of the recorder agent: ``record``, ``replay``, ``log info|cat|recover``, ``plot``.
+"""Commands of the recorder agent: ``record``, ``replay``, ``log info|cat|recover|export``,
+``plot``.
 
 Only argparse at the top: the heavy imports happen inside each command.
 """
@@ -9,6 +10,7 @@ import argparse
 import re
 
 from common.cliflags import guarded
+from common.view.flags import add_view_settings
 
 __all__ = ["register"]
 
@@ -110,7 +112,7 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     p.set_defaults(func=guarded(cmd_replay))
 
     p = sub.add_parser("log", parents=[parent], help="inspect, print or recover MCAP logs")
-    lsub = p.add_subparsers(dest="log_command", metavar="{info,cat,recover}")
+    lsub = p.add_subparsers(dest="log_command", metavar="{info,cat,recover,export}")
     info = lsub.add_parser(
         "info",
         parents=[parent],
@@ -145,6 +147,25 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         "-o", "--output", metavar="FILE", help="the copy (default <file>.recovered.mcap)"
     )
     rec.set_defaults(func=guarded(cmd_log_recover))
+    exp = lsub.add_parser(
+        "export",
+        parents=[parent],
+        help="write a log Foxglove opens (--foxglove)",
+        description="Convert a log to an MCAP file with Foxglove's well-known schemas: the "
+        "same channels as the live `terresoro view` (3D scene, camera image with its "
+        "annotations when the log has frames, pose, supervisor and gait status, plans, "
+        "events). Drop the output on Foxglove, with the layout docs/foxglove-layout.json.",
+    )
+    exp.add_argument("file", help="the MCAP log")
+    exp.add_argument(
+        "--foxglove", action="store_true", required=True, help="Foxglove's schemas (required)"
+    )
+    exp.add_argument(
+        "-o", "--output", metavar="FILE", help="the export (default <file>.foxglove.mcap)"
+    )
+    exp.add_argument("--force", action="store_true", help="overwrite the output if it exists")
+    add_view_settings(exp)
+    exp.set_defaults(func=guarded(cmd_log_export))
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
     p = sub.add_parser(
@@ -332,6 +353,27 @@ def cmd_log_recover(args: argparse.Namespace) -> int:
 
     report = recover(args.file, args.output)
     print(f"terresoro log recover: {report.summary()}")
+    return 0
+
+
+def cmd_log_export(args: argparse.Namespace) -> int:
+    import sys
+    from pathlib import Path
+
+    from agents.recorder.export import export_foxglove
+    from common.view.flags import view_settings_from_args
+
+    src = Path(args.file)
+    out = args.output or str(src.with_suffix("")) + ".foxglove.mcap"
+    settings, projection = view_settings_from_args(args)
+
+    def progress(done: int, total: int) -> None:
+        print(f"terresoro log export: {done}/{total or '?'} messages", file=sys.stderr, flush=True)
+
+    report = export_foxglove(
+        src, out, projection=projection, settings=settings, overwrite=args.force, progress=progress
+    )
+    print(f"terresoro log export: {report.summary()}")
     return 0
 
 
