@@ -23,6 +23,7 @@ AGENT_COMMAND_MODULES = (
     "agents.sim.cli",
     "agents.tools.cli",
     "agents.tools.deploy_cli",
+    "agents.view.cli",
 )
 
 

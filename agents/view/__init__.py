@@ -1,0 +1,1 @@
+"""The Foxglove view agent: ``terresoro view`` serves the bus to Foxglove, live."""

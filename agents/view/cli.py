@@ -1,0 +1,99 @@
+"""``terresoro view``: serve the bus to Foxglove, live. Only argparse at the top."""
+
+from __future__ import annotations
+
+import argparse
+
+from common.cliflags import config_from_args, guarded
+from common.view.flags import add_view_settings, view_settings_from_args
+
+__all__ = ["register"]
+
+
+def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -> None:
+    """Add ``terresoro view``."""
+    p = sub.add_parser(
+        "view",
+        parents=[parent],
+        help="serve the robot live to Foxglove (WebSocket)",
+        description="Serve what the bus carries to Foxglove over its WebSocket protocol, with "
+        "Foxglove's well-known schemas: the camera image with markers, pose and plan drawn "
+        "on it; a 3D scene (floor, obstacles, goal, the robot with its limbs curled or "
+        "relaxed, planned, abandoned and measured paths); pose, supervisor and gait status "
+        "for plots; events for the log panel. Open Foxglove, 'Open connection', 'Foxglove "
+        "WebSocket', ws://HOST:PORT, and import the layout docs/foxglove-layout.json. Works "
+        "beside `terresoro replay` too.",
+    )
+    p.add_argument("--port", type=int, default=8765, help="WebSocket port (8765; 0 = any free)")
+    p.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to listen on (127.0.0.1; 0.0.0.0 lets other machines connect)",
+    )
+    p.add_argument(
+        "--robots",
+        metavar="ID[,ID...]",
+        help="robots to show (default: --robot, r1); '*' shows every robot on the bus",
+    )
+    p.add_argument(
+        "--allow-goals",
+        action="store_true",
+        help="let Foxglove set goals: a point or pose published from the 3D panel "
+        "(/clicked_point, /move_base_simple/goal or /<robot>/goal) becomes a goal on the bus",
+    )
+    add_view_settings(p)
+    p.set_defaults(func=guarded(cmd_view))
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    import sys
+
+    from agents.view.agent import ViewOptions, run_view
+    from common.bus import BusConfig
+    from common.keys import check_robot_id
+    from common.lifecycle import install_stop_handlers
+
+    cfg = config_from_args(args)
+    if args.robots:
+        robots = [r.strip() for r in args.robots.split(",") if r.strip()]
+        for r in robots:
+            if r != "*":
+                check_robot_id(r)
+    else:
+        robots = [cfg.bus.robot]
+    if not 0 <= args.port <= 65535:
+        raise ValueError(f"--port {args.port}: must be in 0..65535")
+    settings, projection = view_settings_from_args(args)
+    options = ViewOptions(
+        robots=robots,
+        host=args.host,
+        port=args.port,
+        allow_goals=args.allow_goals,
+        settings=settings,
+        projection=projection,
+    )
+    stop = install_stop_handlers()
+
+    def ready(agent):
+        goals = "goals from Foxglove on" if args.allow_goals else "goals from Foxglove off"
+        print(
+            f"terresoro view: serving ws://{args.host}:{agent.port} for robot(s) "
+            f"{', '.join(robots)} ({goals}); in Foxglove: Open connection > Foxglove "
+            f"WebSocket > ws://{args.host}:{agent.port}",
+            flush=True,
+        )
+
+    try:
+        status = run_view(BusConfig.from_section(cfg.bus), options, stop, on_ready=ready)
+    except RuntimeError as e:  # the SDK could not bind the port
+        raise OSError(f"cannot serve on {args.host}:{args.port}: {e}") from None
+    shown = sum(sum(c.values()) for c in status["shown"].values())
+    print(
+        f"terresoro view: stopped; {shown} bus messages shown, {status['malformed']} malformed "
+        f"dropped, {status['refused']} client messages refused, {status['goals']} goals "
+        "published",
+        flush=True,
+    )
+    if status["malformed"] or status["refused"]:
+        print(f"terresoro view: last refusal: {status['last_refusal'] or '-'}", file=sys.stderr)
+    return 0
