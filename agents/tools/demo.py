@@ -5,8 +5,9 @@ overhead camera), the firmware emulator (legacy dialect, publishing its limb sta
 camera agent (localizing the sim's frames), the planner + supervisor (pursuing the world's
 goal) and the actuator bridge (legacy dialect, talking real bytes to the emulator over
 TCP). It shows progress once a second, stops everything at the end, on a timeout or on
-Ctrl-C (process groups: SIGTERM, then SIGKILL), prints a summary and writes ``run.mcap``
-and ``run.png`` (the paper's three panels, drawn by the recorder's plot function).
+Ctrl-C (process groups: SIGTERM, then SIGKILL), prints a summary and writes ``run.mcap``,
+``run.png`` (the paper's three panels, drawn by the recorder's plot function) and
+``run.foxglove.mcap`` (the log with Foxglove's schemas, ``terresoro log export``).
 """
 
 from __future__ import annotations
@@ -183,6 +184,7 @@ def run_demo(opts: DemoOptions, stop: threading.Event | None = None) -> tuple[Ru
     with lock:
         summary = tracker.summary(time.monotonic() - t0, why_not)
     _write_plot(mcap, png, opts)
+    _write_foxglove(mcap, run_dir / "run.foxglove.mcap", opts)
     return summary, run_dir
 
 
@@ -208,6 +210,17 @@ def _write_plot(mcap: Path, png: Path, opts: DemoOptions) -> None:
         _say(opts, f"terresoro demo: could not draw {png}: {e}")
 
 
+def _write_foxglove(mcap: Path, out: Path, opts: DemoOptions) -> None:
+    try:
+        from agents.recorder.export import export_foxglove
+        from common.view.projection import load_projection
+
+        # The sim's camera: frames recorded with --frames get their annotations.
+        export_foxglove(mcap, out, projection=load_projection(), overwrite=True)
+    except Exception as e:  # an export failure must not hide the run's summary
+        _say(opts, f"terresoro demo: could not write {out}: {e}")
+
+
 def demo_main(opts: DemoOptions, worlds: list[str], cfg: Config | None = None) -> int:
     """Run the demo on each world; print summaries; 0 when every run reached its goal."""
     from common.lifecycle import install_stop_handlers
@@ -223,7 +236,8 @@ def demo_main(opts: DemoOptions, worlds: list[str], cfg: Config | None = None) -
         for line in summary.lines():
             print("  " + line)
         print(f"  log:               {run_dir / 'run.mcap'}")
-        print(f"  figure:            {run_dir / 'run.png'}\n", flush=True)
+        print(f"  figure:            {run_dir / 'run.png'}")
+        print(f"  Foxglove:          {run_dir / 'run.foxglove.mcap'}\n", flush=True)
         results.append(summary)
     ok = results and all(r.reached for r in results) and len(results) == len(worlds)
     return 0 if ok else 1
