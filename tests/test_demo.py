@@ -62,6 +62,17 @@ def test_demo_reaches_goal_of_easy_world_and_records(tmp_path):
 
     figure = cv2.imread(str(out / "easy-seed1" / "run.png"))
     assert figure is not None and figure.shape == (672, 1920, 3)
+    # The same run with Foxglove's schemas: every pose shown, the scene drawn.
+    with open(out / "easy-seed1" / "run.foxglove.mcap", "rb") as f:
+        summary = make_reader(f).get_summary()
+        shown = {
+            summary.channels[k].topic: v
+            for k, v in summary.statistics.channel_message_counts.items()
+        }
+        schemas = {s.name for s in summary.schemas.values()}
+    assert shown["/r1/pose"] == counts["terresoro/r1/pose"]
+    assert shown["/r1/scene/world"] >= 1 and shown["/r1/scene/plan"] >= 1
+    assert {"foxglove.SceneUpdate", "foxglove.PoseInFrame", "foxglove.FrameTransforms"} <= schemas
 
 
 def _processes_mentioning(text: str) -> list[str]:

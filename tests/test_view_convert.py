@@ -192,3 +192,48 @@ def test_model_keeps_the_scene_for_a_late_client_and_the_abandoned_plans(tmp_pat
     assert counts["/r1/scene/world"] == 2 + 2 and counts["/r1/scene/plan"] == 2 + 1
     assert counts["/r1/plan"] == 2 + 1
     assert counts["/r1/log"] == 1 + 2  # the goal line, one line per plan
+
+
+def test_the_shipped_layout_is_current_and_names_the_views_channels(tmp_path):
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    from common.view.model import channel_topics
+    from common.view.status import GOAL_TOPICS
+
+    out = tmp_path / "layout.json"
+    subprocess.run([sys.executable, str(ROOT / "docs" / "make_foxglove_layout.py"), "r1", str(out)],
+                   check=True, capture_output=True)  # fmt: skip
+    shipped = ROOT / "docs" / "foxglove-layout.json"
+    assert out.read_text() == shipped.read_text(), "run docs/make_foxglove_layout.py"
+    names: list[str] = []
+
+    def walk(v):
+        if isinstance(v, dict):
+            for k, x in v.items():
+                walk(k)
+                walk(x)
+        elif isinstance(v, list):
+            for x in v:
+                walk(x)
+        elif isinstance(v, str) and v.startswith("/"):
+            names.append(v)
+
+    walk(json.loads(shipped.read_text()))
+    topics = channel_topics("r1")
+    for name in names:
+        topic, _, field = name.partition(".")
+        assert topic in topics or topic in GOAL_TOPICS, name
+        if field:  # a plotted field: one the channel's JSON Schema has
+            from common.view import status
+
+            schema = {
+                s["title"]: s
+                for s in (status.SUPERVISOR_SCHEMA, status.GAIT_SCHEMA, status.PLAN_SCHEMA)
+            }
+            assert field in schema[topics[topic]]["properties"], name
+    assert {"/r1/camera/image", "/r1/camera/annotations", "/r1/log", "/r1/scene/world"} <= set(
+        names
+    )
