@@ -8,6 +8,7 @@ import json
 import math
 
 import foxglove
+import msgspec
 import pytest
 from mcap.reader import make_reader
 
@@ -179,7 +180,7 @@ def test_model_keeps_the_scene_for_a_late_client_and_the_abandoned_plans(tmp_pat
         plan = m.Plan(plan_id=1, steps=[m.PlanStep("G", 1)], predicted=[[0.2, 0.5, 0], [0.25, 0.5, 0]], goal=[0.6, 0.5], goal_radius=0.03)  # fmt: skip
         view.handle("plan", plan, t + 2)
         view.handle(
-            "plan", m.Plan(**{**plan.__dict__, "plan_id": 2, "reason": "error_threshold"}), t + 3
+            "plan", msgspec.structs.replace(plan, plan_id=2, reason="error_threshold"), t + 3
         )
         assert [p.plan_id for p in view._abandoned] == [1]
         assert not view.handle(
