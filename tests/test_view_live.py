@@ -171,6 +171,36 @@ def test_garbage_and_unknown_channels_are_refused_and_serving_goes_on(stack):
     assert _messages(events, "/r1/pose")
 
 
+def test_works_beside_replay_for_a_second_robot(stack):
+    """A recorded closed-loop run replayed as robot r9 (while r1 is live): the view shows
+    its world, its plans (the replaced one as abandoned), its limbs and its status."""
+    log = ROOT / "tests" / "data" / "supervisor_run.mcap"
+    replay = _start("replay", str(log), "--connect", stack.router.endpoint, "--rate", "4",
+                    "--duration", "14", "--remap-robot", "r1=r9")  # fmt: skip
+    try:
+        events = stack.client(seconds=5.0)
+    finally:
+        stop_processes([replay])
+    bad = [e for e in events if e["event"] == "message" and e["error"]]
+    assert not bad, bad[:3]
+    plans = [e["message"]["plan_id"] for e in _messages(events, "/r9/plan")]
+    assert plans[:2] == [1, 2], plans
+    drawn = _messages(events, "/r9/scene/plan")[-1]["message"]["entities"]
+    abandoned = next(ent for ent in drawn if ent["id"] == "abandoned")
+    assert len(abandoned["lines"]) == len(plans) - 1
+    world = [ent for e in _messages(events, "/r9/scene/world") for ent in e["message"]["entities"]]
+    assert any(ent["id"] == "world" and len(ent["cubes"]) == 4 for ent in world)
+    limbs = {
+        tuple(round(c["size"]["x"], 3) for c in e["message"]["entities"][0]["cubes"])
+        for e in _messages(events, "/r9/scene/robot")
+    }
+    assert len(limbs) > 2  # the limbs curl and relax as the gaits run
+    modes = {e["message"]["mode"] for e in _messages(events, "/r9/supervisor/status")}
+    assert "executing" in modes
+    assert _messages(events, "/r9/tf") and _messages(events, "/r9/log")
+    assert _messages(events, "/r1/pose")  # the live robot goes on meanwhile
+
+
 def _bus_latency(bus: Bus, n: int = 200, rate: float = 200.0) -> list[float]:
     """Publish ``n`` poses of robot r9 at ``rate`` Hz; the bus latency (s) of each as a plain
     subscriber of the test sees it (all must arrive)."""

@@ -138,7 +138,7 @@ class PathTrail:
     At most ``limit`` points: beyond, every other point is dropped and the spacing doubled,
     so a long run keeps its whole shape, coarser."""
 
-    def __init__(self, spacing: float = 0.002, limit: int = 20000):
+    def __init__(self, spacing: float = 0.002, limit: int = 5000):
         if not spacing > 0 or limit < 3:
             raise ValueError("PathTrail needs spacing > 0 and limit >= 3")
         self.spacing = spacing
