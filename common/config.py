@@ -3,7 +3,7 @@
 One file, ``terresoro.toml``, found by ``--config PATH``, else ``$TERRESORO_CONFIG``, else
 ``./terresoro.toml`` when it exists; without any file every default applies. The file has a
 section per agent (``[bus]``, ``[camera]``, ``[planner]``, ``[supervisor]``, ``[actuator]``,
-``[recorder]``, ``[sim]``, ``[synthesis]``); a key the project does not know, or a value of the wrong type, is
+``[recorder]``, ``[sim]``, ``[synthesis]``, ``[view]``); a key the project does not know, or a value of the wrong type, is
 an error that names the key. Command-line flags override the file (``--set section.key=VALUE``
 for any key, plus each command's own flags). ``terresoro config show`` prints the result.
 """
@@ -283,6 +283,27 @@ class SynthesisSection:
     )
 
 
+@dataclass
+class ViewSection:
+    """The Foxglove view (``terresoro view``, ``terresoro log export --foxglove``)."""
+
+    host: str = "127.0.0.1"  # WebSocket address; 0.0.0.0 lets other machines connect
+    port: int = 8765  # Foxglove's default
+    allow_goals: bool = False  # a point or pose published from Foxglove becomes a goal
+    image_rate: float = 5.0  # camera images per second at most (0 = every frame)
+    jpeg_quality: int = 75  # of raw frames encoded for the view
+
+    def check(self) -> None:
+        if not 0 <= self.port <= 65535:
+            raise ConfigError(f"config key 'view.port' = {self.port}: must be in 0..65535")
+        if not (math.isfinite(self.image_rate) and self.image_rate >= 0):
+            raise ConfigError(f"config key 'view.image_rate' = {self.image_rate}: must be >= 0")
+        if not 1 <= self.jpeg_quality <= 100:
+            raise ConfigError(
+                f"config key 'view.jpeg_quality' = {self.jpeg_quality}: must be in 1..100"
+            )
+
+
 SECTIONS: dict[str, type] = {
     "bus": BusSection,
     "camera": CameraSection,
@@ -292,6 +313,7 @@ SECTIONS: dict[str, type] = {
     "recorder": RecorderSection,
     "sim": SimSection,
     "synthesis": SynthesisSection,
+    "view": ViewSection,
 }
 
 
@@ -307,6 +329,7 @@ class Config:
     recorder: RecorderSection = field(default_factory=RecorderSection)
     sim: SimSection = field(default_factory=SimSection)
     synthesis: SynthesisSection = field(default_factory=SynthesisSection)
+    view: ViewSection = field(default_factory=ViewSection)
     path: str = ""  # the file it was read from ("" = defaults only)
 
     def to_dict(self) -> dict[str, dict[str, Any]]:

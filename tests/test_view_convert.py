@@ -238,3 +238,23 @@ def test_the_shipped_layout_is_current_and_names_the_views_channels(tmp_path):
     assert {"/r1/camera/image", "/r1/camera/annotations", "/r1/log", "/r1/scene/world"} <= set(
         names
     )
+
+
+@pytest.mark.parametrize(
+    "args, why",
+    [
+        (["--set", "view.jpeg_quality=0"], "'view.jpeg_quality' = 0: must be in 1..100"),
+        (["--set", "view.port=70000"], "'view.port' = 70000: must be in 0..65535"),
+        (["--image-rate", "-1"], "image rate must be >= 0"),
+        (["--calibration", "/nonexistent/cal.json"], "cannot read calibration file /nonexistent"),
+        (["--robots", "r1,bad/id"], "robot id 'bad/id' is not valid"),
+    ],
+)
+def test_view_refuses_bad_settings_before_serving(args, why):
+    import subprocess
+
+    from conftest import ROOT, terresoro_cmd
+
+    res = subprocess.run(terresoro_cmd("view", "--connect", "tcp/127.0.0.1:1", *args), cwd=ROOT,
+                         capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert res.returncode == 2 and why in res.stderr, res.stderr

@@ -24,11 +24,10 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         "WebSocket', ws://HOST:PORT, and import the layout docs/foxglove-layout.json. Works "
         "beside `terresoro replay` too.",
     )
-    p.add_argument("--port", type=int, default=8765, help="WebSocket port (8765; 0 = any free)")
+    p.add_argument("--port", type=int, help="WebSocket port (view.port, 8765; 0 = any free)")
     p.add_argument(
         "--host",
-        default="127.0.0.1",
-        help="address to listen on (127.0.0.1; 0.0.0.0 lets other machines connect)",
+        help="address to listen on (view.host, 127.0.0.1; 0.0.0.0 lets other machines connect)",
     )
     p.add_argument(
         "--robots",
@@ -38,7 +37,8 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     p.add_argument(
         "--allow-goals",
         action="store_true",
-        help="let Foxglove set goals: a point or pose published from the 3D panel "
+        default=None,
+        help="(view.allow_goals) let Foxglove set goals: a point or pose published from the 3D panel "
         "(/clicked_point, /move_base_simple/goal or /<robot>/goal) becomes a goal on the bus",
     )
     add_view_settings(p)
@@ -61,32 +61,36 @@ def cmd_view(args: argparse.Namespace) -> int:
                 check_robot_id(r)
     else:
         robots = [cfg.bus.robot]
-    if not 0 <= args.port <= 65535:
-        raise ValueError(f"--port {args.port}: must be in 0..65535")
+    v = cfg.view
+    host = v.host if args.host is None else args.host
+    port = v.port if args.port is None else args.port
+    allow_goals = v.allow_goals if args.allow_goals is None else True
+    if not 0 <= port <= 65535:
+        raise ValueError(f"--port {port}: must be in 0..65535")
     settings, projection = view_settings_from_args(args)
     options = ViewOptions(
         robots=robots,
-        host=args.host,
-        port=args.port,
-        allow_goals=args.allow_goals,
+        host=host,
+        port=port,
+        allow_goals=allow_goals,
         settings=settings,
         projection=projection,
     )
     stop = install_stop_handlers()
 
     def ready(agent):
-        goals = "goals from Foxglove on" if args.allow_goals else "goals from Foxglove off"
+        goals = "goals from Foxglove on" if allow_goals else "goals from Foxglove off"
         print(
-            f"terresoro view: serving ws://{args.host}:{agent.port} for robot(s) "
+            f"terresoro view: serving ws://{host}:{agent.port} for robot(s) "
             f"{', '.join(robots)} ({goals}); in Foxglove: Open connection > Foxglove "
-            f"WebSocket > ws://{args.host}:{agent.port}",
+            f"WebSocket > ws://{host}:{agent.port}",
             flush=True,
         )
 
     try:
         status = run_view(BusConfig.from_section(cfg.bus), options, stop, on_ready=ready)
     except RuntimeError as e:  # the SDK could not bind the port
-        raise OSError(f"cannot serve on {args.host}:{args.port}: {e}") from None
+        raise OSError(f"cannot serve on {host}:{port}: {e}") from None
     shown = sum(sum(c.values()) for c in status["shown"].values())
     print(
         f"terresoro view: stopped; {shown} bus messages shown, {status['malformed']} malformed "

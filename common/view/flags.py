@@ -16,12 +16,14 @@ def add_view_settings(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--image-rate",
         type=float,
-        default=5.0,
         metavar="HZ",
-        help="camera images per second at most (5; 0 = every frame)",
+        help="camera images per second at most (view.image_rate, 5; 0 = every frame)",
     )
     p.add_argument(
-        "--jpeg-quality", type=int, default=75, metavar="Q", help="JPEG quality of raw frames (75)"
+        "--jpeg-quality",
+        type=int,
+        metavar="Q",
+        help="JPEG quality of raw frames (view.jpeg_quality, 75)",
     )
     p.add_argument(
         "--calibration",
@@ -37,6 +39,10 @@ def view_settings_from_args(args: argparse.Namespace):
     from common.view.projection import load_projection
 
     cfg = config_from_args(args)
-    settings = ViewSettings(image_rate=args.image_rate, jpeg_quality=args.jpeg_quality)
+    v = cfg.view
+    settings = ViewSettings(
+        image_rate=v.image_rate if args.image_rate is None else args.image_rate,
+        jpeg_quality=v.jpeg_quality if args.jpeg_quality is None else args.jpeg_quality,
+    )
     projection = load_projection(args.calibration or cfg.camera.calibration or None)
     return settings, projection
