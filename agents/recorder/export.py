@@ -91,6 +91,8 @@ def export_foxglove(
                     robot, ctx, projection=projection, settings=settings
                 )
             t_ns = int(round(rec.log_time * 1e9))
+            if topic == "camera/frame" and not model.frame_wanted(t_ns):
+                continue  # over the image rate: not even decoded
             try:
                 msg = (
                     Frame.decode(rec.payload, key=rec.key)

@@ -145,7 +145,7 @@ class ViewAgent:
         model = self._model(robot)
         now = time.time_ns()
         if not model.frame_wanted(now):
-            self.counts["frames_skipped"] += 1
+            self._count("frames_skipped")
             return
         try:
             frame = Frame.decode(item.payload, key=item.key)
@@ -154,9 +154,13 @@ class ViewAgent:
             return
         model.handle_frame(frame, now)
 
+    def _count(self, name: str) -> int:
+        with self._lock:  # callbacks come from several threads
+            self.counts[name] += 1
+            return self.counts[name]
+
     def _on_malformed(self, err: MessageError) -> None:
-        self.counts["malformed"] += 1
-        n = self.counts["malformed"]
+        n = self._count("malformed")
         if n <= 5 or n % 100 == 0:
             log.warning("dropped malformed bus message (%d so far): %s", n, err)
 
@@ -178,9 +182,8 @@ class ViewAgent:
             self._refresh.add(robot)
 
     def _refuse(self, text: str) -> None:
-        self.counts["refused"] += 1
+        n = self._count("refused")
         self.last_refusal = text
-        n = self.counts["refused"]
         if n <= 5 or n % 100 == 0:
             log.warning("refused a client message (%d so far): %s", n, text)
         try:
@@ -215,7 +218,7 @@ class ViewAgent:
             self._refuse(f"channel {topic!r} refused: encoding {encoding!r}, expected json")
         else:
             self._client_channels[(client_id, channel.id)] = robot
-            self.counts["goal_channels"] += 1
+            self._count("goal_channels")
 
     def _on_client_message(self, client_id: int, channel_id: int, data: bytes) -> None:
         robot = self._client_channels.get((client_id, channel_id))
@@ -238,7 +241,7 @@ class ViewAgent:
                 self.bus.session, Keys(robot).goal, droppable=False
             )
         pub.put(Goal(x=x, y=y, radius=radius, stamp=time.time()))
-        self.counts["goals"] += 1
+        self._count("goals")
         log.info("goal from Foxglove for %s: (%.3f, %.3f) m, radius %.3f m", robot, x, y, radius)
 
     # -- the end -----------------------------------------------------------------------------
