@@ -216,6 +216,9 @@ def test_synthesize_command_prints_json_alone_and_writes_a_loadable_library(tmp_
     assert sorted(labels) == ["R", "T1", "T2", "T3", "T4"]
     assert labels["R"]["kind"] == "rotation" and "alpha_theta" in labels["R"]
     assert all(len(g["predicted"]["mean"]) == 3 for g in doc["gaits"])
+    for g in doc["gaits"]:
+        extra = "direction_deg" if g["kind"] == "translation" else "alpha_theta"
+        assert set(g) == {"name", "kind", "states", extra, "objective", "predicted", "label"}
     assert "wrote" in r.stderr
     png = (tmp_path / "synth.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20000
@@ -224,6 +227,8 @@ def test_synthesize_command_prints_json_alone_and_writes_a_loadable_library(tmp_
     assert lib["T1"].mean == pytest.approx(labels["T1"]["predicted"]["mean"])
     rec = read_record(out)
     assert rec["weights"]["gamma_t"] == 0.8
+    assert [g["name"] for g in rec["solved"]] == names
+    assert all(g["source"] == "BILP" and g["solves"] >= 1 for g in rec["solved"][:10])
     assert [t["used"] for t in rec["provenance"]["trials"]] == [True, True, False, True, True]
 
 

@@ -95,9 +95,7 @@ class SynthesizedGait:
             "cov": [[float(v) for v in row] for row in self.cov],
             "linear": [float(v) for v in self.linear],
         }
-        d["label"] = self.label
-        d["source"] = self.source
-        d["cuts"] = self.cuts
+        d["label"] = self.label  # R, T1..T4 or ""
         return d
 
     def to_gait(self) -> Gait:
