@@ -67,6 +67,7 @@ def test_published_library_works_on_lopsided_but_its_own_library_needs_fewer_cyc
 def test_robot_model_and_gaits_flags_reach_the_agents_and_the_evaluator(tmp_path):
     lib = tmp_path / "lib.toml"
     lib.write_text((ROOT / "gaits" / "published.toml").read_text())
+    assert build_parser().parse_args(["sim", "--robot-model", "variant:3"]).model == "variant:3"
     args = build_parser().parse_args(["demo", "--robot-model", "lopsided", "--gaits", str(lib)])
     sets = robot_overrides(args)
     assert sets == ["sim.model=lopsided", f"planner.gaits={lib.resolve()}"]
