@@ -18,7 +18,14 @@
 
    The rendered frames are played forth and back, so the robot moves without jumps.
 
-Run: ``.venv/bin/python benchmarks/localize.py`` (about 90 s).
+3. Occlusion (issue 16): the pose step and its accuracy per class of frames (0, 1, 2
+   markers covered) on the scenes of ``tests/camera_scenes.py``: 3 x 1500 frames along gait
+   runs B/E with fingers, a hand and a cable over the markers, through mp4v and through
+   JPEG at quality 75; the step's time beside the floor (cvtColor + inRange) on the same
+   decoded frames.
+
+Run: ``.venv/bin/python benchmarks/localize.py`` (about 4 minutes on a quiet machine;
+``--only fps|occlusion|latency`` for one part).
 """
 
 from __future__ import annotations
@@ -273,8 +280,71 @@ def bench_latency_capture(n: int = 600, rate_hz: float = 30.0) -> None:
     )
 
 
+class _TimedStep:
+    """A localizer whose ``step`` also times the floor (cvtColor + inRange) on each frame,
+    just before the step itself, so that both see the same frames and the same load."""
+
+    def __init__(self, loc: Localizer, low, high):
+        self.loc, self.low, self.high = loc, low, high
+        self.step_s: list[float] = []
+        self.floor_s: list[float] = []
+
+    def step(self, img, stamp):
+        t0 = time.perf_counter()
+        cv2.inRange(cv2.cvtColor(img, cv2.COLOR_BGR2HSV), self.low, self.high)
+        t1 = time.perf_counter()
+        est = self.loc.step(img, stamp)
+        self.step_s.append(time.perf_counter() - t1)
+        self.floor_s.append(t1 - t0)
+        return est
+
+
+def bench_occlusion(n: int = 1500, seeds=(1, 2, 3)) -> None:
+    sys.path.insert(0, str(ROOT / "tests"))
+    from camera_scenes import (
+        REFERENCE_DEFAULT,
+        Scene,
+        format_summary,
+        mixed_covers,
+        real_trajectory,
+        run,
+        summary,
+    )
+
+    cv2.setNumThreads(1)
+    cfg = CameraSection()
+    low, high = np.array(cfg.marker_hsv_low, np.uint8), np.array(cfg.marker_hsv_high, np.uint8)
+    traj = real_trajectory(REFERENCE_DEFAULT, 700 * (len(seeds) - 1) + n)
+    world, cam = load_world("world1"), CameraModel.default()
+    for how in ("mp4v", "jpeg"):
+        results, step_s, floor_s = [], [], []
+        for seed in seeds:
+            t0 = 700 * (seed - 1)
+            scene = Scene(world, traj[t0 : t0 + n], mixed_covers(n, seed), cam, seed=seed)
+            timed = _TimedStep(Localizer(load_calibration(), cfg), low, high)
+            results += run(scene, timed, how)
+            step_s += timed.step_s
+            floor_s += timed.floor_s
+        step, floor = 1000 * float(np.median(step_s)), 1000 * float(np.median(floor_s))
+        print(
+            f"occlusion scenes through {how}, {len(results)} frames: pose step median "
+            f"{step:.3f} ms, p99 {1000 * np.percentile(step_s, 99):.3f} ms; floor median "
+            f"{floor:.3f} ms on the same frames (step x{step / floor:.2f} of floor)"
+        )
+        print(format_summary(summary(results)))
+
+
 if __name__ == "__main__":
-    bench_fps()
-    bench_latency_capture()
-    bench_latency(via_router=True)
-    bench_latency(via_router=False)
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--only", choices=("fps", "occlusion", "latency"))
+    only = ap.parse_args().only
+    if only in (None, "fps"):
+        bench_fps()
+    if only in (None, "occlusion"):
+        bench_occlusion()
+    if only in (None, "latency"):
+        bench_latency_capture()
+        bench_latency(via_router=True)
+        bench_latency(via_router=False)

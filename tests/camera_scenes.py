@@ -11,6 +11,7 @@ fraction of each marker disc under an occluder or the tether.
 from __future__ import annotations
 
 import math
+import os
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +24,12 @@ from agents.sim.render import MARKER_LAYOUT, MARKER_RADIUS, CameraModel, render_
 from common import se2
 
 MM_PER_PX_GAIT_RUNS = 2.426
+# The reference data, as tests/conftest.py finds it (for the benchmark, which has no fixture).
+REFERENCE_DEFAULT = Path(
+    os.environ.get(
+        "TERRESORO_REFERENCE", Path(__file__).resolve().parents[2] / "shared/data/reference"
+    )
+)
 SKIN = (120, 150, 205)  # BGR, a light hand
 CABLE = (30, 30, 34)
 TETHER_WIDTH = 0.006  # the renderer's default

@@ -168,7 +168,7 @@ def test_pick_command_prints_hsv_and_bounds(tmp_path):
     cv2.imwrite(str(path), img)
     at = [f"--at={u:.0f},{v:.0f}" for u, v in px]
     r = subprocess.run(
-        terresoro_cmd("camera", "pick", str(path), *at),
+        terresoro_cmd("camera", "pick", str(path), *at, "--save", str(tmp_path / "copy.png")),
         cwd=ROOT,
         capture_output=True,
         text=True,
@@ -176,6 +176,7 @@ def test_pick_command_prints_hsv_and_bounds(tmp_path):
     )
     assert r.returncode == 0, r.stderr
     assert "marker_hsv_low = [" in r.stdout and "the frame has 4 blob(s)" in r.stdout
+    assert np.array_equal(cv2.imread(str(tmp_path / "copy.png")), img)
     r = subprocess.run(
         terresoro_cmd("camera", "pick", str(path), "--at=700,3"),
         cwd=ROOT,

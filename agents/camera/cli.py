@@ -147,16 +147,45 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         parents=[parent],
         help="HSV at pixels of a frame, and bounds suggested for [camera]",
         description="Print BGR and HSV (OpenCV's scale: hue 0-179 = degrees / 2, saturation "
-        "and value 0-255) at the --at pixels of FRAME (an image, or a video's frame --frame), "
+        "and value 0-255) at the --at pixels of FRAME (an image, a video's frame --frame, or one "
+        "frame of a camera, which --save keeps), "
         "suggest camera.<key>_hsv_low / _hsv_high from them or from the dominant colour of "
         "--region boxes, and list the blobs those bounds find in the whole frame.",
     )
-    k.add_argument("frame", metavar="FRAME", help="image file, or video file (see --frame)")
-    k.add_argument("--at", type=_pair, action="append", default=[], metavar="U,V")
+    k.add_argument(
+        "frame", metavar="FRAME", help="image file, video file (see --frame), or camera (0)"
+    )
+    k.add_argument(
+        "--at",
+        type=_pair,
+        action="append",
+        default=[],
+        metavar="U,V",
+        help="a pixel on the colour (repeat: one on each marker is best)",
+    )
     k.add_argument("--radius", type=int, default=1, help="also sample this many px around --at")
-    k.add_argument("--region", type=_box, action="append", default=[], metavar="X0,Y0,X1,Y1")
-    k.add_argument("--frame", dest="index", type=int, default=0, help="video frame index (0)")
-    k.add_argument("--key", choices=("marker", "obstacle", "goal"), default="marker")
+    k.add_argument(
+        "--region",
+        type=_box,
+        action="append",
+        default=[],
+        metavar="X0,Y0,X1,Y1",
+        help="a box tight around a marker (or an obstacle, the goal): its dominant colour",
+    )
+    k.add_argument(
+        "--frame",
+        dest="index",
+        type=int,
+        default=0,
+        help="video frame index (0); for a camera, frames to skip first (30)",
+    )
+    k.add_argument("--save", metavar="FILE", help="also write the frame (e.g. from a camera)")
+    k.add_argument(
+        "--key",
+        choices=("marker", "obstacle", "goal"),
+        default="marker",
+        help="which camera.<key>_hsv_low/_high to suggest (marker)",
+    )
     k.set_defaults(func=guarded(cmd_pick))
 
     p = sub.add_parser(
@@ -335,21 +364,39 @@ def cmd_calibrate_checkerboard(args: argparse.Namespace) -> int:
     return 0
 
 
-def _read_frame(path: str, index: int):
+def _read_frame(spec: str, index: int, cfg):
+    """Frame ``index`` of an image, a video, or a camera (the camera's settings from
+    ``cfg``; its first ``index`` frames, 30 by default, let the exposure settle)."""
     from pathlib import Path
 
     import cv2
 
-    if not Path(path).is_file():
-        raise ValueError(f"no such file: {path}")
-    img = cv2.imread(path)
+    from agents.camera.sources import DeviceSource
+
+    if spec.isdigit() or spec.startswith("/dev/"):
+        src = DeviceSource(spec, cfg)
+        if src.cap is None:
+            raise ValueError(f"cannot open camera {spec!r} (in use, or no such device?)")
+        try:
+            img = None
+            for _ in range(max(index, 30) + 1):
+                cap = src.read()
+                img = cap.image if cap is not None else img
+        finally:
+            src.close()
+        if img is None:
+            raise ValueError(f"camera {spec!r} delivered no frame")
+        return img
+    if not Path(spec).is_file():
+        raise ValueError(f"no such file: {spec}")
+    img = cv2.imread(spec)
     if img is None:  # not an image: a video
-        cap = cv2.VideoCapture(path)
+        cap = cv2.VideoCapture(spec)
         cap.set(cv2.CAP_PROP_POS_FRAMES, index)
         ok, img = cap.read()
         cap.release()
         if not ok:
-            raise ValueError(f"{path}: not an image, and no video frame {index} could be read")
+            raise ValueError(f"{spec}: not an image, and no video frame {index} could be read")
     return img
 
 
@@ -362,8 +409,14 @@ def cmd_pick(args: argparse.Namespace) -> int:
     from common.cliflags import config_from_args
 
     cfg = config_from_args(args).camera
-    img = _read_frame(args.frame, args.index)
+    img = _read_frame(args.frame, args.index, cfg)
     h, w = img.shape[:2]
+    if args.save:
+        import cv2
+
+        if not cv2.imwrite(args.save, img):
+            raise ValueError(f"cannot write {args.save}")
+        print(f"saved the frame to {args.save}")
     print(f"{args.frame}: {w}x{h}; HSV on OpenCV's scale (hue 0-179 = degrees / 2)")
     samples = []
     for p in sample_points(img, [a[:2] for a in args.at], max(0, args.radius)):
