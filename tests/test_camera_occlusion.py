@@ -97,7 +97,9 @@ def test_one_marker_flagged_then_reacquired_from_two_blobs(traj):
     one = [by_k[k] for k in range(31, 59)]
     assert all(r.est is not None and r.est.markers_seen == 1 for r in one)
     assert all(sorted(r.est.reconstructed) == [1, 2, 3] for r in one)
-    assert max(r.errors()[0] for r in one) < 0.01, "a flagged pose still follows the marker"
+    worst = max(r.errors()[0] for r in one)
+    print(f"one marker, {len(one)} frames: worst position error {1000 * worst:.1f} mm")
+    assert worst < 0.01, "a flagged pose still follows the marker"
     assert all(by_k[k].est is None for k in range(62, 99)), "all four covered: no pose"
     back = [by_k[k] for k in range(121, 139)]
     assert all(r.est is not None and r.est.markers_seen == 2 for r in back)

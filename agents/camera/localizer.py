@@ -8,23 +8,31 @@ the next frame by nearest neighbour and reconstructed from the estimated pose.
 and the Monte Carlo evaluator all use it):
 
 >>> loc = Localizer(load_calibration(), CameraSection())          # doctest: +SKIP
->>> est = loc.step(image, stamp)   # PoseEstimate, or None when tracking is lost
+>>> est = loc.step(image, stamp)   # PoseEstimate (markers_seen 1: degraded), or None
 
 Per frame:
 
 1. Segment (:func:`agents.camera.markers.find_blobs`) in a window around the predicted
    markers when tracking (the whole image otherwise, or when the window finds too few).
 2. Pixels -> floor metres through the calibration (undistortion, then ``H^-1``).
-3. Identities: each tracked marker takes the nearest blob within ``gate`` metres of where it
-   was (greedy, closest pairs first); a blob much smaller than that marker usually is (the
-   tether over it) counts as occluded, since its centroid would be biased.
+3. Identities by the nearest-neighbour rule: each marker of the last pose takes the
+   nearest blob within ``gate`` metres (greedy, closest pairs first), only when the blob's
+   next-nearest marker is at least ``AMBIGUITY`` times further. Evidence of a partly
+   covered marker (a blob much smaller than that marker's reference, dark pixels beside it:
+   the tether) sets it aside only while enough others remain to check each other, never
+   below two markers: under compression a 3-pixel blob's area is not evidence enough.
 4. Arun's fit (:func:`agents.camera.rigid.planar_fit`) of the layout to the matched markers;
    while more than two remain, a marker further than ``max_residual`` from the fit is
-   dropped and the fit repeated. Missing markers are reconstructed from the pose.
-5. With fewer than two markers (or after losing track) no pose is returned, a
-   ``tracking_lost`` event is queued, and the next frames re-acquire: every assignment of
-   3 or 4 blobs to the (asymmetric) layout is fitted and the best taken only if it fits
-   within ``max_residual``, so a re-acquired marker keeps its identity.
+   dropped and the fit repeated; two that disagree with the layout give no pose. Missing
+   markers are reconstructed from the pose.
+5. One marker left: a pose that follows it with the heading held, flagged
+   ``markers_seen`` 1 (a ``tracking_degraded`` event), for at most
+   ``ONE_MARKER_MAX_FRAMES`` frames.
+6. No marker: no pose, a ``tracking_lost`` event. The last pose is kept, so two blobs
+   re-acquire by step 3; every frame without a track also tries a whole-image
+   acquisition: every assignment of 3 or 4 blobs to the (asymmetric) layout is fitted and
+   the best taken only if it fits within ``max_residual``, so a re-acquired marker keeps
+   its identity.
 """
 
 from __future__ import annotations
