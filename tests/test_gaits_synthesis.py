@@ -258,3 +258,19 @@ def test_long_gaits_need_cuts_and_warn_where_se2_and_linear_sums_differ(referenc
     assert np.hypot(*(r.mean[:2] - r.linear[:2])) > 0.005
     assert any(msg.startswith(f"R {r.states}") for msg in res.warnings)
     assert r.mean[2] == pytest.approx(r.linear[2])  # rotations add up exactly in SE(2)
+
+
+def test_synthesize_reads_a_learned_primitives_file_in_process(tmp_path, capsys):
+    from agents.cli import main
+
+    rng = np.random.default_rng(11)
+    src = tmp_path / "learned.json"
+    random_primitives(rng, [1, 2, 3, 5, 9]).save(src)
+    out = tmp_path / "lib.toml"
+    assert main(["gaits", "synthesize", "--primitives", str(src), "-o", str(out),
+                 "--set", "synthesis.eps_theta_deg=12", "--set", "synthesis.eps_p_cm=1.5"]) == 0  # fmt: skip
+    text = capsys.readouterr()
+    assert "T1" in text.out and "edges measured fewer than 2 times are not used" in text.err
+    assert {g.label for g in load_library(out)} == {"R", "T1", "T2", "T3", "T4"}
+    assert main(["gaits", "synthesize", "--primitives", str(src), "--drop-trial", "1"]) == 2
+    assert "--drop-trial and --drop-outliers apply to .npz files only" in capsys.readouterr().err
