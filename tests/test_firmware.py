@@ -365,3 +365,29 @@ def test_ci_installs_the_firmware_tools():
         assert pkg in text
     assert text.strip().splitlines()[-1].strip() == "make test"
     assert os.access(ROOT / ".ci/run", os.X_OK)
+
+
+def test_bridge_runs_a_long_sequence_on_the_firmware(simboard):
+    """A sequence longer than a v1 slot (60 states of a tour, 3 chunks): the firmware's limbs
+    go through exactly those states, each transition once, nothing between the chunks."""
+    from agents.gaits.euler import euler_circuit
+
+    seq = euler_circuit(2)[:60]
+    rec = Recorder()
+    bridge = bridge_for(simboard.path, "v1", rec, speed=1.0, state_duration=0.05, reply_timeout=8.0)
+    try:
+        wait_ready(bridge, timeout=15)
+        n0 = len(simboard.changes)
+        bridge.submit(
+            command("tour", seq, cycles=1, command_id=5, sequence=True, state_duration=0.05)
+        )
+        wait_until(lambda: rec.final(5), timeout=40, what="the sequence on the firmware")
+        assert rec.final(5).kind == "done"
+        assert [s.index for s in rec.of(5) if s.kind == "state"] == list(range(60))
+        # Pins change one by one: the limb states held for more than 20 ms of the 50.
+        ch = simboard.changes[n0:] + [(time.monotonic(), 0)]
+        held = [s for (t, s), (t2, _) in zip(ch, ch[1:], strict=False) if t2 - t > 0.02]
+        held = [s for k, s in enumerate(held) if k == 0 or held[k - 1] != s]
+        assert held[-60:] == seq or held[-59:] == seq[1:]  # the first may be the resting one
+    finally:
+        bridge.close()

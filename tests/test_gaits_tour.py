@@ -48,3 +48,63 @@ def test_chunking_keeps_every_edge_once_within_the_limits(fits):
         assert len(set(executed)) == 240
     with pytest.raises(ValueError, match="empty"):
         chunk_sequence([], fits)
+
+
+@pytest.mark.parametrize("dialect", ["legacy", "v1"])
+def test_the_bridge_runs_a_whole_tour_on_the_emulated_board(dialect):
+    """A 241-state tour as one sequence command: the board stores it chunk by chunk within
+    its limits, every edge is executed once in order, nothing else happens between chunks,
+    and the statuses number every state's position."""
+    from conftest import wait_until
+    from test_actuator_support import Recorder, bridge_for, command, serve, wait_ready
+
+    tour = euler_circuit(5)
+    board, server, url = serve(dialect, "tcp")
+    rec = Recorder()
+    bridge = bridge_for(url, dialect, rec)
+    try:
+        wait_ready(bridge)
+        bridge.submit(command("tour1", tour, cycles=1, command_id=7, sequence=True))
+        wait_until(lambda: rec.final(7), timeout=60, what="the tour's final status")
+        got = rec.of(7)
+        assert got[-1].kind == "done" and got[-1].index == 240
+        states = [s for s in got if s.kind == "state"]
+        assert [s.index for s in states] == list(range(241))
+        assert [s.state for s in states] == tour
+        assert [s.kind for s in got].count("accepted") == 1 and "cycle" not in [s.kind for s in got]
+        # The board's limbs: from rest into the tour's first state, then exactly the tour.
+        limbs = [s for _, s in board.changes]
+        assert limbs[-241:] == tour or limbs[-240:] == tour[1:]
+        verb = b"define " if dialect == "legacy" else b" def "
+        assert board.received.count(verb) == len(chunk_sequence(tour, FITS[dialect])) > 1
+    finally:
+        bridge.close()
+        server.close()
+        board.close()
+
+
+FITS = {"legacy": legacy_fits, "v1": v1_fits}
+
+
+def test_a_stop_during_a_tour_ends_it_and_the_statuses_say_where():
+    from conftest import wait_until
+    from test_actuator_support import Recorder, bridge_for, command, serve, wait_ready
+
+    tour = euler_circuit(6)
+    board, server, url = serve("v1", "tcp")
+    rec = Recorder()
+    bridge = bridge_for(url, "v1", rec)
+    try:
+        wait_ready(bridge)
+        bridge.submit(command("tour1", tour, cycles=1, command_id=8, sequence=True))
+        wait_until(lambda: any(s.index >= 30 for s in rec.of(8)), timeout=30, what="30 states")
+        bridge.stop("operator")
+        wait_until(lambda: rec.final(8), timeout=30, what="the stopped status")
+        last = rec.final(8)
+        assert last.kind == "stopped"
+        began = [s.index for s in rec.of(8) if s.kind == "state"]
+        assert began == list(range(len(began))) and 30 <= began[-1] < 240
+    finally:
+        bridge.close()
+        server.close()
+        board.close()

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 import serial
 
 from agents.actuator import protocol as P
+from agents.actuator.sequence import chunk_sequence, legacy_fits, v1_fits
 from common.messages import Event, GaitCommand, GaitStatus
 
 log = logging.getLogger("terresoro.actuator")
@@ -102,6 +103,22 @@ class _Job:
     accepted: bool = False
     stop_reason: str = ""
     submitted: float = field(default_factory=time.monotonic)
+    # A sequence (GaitCommand.sequence): the whole of it, its chunks (each run once, see
+    # agents/actuator/sequence.py), the running chunk's number and its first position.
+    sequence: list[int] | None = None
+    chunks: list[list[int]] = field(default_factory=list)
+    chunk_no: int = 0
+    seq_base: int = 0
+
+    @property
+    def slot_name(self) -> str:
+        """The name the slot map knows: a sequence alternates two slots for its chunks."""
+        return self.gait if self.sequence is None else f"{self.gait}/{self.chunk_no % 2}"
+
+    @property
+    def position(self) -> int:
+        """Position in the command's states of the running state (-1: none yet)."""
+        return self.seq_base + self.index if self.index >= 0 else -1
 
 
 class Bridge:
@@ -190,6 +207,8 @@ class Bridge:
         """Queue ``cmd``; its statuses follow through ``on_status``."""
         cid = cmd.command_id if cmd.command_id >= 0 else max(cmd.seq, 0)
         job = _Job(cmd.gait, list(cmd.states), cmd.cycles, cid, cmd.state_duration)
+        if cmd.sequence:
+            job.sequence = list(cmd.states)
         self.commands += 1
         if self.cfg.command_sources and cmd.source not in self.cfg.command_sources:
             self.refused += 1
@@ -288,6 +307,7 @@ class Bridge:
             command_id=job.command_id,
             error=error,
             board_millis=millis,
+            index=job.position,
         )
         if self.on_status is not None:
             try:
@@ -515,8 +535,21 @@ class Bridge:
                 f"{job.state_duration} s",
                 level="warning",
             )
+        if job.sequence is not None:
+            fits = legacy_fits if self.cfg.dialect == "legacy" else v1_fits
+            try:
+                job.chunks = chunk_sequence(job.sequence, fits)
+            except ValueError as e:
+                self._final(job, "error", str(e))
+                return
+            job.states = job.chunks[0]
+        self._define_or_start(job)
+
+    def _define_or_start(self, job: _Job) -> None:
+        """Define the job's gait (a sequence: its running chunk) unless the board holds it,
+        then start it."""
         try:
-            job.slot, defined = self._slots.lookup(job.gait, job.states)
+            job.slot, defined = self._slots.lookup(job.slot_name, job.states)
             if self.cfg.dialect == "legacy":
                 define = P.legacy_define(job.slot, job.states)
                 if len(define) > P.LEGACY_RX_BUFFER:
@@ -627,9 +660,10 @@ class Bridge:
                     self._start_chunk(job)
                 elif job.phase == "start":
                     job.phase = "running"
-                    job.accepted = True
                     self._deadline(job, job.state_duration)
-                    self._status(job, "accepted")
+                    if not job.accepted:  # a sequence's later chunks are the same command
+                        job.accepted = True
+                        self._status(job, "accepted")
             return
         if r.verb == "nack":
             if job is not None and r.id == job.wire_id:
@@ -644,14 +678,22 @@ class Bridge:
                 self._event("heartbeat_lost", "the board relaxed after a heartbeat loss", "error")
             return
         if r.verb == "st":
-            job.done_cycles, job.state = r.args[0], r.args[1]
+            job.state = r.args[1]
+            job.index = (job.index + 1) % len(job.states)
+            if job.sequence is None:
+                job.done_cycles = r.args[0]
             self._deadline(job, job.state_duration)
             self._status(job, "state", millis=r.args[2])
         elif r.verb == "cyc":
-            job.done_cycles = r.args[0]
             self._deadline(job, job.state_duration)
-            self._status(job, "cycle", millis=r.args[1])
+            if job.sequence is None:
+                job.done_cycles = r.args[0]
+                job.index = -1
+                self._status(job, "cycle", millis=r.args[1])
         elif r.verb == "done":
+            if job.sequence is not None:
+                self._sequence_chunk_done(job, millis=r.args[1])
+                return
             job.done_cycles = r.args[0]
             self._final(job, "done", millis=r.args[1])
         elif r.verb == "stopped":
@@ -660,6 +702,24 @@ class Bridge:
                 self._final(job, "error", "board heartbeat lost; all limbs relaxed", r.args[1])
             else:
                 self._final(job, "stopped", job.stop_reason or "stopped", r.args[1])
+
+    # -- sequences -----------------------------------------------------------------------------
+    def _sequence_chunk_done(self, job: _Job, millis: int = -1) -> None:
+        """A sequence's chunk ran to its end: the limbs rest in its last state; define and
+        run the next chunk (its first transition is the sequence's next edge), or finish."""
+        if job.chunk_no + 1 >= len(job.chunks):
+            job.done_cycles = 1
+            self._final(job, "done", millis=millis)
+            return
+        if job.stop_reason:
+            later = "after the running chunk" if self.cfg.dialect == "legacy" else "between chunks"
+            self._final(job, "stopped", f"{job.stop_reason} (stopped {later})", millis)
+            return
+        job.seq_base += len(job.states)
+        job.chunk_no += 1
+        job.states = job.chunks[job.chunk_no]
+        job.index = -1
+        self._define_or_start(job)
 
     # -- legacy --------------------------------------------------------------------------------
     def _handle_legacy(self, item) -> None:
@@ -693,11 +753,14 @@ class Bridge:
             self._status(job, "state")
         elif isinstance(item, P.StateEnd):
             self._deadline(job, job.state_duration)
-            if job.index == len(job.states) - 1:
+            if job.index == len(job.states) - 1 and job.sequence is None:
                 job.done_cycles += 1
                 job.index = -1
                 self._status(job, "cycle")
         elif isinstance(item, P.Completed):
+            if job.sequence is not None:
+                self._sequence_chunk_done(job)
+                return
             # The board's count is the truth even if a state line was lost on the way.
             job.done_cycles = max(job.done_cycles, job.chunk_base + max(0, item.count))
             job.index = -1
