@@ -108,3 +108,117 @@ def test_a_stop_during_a_tour_ends_it_and_the_statuses_say_where():
         bridge.close()
         server.close()
         board.close()
+
+
+def test_tours_on_the_sim_interrupted_resumed_and_learned(tmp_path):
+    """The whole path on the simulated robot (router, sim, emulated legacy board, bridge,
+    recorder as processes): two tours at 20x, Ctrl-C after the first quarter, --resume from
+    the last completed edge into a second file, then learning from both files recovers the
+    sim's own edge means within sampling error."""
+    import signal
+    import subprocess
+    import threading
+
+    import numpy as np
+    from conftest import ROOT, terresoro_cmd, wait_until
+
+    from agents.sim.model import load_model
+    from agents.tools.gaits_learn import learn_recordings
+    from agents.tools.tour import read_progress
+    from common.primitives import edge_of
+
+    out = tmp_path / "tours.mcap"
+    sim = ["--sim", "--speed", "20", "--poses", "truth", "--repeats", "2"]
+    p = subprocess.Popen(
+        terresoro_cmd("gaits", "tour", *sim, "-o", str(out)), cwd=ROOT,
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )  # fmt: skip
+    seen: list[str] = []
+    reader = threading.Thread(target=lambda: seen.extend(iter(lambda: p.stdout.read(64), "")))
+    reader.start()
+    try:
+        wait_until(lambda: "120/480 edges" in "".join(seen) or p.poll() is not None, 90,
+                   what="a quarter of the tours")  # fmt: skip
+        p.send_signal(signal.SIGINT)
+        assert p.wait(timeout=60) == 1, "".join(seen)
+    finally:
+        if p.poll() is None:
+            p.kill()
+        reader.join(timeout=10)
+    text = "".join(seen)
+    assert "resume with: terresoro gaits tour --resume" in text
+    plan, done = read_progress(out)
+    assert 120 <= sum(done.values()) < 480 and len(plan.names) == 2
+    res = subprocess.run(
+        terresoro_cmd("gaits", "tour", *sim, "--resume", str(out)), cwd=ROOT,
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stdout + res.stderr
+    second = tmp_path / "tours-resume1.mcap"
+    assert f"learn with: terresoro gaits learn {out} {second}" in res.stdout
+    prim = learn_recordings([out, second], say=lambda s: None)
+    assert np.all(prim.n == 2)  # every edge of both tours once: none lost, none twice
+    assert [t["source"] for t in prim.trials] == plan.names
+    model = load_model("default")
+    mu = np.array([model.primitive(*edge_of(e + 1))[0] for e in range(240)])
+    sd = np.array([np.sqrt(np.diag(model.primitive(*edge_of(e + 1))[1])) for e in range(240)])
+    z = (prim.mean - mu) / (sd / np.sqrt(2))
+    assert (np.abs(z) < 3).all(axis=1).mean() > 0.9
+
+
+def test_a_lost_bridge_leaves_a_resumable_recording(router, bus_config, tmp_path):
+    """The tour drives agents already running (as on a real robot); the bridge is killed
+    mid-tour: the tour says so and exits 1, the recording says how far it got, and
+    --resume with a new bridge completes the tour with every edge once."""
+    import subprocess
+
+    import numpy as np
+    from conftest import ROOT, free_port, stop_processes, terresoro_cmd, wait_until
+
+    from agents.tools.gaits_learn import learn_recordings
+    from agents.tools.tour import read_progress
+    from common.bus import Bus
+
+    ep, board = router.endpoint, free_port()
+    procs = []
+
+    def start(*args):
+        p = subprocess.Popen(terresoro_cmd(*args, "--connect", ep), cwd=ROOT,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)  # fmt: skip
+        procs.append(p)
+        return p
+
+    bus = Bus(bus_config, agent=None)
+    try:
+        start("sim", "--world", "world1", "--speed", "20", "--no-frames")
+        start("actuator", "emulate", "--dialect", "v1", "--listen", f"127.0.0.1:{board}",
+              "--speed", "20", "--publish-limbs")  # fmt: skip
+        wait_until(lambda: any(a["agent"] == "emulator" for a in bus.alive_agents()), 30)
+        bridge = ["actuator", "--port", f"socket://127.0.0.1:{board}", "--dialect", "v1",
+                  "--set", "actuator.heartbeat_timeout=40"]  # fmt: skip
+        actuator = start(*bridge)
+        out = tmp_path / "t.mcap"
+        tour = subprocess.Popen(
+            terresoro_cmd("gaits", "tour", "--repeats", "1", "--connect", ep, "-o", str(out)),
+            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        )  # fmt: skip
+        statuses = bus.subscribe("gait/status", queue=10000)
+        wait_until(lambda: (s := statuses.get(timeout=0.1)) is not None and s.index >= 60, 60,
+                   what="60 states of the tour")  # fmt: skip
+        actuator.kill()
+        text = tour.communicate(timeout=60)[0]
+        assert tour.returncode == 1, text
+        assert "lost the bridge" in text and f"--resume {out}" in text
+        _, done = read_progress(out)
+        assert 50 <= sum(done.values()) < 240
+        start(*bridge)
+        res = subprocess.run(
+            terresoro_cmd("gaits", "tour", "--connect", ep, "--resume", str(out)), cwd=ROOT,
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+        assert res.returncode == 0, res.stdout + res.stderr
+        prim = learn_recordings([out, tmp_path / "t-resume1.mcap"], say=lambda s: None)
+        assert np.all(prim.n == 1)
+    finally:
+        stop_processes(procs)
+        bus.close()

@@ -93,8 +93,39 @@ def poses_before(stamps, poses, at, max_gap: float = 1.0) -> np.ndarray:
     return out
 
 
-def edge_samples(stamps, poses, changes: list[StateChange], max_gap: float = 1.0) -> list[Sample]:
+def _rest_poses_from_states(stamps, poses, pose_states, when, states, skew: float):
+    """Rest poses from a pose stream that knows the body's state (the sim's truth, which
+    is published at every limb change with the pose at that instant, the motion not yet
+    begun): for each time ``when[k]`` at which state ``states[k]`` began, the pose of the
+    stream's own change into that state nearest in time (within ``skew`` s), else NaN."""
+    t, p = _check_poses(stamps, poses)
+    st = np.asarray(pose_states)[np.argsort(np.asarray(stamps, dtype=float), kind="stable")]
+    ch = np.flatnonzero(np.concatenate([[True], st[1:] != st[:-1]]))
+    out = np.full((len(when), 3), np.nan)
+    for k, (tq, s) in enumerate(zip(when, states, strict=True)):
+        cand = ch[st[ch] == s]
+        if not len(cand):
+            continue
+        m = cand[np.argmin(np.abs(t[cand] - tq))]
+        if abs(t[m] - tq) <= skew:
+            out[k] = p[m]
+    return out
+
+
+def edge_samples(
+    stamps,
+    poses,
+    changes: list[StateChange],
+    max_gap: float = 1.0,
+    pose_states=None,
+    skew: float = 0.2,
+) -> list[Sample]:
     """Every completed transition of ``changes`` with its body-frame motion (module doc).
+
+    ``pose_states`` (the body's state of each pose, the sim's truth has it): the rest poses
+    are then the stream's own poses at the state changes (:func:`_rest_poses_from_states`),
+    exact however few poses a sped-up sim publishes per state; the end of a command, where
+    no state begins, still takes the last pose before it.
 
     Raises :class:`SegmentError` when there is no state change to segment by, or when a
     transition's stamps fall outside the pose stream (the recording has no poses there).
@@ -107,7 +138,7 @@ def edge_samples(stamps, poses, changes: list[StateChange], max_gap: float = 1.0
     by_cmd: dict[tuple[str, int], list[StateChange]] = {}
     for c in sorted(changes, key=lambda c: c.stamp):
         by_cmd.setdefault((c.trial, c.command), []).append(c)
-    pairs = []  # (trial, i, j, t0, t1, index)
+    pairs = []  # (trial, i, j, t0, t1, index, the state that begins at t1 or 0)
     for cs in by_cmd.values():
         for k, c in enumerate(cs):
             if c.kind != "state" or k == 0 or k + 1 >= len(cs):
@@ -120,14 +151,22 @@ def edge_samples(stamps, poses, changes: list[StateChange], max_gap: float = 1.0
                 continue
             if c.sequence and not (c.index > 0 and prev.index == c.index - 1):
                 continue  # a tour's first state, or a gap in the statuses (lost line)
-            pairs.append((c.trial, prev.state, c.state, c.stamp, nxt.stamp, c.index))
+            after = nxt.state if nxt.kind == "state" else 0
+            pairs.append((c.trial, prev.state, c.state, c.stamp, nxt.stamp, c.index, after))
     if not pairs:
         return []
     when = np.array([[a[3], a[4]] for a in pairs])
     g = poses_before(stamps, poses, when.ravel(), max_gap).reshape(-1, 2, 3)
+    if pose_states is not None:
+        began = np.array([[a[2], a[6]] for a in pairs]).ravel()
+        exact = _rest_poses_from_states(
+            stamps, poses, pose_states, when.ravel(), began, skew
+        ).reshape(-1, 2, 3)
+        use = np.isfinite(exact).all(axis=2) & (began.reshape(-1, 2) > 0)
+        g = np.where(use[:, :, None], exact, g)
     out = []
     missing = 0
-    for (trial, i, j, t0, t1, idx), (a, b) in zip(pairs, g, strict=True):
+    for (trial, i, j, t0, t1, idx, _), (a, b) in zip(pairs, g, strict=True):
         if not (np.isfinite(a).all() and np.isfinite(b).all()):
             missing += 1
             continue

@@ -90,6 +90,7 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         help="sim speed-up, to convert wall time to robot time when the board reports none",
     )
     c.set_defaults(func=guarded(cmd_characterize))
+    _register_tour(gsub, parent)
     _register_learn(gsub, parent)
     add_synthesize(gsub, parent)
 
@@ -156,6 +157,42 @@ def cmd_characterize(args: argparse.Namespace) -> int:
     from agents.tools.characterize import characterize_main
 
     return characterize_main(args, config_from_args(args))
+
+
+def _register_tour(gsub, parent) -> None:
+    c = gsub.add_parser(
+        "tour",
+        parents=[parent],
+        help="run Euler tours (every one of the 240 state transitions once) and record them",
+        description="Run --repeats seeded Euler circuits of the 16-state digraph through the "
+        "actuator bridge (one sequence command per tour, split by the bridge to fit its "
+        "board) and record them with the poses and the board's state changes (a recorder "
+        "process). Needs the actuator and the camera (or, on the sim, sim/truth); no "
+        "supervisor. With --sim it starts a simulated robot itself. Ctrl-C or a lost bridge "
+        "leaves a resumable recording: --resume FILE goes on from the last completed edge.",
+    )
+    c.add_argument("--repeats", type=int, default=5, help="tours to run (5, as the paper)")
+    c.add_argument("--seed", type=int, default=0, help="seed of the tours (0)")
+    c.add_argument("-o", "--out", help="recording (tours.mcap; with --resume <stem>-resumeN.mcap)")
+    c.add_argument("--resume", metavar="MCAP", help="go on with the tours of this recording")
+    c.add_argument("--sim", action="store_true", help="start a simulated robot (router, sim, "
+                   "emulator, bridge; camera with --poses camera)")  # fmt: skip
+    c.add_argument("--speed", type=float, default=1.0, help="sim speed-up (--sim; 1)")
+    c.add_argument("--dialect", choices=["legacy", "v1"], default="legacy",
+                   help="--sim: the emulated board's firmware (legacy)")  # fmt: skip
+    c.add_argument("--world", default="world1", help="--sim: the world (world1)")
+    c.add_argument("--robot-model", help="--sim: motion model or robot variant (default)")
+    c.add_argument("--sim-seed", type=int, default=0, help="--sim: seed of the body (0)")
+    c.add_argument("--poses", choices=["camera", "truth"], default="camera",
+                   help="--sim: localize rendered frames (camera) or record the sim's truth "
+                   "only (faster)")  # fmt: skip
+    c.set_defaults(func=guarded(cmd_tour))
+
+
+def cmd_tour(args: argparse.Namespace) -> int:
+    from agents.tools.tour import tour_main
+
+    return tour_main(args, config_from_args(args))
 
 
 def _register_learn(gsub, parent) -> None:

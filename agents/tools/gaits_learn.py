@@ -29,7 +29,8 @@ def _stderr(text: str) -> None:
 
 
 def read_recording(path: str | Path, poses: str = "auto"):
-    """(pose stamps, poses (n, 3), state changes, pose topic) of one MCAP log.
+    """(pose stamps, poses (n, 3), state changes, pose topic used, malformed messages
+    skipped, the body's state of each pose or None) of one MCAP log.
 
     ``poses``: ``camera`` (topic ``pose``), ``truth`` (``sim/truth``) or ``auto`` (the
     camera's poses when the log has any, else the sim's truth). Malformed messages are
@@ -42,7 +43,7 @@ def read_recording(path: str | Path, poses: str = "auto"):
     if poses not in ("auto", "camera", "truth"):
         raise ValueError(f"--poses must be auto, camera or truth, got {poses!r}")
     cam: list[tuple[float, float, float, float]] = []
-    truth: list[tuple[float, float, float, float]] = []
+    truth: list[tuple[float, float, float, float, int]] = []
     statuses: list[GaitStatus] = []
     sequences: dict[int, bool] = {}
     bad = 0
@@ -55,7 +56,7 @@ def read_recording(path: str | Path, poses: str = "auto"):
                     cam.append((q.stamp, q.x, q.y, q.theta))
                 elif topic == "sim/truth":
                     t = SimTruth.decode(m.payload, key=m.key)
-                    truth.append((t.stamp, t.x, t.y, t.theta))
+                    truth.append((t.stamp, t.x, t.y, t.theta, t.state))
                 elif topic == "gait/status":
                     statuses.append(GaitStatus.decode(m.payload, key=m.key))
                 elif topic == "gait/command":
@@ -73,6 +74,8 @@ def read_recording(path: str | Path, poses: str = "auto"):
         what = "camera poses (topic pose)" if use == "camera" else "sim/truth poses"
         raise LearnError(f"{p}: the recording has no {what} to measure motion with")
     a = np.array(rows)
+    # The sim's truth knows the body's state: its poses at the state changes are exact.
+    pose_states = a[:, 4].astype(int) if use == "truth" else None
     changes = [
         StateChange(
             s.stamp,
@@ -91,7 +94,7 @@ def read_recording(path: str | Path, poses: str = "auto"):
             f"{p}: the recording has no state changes (no gait/status of kind 'state'): "
             f"nothing to segment by; record the bridge's statuses while the tour runs"
         )
-    return a[:, 0], a[:, 1:], changes, use, bad
+    return a[:, 0], a[:, 1:4], changes, use, bad, pose_states
 
 
 def learn_recordings(
@@ -107,9 +110,9 @@ def learn_recordings(
         raise LearnError("no recordings given")
     merged: dict[str, Trial] = {}
     for path in paths:
-        t, g, changes, used, bad = read_recording(path, poses)
+        t, g, changes, used, bad, pose_states = read_recording(path, poses)
         try:
-            samples = edge_samples(t, g, changes)
+            samples = edge_samples(t, g, changes, pose_states=pose_states)
         except SegmentError as e:
             raise LearnError(f"{path}: {e}") from None
         trials = trials_from_samples(samples)
