@@ -15,49 +15,21 @@ from agents.gaits.euler import euler_circuit
 from agents.gaits.learn import LearnError, Trial, learn
 from agents.gaits.raw_tours import Candidate, learn_raw, load_state_orders, run_from_tracking
 from agents.gaits.segment import SegmentError, StateChange, edge_samples, poses_before
-from agents.gaits.synthetic import random_edges, raw_tracking, stamped_tour
+from agents.gaits.synthetic import random_edges, raw_tracking, stamped_tour, tour_messages
 from agents.recorder.log_writer import LogWriter
 from agents.tools.gaits_learn import learn_recordings
-from common.messages import GaitCommand, GaitStatus, Pose, SimTruth
+from common.messages import Pose
 from common.primitives import N_EDGES, edge_label, load_primitives
 
 MM_PER_PX = 2.426
 
 
-def write_tour_mcap(
-    path, tours, edges, *, topic="pose", seed=0, prefix="", noise=(3e-4, 3e-4, 5e-3)
-):
-    """A recording like `terresoro gaits tour` makes: one sequence command per tour, the
-    bridge's statuses (state with index, then done) and poses, tours one after another."""
+def write_tour_mcap(path, tours, edges, **kw):
+    """A real MCAP file like `terresoro gaits tour` records (see tour_messages)."""
+    msgs, drawn = tour_messages(tours, edges, **kw)
     log = LogWriter(path)
-    t0 = 1_760_000_000.0
-    drawn = []
-    for r, states in enumerate(tours):
-        name = f"{prefix}tour{r + 1}"
-        t, g, change, d = stamped_tour(states, edges, t0=t0, seed=seed + r, noise=noise)
-        drawn.append(d)
-        cid = 100 + r
-        cmd = GaitCommand(gait=name, states=list(states), cycles=1, command_id=cid, sequence=True)
-        log.write("terresoro/r1/gait/command", cmd.encode(), t0 - 0.5)
-        for k, (tt, pose) in enumerate(zip(t, g, strict=True)):
-            if topic == "pose":
-                msg = Pose(x=pose[0], y=pose[1], theta=pose[2], stamp=tt, seq=k)
-            else:
-                msg = SimTruth(x=pose[0], y=pose[1], theta=pose[2], state=1, stamp=tt, seq=k)
-            log.write(f"terresoro/r1/{topic}", msg.encode(), tt)
-        for k, (tc, s) in enumerate(zip(change, states, strict=True)):
-            st = GaitStatus(
-                gait=name, cycle=0, state=s, done=False, kind="state", command_id=cid,
-                index=k, stamp=tc, seq=k,
-            )  # fmt: skip
-            log.write("terresoro/r1/gait/status", st.encode(), tc)
-        end = change[-1] + 0.45
-        done = GaitStatus(
-            gait=name, cycle=1, state=states[-1], done=True, kind="done", command_id=cid,
-            index=len(states) - 1, stamp=end,
-        )  # fmt: skip
-        log.write("terresoro/r1/gait/status", done.encode(), end)
-        t0 = end + 5.0
+    for key, msg, when in msgs:
+        log.write(key, msg.encode(), when)
     log.close()
     return drawn
 

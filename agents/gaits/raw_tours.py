@@ -31,6 +31,7 @@ Everything is returned in SI units and the world frame's conventions.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import warnings
 from dataclasses import dataclass, field
@@ -91,7 +92,7 @@ class Candidate:
     name: str
     states: tuple[int, ...]
 
-    @property
+    @functools.cached_property
     def labels(self) -> np.ndarray:
         """0-based edge labels of its 240 transitions, in order."""
         s = self.states
@@ -442,15 +443,16 @@ def learn_raw(
     choice = _best_assignment(X)
     samples = [X[r][choice[r]] for r in range(len(runs))]
     als = base
-    for _ in range(passes):
+    for n in range(passes):
         new_als = []
         for r, run in enumerate(runs):
             others = [s for k, s in enumerate(samples) if k != r] or samples
             tmpl = _template(others)
             spread = _spread(others, tmpl) if len(others) > 1 else np.nanstd(tmpl, axis=0)
-            new_als.append(
-                min((align(run, c, tmpl, spread) for c in candidates), key=lambda a: a.cost)
-            )
+            # The first pass decides the order (the lowest cost against the other runs);
+            # the later ones refine the alignment to it as the templates improve.
+            cands = candidates if n == 0 else [als[r].candidate]
+            new_als.append(min((align(run, c, tmpl, spread) for c in cands), key=lambda a: a.cost))
         als = new_als
         samples = [_edge_samples(run, al) for run, al in zip(runs, als, strict=True)]
     _flag_outliers(als, samples)

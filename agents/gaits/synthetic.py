@@ -4,6 +4,8 @@
   (a few mm, a few hundredths of a radian).
 - :func:`stamped_tour`: the pose stream and state stamps a recorded tour would give (the
   robot rests, then each transition moves it by its edge's motion in the body frame).
+- :func:`tour_messages`: the bus messages a recorded tour holds (the tour's sequence
+  command, the bridge's statuses, poses), to write to a real MCAP file.
 - :func:`raw_tracking`: the published raw format (n x 48 at 30 frames/s, image axes, pixels)
   of a run, with optional extra held slots and skipped transitions.
 """
@@ -15,7 +17,7 @@ import numpy as np
 from common import se2
 from common.primitives import edge_label
 
-__all__ = ["random_edges", "stamped_tour", "raw_tracking"]
+__all__ = ["random_edges", "stamped_tour", "tour_messages", "raw_tracking"]
 
 
 def random_edges(seed: int = 0) -> np.ndarray:
@@ -62,6 +64,37 @@ def stamped_tour(
     poses = se2.compose(rest_a[kk], se2.exp(se2.log(drawn_a[kk]) * frac[:, None]))
     poses[~moving] = rest_a[0]
     return t, poses, change, np.array(drawn)
+
+
+def tour_messages(tours, edges, *, topic: str = "pose", seed: int = 0, prefix: str = "",
+                  noise=(0.0003, 0.0003, 0.005), t0: float = 1_760_000_000.0):  # fmt: skip
+    """(messages, drawn samples per tour): ``(key, message, log time)`` in time order as
+    ``terresoro gaits tour`` records them (one sequence command per tour, a ``state``
+    status per state with its position, ``done``, and poses on ``topic``: ``pose`` or
+    ``sim/truth``), tours one after another."""
+    from common.messages import GaitCommand, GaitStatus, Pose, SimTruth
+
+    out, drawn = [], []
+    for r, states in enumerate(tours):
+        name, cid = f"{prefix}tour{r + 1}", 100 + r
+        t, g, change, d = stamped_tour(states, edges, t0=t0, seed=seed + r, noise=noise)
+        drawn.append(d)
+        msgs = [("gait/command", t0 - 0.5, GaitCommand(gait=name, states=list(states), cycles=1,
+                 command_id=cid, sequence=True))]  # fmt: skip
+        for k, (tt, (x, y, th)) in enumerate(zip(t, g, strict=True)):
+            pose = (Pose(x=x, y=y, theta=th, stamp=tt, seq=k) if topic == "pose"
+                    else SimTruth(x=x, y=y, theta=th, state=1, stamp=tt, seq=k))  # fmt: skip
+            msgs.append((topic, tt, pose))
+        for k, (tc, st) in enumerate(zip(change, states, strict=True)):
+            msgs.append(("gait/status", tc, GaitStatus(gait=name, cycle=0, state=st, done=False,
+                         kind="state", command_id=cid, index=k, stamp=tc, seq=k)))  # fmt: skip
+        end = change[-1] + 0.45
+        msgs.append(("gait/status", end, GaitStatus(gait=name, cycle=1, state=states[-1],
+                     done=True, kind="done", command_id=cid, index=len(states) - 1, stamp=end)))  # fmt: skip
+        msgs.sort(key=lambda m: m[1])
+        out += [(f"terresoro/r1/{k}", m, when) for k, when, m in msgs]
+        t0 = end + 5.0
+    return out, drawn
 
 
 def raw_tracking(
