@@ -164,7 +164,7 @@ def test_raw_tracking_with_an_extra_slot_and_a_skip_costs_only_the_damaged_edges
     cands = [Candidate(f"orders[{k}]", tuple(tours[k])) for k in (4, 2, 0, 3, 1)]
     trials, als = learn_raw(runs, cands)
     assert [t.info["order"] for t in trials] == ["orders[0]", "orders[1]", "orders[2]"]
-    assert (als[1].holds, als[1].skips) == (1, 1)
+    assert (als[1].holds, als[1].skips) == (1, 1) and als[1].held_after == [50]
     # The skip of state 120 removed edges 120 and 121; nothing else is lost.
     assert trials[1].info["untrusted_positions"] == [120, 121]
     assert trials[0].info["trusted"] == trials[2].info["trusted"] == 240

@@ -112,8 +112,8 @@ class _Job:
 
     @property
     def slot_name(self) -> str:
-        """The name the slot map knows: a sequence alternates two slots for its chunks."""
-        return self.gait if self.sequence is None else f"{self.gait}/{self.chunk_no % 2}"
+        """The name the slot map knows: every sequence alternates the same two slots."""
+        return self.gait if self.sequence is None else f"~sequence{self.chunk_no % 2}"
 
     @property
     def position(self) -> int:

@@ -116,6 +116,7 @@ class Alignment:
     entry: bool
     start_frame: int
     damaged: list[int] = field(default_factory=list)
+    held_after: list[int] = field(default_factory=list)  # tour positions held one more slot
 
 
 # -- files ------------------------------------------------------------------------------------
@@ -358,6 +359,7 @@ def align(
         entry,
         start,
         sorted(e + 1 for e in set(damaged)),
+        sorted(e + 1 for e in hold_after),
     )
 
 
@@ -472,6 +474,7 @@ def learn_raw(
             "untrusted": N_EDGES - int(al.trusted.sum()),
             "untrusted_positions": al.damaged,
             "holds": al.holds,
+            "held_after": al.held_after,
             "skips": al.skips,
         }
         trials.append(Trial(run.source, s, notes, info))
