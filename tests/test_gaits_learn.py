@@ -194,3 +194,27 @@ def test_the_five_reference_runs(reference):
     assert all(c[k]["correlation"] > 0.75 for k in ("dx", "dy", "dtheta")), c
     agreement = [t["agreement"] for t in prim.trials]
     assert min(agreement) > 0.8
+
+
+def test_the_reference_table_imports_as_is_and_its_damaged_trial_is_left_out(reference, tmp_path):
+    src = reference / "motion_primitives.npz"
+    out = tmp_path / "ref.json"
+    res = subprocess.run(
+        terresoro_cmd("gaits", "learn", str(src), "--json", "-o", str(out)), cwd=ROOT,
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    used = [t["used"] for t in doc["trials"]]
+    assert used == [True, True, False, True, True]  # trial 3 (index 2), as the README says
+    assert "disagrees" in doc["trials"][2]["reason"] and "[2]" in doc["trials"][2]["source"]
+    raw = np.load(src)["primitives"]
+    e = doc["edges"][43]  # label 44: 3 -> 15
+    assert (e["from"], e["to"], e["n"]) == (3, 15, 4)
+    want = np.delete(raw, 2, axis=0)[:, 43].mean(axis=0) * [0.01, -0.01, -1.0]  # cm -> m, y up
+    np.testing.assert_allclose(e["mean"], want, atol=1e-12)
+    kept = subprocess.run(
+        terresoro_cmd("gaits", "learn", str(src), "--keep-all", "--json"), cwd=ROOT,
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert all(t["used"] for t in json.loads(kept.stdout)["trials"])

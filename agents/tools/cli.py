@@ -208,7 +208,13 @@ def _register_learn(gsub, parent) -> None:
         "run to its state order. SI units, world frame (y up). A trial that disagrees with "
         "the others is reported and left out (--keep-all keeps it). Messages go to stderr.",
     )
-    c.add_argument("recordings", nargs="*", metavar="RECORDING", help="MCAP logs of tours")
+    c.add_argument(
+        "recordings",
+        nargs="*",
+        metavar="RECORDING",
+        help="MCAP logs of tours, or one reference-format table (motion_primitives.npz: "
+        "imported, converted to y up, its trials checked)",
+    )
     c.add_argument("-o", "--out", help="write the primitives file (.json)")
     c.add_argument("--json", action="store_true", help="print the primitives JSON on stdout")
     c.add_argument("--euler-npz", nargs="+", metavar="FILE", help="raw tracking files")

@@ -19,7 +19,14 @@ from agents.gaits.learn import LearnError, Trial, learn, trials_from_samples
 from agents.gaits.segment import SegmentError, StateChange, edge_samples
 from common.primitives import Primitives, load_primitives
 
-__all__ = ["read_recording", "learn_recordings", "learn_npz", "compare", "learn_main"]
+__all__ = [
+    "read_recording",
+    "learn_recordings",
+    "learn_npz",
+    "import_reference",
+    "compare",
+    "learn_main",
+]
 
 Say = Callable[[str], None]
 
@@ -134,6 +141,19 @@ def learn_recordings(
     return learn(list(merged.values()), keep_all=keep_all, provenance=prov)
 
 
+def import_reference(path: str | Path, *, keep_all: bool = False, say: Say = _stderr) -> Primitives:
+    """A reference-format table (``motion_primitives.npz``: trials x 240 x 3, cm, rad,
+    image axes) as learned primitives: converted to SI and y up, each trial checked
+    against the others like learned trials (the reference's damaged trial 3 is left out)."""
+    from common.primitives import load_reference_npz
+
+    ref = load_reference_npz(path)
+    trials = [Trial(t["source"], s) for t, s in zip(ref.trials, ref.samples, strict=True)]
+    say(f"{path}: {len(trials)} trials of 240 edges (cm, image axes: converted to m, y up)")
+    prov = {**ref.provenance, "method": "imported reference table"}
+    return learn(trials, keep_all=keep_all, provenance=prov)
+
+
 def learn_npz(
     files: Sequence[str | Path],
     state_orders: str | Path,
@@ -210,9 +230,15 @@ def learn_main(args) -> int:
         else:
             if not args.recordings:
                 raise LearnError("give recordings (MCAP) or --euler-npz files")
-            prim = learn_recordings(
-                args.recordings, poses=args.poses, keep_all=args.keep_all, say=say
-            )
+            tables = [r for r in args.recordings if str(r).endswith(".npz")]
+            if tables and len(args.recordings) > 1:
+                raise LearnError("a reference table (.npz) is imported alone, not with others")
+            if tables:
+                prim = import_reference(tables[0], keep_all=args.keep_all, say=say)
+            else:
+                prim = learn_recordings(
+                    args.recordings, poses=args.poses, keep_all=args.keep_all, say=say
+                )
         for t in prim.trials:
             if not t["used"] or t.get("reason"):
                 say(f"trial {t['source']}: {t['reason']}")
