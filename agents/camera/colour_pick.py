@@ -28,9 +28,9 @@ def sample_points(image: np.ndarray, points, radius: int = 1) -> list[dict]:
     hsv = _hsv(image)
     out = []
     for u, v in points:
+        if not (-0.5 <= u < w - 0.5 and -0.5 <= v < h - 0.5):
+            raise ValueError(f"pixel ({u:g}, {v:g}) is outside the {w}x{h} image")
         u, v = int(round(u)), int(round(v))
-        if not (0 <= u < w and 0 <= v < h):
-            raise ValueError(f"pixel ({u}, {v}) is outside the {w}x{h} image")
         y0, y1 = max(v - radius, 0), min(v + radius + 1, h)
         x0, x1 = max(u - radius, 0), min(u + radius + 1, w)
         out.append(

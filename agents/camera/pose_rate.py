@@ -35,21 +35,25 @@ class PoseRate:
 
     def __init__(self, window: int = 100, recover: float = 0.8):
         self.recent: deque[bool] = deque(maxlen=window)
+        self.with_pose = 0  # of self.recent (a running count: this runs on every frame)
         self.recover = recover
         self.warned = False
 
     @property
     def share(self) -> float:
         """Share of the recent frames with a pose (1.0 before any frame)."""
-        return sum(self.recent) / len(self.recent) if self.recent else 1.0
+        return self.with_pose / len(self.recent) if self.recent else 1.0
 
     def add(self, got_pose: bool) -> str | None:
+        if len(self.recent) == self.recent.maxlen:
+            self.with_pose -= self.recent[0]
         self.recent.append(bool(got_pose))
+        self.with_pose += bool(got_pose)
         full = len(self.recent) == self.recent.maxlen
         if self.warned and self.share >= self.recover:
             self.warned = False
         if full and not self.warned:
-            msg = few_poses_message(len(self.recent), sum(self.recent), "recent frames")
+            msg = few_poses_message(len(self.recent), self.with_pose, "recent frames")
             if msg is not None:
                 self.warned = True
                 return msg
