@@ -35,7 +35,7 @@ UNITS = {
     "goal_radius": "m",
     "width": "m",
     "height": "m",
-    "markers_seen": "hub markers found in the frame (of 4)",
+    "markers_seen": "hub markers measured in the frame (of 4); 1 = a degraded pose (heading held from the last pose), not to plan from",
     "reconstructed": "indices of markers placed from the fitted pose (occluded)",
     "source": "who produced it (agent or device)",
     "encoding": "bgr8, mono8 or jpeg",
