@@ -30,7 +30,7 @@ file. Every unknown key is an error naming it.
 Access control (with ``certs``): a host may publish the topics of the agents it runs:
 planner ``gait/command``, ``plan``, ``supervisor/status``, ``goal``; camera ``pose``,
 ``world``, ``camera/frame``; actuator ``gait/status``; sim ``camera/frame``, ``sim/truth``,
-``world``; ``actuator emulate`` ``sim/limbs``. Every authenticated host may publish
+``world``; ``actuator emulate`` ``sim/limbs``; view ``goal`` (from Foxglove). Every authenticated host may publish
 ``estop`` and ``events``, subscribe to everything, declare liveliness and query; routers
 (certificate ``HOST-router``) forward everything to each other. Anything else is denied.
 """
@@ -65,6 +65,7 @@ PUBLISHES: dict[str, tuple[str, ...]] = {
     "actuator emulate": ("sim/limbs",),
     "sim": ("camera/frame", "sim/truth", "world"),
     "record": (),
+    "view": ("goal",),  # goals set from Foxglove (terresoro view --allow-goals)
 }
 ANYONE_PUBLISHES = ("estop", "events")
 
