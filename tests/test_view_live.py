@@ -166,6 +166,18 @@ def test_garbage_and_unknown_channels_are_refused_and_serving_goes_on(stack):
     assert any("Invalid message" in s for s in statuses), statuses
     assert any("'/no/such/topic' refused" in s for s in statuses), statuses
     assert stack.view.poll() is None
+    # A malformed bus message is counted and dropped.
+    junk = TypedPublisher(stack.bus.session, "terresoro/r9/pose", droppable=False)
+    junk.put_bytes(b"\x93not-a-map")
+
+    def status():
+        (s,) = stack.bus.query("terresoro/r1/view/status")
+        return s if s["malformed"] >= 1 else None
+
+    s = wait_until(status, 10, what="the view to count the malformed pose")
+    junk.close()
+    assert s["refused"] >= 2 and "refused" in s["last_refusal"]
+    assert s["shown"]["r1"]["pose"] > 0
     # The view still serves: a well-behaved client gets the robot's poses.
     events = stack.client("--subscribe", "/r1/pose", seconds=1.5)
     assert _messages(events, "/r1/pose")

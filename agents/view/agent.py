@@ -6,7 +6,8 @@ Subscriptions never block the bus: each topic has its own bounded queue and work
 image rate allows one). Malformed bus messages are counted and dropped. A client's messages
 reach the bus only as goals, only with ``allow_goals``, only on the goal topics, and only
 when they parse as a point or pose in the ``world`` frame; anything else is refused with a
-status message to the clients and counted.
+status message to the clients and counted. ``terresoro/<robot>/view/status`` answers
+with the counters (messages shown per robot and topic, malformed, refused, goals).
 """
 
 from __future__ import annotations
@@ -280,6 +281,7 @@ def run_view(cfg: BusConfig, options: ViewOptions, stop: threading.Event, on_rea
     try:
         agent = ViewAgent(bus, options)
         try:
+            bus.serve(bus.keys.service(AGENT, "status"), lambda request: agent.status())
             bus.declare_alive(AGENT)
             if on_ready:
                 on_ready(agent)
