@@ -39,6 +39,10 @@ def layout(robot: str = "r1") -> fl.Layout:
                     gradient=("#00000000", "#f050abff"), min_value=0, max_value=1,
                 ),
                 f"{p}/pose": fl.BaseRendererPoseTopicSettings(visible=False),
+                # The simulator's ground truth beside the drawn (measured) robot.
+                f"{p}/sim/truth": fl.BaseRendererPoseTopicSettings(
+                    visible=True, type="arrow", color="#40ff60ff", arrow_scale=(0.08, 0.015, 0.015)
+                ),
             },
             publish=fl.ThreeDeePublishSettings(type="point", point_topic="/clicked_point"),
         )
