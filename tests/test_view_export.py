@@ -229,7 +229,12 @@ def test_the_validator_refuses_a_message_that_is_not_its_schema(tmp_path):
 
 @pytest.mark.parametrize(
     "case, why",
-    [("not_mcap", "not an MCAP file"), ("exists", "already exists"), ("same", "would overwrite")],
+    [
+        ("not_mcap", "not an MCAP file"),
+        ("exists", "already exists"),
+        ("same", "would overwrite"),
+        ("unwritable", "cannot write"),
+    ],
 )
 def test_export_refuses_bad_input_with_path_and_reason(tmp_path, case, why):
     src = tmp_path / "run.mcap"
@@ -240,9 +245,12 @@ def test_export_refuses_bad_input_with_path_and_reason(tmp_path, case, why):
         src.write_bytes(SUPERVISOR_RUN.read_bytes())
     if case == "exists":
         out.write_bytes(b"keep me")
+    if case == "unwritable":
+        out = "/proc/view-export.mcap"  # not even root can create a file there
     res = _export(src, src if case == "same" else out)
     assert res.returncode == 2
-    assert why in res.stderr and str(src if case != "exists" else out) in res.stderr
+    named = {"exists": out, "unwritable": out}.get(case, src)
+    assert why in res.stderr and str(named) in res.stderr, res.stderr
     if case == "exists":
         assert out.read_bytes() == b"keep me"
     assert SUPERVISOR_RUN.read_bytes() == src.read_bytes() or case == "not_mcap"

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from agents.recorder.log_reader import check_log, open_summary, read_messages
+from agents.recorder.log_writer import check_writable
 from common.keys import split_key
 from common.messages import Frame, MessageError, decode_for_key
 from common.view.model import ViewModel, ViewSettings
@@ -67,6 +68,7 @@ def export_foxglove(
         raise FileExistsError(f"{dst_p}: the output would overwrite the log being exported")
     if dst_p.exists() and not overwrite:
         raise FileExistsError(f"{dst_p}: already exists (pass --force to overwrite it)")
+    check_writable(dst_p)
     summary = open_summary(src_p)
     stats = summary.statistics
     total = stats.message_count if stats is not None else 0
@@ -74,7 +76,11 @@ def export_foxglove(
     t0 = time.monotonic()
     ctx = foxglove.Context()
     models: dict[str, ViewModel] = {}
-    writer = foxglove.open_mcap(dst_p, allow_overwrite=overwrite, context=ctx)
+    dst_p.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        writer = foxglove.open_mcap(dst_p, allow_overwrite=overwrite, context=ctx)
+    except Exception as e:  # the SDK's error names no path
+        raise OSError(f"cannot write {dst_p}: {e}") from None
     t_ns = time.time_ns()  # the last log time seen
     try:
         for rec in read_messages(src_p):
