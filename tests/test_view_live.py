@@ -195,7 +195,8 @@ def test_works_beside_replay_for_a_second_robot(stack):
         stop_processes([replay])
     bad = [e for e in events if e["event"] == "message" and e["error"]]
     assert not bad, bad[:3]
-    plans = [e["message"]["plan_id"] for e in _messages(events, "/r9/plan")]
+    # (a plan may come twice: the latched channels are sent again when a client subscribes)
+    plans = list(dict.fromkeys(e["message"]["plan_id"] for e in _messages(events, "/r9/plan")))
     assert plans[:2] == [1, 2], plans
     drawn = _messages(events, "/r9/scene/plan")[-1]["message"]["entities"]
     abandoned = next(ent for ent in drawn if ent["id"] == "abandoned")
