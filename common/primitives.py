@@ -83,6 +83,8 @@ class Primitives:
     trials: list[dict] = field(default_factory=list)
     provenance: dict = field(default_factory=dict)
     samples: np.ndarray | None = None
+    # Every trial of ``trials`` (those left out too), (trials, 240, 3), when learned here.
+    all_samples: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.mean = np.asarray(self.mean, dtype=float)

@@ -213,8 +213,14 @@ def test_the_reference_table_imports_as_is_and_its_damaged_trial_is_left_out(ref
     assert (e["from"], e["to"], e["n"]) == (3, 15, 4)
     want = np.delete(raw, 2, axis=0)[:, 43].mean(axis=0) * [0.01, -0.01, -1.0]  # cm -> m, y up
     np.testing.assert_allclose(e["mean"], want, atol=1e-12)
+    png = tmp_path / "ref.png"
     kept = subprocess.run(
-        terresoro_cmd("gaits", "learn", str(src), "--keep-all", "--json"), cwd=ROOT,
+        terresoro_cmd("gaits", "learn", str(src), "--keep-all", "--json", "--png", str(png)),
+        cwd=ROOT,
         capture_output=True, text=True, timeout=60,
     )  # fmt: skip
     assert all(t["used"] for t in json.loads(kept.stdout)["trials"])
+    import cv2
+
+    img = cv2.imread(str(png))
+    assert img is not None and img.shape[1] > 2 * img.shape[0]  # three panels side by side

@@ -124,6 +124,8 @@ def learn(
     if not used:
         raise LearnError("every trial disagrees with the others: nothing left to learn from")
     try:
-        return Primitives.from_samples(np.stack(used), report, dict(provenance or {}))
+        prim = Primitives.from_samples(np.stack(used), report, dict(provenance or {}))
     except PrimitivesError as e:
         raise LearnError(str(e)) from None
+    prim.all_samples = np.stack([t.samples for t in trials])
+    return prim

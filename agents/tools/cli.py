@@ -229,6 +229,11 @@ def _register_learn(gsub, parent) -> None:
     )
     c.add_argument("--keep-all", action="store_true", help="keep trials that disagree")
     c.add_argument(
+        "--png",
+        metavar="FIG",
+        help="draw the learned edges and every trial against the others (.png, .pdf, .svg)",
+    )
+    c.add_argument(
         "--compare",
         metavar="PRIMITIVES",
         help="report the agreement with another table (e.g. the reference "

@@ -264,6 +264,11 @@ def learn_main(args) -> int:
             out.parent.mkdir(parents=True, exist_ok=True)
             prim.save(out)
             say(f"wrote {out}")
+        if args.png:
+            from agents.gaits.learn_figure import learn_figure
+            from common.figures import save_figure
+
+            say(f"wrote {save_figure(learn_figure(prim), args.png)}")
         if args.json:
             sys.stdout.write(json.dumps(prim.to_dict()) + "\n")
             sys.stdout.flush()

@@ -8,43 +8,62 @@ from __future__ import annotations
 
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from agents.tools.procs import ProcessSet, free_port, port_open
 
-__all__ = ["SimStack"]
+__all__ = ["SimOptions", "SimStack"]
+
+
+@dataclass
+class SimOptions:
+    """What to simulate: ``speed`` (sim seconds per wall second), the emulated board's
+    ``dialect``, the ``world``, the ``robot_model`` (None: default; a file or a variant),
+    the body's ``seed``, ``frames`` (render and localize frames: start the camera agent)
+    and the shared ``config`` file and ``overrides`` (``SECTION.KEY=VALUE``) for every
+    agent."""
+
+    speed: float = 20.0
+    dialect: str = "legacy"
+    world: str = "world1"
+    robot_model: str | None = None
+    seed: int = 0
+    frames: bool = False
+    config: str | None = None
+    overrides: tuple[str, ...] = ()
 
 
 class SimStack:
-    """Router + sim + emulator + bridge (+ camera when ``args.poses == 'camera'``).
+    """Router + sim + emulator + bridge (+ camera with ``opts.frames``); logs in
+    ``log_dir``. ``start`` returns the router's endpoint, ``stop`` ends them all."""
 
-    ``args`` gives ``speed``, ``dialect``, ``world``, ``robot_model``, ``sim_seed`` and
-    ``poses``; ``cfg`` the shared flags (``--config``/``--set`` reach every agent)."""
-
-    def __init__(self, args, cfg, log_dir: Path):
-        self.args = args
+    def __init__(self, opts: SimOptions, log_dir: Path):
+        if not opts.speed > 0:
+            raise ValueError(f"--speed must be > 0, got {opts.speed}")
+        self.opts = opts
         self.procs = ProcessSet(log_dir)
         self.endpoint = ""
 
     def _common(self) -> list[str]:
         out = ["--connect", self.endpoint]
-        if getattr(self.args, "config", None):
-            out += ["--config", self.args.config]
-        for o in getattr(self.args, "set", None) or ():
+        if self.opts.config:
+            out += ["--config", self.opts.config]
+        for o in self.opts.overrides:
             out += ["--set", o]
         return out
 
     def start(self, stop: threading.Event) -> str:
-        a = self.args
+        a = self.opts
         port, board = free_port(), free_port()
         self.endpoint = f"tcp/127.0.0.1:{port}"
         router = self.procs.start("router", "router", "--listen", self.endpoint)
         self._until(lambda: port_open(port), "the router", router, stop)
         speed = f"{a.speed:g}"
-        sim = ["sim", "--world", a.world, "--speed", speed, "--seed", str(a.sim_seed)]
+        sim = ["sim", "--world", a.world, "--speed", speed, "--seed", str(a.seed)]
         if a.robot_model:
             sim += ["--robot-model", a.robot_model]
-        if a.poses != "camera":
+        if not a.frames:
             sim.append("--no-frames")
         self.procs.start("sim", *sim, *self._common())
         emu = self.procs.start(
@@ -53,7 +72,7 @@ class SimStack:
             *self._common(),
         )  # fmt: skip
         self._until(lambda: f"127.0.0.1:{board}" in emu.tail(5), "the emulated board", emu, stop)
-        if a.poses == "camera":
+        if a.frames:
             self.procs.start("camera", "camera", "--source", "bus", *self._common())
         bridge = ["actuator", "--port", f"socket://127.0.0.1:{board}", "--dialect", a.dialect]
         if a.dialect == "v1":

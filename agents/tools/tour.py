@@ -251,7 +251,7 @@ def tour_main(args, cfg) -> int:
 
 def _tour(args, cfg) -> int:
     from agents.tools.procs import ProcessSet
-    from agents.tools.sim_stack import SimStack
+    from agents.tools.sim_stack import SimOptions, SimStack
     from common.bus import Bus, BusConfig
     from common.lifecycle import install_stop_handlers
 
@@ -273,7 +273,14 @@ def _tour(args, cfg) -> int:
         raise ValueError(f"{out} exists: give another -o (a recording is never overwritten)")
     out.parent.mkdir(parents=True, exist_ok=True)
     stop = install_stop_handlers()
-    stack = SimStack(args, cfg, out.parent / "logs") if args.sim else None
+    stack = None
+    if args.sim:
+        opts = SimOptions(
+            speed=args.speed, dialect=args.dialect, world=args.world,
+            robot_model=args.robot_model, seed=args.sim_seed, frames=args.poses == "camera",
+            config=args.config, overrides=tuple(args.set or ()),
+        )  # fmt: skip
+        stack = SimStack(opts, out.resolve().parent / "logs")
     recorder = ProcessSet(out.resolve().parent / "logs")
     bus = None
     try:
