@@ -178,6 +178,22 @@ def test_raw_tracking_with_an_extra_slot_and_a_skip_costs_only_the_damaged_edges
     assert prim.n.min() >= 2 and all(t["used"] for t in prim.trials)
 
 
+def test_a_run_that_began_the_circuit_elsewhere_is_found():
+    from agents.gaits.raw_tours import rotated
+
+    edges = random_edges(9)
+    tours = [euler_circuit(s) for s in range(3)]
+    cands = [Candidate(f"orders[{k}]", tuple(t)) for k, t in enumerate(tours)]
+    executed = [list(tours[0]), list(tours[1]), list(rotated(cands[2], 100).states)]
+    runs = [
+        run_from_tracking(raw_tracking(t, edges, MM_PER_PX, seed=r)[0], MM_PER_PX, f"run{r}")
+        for r, t in enumerate(executed)
+    ]
+    trials, _ = learn_raw(runs, cands)
+    assert trials[2].info["order"] == "orders[2] from position 100"
+    assert trials[2].info["trusted"] == 240
+
+
 def test_the_five_reference_runs(reference):
     """Each real run matches a row of the published state orders; nearly every edge is
     trusted; the learned table has the kind of the other robot's (another robot and day)."""
@@ -186,7 +202,8 @@ def test_the_five_reference_runs(reference):
     files = sorted((reference / "euler_tours").glob("euler_*.npz"))
     prim = learn_npz(files, reference / "euler_tours/state_orders.npz", MM_PER_PX, say=print)
     rows = [t["order"].split(" = ")[0] for t in prim.trials]
-    assert rows == [f"state_order[{k}]" for k in range(5)]
+    assert rows == [f"state_order[{k}]" for k in range(5)]  # each from the row's first state
+    assert not any("from position" in t["order"] for t in prim.trials)
     assert all(t["trusted"] >= 220 and t["used"] for t in prim.trials)
     assert prim.trials[1]["holds"] == 1  # euler_2 holds one extra slot
     ref = load_primitives(reference / "motion_primitives.npz", drop_trials=[2])

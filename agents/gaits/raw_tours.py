@@ -54,6 +54,7 @@ __all__ = [
     "run_from_tracking",
     "align",
     "learn_raw",
+    "rotated",
 ]
 
 FPS = 30.0
@@ -453,7 +454,10 @@ def learn_raw(
             spread = _spread(others, tmpl) if len(others) > 1 else np.nanstd(tmpl, axis=0)
             # The first pass decides the order (the lowest cost against the other runs);
             # the later ones refine the alignment to it as the templates improve.
-            cands = candidates if n == 0 else [als[r].candidate]
+            if n == 0:  # each candidate, begun where the run's motions read best
+                cands = [_best_start(run, als[r], c, tmpl) for c in candidates]
+            else:
+                cands = [als[r].candidate]
             new_als.append(min((align(run, c, tmpl, spread) for c in cands), key=lambda a: a.cost))
         als = new_als
         samples = [_edge_samples(run, al) for run, al in zip(runs, als, strict=True)]
@@ -479,6 +483,32 @@ def learn_raw(
         }
         trials.append(Trial(run.source, s, notes, info))
     return trials, als
+
+
+def rotated(cand: Candidate, start: int) -> Candidate:
+    """The same circuit begun at its position ``start`` (the same edges, another order)."""
+    s = list(cand.states[:-1])
+    k = start % len(s)
+    return Candidate(f"{cand.name} from position {k}", tuple(s[k:] + s[:k] + [s[k]]))
+
+
+def _best_start(run: RawRun, al: Alignment, cand: Candidate, tmpl: np.ndarray) -> Candidate:
+    """``cand``, or ``cand`` begun at another position when the run's slots (the roles of
+    ``al``) read that way agree clearly better (by 0.2 in correlation) with the other runs'
+    template: a run that began the circuit elsewhere than at the row's first state."""
+    base = cand.labels
+    slots = al.slot_of_edge
+    ok = slots >= 0
+    tables = np.full((len(base), N_EDGES, 3), np.nan)
+    for r in range(len(base)):
+        tables[r, np.roll(base, -r)[ok]] = run.motion[slots[ok]]
+    corr = _corr_matrix(tables, tmpl[None])[:, 0]
+    # Starts within SHIFTS of the row's first state are the alignment's business (a slot
+    # more or less at the start: the entry transition, an early hold), not another start.
+    far = np.ones(len(base), dtype=bool)
+    far[[d % len(base) for d in SHIFTS]] = False
+    r = int(np.flatnonzero(far)[np.argmax(corr[far])])
+    return rotated(cand, r) if corr[r] >= corr[0] + 0.2 else cand
 
 
 def _flag_outliers(als: list[Alignment], samples: list[np.ndarray]) -> None:
