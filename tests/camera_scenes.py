@@ -230,7 +230,7 @@ class Scene:
         cam = self.cam
         hub = cam.world_to_pixel([pose[:2]])[0]
         scale = float(np.linalg.norm(cam.world_to_pixel([pose[:2] + np.array([0.01, 0])])[0] - hub))
-        half = int(0.12 * scale / 0.01)
+        half = int(0.2 * scale / 0.01)
         x0, y0 = max(int(hub[0]) - half, 0), max(int(hub[1]) - half, 0)
         x1, y1 = min(int(hub[0]) + half, cam.width), min(int(hub[1]) + half, cam.height)
         roi = img[y0:y1, x0:x1]
@@ -394,3 +394,42 @@ def mixed_covers(n: int, seed: int = 5) -> list[Cover]:
             d += 30
         k += d + int(rng.integers(10, 41))
     return covers
+
+
+def strip(scene: Scene, frames, how: str = "mp4v", half: int = 32, zoom: int = 3) -> np.ndarray:
+    """Crops around the hub of ``frames`` (indices) after the codec, side by side: what the
+    localizer sees (for docs/camera-occlusion.png)."""
+    lo, hi = min(frames), max(frames)
+    decoded = compress([scene.frame(k) for k in range(lo, hi + 1)], how)
+    tiles = []
+    for k in frames:
+        u, v = (int(c) for c in scene.cam.world_to_pixel([scene.traj[k][:2]])[0])
+        crop = decoded[k - lo][v - half : v + half, u - half : u + half]
+        tile = cv2.resize(crop, None, fx=zoom, fy=zoom, interpolation=cv2.INTER_NEAREST)
+        cov = scene.coverage(k)
+        label = f"frame {k}: {int(np.sum(cov > 0))} covered"
+        cv2.putText(
+            tile, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA
+        )
+        tiles.append(tile)
+    return np.hstack(tiles)
+
+
+if __name__ == "__main__":
+    # python tests/camera_scenes.py docs/camera-occlusion.png
+    import sys
+
+    from common.world import load_world
+
+    covers = [
+        Cover("finger", (0,), 0, 40),
+        Cover("finger", (1,), 40, 30),
+        Cover("finger", (2,), 42, 28),
+        Cover("hand", (2, 3), 70, 30, margin=0.002),
+        Cover("cable", (3, 0), 100, 30),
+        Cover("finger", (1,), 130, 40),
+        Cover("hand", (2, 3), 167, 30, margin=0.002),
+    ]
+    traj = real_trajectory(REFERENCE_DEFAULT, 200)
+    scene = Scene(load_world("world1"), traj, covers, CameraModel.default(), seed=1)
+    cv2.imwrite(sys.argv[1], strip(scene, [3, 20, 55, 85, 115, 150, 180]))
