@@ -77,6 +77,7 @@ PLAN_REASONS = (
     "world_changed",
     "manual",
     "recovery",
+    "surprise",
 )
 
 # A float that must be finite: msgspec rejects NaN and infinities against these bounds while
