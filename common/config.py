@@ -173,6 +173,13 @@ class PlannerSection:
     max_expansions: int = 20000  # per search (greedy, then best-first fallback)
     closed_cell: float = 0.01  # m, best-first closed-set cell
     theta_bins: int = 32  # best-first closed-set heading bins
+    # "paper": the paper's planner, a sample is free when its cell is; "risk": the position
+    # ellipse holding 1 - risk of the propagated pose distribution must clear the occupied
+    # cells at every sample (docs/planner.md, "Planning with the gaits' uncertainty")
+    mode: str = "paper"
+    risk: float = 0.01  # risk mode: the share of the distribution the ellipse may leave out
+    # standard deviation of a measured pose (m, rad): the covariance plans start from
+    pose_std: list[float] = field(default_factory=lambda: [0.001, 0.01])
 
 
 @dataclass
@@ -193,6 +200,17 @@ class SupervisorSection:
     check_next_chunk: bool = True
     # s before re-planning after the 2nd failed command in a row (doubles, up to 16x)
     command_retry: float = 0.5
+    # "threshold": the paper's policies (replan_on_error, replan_interval); "interval": every
+    # replan_interval cycles only (12 when it is 0); "surprise": when the measured pose is
+    # unlikely under the plan's predicted distribution (Mahalanobis, see surprise_risk)
+    replan: str = "threshold"
+    # surprise: re-plan when the measured pose lies outside the region holding 1 - this of
+    # the plan's predicted pose distribution after a cycle
+    surprise_risk: float = 0.01
+    # keep a running mean and covariance of every gait's measured cycles (always, reported
+    # in events); plan with them (blended with the library) when learn_gaits is on
+    learn_gaits: bool = False
+    learn_prior_cycles: int = 10  # weight of the library's figures, in cycles
 
 
 @dataclass

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 import subprocess
 
 import pytest
@@ -75,7 +76,8 @@ def test_eval_cli_prints_the_table():
         cwd=ROOT, capture_output=True, text=True, timeout=120,
     )  # fmt: skip
     assert res.returncode == 0, res.stderr
-    assert "world3   closed" in res.stdout and "world3   open" in res.stdout
+    assert re.search(r"world3 +paper\+threshold +1 closed", res.stdout), res.stdout
+    assert re.search(r"world3 +paper\+threshold +1 open", res.stdout), res.stdout
     bad = subprocess.run(
         terresoro_cmd("eval", "--world", "nowhere", "--runs", "1"),
         cwd=ROOT, capture_output=True, text=True, timeout=60,

@@ -87,6 +87,24 @@ class CostMap:
         out[ok] = self.obstacle[row[ok], col[ok]]
         return out
 
+    def margin(self) -> np.ndarray:
+        """(H, W) distance (m) of each cell beyond the occupied boundary, ``d - clearance``
+        with ``d = -L ln C`` (negative in occupied cells); computed once."""
+        m = getattr(self, "_margin", None)
+        if m is None:
+            with np.errstate(divide="ignore"):
+                m = -self.decay_length * np.log(self.cost) - self.clearance
+            self._margin = m
+        return m
+
+    def margin_at(self, x, y) -> np.ndarray:
+        """:meth:`margin` at points; minus the clearance (an obstacle) off the grid."""
+        row, col = self.cell_of(x, y)
+        ok = self.inside(row, col)
+        out = np.full(np.shape(row), -self.clearance)
+        out[ok] = self.margin()[row[ok], col[ok]]
+        return out
+
     def centre_of(self, row, col) -> tuple[np.ndarray, np.ndarray]:
         """World coordinates of cell centres."""
         x = self.origin_x + (np.asarray(col) + 0.5) * self.resolution

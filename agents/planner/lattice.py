@@ -21,6 +21,17 @@ finds a plan whenever the discretised lattice admits one.
 
 Every candidate's sample points relative to ``g_expand`` are the same at every expansion,
 so they are computed once per gait library (:class:`Primitives`) and only transformed.
+
+Risk mode (``mode = "risk"``, the paper's future work): each candidate also carries its pose
+uncertainty, propagated from the measured pose's covariance ``P_0`` along the rotation and
+translation with every gait's per-cycle covariance (:mod:`agents.planner.uncertainty`). A
+sample is free when, besides its cell, the circle around its position ellipse at confidence
+``1 - risk`` (radius ``k sigma_max``, ``k^2 = -2 ln risk``) clears the occupied cells: its
+distance beyond the occupied boundary is at least that radius. Each expansion starts again
+from ``P_0``: every rotate-then-translate step is run from a measured pose, which the
+supervisor checks with the same test before it sends the step (it re-plans when the test
+fails). With ``P_0 = 0`` and zero gait covariances every radius is 0 and the search is the
+paper's, exactly.
 """
 
 from __future__ import annotations
@@ -32,12 +43,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agents.planner import uncertainty
 from agents.planner.costmap import CostMap
 from agents.planner.plan import GaitPlan, merge_steps, predict
 from common import se2
 from common.gaits import GaitLibrary
 
-__all__ = ["LatticeOptions", "Primitives", "rotation_limit", "search"]
+__all__ = ["LatticeOptions", "Primitives", "rotation_limit", "search", "MODES"]
+
+MODES = ("paper", "risk")
 
 
 @dataclass
@@ -51,8 +65,13 @@ class LatticeOptions:
     closed_cell: float = 0.01  # m, closed-set discretisation of position (best-first)
     theta_bins: int = 32  # closed-set discretisation of heading (best-first)
     record: bool = False  # keep every expansion's candidates for drawing
+    mode: str = "paper"  # "paper" | "risk" (chance-constrained samples, see module doc)
+    risk: float = 0.01  # risk mode: share of the position distribution outside the ellipse
 
     def validate(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"planner mode must be one of {MODES}, got {self.mode!r}")
+        uncertainty.ellipse_scale(self.risk)  # raises naming planner risk
         if self.max_translation_cycles < 1:
             raise ValueError(
                 f"planner max_translation_cycles (N_T) must be >= 1, got "
@@ -120,6 +139,66 @@ class Primitives:
         self.trans = trans
         self.end_index = np.arange(1, nt + 1) * k - 1  # sub-sample index of each cycle end
         self.n_t = np.arange(1, nt + 1)
+        self.scale = uncertainty.ellipse_scale(options.risk)
+        self._tables = None  # risk mode: (A, Q) of every sample, built on first use
+        self._extents: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+    def _uncertainty_tables(self):
+        """For every rotation and translation sample: ``A = Ad(rel^-1)`` and the covariance
+        ``Q`` the motion from ``g_expand`` adds, so that ``P = A P_0 A^T + Q`` there."""
+        k = self.options.samples
+        nt = self.options.max_translation_cycles
+        r = self.rotation
+        s_rot = np.arange(1, max(1, self.n_max * k) + 1) / k
+        rot_rel, rot_q = uncertainty.along_gait(r, s_rot)
+        na = len(self.n_r)
+        m = rot_rel.shape[0]
+        rot_a = np.zeros((na, m, 3, 3))
+        rq = np.zeros((na, m, 3, 3))
+        end_q = np.zeros((na, 3, 3))  # Q at each rotation's end
+        for a, n in enumerate(self.n_r):
+            cut = max(n * k, 1)
+            idx = np.minimum(np.arange(m), cut - 1)
+            if n:
+                rot_a[a] = uncertainty.adjoint(se2.inverse(rot_rel[idx]))
+                rq[a] = rot_q[idx]
+                end_q[a] = rot_q[cut - 1]
+            else:
+                rot_a[a] = np.eye(3)
+        s_tr = np.arange(1, nt * k + 1) / k
+        tr_a = np.zeros(self.trans.shape[:3] + (3, 3))
+        tq = np.zeros(self.trans.shape[:3] + (3, 3))
+        for i, t in enumerate(self.translations):
+            rel, q = uncertainty.along_gait(t, s_tr)
+            for a in range(na):
+                tr_a[a, i] = uncertainty.adjoint(se2.inverse(self.trans[a, i]))
+                tq[a, i] = uncertainty.propagate(end_q[a], rel, q)
+        return rot_a, rq, tr_a, tq
+
+    def covariances(self, p0) -> tuple[np.ndarray, np.ndarray]:
+        """P at every rotation sample (A, n_max*k, 3, 3) and translation sample
+        (A, d, N_T*k, 3, 3) of a candidate started with covariance ``p0``."""
+        if self._tables is None:
+            self._tables = self._uncertainty_tables()
+        rot_a, rq, tr_a, tq = self._tables
+        p0 = np.asarray(p0, dtype=float)
+        rot = rot_a @ p0 @ np.swapaxes(rot_a, -1, -2) + rq
+        tr = tr_a @ p0 @ np.swapaxes(tr_a, -1, -2) + tq
+        return rot, tr
+
+    def extents(self, p0) -> tuple[np.ndarray, np.ndarray]:
+        """Radius (m) of the circle around each sample's position ellipse at confidence
+        ``1 - risk``, for candidates started with covariance ``p0`` (cached per ``p0``)."""
+        key = np.asarray(p0, dtype=float).tobytes()
+        hit = self._extents.get(key)
+        if hit is None:
+            rot, tr = self.covariances(p0)
+            hit = (
+                self.scale * uncertainty.largest_position_std(rot),
+                self.scale * uncertainty.largest_position_std(tr),
+            )
+            self._extents[key] = hit
+        return hit
 
     def actions(self, a: int, i: int, j: int) -> list[tuple[str, int]]:
         """The gait steps of candidate (rotation index a, translation i, n_T index j)."""
@@ -142,6 +221,18 @@ class _Expansion:
     rot_paths: np.ndarray | None = None
 
 
+@dataclass
+class _Chance:
+    """Risk mode's sample test: radii (m) of the rotation and translation samples' ellipse
+    circles, the distance beyond the occupied boundary of every cell, and the least slack
+    (distance beyond the boundary minus radius) a sample may have."""
+
+    rot: np.ndarray
+    trans: np.ndarray
+    margin: np.ndarray
+    slack_min: float
+
+
 def _expand(
     g: np.ndarray,
     prim: Primitives,
@@ -149,6 +240,7 @@ def _expand(
     cgo: np.ndarray,
     threshold: float,
     record: bool,
+    chance: _Chance | None = None,
 ) -> _Expansion:
     c, s = math.cos(g[2]), math.sin(g[2])
     cost = costmap.cost
@@ -156,24 +248,30 @@ def _expand(
     res = costmap.resolution
     ox, oy = costmap.origin_x, costmap.origin_y
 
-    def blocked(px, py):
+    def blocked(px, py, extent=None):
         col = np.floor((px - ox) / res).astype(np.int64)
         row = np.floor((py - oy) / res).astype(np.int64)
         inside = (row >= 0) & (row < h) & (col >= 0) & (col < w)
         out = np.ones(px.shape, dtype=bool)
         out[inside] = cost[row[inside], col[inside]] > threshold
+        if extent is not None:
+            # The chance constraint on top of the paper's test: only where a sample has a
+            # positive radius, so zero covariance leaves the paper's test exactly.
+            ri, ci = row[inside], col[inside]
+            e = extent[inside]
+            out[inside] |= (e > 0) & (chance.margin[ri, ci] - e < chance.slack_min)
         return out, row, col, inside
 
     rx = g[0] + c * prim.rot[..., 0] - s * prim.rot[..., 1]
     ry = g[1] + s * prim.rot[..., 0] + c * prim.rot[..., 1]
-    rot_hit, _, _, _ = blocked(rx, ry)
+    rot_hit, _, _, _ = blocked(rx, ry, None if chance is None else chance.rot)
     rot_hit = rot_hit.any(axis=1)
     if prim.n_r[0] == 0:
         rot_hit[0] = False  # n_R = 0 has no rotation segment
     tr = prim.trans
     tx = g[0] + c * tr[..., 0] - s * tr[..., 1]
     ty = g[1] + s * tr[..., 0] + c * tr[..., 1]
-    hit, row, col, inside = blocked(tx, ty)
+    hit, row, col, inside = blocked(tx, ty, None if chance is None else chance.trans)
     hit = np.logical_or.accumulate(hit, axis=-1)[..., prim.end_index]  # (A, d, N_T)
     hit |= rot_hit[:, None, None]
     ei = prim.end_index
@@ -215,9 +313,13 @@ def search(
     cgo: np.ndarray,
     prim: Primitives,
     reason: str = "initial",
+    start_cov=None,
 ) -> GaitPlan:
     """Plan from pose ``start`` to position ``goal`` (within ``radius``) on ``costmap`` with
-    cost-to-go ``cgo``. Returns a :class:`GaitPlan` (``status`` ``ok`` or ``no_plan``)."""
+    cost-to-go ``cgo``. Returns a :class:`GaitPlan` (``status`` ``ok`` or ``no_plan``).
+
+    ``start_cov``: the measured pose's 3x3 covariance (body frame; zero when None). Risk mode
+    tests the samples with it; either mode returns the plan's predicted covariances."""
     t0 = time.perf_counter()
     opts = prim.options
     start = np.array([float(start[0]), float(start[1]), se2.wrap(float(start[2]))])
@@ -271,8 +373,24 @@ def search(
                     "infinite at the start)",
                 )
             )
+    p0 = np.zeros((3, 3)) if start_cov is None else np.asarray(start_cov, dtype=float)
+    if p0.shape != (3, 3) or not np.all(np.isfinite(p0)):
+        raise ValueError(f"start covariance must be a finite 3x3 matrix, got {start_cov!r}")
+    chance = None
+    if opts.mode == "risk":
+        rot_ext, tr_ext = prim.extents(p0)
+        margin = costmap.margin()
+        # A start already closer than its own ellipse allows may still leave: samples may
+        # not have less slack than the start has (less one cell's worth), as for the cost.
+        slack0 = float(costmap.margin_at(start[0], start[1])) - prim.scale * float(
+            uncertainty.largest_position_std(p0)
+        )
+        slack_min = min(0.0, slack0 - math.sqrt(2.0) * costmap.resolution)
+        chance = _Chance(rot_ext, tr_ext, margin, slack_min)
     if _within(start, goal, radius):
-        return finish(GaitPlan(status="ok", predicted=np.asarray([start]), **base))
+        return finish(
+            GaitPlan(status="ok", predicted=np.asarray([start]), covariance=p0[None], **base)
+        )
 
     explored: list[_Expansion] = []
     record = opts.record
@@ -285,7 +403,7 @@ def search(
     reached = False
     chain: list[list] = []  # [expansion, action taken from it], handed to the fallback
     while expansions < opts.max_expansions:
-        e = _expand(g, prim, costmap, cgo, threshold, record)
+        e = _expand(g, prim, costmap, cgo, threshold, record, chance)
         expansions += 1
         chain.append([e, None])
         if record:
@@ -307,7 +425,7 @@ def search(
         # 2) Complete best-first search over the same lattice from the start.
         search_kind = "best_first"
         found = _best_first(
-            start, goal, radius, costmap, cgo, prim, threshold, record, explored, chain
+            start, goal, radius, costmap, cgo, prim, threshold, record, explored, chain, chance
         )
         expansions += found[1]
         if found[0] is None:
@@ -334,6 +452,8 @@ def search(
         status="ok",
         steps=steps,
         predicted=predict(start, steps, lib),
+        covariance=uncertainty.predict_covariance(p0, steps, lib),
+        mode=opts.mode,
         cost=float(sum(n * lib[gname].period for gname, n in steps)),
         expansions=expansions,
         search=search_kind,
@@ -343,7 +463,9 @@ def search(
     return finish(plan)
 
 
-def _best_first(start, goal, radius, costmap, cgo, prim, threshold, record, explored, chain):
+def _best_first(
+    start, goal, radius, costmap, cgo, prim, threshold, record, explored, chain, chance
+):
     """Best-first over the lattice by C_go; returns (steps | None, expansions).
 
     The closed set is a flat boolean table over the discretised pose (``closed_cell`` m,
@@ -396,7 +518,7 @@ def _best_first(start, goal, radius, costmap, cgo, prim, threshold, record, expl
 
     def expand(n: int, e: _Expansion | None = None):
         if e is None:
-            e = _expand(poses[n], prim, costmap, cgo, threshold, record)
+            e = _expand(poses[n], prim, costmap, cgo, threshold, record, chance)
             if record:
                 explored.append(e)
         a, i, j = np.nonzero(e.valid)

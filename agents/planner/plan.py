@@ -71,6 +71,10 @@ class GaitPlan:
     search: str = "greedy"
     planning_time: float = 0.0
     explored: list[Any] = field(default_factory=list)  # for drawing (record=True)
+    # P after every predicted pose (1 + cycles, 3, 3): the pose distribution the plan predicts,
+    # predicted * exp(eps), eps ~ N(0, P), propagated along the whole plan from the start's
+    covariance: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))
+    mode: str = "paper"  # the planner mode that made it
 
     @property
     def ok(self) -> bool:

@@ -12,9 +12,13 @@ No Zenoh here: the agent, the evaluator and the tests all call this in-process.
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 
+import numpy as np
+
+from agents.planner import uncertainty
 from agents.planner.costmap import CostMap, build_costmap
 from agents.planner.lattice import LatticeOptions, Primitives, search
 from agents.planner.plan import GaitPlan
@@ -36,6 +40,8 @@ def options_from_section(section: PlannerSection, record: bool = False) -> Latti
         closed_cell=section.closed_cell,
         theta_bins=section.theta_bins,
         record=record,
+        mode=section.mode,
+        risk=section.risk,
     )
 
 
@@ -53,6 +59,7 @@ class Planner:
         self.section = section or PlannerSection()
         self.library = library
         self.primitives = Primitives(library, options_from_section(self.section, record))
+        self.pose_cov = uncertainty.pose_covariance(self.section.pose_std)
         self.world: WorldMap | None = None
         self.costmap: CostMap | None = None
         self.wavefront: Wavefront | None = None
@@ -68,13 +75,30 @@ class Planner:
         self.world = world
         self.costmap_time = time.perf_counter() - t0
 
+    def with_library(self, library: GaitLibrary) -> Planner:
+        """A planner for ``library`` sharing this one's world, cost map and cost-to-go cache
+        (this one is left as it is)."""
+        other = copy.copy(self)
+        other.library = library
+        other.primitives = Primitives(library, self.primitives.options)
+        return other
+
     def cost_to_go(self, goal):
         """C_go field (H, W) to ``goal`` (cached)."""
         return self.wavefront.cost_to_go(goal)
 
-    def plan(self, start, goal, radius: float | None = None, reason: str = "initial") -> GaitPlan:
+    def plan(
+        self,
+        start,
+        goal,
+        radius: float | None = None,
+        reason: str = "initial",
+        start_cov=None,
+    ) -> GaitPlan:
         """Plan from pose ``start`` (x, y, theta) to ``goal`` (x, y) within ``radius``
-        (default ``delta_goal``). ``planning_time`` includes any cost-to-go computed."""
+        (default ``delta_goal``). ``start_cov``: the start's 3x3 covariance (body frame),
+        default from ``[planner] pose_std``. ``planning_time`` includes any cost-to-go
+        computed."""
         if len(start) != 3 or not all(math.isfinite(float(v)) for v in start):
             raise ValueError(f"start must be 3 finite numbers (x, y, theta), got {start!r}")
         if len(goal) < 2 or not all(math.isfinite(float(v)) for v in goal[:2]):
@@ -84,6 +108,7 @@ class Planner:
             raise ValueError(f"goal radius (delta_goal) must be > 0 m, got {radius}")
         t0 = time.perf_counter()
         cgo = self.wavefront.cost_to_go(goal[:2])
-        plan = search(start, goal[:2], radius, self.costmap, cgo, self.primitives, reason)
+        p0 = self.pose_cov if start_cov is None else np.asarray(start_cov, dtype=float)
+        plan = search(start, goal[:2], radius, self.costmap, cgo, self.primitives, reason, p0)
         plan.planning_time = time.perf_counter() - t0
         return plan

@@ -30,7 +30,13 @@ Behaviour.
   re-plan. The next chunk goes out when the bridge reports the command ``done``.
 - Prediction: after each completed cycle (``cycle`` counts of ``gait/status``) the plan's
   predicted pose is compared with the latest measured pose: position and heading error.
-- Re-planning (from the measured pose; each counts against ``max_replans``):
+- Re-planning (from the measured pose; each counts against ``max_replans``), by
+  ``replan``: ``threshold`` (the paper's policies below), ``interval`` (every
+  ``replan_interval`` cycles only, 12 when that is 0) or ``surprise``: after every cycle the
+  measured pose's squared Mahalanobis distance from the plan's predicted distribution
+  (predicted pose, covariance propagated along the plan, plus one measurement's) is compared
+  with the chi-square quantile ``1 - surprise_risk`` (3 dof); a surprised robot re-plans
+  (``surprise``) when the running chunk ends. The paper's policies:
   ``error_threshold`` at a gait switch when the position error exceeds ``error_threshold``
   (worlds 1 and 2 of the paper) and when a plan ends short of the goal; ``interval`` every
   ``replan_interval`` cycles (world 3); ``goal_changed`` / ``world_changed`` as soon as the
@@ -42,6 +48,14 @@ Behaviour.
   row (no cycle completed in between) the re-plan waits ``command_retry`` s, doubling up to
   16 times that, so a bridge that fails every command does not use up ``max_replans``. With both policies off the run is
   open loop: a plan that ends short of the goal fails the run.
+- Gait statistics: every measured cycle of a gait that ran the cycle before as well (the
+  first cycle after a switch carries the switch's own primitive) updates the running mean
+  and covariance of that gait (:class:`~agents.planner.gait_stats.GaitStats`), reported in
+  a ``gait_stats`` event with every plan; with ``learn_gaits`` the plans use the library
+  blended with them.
+- Risk mode (``[planner] mode = "risk"``): the next-chunk check also needs the chunk's
+  position ellipses, propagated from the measured pose's covariance, to clear the occupied
+  cells (the planner's own test).
 - Goal: reached when a measured position lies within ``delta_goal`` of the goal: no further
   commands, mode ``reached``.
 - Safety: no pose for ``pose_timeout`` s, a measured pose inside an obstacle (the world's
@@ -60,6 +74,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agents.planner import uncertainty
+from agents.planner.gait_stats import GaitStats
 from agents.planner.plan import GaitPlan
 from agents.planner.planner import Planner
 from common import messages, se2
@@ -67,7 +83,10 @@ from common.config import PlannerSection, SupervisorSection
 from common.gaits import GaitLibrary
 from common.world import WorldMap
 
-__all__ = ["Supervisor", "CycleRecord"]
+__all__ = ["Supervisor", "CycleRecord", "REPLAN_POLICIES"]
+
+REPLAN_POLICIES = ("threshold", "interval", "surprise")
+DEFAULT_INTERVAL = 12  # cycles, replan = "interval" with replan_interval = 0
 
 
 @dataclass
@@ -82,6 +101,7 @@ class CycleRecord:
     position_error: float | None
     heading_error: float | None
     time: float
+    surprise: float | None = None  # squared Mahalanobis distance from the prediction
 
 
 @dataclass
@@ -112,8 +132,23 @@ class Supervisor:
         self.cfg = supervisor_section or SupervisorSection()
         if self.cfg.chunk_cycles < 1:
             raise ValueError(f"supervisor chunk_cycles must be >= 1, got {self.cfg.chunk_cycles}")
+        if self.cfg.replan not in REPLAN_POLICIES:
+            raise ValueError(
+                f"supervisor replan must be one of {REPLAN_POLICIES}, got {self.cfg.replan!r}"
+            )
+        if not 0.0 < self.cfg.surprise_risk < 1.0:
+            raise ValueError(
+                f"supervisor surprise_risk must be in (0, 1), got {self.cfg.surprise_risk}"
+            )
+        self.surprise_limit = uncertainty.chi2_quantile(1.0 - self.cfg.surprise_risk, 3)
+        self.pose_cov = uncertainty.pose_covariance(self.psec.pose_std)
+        self.gait_stats = GaitStats(self.pose_cov)
+        self.surprised = False
+        self.surprise: float | None = None  # of the last cycle
+        self._last_cycle: tuple[np.ndarray, str] | None = None  # measured pose, gait
         self.source = source
         self.planner = planner
+        self.plan_library = library  # the library of the current plan (learned, or as given)
         self.world: WorldMap | None = None
         if planner is not None:
             self.world = planner.world
@@ -148,6 +183,21 @@ class Supervisor:
         # a bridge that fails every command at once must not burn the re-plan limit in a second.
         self.command_failures = 0
         self.retry_at: float | None = None
+
+    # -- policies ----------------------------------------------------------------------------
+    @property
+    def replan_on_error(self) -> bool:
+        return self.cfg.replan == "threshold" and self.cfg.replan_on_error
+
+    @property
+    def replan_interval(self) -> int:
+        if self.cfg.replan == "interval":
+            return self.cfg.replan_interval if self.cfg.replan_interval > 0 else DEFAULT_INTERVAL
+        return self.cfg.replan_interval if self.cfg.replan == "threshold" else 0
+
+    @property
+    def closed_loop(self) -> bool:
+        return self.replan_on_error or self.replan_interval > 0 or self.cfg.replan == "surprise"
 
     # -- inputs ------------------------------------------------------------------------------
     def set_goal(self, goal, now: float) -> list[messages.Message]:
@@ -411,13 +461,30 @@ class Supervisor:
                 return
             self.replans += 1
         self.plans_made += 1
-        plan = self.planner.plan(tuple(self.pose), self.goal[:2], self.goal[2], reason)
+        planner = self.planner
+        if self.cfg.learn_gaits and self.gait_stats.report():
+            self.plan_library = self.gait_stats.library(self.library, self.cfg.learn_prior_cycles)
+            planner = self.planner.with_library(self.plan_library)
+        plan = planner.plan(tuple(self.pose), self.goal[:2], self.goal[2], reason, self.pose_cov)
+        self.surprised = False
         self.plan_id += 1
         self.plan = plan
         out.append(plan.to_message(self.plan_id, stamp=now))
         self.step_index = self.step_done = self.plan_cycle = self.cycles_since_plan = 0
         self.position_error = 0.0 if plan.ok else None
         self.heading_error = 0.0 if plan.ok else None
+        stats = self.gait_stats.report()
+        if stats:
+            self._event(
+                out,
+                now,
+                "gait_stats",
+                "measured cycles per gait: "
+                + ", ".join(f"{g} {d['cycles']}" for g, d in stats.items())
+                + (" (planning with them)" if self.cfg.learn_gaits else ""),
+                "debug",
+                stats,
+            )
         if self.plans_made > 1:
             self._event(
                 out,
@@ -440,7 +507,7 @@ class Supervisor:
             return
         name = plan.steps[self.step_index][0]
         cycles = self._next_chunk_cycles()
-        gait = self.library[name]
+        gait = self.plan_library[name]
         cmd = _Command(self.next_command_id, name, int(cycles), now, now)
         self.next_command_id += 1
         self.command = cmd
@@ -474,13 +541,25 @@ class Supervisor:
         self.cycles_since_plan += 1
         self.plan_cycle = min(self.plan_cycle + 1, len(self.plan.predicted) - 1)
         pred = self.plan.predicted[self.plan_cycle]
-        pe = he = None
+        pe = he = sur = None
         meas = None
         if self.pose is not None:
             meas = tuple(float(v) for v in self.pose)
             pe = math.hypot(self.pose[0] - pred[0], self.pose[1] - pred[1])
             he = abs(se2.wrap(self.pose[2] - pred[2]))
             self.position_error, self.heading_error = pe, he
+            cov = self.plan.covariance
+            if len(cov) > self.plan_cycle:
+                sur = uncertainty.mahalanobis2(
+                    self.pose, pred, cov[self.plan_cycle] + self.pose_cov
+                )
+                self.surprise = sur
+                if sur > self.surprise_limit:
+                    self.surprised = True
+            last = self._last_cycle
+            if last is not None and last[1] == cmd.gait:
+                self.gait_stats.add(cmd.gait, se2.between(last[0], self.pose))
+            self._last_cycle = (self.pose.copy(), cmd.gait)
         self.history.append(
             CycleRecord(
                 self.plan_id,
@@ -491,6 +570,7 @@ class Supervisor:
                 pe,
                 he,
                 now,
+                sur,
             )
         )
 
@@ -500,7 +580,7 @@ class Supervisor:
         if self.pending:
             self._plan(now, self.pending, out)
             return
-        closed_loop = self.cfg.replan_on_error or self.cfg.replan_interval > 0
+        closed_loop = self.closed_loop
         err = self.position_error or 0.0
         if self.plan is None or self.step_index >= len(self.plan.steps):
             if closed_loop:
@@ -510,9 +590,12 @@ class Supervisor:
                 where = f"{d * 1000:.0f} mm" if d is not None else "an unknown distance"
                 self._fail(f"plan completed {where} from the goal (re-planning off)", now, out)
             return
-        if self.cfg.replan_interval > 0 and self.cycles_since_plan >= self.cfg.replan_interval:
+        interval = self.replan_interval
+        if interval > 0 and self.cycles_since_plan >= interval:
             self._plan(now, "interval", out)
-        elif self.cfg.replan_on_error and switch and err > self.cfg.error_threshold:
+        elif self.cfg.replan == "surprise" and self.surprised:
+            self._plan(now, "surprise", out)
+        elif self.replan_on_error and switch and err > self.cfg.error_threshold:
             self._plan(now, "error_threshold", out)
         elif closed_loop and self.cfg.check_next_chunk and self._next_chunk_blocked():
             self._plan(now, "error_threshold", out)
@@ -522,8 +605,9 @@ class Supervisor:
     def _next_chunk_cycles(self) -> int:
         name, n = self.plan.steps[self.step_index]
         cycles = min(n - self.step_done, self.cfg.chunk_cycles)
-        if self.cfg.replan_interval > 0:
-            cycles = min(cycles, max(1, self.cfg.replan_interval - self.cycles_since_plan))
+        interval = self.replan_interval
+        if interval > 0:
+            cycles = min(cycles, max(1, interval - self.cycles_since_plan))
         return int(cycles)
 
     def _next_chunk_blocked(self) -> bool:
@@ -532,12 +616,26 @@ class Supervisor:
         if self.pose is None or self.planner is None:
             return False
         cm = self.planner.costmap
-        gait = self.library[self.plan.steps[self.step_index][0]]
+        gait = self.plan_library[self.plan.steps[self.step_index][0]]
         k = max(1, self.psec.collision_samples)
         s = np.arange(1, self._next_chunk_cycles() * k + 1) / k
         pts = se2.compose(self.pose, se2.exp(np.outer(s * gait.period, gait.twist)))
         threshold = max(cm.threshold, float(cm.cost_at(self.pose[0], self.pose[1])) + 1e-9)
-        return bool(np.any(cm.cost_at(pts[:, 0], pts[:, 1]) > threshold))
+        if np.any(cm.cost_at(pts[:, 0], pts[:, 1]) > threshold):
+            return True
+        if self.psec.mode != "risk":
+            return False
+        # The planner's chance constraint, from the measured pose and its covariance.
+        scale = uncertainty.ellipse_scale(self.psec.risk)
+        rel, q = uncertainty.along_gait(gait, s)
+        extent = scale * uncertainty.largest_position_std(
+            uncertainty.propagate(self.pose_cov, rel, q)
+        )
+        slack0 = float(cm.margin_at(self.pose[0], self.pose[1])) - scale * float(
+            uncertainty.largest_position_std(self.pose_cov)
+        )
+        slack_min = min(0.0, slack0 - math.sqrt(2.0) * cm.resolution) - 1e-9
+        return bool(np.any(cm.margin_at(pts[:, 0], pts[:, 1]) - extent < slack_min))
 
     def _reached(self, now: float, out: list) -> None:
         self.mode = "reached"
@@ -560,6 +658,7 @@ class Supervisor:
             out.append(messages.Estop(reason=text, active=True, source=self.source, stamp=now))
             self.estop_out = True
         if self.mode in ("executing", "planning", "stopped"):
+            self._last_cycle = None  # the robot may be moved while stopped
             if self.command is not None:
                 self.command = None  # the stop relaxes the limbs; its cycles no longer count
             if self.plan is not None and self.mode != "stopped":

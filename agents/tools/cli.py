@@ -38,8 +38,10 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         parents=[parent],
         help="Monte Carlo evaluation of the closed loop, in-process",
         description="Run seeded closed loops in-process (sim body + the planner's supervisor, "
-        "no bus, no processes) and print success rate, collisions, re-plans, gait cycles and "
-        "time to goal (median, p90), closed loop beside open loop (no re-planning).",
+        "no bus, no processes) and print success rate, collisions, closest approach, re-plans "
+        "and gait cycles to the goal with 95% confidence intervals, closed loop beside open "
+        "loop (no re-planning); or sweep planners, re-planning policies and gait noise "
+        "(--planner paper,risk --replan threshold,surprise --noise 0.5,1,2,3).",
     )
     p.add_argument("--world", action="append", help="world(s) to evaluate (default world1)")
     p.add_argument("--runs", type=int, help="runs per world and mode ([sim] eval_runs, 50)")
@@ -50,6 +52,27 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     )
     p.add_argument("--closed-loop", action="store_true", help="evaluate closed loop only")
     p.add_argument("--json", action="store_true", help="print one JSON object per world/mode")
+    p.add_argument(
+        "--planner", metavar="paper,risk", help="planner mode(s) ([planner] mode, paper)"
+    )
+    p.add_argument(
+        "--replan",
+        metavar="threshold,interval,surprise",
+        help="re-planning policies ([supervisor] replan, threshold)",
+    )
+    p.add_argument(
+        "--noise",
+        metavar="0.5,1,2,3",
+        help="gait noise scales: multiply every primitive's standard deviation ([sim] noise_scale)",
+    )
+    p.add_argument(
+        "--learn",
+        metavar="off,on",
+        help="plan with the gait statistics measured online ([supervisor] learn_gaits)",
+    )
+    p.add_argument("--jobs", type=int, default=1, help="worker processes (1)")
+    p.add_argument("--plot", metavar="PNG", help="draw the figures against the noise to PNG")
+    p.add_argument("--progress", action="store_true", help="a progress line per row on stderr")
     _robot_flags(p)
     p.set_defaults(func=guarded(cmd_eval))
 

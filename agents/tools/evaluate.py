@@ -18,10 +18,18 @@ Success: the supervisor reports ``reached`` while the true hub is within the goa
 (plus ``REACH_TOLERANCE``, 5 mm: what the camera resolves), with no collision. Open loop is the same supervisor with both re-planning policies off
 (the initial plan, executed to its end). Each row reports success rate, collisions,
 re-plans, gait cycles and time to goal (median, p90 over the successful runs).
+
+The sweep (``--planner paper,risk --replan threshold,surprise --noise 0.5,1,2,3``) runs
+every combination on every world with the same seeds, and reports each figure with a 95%
+confidence interval (:mod:`agents.tools.intervals`): success and runs with a collision
+(Wilson score), closest approach of the body's edge to an obstacle, re-plans and gait cycles
+to the goal (mean, Student t; cycles over successful runs). ``--plot`` draws them against
+the noise (:mod:`agents.tools.evalplot`).
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import math
@@ -36,12 +44,23 @@ from agents.planner.planner import Planner
 from agents.planner.supervisor import Supervisor
 from agents.sim.body import Body, BodyKnobs
 from agents.sim.model import MotionModel, load_model
+from agents.tools import intervals
 from common import messages, se2
 from common.config import Config
 from common.gaits import GaitLibrary, load_library
 from common.world import WorldMap, load_world
 
-__all__ = ["RunResult", "run_once", "evaluate", "format_table", "eval_main", "PAPER_REPLANS"]
+__all__ = [
+    "RunResult",
+    "Variant",
+    "run_once",
+    "evaluate",
+    "summarize",
+    "format_table",
+    "compare",
+    "eval_main",
+    "PAPER_REPLANS",
+]
 
 PAPER_REPLANS = {"world1": 6, "world2": 6, "world3": 30}  # the paper's one run per world
 # A camera resolves the hub to a few millimetres: a goal declared reached from a measured
@@ -68,6 +87,8 @@ class RunResult:
     final_distance: float  # m, true hub to goal at the end
     poses_lost: int = 0
     wall: float = 0.0
+    closest_approach: float = math.inf  # m, body disc edge to the nearest obstacle (min)
+    surprises: int = 0  # re-plans for surprise
 
 
 class _Run:
@@ -89,6 +110,7 @@ class _Run:
         self.rng = np.random.default_rng([seed, 0x5EED])
         ssec = dataclasses.replace(cfg.supervisor)
         if not closed_loop:
+            ssec.replan = "threshold"
             ssec.replan_on_error = False
             ssec.replan_interval = 0
         self.sup = Supervisor(world, library, cfg.planner, ssec, planner=planner)
@@ -104,6 +126,9 @@ class _Run:
         self.vision = None
         if vision:
             self.vision = _Vision(world, seed)
+        self.closest = math.inf
+        self._costmap = planner.costmap
+        self.events: list[messages.Event] = []
 
     # -- messages out of the supervisor -------------------------------------------------------
     def handle(self, outs) -> None:
@@ -112,6 +137,8 @@ class _Run:
                 self.queue.append(m)
             elif isinstance(m, messages.Estop) and m.active:
                 self.queue.clear()
+            elif isinstance(m, messages.Event) and m.kind == "replan":
+                self.events.append(m)
             elif isinstance(m, messages.SupervisorStatus):
                 self.mode, self.reason = m.mode, m.reason
                 if m.mode == "reached" and self.reached_at is None:
@@ -165,6 +192,7 @@ class _Run:
             for s in cmd.states:
                 self.t += dur
                 self.body.transition(s, dur)
+                self._track_clearance()
                 self.feed_pose()
                 self.handle(self.sup.on_gait_status(status("state", c, s), self.t))
             self.cycles += 1
@@ -172,6 +200,16 @@ class _Run:
         self.handle(
             self.sup.on_gait_status(status("done", cmd.cycles, cmd.states[-1], True), self.t)
         )
+
+    def _track_clearance(self) -> None:
+        """Closest approach of the body disc's edge to an obstacle. The cost map's distance
+        (cell centres) screens out poses far from everything; near ones get the exact one."""
+        x, y = float(self.body.pose[0]), float(self.body.pose[1])
+        cm = self._costmap
+        rough = float(cm.margin_at(x, y)) + cm.clearance - self.body.model.body_radius
+        if rough - 2 * cm.resolution > min(self.closest, 0.1):
+            return
+        self.closest = min(self.closest, self.body.clearance(x, y))
 
     def run(self, max_cycles: int) -> None:
         self.handle(self.sup.on_bridge_alive(True, self.t))
@@ -211,6 +249,10 @@ class _Run:
             final_distance=self.true_distance(),
             poses_lost=self.poses_lost,
             wall=wall,
+            closest_approach=self.closest,
+            surprises=sum(
+                1 for e in self.events if e.kind == "replan" and e.data.get("reason") == "surprise"
+            ),
         )
 
 
@@ -313,6 +355,16 @@ def summarize(results: list[RunResult]) -> dict:
         "wall_per_run": float(np.mean([r.wall for r in results])) if n else 0.0,
         "paper_replans": PAPER_REPLANS.get(results[0].world) if results else None,
         "failures": _failure_counts(results),
+        "success_ci": list(intervals.wilson(len(ok), n)[1:]),
+        "collision_rate": intervals.wilson(sum(r.collisions > 0 for r in results), n)[0],
+        "collision_rate_ci": list(intervals.wilson(sum(r.collisions > 0 for r in results), n)[1:]),
+        "closest_mean": intervals.mean_interval([r.closest_approach for r in results])[0],
+        "closest_ci": list(intervals.mean_interval([r.closest_approach for r in results])[1:]),
+        "closest_min": min((r.closest_approach for r in results), default=math.inf),
+        "replans_ci": list(intervals.mean_interval([r.replans for r in results])[1:]),
+        "cycles_mean": intervals.mean_interval([r.cycles for r in ok])[0],
+        "cycles_ci": list(intervals.mean_interval([r.cycles for r in ok])[1:]),
+        "surprises_mean": float(np.mean([r.surprises for r in results])) if n else 0.0,
     }
 
 
@@ -337,21 +389,58 @@ def _secs(v: float) -> str:
     return "-" if not math.isfinite(v) else f"{v:.0f}"
 
 
+@dataclass(frozen=True)
+class Variant:
+    """One setting of the sweep: planner mode, re-planning policy, gait noise, learning."""
+
+    planner: str
+    replan: str
+    noise: float
+    learn: bool = False
+    closed_loop: bool = True
+
+    def config(self, cfg: Config) -> Config:
+        c = copy.deepcopy(cfg)
+        c.planner.mode = self.planner
+        c.supervisor.replan = self.replan
+        c.supervisor.learn_gaits = self.learn
+        c.sim.noise_scale = self.noise
+        return c
+
+    @property
+    def label(self) -> str:
+        return f"{self.planner}+{self.replan}" + ("+learn" if self.learn else "")
+
+
+def _ci(lo_hi, fmt: str, scale: float = 1.0) -> str:
+    lo, hi = lo_hi
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return "-"
+    return f"{lo * scale:{fmt}}-{hi * scale:{fmt}}"
+
+
+def _num(v: float, fmt: str, scale: float = 1.0) -> str:
+    return "-" if not math.isfinite(v) else f"{v * scale:{fmt}}"
+
+
 def format_table(rows: list[dict]) -> str:
-    """A plain-text table of :func:`summarize` rows."""
+    """A plain-text table of :func:`summarize` rows, with 95% confidence intervals."""
     head = (
-        f"{'world':<8} {'loop':<6} {'runs':>4} {'success':>8} {'collide':>8} "
-        f"{'re-plans':>9} {'paper':>5} {'cycles':>7} {'t50 s':>7} {'t90 s':>7} {'s/run':>6}"
+        f"{'world':<8} {'variant':<22} {'noise':>5} {'loop':<6} {'runs':>4} "
+        f"{'success':>7} {'(95% CI)':>9} {'collided':>8} {'(95% CI)':>9} "
+        f"{'closest mm':>10} {'(95% CI)':>11} {'re-plans':>8} {'(95% CI)':>11} "
+        f"{'cycles':>6} {'(95% CI)':>9} {'s/run':>6}"
     )
     lines = [head, "-" * len(head)]
     for r in rows:
-        paper = (
-            r["paper_replans"] if r["paper_replans"] is not None and r["loop"] == "closed" else ""
-        )
         lines.append(
-            f"{r['world']:<8} {r['loop']:<6} {r['runs']:>4} {r['success']:>8.0%} "
-            f"{r['runs_with_collision']:>8d} {r['replans_median']:>9.1f} {paper!s:>5} "
-            f"{r['cycles_median']:>7.0f} {_secs(r['time_median']):>7} {_secs(r['time_p90']):>7} "
+            f"{r['world']:<8} {r.get('variant', ''):<22} {r.get('noise', math.nan):>5g} "
+            f"{r['loop']:<6} {r['runs']:>4} "
+            f"{r['success']:>7.0%} {_ci(r['success_ci'], '.0f', 100):>9} "
+            f"{r['collision_rate']:>8.0%} {_ci(r['collision_rate_ci'], '.0f', 100):>9} "
+            f"{_num(r['closest_mean'], '.1f', 1000):>10} {_ci(r['closest_ci'], '.1f', 1000):>11} "
+            f"{r['replans_mean']:>8.1f} {_ci(r['replans_ci'], '.1f'):>11} "
+            f"{_num(r['cycles_mean'], '.0f'):>6} {_ci(r['cycles_ci'], '.0f'):>9} "
             f"{r['wall_per_run']:>6.2f}"
         )
         if r["failures"]:
@@ -359,60 +448,194 @@ def format_table(rows: list[dict]) -> str:
             lines.append(f"{'':<8} failures: {why}")
     lines.append(
         "success = supervisor reached the goal with the true hub inside the radius and no "
-        "collision; re-plans: median per run (paper: one run per world); t50/t90: time to "
-        "goal (s of robot time) over successful runs"
+        "collision; collided = runs with a collision; closest = body edge to an obstacle "
+        "(mean of each run's minimum); re-plans: mean per run (paper: 6, 6, 30 on worlds "
+        "1-3, one run each); cycles: mean gait cycles to the goal over successful runs; "
+        "intervals: Wilson (rates), Student t (means)"
     )
     return "\n".join(lines)
 
 
+BASELINE = ("paper", "threshold")
+CANDIDATE = ("risk", "surprise")
+
+
+def compare(rows: list[dict], noises=(2.0, 3.0)) -> list[str]:
+    """The issue's target, per world and over all worlds, at each noise in ``noises``:
+    risk+surprise against paper+threshold: fewer collisions, no lower success, at most 20%
+    more gait cycles (means over the successful runs)."""
+
+    def key(r):
+        return (r["world"], r.get("noise"), r.get("planner"), r.get("replan"), r.get("learn"))
+
+    by = {key(r): r for r in rows if r["loop"] == "closed"}
+    out = []
+    for noise in noises:
+        learns = sorted({k[4] for k in by if k[2:4] == CANDIDATE})
+        for learn in learns:
+            tot = {"b": [0, 0, 0, 0.0, 0], "c": [0, 0, 0, 0.0, 0]}  # runs ok collided cyc n_ok
+            worlds = sorted({k[0] for k in by if k[1] == noise})
+            for w in worlds:
+                b = by.get((w, noise, *BASELINE, False))
+                c = by.get((w, noise, *CANDIDATE, learn))
+                if b is None or c is None:
+                    continue
+                for t, r in (("b", b), ("c", c)):
+                    ok = round(r["success"] * r["runs"])
+                    tot[t][0] += r["runs"]
+                    tot[t][1] += ok
+                    tot[t][2] += r["runs_with_collision"]
+                    if math.isfinite(r["cycles_mean"]):
+                        tot[t][3] += r["cycles_mean"] * ok
+                        tot[t][4] += ok
+                out.append(_verdict(f"{w} noise {noise:g}", b, c, learn))
+            if tot["b"][0]:
+                agg = {
+                    t: {
+                        "runs": v[0],
+                        "success": v[1] / v[0],
+                        "runs_with_collision": v[2],
+                        "cycles_mean": v[3] / v[4] if v[4] else math.nan,
+                    }
+                    for t, v in tot.items()
+                }
+                out.append(_verdict(f"ALL worlds noise {noise:g}", agg["b"], agg["c"], learn))
+    return out
+
+
+def _verdict(where: str, b: dict, c: dict, learn: bool) -> str:
+    ratio = c["cycles_mean"] / b["cycles_mean"] if b["cycles_mean"] else math.nan
+    fewer = c["runs_with_collision"] < b["runs_with_collision"] or (
+        c["runs_with_collision"] == b["runs_with_collision"] == 0
+    )
+    ok = fewer and c["success"] >= b["success"] and ratio <= 1.2
+    name = "risk+surprise" + ("+learn" if learn else "")
+    return (
+        f"{where:<24} {name}: collided {c['runs_with_collision']}/{c['runs']} vs "
+        f"{b['runs_with_collision']}/{b['runs']}, success {c['success']:.0%} vs "
+        f"{b['success']:.0%}, cycles x{ratio:.2f}  -> {'met' if ok else 'NOT met'}"
+    )
+
+
+def _split(text, kind, choices=None):
+    vals = [v.strip() for v in str(text).split(",") if v.strip()]
+    if not vals:
+        raise ValueError(f"--{kind} needs at least one value")
+    if choices is not None:
+        bad = [v for v in vals if v not in choices]
+        if bad:
+            raise ValueError(f"--{kind}: {bad} not among {list(choices)}")
+    return vals
+
+
+def variants_from_args(args, cfg: Config) -> list[Variant]:
+    """Every combination of --planner, --replan, --noise and --learn (defaults from cfg),
+    closed loop, plus open loop where asked."""
+    from agents.planner.lattice import MODES
+    from agents.planner.supervisor import REPLAN_POLICIES
+
+    planners = _split(args.planner or cfg.planner.mode, "planner", MODES)
+    replans = _split(args.replan or cfg.supervisor.replan, "replan", REPLAN_POLICIES)
+    try:
+        noises = [float(v) for v in _split(args.noise or str(cfg.sim.noise_scale), "noise")]
+    except ValueError as e:
+        raise ValueError(f"--noise must be numbers >= 0 separated by commas: {e}") from None
+    if any(not (math.isfinite(n) and n >= 0) for n in noises):
+        raise ValueError(f"--noise must be numbers >= 0, got {args.noise!r}")
+    default_learn = "on" if cfg.supervisor.learn_gaits else "off"
+    learns = [v == "on" for v in _split(args.learn or default_learn, "learn", ("off", "on"))]
+    sweep = any(v is not None for v in (args.planner, args.replan, args.noise, args.learn))
+    if args.open_loop and args.closed_loop:
+        loops = [True, False]
+    elif args.open_loop:
+        loops = [False]
+    elif args.closed_loop or sweep:
+        loops = [True]
+    else:
+        loops = [True, False]
+    out = []
+    for noise in noises:
+        for closed in loops:
+            if not closed:  # open loop: the initial plan run to its end, per planner
+                out += [Variant(p, "threshold", noise, False, False) for p in planners]
+                continue
+            for p in planners:
+                for r in replans:
+                    for learn in learns:
+                        out.append(Variant(p, r, noise, learn, True))
+    return out
+
+
+def _task(job):
+    """One (world, variant) cell of the sweep (module level: runs in worker processes)."""
+    world, variant, cfg, runs, seed, vision = job
+    res = evaluate(
+        world, variant.config(cfg), runs, seed=seed,
+        closed_loop=variant.closed_loop, vision=vision,
+    )  # fmt: skip
+    row = summarize(res)
+    row.update(
+        variant=variant.label, planner=variant.planner, replan=variant.replan,
+        noise=variant.noise, learn=variant.learn,
+    )  # fmt: skip
+    return row
+
+
 def eval_main(args, cfg: Config) -> int:
-    """The command: evaluate each world closed and/or open loop and print the table."""
+    """The command: evaluate each world for every variant; print the table (and plot)."""
     import sys
 
     worlds = args.world or ["world1"]
+    for w in worlds:  # a bad name fails here, before any run
+        load_world(w)
     runs = args.runs if args.runs is not None else cfg.sim.eval_runs
     if runs < 1:
         raise ValueError(f"--runs must be >= 1, got {runs}")
-    if args.open_loop and args.closed_loop:
-        modes = [True, False]
-    elif args.open_loop:
-        modes = [False]
-    elif args.closed_loop:
-        modes = [True]
+    jobs = max(1, int(args.jobs or 1))
+    variants = variants_from_args(args, cfg)
+    tasks = [(w, v, cfg, runs, args.seed, args.vision) for w in worlds for v in variants]
+    tty = not args.json and sys.stderr.isatty()
+    t0 = time.perf_counter()
+    rows: list[dict] = []
+
+    def note(row):
+        rows.append(row)
+        if args.json:
+            print(json.dumps(_json_safe(row), allow_nan=False), flush=True)
+        if tty or args.progress:
+            left = (time.perf_counter() - t0) / len(rows) * (len(tasks) - len(rows))
+            sys.stderr.write(
+                f"{len(rows)}/{len(tasks)} {row['world']} {row['variant']} noise "
+                f"{row['noise']:g}: success {row['success']:.0%}, collided "
+                f"{row['runs_with_collision']}/{row['runs']} (about {left / 60:.0f} min left)\n"
+            )
+            sys.stderr.flush()
+
+    if jobs == 1:
+        for t in tasks:
+            note(_task(t))
     else:
-        modes = [True, False]
-    library = load_library(cfg.planner.gaits)
-    model = load_model(cfg.sim.model)
-    rows = []
-    for w in worlds:
-        for closed in modes:
-            done = [0]
+        import multiprocessing
 
-            def progress(r, w=w, closed=closed, done=done):
-                done[0] += 1
-                if not args.json and sys.stderr.isatty():
-                    sys.stderr.write(
-                        f"\r{w} {'closed' if closed else 'open'} loop: {done[0]}/{runs} runs"
-                    )
-                    sys.stderr.flush()
-
-            res = evaluate(
-                w, cfg, runs, seed=args.seed, closed_loop=closed, vision=args.vision,
-                library=library, model=model, progress=progress,
-            )  # fmt: skip
-            if not args.json and sys.stderr.isatty():
-                sys.stderr.write("\r" + " " * 60 + "\r")
-            row = summarize(res)
-            rows.append(row)
-            if args.json:
-                print(json.dumps(_json_safe(row), allow_nan=False))
+        with multiprocessing.get_context("fork").Pool(jobs) as pool:
+            for row in pool.imap(_task, tasks):
+                note(row)
     if not args.json:
         vis = "vision (rendered frames, localized)" if args.vision else "noisy truth"
         print(
-            f"terresoro eval: {runs} seeded runs per row, poses from {vis}, "
-            f"robot model {model.name}, gaits {library.name}"
+            f"terresoro eval: {runs} seeded runs per row (seeds {args.seed}..."
+            f"{args.seed + runs - 1}), poses from {vis}, robot model {cfg.sim.model}, "
+            f"gaits {cfg.planner.gaits}"
         )
         print(format_table(rows))
+        for line in compare(rows):
+            print(line)
+    if args.plot:
+        from agents.tools.evalplot import plot_sweep
+
+        plot_sweep(rows, args.plot)
+        if not args.json:
+            print(f"figure: {args.plot}")
     return 0
 
 
