@@ -70,6 +70,11 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         metavar="off,on",
         help="plan with the gait statistics measured online ([supervisor] learn_gaits)",
     )
+    p.add_argument(
+        "--variants",
+        metavar="paper+threshold,risk+surprise+learn",
+        help="exact PLANNER+REPLAN[+learn] combinations instead of the cross product",
+    )
     p.add_argument("--jobs", type=int, default=1, help="worker processes (1)")
     p.add_argument("--plot", metavar="PNG", help="draw the figures against the noise to PNG")
     p.add_argument("--progress", action="store_true", help="a progress line per row on stderr")

@@ -314,6 +314,7 @@ def evaluate(
     world = load_world(world_name)
     if world.start is None or world.goal is None:
         raise ValueError(f"world {world_name!r} needs a start and a goal to be evaluated")
+    cfg = world_clearance(cfg, world)
     library = library or load_library(cfg.planner.gaits)
     model = model or load_model(cfg.sim.model)
     planner = Planner(world, library, cfg.planner)
@@ -327,6 +328,19 @@ def evaluate(
         )  # fmt: skip
         if progress is not None:
             progress(out[-1])
+    return out
+
+
+def world_clearance(cfg: Config, world: WorldMap) -> Config:
+    """``cfg`` planning with the world's own ``dilation`` as the cost map's clearance (the
+    narrow-passage worlds: 25 mm); unchanged when the world sets none or the same (worlds
+    1-4: 50 mm, the default)."""
+    thr = cfg.planner.occupied_threshold
+    clearance = cfg.planner.decay_length * math.log(1.0 / thr)
+    if world.dilation <= 0 or abs(world.dilation - clearance) < 1e-9:
+        return cfg
+    out = copy.deepcopy(cfg)
+    out.planner.decay_length = world.dilation / math.log(1.0 / thr)
     return out
 
 
@@ -544,7 +558,9 @@ def variants_from_args(args, cfg: Config) -> list[Variant]:
         raise ValueError(f"--noise must be numbers >= 0, got {args.noise!r}")
     default_learn = "on" if cfg.supervisor.learn_gaits else "off"
     learns = [v == "on" for v in _split(args.learn or default_learn, "learn", ("off", "on"))]
-    sweep = any(v is not None for v in (args.planner, args.replan, args.noise, args.learn))
+    sweep = any(
+        v is not None for v in (args.planner, args.replan, args.noise, args.learn, args.variants)
+    )
     if args.open_loop and args.closed_loop:
         loops = [True, False]
     elif args.open_loop:
@@ -554,6 +570,21 @@ def variants_from_args(args, cfg: Config) -> list[Variant]:
     else:
         loops = [True, False]
     out = []
+    if args.variants:
+        picked = []
+        for v in _split(args.variants, "variants"):
+            parts = v.split("+")
+            if (
+                len(parts) not in (2, 3)
+                or parts[0] not in MODES
+                or parts[1] not in (REPLAN_POLICIES)
+                or (len(parts) == 3 and parts[2] != "learn")
+            ):
+                raise ValueError(
+                    f"--variants: {v!r} is not PLANNER+REPLAN[+learn], e.g. risk+surprise+learn"
+                )
+            picked.append((parts[0], parts[1], len(parts) == 3))
+        return [Variant(p, r, n, learn, True) for n in noises for p, r, learn in picked]
     for noise in noises:
         for closed in loops:
             if not closed:  # open loop: the initial plan run to its end, per planner
