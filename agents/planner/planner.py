@@ -7,12 +7,20 @@
 
 The cost map is built once per world (:meth:`set_world` replaces it) and the cost-to-go is
 kept per goal cell, so a re-plan with the same world and goal only runs the search.
+
+In risk mode the cost-to-go runs over fewer cells: those where even one cycle of the
+least spread translation gait, from the measured pose's covariance, keeps its ellipse
+clear of the occupied cells (the search would refuse every other one). Without that the
+wavefront leads into gaps the chance constraint then refuses, and the best-first fallback
+floods everything in front of them. When the start or the goal is not among those cells
+the paper's cost-to-go is used.
 No Zenoh here: the agent, the evaluator and the tests all call this in-process.
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import time
 
@@ -60,6 +68,7 @@ class Planner:
         self.library = library
         self.primitives = Primitives(library, options_from_section(self.section, record))
         self.pose_cov = uncertainty.pose_covariance(self.section.pose_std)
+        self._risk_wavefront: tuple[float, Wavefront] | None = None
         self.world: WorldMap | None = None
         self.costmap: CostMap | None = None
         self.wavefront: Wavefront | None = None
@@ -73,6 +82,7 @@ class Planner:
         self.costmap = build_costmap(world, s.resolution, s.decay_length, s.occupied_threshold)
         self.wavefront = Wavefront(self.costmap)
         self.world = world
+        self._risk_wavefront = None
         self.costmap_time = time.perf_counter() - t0
 
     def with_library(self, library: GaitLibrary) -> Planner:
@@ -82,6 +92,36 @@ class Planner:
         other.library = library
         other.primitives = Primitives(library, self.primitives.options)
         return other
+
+    def risk_margin(self, p0) -> float:
+        """Distance (m) beyond the occupied boundary that one cycle's ellipse needs: the
+        least, over translation gaits, of ``k sigma_max`` after one cycle from ``p0``."""
+        k = self.primitives.scale
+        return min(
+            k * float(uncertainty.largest_position_std(
+                uncertainty.propagate(p0, t.displacement(1.0), uncertainty.cycle_noise(t))
+            ))
+            for t in self.library.translations
+        )  # fmt: skip
+
+    def _risk_cost_to_go(self, goal, start, p0):
+        margin = self.risk_margin(p0)
+        if margin <= 0:
+            return None
+        cached = self._risk_wavefront
+        if cached is None or abs(cached[0] - margin) > 1e-6:
+            cm = self.costmap
+            tight = dataclasses.replace(cm, occupied=cm.occupied | (cm.margin() < margin))
+            cached = (margin, Wavefront(tight))
+            self._risk_wavefront = cached
+        wf = cached[1]
+        if not wf.goal_free(goal):
+            return None
+        cgo = wf.cost_to_go(goal)
+        r, c = self.costmap.cell_of(start[0], start[1])
+        if not (self.costmap.inside(r, c) and math.isfinite(cgo[int(r), int(c)])):
+            return None
+        return cgo
 
     def cost_to_go(self, goal):
         """C_go field (H, W) to ``goal`` (cached)."""
@@ -107,8 +147,12 @@ class Planner:
         if not radius > 0:
             raise ValueError(f"goal radius (delta_goal) must be > 0 m, got {radius}")
         t0 = time.perf_counter()
-        cgo = self.wavefront.cost_to_go(goal[:2])
         p0 = self.pose_cov if start_cov is None else np.asarray(start_cov, dtype=float)
+        cgo = None
+        if self.primitives.options.mode == "risk":
+            cgo = self._risk_cost_to_go(goal[:2], start, p0)
+        if cgo is None:
+            cgo = self.wavefront.cost_to_go(goal[:2])
         plan = search(start, goal[:2], radius, self.costmap, cgo, self.primitives, reason, p0)
         plan.planning_time = time.perf_counter() - t0
         return plan

@@ -89,6 +89,9 @@ class RunResult:
     wall: float = 0.0
     closest_approach: float = math.inf  # m, body disc edge to the nearest obstacle (min)
     surprises: int = 0  # re-plans for surprise
+    first_replan_cycle: int | None = None  # gait cycles run when the first re-plan came
+    # share of measured cycles outside the plan's 1 - surprise_risk region (any policy)
+    surprise_share: float = 0.0
 
 
 class _Run:
@@ -129,6 +132,7 @@ class _Run:
         self.closest = math.inf
         self._costmap = planner.costmap
         self.events: list[messages.Event] = []
+        self.first_replan: int | None = None
 
     # -- messages out of the supervisor -------------------------------------------------------
     def handle(self, outs) -> None:
@@ -139,6 +143,8 @@ class _Run:
                 self.queue.clear()
             elif isinstance(m, messages.Event) and m.kind == "replan":
                 self.events.append(m)
+                if self.first_replan is None:
+                    self.first_replan = self.cycles
             elif isinstance(m, messages.SupervisorStatus):
                 self.mode, self.reason = m.mode, m.reason
                 if m.mode == "reached" and self.reached_at is None:
@@ -229,6 +235,10 @@ class _Run:
             if idle > IDLE_LIMIT and not self.queue:
                 break
 
+    def _surprise_share(self) -> float:
+        d2 = [h.surprise for h in self.sup.history if h.surprise is not None]
+        return sum(d > self.sup.surprise_limit for d in d2) / len(d2) if d2 else 0.0
+
     def result(self, seed: int, closed_loop: bool, wall: float) -> RunResult:
         reached = self.mode == "reached"
         collisions = self.body.collisions
@@ -250,6 +260,8 @@ class _Run:
             poses_lost=self.poses_lost,
             wall=wall,
             closest_approach=self.closest,
+            first_replan_cycle=self.first_replan,
+            surprise_share=self._surprise_share(),
             surprises=sum(
                 1 for e in self.events if e.kind == "replan" and e.data.get("reason") == "surprise"
             ),
