@@ -75,6 +75,7 @@ class GaitPlan:
     # predicted * exp(eps), eps ~ N(0, P), propagated along the whole plan from the start's
     covariance: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))
     mode: str = "paper"  # the planner mode that made it
+    fallback: str = ""  # risk mode planned as the paper: why
 
     @property
     def ok(self) -> bool:
@@ -113,6 +114,8 @@ class GaitPlan:
             "no_plan_reason": self.no_plan_reason,
             "reason": self.reason,
             "search": self.search,
+            "mode": self.mode,
+            "fallback": self.fallback,
             "start": [float(v) for v in self.start],
             "goal": [float(v) for v in self.goal],
             "goal_radius": float(self.goal_radius),

@@ -14,6 +14,11 @@ clear of the occupied cells (the search would refuse every other one). Without t
 wavefront leads into gaps the chance constraint then refuses, and the best-first fallback
 floods everything in front of them. When the start or the goal is not among those cells
 the paper's cost-to-go is used.
+
+When the chance constraint leaves no plan at all (a robot much noisier than its start's
+clearance allows: every candidate's ellipse grows faster than it moves away from the
+obstacle), risk mode plans as the paper does rather than stop; such a plan says so
+(``mode = "paper"``, ``fallback`` set).
 No Zenoh here: the agent, the evaluator and the tests all call this in-process.
 """
 
@@ -69,6 +74,7 @@ class Planner:
         self.primitives = Primitives(library, options_from_section(self.section, record))
         self.pose_cov = uncertainty.pose_covariance(self.section.pose_std)
         self._risk_wavefront: tuple[float, Wavefront] | None = None
+        self._paper_primitives: Primitives | None = None  # risk mode's fallback
         self.world: WorldMap | None = None
         self.costmap: CostMap | None = None
         self.wavefront: Wavefront | None = None
@@ -91,6 +97,7 @@ class Planner:
         other = copy.copy(self)
         other.library = library
         other.primitives = Primitives(library, self.primitives.options)
+        other._paper_primitives = None
         return other
 
     def risk_margin(self, p0) -> float:
@@ -154,5 +161,17 @@ class Planner:
         if cgo is None:
             cgo = self.wavefront.cost_to_go(goal[:2])
         plan = search(start, goal[:2], radius, self.costmap, cgo, self.primitives, reason, p0)
+        if self.primitives.options.mode == "risk" and plan.no_plan_reason.startswith(
+            "lattice_exhausted"
+        ):
+            why = plan.no_plan_reason
+            if self._paper_primitives is None:
+                opts = dataclasses.replace(self.primitives.options, mode="paper")
+                self._paper_primitives = Primitives(self.library, opts)
+            cgo = self.wavefront.cost_to_go(goal[:2])
+            plan = search(
+                start, goal[:2], radius, self.costmap, cgo, self._paper_primitives, reason, p0
+            )
+            plan.fallback = f"the chance constraint left no plan ({why}); planned as the paper"
         plan.planning_time = time.perf_counter() - t0
         return plan

@@ -494,6 +494,10 @@ class Supervisor:
                 "info",
                 {"reason": reason, "plan_id": self.plan_id, "status": plan.status},
             )
+        if plan.fallback:
+            self._event(
+                out, now, "risk_fallback", plan.fallback, "warning", {"plan_id": self.plan_id}
+            )
         if not plan.ok:
             self._fail(f"no plan: {plan.no_plan_reason}", now, out)
             return
