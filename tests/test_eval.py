@@ -83,3 +83,39 @@ def test_eval_cli_prints_the_table():
         cwd=ROOT, capture_output=True, text=True, timeout=60,
     )  # fmt: skip
     assert bad.returncode == 2 and "nowhere" in bad.stderr
+
+
+def test_eval_sweep_prints_intervals_the_target_and_a_plot(tmp_path):
+    png = tmp_path / "sweep.png"
+    res = subprocess.run(
+        terresoro_cmd(
+            "eval", "--world", "world3", "--runs", "2", "--seed", "3", "--noise", "1,2",
+            "--variants", "paper+threshold,risk+surprise+learn", "--plot", str(png),
+        ),
+        cwd=ROOT, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    for noise in ("1", "2"):
+        assert re.search(rf"world3 +paper\+threshold +{noise} closed +2 ", res.stdout)
+        assert re.search(rf"world3 +risk\+surprise\+learn +{noise} closed +2 ", res.stdout)
+    assert re.search(r"ALL worlds noise 2 +risk\+surprise\+learn: .* -> (met|NOT met)", res.stdout)
+    import cv2
+
+    img = cv2.imread(str(png))
+    assert img is not None and img.shape[0] > 400 and img.shape[1] > 300
+    bad = subprocess.run(
+        terresoro_cmd("eval", "--world", "world3", "--variants", "risk+sometimes"),
+        cwd=ROOT, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert bad.returncode == 2 and "risk+sometimes" in bad.stderr
+
+
+def test_confidence_intervals():
+    from agents.tools.intervals import mean_interval, wilson
+
+    p, lo, hi = wilson(0, 10)
+    assert p == 0 and lo == 0 and abs(hi - 0.2775) < 1e-3
+    p, lo, hi = wilson(5, 10)
+    assert abs(lo - 0.2366) < 1e-3 and abs(hi - 0.7634) < 1e-3
+    m, lo, hi = mean_interval([1.0, 2.0, 3.0, float("inf")])
+    assert m == 2 and abs((hi - m) - 4.3027 / 3**0.5) < 1e-3

@@ -214,3 +214,41 @@ def test_supervisor_learns_a_biased_gait_and_plans_with_it():
     assert sup.plan_library is not LIB
     assert sup.plan_library[used[0].name].cycles_measured == LIB[used[0].name].cycles_measured
     assert "blended" in sup.plan_library[used[0].name].note
+
+
+def test_plan_figure_draws_predicted_and_checked_ellipses():
+    from agents.planner.draw import draw_plan
+
+    w = load_world("narrow3")
+    section = dataclasses.replace(world_clearance(Config(), w).planner, mode="risk")
+    planner = Planner(w, LIB, section)
+    plan = planner.plan(w.start, w.goal, w.goal_radius)
+    assert plan.ok and plan.step_starts[0] == 0 and len(plan.step_starts) >= 2
+    # Restarting at every step start: the checked covariance right after a start is one
+    # cycle from P0, whatever came before.
+    checked = uncertainty.predict_covariance(plan.covariance[0], plan.steps, LIB, plan.step_starts)
+    s = plan.step_starts[-1]
+    first_gait = _gait_at(plan.steps, s)
+    one = uncertainty.propagate(
+        plan.covariance[0],
+        LIB[first_gait].displacement(1.0),
+        uncertainty.cycle_noise(LIB[first_gait]),
+    )
+    np.testing.assert_allclose(checked[s + 1], one, atol=1e-15)
+    assert np.trace(plan.covariance[s + 1]) > np.trace(checked[s + 1])
+    fig = draw_plan(planner, plan)
+    labels = [c.get_label() for c in fig.axes[0].collections]
+    assert "predicted 99% ellipse" in labels and "checked 99% ellipse (per step)" in labels
+    paper_fig = draw_plan(planner, Planner(w, LIB).plan(w.start, w.goal, w.goal_radius))
+    labels = [c.get_label() for c in paper_fig.axes[0].collections]
+    assert "predicted 99% ellipse" in labels and "checked 99% ellipse (per step)" not in labels
+
+
+def _gait_at(steps, cycle):
+    """The gait of the plan's cycle ``cycle`` (from predicted[cycle] to predicted[cycle+1])."""
+    c = 0
+    for g, n in steps:
+        if c <= cycle < c + n:
+            return g
+        c += n
+    raise IndexError(cycle)

@@ -105,10 +105,49 @@ def draw_plan(planner: Planner, plan: GaitPlan, max_expansions: int = 400, dpi: 
             zorder=4,
         )
         draw_points(ax, plan.predicted, color=COLORS["planned"], size=3, zorder=4)
+    if plan.ok and len(plan.covariance) > 1:
+        _draw_ellipses(ax, planner, plan)
     draw_pose(ax, plan.start, color=COLORS["abandoned"], label="start g0")
     draw_goal(ax, plan.goal, plan.goal_radius, label="goal")
     ax.legend(loc="best", fontsize="small", framealpha=0.85)
     return fig
+
+
+def _draw_ellipses(ax, planner: Planner, plan: GaitPlan, most: int = 40) -> None:
+    """Position ellipses at confidence 1 - risk along the plan (at most ``most``): dashed,
+    the distribution the plan predicts from its start (the supervisor's surprise test);
+    solid, in risk mode, the ones the chance constraint checked, each step started again
+    from a measured pose's covariance."""
+    from matplotlib.collections import LineCollection
+
+    from agents.planner import uncertainty
+
+    k = planner.primitives.scale
+    pct = f"{100 * (1 - planner.primitives.options.risk):g}%"
+    every = max(1, int(np.ceil((len(plan.predicted) - 1) / most)))
+    idx = np.arange(every, len(plan.predicted), every)
+
+    def rings(cov):
+        s = uncertainty.position_covariance(plan.predicted[idx], cov[idx])
+        return [
+            uncertainty.ellipse_points(plan.predicted[i], c, k) for i, c in zip(idx, s, strict=True)
+        ]
+
+    ax.add_collection(
+        LineCollection(
+            rings(plan.covariance), colors="white", linewidths=0.7, linestyles="--",
+            label=f"predicted {pct} ellipse", zorder=5,
+        )
+    )  # fmt: skip
+    if plan.mode == "risk" and not plan.fallback:
+        p0 = plan.covariance[0]
+        checked = uncertainty.predict_covariance(p0, plan.steps, planner.library, plan.step_starts)
+        ax.add_collection(
+            LineCollection(
+                rings(checked), colors="#ff3cc8", linewidths=1.0,
+                label=f"checked {pct} ellipse (per step)", zorder=5,
+            )
+        )  # fmt: skip
 
 
 def _fine_path(planner: Planner, plan: GaitPlan, per_cycle: int = 6) -> np.ndarray:

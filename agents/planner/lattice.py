@@ -395,7 +395,7 @@ def search(
     explored: list[_Expansion] = []
     record = opts.record
     # 1) The paper's greedy search.
-    steps: list[tuple[str, int]] = []
+    steps: list[list[tuple[str, int]]] = []  # one list of gait steps per expansion
     g = start
     r, c = costmap.cell_of(g[0], g[1])
     current = float(cgo[int(r), int(c)]) if costmap.inside(r, c) else math.inf
@@ -414,7 +414,7 @@ def search(
             break  # dead end, or no progress (a cycle would follow)
         a, i, j = (int(v) for v in np.unravel_index(flat, e.cgo.shape))
         chain[-1][1] = (a, i, j)
-        steps += prim.actions(a, i, j)
+        steps.append(prim.actions(a, i, j))
         g = e.ends[a, i, j]
         current = best
         if _within(g, goal, radius):
@@ -446,7 +446,10 @@ def search(
                 )
             )
         steps = found[0]
-    steps = merge_steps(steps)
+    # Where each expansion's step starts (cycles into the plan): risk mode assumed a
+    # measured pose there.
+    starts = np.cumsum([0] + [sum(n for _, n in group) for group in steps])[:-1]
+    steps = merge_steps([s for group in steps for s in group])
     lib = prim.library
     plan = GaitPlan(
         status="ok",
@@ -454,6 +457,7 @@ def search(
         predicted=predict(start, steps, lib),
         covariance=uncertainty.predict_covariance(p0, steps, lib),
         mode=opts.mode,
+        step_starts=[int(v) for v in starts],
         cost=float(sum(n * lib[gname].period for gname, n in steps)),
         expansions=expansions,
         search=search_kind,
@@ -503,10 +507,10 @@ def _best_first(
     succ: list[tuple[list, np.ndarray, np.ndarray, list, int]] = []
     heap: list[tuple[float, int, int]] = []
 
-    def steps_to(n: int) -> list[tuple[str, int]]:
-        out: list[tuple[str, int]] = []
+    def steps_to(n: int) -> list[list[tuple[str, int]]]:
+        out: list[list[tuple[str, int]]] = []
         while n > 0:
-            out = prim.actions(*acts[n]) + out
+            out = [prim.actions(*acts[n])] + out
             n = parents[n]
         return out
 

@@ -76,6 +76,8 @@ class GaitPlan:
     covariance: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))
     mode: str = "paper"  # the planner mode that made it
     fallback: str = ""  # risk mode planned as the paper: why
+    # cycle index (into predicted) where each lattice expansion's step starts
+    step_starts: list[int] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:

@@ -115,15 +115,22 @@ def along_gait(gait: Gait, cycles) -> tuple[np.ndarray, np.ndarray]:
     return rel, q
 
 
-def predict_covariance(p0, steps: list[tuple[str, int]], library: GaitLibrary) -> np.ndarray:
+def predict_covariance(
+    p0, steps: list[tuple[str, int]], library: GaitLibrary, restarts=()
+) -> np.ndarray:
     """P after every cycle of ``steps`` from ``p0`` (body frame of each predicted pose):
-    (1 + total cycles, 3, 3), aligned with :func:`agents.planner.plan.predict`."""
-    p = np.asarray(p0, dtype=float)
+    (1 + total cycles, 3, 3), aligned with :func:`agents.planner.plan.predict`. At the cycle
+    indices in ``restarts`` P starts again from ``p0`` (a measured pose there)."""
+    p0 = np.asarray(p0, dtype=float)
+    again = set(int(v) for v in restarts)
+    p = p0
     out = [p]
     for name, n in steps:
         gait = library[name]
         one, noise = gait.displacement(1.0), cycle_noise(gait)
         for _ in range(int(n)):
+            if len(out) - 1 in again:
+                p = p0
             p = propagate(p, one, noise)
             out.append(p)
     return np.array(out)
