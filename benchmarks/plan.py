@@ -11,11 +11,17 @@ For each shipped world (start and goal from the world file):
 - floor: one ``scipy.ndimage.distance_transform_edt`` of the world's occupancy grid.
 Medians over ``--repeat`` runs (the fastest run too: the machine may be shared), and their
 ratio to the floor. Targets (on the medians): full <= 50 ms, re-plan <= 10 ms.
+
+Then risk mode beside paper mode on the same worlds and the narrow-passage worlds (planned
+with their own 25 mm clearance, as ``terresoro eval`` does), the two modes timed in turn so
+that both see the same load: full plan and re-plan medians and their ratio, risk / paper.
+Target: within 2x.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import sys
 import time
@@ -26,13 +32,19 @@ sys.path.insert(0, str(ROOT))
 
 from scipy import ndimage  # noqa: E402
 
+from agents.planner.lattice import MODES  # noqa: E402
 from agents.planner.planner import Planner  # noqa: E402
-from common.config import PlannerSection  # noqa: E402
+from agents.tools.evaluate import world_clearance  # noqa: E402
+from common.config import (
+    Config,  # noqa: E402
+    PlannerSection,  # noqa: E402
+)
 from common.gaits import load_library  # noqa: E402
 from common.world import load_world  # noqa: E402
 
 FULL_TARGET = 0.050
 REPLAN_TARGET = 0.010
+RISK_TARGET = 2.0  # risk mode / paper mode
 
 
 BEST: list[float] = []  # the fastest run of each measurement, printed beside the medians
@@ -96,6 +108,54 @@ def main() -> int:
         f"{'met' if worst_full <= FULL_TARGET else 'MISSED'}), worst re-plan "
         f"{worst_replan * 1e3:.2f} ms (target {REPLAN_TARGET * 1e3:.0f}: "
         f"{'met' if worst_replan <= REPLAN_TARGET else 'MISSED'})"
+    )
+    return risk_beside_paper(lib, args)
+
+
+def risk_beside_paper(lib, args) -> int:
+    """Full plan and re-plan, risk mode against paper mode (see the module doc)."""
+    print(f"\nrisk mode beside paper mode, median of {args.repeat} runs each, modes in turn")
+    print(
+        f"{'world':<8} {'paper full':>10} {'risk full':>10} {'x':>5} {'paper re':>9} "
+        f"{'risk re':>8} {'x':>5}  risk plan"
+    )
+    worst = 0.0
+    names = ("world1", "world2", "world3", "world4", "narrow1", "narrow2", "narrow3")
+    for name in names:
+        w = load_world(name)
+        base = world_clearance(Config(), w).planner
+        base.resolution = args.resolution
+        planners = {m: Planner(w, lib, dataclasses.replace(base, mode=m)) for m in MODES}
+        plans = {m: p.plan(w.start, w.goal, w.goal_radius) for m, p in planners.items()}
+        if not all(p.ok for p in plans.values()):
+            print(f"{name}: no plan in some mode")
+            return 1
+        mids = {m: tuple(p.predicted[len(p.predicted) // 3]) for m, p in plans.items()}
+        full: dict[str, list[float]] = {m: [] for m in MODES}
+        replan: dict[str, list[float]] = {m: [] for m in MODES}
+        fresh = {m: Planner(w, lib, dataclasses.replace(base, mode=m)) for m in MODES}
+        for _ in range(args.repeat):
+            for m in MODES:
+                t0 = time.perf_counter()
+                fresh[m].set_world(w)
+                fresh[m].plan(w.start, w.goal, w.goal_radius)
+                full[m].append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                planners[m].plan(mids[m], w.goal, w.goal_radius, "error_threshold")
+                replan[m].append(time.perf_counter() - t0)
+        f = {m: statistics.median(v) for m, v in full.items()}
+        r = {m: statistics.median(v) for m, v in replan.items()}
+        rf, rr = f["risk"] / f["paper"], r["risk"] / r["paper"]
+        worst = max(worst, rf, rr)
+        pr = plans["risk"]
+        print(
+            f"{name:<8} {f['paper'] * 1e3:>10.1f} {f['risk'] * 1e3:>10.1f} {rf:>5.2f} "
+            f"{r['paper'] * 1e3:>9.2f} {r['risk'] * 1e3:>8.2f} {rr:>5.2f}  "
+            f"{pr.cycles} cycles ({plans['paper'].cycles} paper), {pr.search}"
+        )
+    print(
+        f"worst ratio risk / paper {worst:.2f} (target {RISK_TARGET:g}x: "
+        f"{'met' if worst <= RISK_TARGET else 'MISSED'})"
     )
     return 0
 
