@@ -667,8 +667,8 @@ def eval_main(args, cfg: Config) -> int:
         vis = "vision (rendered frames, localized)" if args.vision else "noisy truth"
         print(
             f"terresoro eval: {runs} seeded runs per row (seeds {args.seed}..."
-            f"{args.seed + runs - 1}), poses from {vis}, robot model {cfg.sim.model}, "
-            f"gaits {cfg.planner.gaits}"
+            f"{args.seed + runs - 1}), poses from {vis}, robot model "
+            f"{load_model(cfg.sim.model).name}, gaits {load_library(cfg.planner.gaits).name}"
         )
         print(format_table(rows))
         for line in compare(rows):
