@@ -134,6 +134,11 @@ def test_seq_gaps_are_counted_not_hidden(tmp_path):
     assert log.seq.gaps["terresoro/r1/events"] == 0
     log.write("terresoro/r1/events", Event(kind="k", source="sim", seq=4).encode(), 1e9 + 3)
     assert log.seq.gaps["terresoro/r1/events"] == 1 and log.seq.total == 5
+    # Exactly which: per publisher, also what was missed before a restart.
+    assert log.seq.missed() == {
+        "terresoro/r1/pose": "3-4, 7-8 (before a restart)",
+        "terresoro/r1/events (sim)": "3",
+    }
     log.close()
 
 

@@ -255,6 +255,8 @@ def cmd_record(args: argparse.Namespace) -> int:
         ),
         flush=True,
     )
+    for publisher, numbers in status["missed"].items():
+        print(f"terresoro record: missed {publisher}: seq {numbers}", flush=True)
     if drops or gaps or status["write_errors"]:
         print("terresoro record: warning: messages were lost (see counts above)", file=sys.stderr)
     return 0

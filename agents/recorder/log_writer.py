@@ -193,6 +193,8 @@ class SeqTracker:
         self.last: dict[tuple[str, str], int] = {}
         self.missing: dict[tuple[str, str], set[int]] = {}
         self.gaps: dict[str, int] = {}
+        # Numbers missed before a publisher restarted (numbering again from 0).
+        self.missed_earlier: dict[tuple[str, str], list[int]] = {}
 
     def see(self, key: str, seq: int, source: str = "") -> int:
         """Record ``seq`` on ``key`` (from ``source``); return the change in the gap count."""
@@ -223,12 +225,42 @@ class SeqTracker:
             return -1
         if prev - seq > self.REORDER_WINDOW or seq == 0:
             self.last[pub] = seq  # a restart
-            self.missing.pop(pub, None)
+            earlier = self.missing.pop(pub, set())
+            if earlier:
+                self.missed_earlier.setdefault(pub, []).extend(sorted(earlier))
         return 0
 
     @property
     def total(self) -> int:
         return sum(self.gaps.values())
+
+    def missed(self) -> dict[str, str]:
+        """Exactly which numbers each publisher sent that never arrived (the last
+        ``REORDER_WINDOW`` of them): ``{"KEY (source)": "120-131, 140"}``."""
+        out = {}
+        for pub in sorted(set(self.missing) | set(self.missed_earlier)):
+            parts = []
+            if self.missed_earlier.get(pub):
+                parts.append(f"{_ranges(self.missed_earlier[pub])} (before a restart)")
+            if self.missing.get(pub):
+                parts.append(_ranges(sorted(self.missing[pub])))
+            if parts:
+                key, source = pub
+                out[f"{key} ({source})" if source else key] = "; ".join(parts)
+        return out
+
+
+def _ranges(numbers: list[int]) -> str:
+    """``[1, 2, 3, 7]`` -> ``"1-3, 7"`` (numbers sorted)."""
+    out, first, prev = [], None, None
+    for n in [*numbers, None]:
+        if first is not None and n == prev + 1:
+            prev = n
+            continue
+        if first is not None:
+            out.append(f"{first}-{prev}" if prev != first else f"{first}")
+        first = prev = n
+    return ", ".join(out)
 
 
 class LogWriter:

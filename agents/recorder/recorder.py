@@ -255,6 +255,7 @@ class Recorder:
             "queue_drops": self.queue_drops(),
             "seq_gaps": seq.total if seq is not None else 0,
             "seq_gaps_by_key": dict(seq.gaps) if seq is not None else {},
+            "missed": seq.missed() if seq is not None else {},
             "frames_skipped": self.frames_skipped,
             "frames_reencoded": self.frames_reencoded,
             "write_errors": self.write_errors,
