@@ -34,6 +34,14 @@ from common.messages import Message, MessageError, decode_for_key, type_for_key
 
 log = logging.getLogger("terresoro.bus")
 
+# Zenoh reads this when it starts its runtime, on the first session of the process (not at
+# import): more receive and network workers than its defaults (2 rx, 1 net). With the
+# defaults, closing the link of a host that vanished silently (at its lease expiry) held a
+# worker and the links it served: other hosts heard nothing for 2-3 s
+# (eclipse-zenoh/zenoh#2718, #1101; README, "Faults"). A user's own ZENOH_RUNTIME wins.
+ZENOH_RUNTIME = "(rx: (worker_threads: 4), net: (worker_threads: 2))"
+os.environ.setdefault("ZENOH_RUNTIME", ZENOH_RUNTIME)
+
 __all__ = [
     "BusConfig",
     "BusError",
@@ -45,6 +53,9 @@ __all__ = [
 ]
 
 _VERSION = "0.1.0"
+_WAIT_BEFORE_CLOSE = "transport/link/tx/queue/congestion_control/block/wait_before_close"
+_ZENOH_DEFAULT_WAIT = 5_000_000  # us
+WAIT_BEFORE_CLOSE_US = 100_000
 # Topics whose subscribers keep only the newest sample by default.
 _KEEP_NEWEST = frozenset({"camera/frame", "pose", "sim/truth"})
 _log_initialised = False
@@ -123,6 +134,11 @@ def zenoh_config(cfg: BusConfig) -> zenoh.Config:
         zc.insert_json5("scouting/gossip/enabled", "true")
     if cfg.certs:
         zc.insert_json5("transport/link/tls", _json(tls_settings(cfg)))
+    if zc.get_json(_WAIT_BEFORE_CLOSE) == str(_ZENOH_DEFAULT_WAIT):
+        # A reliable (BLOCK) message for a host that vanished, its queue full, holds the
+        # receive thread of the link it came in on: the bus stalls behind one dead host.
+        # Give up on that host's link after 100 ms instead of 5 s (README, "Faults").
+        zc.insert_json5(_WAIT_BEFORE_CLOSE, str(WAIT_BEFORE_CLOSE_US))
     return zc
 
 
@@ -249,6 +265,9 @@ class TypedPublisher:
             key,
             congestion_control=cc,
             reliability=zenoh.Reliability.BEST_EFFORT if droppable else zenoh.Reliability.RELIABLE,
+            # Frames queue behind control (a queue of their own, served after it): a slow
+            # link full of frames delays no pose, command or estop.
+            priority=zenoh.Priority.DATA_LOW if droppable else zenoh.Priority.DATA,
         )
         self._seq = 0
         self._lock = threading.Lock()

@@ -277,3 +277,15 @@ def test_peer_mode_without_router():
                 lambda: pub.put(Pose(x=2.0, y=0.0, theta=0.0)) and sub.get(timeout=0.05),
                 what="pose peer to peer",
             )
+
+
+def test_every_session_gets_the_fault_settings():
+    """What keeps a vanished host from stalling the others (README, "Faults")."""
+    import os
+
+    from common.bus import WAIT_BEFORE_CLOSE_US, ZENOH_RUNTIME, zenoh_config
+
+    assert os.environ.get("ZENOH_RUNTIME") == os.environ.get("ZENOH_RUNTIME", ZENOH_RUNTIME)
+    assert "worker_threads" in os.environ["ZENOH_RUNTIME"]  # ours, or the user's own
+    wait = "transport/link/tx/queue/congestion_control/block/wait_before_close"
+    assert zenoh_config(BusConfig()).get_json(wait) == str(WAIT_BEFORE_CLOSE_US)
