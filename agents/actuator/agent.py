@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 
 from agents.actuator.bridge import Bridge, BridgeConfig
 from common.config import Config
@@ -122,7 +123,12 @@ def run_emulator(
 
     def on_limbs(state: int, millis: int) -> None:
         if log_limbs:
-            print(f"limbs {state:2d} {format(state - 1, '04b')} at {millis} ms", flush=True)
+            # Board time and wall time (Unix s): a log read later tells when the robot moved.
+            print(
+                f"limbs {state:2d} {format(state - 1, '04b')} at {millis} ms, "
+                f"wall {time.time():.3f}",
+                flush=True,
+            )
         if pub is not None:
             from common.messages import LimbState
 
