@@ -1,0 +1,358 @@
+"""Faults across a real network: hosts as network namespaces (tests/netlab.py), every host
+running `terresoro up` of one deployment file, the closed loop on the simulator.
+
+One run, faults in sequence, each timed from the fault to the robot stopped and from the
+recovery to the robot moving again (the emulated board's limb changes, wall-stamped on the
+robot host), printed as a table; the healthy hosts' longest silence during each fault is
+printed beside it.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+from conftest import ROOT
+from netlab import NetLab, Proc, unavailable
+
+WHY = unavailable()
+pytestmark = [pytest.mark.slow, pytest.mark.skipif(bool(WHY), reason=f"no netns: {WHY}")]
+
+SPEED = 6.0  # sim and board clocks; a legacy state is 0.45 / SPEED s of wall time
+STATE = 0.45 / SPEED
+HOSTS = ["router", "vision", "desktop", "robot", "logger"]
+
+
+def deployment(lab: NetLab, out: Path, world: str) -> Path:
+    a = lab.addr
+    speed = f"{SPEED:g}"
+    text = f"""
+robot = "r1"
+log_dir = "logs"
+[hosts.router]
+address = "{a["router"]}"
+router = true
+[hosts.vision]
+address = "{a["vision"]}"
+router = true  # the vision site's own router: frames stay on this host
+[hosts.vision.agents.sim]
+args = ["--world", "{world}", "--speed", "{speed}", "--seed", "1", "--publish-world"]
+[hosts.vision.agents.camera]
+args = ["--source", "bus"]
+[hosts.desktop]
+address = "{a["desktop"]}"
+connect = ["router", "vision"]
+[hosts.desktop.agents.planner]
+args = ["--world", "{world}", "--goal", "0.6,0.3"]
+[hosts.robot]
+address = "{a["robot"]}"
+connect = ["router", "vision"]
+[hosts.robot.agents.emulator]
+command = ["actuator", "emulate"]
+args = ["--dialect", "legacy", "--listen", "127.0.0.1:7600", "--speed", "{speed}",
+        "--publish-limbs", "--log-limbs"]
+[hosts.robot.agents.actuator]
+args = ["--port", "socket://127.0.0.1:7600", "--dialect", "legacy"]
+[hosts.logger]
+address = "{a["logger"]}"
+connect = ["router", "vision"]
+[hosts.logger.agents.record]
+args = ["-o", "run.mcap"]
+"""
+    path = out / "deployment.toml"
+    path.write_text(text)
+    return path
+
+
+@dataclass
+class Probe:
+    """Samples a host received: (topic, receive time, stamp, extra)."""
+
+    proc: Proc
+
+    def samples(self, topic: str, t0: float = 0.0, t1: float = 1e18) -> list[tuple]:
+        out = []
+        for _, line in list(self.proc.lines):
+            parts = line.split()
+            if len(parts) >= 4 and parts[0] == "S" and parts[1] == topic:
+                t = float(parts[2])
+                if t0 <= t <= t1:
+                    out.append((t, float(parts[3]), parts[4] if len(parts) > 4 else ""))
+        return out
+
+    def silence(self, topic: str, t0: float, t1: float) -> float:
+        """The longest time without a sample of ``topic`` within [t0, t1]."""
+        times = [t0] + [t for t, _, _ in self.samples(topic, t0, t1)] + [t1]
+        return max(b - a for a, b in zip(times, times[1:], strict=False))
+
+    def mode(self) -> str:
+        s = self.samples("supervisor/status")
+        return s[-1][2] if s else ""
+
+
+def limb_changes(path: Path) -> list[float]:
+    """Wall times of the emulated board's limb changes (its --log-limbs lines)."""
+    out = []
+    try:
+        text = path.read_text(errors="replace")
+    except OSError:
+        return out
+    for line in text.splitlines():
+        if line.startswith("limbs ") and ", wall " in line:
+            out.append(float(line.rsplit("wall ", 1)[1]))
+    return out
+
+
+def wait_for(pred, timeout: float, what: str):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        v = pred()
+        if v:
+            return v
+        time.sleep(0.05)
+    pytest.fail(f"timed out after {timeout:.0f} s waiting for {what}")
+
+
+@dataclass
+class Fault:
+    name: str
+    at: float  # the fault
+    back: float  # the recovery
+    stopped: float | None = None  # the robot's last limb change after the fault
+    moving: float | None = None  # its first limb change after the recovery
+    silence: dict | None = None  # healthy host -> longest silence during the fault (s)
+
+
+def _stopped_and_moving(changes: list[float], f: Fault, quiet: float) -> None:
+    after = [t for t in changes if t >= f.at]
+    # Stopped: the last change before a pause longer than ``quiet`` (or before the recovery).
+    prev = f.at
+    for t in after:
+        if t - prev > quiet or t >= f.back:
+            break
+        prev = t
+    f.stopped = prev
+    f.moving = next((t for t in changes if t > max(f.back, f.stopped + quiet)), None)
+
+
+def _table(faults: list[Fault]) -> str:
+    lines = [
+        f"{'fault':<34} {'fault->stopped':>14} {'recovery->moving':>17}  longest silence seen by",
+    ]
+    for f in faults:
+        stop = f"{f.stopped - f.at:.2f} s" if f.stopped is not None else "-"
+        move = f"{f.moving - f.back:.2f} s" if f.moving is not None else "never"
+        sil = ", ".join(f"{h} {v:.2f} s" for h, v in (f.silence or {}).items())
+        lines.append(f"{f.name:<34} {stop:>14} {move:>17}  {sil}")
+    return "\n".join(lines)
+
+
+@pytest.mark.timeout(900)
+def test_closed_loop_across_hosts_survives_faults(tmp_path):
+    with NetLab(HOSTS) as lab:
+        path = deployment(lab, tmp_path, "world1")
+        ups = {h: lab.terresoro(h, f"up-{h}", "up", str(path), "--host", h) for h in HOSTS}
+        ep = {h: f"tcp/{lab.addr[h]}:7447" for h in ("router", "vision")}
+        probe = [sys.executable, str(ROOT / "tests/netlab_probe.py")]
+        # Healthy hosts' views: the desktop hears poses (30 Hz) from the vision host and the
+        # bridge's statuses from the robot host; the vision host hears the supervisor (5 Hz).
+        desk = Probe(
+            lab.start(
+                "desktop",
+                "probe-desktop",
+                [
+                    *probe,
+                    f"{ep['router']},{ep['vision']}",
+                    "pose",
+                    "supervisor/status",
+                    "gait/status",
+                ],
+            )
+        )
+        vis = Probe(
+            lab.start(
+                "vision",
+                "probe-vision",
+                [*probe, f"{ep['vision']},{ep['router']}", "supervisor/status"],
+            )
+        )
+        limbs = tmp_path / "logs/robot/emulator.log"
+        quiet = max(1.0, 4 * STATE)
+        faults: list[Fault] = []
+
+        def moving_since(t: float) -> bool:
+            return sum(1 for c in limb_changes(limbs) if c > t) >= 3
+
+        def settle(what: str) -> None:
+            now = time.time()
+            wait_for(lambda: moving_since(now) and desk.mode() == "executing", 60, what)
+
+        def cut(host: str, seconds: float, name: str) -> Fault:
+            t = lab.cut(host)
+            time.sleep(seconds)  # the fault lasts this long: wall time is the point here
+            f = Fault(name, t, lab.restore(host))
+            faults.append(f)
+            return f
+
+        def kill(host: str, name: str, label: str) -> Fault:
+            pid = _pid(ups[host], name)
+            t = time.time()
+            subprocess.run(["kill", "-9", str(pid)], check=True)
+            wait_for(lambda: _pid(ups[host], name) != pid, 30, f"{name} restarted by up")
+            f = Fault(label, t, time.time())
+            faults.append(f)
+            return f
+
+        t_start = time.time()
+        try:
+            wait_for(lambda: moving_since(0) and desk.mode() == "executing", 90, "the robot moving")
+            print(f"\nmoving {time.time() - t_start:.1f} s after the start")
+            cut("robot", 3, "robot link cut 3 s")
+            settle("moving after the 3 s cut")
+            cut("robot", 15, "robot link cut 15 s (> lease)")
+            settle("moving after the 15 s cut")
+            cut("vision", 6, "vision link cut 6 s")
+            settle("moving after the vision cut")
+            cut("logger", 6, "logger link cut 6 s")
+            settle("moving after the logger cut")
+            kill("desktop", "planner", "planner SIGKILL (up restarts it)")
+            settle("moving after the planner's restart")
+            kill("router", "router", "router SIGKILL (1 of 2 meshed)")
+            settle("moving after the router's restart")
+            # 2 Mbit/s on the vision host's link (poses out, limb states in, frames to the
+            # logger's recorder): control keeps its latency.
+            before = (time.time() - 8, time.time())
+            lab.limit("vision", "2mbit")
+            t_lim = time.time()
+            time.sleep(8)
+            lab.unlimit("vision")
+            limited = (t_lim, time.time())
+            wait_for(lambda: desk.mode() in ("reached", "failed"), 400, "the run's end")
+            t_end = time.time()
+        finally:
+            for p in ups.values():
+                lab.kill(p, signal.SIGTERM)
+            for p in ups.values():
+                try:
+                    p.popen.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    pass
+        changes = limb_changes(limbs)
+        for f in faults:
+            _stopped_and_moving(changes, f, quiet)
+            f.silence = {"desktop (poses)": desk.silence("pose", f.at, f.back + 3)}
+            if not f.name.startswith("planner"):  # (the planner publishes the status)
+                f.silence["desktop (supervisor)"] = desk.silence(
+                    "supervisor/status", f.at, f.back + 3
+                )
+                f.silence["vision (supervisor)"] = vis.silence(
+                    "supervisor/status", f.at, f.back + 3
+                )
+        print(
+            f"\nrun: {t_end - t_start:.0f} s, ended {desk.mode()}; board and sim at {SPEED:g}x "
+            f"(a legacy state {STATE:.3f} s of wall time), actuator watchdog 1 s, pose timeout 3 s"
+        )
+        print(_table(faults))
+        lat = {}
+        for name, probe_, topic in [
+            ("pose at desktop", desk, "pose"),
+            ("gait/status at desktop", desk, "gait/status"),
+            ("supervisor/status at vision", vis, "supervisor/status"),
+        ]:
+            for label, (a, b) in [("before", before), ("2 Mbit/s", limited)]:
+                ms = sorted((t - st) * 1000 for t, st, _ in probe_.samples(topic, a, b) if st)
+                lat[name, label] = ms
+            base, lim = lat[name, "before"], lat[name, "2 Mbit/s"]
+            print(
+                f"latency {name:<28} before p50 {_p(base, 50):6.1f} ms p99 {_p(base, 99):6.1f} "
+                f"ms | vision link at 2 Mbit/s p50 {_p(lim, 50):6.1f} ms p99 {_p(lim, 99):6.1f} ms"
+                f" ({len(lim)} samples)"
+            )
+        record_log = (tmp_path / "logs/logger/record.log").read_text()
+        print(
+            "recorder:",
+            *[x for x in record_log.splitlines() if "missed" in x or "drops" in x],
+            sep="\n  ",
+        )
+
+        assert desk.mode() == "reached", "the run did not end at the goal"
+        by = {f.name.split(" (")[0]: f for f in faults}
+        cycle = 4 * STATE
+        for name in ("robot link cut 3 s", "robot link cut 15 s"):
+            # The bridge's watchdog: at rest within one cycle plus the watchdog.
+            assert by[name].stopped - by[name].at < 1.0 + cycle + 0.4, name
+        assert by["vision link cut 6 s"].stopped - by["vision link cut 6 s"].at < 3.0 + cycle + 0.6
+        assert by["planner SIGKILL"].stopped - by["planner SIGKILL"].at < 1.0 + cycle + 0.4
+        for f in faults:
+            assert f.moving is not None, f"never moved again after {f.name}"
+        # A healthy host keeps hearing the others while one host is gone. Under 1 s: a short
+        # cut, a killed planner or router. A host gone past its lease (or a dead logger that
+        # subscribes to everything) still stalls the links behind it for 1-3 s with Zenoh
+        # 1.10 (eclipse-zenoh/zenoh#2718; the mitigations in common/bus.py cut it from
+        # 5-10 s, not below 1 s): bounded here, not solved.
+        for name, limit in (
+            ("robot link cut 3 s", 1.0),
+            ("planner SIGKILL", 1.0),
+            ("router SIGKILL", 1.0),
+            ("robot link cut 15 s", 4.0),
+            ("logger link cut 6 s", 4.0),
+        ):
+            worst = max(by[name].silence.values())
+            assert worst < limit, f"{name}: a healthy host heard nothing for {worst:.2f} s"
+        # Control keeps its latency on the limited link (frames may drop).
+        for name in ("pose at desktop", "supervisor/status at vision"):
+            lim, base = lat[name, "2 Mbit/s"], lat[name, "before"]
+            assert lim and _p(lim, 99) < max(250.0, 3 * _p(base, 99)), name
+        _check_recording(tmp_path / "run.mcap", record_log)
+
+
+def _p(values: list[float], q: float) -> float:
+    if not values:
+        return float("nan")
+    return values[min(len(values) - 1, int(round(q / 100 * (len(values) - 1))))]
+
+
+def _check_recording(mcap: Path, record_log: str) -> None:
+    """The log is valid with everything written; the recorder's "missed" lines name exactly
+    the numbers absent from it for each publisher."""
+    from agents.recorder.log_reader import read_messages
+    from agents.recorder.log_writer import read_header
+
+    seqs: dict[str, list[int]] = {}
+    for lm in read_messages(mcap):
+        _, seq, source = read_header(lm.payload)
+        if seq >= 0:
+            seqs.setdefault(f"{lm.key} ({source})" if source else lm.key, []).append(seq)
+    missed = {}
+    for line in record_log.splitlines():
+        if line.startswith("terresoro record: missed "):
+            pub, _, numbers = line.removeprefix("terresoro record: missed ").rpartition(": seq ")
+            missed[pub] = numbers
+    assert missed, "the logger's link was cut, yet the recorder missed nothing"
+    for pub, numbers in missed.items():
+        seen = seqs.get(pub, [])
+        if "restart" in numbers or any(
+            b < a - 1000 or b == 0 for a, b in zip(seen, seen[1:], strict=False)
+        ):
+            continue  # a restarted publisher numbers again from 0: its numbers are ambiguous
+        gone = set()
+        for part in numbers.split(", "):
+            a, _, b = part.partition("-")
+            gone.update(range(int(a), int(b or a) + 1))
+        have = set(seqs.get(pub, []))
+        assert not gone & have, f"{pub}: reported missed but in the log"
+        assert have | gone == set(range(min(have | gone), max(have | gone) + 1)), pub
+
+
+def _pid(up: Proc, name: str) -> int:
+    pids = [
+        int(line.split("(pid ")[1].split(")")[0])
+        for _, line in list(up.lines)
+        if f"started {name} (pid " in line
+    ]
+    return pids[-1] if pids else 0
