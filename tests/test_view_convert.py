@@ -258,3 +258,13 @@ def test_view_refuses_bad_settings_before_serving(args, why):
     res = subprocess.run(terresoro_cmd("view", "--connect", "tcp/127.0.0.1:1", *args), cwd=ROOT,
                          capture_output=True, text=True, timeout=60)  # fmt: skip
     assert res.returncode == 2 and why in res.stderr, res.stderr
+
+
+def test_annotations_mark_a_degraded_pose():
+    from common.view.image import annotations
+
+    proj = load_projection()
+    good = annotations(1.0, (640, 480), proj, m.Pose(x=0.5, y=0.5, theta=0.0, markers_seen=4))
+    bad = annotations(1.0, (640, 480), proj, m.Pose(x=0.5, y=0.5, theta=0.0, markers_seen=1))
+    assert "DEGRADED" in repr(bad) and "DEGRADED" not in repr(good)
+    assert "r: 1.0, g: 0.2, b: 0.2" in repr(bad) and "r: 1.0, g: 0.2, b: 0.2" not in repr(good)

@@ -81,7 +81,8 @@ def annotations(
     """What the view draws on an image of ``size`` (width, height) stamped ``stamp``:
 
     - the markers where the pose puts them (cyan; the ones the localizer reconstructed
-      rather than saw, ``pose.reconstructed``, in orange), the hub and its heading (white);
+      rather than saw, ``pose.reconstructed``, in orange), the hub and its heading (white;
+      red for a degraded pose, one marker seen);
     - the plan's predicted path (blue) and the measured path (yellow);
     - the goal's acceptance circle (green), and a line of text (pose, ``status``).
     """
@@ -113,6 +114,9 @@ def annotations(
             )
         )  # fmt: skip
     if pose is not None:
+        # One marker seen: a degraded pose the supervisor does not plan from (red).
+        degraded = pose.markers_seen < 2
+        hub_colour = _c(1.0, 0.2, 0.2) if degraded else _c(1.0, 1.0, 1.0)
         hub, tip = proj.to_pixels(
             [
                 (pose.x, pose.y),
@@ -124,13 +128,13 @@ def annotations(
         points.append(
             PointsAnnotation(
                 timestamp=ts, type=PointsAnnotationType.LineList, points=_points([hub, tip]),
-                outline_color=_c(1.0, 1.0, 1.0), fill_color=_CLEAR, thickness=2.0,
+                outline_color=hub_colour, fill_color=_CLEAR, thickness=2.0,
             )
         )  # fmt: skip
         circles.append(
             CircleAnnotation(
                 timestamp=ts, position=Point2(x=hub[0], y=hub[1]), diameter=10.0,
-                thickness=2.0, outline_color=_c(1.0, 1.0, 1.0), fill_color=_CLEAR,
+                thickness=2.0, outline_color=hub_colour, fill_color=_CLEAR,
             )
         )  # fmt: skip
         seen = set(range(len(proj.marker_layout))) - set(pose.reconstructed)
@@ -144,7 +148,7 @@ def annotations(
             )  # fmt: skip
         line = (
             f"x {pose.x:.3f} m  y {pose.y:.3f} m  theta {math.degrees(pose.theta):.1f} deg  "
-            f"markers {pose.markers_seen}"
+            f"markers {pose.markers_seen}" + ("  DEGRADED" if degraded else "")
         )
         texts.append(
             TextAnnotation(
