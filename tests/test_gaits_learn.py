@@ -144,6 +144,11 @@ def test_bad_inputs_give_clear_errors(tmp_path):
         from agents.gaits.raw_tours import load_tracking
 
         load_tracking(npz)
+    a = raw_tracking(euler_circuit(0), edges, MM_PER_PX)[0]
+    a[700, 4] = np.nan
+    np.savez(npz, all_pt=a)
+    with pytest.raises(LearnError, match="frame 700 has NaN"):
+        load_tracking(npz)
     np.savez(npz, orders=np.ones((2, 241), dtype=int))
     with pytest.raises(LearnError, match="not an Euler tour"):
         load_state_orders(npz)
