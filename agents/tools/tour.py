@@ -274,6 +274,10 @@ def _tour(args, cfg) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     stop = install_stop_handlers()
     stack = None
+    if args.sim and args.poses == "camera" and args.speed > 2:
+        print(f"warning: at --speed {args.speed:g} a state lasts {450 / args.speed:.0f} ms of wall "
+              f"time, too short for the camera's frames to catch the robot at rest; learn "
+              f"from --poses truth, or run the camera near --speed 1", file=sys.stderr)  # fmt: skip
     if args.sim:
         opts = SimOptions(
             speed=args.speed, dialect=args.dialect, world=args.world,
