@@ -268,3 +268,20 @@ def test_annotations_mark_a_degraded_pose():
     bad = annotations(1.0, (640, 480), proj, m.Pose(x=0.5, y=0.5, theta=0.0, markers_seen=1))
     assert "DEGRADED" in repr(bad) and "DEGRADED" not in repr(good)
     assert "r: 1.0, g: 0.2, b: 0.2" in repr(bad) and "r: 1.0, g: 0.2, b: 0.2" not in repr(good)
+
+
+def test_frequent_channels_are_built_only_for_a_listener_and_the_transform_comes_late(tmp_path):
+    ctx = foxglove.Context()
+    view = ViewModel("r1", ctx)
+    t = 1_800_000_000_000_000_000
+    for i in range(5):  # nobody listens: nothing is built
+        view.handle("pose", m.Pose(x=0.1 * i, y=0.2, theta=0.0), t + i)
+        view.handle("sim/truth", m.SimTruth(x=0.1, y=0.2, theta=0.0), t + i)
+    path = tmp_path / "late.mcap"
+    with foxglove.open_mcap(path, context=ctx):  # a listener comes
+        assert view.republish(t + 10) >= 1  # the transform of the last pose, at once
+        view.handle("pose", m.Pose(x=0.5, y=0.2, theta=0.0), t + 11)
+        view.close()
+    counts = _counts(path)
+    assert counts["/r1/tf"] == 2 and counts["/r1/pose"] == 1
+    assert "/r1/sim/truth" not in counts or counts["/r1/sim/truth"] == 0

@@ -56,7 +56,7 @@ CHANNELS: dict[str, str] = {
 }
 # Channels whose last message a newly subscribed client needs at once (the scene is built
 # from few, rare messages): republished by :meth:`ViewModel.republish`.
-LATCHED = ("tf", "scene/world", "scene/grid", "scene/robot", "scene/plan", "scene/path", "plan")
+LATCHED = ("scene/world", "scene/grid", "scene/robot", "scene/plan", "scene/path", "plan")
 # Bus topics the view listens to.
 TOPICS = (
     "camera/frame",
@@ -122,6 +122,7 @@ class ViewChannels:
         self.by_suffix[suffix].log(msg, log_time=t_ns)
 
     def has_sinks(self, suffix: str) -> bool:
+        """Whether anyone listens to ``/<robot>/<suffix>`` (a client subscribed, a file)."""
         return self.by_suffix[suffix].has_sinks()
 
     def relog(self, t_ns: int) -> int:
@@ -276,9 +277,14 @@ class ViewModel:
             self._log_pending_notes(t_ns)
 
     def republish(self, t_ns: int) -> int:
-        """Log the scene and the transform again (for a client that just subscribed)."""
+        """Log the scene and the transform again (for a client that just subscribed);
+        how many messages were logged."""
         with self._lock:
-            return self.ch.relog(t_ns)
+            n = self.ch.relog(t_ns)
+            if self._pose is not None:
+                self._log_tf(self._pose, t_ns)
+                n += 1
+            return n
 
     def goal_radius(self) -> float:
         """The acceptance radius (m) a goal from Foxglove gets: the current goal's, else the
@@ -296,14 +302,21 @@ class ViewModel:
         self._pose = p
         if self._pending_notes is not None and abs(self._pending_notes[0] - p.stamp) < 1e-4:
             self._log_pending_notes(t)  # the pose of the frame just shown
-        self.ch.log("tf", FrameTransforms(transforms=[scene.transform(p, self.robot)]), t)
-        self.ch.log("pose", scene.pose_in_frame(p), t)
+        # The frequent messages are built only for someone listening (a Foxglove client
+        # subscribes to few channels); a new subscriber gets the transform by republish.
+        if self.ch.has_sinks("tf"):
+            self._log_tf(p, t)
+        if self.ch.has_sinks("pose"):
+            self.ch.log("pose", scene.pose_in_frame(p), t)
         if not self._robot_drawn:
             self._log_robot(p.stamp, t)
         if self._trail.add(p.x, p.y):
             self._path_dirty = True
         if self._path_dirty and t >= self._next_path:
             self._log_path(t)
+
+    def _log_tf(self, p: m.Pose, t: int) -> None:
+        self.ch.log("tf", FrameTransforms(transforms=[scene.transform(p, self.robot)]), t)
 
     def _log_path(self, t: int) -> None:
         stamp = self._pose.stamp if self._pose else t / 1e9
@@ -367,14 +380,16 @@ class ViewModel:
         self.ch.log("scene/plan", scene.scene_update(entities, p.stamp), t)
 
     def _on_gait_status(self, g: m.GaitStatus, t: int) -> None:
-        self.ch.log("gait/status", status.gait_json(g), t)
+        if self.ch.has_sinks("gait/status"):
+            self.ch.log("gait/status", status.gait_json(g), t)
         self._set_state(g.state, g.stamp, t)
         if g.kind == "error":
             text = f"gait {g.gait} failed: {g.error or 'no reason given'}"
             self.ch.log("log", status.text_log(g.stamp, "error", "actuator", text), t)
 
     def _on_supervisor(self, s: m.SupervisorStatus, t: int) -> None:
-        self.ch.log("supervisor/status", status.supervisor_json(s), t)
+        if self.ch.has_sinks("supervisor/status"):
+            self.ch.log("supervisor/status", status.supervisor_json(s), t)
         if s.mode != self._mode:
             text = f"mode {self._mode or '-'} -> {s.mode}" + (f" ({s.reason})" if s.reason else "")
             level = "warning" if s.mode in ("failed", "stopped") else "info"
@@ -392,7 +407,8 @@ class ViewModel:
         self.ch.log("log", status.text_log(e.stamp, level, e.source or "estop", text), t)
 
     def _on_truth(self, s: m.SimTruth, t: int) -> None:
-        self.ch.log("sim/truth", scene.pose_in_frame(s), t)
+        if self.ch.has_sinks("sim/truth"):
+            self.ch.log("sim/truth", scene.pose_in_frame(s), t)
 
     def _on_limbs(self, s: m.LimbState, t: int) -> None:
         self._set_state(s.state, s.stamp, t)
