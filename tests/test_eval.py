@@ -119,3 +119,33 @@ def test_confidence_intervals():
     assert abs(lo - 0.2366) < 1e-3 and abs(hi - 0.7634) < 1e-3
     m, lo, hi = mean_interval([1.0, 2.0, 3.0, float("inf")])
     assert m == 2 and abs((hi - m) - 4.3027 / 3**0.5) < 1e-3
+
+
+def test_json_rows_render_again_with_their_missing_figures(tmp_path):
+    import json
+    import math
+
+    from agents.tools.evaluate import RunResult, _json_safe, load_rows
+
+    res = [
+        RunResult("world3", s, True, False, False, "failed", "no plan: x", 0, 1, 10, 5.0, 0.3)
+        for s in range(2)
+    ]
+    row = summarize(res)
+    row.update(variant="risk+surprise", planner="risk", replan="surprise", noise=2.0, learn=0)
+    assert math.isnan(row["cycles_ci"][0]) and math.isinf(row["closest_min"])
+    f = tmp_path / "rows.jsonl"
+    f.write_text(json.dumps(_json_safe(row), allow_nan=False) + "\n\n")
+    back = load_rows([f])
+    assert len(back) == 1 and math.isnan(back[0]["cycles_ci"][1])
+    assert back[0]["failures"] == row["failures"]
+    res = subprocess.run(
+        terresoro_cmd("eval", "--from-json", str(f)), cwd=ROOT, capture_output=True, text=True
+    )
+    assert res.returncode == 0 and re.search(r"world3 +risk\+surprise +2 closed +2 +0%", res.stdout)
+    (tmp_path / "bad.jsonl").write_text('{"world": "w"}\n')
+    bad = subprocess.run(
+        terresoro_cmd("eval", "--from-json", str(tmp_path / "bad.jsonl")),
+        cwd=ROOT, capture_output=True, text=True,
+    )  # fmt: skip
+    assert bad.returncode == 2 and "bad.jsonl:1" in bad.stderr

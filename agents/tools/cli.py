@@ -78,6 +78,12 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     p.add_argument("--jobs", type=int, default=1, help="worker processes (1)")
     p.add_argument("--plot", metavar="PNG", help="draw the figures against the noise to PNG")
     p.add_argument("--progress", action="store_true", help="a progress line per row on stderr")
+    p.add_argument(
+        "--from-json",
+        metavar="FILE",
+        nargs="+",
+        help="no runs: print the table (and --plot) of rows saved from --json",
+    )
     _robot_flags(p)
     p.set_defaults(func=guarded(cmd_eval))
 

@@ -64,7 +64,8 @@ def plot_sweep(rows: list[dict], path: str | Path) -> Path:
                 ax.set_xlabel("gait noise (x the model's std)")
             ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=7)
-    runs = rows[0]["runs"]
+    lo, hi = min(r["runs"] for r in rows), max(r["runs"] for r in rows)
+    runs = f"{lo}" if lo == hi else f"{lo}-{hi}"
     fig.suptitle(f"terresoro eval: {runs} runs per point, 95% confidence intervals")
     fig.tight_layout()
     path = Path(path)

@@ -489,7 +489,8 @@ CANDIDATE = ("risk", "surprise")
 def compare(rows: list[dict], noises=(2.0, 3.0)) -> list[str]:
     """The issue's target, per world and over all worlds, at each noise in ``noises``:
     risk+surprise against paper+threshold: fewer collisions, no lower success, at most 20%
-    more gait cycles (means over the successful runs)."""
+    more gait cycles (means over the successful runs; over all worlds, the mean of the
+    worlds' ratios, so that a planner is not charged for succeeding where runs are long)."""
 
     def key(r):
         return (r["world"], r.get("noise"), r.get("planner"), r.get("replan"), r.get("learn"))
@@ -499,7 +500,8 @@ def compare(rows: list[dict], noises=(2.0, 3.0)) -> list[str]:
     for noise in noises:
         learns = sorted({k[4] for k in by if k[2:4] == CANDIDATE})
         for learn in learns:
-            tot = {"b": [0, 0, 0, 0.0, 0], "c": [0, 0, 0, 0.0, 0]}  # runs ok collided cyc n_ok
+            tot = {"b": [0, 0, 0], "c": [0, 0, 0]}  # runs, successes, runs with a collision
+            ratios = []
             worlds = sorted({k[0] for k in by if k[1] == noise})
             for w in worlds:
                 b = by.get((w, noise, *BASELINE, False))
@@ -507,24 +509,19 @@ def compare(rows: list[dict], noises=(2.0, 3.0)) -> list[str]:
                 if b is None or c is None:
                     continue
                 for t, r in (("b", b), ("c", c)):
-                    ok = round(r["success"] * r["runs"])
                     tot[t][0] += r["runs"]
-                    tot[t][1] += ok
+                    tot[t][1] += round(r["success"] * r["runs"])
                     tot[t][2] += r["runs_with_collision"]
-                    if math.isfinite(r["cycles_mean"]):
-                        tot[t][3] += r["cycles_mean"] * ok
-                        tot[t][4] += ok
+                if math.isfinite(b["cycles_mean"]) and math.isfinite(c["cycles_mean"]):
+                    ratios.append(c["cycles_mean"] / b["cycles_mean"])
                 out.append(_verdict(f"{w} noise {noise:g}", b, c, learn))
             if tot["b"][0]:
                 agg = {
-                    t: {
-                        "runs": v[0],
-                        "success": v[1] / v[0],
-                        "runs_with_collision": v[2],
-                        "cycles_mean": v[3] / v[4] if v[4] else math.nan,
-                    }
+                    t: {"runs": v[0], "success": v[1] / v[0], "runs_with_collision": v[2]}
                     for t, v in tot.items()
                 }
+                agg["b"]["cycles_mean"] = 1.0
+                agg["c"]["cycles_mean"] = float(np.mean(ratios)) if ratios else math.nan
                 out.append(_verdict(f"ALL worlds noise {noise:g}", agg["b"], agg["c"], learn))
     return out
 
@@ -628,6 +625,18 @@ def eval_main(args, cfg: Config) -> int:
     """The command: evaluate each world for every variant; print the table (and plot)."""
     import sys
 
+    if args.from_json:
+        rows = load_rows(args.from_json)
+        print(f"terresoro eval: {len(rows)} rows from {', '.join(args.from_json)}")
+        print(format_table(rows))
+        for line in compare(rows):
+            print(line)
+        if args.plot:
+            from agents.tools.evalplot import plot_sweep
+
+            plot_sweep(rows, args.plot)
+            print(f"figure: {args.plot}")
+        return 0
     worlds = args.world or ["world1"]
     for w in worlds:  # a bad name fails here, before any run
         load_world(w)
@@ -682,10 +691,44 @@ def eval_main(args, cfg: Config) -> int:
     return 0
 
 
+def load_rows(paths) -> list[dict]:
+    """Rows printed by ``--json`` (one object a line), from several files, sorted by world,
+    noise and variant; null figures become NaN again. A bad line is refused with its file
+    and line number."""
+    rows = []
+    for path in paths:
+        try:
+            lines = open(path, encoding="utf-8").read().splitlines()
+        except OSError as e:
+            raise ValueError(f"cannot read eval rows {path}: {e.strerror or e}") from None
+        for n, line in enumerate(lines, 1):
+            if not line.strip():
+                continue
+            try:
+                row = json.loads(line)
+                row["world"], row["runs"], row["success"]  # noqa: B018 (must be there)
+            except (json.JSONDecodeError, KeyError, TypeError) as e:
+                raise ValueError(f"{path}:{n}: not a row of terresoro eval --json ({e})") from None
+            rows.append({k: v if k == "failures" else _nan_back(v) for k, v in row.items()})
+    rows.sort(key=lambda r: (r["world"], r.get("noise") or 0.0, r.get("variant", "")))
+    return rows
+
+
+def _nan_back(v):
+    if v is None:
+        return math.nan
+    if isinstance(v, list):
+        return [_nan_back(x) for x in v]
+    return v
+
+
 def _json_safe(v):
-    """NaN (no successful run to time) becomes null: JSON has no NaN."""
+    """NaN (no successful run to time) and infinity (no obstacle near) become null, in
+    lists too: JSON has neither."""
     if isinstance(v, float) and not math.isfinite(v):
         return None
     if isinstance(v, dict):
         return {k: _json_safe(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_json_safe(x) for x in v]
     return v
