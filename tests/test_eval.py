@@ -143,6 +143,11 @@ def test_json_rows_render_again_with_their_missing_figures(tmp_path):
         terresoro_cmd("eval", "--from-json", str(f)), cwd=ROOT, capture_output=True, text=True
     )
     assert res.returncode == 0 and re.search(r"world3 +risk\+surprise +2 closed +2 +0%", res.stdout)
+    md = subprocess.run(
+        terresoro_cmd("eval", "--from-json", str(f), "--markdown"),
+        cwd=ROOT, capture_output=True, text=True,
+    )  # fmt: skip
+    assert "| world3 | 2 | risk+surprise | 2 | 0% [0-66] |" in md.stdout, md.stdout
     (tmp_path / "bad.jsonl").write_text('{"world": "w"}\n')
     bad = subprocess.run(
         terresoro_cmd("eval", "--from-json", str(tmp_path / "bad.jsonl")),

@@ -84,6 +84,7 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         nargs="+",
         help="no runs: print the table (and --plot) of rows saved from --json",
     )
+    p.add_argument("--markdown", action="store_true", help="with --from-json: a Markdown table")
     _robot_flags(p)
     p.set_defaults(func=guarded(cmd_eval))
 

@@ -482,6 +482,26 @@ def format_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def format_markdown(rows: list[dict]) -> str:
+    """The closed-loop rows as a Markdown table (for docs), intervals in brackets."""
+    out = [
+        "| world | noise | variant | runs | success | collided | closest mm | re-plans | cycles |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in rows:
+        if r["loop"] != "closed":
+            continue
+        out.append(
+            f"| {r['world']} | {r.get('noise', math.nan):g} | {r.get('variant', '')} | "
+            f"{r['runs']} | {r['success']:.0%} [{_ci(r['success_ci'], '.0f', 100)}] | "
+            f"{r['collision_rate']:.0%} [{_ci(r['collision_rate_ci'], '.0f', 100)}] | "
+            f"{_num(r['closest_mean'], '.1f', 1000)} [{_ci(r['closest_ci'], '.1f', 1000)}] | "
+            f"{r['replans_mean']:.1f} [{_ci(r['replans_ci'], '.1f')}] | "
+            f"{_num(r['cycles_mean'], '.0f')} [{_ci(r['cycles_ci'], '.0f')}] |"
+        )
+    return "\n".join(out)
+
+
 BASELINE = ("paper", "threshold")
 CANDIDATE = ("risk", "surprise")
 
@@ -628,7 +648,7 @@ def eval_main(args, cfg: Config) -> int:
     if args.from_json:
         rows = load_rows(args.from_json)
         print(f"terresoro eval: {len(rows)} rows from {', '.join(args.from_json)}")
-        print(format_table(rows))
+        print(format_markdown(rows) if args.markdown else format_table(rows))
         for line in compare(rows):
             print(line)
         if args.plot:
