@@ -540,7 +540,7 @@ def compare(rows: list[dict], noises=(2.0, 3.0)) -> list[str]:
                     t: {"runs": v[0], "success": v[1] / v[0], "runs_with_collision": v[2]}
                     for t, v in tot.items()
                 }
-                agg["b"]["cycles_mean"] = 1.0
+                agg["b"]["cycles_mean"] = 1.0 if ratios else math.nan
                 agg["c"]["cycles_mean"] = float(np.mean(ratios)) if ratios else math.nan
                 out.append(_verdict(f"ALL worlds noise {noise:g}", agg["b"], agg["c"], learn))
     return out
@@ -551,12 +551,18 @@ def _verdict(where: str, b: dict, c: dict, learn: bool) -> str:
     fewer = c["runs_with_collision"] < b["runs_with_collision"] or (
         c["runs_with_collision"] == b["runs_with_collision"] == 0
     )
-    ok = fewer and c["success"] >= b["success"] and ratio <= 1.2
+    if math.isfinite(ratio):
+        cycles, short = f"cycles x{ratio:.2f}", ratio <= 1.2
+    elif not math.isfinite(b["cycles_mean"]):  # nothing to compare with: not held against it
+        cycles, short = "cycles n/a (paper: no success)", True
+    else:
+        cycles, short = "cycles n/a (no success)", False
+    ok = fewer and c["success"] >= b["success"] and short
     name = "risk+surprise" + ("+learn" if learn else "")
     return (
         f"{where:<24} {name}: collided {c['runs_with_collision']}/{c['runs']} vs "
         f"{b['runs_with_collision']}/{b['runs']}, success {c['success']:.0%} vs "
-        f"{b['success']:.0%}, cycles x{ratio:.2f}  -> {'met' if ok else 'NOT met'}"
+        f"{b['success']:.0%}, {cycles}  -> {'met' if ok else 'NOT met'}"
     )
 
 
