@@ -548,9 +548,9 @@ def compare(rows: list[dict], noises=(2.0, 3.0)) -> list[str]:
 
 def _verdict(where: str, b: dict, c: dict, learn: bool) -> str:
     ratio = c["cycles_mean"] / b["cycles_mean"] if b["cycles_mean"] else math.nan
-    fewer = c["runs_with_collision"] < b["runs_with_collision"] or (
-        c["runs_with_collision"] == b["runs_with_collision"] == 0
-    )
+    # Rates, not counts: the two rows may have different numbers of runs.
+    rc, rb = (r["runs_with_collision"] / r["runs"] for r in (c, b))
+    fewer = rc < rb or rc == rb == 0
     if math.isfinite(ratio):
         cycles, short = f"cycles x{ratio:.2f}", ratio <= 1.2
     elif not math.isfinite(b["cycles_mean"]):  # nothing to compare with: not held against it
