@@ -356,3 +356,92 @@ def _pid(up: Proc, name: str) -> int:
         if f"started {name} (pid " in line
     ]
     return pids[-1] if pids else 0
+
+
+CLIENT = """
+import sys, time
+from common.bus import Bus, BusConfig
+from common.messages import Event, GaitCommand
+ep, pki, host, mode = sys.argv[1:5]
+with Bus(BusConfig(connect=[ep], certs=pki, host=host, wait=True)) as bus:
+    got = bus.subscribe("gait/status")
+    deadline = time.monotonic() + 60
+    while {"actuator", "planner"} - {a["agent"] for a in bus.alive_agents()}:
+        assert time.monotonic() < deadline, "no actuator and planner"
+    print("agents", *sorted(f"{a['agent']}@{a['host']}" for a in bus.alive_agents()), flush=True)
+    pub = bus.publisher("gait/command")
+    while not pub.matching:
+        time.sleep(0.05)
+    pub.put(GaitCommand(gait="B", states=[16, 7], cycles=1, command_id=7, source="planner"))
+    bus.publish(Event(kind="probe", message="after the command", source=host))
+    end = time.monotonic() + 8
+    while time.monotonic() < end:
+        st = got.get(timeout=0.2)
+        if st is not None and st.command_id == 7 and st.done:
+            print("status", st.kind, flush=True)
+            break
+    else:
+        print("status none", flush=True)
+"""
+
+
+@pytest.mark.timeout(300)
+def test_secure_deployment_across_hosts(tmp_path):
+    """`certs issue --deployment` and `up` with [security]: every link mutual TLS across the
+    hosts; the planner's host moves the robot, another authenticated host cannot."""
+    with NetLab(["router", "desktop", "robot", "intruder"]) as lab:
+        a = lab.addr
+        path = tmp_path / "deployment.toml"
+        path.write_text(
+            f"""
+[security]
+certs = "pki"
+[hosts.router]
+address = "{a["router"]}"
+router = true
+[hosts.desktop]
+address = "{a["desktop"]}"
+[hosts.desktop.agents.planner]
+args = ["--world", "world1"]
+[hosts.robot]
+address = "{a["robot"]}"
+[hosts.robot.agents.emulator]
+command = ["actuator", "emulate"]
+args = ["--dialect", "v1", "--speed", "20", "--listen", "127.0.0.1:7600"]
+[hosts.robot.agents.actuator]
+args = ["--port", "socket://127.0.0.1:7600", "--dialect", "v1"]
+set = ["actuator.heartbeat_timeout=40"]
+[hosts.intruder]
+address = "{a["intruder"]}"
+"""
+        )
+        pki = tmp_path / "pki"
+        cli = [sys.executable, "-m", "agents.cli"]
+        subprocess.run([*cli, "certs", "init", str(pki)], cwd=ROOT, check=True)
+        subprocess.run(
+            [*cli, "certs", "issue", str(pki), "--deployment", str(path)],
+            cwd=ROOT, check=True, capture_output=True,
+        )  # fmt: skip
+        ups = [
+            lab.terresoro(h, f"up-{h}", "up", str(path), "--host", h)
+            for h in ("router", "desktop", "robot")
+        ]
+        ep = f"tls/{a['router']}:7447"
+        run = [sys.executable, "-c", CLIENT, ep, str(pki)]
+        try:
+            desk = lab.start("desktop", "client-desktop", [*run, "desktop", "command"])
+            wait_for(
+                lambda: "status " in desk.text() or not desk.alive(), 90, "the desktop's command"
+            )
+            intr = lab.start("intruder", "client-intruder", [*run, "intruder", "command"])
+            wait_for(lambda: "status " in intr.text() or not intr.alive(), 90, "the intruder's try")
+        finally:
+            for p in ups:
+                lab.kill(p, signal.SIGTERM)
+            for p in ups:
+                p.popen.wait(timeout=20)
+        print(desk.text(), intr.text(), sep="\n")
+        assert "actuator@robot" in desk.text() and "planner@desktop" in desk.text()
+        assert "status done" in desk.text()  # the planner's host moved the robot
+        assert "status none" in intr.text()  # the router dropped the other host's command
+        assert "tls/" in (tmp_path / "logs/router/router.log").read_text()
