@@ -366,9 +366,12 @@ ep, pki, host, mode = sys.argv[1:5]
 with Bus(BusConfig(connect=[ep], certs=pki, host=host, wait=True)) as bus:
     got = bus.subscribe("gait/status")
     deadline = time.monotonic() + 60
-    while {"actuator", "planner"} - {a["agent"] for a in bus.alive_agents()}:
+    while True:  # both alive and answering who they are (host, pid)
+        agents = [a for a in bus.alive_agents() if "host" in a]
+        if {"actuator", "planner"} <= {a["agent"] for a in agents}:
+            break
         assert time.monotonic() < deadline, "no actuator and planner"
-    print("agents", *sorted(f"{a['agent']}@{a['host']}" for a in bus.alive_agents()), flush=True)
+    print("agents", *sorted(f"{a['agent']}@{a['host']}" for a in agents), flush=True)
     pub = bus.publisher("gait/command")
     while not pub.matching:
         time.sleep(0.05)
