@@ -127,16 +127,17 @@ def _bar(done: int, total: int, width: int = 30) -> str:
     return "[" + "#" * n + "." * (width - n) + f"] {done}/{total} cycles"
 
 
-def characterize_main(args, cfg) -> int:
-    """The command: run the gait, measure it, write the library (1 when the run failed)."""
+def characterize_main(args, cfg, stop: threading.Event | None = None) -> int:
+    """The command: run the gait, measure it, write the library (1 when the run failed).
+    ``stop``: a caller's stop event (``gaits discover``); by default Ctrl-C's."""
     try:
-        return _characterize(args, cfg)
+        return _characterize(args, cfg, stop)
     except RuntimeError as e:
         print(f"\nterresoro gaits characterize: {e}", file=sys.stderr)
         return 1
 
 
-def _characterize(args, cfg) -> int:
+def _characterize(args, cfg, stop: threading.Event | None = None) -> int:
     from common.bus import Bus, BusConfig
     from common.lifecycle import install_stop_handlers
     from common.messages import GaitCommand, GaitStatus
@@ -154,7 +155,7 @@ def _characterize(args, cfg) -> int:
     if args.chunk < 2:
         raise ValueError(f"--chunk must be at least 2 cycles, got {args.chunk}")
     record = None if args.no_record else (args.record or f"runs/characterize-{base.name}.mcap")
-    stop = install_stop_handlers()
+    stop = stop or install_stop_handlers()
     poses = PoseBuffer()
     meter = CycleMeter()
     recorder = None

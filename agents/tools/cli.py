@@ -89,7 +89,9 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     p.set_defaults(func=guarded(cmd_eval))
 
     p = sub.add_parser("gaits", parents=[parent], help="gait library tools")
-    gsub = p.add_subparsers(dest="gaits_command", metavar="{characterize,tour,learn,synthesize}")
+    gsub = p.add_subparsers(
+        dest="gaits_command", metavar="{characterize,tour,learn,synthesize,discover}"
+    )
     c = gsub.add_parser(
         "characterize",
         parents=[parent],
@@ -128,6 +130,7 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     _register_tour(gsub, parent)
     _register_learn(gsub, parent)
     add_synthesize(gsub, parent)
+    _register_discover(gsub, parent)
 
     def no_sub(args):
         p.print_help()
@@ -289,3 +292,41 @@ def cmd_learn(args: argparse.Namespace) -> int:
     from agents.tools.gaits_learn import learn_main
 
     return learn_main(args)
+
+
+def _register_discover(gsub, parent) -> None:
+    c = gsub.add_parser(
+        "discover",
+        parents=[parent],
+        help="from a new robot to its gait library: tours, learn, synthesize, characterize",
+        description="Run --repeats Euler tours through the bridge, learn the 240 edge "
+        "weights, synthesize R and T1..T4 by BILP, characterize each gait for --cycles "
+        "cycles, and write OUT/library.toml (measured motion, for `terresoro demo --gaits` "
+        "and `terresoro eval --gaits`) and OUT/discover.png. With --sim it starts a "
+        "simulated robot (router, sim, emulated board, bridge) on an open floor; without "
+        "it, it drives the agents already on the bus (a real robot: actuator and camera). "
+        "Interrupted, the same command with the same --out goes on where it stopped.",
+    )
+    c.add_argument("--out", default="discover", help="folder of the stages' files (discover/)")
+    c.add_argument("--sim", action="store_true", help="start a simulated robot here")
+    c.add_argument("--robot-model", metavar="MODEL",
+                   help="--sim: default, a model file, or a variant (variant:SEED, lopsided, "
+                   "slippery)")  # fmt: skip
+    c.add_argument("--speed", type=float, default=1.0, help="--sim: speed-up (1; 20 is fine)")
+    c.add_argument("--sim-seed", type=int, default=0, help="--sim: seed of the body (0)")
+    c.add_argument("--dialect", choices=["legacy", "v1"], default="legacy",
+                   help="--sim: the emulated board's firmware (legacy)")  # fmt: skip
+    c.add_argument("--repeats", type=int, default=5, help="Euler tours (5, as the paper)")
+    c.add_argument("--seed", type=int, default=0, help="seed of the tours (0)")
+    c.add_argument("--cycles", type=int, default=120, help="cycles per gait (120, as the paper)")
+    c.add_argument("--chunk", type=int, default=10, help="cycles per characterize command (10)")
+    c.add_argument("--poses", choices=["camera", "truth"],
+                   help="pose source: the camera's poses, or the sim's truth (default: truth "
+                   "with --sim, camera without)")  # fmt: skip
+    c.set_defaults(func=guarded(cmd_discover))
+
+
+def cmd_discover(args: argparse.Namespace) -> int:
+    from agents.tools.discover import discover_main
+
+    return discover_main(args, config_from_args(args))
