@@ -113,12 +113,20 @@ class _State:
                 )
             self.doc.update({k: old[k] for k in ("done", "gaits", "figures") if k in old})
 
+        self._began: dict[str, float] = {}
+
     def done(self, stage: str) -> bool:
         return bool(self.doc["done"].get(stage))
 
+    def begin(self, stage: str) -> None:
+        self._began[stage] = time.monotonic()
+
     def mark(self, stage: str, **info) -> None:
-        self.doc["done"][stage] = {"at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                                   **info}  # fmt: skip
+        """``stage`` is complete; with its wall time since :meth:`begin` in this run."""
+        info["at"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        if stage in self._began:
+            info["seconds"] = round(time.monotonic() - self._began[stage], 2)
+        self.doc["done"][stage] = info
         self.save()
 
     def save(self) -> None:
@@ -179,8 +187,9 @@ def run_discover(
     return library
 
 
-def _header(k: int, stage: str, text: str, say: Say) -> None:
-    say(f"[{k}/{len(STAGES)}] {stage}: {text}")
+def _header(state: _State, stage: str, text: str, say: Say) -> None:
+    state.begin(stage)
+    say(f"[{STAGES.index(stage) + 1}/{len(STAGES)}] {stage}: {text}")
 
 
 def _connect(opts, cfg, out: Path, stop, say):
@@ -232,7 +241,7 @@ def _stage_tours(opts, state: _State, out: Path, bus, stop, say: Say) -> None:
 
     files = tour_files(out)
     if state.done("tours"):
-        _header(1, "tours", f"done ({', '.join(p.name for p in files)})", say)
+        _header(state, "tours", f"done ({', '.join(p.name for p in files)})", say)
         return
     if files:
         plan, done = read_progress(files[0])
@@ -247,7 +256,7 @@ def _stage_tours(opts, state: _State, out: Path, bus, stop, say: Say) -> None:
     else:
         plan, done, rec = plan_tours(opts.repeats, opts.seed), {}, out / "tours.mcap"
         text = f"{opts.repeats} Euler tours of 240 edges (seed {opts.seed})"
-    _header(1, "tours", f"{text}, recording to {rec.name}", say)
+    _header(state, "tours", f"{text}, recording to {rec.name}", say)
     recorder = ProcessSet(out / "logs")
     argv = ["record", "-o", str(rec.resolve())]
     for ep in bus.cfg.connect:
@@ -285,10 +294,10 @@ def _stage_learn(opts, state: _State, out: Path, say: Say):
 
     path = out / "primitives.json"
     if state.done("learn") and path.exists():
-        _header(2, "learn", f"done ({path.name})", say)
+        _header(state, "learn", f"done ({path.name})", say)
         return load_primitives(path)
     files = tour_files(out)
-    _header(2, "learn", f"the 240 edge weights from {', '.join(p.name for p in files)}", say)
+    _header(state, "learn", f"the 240 edge weights from {', '.join(p.name for p in files)}", say)
     prims = learn_recordings(files, poses=opts.poses, say=lambda s: say("  " + s))
     for t in prims.trials:
         if not t["used"] or t.get("reason"):
@@ -306,7 +315,7 @@ def _stage_synthesize(opts, state: _State, out: Path, prims, cfg, say: Say):
     from agents.gaits.synthesis import synthesize
 
     path = out / "synthesized.toml"
-    _header(3, "synthesize", "the gait BILP (R, T1..T4)" + (
+    _header(state, "synthesize", "the gait BILP (R, T1..T4)" + (
         " (done; solved again for the figure)" if state.done("synthesize") else ""), say)  # fmt: skip
     result = synthesize(prims, cfg.synthesis, log=lambda s: say("  " + s))
     if not state.done("synthesize"):
@@ -327,10 +336,10 @@ def _stage_characterize(opts, state: _State, out: Path, cfg, stop, say: Say) -> 
         shutil.copyfile(out / "synthesized.toml", lib)
     gaits = state.doc["gaits"]
     if state.done("characterize"):
-        _header(4, "characterize", f"done ({lib.name})", say)
+        _header(state, "characterize", f"done ({lib.name})", say)
         return lib
     todo = [g for g in LIBRARY_GAITS if not gaits.get(g)]
-    _header(4, "characterize", f"{opts.cycles} cycles of each of {', '.join(todo)}", say)
+    _header(state, "characterize", f"{opts.cycles} cycles of each of {', '.join(todo)}", say)
     for k, label in enumerate(todo):
         if stop.is_set():
             break
@@ -360,7 +369,7 @@ def _stage_figure(opts, state: _State, out: Path, result, prims, library: Path, 
     from common.gaits import load_library
 
     png = out / "discover.png"
-    _header(5, "figure", f"the learned edges and the chosen gaits: {png}", say)
+    _header(state, "figure", f"the learned edges and the chosen gaits: {png}", say)
     true = None
     if opts.sim:
         true = _true_primitives(opts)
