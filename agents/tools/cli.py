@@ -320,6 +320,9 @@ def _register_discover(gsub, parent) -> None:
     c.add_argument("--seed", type=int, default=0, help="seed of the tours (0)")
     c.add_argument("--cycles", type=int, default=120, help="cycles per gait (120, as the paper)")
     c.add_argument("--chunk", type=int, default=10, help="cycles per characterize command (10)")
+    c.add_argument("--redo", choices=["learn", "synthesize", "characterize", "figure"],
+                   help="run this stage and the later ones again (e.g. synthesize with other "
+                   "--set synthesis.* weights; the tours are kept)")  # fmt: skip
     c.add_argument("--poses", choices=["camera", "truth"],
                    help="pose source: the camera's poses, or the sim's truth (default: truth "
                    "with --sim, camera without)")  # fmt: skip

@@ -70,6 +70,7 @@ class DiscoverOptions:
     poses: str = ""  # "camera" | "truth"; "" = truth on the sim, camera on a robot
     cycles: int = 120  # per gait, as the paper
     chunk: int = 10  # cycles per characterize command
+    redo: str = ""  # a stage to run again, with every later one (e.g. other weights)
     config: str | None = None
     set: list[str] = field(default_factory=list)
 
@@ -87,6 +88,10 @@ class DiscoverOptions:
             )
         if self.cycles < 3:
             raise ValueError(f"--cycles must be at least 3, got {self.cycles}")
+        if self.redo and self.redo not in STAGES[1:]:
+            raise ValueError(
+                f"--redo must be one of {', '.join(STAGES[1:])} (new tours: another --out), got {self.redo!r}"
+            )
 
     def identity(self) -> dict:
         """The options that define the robot and the data: a resumed run must keep them."""
@@ -114,6 +119,18 @@ class _State:
             self.doc.update({k: old[k] for k in ("done", "gaits", "figures") if k in old})
 
         self._began: dict[str, float] = {}
+
+    def redo(self, stage: str, out: Path) -> None:
+        """Forget ``stage`` and every later one (their files are kept or set aside)."""
+        later = STAGES[STAGES.index(stage) :]
+        for st in later:
+            self.doc["done"].pop(st, None)
+        if "characterize" in later:
+            self.doc["gaits"] = {}
+            lib = out / "library.toml"
+            if lib.exists():  # the measured library of the earlier run, kept beside
+                lib.replace(out / "library.previous.toml")
+        self.save()
 
     def done(self, stage: str) -> bool:
         return bool(self.doc["done"].get(stage))
@@ -161,11 +178,14 @@ def run_discover(
     opts: DiscoverOptions, cfg, stop: threading.Event | None = None, say: Say = print
 ) -> Path:
     """Run (or resume) every stage; returns the library file. Raises DiscoverError when a
-    stage cannot complete (what is done is kept)."""
+    stage cannot complete (what is done is kept). ``redo``: run that stage and every
+    later one again (e.g. ``synthesize`` with other weights: the tours are kept)."""
     stop = stop or threading.Event()
     out = Path(opts.out)
     out.mkdir(parents=True, exist_ok=True)
     state = _State(out, opts)
+    if opts.redo:
+        state.redo(opts.redo, out)
     state.save()
     needs_robot = not state.done("tours") or not state.done("characterize")
     stack = bus = None
@@ -394,7 +414,8 @@ def discover_main(args, cfg) -> int:
     opts = DiscoverOptions(
         out=args.out, sim=args.sim, speed=args.speed, repeats=args.repeats, seed=args.seed,
         sim_seed=args.sim_seed, robot_model=args.robot_model or "", dialect=args.dialect,
-        poses=args.poses or "", cycles=args.cycles, chunk=args.chunk, config=args.config,
+        poses=args.poses or "", cycles=args.cycles, chunk=args.chunk, redo=args.redo or "",
+        config=args.config,
         set=list(args.set or ()),
     )  # fmt: skip
     stop = install_stop_handlers()
