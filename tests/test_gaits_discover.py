@@ -113,6 +113,7 @@ def test_discover_on_the_sim_resumes_after_ctrl_c_and_makes_a_usable_library(tmp
     assert "resuming" in res.stdout and "tours-resume1.mcap" in res.stdout
     for stage in ("[2/5] learn", "[3/5] synthesize", "[4/5] characterize", "[5/5] figure"):
         assert stage in res.stdout
+    assert "measured dx, dy cm, dth deg" in res.stdout  # each gait predicted and measured
     prim = load_primitives(out / "primitives.json")
     assert prim.n.tolist() == [3] * 240  # the cut tour's pieces merged, no edge twice
     syn, lib = load_library(out / "synthesized.toml"), load_library(out / "library.toml")

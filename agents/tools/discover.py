@@ -202,6 +202,7 @@ def run_discover(
             bus.close()
         if stack is not None:
             stack.stop()
+    compare_library(result, library, cfg.synthesis, say)
     _stage_figure(opts, state, out, result, prims, library, say)
     say(f"discover: done in {time.monotonic() - t0:.0f} s wall; library {library}")
     return library
@@ -381,6 +382,43 @@ def _stage_characterize(opts, state: _State, out: Path, cfg, stop, say: Say) -> 
         state.save()
     state.mark("characterize", file=lib.name)
     return lib
+
+
+def compare_library(result, library: Path, weights, say: Say) -> list[str]:
+    """Print each gait predicted (from the learned means) beside measured; return (and
+    print) a warning for every translation gait that turns more than the synthesis bound
+    as measured: T1 when its edges' learned rotations were low by chance (five trials,
+    and the BILP picks the cycles that look best), T2..T4 also when the robot is not
+    symmetric (they are T1 with the limbs rotated)."""
+    import math
+
+    from common.gaits import load_library
+
+    lib = load_library(library)
+    say(f"  {'gait':<5} {'states':<14} {'predicted dx, dy cm, dth deg':>30} "
+        f"{'measured dx, dy cm, dth deg':>30}")  # fmt: skip
+    warnings = []
+    for label in LIBRARY_GAITS:
+        g, m = result.by_label(label), lib[label]
+        p, q = g.mean, m.mean
+        say(f"  {label:<5} {' '.join(map(str, g.states)):<14} "
+            f"{p[0] * 100:>9.2f} {p[1] * 100:>7.2f} {math.degrees(p[2]):>8.1f}      "
+            f"{q[0] * 100:>9.2f} {q[1] * 100:>7.2f} {math.degrees(q[2]):>8.1f} "
+            f"({m.cycles_measured} cycles)")  # fmt: skip
+        if g.kind == "translation" and abs(math.degrees(q[2])) > weights.eps_theta_deg:
+            turn = f"{label} turns {math.degrees(q[2]):.1f} deg a cycle as measured"
+            bound = f"the synthesis bound of {weights.eps_theta_deg:g} deg"
+            if abs(math.degrees(p[2])) <= weights.eps_theta_deg:
+                why = (f", more than {bound} on the learned means ({math.degrees(p[2]):.1f}): "
+                       "its edges were measured low by chance; more tours (--repeats) "
+                       "narrow that")  # fmt: skip
+            else:
+                why = (f"(predicted {math.degrees(p[2]):.1f}), more than {bound}: it is T1 "
+                       "with the limbs rotated, and this robot's limbs differ")  # fmt: skip
+            warnings.append(turn + (why if why.startswith(",") else " " + why))
+    for w in warnings:
+        say("  warning: " + w)
+    return warnings
 
 
 def _stage_figure(opts, state: _State, out: Path, result, prims, library: Path, say: Say):
