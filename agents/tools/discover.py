@@ -465,5 +465,6 @@ def discover_main(args, cfg) -> int:
         return 1
     robot = f" --robot-model {opts.robot_model}" if opts.robot_model else ""
     print(f"use it: terresoro demo --gaits {lib}{robot}\n"
-          f"        terresoro eval --gaits {lib}{robot} --world world1 --runs 50")  # fmt: skip
+          f"        terresoro eval --gaits {lib}{robot} --world world1 --runs 50\n"
+          "        (--set planner.mode=risk plans with the gaits' measured spread)")  # fmt: skip
     return 0
