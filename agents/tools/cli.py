@@ -324,8 +324,8 @@ def _register_discover(gsub, parent) -> None:
                    help="run this stage and the later ones again (e.g. synthesize with other "
                    "--set synthesis.* weights; the tours are kept)")  # fmt: skip
     c.add_argument("--poses", choices=["camera", "truth"],
-                   help="pose source: the camera's poses, or the sim's truth (default: truth "
-                   "with --sim, camera without)")  # fmt: skip
+                   help="pose source: the camera's poses, or the sim's truth (default and only "
+                   "choice with --sim: truth; without: camera)")  # fmt: skip
     c.set_defaults(func=guarded(cmd_discover))
 
 

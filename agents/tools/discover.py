@@ -79,6 +79,12 @@ class DiscoverOptions:
             self.poses = "truth" if self.sim else "camera"
         if self.poses not in ("camera", "truth"):
             raise ValueError(f"--poses must be camera or truth, got {self.poses!r}")
+        if self.sim and self.poses == "camera":
+            raise ValueError(
+                "--poses camera with --sim: the simulated camera sees the shipped worlds' "
+                "2 x 1.15 m floor, too small for 120 cycles of a gait (discovery runs on a "
+                "10 m floor); on the sim use the truth (the default)"
+            )
         if not self.speed > 0:
             raise ValueError(f"--speed must be > 0, got {self.speed}")
         if self.repeats < 3:
