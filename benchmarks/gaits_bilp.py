@@ -31,9 +31,7 @@ from agents.gaits.synthesis import HEADS, TAILS, Weights, edge_matrices, synthes
 from common.primitives import load_reference_npz  # noqa: E402
 
 TARGET = 0.1  # s per solve at the default weights
-REFERENCE = Path(
-    os.environ.get("TERRESORO_REFERENCE", ROOT.parent.parent / "shared/data/reference")
-)
+REFERENCE = Path(os.environ.get("TERRESORO_REFERENCE", ROOT.parent / "shared/data/reference"))
 
 
 def lp_floor(prims, repeat: int) -> float:
