@@ -113,7 +113,9 @@ class SimBoard:
                 self.path = m.group(1)
         self.in1 = [0, 0, 0, 0]
         self.in2 = [0, 0, 0, 0]
-        self.changes: list[tuple[float, int]] = []  # (time.monotonic(), state)
+        # (time.monotonic() when read, state, simulated µs): the simulated time is the
+        # firmware's own clock; the read time lags it when the machine is loaded.
+        self.changes: list[tuple[float, int, int]] = []
         self.pulses = 0  # unspool pulses seen (IN2 high)
         self._cond = threading.Condition()
         self._thread = threading.Thread(target=self._read, daemon=True)
@@ -129,7 +131,7 @@ class SimBoard:
             parts = line.split()
             if len(parts) != 4 or parts[0] != "PIN":
                 continue
-            pin, level = parts[1], int(parts[2])
+            pin, level, sim_us = parts[1], int(parts[2]), int(parts[3])
             with self._cond:
                 if pin in IN1_PINS:
                     self.in1[IN1_PINS[pin]] = level
@@ -139,7 +141,7 @@ class SimBoard:
                 else:
                     continue
                 state = 1 + (self.in1[0] << 3 | self.in1[1] << 2 | self.in1[2] << 1 | self.in1[3])
-                self.changes.append((time.monotonic(), state))
+                self.changes.append((time.monotonic(), state, sim_us))
                 self._cond.notify_all()
 
     def wait_for_limbs(self, state: int, timeout: float = 5.0) -> float | None:
@@ -384,9 +386,10 @@ def test_bridge_runs_a_long_sequence_on_the_firmware(simboard):
         wait_until(lambda: rec.final(5), timeout=40, what="the sequence on the firmware")
         assert rec.final(5).kind == "done"
         assert [s.index for s in rec.of(5) if s.kind == "state"] == list(range(60))
-        # Pins change one by one: the limb states held for more than 20 ms of the 50.
-        ch = simboard.changes[n0:] + [(time.monotonic(), 0)]
-        held = [s for (t, s), (t2, _) in zip(ch, ch[1:], strict=False) if t2 - t > 0.02]
+        # Pins change one by one: the limb states held for more than 20 ms of the 50, on the
+        # firmware's clock (the simulated one: lines are read late and in bursts under load).
+        ch = [(us, s) for _, s, us in simboard.changes[n0:]] + [(float("inf"), 0)]
+        held = [s for (t, s), (t2, _) in zip(ch, ch[1:], strict=False) if t2 - t > 20_000]
         held = [s for k, s in enumerate(held) if k == 0 or held[k - 1] != s]
         assert held[-60:] == seq or held[-59:] == seq[1:]  # the first may be the resting one
     finally:
