@@ -128,8 +128,9 @@ def test_folder_played_in_real_time(tmp_path, video):
     t_open = time.time()
     src = open_source(str(tmp_path), CameraSection(fps=20.0), realtime=True)
     got = [src.read() for _ in range(6)]
-    # Frame k is due k/20 s after the source opened, as a camera delivers them: never
-    # early against that schedule (a frame late under load does not delay the next ones).
+    # Frame k is due k/20 s after the first was delivered (so after the source opened), as a
+    # camera delivers them: never early against that schedule (a frame late under load does
+    # not delay the next ones).
     late = np.array([g.stamp for g in got]) - (t_open + np.arange(6) / 20.0)
     assert np.all(late >= -0.002) and np.all(late < 0.5), late
     assert src.read() is None and src.finished

@@ -76,11 +76,19 @@ def apply_settings(cap: cv2.VideoCapture, cfg) -> dict[str, bool]:
     return applied
 
 
-def _wait_until_due(t0: float, index: int, fps: float) -> None:
-    """Sleep until frame ``index`` of a stream started at ``t0`` (monotonic) is due."""
-    delay = t0 + index / fps - time.monotonic()
+def _wait_until_due(t0: float | None, index: int, fps: float) -> float:
+    """Sleep until frame ``index`` of a stream started at ``t0`` (monotonic) is due; the
+    stream starts when its first frame is delivered (``t0`` None): the time between opening
+    and the first read (agent start-up, slow under load) is no part of the schedule, or the
+    first frame would come late and the next ones closer than a frame period to it.
+    Returns ``t0``."""
+    now = time.monotonic()
+    if t0 is None:
+        return now
+    delay = t0 + index / fps - now
     if delay > 0:
         time.sleep(delay)
+    return t0
 
 
 class _Counter:
@@ -183,7 +191,7 @@ class VideoSource:
         self.counter = _Counter()
         self.finished = False
         self.frame_index = 0
-        self._t0 = time.monotonic()
+        self._t0: float | None = None  # monotonic, set when the first frame is delivered
 
     def read(self) -> Captured | None:
         if self._first is not None:
@@ -194,7 +202,7 @@ class VideoSource:
                 self.finished = True
                 return None
         if self.realtime:
-            _wait_until_due(self._t0, self.frame_index, self.fps)
+            self._t0 = _wait_until_due(self._t0, self.frame_index, self.fps)
         self.frame_index += 1
         return self.counter.stamp(img)
 
@@ -209,7 +217,7 @@ class FolderSource:
     def __init__(self, path: str | Path, *, fps: float = 0.0):
         self.path = Path(path)
         self.fps = float(fps)
-        self._t0 = time.monotonic()
+        self._t0: float | None = None  # monotonic, set when the first frame is delivered
         self._delivered = 0
         self.files = sorted(p for p in self.path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
         if not self.files:
@@ -228,7 +236,7 @@ class FolderSource:
                 self.skipped.append(p.name)
                 continue
             if self.fps > 0:
-                _wait_until_due(self._t0, self._delivered, self.fps)
+                self._t0 = _wait_until_due(self._t0, self._delivered, self.fps)
             self._delivered += 1
             return self.counter.stamp(img)
         self.finished = True
