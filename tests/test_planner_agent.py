@@ -96,7 +96,9 @@ def test_agent_plans_commands_and_reaches(router, bus_config):
         assert plan is not None and plan.status == "ok" and plan.reason == "initial"
         with bridge.lock:
             cmds = list(bridge.commands)
-        assert cmds and all(c.plan_id == plan.plan_id and 1 <= c.cycles <= 3 for c in cmds)
+        assert cmds and all(c.plan_id == plan.plan_id and 1 <= c.cycles <= 3 for c in cmds), [
+            (c.command_id, c.plan_id, c.gait, c.cycles) for c in cmds
+        ]
         assert [c.command_id for c in cmds] == sorted({c.command_id for c in cmds})
         last = [s for s in got_status if s.mode == "reached"][-1]
         assert last.distance_to_goal <= 0.05 and last.replans == 0
