@@ -37,6 +37,7 @@ UNITS = {
     "height": "m",
     "markers_seen": "hub markers measured in the frame (of 4); 1 = a degraded pose (heading held from the last pose), not to plan from",
     "reconstructed": "indices of markers placed from the fitted pose (occluded)",
+    "markers_px": "px, [u, v] per marker id: the detected blob centroid in the camera image the pose was measured on ([] for a marker not detected; the whole list empty when not given)",
     "source": "who produced it (agent or device)",
     "encoding": "bgr8, mono8 or jpeg",
     "data": "pixel bytes, row-major from the top-left",

@@ -394,10 +394,25 @@ class Pose(Message):
     reconstructed: list[int] = []
     quality: Finite = 0.0
     source: str = ""
+    # Added after the golden capture: last, with a default, so that old logs decode.
+    markers_px: list[list[Finite]] = []
 
     def _validate(self) -> None:
         _require(0 <= self.markers_seen <= 64, "markers_seen", "must be in 0..64")
         _require(self.quality >= 0, "quality", "must be >= 0 (fit residual, m)")
+        px = self.markers_px
+        if px:  # nothing to check (and no cost) for a pose without pixels
+            _require(len(px) <= 64, "markers_px", "at most 64 markers")
+            _require(
+                all(len(p) in (0, 2) for p in px),
+                "markers_px",
+                "each marker must be [u, v] (px) or [] (not detected)",
+            )
+            _require(
+                not any(0 <= i < len(px) and px[i] for i in self.reconstructed),
+                "markers_px",
+                "a reconstructed marker was not detected: its entry must be []",
+            )
 
 
 class Goal(Message):

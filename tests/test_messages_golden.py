@@ -21,9 +21,11 @@ GOLDEN = [
             x=1.0, y=0.5, theta=-0.3, stamp=2.0, seq=7, markers_seen=3, reconstructed=[2]
         ),
         (
-            "89a178cb3ff0000000000000a179cb3fe0000000000000a57468657461cbbfd3333333333333a57374616d70"
+            # The captured bytes with ``markers_px: []`` (added after the capture) last; the
+            # bytes as captured still decode: test_poses_from_before_markers_px_decode.
+            "8aa178cb3ff0000000000000a179cb3fe0000000000000a57468657461cbbfd3333333333333a57374616d70"
             "cb4000000000000000a373657107ac6d61726b6572735f7365656e03ad7265636f6e73747275637465649102"
-            "a77175616c697479cb0000000000000000a6736f75726365a0"
+            "a77175616c697479cb0000000000000000a6736f75726365a0aa6d61726b6572735f707890"
         ),
     ),
     (
@@ -37,9 +39,10 @@ GOLDEN = [
             source="camera",
         ),
         (
-            "89a178cb3fbf9acffa7eb6bfa179cbbfe4f0329802c0a5a57468657461cb400921f9f01b866ea57374616d70"
+            "8aa178cb3fbf9acffa7eb6bfa179cbbfe4f0329802c0a5a57468657461cb400921f9f01b866ea57374616d70"
             "cb41da501ac9100000a3736571ce0001e240ac6d61726b6572735f7365656e04ad7265636f6e737472756374"
-            "656490a77175616c697479cb3f613404ea4a8c15a6736f75726365a663616d657261"
+            "656490a77175616c697479cb3f613404ea4a8c15a6736f75726365a663616d657261aa6d61726b6572735f"
+            "707890"
         ),
     ),
     (
@@ -431,6 +434,38 @@ def test_gait_status_from_before_index_decodes():
     assert msg == m.GaitStatus(gait="G", cycle=2, state=15, done=False, kind="state", cycles=4)
 
 
+# Pose bytes as captured at d5eab23, before its ``markers_px`` field (default []).
+POSES_BEFORE_MARKERS_PX = (
+    "89a178cb3ff0000000000000a179cb3fe0000000000000a57468657461cbbfd3333333333333a57374616d70"
+    "cb4000000000000000a373657107ac6d61726b6572735f7365656e03ad7265636f6e73747275637465649102"
+    "a77175616c697479cb0000000000000000a6736f75726365a0"
+)
+
+
+def test_poses_from_before_markers_px_decode():
+    msg = m.Pose.decode(bytes.fromhex(POSES_BEFORE_MARKERS_PX))
+    assert msg == m.Pose(
+        x=1.0, y=0.5, theta=-0.3, stamp=2.0, seq=7, markers_seen=3, reconstructed=[2]
+    )
+    assert msg.markers_px == []
+
+
+def test_pose_markers_px_round_trip_and_checks():
+    px = [[101.25, 40.5], [110.0, 42.0], [], [99.5, 50.125]]
+    msg = m.Pose(x=0.1, y=0.2, theta=0.0, markers_seen=3, reconstructed=[2], markers_px=px)
+    assert m.Pose.decode(msg.encode()).markers_px == px
+    assert msgpack.unpackb(msg.encode())["markers_px"] == px  # the last key, plain lists
+    for bad, why in (
+        ([[1.0, 2.0, 3.0]], "each marker must be [u, v]"),
+        ([[1.0, 2.0], [], [3.0, 4.0]], "reconstructed marker was not detected"),
+        ([[1.0, float("nan")]], "markers_px"),
+    ):
+        wire = dict(msg.to_dict(), markers_px=bad)
+        with pytest.raises(m.MessageError, match="markers_px") as e:
+            m.Pose.decode(msgpack.packb(wire))
+        assert why in str(e.value)
+
+
 def test_golden_bytes_cover_every_topic():
     assert {type(make()) for make, _ in GOLDEN} == set(m.TOPIC_TYPES.values())
 
@@ -441,6 +476,7 @@ LOG_SHA256 = "9e74bf8e4c9a3d3198a2f4e8e7263ea457c0bcd60bd8b779a49ea2a2f8060220"
 ADDED_SINCE_CAPTURE = {
     "GaitCommand": {"source": "", "sequence": False},
     "GaitStatus": {"index": -1},
+    "Pose": {"markers_px": []},
 }
 LOG_COUNTS = {
     "terresoro/r1/events": 20,
