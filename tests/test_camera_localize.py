@@ -62,6 +62,7 @@ def test_accuracy_over_the_floor_with_occlusion(scene):
     rng = np.random.default_rng(7)
     loc = Localizer(cal, CameraSection())
     pos_err, head_err, occluded, seen = [], [], 0, []
+    px_err = []  # detected centroids against the rendered markers (px)
     pose = np.array([0.3, 0.3, 0.0])
     for k in range(400):
         # Wander over the whole floor: big steps every 20 frames (re-acquisition), small
@@ -85,6 +86,12 @@ def test_accuracy_over_the_floor_with_occlusion(scene):
         assert est is not None, f"frame {k}: no pose"
         assert est.stamp == float(k)
         seen.append(est.markers_seen)
+        # The pose carries the pixel centroid of each marker it measured, where the renderer
+        # drew that marker; [] for the reconstructed ones.
+        truth_px = cam.world_to_pixel(marker_points(pose, MARKER_LAYOUT))
+        msg = est.to_message()
+        assert [i for i, p in enumerate(msg.markers_px) if not p] == msg.reconstructed
+        px_err += [math.dist(p, truth_px[i]) for i, p in enumerate(msg.markers_px) if p]
         pos_err.append(math.hypot(est.x - pose[0], est.y - pose[1]))
         head_err.append(_angle_err(est.theta, pose[2]))
     pos_rmse = 1000 * math.sqrt(np.mean(np.square(pos_err)))
@@ -92,8 +99,13 @@ def test_accuracy_over_the_floor_with_occlusion(scene):
     seen = np.array(seen)
     print(
         f"position RMSE {pos_rmse:.3f} mm, heading RMSE {head_rmse:.3f} deg, "
-        f"markers seen histogram {np.bincount(seen, minlength=5).tolist()}"
+        f"markers seen histogram {np.bincount(seen, minlength=5).tolist()}, "
+        f"detected centroid error p99 {np.percentile(px_err, 99):.3f} px, "
+        f"max {max(px_err):.3f} px"
     )
+    assert len(px_err) == int(np.sum(seen))
+    # Sub-pixel (the few worst, under a pixel, are blobs that something partly covers).
+    assert np.percentile(px_err, 99) < 0.3 and max(px_err) < 1.5
     assert occluded >= 50
     assert np.sum(seen < 4) >= 50, "the tether must really hide markers"
     assert np.sum(seen == 2) >= 5, "some frames must have only two markers"

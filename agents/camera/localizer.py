@@ -62,7 +62,9 @@ class PoseEstimate:
 
     ``markers_seen``: markers measured in this frame; ``reconstructed``: identities (0-based)
     of the markers filled in from the pose; ``quality``: RMS fit residual (m);
-    ``markers``: world positions of all markers (measured or reconstructed).
+    ``markers``: world positions of all markers (measured or reconstructed);
+    ``markers_px``: per marker, the centroid (u, v) in image pixels of the blob it was
+    measured from, ``[]`` for a reconstructed one.
     """
 
     x: float
@@ -73,6 +75,7 @@ class PoseEstimate:
     reconstructed: list[int]
     quality: float
     markers: np.ndarray
+    markers_px: list[list[float]] = field(default_factory=list)
     seq: int = -1
 
     def to_message(self, source: str = "camera") -> Pose:
@@ -85,6 +88,7 @@ class PoseEstimate:
             reconstructed=list(self.reconstructed),
             quality=self.quality,
             source=source,
+            markers_px=self.markers_px,
         )
 
     def to_dict(self) -> dict:
@@ -281,12 +285,15 @@ class Localizer:
         blobs = self._find(image)
         return self._to_world(blobs)
 
-    def _to_world(self, blobs: list[Blob]) -> list[tuple[tuple[float, float], float, bool]]:
-        """(world (x, y), area, touches_dark) of each blob, as plain floats."""
+    def _to_world(self, blobs: list[Blob]) -> list[tuple[tuple[float, float], float, bool, list]]:
+        """(world (x, y), area, touches_dark, pixel [u, v]) of each blob, as plain floats."""
         if not blobs:
             return []
         world = self.cal.pixel_to_world_list([(b.u, b.v) for b in blobs])
-        return [((w[0], w[1]), b.area, b.touches_dark) for w, b in zip(world, blobs, strict=True)]
+        return [
+            ((w[0], w[1]), b.area, b.touches_dark, [b.u, b.v])
+            for w, b in zip(world, blobs, strict=True)
+        ]
 
     def _blobs_near_track(self, image):
         if not self.use_window:
@@ -317,7 +324,7 @@ class Localizer:
             return None
         gate = self.gate
         pairs = []
-        for j, ((bx, by), _, _) in enumerate(blobs):
+        for j, ((bx, by), *_) in enumerate(blobs):
             d = sorted(
                 (math.hypot(mx - bx, my - by), i) for i, (mx, my) in enumerate(tr.marker_list)
             )
@@ -338,9 +345,7 @@ class Localizer:
             return None
         if len(matched) == 1:
             return (
-                self._one_marker(matched[0], blobs[match[matched[0]]][0], stamp)
-                if allow_one
-                else None
+                self._one_marker(matched[0], blobs[match[matched[0]]], stamp) if allow_one else None
             )
         # Evidence that a marker is partly covered (its centroid biased): a blob far smaller
         # than its marker's reference, or dark pixels (the tether) beside it. Such markers
@@ -355,19 +360,21 @@ class Localizer:
         whole = [i for i in matched if blobs[match[i]][1] >= self.partial_area * scale * areas[i]]
         clean = [i for i in whole if not blobs[match[i]][2]]
         ids = clean if len(clean) >= 3 else whole if len(whole) >= 2 else matched
-        return self._fit(
-            ids, [blobs[match[i]][0] for i in ids], [blobs[match[i]][1] for i in ids], stamp
-        )
+        return self._fit(ids, [blobs[match[i]] for i in ids], stamp)
 
-    def _one_marker(self, i: int, blob: tuple[float, float], stamp) -> PoseEstimate:
-        """One marker left: move the track with it, heading held (paper: the others are
-        reconstructed from the estimated pose). Flagged ``markers_seen`` 1, quality 0."""
+    def _one_marker(self, i: int, measured, stamp) -> PoseEstimate:
+        """One marker left (``measured``: its blob as :meth:`_to_world` gives it): move the
+        track with it, heading held (paper: the others are reconstructed from the estimated
+        pose). Flagged ``markers_seen`` 1, quality 0."""
+        blob = measured[0]
         tr = self.track
         x, y, theta = tr.pose
         dx, dy = blob[0] - tr.marker_list[i][0], blob[1] - tr.marker_list[i][1]
         markers = [(mx + dx, my + dy) for mx, my in tr.marker_list]
         markers[i] = blob
         self.track = _Track((x + dx, y + dy, theta), np.array(markers), tr.areas, stamp, markers)
+        px: list[list[float]] = [[] for _ in markers]
+        px[i] = measured[3]
         return PoseEstimate(
             x=x + dx,
             y=y + dy,
@@ -377,16 +384,18 @@ class Localizer:
             reconstructed=[k for k in range(len(markers)) if k != i],
             quality=0.0,
             markers=self.track.markers,
+            markers_px=px,
         )
 
-    def _fit(self, ids, world_pts, areas, stamp) -> PoseEstimate | None:
-        """Fit the layout's markers ``ids`` to ``world_pts`` (lists of (x, y) and areas),
-        dropping the worst marker while it is further than ``max_residual`` and more than
-        two remain; update the track."""
+    def _fit(self, ids, measured, stamp) -> PoseEstimate | None:
+        """Fit the layout's markers ``ids`` to the blobs ``measured`` (as :meth:`_to_world`
+        gives them, one per id), dropping the worst marker while it is further than
+        ``max_residual`` and more than two remain; update the track."""
         layout = self.layout_list
         ids = list(ids)
-        world_pts = list(world_pts)
-        areas = list(areas)
+        world_pts = [b[0] for b in measured]
+        areas = [b[1] for b in measured]
+        pixels = [b[3] for b in measured]
         while True:
             fit = planar_fit([layout[i] for i in ids], world_pts)
             res = fit.residuals
@@ -395,7 +404,7 @@ class Localizer:
                 break
             if len(ids) <= 2:
                 return None  # two markers that disagree with the layout: trust neither
-            del ids[worst], world_pts[worst], areas[worst]
+            del ids[worst], world_pts[worst], areas[worst], pixels[worst]
         markers = [fit.apply(x, y) for x, y in layout]
         for k, i in enumerate(ids):
             markers[i] = world_pts[k]
@@ -416,6 +425,9 @@ class Localizer:
             ref = [fill if math.isnan(r) else r for r in ref]
         self.track = _Track((fit.tx, fit.ty, fit.theta), np.array(markers), ref, stamp, markers)
         seen = set(ids)
+        px: list[list[float]] = [[] for _ in range(n)]
+        for k, i in enumerate(ids):
+            px[i] = pixels[k]
         return PoseEstimate(
             x=fit.tx,
             y=fit.ty,
@@ -425,6 +437,7 @@ class Localizer:
             reconstructed=[i for i in range(n) if i not in seen],
             quality=fit.rms,
             markers=self.track.markers,
+            markers_px=px,
         )
 
     # -- acquisition -----------------------------------------------------------------------
@@ -479,7 +492,7 @@ class Localizer:
             return None
         self.stats.acquisitions += 1
         _, lids, bids = best
-        return self._fit(list(lids), [pts[j] for j in bids], [blobs[j][1] for j in bids], stamp)
+        return self._fit(list(lids), [blobs[j] for j in bids], stamp)
 
     def _learn_layout(self, blobs, stamp) -> PoseEstimate | None:
         """No layout configured: take the first frame with exactly four markers as the body
@@ -498,9 +511,7 @@ class Localizer:
             stamp,
             {"layout": self.layout.tolist()},
         )
-        return self._fit(
-            list(range(4)), [blobs[i][0] for i in order], [blobs[i][1] for i in order], stamp
-        )
+        return self._fit(list(range(4)), [blobs[i] for i in order], stamp)
 
     def _event(self, kind: str, message: str, level: str, stamp: float, data=None) -> None:
         self.stats.events.append(kind)
