@@ -270,6 +270,30 @@ def test_annotations_mark_a_degraded_pose():
     assert "r: 1.0, g: 0.2, b: 0.2" in repr(bad) and "r: 1.0, g: 0.2, b: 0.2" not in repr(good)
 
 
+def test_markers_are_drawn_where_detected_and_the_hidden_ones_where_fitted():
+    from common.view.image import FITTED, RECONSTRUCTED, marker_colour, marker_marks
+
+    proj = load_projection()
+    fitted = proj.to_pixels(proj.markers(0.5, 0.5, 0.3))
+    old = m.Pose(x=0.5, y=0.5, theta=0.3, markers_seen=3, reconstructed=[1])  # no pixels
+    assert [(i, c) for i, _, _, c, _ in marker_marks((640, 480), proj, old)] == [
+        (0, FITTED), (1, RECONSTRUCTED), (2, FITTED), (3, FITTED)
+    ]  # fmt: skip
+    px = [[100.0, 50.0], [], [110.5, 60.25], [90.0, 40.0]]
+    new = m.Pose(x=0.5, y=0.5, theta=0.3, markers_seen=3, reconstructed=[1], markers_px=px)
+    # A frame shown at half size: the centroids scale with it, like the fitted positions.
+    marks = marker_marks((320, 240), proj, new)
+    assert [(i, u, v, c, d) for i, u, v, c, d in marks if d] == [
+        (0, 50.0, 25.0, marker_colour(0), True),
+        (2, 55.25, 30.125, marker_colour(2), True),
+        (3, 45.0, 20.0, marker_colour(3), True),
+    ]
+    (hidden,) = [mk for mk in marks if not mk[4]]
+    assert hidden[0] == 1 and hidden[3] == RECONSTRUCTED
+    assert hidden[1:3] == pytest.approx((fitted[1][0] / 2, fitted[1][1] / 2))
+    assert len({marker_colour(i) for i in range(4)} | {FITTED, RECONSTRUCTED}) == 6
+
+
 def test_frequent_channels_are_built_only_for_a_listener_and_the_transform_comes_late(tmp_path):
     ctx = foxglove.Context()
     view = ViewModel("r1", ctx)

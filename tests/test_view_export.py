@@ -15,9 +15,13 @@ import pytest
 from conftest import ROOT, terresoro_cmd
 from foxglove_node import require_node, validate_log
 
+from agents.camera.calibration import load_calibration
+from agents.camera.localizer import Localizer
 from agents.recorder.log_writer import LogWriter
-from agents.sim.render import CameraModel, render_frame
+from agents.sim.render import CameraModel, marker_points, render_frame
 from common import messages as m
+from common.config import CameraSection
+from common.view.image import RECONSTRUCTED, marker_colour
 from common.view.model import channel_topics
 from common.world import load_world
 
@@ -35,10 +39,20 @@ def _plan(plan_id: int, x0: float, y0: float, reason: str) -> m.Plan:
     )  # fmt: skip
 
 
-def make_log(path) -> list[m.Pose]:
+def _cover(cam: CameraModel, pose, i: int) -> dict:
+    """render_frame arguments that lay the tether over marker ``i`` and out, away from the
+    hub (so the localizer does not see that marker)."""
+    mk = marker_points(pose)
+    hub, over = cam.world_to_pixel([pose[:2], mk[i]])
+    return {"tether_via": [tuple(mk[i])], "tether_anchor": tuple(hub + 1000.0 * (over - hub))}
+
+
+def make_log(path) -> tuple[list[m.Pose], list[tuple[float, float, float]]]:
     """A short run on world1 (plus a concave polygon and a small occupancy grid): world,
-    two plans (the first abandoned), poses, statuses, an event, JPEG frames of the robot
-    rendered at each pose by the simulator's renderer, and one malformed pose."""
+    two plans (the first abandoned), statuses, an event, JPEG frames of the robot rendered
+    by the simulator's renderer (the tether over marker 2 on every fourth frame), the poses the
+    camera's localizer measures on them, and one malformed pose. Returns the poses and the
+    true poses they were rendered at."""
     wmap = load_world("world1")
     world = wmap.to_message()
     world.polygons = [
@@ -52,21 +66,23 @@ def make_log(path) -> list[m.Pose]:
     k = "terresoro/r1/"
     log.write(k + "world", world.encode(), T0)
     log.write(k + "plan", _plan(1, 0.2, 0.3, "initial").encode(), T0 + 0.01)
-    poses = []
+    poses, truths = [], []
     states = [3, 15, 1]
+    cam = CameraModel.default()
+    localizer = Localizer(load_calibration(), CameraSection())
     for i in range(N):
         t = T0 + 0.1 * (i + 1)
-        pose = m.Pose(
-            x=0.2 + 0.004 * i,
-            y=0.3 + 0.001 * i,
-            theta=0.02 * i,
-            stamp=t,
-            seq=i,
-            reconstructed=[2] if i % 2 else [],
-        )
-        poses.append(pose)
+        truth = (0.2 + 0.004 * i, 0.3 + 0.001 * i, 0.02 * i)
         state = states[i % 3]
-        img = render_frame(wmap, (pose.x, pose.y, pose.theta), state, rng=np.random.default_rng(i))
+        covered = _cover(cam, np.array(truth), 2) if i % 4 == 2 else {}
+        img = render_frame(wmap, truth, state, cam, np.random.default_rng(i), **covered)
+        est = localizer.step(img, t)
+        # (The tether's own path hides a marker now and then too.)
+        assert est is not None and (2 in est.reconstructed) == bool(covered), i
+        pose = est.to_message()
+        pose.seq = i
+        poses.append(pose)
+        truths.append(truth)
         ok, jpg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 85])
         assert ok
         frame = m.Frame(
@@ -107,7 +123,7 @@ def make_log(path) -> list[m.Pose]:
         if i == 15:
             log.write(k + "plan", _plan(2, pose.x, pose.y, "error_threshold").encode(), t + 0.007)
     log.close()
-    return poses  # fmt: skip
+    return poses, truths  # fmt: skip
 
 
 def _export(src, out, *extra) -> subprocess.CompletedProcess:
@@ -115,6 +131,10 @@ def _export(src, out, *extra) -> subprocess.CompletedProcess:
         terresoro_cmd("log", "export", str(src), "--foxglove", "-o", str(out), *extra),
         cwd=ROOT, capture_output=True, text=True, timeout=120,
     )  # fmt: skip
+
+
+def _rgba(rgb) -> dict[str, float]:
+    return {"r": rgb[0], "g": rgb[1], "b": rgb[2], "a": 1.0}
 
 
 def _by_topic(summary: dict) -> dict[str, dict]:
@@ -149,7 +169,7 @@ def _draw(image: np.ndarray, notes: dict) -> np.ndarray:
 def test_export_validates_against_foxglove_schemas_and_annotates_the_robot(tmp_path):
     require_node()
     src, out = tmp_path / "run.mcap", tmp_path / "run.foxglove.mcap"
-    poses = make_log(src)
+    poses, truths = make_log(src)
     res = _export(src, out)
     assert res.returncode == 0, res.stdout + res.stderr
     assert "1 malformed messages skipped" in res.stdout and "15 images" in res.stdout
@@ -190,6 +210,31 @@ def test_export_validates_against_foxglove_schemas_and_annotates_the_robot(tmp_p
     kinds = sorted(p["type"] for p in first_notes["points"])
     assert kinds == [2, 3, 4]  # goal ring (loop), plan (strip), heading (list): no path yet
     cv2.imwrite(str(tmp_path / "annotated.png"), _draw(frame, first_notes))
+
+    # Every image's markers, by id: a detected one at its blob centroid, within a pixel of
+    # where the simulator's camera rendered that marker, in the id's colour; the one under
+    # the tether where the fitted pose puts it, in orange.
+    cam = CameraModel.default()
+    frame_of = {round(p.stamp, 3): k for k, p in enumerate(poses)}
+    reconstructed_seen = 0
+    for line in notes.read_text().splitlines():
+        note = json.loads(line)["message"]
+        ts = note["circles"][0]["timestamp"]
+        k = frame_of[round(ts["sec"] + ts["nsec"] * 1e-9, 3)]
+        rendered = cam.world_to_pixel(marker_points(np.array(truths[k])))
+        markers = note["circles"][1:]
+        assert len(markers) == 4
+        for i, c in enumerate(markers):
+            error = math.hypot(
+                c["position"]["x"] - rendered[i][0], c["position"]["y"] - rendered[i][1]
+            )
+            colour = {key: pytest.approx(v) for key, v in c["outline_color"].items()}
+            if i in poses[k].reconstructed:
+                reconstructed_seen += 1
+                assert colour == _rgba(RECONSTRUCTED) and error < 2.0, (k, i, error)
+            else:
+                assert colour == _rgba(marker_colour(i)) and error < 1.0, (k, i, error)
+    assert reconstructed_seen >= 5
 
 
 def test_export_of_a_recorded_closed_loop_run(tmp_path):

@@ -1,7 +1,8 @@
 """Camera frames -> ``foxglove.CompressedImage``, and what the view draws on them
-(``foxglove.ImageAnnotations``): the markers of the measured pose, the pose itself, the
-plan, the measured path and the goal's acceptance circle, projected through the camera's
-calibration (:mod:`common.view.projection`)."""
+(``foxglove.ImageAnnotations``): the markers of the measured pose (where the camera detected
+them, from ``Pose.markers_px``), the pose itself, the plan, the measured path and the goal's
+acceptance circle, projected through the camera's calibration
+(:mod:`common.view.projection`)."""
 
 from __future__ import annotations
 
@@ -26,7 +27,14 @@ from common.view.geometry import circle_points
 from common.view.projection import FloorProjection
 from common.view.scene import timestamp
 
-__all__ = ["CAMERA_FRAME", "jpeg_bytes", "compressed_image", "annotations"]
+__all__ = [
+    "CAMERA_FRAME",
+    "jpeg_bytes",
+    "compressed_image",
+    "annotations",
+    "marker_colour",
+    "marker_marks",
+]
 
 CAMERA_FRAME = "camera"
 HEADING_LENGTH = 0.07  # m: the pose's heading line on the image
@@ -62,6 +70,21 @@ def compressed_image(frame: m.Frame, quality: int = 75) -> CompressedImage:
 
 # Foxglove's schemas require every colour field; "no fill" is a transparent one.
 _CLEAR = Color(r=0.0, g=0.0, b=0.0, a=0.0)
+# Marker colours (r, g, b in 0..1).
+FITTED = (0.2, 0.9, 1.0)  # cyan: a marker where the fitted pose puts it (no pixels given)
+RECONSTRUCTED = (1.0, 0.55, 0.1)  # orange: a marker the localizer placed from the pose
+# A detected marker, by id: colours apart from the others drawn (and from each other).
+MARKER_COLOURS = (
+    (1.0, 0.2, 0.85),  # 0 magenta
+    (0.55, 1.0, 0.2),  # 1 lime
+    (0.65, 0.45, 1.0),  # 2 violet
+    (1.0, 0.6, 0.65),  # 3 pink
+)
+
+
+def marker_colour(i: int) -> tuple[float, float, float]:
+    """The colour (r, g, b) of detected marker ``i`` (cycling past four markers)."""
+    return MARKER_COLOURS[i % len(MARKER_COLOURS)]
 
 
 def _points(px: Sequence[tuple[float, float]]) -> list[Point2]:
@@ -80,9 +103,13 @@ def annotations(
 ) -> ImageAnnotations:
     """What the view draws on an image of ``size`` (width, height) stamped ``stamp``:
 
-    - the markers where the pose puts them (cyan; the ones the localizer reconstructed
-      rather than saw, ``pose.reconstructed``, in orange), the hub and its heading (white;
-      red for a degraded pose, one marker seen);
+    - the markers: each detected one at its blob centroid (``pose.markers_px``, image
+      pixels of the localized frame, scaled to ``size``) in its id's colour
+      (:func:`marker_colour`) and labelled with its id; the ones the localizer reconstructed
+      rather than saw (``pose.reconstructed``) where the fitted pose puts them, in orange.
+      A pose without pixels (older logs, other sources) has every marker drawn at its
+      fitted position, cyan if seen;
+    - the hub and its heading (white; red for a degraded pose, one marker seen);
     - the plan's predicted path (blue) and the measured path (yellow);
     - the goal's acceptance circle (green), and a line of text (pose, ``status``).
     """
@@ -137,15 +164,7 @@ def annotations(
                 thickness=2.0, outline_color=hub_colour, fill_color=_CLEAR,
             )
         )  # fmt: skip
-        seen = set(range(len(proj.marker_layout))) - set(pose.reconstructed)
-        for i, (u, v) in enumerate(proj.to_pixels(proj.markers(pose.x, pose.y, pose.theta), size)):
-            colour = _c(0.2, 0.9, 1.0) if i in seen else _c(1.0, 0.55, 0.1)
-            circles.append(
-                CircleAnnotation(
-                    timestamp=ts, position=Point2(x=u, y=v), diameter=9.0, thickness=2.0,
-                    outline_color=colour, fill_color=_CLEAR,
-                )
-            )  # fmt: skip
+        circles += _markers(ts, size, proj, pose, texts)
         line = (
             f"x {pose.x:.3f} m  y {pose.y:.3f} m  theta {math.degrees(pose.theta):.1f} deg  "
             f"markers {pose.markers_seen}" + ("  DEGRADED" if degraded else "")
@@ -157,3 +176,48 @@ def annotations(
             )
         )  # fmt: skip
     return ImageAnnotations(timestamp=ts, circles=circles, points=points, texts=texts)
+
+
+def marker_marks(
+    size: tuple[int, int], proj: FloorProjection, pose: m.Pose
+) -> list[tuple[int, float, float, tuple[float, float, float], bool]]:
+    """Where and how :func:`annotations` draws the markers of ``pose`` on an image of
+    ``size``: (id, u, v, colour, detected) per marker, in id order. A detected marker sits at
+    its centroid in ``pose.markers_px`` (pixels of the frame the camera localized, at the
+    calibration's size, scaled to ``size``); any other at its fitted position."""
+    fitted = proj.to_pixels(proj.markers(pose.x, pose.y, pose.theta), size)
+    reconstructed = set(pose.reconstructed)
+    detected = pose.markers_px
+    sx, sy = size[0] / proj.width, size[1] / proj.height
+    out = []
+    for i in range(max(len(fitted), len(detected))):
+        px = detected[i] if i < len(detected) else []
+        if px:
+            out.append((i, px[0] * sx, px[1] * sy, marker_colour(i), True))
+        elif i < len(fitted):
+            # Not detected in a pose that says which were (or in the pose's reconstructed
+            # list): placed from the pose. A pose without pixels: every marker as fitted.
+            lost = bool(detected) or i in reconstructed
+            u, v = fitted[i]
+            out.append((i, u, v, RECONSTRUCTED if lost else FITTED, False))
+    return out
+
+
+def _markers(ts, size, proj: FloorProjection, pose: m.Pose, texts: list) -> list:
+    """Marker circles of ``pose`` (see :func:`annotations`); id labels go to ``texts``."""
+    out = []
+    for i, u, v, colour, detected in marker_marks(size, proj, pose):
+        if detected:
+            texts.append(
+                TextAnnotation(
+                    timestamp=ts, position=Point2(x=u + 6.0, y=v - 6.0), text=str(i),
+                    font_size=11.0, text_color=_c(*colour), background_color=_CLEAR,
+                )
+            )  # fmt: skip
+        out.append(
+            CircleAnnotation(
+                timestamp=ts, position=Point2(x=u, y=v), diameter=9.0, thickness=2.0,
+                outline_color=_c(*colour), fill_color=_CLEAR,
+            )
+        )  # fmt: skip
+    return out
