@@ -87,8 +87,12 @@ class Probe:
 
     def silence(self, topic: str, t0: float, t1: float) -> float:
         """The longest time without a sample of ``topic`` within [t0, t1]."""
+        return self.longest_gap(topic, t0, t1)[0]
+
+    def longest_gap(self, topic: str, t0: float, t1: float) -> tuple[float, float]:
+        """The longest time without a sample of ``topic`` within [t0, t1], and its start."""
         times = [t0] + [t for t, _, _ in self.samples(topic, t0, t1)] + [t1]
-        return max(b - a for a, b in zip(times, times[1:], strict=False))
+        return max((b - a, a) for a, b in zip(times, times[1:], strict=False))
 
     def mode(self) -> str:
         s = self.samples("supervisor/status")
@@ -171,6 +175,7 @@ def test_closed_loop_across_hosts_survives_faults(tmp_path):
                     "pose",
                     "supervisor/status",
                     "gait/status",
+                    "beat/vision",
                 ],
             )
         )
@@ -178,9 +183,14 @@ def test_closed_loop_across_hosts_survives_faults(tmp_path):
             lab.start(
                 "vision",
                 "probe-vision",
-                [*probe, f"{ep['vision']},{ep['router']}", "supervisor/status"],
+                [*probe, f"{ep['vision']},{ep['router']}", "supervisor/status", "beat/desktop"],
             )
         )
+        # The bus alone, without an agent in between: a beat from each of those two hosts
+        # (tests/netlab_beat.py), heard by the other one's probe.
+        beat = [sys.executable, str(ROOT / "tests/netlab_beat.py")]
+        lab.start("vision", "beat-vision", [*beat, ep["vision"], "vision"])
+        lab.start("desktop", "beat-desktop", [*beat, f"{ep['router']},{ep['vision']}", "desktop"])
         limbs = tmp_path / "logs/robot/emulator.log"
         quiet = max(1.0, 4 * STATE)
         faults: list[Fault] = []
@@ -245,7 +255,11 @@ def test_closed_loop_across_hosts_survives_faults(tmp_path):
         changes = limb_changes(limbs)
         for f in faults:
             _stopped_and_moving(changes, f, quiet)
-            f.silence = {"desktop (poses)": desk.silence("pose", f.at, f.back + 3)}
+            f.silence = {
+                "desktop (vision's beat)": desk.silence("beat/vision", f.at, f.back + 3),
+                "vision (desktop's beat)": vis.silence("beat/desktop", f.at, f.back + 3),
+                "desktop (poses)": desk.silence("pose", f.at, f.back + 3),
+            }
             if not f.name.startswith("planner"):  # (the planner publishes the status)
                 f.silence["desktop (supervisor)"] = desk.silence(
                     "supervisor/status", f.at, f.back + 3
@@ -258,6 +272,10 @@ def test_closed_loop_across_hosts_survives_faults(tmp_path):
             f"(a legacy state {STATE:.3f} s of wall time), actuator watchdog 1 s, pose timeout 3 s"
         )
         print(_table(faults))
+        for f in faults:  # when the bus went quiet: at the cut, at the lease expiry, at the return
+            gap, start = desk.longest_gap("beat/vision", f.at, f.back + 3)
+            print(f"{f.name}: the desktop's longest beat silence ({gap:.2f} s) began at "
+                  f"+{start - f.at:.1f} s (recovery at +{f.back - f.at:.1f} s)")  # fmt: skip
         lat = {}
         for name, probe_, topic in [
             ("pose at desktop", desk, "pose"),
@@ -290,20 +308,26 @@ def test_closed_loop_across_hosts_survives_faults(tmp_path):
         assert by["planner SIGKILL"].stopped - by["planner SIGKILL"].at < 1.0 + cycle + 0.4
         for f in faults:
             assert f.moving is not None, f"never moved again after {f.name}"
-        # A healthy host keeps hearing the others while one host is gone. Under 1 s: a short
-        # cut, a killed planner or router. A host gone past its lease (or a dead logger that
-        # subscribes to everything) still stalls the links behind it for 1-3 s with Zenoh
-        # 1.10 (eclipse-zenoh/zenoh#2718; the mitigations in common/bus.py cut it from
-        # 5-10 s, not below 1 s): bounded here, not solved.
-        for name, limit in (
-            ("robot link cut 3 s", 1.0),
-            ("planner SIGKILL", 1.0),
-            ("router SIGKILL", 1.0),
-            ("robot link cut 15 s", 4.0),
-            ("logger link cut 6 s", 4.0),
+        # A healthy host keeps hearing the others while one host is gone: the bus itself (the
+        # beats, no agent in between) within 1 s through every fault but the long cut; the
+        # agents' topics within 1 s through a short cut and the kills. Measured with Zenoh
+        # 1.10 and the mitigations of common/bus.py: a host gone past its lease still stalls
+        # the bus (beats too) for about 1.4 s at its lease expiry, and a logger cut stalls
+        # the planner's own statuses for about 2.2 s while the beat of a process on the same
+        # host goes on (so one publisher's link, not the bus; eclipse-zenoh/zenoh#2718):
+        # bounded here, not solved.
+        for name, bus_limit, agents_limit in (
+            ("robot link cut 3 s", 1.0, 1.0),
+            ("planner SIGKILL", 1.0, 1.0),
+            ("router SIGKILL", 1.0, 1.0),
+            ("logger link cut 6 s", 1.0, 4.0),
+            ("robot link cut 15 s", 4.0, 4.0),
         ):
-            worst = max(by[name].silence.values())
-            assert worst < limit, f"{name}: a healthy host heard nothing for {worst:.2f} s"
+            sil = by[name].silence
+            bus = max(v for h, v in sil.items() if "beat" in h)
+            worst = max(sil.values())
+            assert bus < bus_limit, f"{name}: a healthy host heard no beat for {bus:.2f} s"
+            assert worst < agents_limit, f"{name}: a healthy host heard nothing for {worst:.2f} s"
         # Control keeps its latency on the limited link (frames may drop).
         for name in ("pose at desktop", "supervisor/status at vision"):
             lim, base = lat[name, "2 Mbit/s"], lat[name, "before"]
