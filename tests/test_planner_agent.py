@@ -3,8 +3,10 @@ bridge in the test answering gait/status and a perfect robot publishing poses.""
 
 from __future__ import annotations
 
+import math
 import subprocess
 import threading
+import time
 
 import numpy as np
 from conftest import ROOT, terresoro_cmd, wait_until
@@ -19,10 +21,20 @@ LIB = load_library("published")
 
 class FakeBridge:
     """Answers every gait command: accepted, one ``cycle`` per cycle, ``done``; moves a
-    robot that follows the library exactly and publishes its pose after every cycle."""
+    robot that follows the library exactly and publishes its pose after every cycle.
 
-    def __init__(self, bus: Bus, start):
+    A real cycle lasts seconds, so the camera's pose of it is in long before the cycle's
+    status; here cycles take no time, and the planner takes poses and statuses on separate
+    threads: under load it could judge cycles on a pose many cycles old (and re-plan). So
+    after each pose the bridge waits until the planner's status shows it (its distance to
+    ``goal``) before it reports the cycle; ``unseen`` counts the poses it waited for in vain.
+    """
+
+    def __init__(self, bus: Bus, start, goal):
         self.bus = bus
+        self.goal = goal
+        self.unseen = 0
+        self.supervisor = bus.subscribe("supervisor/status")
         self.pose = np.asarray(start, dtype=float)
         self.commands: list[messages.GaitCommand] = []
         self.lock = threading.Lock()
@@ -34,6 +46,16 @@ class FakeBridge:
         x, y, t = (float(v) for v in self.pose)
         self.poses.put(messages.Pose(x=x, y=y, theta=t))
 
+    def wait_pose_taken(self, timeout: float = 10.0) -> None:
+        d = math.hypot(self.pose[0] - self.goal[0], self.pose[1] - self.goal[1])
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            st = self.supervisor.get(timeout=0.1)
+            if st is not None and st.distance_to_goal is not None:
+                if abs(st.distance_to_goal - d) < 1e-6:
+                    return
+        self.unseen += 1
+
     def on_command(self, cmd: messages.GaitCommand) -> None:
         with self.lock:
             self.commands.append(cmd)
@@ -43,6 +65,7 @@ class FakeBridge:
             for c in range(1, cmd.cycles + 1):
                 self.pose = se2.compose(self.pose, step)
                 self.publish_pose()
+                self.wait_pose_taken()
                 last = c == cmd.cycles
                 kind = "done" if last else "cycle"
                 put(
@@ -56,7 +79,7 @@ def test_agent_plans_commands_and_reaches(router, bus_config):
     world = load_world("world3")
     proc = subprocess.Popen(
         terresoro_cmd(
-            "planner", "--connect", router.endpoint, "--set", "supervisor.status_rate=20"
+            "planner", "--connect", router.endpoint, "--set", "supervisor.status_rate=100"
         ),
         cwd=ROOT,
         stdout=subprocess.PIPE,
@@ -76,7 +99,7 @@ def test_agent_plans_commands_and_reaches(router, bus_config):
             return got_status
 
         wait_until(status_seen, timeout=30, what="the planner agent's first status")
-        bridge = FakeBridge(bridge_bus, world.start)
+        bridge = FakeBridge(bridge_bus, world.start, world.goal)
         # Garbage first: the agent counts it, drops it and keeps going.
         test_bus.publisher("goal").put_bytes(b"\xc1 not msgpack")
         events = test_bus.subscribe("events")
@@ -100,6 +123,7 @@ def test_agent_plans_commands_and_reaches(router, bus_config):
             (c.command_id, c.plan_id, c.gait, c.cycles) for c in cmds
         ]
         assert [c.command_id for c in cmds] == sorted({c.command_id for c in cmds})
+        assert bridge.unseen == 0, "the planner's status never showed some poses"
         last = [s for s in got_status if s.mode == "reached"][-1]
         assert last.distance_to_goal <= 0.05 and last.replans == 0
         # The bridge goes away: the agent publishes a stop.
