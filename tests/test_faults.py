@@ -272,10 +272,14 @@ def test_closed_loop_across_hosts_survives_faults(tmp_path):
             f"(a legacy state {STATE:.3f} s of wall time), actuator watchdog 1 s, pose timeout 3 s"
         )
         print(_table(faults))
-        for f in faults:  # when the bus went quiet: at the cut, at the lease expiry, at the return
-            gap, start = desk.longest_gap("beat/vision", f.at, f.back + 3)
-            print(f"{f.name}: the desktop's longest beat silence ({gap:.2f} s) began at "
-                  f"+{start - f.at:.1f} s (recovery at +{f.back - f.at:.1f} s)")  # fmt: skip
+        for f in faults:  # when it went quiet: at the cut, at the lease expiry, at the return
+            beat, b0 = desk.longest_gap("beat/vision", f.at, f.back + 3)
+            status, s0 = vis.longest_gap("supervisor/status", f.at, f.back + 3)
+            print(
+                f"{f.name}: longest silence of the vision beat at the desktop {beat:.2f} s from "
+                f"+{b0 - f.at:.1f} s, of the planner's status at vision {status:.2f} s from "
+                f"+{s0 - f.at:.1f} s (recovery at +{f.back - f.at:.1f} s)"
+            )
         lat = {}
         for name, probe_, topic in [
             ("pose at desktop", desk, "pose"),
