@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from common import shipped
+from common.primitives import PrimitivesError, edge_label, edge_of
 
 __all__ = [
     "ModelError",
@@ -41,23 +42,20 @@ class ModelError(ValueError):
 
 
 def primitive_label(i: int, j: int) -> int:
-    """1-based label of primitive ``i -> j`` (states 1..16, i != j).
-
-    The reference README's formula ``15*(i-1) + (j-1) - [j > i] + 1``: ``3 -> 15`` is 44.
-    """
-    if not (1 <= i <= N_STATES and 1 <= j <= N_STATES) or i == j:
-        raise ModelError(f"primitive {i} -> {j}: states must be distinct numbers in 1..16")
-    return 15 * (i - 1) + (j - 1) - (1 if j > i else 0) + 1
+    """1-based label of primitive ``i -> j`` (states 1..16, i != j): :func:`common.primitives.
+    edge_label` (the reference README's formula; ``3 -> 15`` is 44), raising ModelError."""
+    try:
+        return edge_label(i, j)
+    except PrimitivesError as exc:
+        raise ModelError(str(exc).replace("edge", "primitive", 1)) from None
 
 
 def primitive_edge(label: int) -> tuple[int, int]:
     """States ``(i, j)`` of a 1-based primitive label (inverse of :func:`primitive_label`)."""
-    if not 1 <= label <= N_PRIMITIVES:
-        raise ModelError(f"primitive label {label} is not in 1..{N_PRIMITIVES}")
-    i, r = divmod(label - 1, 15)
-    i += 1
-    j = r + 1 if r + 1 < i else r + 2
-    return i, j
+    try:
+        return edge_of(label)
+    except PrimitivesError as exc:
+        raise ModelError(str(exc).replace("edge", "primitive", 1)) from None
 
 
 @dataclass

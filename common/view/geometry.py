@@ -12,6 +12,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from common.gaits import state_bits
+
 __all__ = [
     "yaw_quaternion",
     "limb_bits",
@@ -42,8 +44,7 @@ def limb_bits(state: int) -> tuple[int, int, int, int]:
     limb 1 the most significant bit. Raises ValueError outside 1..16."""
     if isinstance(state, bool) or not isinstance(state, int) or not 1 <= state <= 16:
         raise ValueError(f"robot state {state!r} is not in 1..16")
-    v = state - 1
-    return ((v >> 3) & 1, (v >> 2) & 1, (v >> 1) & 1, v & 1)
+    return state_bits(state)
 
 
 @dataclass(frozen=True)
