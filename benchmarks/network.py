@@ -8,10 +8,14 @@ in the same run: (a) everything on one host's loopback, (b) hosts as network nam
 joined by veth pairs to a bridge (tests/netlab.py), plain TCP, (c) the same with mutual TLS
 (`terresoro certs`). The latency is the listener's receive time minus the pose's stamp (its
 frame's capture time): rendering excluded, localization, two bus hops and decoding
-included. Prints p50 and p99 of each and the ratios veth/loopback and TLS/TCP. With
---faults it then runs tests/test_faults.py (about 2 minutes) and prints its table: per fault,
-the time to the robot at rest, from recovery to moving again, and the longest silence the
-healthy hosts saw. Needs root (network namespaces).
+included. Prints p50 and p99 of each and the ratios veth/loopback and TLS/TCP.
+
+With --faults it runs tests/test_faults.py instead, twice (about 4 minutes): with the
+project's Zenoh settings (common/bus.py: runtime workers, 100 ms wait_before_close) and with
+Zenoh's stock ones (TERRESORO_ZENOH_STOCK=1, the baseline), and prints each run's table (per
+fault: the time to the robot at rest, from recovery to moving again, the longest silences
+healthy hosts heard) and, per fault, the worst silence of the two runs side by side. Needs
+root (network namespaces).
 """
 
 from __future__ import annotations
@@ -98,15 +102,62 @@ def across(seconds: float, pki: Path | None) -> list[float]:
         return _latencies(probe, seconds)
 
 
+def _fault_run(stock: bool) -> tuple[list[str], dict[str, float], int]:
+    """One run of tests/test_faults.py: its printed lines, the worst silence a healthy host
+    heard per fault, and pytest's exit code. ``stock``: Zenoh's own runtime and
+    wait_before_close (TERRESORO_ZENOH_STOCK=1) instead of the project's."""
+    import subprocess
+
+    env = dict(os.environ, TERRESORO_ZENOH_STOCK="1" if stock else "0")
+    r = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-s", "-p", "no:cacheprovider",
+         "tests/test_faults.py", "-k", "closed_loop"],
+        cwd=ROOT, capture_output=True, text=True, env=env,
+    )  # fmt: skip
+    keep = ("run:", "fault ", "robot ", "vision ", "logger ", "planner ", "router ", "latency")
+    lines = [x for x in r.stdout.splitlines() if x.startswith(keep)]
+    worst = {}
+    for line in lines:
+        # "<fault name>  <stopped> s  <moving> s  N=8: host <- topic 0.20 s, ..."
+        name, sep, rest = line.partition(" N=")
+        if sep and ": " in rest:
+            first = rest.split(": ", 1)[1].split(",")[0]
+            worst[line[:34].strip()] = float(first.split()[-2])
+    if r.returncode and not worst:
+        print(r.stdout[-3000:], r.stderr[-2000:])
+    return lines, worst, r.returncode
+
+
+def faults() -> int:
+    """The fault run twice, the project's Zenoh settings and Zenoh's stock ones."""
+    runs = {}
+    for label, stock in (("project settings", False), ("Zenoh stock (baseline)", True)):
+        print(f"\n== tests/test_faults.py, {label} (about 2 minutes)", flush=True)
+        lines, worst, code = _fault_run(stock)
+        print(*lines, sep="\n")
+        print(f"(pytest exit code {code})")
+        runs[label] = worst
+    ours, stock = runs.values()
+    print("\nworst silence a healthy host heard, per fault: project / stock")
+    for name in ours:
+        a, b = ours[name], stock.get(name, float("nan"))
+        print(f"  {name:<34} {a:5.2f} s / {b:5.2f} s  (x{a / b:.2f} of the baseline)")
+    return 0 if ours and max(ours.values()) < 1.0 else 1
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=20.0, help="poses measured per case (20)")
-    ap.add_argument("--faults", action="store_true", help="also the fault-to-stop times")
+    ap.add_argument(
+        "--faults", action="store_true", help="the fault run instead, ours beside Zenoh's stock"
+    )
     args = ap.parse_args()
     why = unavailable()
     if why:
         print(f"network benchmark skipped: {why}")
         return 0
+    if args.faults:
+        return faults()
     load = os.getloadavg()
     cases = {"loopback (one host)": loopback(args.seconds)}
     cases["veth hosts, TCP"] = across(args.seconds, None)
@@ -126,19 +177,6 @@ def main() -> int:
         f"  veth/loopback p50 x{_p(tcp, 50) / _p(lo, 50):.2f}, p99 x{_p(tcp, 99) / _p(lo, 99):.2f};"
         f"  TLS/TCP p50 x{_p(tls, 50) / _p(tcp, 50):.2f}, p99 x{_p(tls, 99) / _p(tcp, 99):.2f}"
     )
-    if args.faults:
-        import subprocess
-
-        r = subprocess.run(
-            [sys.executable, "-m", "pytest", "-q", "-s", "-p", "no:cacheprovider",
-             "tests/test_faults.py"],
-            cwd=ROOT, capture_output=True, text=True,
-        )  # fmt: skip
-        keep = ("run:", "fault ", "robot ", "vision ", "logger ", "planner ", "router ", "latency")
-        print(*[x for x in r.stdout.splitlines() if x.startswith(keep)], sep="\n")
-        if r.returncode:
-            print(r.stdout[-3000:])
-            return 1
     return 0
 
 

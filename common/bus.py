@@ -34,13 +34,17 @@ from common.messages import Message, MessageError, decode_for_key, type_for_key
 
 log = logging.getLogger("terresoro.bus")
 
+# TERRESORO_ZENOH_STOCK=1 leaves Zenoh's own runtime and wait_before_close (below) as Zenoh
+# ships them: the baseline `benchmarks/network.py --faults` measures the settings against.
+ZENOH_STOCK = os.environ.get("TERRESORO_ZENOH_STOCK", "") == "1"
 # Zenoh reads this when it starts its runtime, on the first session of the process (not at
 # import): more receive and network workers than its defaults (2 rx, 1 net). With the
 # defaults, closing the link of a host that vanished silently (at its lease expiry) held a
-# worker and the links it served: other hosts heard nothing for 2-3 s
-# (eclipse-zenoh/zenoh#2718, #1101; README, "Faults"). A user's own ZENOH_RUNTIME wins.
+# worker and the links it served (eclipse-zenoh/zenoh#2718, #1101; README, "Faults"). A
+# user's own ZENOH_RUNTIME wins.
 ZENOH_RUNTIME = "(rx: (worker_threads: 4), net: (worker_threads: 2))"
-os.environ.setdefault("ZENOH_RUNTIME", ZENOH_RUNTIME)
+if not ZENOH_STOCK:
+    os.environ.setdefault("ZENOH_RUNTIME", ZENOH_RUNTIME)
 
 __all__ = [
     "BusConfig",
@@ -134,7 +138,7 @@ def zenoh_config(cfg: BusConfig) -> zenoh.Config:
         zc.insert_json5("scouting/gossip/enabled", "true")
     if cfg.certs:
         zc.insert_json5("transport/link/tls", _json(tls_settings(cfg)))
-    if zc.get_json(_WAIT_BEFORE_CLOSE) == str(_ZENOH_DEFAULT_WAIT):
+    if not ZENOH_STOCK and zc.get_json(_WAIT_BEFORE_CLOSE) == str(_ZENOH_DEFAULT_WAIT):
         # A reliable (BLOCK) message for a host that vanished, its queue full, holds the
         # receive thread of the link it came in on: the bus stalls behind one dead host.
         # Give up on that host's link after 100 ms instead of 5 s (README, "Faults").

@@ -280,12 +280,35 @@ def test_peer_mode_without_router():
 
 
 def test_every_session_gets_the_fault_settings():
-    """What keeps a vanished host from stalling the others (README, "Faults")."""
+    """What keeps a vanished host from stalling the others (README, "Faults"): our Zenoh
+    runtime and wait_before_close, unless the user set their own runtime or asked for
+    Zenoh's stock settings (TERRESORO_ZENOH_STOCK=1, the benchmark's baseline)."""
     import os
 
-    from common.bus import WAIT_BEFORE_CLOSE_US, ZENOH_RUNTIME, zenoh_config
+    from common.bus import WAIT_BEFORE_CLOSE_US, ZENOH_RUNTIME
 
-    assert os.environ.get("ZENOH_RUNTIME") == os.environ.get("ZENOH_RUNTIME", ZENOH_RUNTIME)
-    assert "worker_threads" in os.environ["ZENOH_RUNTIME"]  # ours, or the user's own
-    wait = "transport/link/tx/queue/congestion_control/block/wait_before_close"
-    assert zenoh_config(BusConfig()).get_json(wait) == str(WAIT_BEFORE_CLOSE_US)
+    show = (
+        "import os; from common.bus import BusConfig, zenoh_config; "
+        "print(os.environ.get('ZENOH_RUNTIME')); print(zenoh_config(BusConfig()).get_json("
+        "'transport/link/tx/queue/congestion_control/block/wait_before_close'))"
+    )
+
+    def run(**env: str) -> list[str]:
+        e = {
+            k: v
+            for k, v in os.environ.items()
+            if k not in ("ZENOH_RUNTIME", "TERRESORO_ZENOH_STOCK")
+        }
+        e.update(env)
+        r = subprocess.run(
+            [sys.executable, "-c", show], cwd=ROOT, env=e, capture_output=True, text=True
+        )
+        assert r.returncode == 0, r.stderr
+        return r.stdout.splitlines()
+
+    assert run() == [ZENOH_RUNTIME, str(WAIT_BEFORE_CLOSE_US)]
+    assert run(ZENOH_RUNTIME="(rx: (worker_threads: 8))") == [
+        "(rx: (worker_threads: 8))",
+        str(WAIT_BEFORE_CLOSE_US),
+    ]
+    assert run(TERRESORO_ZENOH_STOCK="1") == ["None", "5000000"]

@@ -3,8 +3,9 @@ running `terresoro up` of one deployment file, the closed loop on the simulator.
 
 One run, faults in sequence, each timed from the fault to the robot stopped and from the
 recovery to the robot moving again (the emulated board's limb changes, wall-stamped on the
-robot host), printed as a table; the healthy hosts' longest silence during each fault is
-printed beside it.
+robot host), printed as a table; beside it, the longest silence each healthy host heard from
+each other healthy host during the fault and the :data:`WATCH` seconds after its recovery (a
+window that never reaches into the next fault: the next one waits for it to close).
 """
 
 from __future__ import annotations
@@ -26,6 +27,22 @@ pytestmark = [pytest.mark.slow, pytest.mark.skipif(bool(WHY), reason=f"no netns:
 SPEED = 6.0  # sim and board clocks; a legacy state is 0.45 / SPEED s of wall time
 STATE = 0.45 / SPEED
 HOSTS = ["router", "vision", "desktop", "robot", "logger"]
+WATCH = 3.0  # s after a recovery that still count as the fault's (and the next one waits)
+# What each host's probe listens to, and the host each topic comes from: the beats
+# (tests/netlab_beat.py) are the bus alone, the others the agents' own traffic.
+SOURCE = {
+    "beat/vision": "vision",
+    "beat/desktop": "desktop",
+    "pose": "vision",
+    "supervisor/status": "desktop",
+    "gait/status": "robot",
+}
+LISTENS = {
+    "desktop": ["pose", "supervisor/status", "gait/status", "beat/vision"],
+    "vision": ["supervisor/status", "beat/desktop"],
+    "robot": ["supervisor/status", "beat/desktop", "beat/vision"],
+    "logger": ["supervisor/status", "beat/desktop", "beat/vision"],
+}
 
 
 def deployment(lab: NetLab, out: Path, world: str) -> Path:
@@ -127,9 +144,16 @@ class Fault:
     name: str
     at: float  # the fault
     back: float  # the recovery
+    down: str = ""  # the host cut off ("" when none is)
+    gone: tuple[str, ...] = ()  # topics whose publisher was killed
+    end: float = 0.0  # the end of its window: WATCH s after the recovery, or the next fault
     stopped: float | None = None  # the robot's last limb change after the fault
     moving: float | None = None  # its first limb change after the recovery
-    silence: dict | None = None  # healthy host -> longest silence during the fault (s)
+    silence: dict | None = None  # "host <- topic" -> longest silence in [at, end] (s)
+
+    def healthy(self, host: str, topic: str) -> bool:
+        """Whether ``host`` should keep hearing ``topic`` through this fault."""
+        return self.down not in (host, SOURCE[topic]) and topic not in self.gone
 
 
 def _stopped_and_moving(changes: list[float], f: Fault, quiet: float) -> None:
@@ -146,12 +170,14 @@ def _stopped_and_moving(changes: list[float], f: Fault, quiet: float) -> None:
 
 def _table(faults: list[Fault]) -> str:
     lines = [
-        f"{'fault':<34} {'fault->stopped':>14} {'recovery->moving':>17}  longest silence seen by",
+        f"{'fault':<34} {'fault->stopped':>14} {'recovery->moving':>17}  "
+        f"longest silences a healthy host heard (3 worst of N pairs)",
     ]
     for f in faults:
         stop = f"{f.stopped - f.at:.2f} s" if f.stopped is not None else "-"
         move = f"{f.moving - f.back:.2f} s" if f.moving is not None else "never"
-        sil = ", ".join(f"{h} {v:.2f} s" for h, v in (f.silence or {}).items())
+        worst = sorted((f.silence or {}).items(), key=lambda kv: -kv[1])[:3]
+        sil = f"N={len(f.silence or {})}: " + ", ".join(f"{h} {v:.2f} s" for h, v in worst)
         lines.append(f"{f.name:<34} {stop:>14} {move:>17}  {sil}")
     return "\n".join(lines)
 
@@ -163,29 +189,20 @@ def test_closed_loop_across_hosts_survives_faults(tmp_path):
         ups = {h: lab.terresoro(h, f"up-{h}", "up", str(path), "--host", h) for h in HOSTS}
         ep = {h: f"tcp/{lab.addr[h]}:7447" for h in ("router", "vision")}
         probe = [sys.executable, str(ROOT / "tests/netlab_probe.py")]
-        # Healthy hosts' views: the desktop hears poses (30 Hz) from the vision host and the
-        # bridge's statuses from the robot host; the vision host hears the supervisor (5 Hz).
-        desk = Probe(
-            lab.start(
-                "desktop",
-                "probe-desktop",
-                [
-                    *probe,
-                    f"{ep['router']},{ep['vision']}",
-                    "pose",
-                    "supervisor/status",
-                    "gait/status",
-                    "beat/vision",
-                ],
+        # Every host but the router's listens, through the routers its agents use: poses
+        # (30 Hz) from the vision host, the supervisor's status (5 Hz) from the desktop, the
+        # bridge's statuses from the robot host, and the beats.
+        probes = {
+            h: Probe(
+                lab.start(
+                    h,
+                    f"probe-{h}",
+                    [*probe, ",".join(ep[r] for r in _routers_of(h)), *topics],
+                )
             )
-        )
-        vis = Probe(
-            lab.start(
-                "vision",
-                "probe-vision",
-                [*probe, f"{ep['vision']},{ep['router']}", "supervisor/status", "beat/desktop"],
-            )
-        )
+            for h, topics in LISTENS.items()
+        }
+        desk = probes["desktop"]
         # The bus alone, without an agent in between: a beat from each of those two hosts
         # (tests/netlab_beat.py), heard by the other one's probe.
         beat = [sys.executable, str(ROOT / "tests/netlab_beat.py")]
@@ -201,20 +218,22 @@ def test_closed_loop_across_hosts_survives_faults(tmp_path):
         def settle(what: str) -> None:
             now = time.time()
             wait_for(lambda: moving_since(now) and desk.mode() == "executing", 60, what)
+            # The fault's window closes before the next fault opens its own.
+            time.sleep(max(0.0, faults[-1].back + WATCH - time.time()))
 
         def cut(host: str, seconds: float, name: str) -> Fault:
             t = lab.cut(host)
             time.sleep(seconds)  # the fault lasts this long: wall time is the point here
-            f = Fault(name, t, lab.restore(host))
+            f = Fault(name, t, lab.restore(host), down=host)
             faults.append(f)
             return f
 
-        def kill(host: str, name: str, label: str) -> Fault:
+        def kill(host: str, name: str, label: str, gone: tuple[str, ...] = ()) -> Fault:
             pid = _pid(ups[host], name)
             t = time.time()
             subprocess.run(["kill", "-9", str(pid)], check=True)
             wait_for(lambda: _pid(ups[host], name) != pid, 30, f"{name} restarted by up")
-            f = Fault(label, t, time.time())
+            f = Fault(label, t, time.time(), gone=gone)
             faults.append(f)
             return f
 
@@ -230,7 +249,7 @@ def test_closed_loop_across_hosts_survives_faults(tmp_path):
             settle("moving after the vision cut")
             cut("logger", 6, "logger link cut 6 s")
             settle("moving after the logger cut")
-            kill("desktop", "planner", "planner SIGKILL (up restarts it)")
+            kill("desktop", "planner", "planner SIGKILL (up restarts it)", ("supervisor/status",))
             settle("moving after the planner's restart")
             kill("router", "router", "router SIGKILL (1 of 2 meshed)")
             settle("moving after the router's restart")
@@ -252,39 +271,29 @@ def test_closed_loop_across_hosts_survives_faults(tmp_path):
                     p.popen.wait(timeout=20)
                 except subprocess.TimeoutExpired:
                     pass
+        # What the probes heard, kept beside the logs for a look afterwards.
+        for h, p in probes.items():
+            (tmp_path / f"probe-{h}.txt").write_text(p.proc.text())
         changes = limb_changes(limbs)
-        for f in faults:
+        for f, nxt in zip(faults, [*faults[1:], None], strict=True):
             _stopped_and_moving(changes, f, quiet)
+            f.end = min(f.back + WATCH, nxt.at if nxt else t_end)
             f.silence = {
-                "desktop (vision's beat)": desk.silence("beat/vision", f.at, f.back + 3),
-                "vision (desktop's beat)": vis.silence("beat/desktop", f.at, f.back + 3),
-                "desktop (poses)": desk.silence("pose", f.at, f.back + 3),
+                f"{h} <- {topic}": p.silence(topic, f.at, f.end)
+                for h, p in probes.items()
+                for topic in LISTENS[h]
+                if topic != "gait/status" and f.healthy(h, topic)  # (only while it moves)
             }
-            if not f.name.startswith("planner"):  # (the planner publishes the status)
-                f.silence["desktop (supervisor)"] = desk.silence(
-                    "supervisor/status", f.at, f.back + 3
-                )
-                f.silence["vision (supervisor)"] = vis.silence(
-                    "supervisor/status", f.at, f.back + 3
-                )
         print(
             f"\nrun: {t_end - t_start:.0f} s, ended {desk.mode()}; board and sim at {SPEED:g}x "
             f"(a legacy state {STATE:.3f} s of wall time), actuator watchdog 1 s, pose timeout 3 s"
         )
         print(_table(faults))
-        for f in faults:  # when it went quiet: at the cut, at the lease expiry, at the return
-            beat, b0 = desk.longest_gap("beat/vision", f.at, f.back + 3)
-            status, s0 = vis.longest_gap("supervisor/status", f.at, f.back + 3)
-            print(
-                f"{f.name}: longest silence of the vision beat at the desktop {beat:.2f} s from "
-                f"+{b0 - f.at:.1f} s, of the planner's status at vision {status:.2f} s from "
-                f"+{s0 - f.at:.1f} s (recovery at +{f.back - f.at:.1f} s)"
-            )
         lat = {}
         for name, probe_, topic in [
             ("pose at desktop", desk, "pose"),
             ("gait/status at desktop", desk, "gait/status"),
-            ("supervisor/status at vision", vis, "supervisor/status"),
+            ("supervisor/status at vision", probes["vision"], "supervisor/status"),
         ]:
             for label, (a, b) in [("before", before), ("2 Mbit/s", limited)]:
                 ms = sorted((t - st) * 1000 for t, st, _ in probe_.samples(topic, a, b) if st)
@@ -312,26 +321,13 @@ def test_closed_loop_across_hosts_survives_faults(tmp_path):
         assert by["planner SIGKILL"].stopped - by["planner SIGKILL"].at < 1.0 + cycle + 0.4
         for f in faults:
             assert f.moving is not None, f"never moved again after {f.name}"
-        # A healthy host keeps hearing the others while one host is gone: the bus itself (the
-        # beats, no agent in between) within 1 s through every fault but the long cut; the
-        # agents' topics within 1 s through a short cut and the kills. Measured with Zenoh
-        # 1.10 and the mitigations of common/bus.py: a host gone past its lease still stalls
-        # the bus (beats too) for about 1.4 s at its lease expiry, and a logger cut stalls
-        # the planner's own statuses for about 2.2 s while the beat of a process on the same
-        # host goes on (so one publisher's link, not the bus; eclipse-zenoh/zenoh#2718):
-        # bounded here, not solved.
-        for name, bus_limit, agents_limit in (
-            ("robot link cut 3 s", 1.0, 1.0),
-            ("planner SIGKILL", 1.0, 1.0),
-            ("router SIGKILL", 1.0, 1.0),
-            ("logger link cut 6 s", 1.0, 4.0),
-            ("robot link cut 15 s", 4.0, 4.0),
-        ):
-            sil = by[name].silence
-            bus = max(v for h, v in sil.items() if "beat" in h)
-            worst = max(sil.values())
-            assert bus < bus_limit, f"{name}: a healthy host heard no beat for {bus:.2f} s"
-            assert worst < agents_limit, f"{name}: a healthy host heard nothing for {worst:.2f} s"
+        # A healthy host keeps hearing every other healthy host while one host is gone or an
+        # agent or a router was killed: the bus itself (the beats, no agent in between) and
+        # the agents' topics, through the fault and the WATCH s after it.
+        for f in faults:
+            assert f.silence, f"{f.name}: no healthy host listened"
+            host, worst = max(f.silence.items(), key=lambda kv: kv[1])
+            assert worst < 1.0, f"{f.name}: {host} heard nothing for {worst:.2f} s"
         # Control keeps its latency on the limited link (frames may drop).
         for name in ("pose at desktop", "supervisor/status at vision"):
             lim, base = lat[name, "2 Mbit/s"], lat[name, "before"]
@@ -375,6 +371,11 @@ def _check_recording(mcap: Path, record_log: str) -> None:
         have = set(seqs.get(pub, []))
         assert not gone & have, f"{pub}: reported missed but in the log"
         assert have | gone == set(range(min(have | gone), max(have | gone) + 1)), pub
+
+
+def _routers_of(host: str) -> list[str]:
+    """The routers ``host``'s agents connect to, in order (as in :func:`deployment`)."""
+    return ["vision", "router"] if host == "vision" else ["router", "vision"]
 
 
 def _pid(up: Proc, name: str) -> int:
