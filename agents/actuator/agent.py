@@ -121,13 +121,19 @@ def run_emulator(
         bus = Bus(BusConfig.from_section(cfg.bus), agent="emulator")
         pub = bus.publisher("sim/limbs")
 
+    # The board's thread and this one both print; print() writes the text and its newline
+    # separately, so without the lock one's line could land inside the other's.
+    out = threading.Lock()
+
+    def say(text: str) -> None:
+        with out:
+            print(text, flush=True)
+
     def on_limbs(state: int, millis: int) -> None:
         if log_limbs:
             # Board time and wall time (Unix s): a log read later tells when the robot moved.
-            print(
-                f"limbs {state:2d} {format(state - 1, '04b')} at {millis} ms, "
-                f"wall {time.time():.3f}",
-                flush=True,
+            say(
+                f"limbs {state:2d} {format(state - 1, '04b')} at {millis} ms, wall {time.time():.3f}"
             )
         if pub is not None:
             from common.messages import LimbState
@@ -147,10 +153,9 @@ def run_emulator(
             server = TcpServer(board, host, int(port), reset_on_connect=reset_on_connect)
             where = server.url
         board.start()
-        print(
+        say(
             f"terresoro actuator emulate: {dialect} board at {speed:g}x on {where}"
-            + (" (publishing sim/limbs)" if pub is not None else ""),
-            flush=True,
+            + (" (publishing sim/limbs)" if pub is not None else "")
         )
         stop.wait()
         server.close()
