@@ -20,6 +20,8 @@ from agents.camera.calibration import (
     load_calibration,
 )
 from agents.sim.render import CameraModel
+from common.calibration_file import DEFAULT_CALIBRATION
+from common.view.projection import ProjectionError, load_projection
 
 
 def _floor_points(cam: CameraModel, n: int = 8, seed: int = 0):
@@ -97,6 +99,69 @@ def test_bad_calibration_files(tmp_path, edit, match):
     p.write_text(json.dumps(data))
     with pytest.raises(CalibrationError, match=match):
         load_calibration(p)
+
+
+@pytest.mark.parametrize(
+    "edit, field",
+    [
+        ({"format": "other"}, "'format'"),
+        ({"width": 5}, "'width'"),
+        ({"height": True}, "'height'"),
+        ({"homography": None}, "intrinsics-only"),
+        ({"homography": [[1, 0], [0, 1]]}, "'homography' must be 3x3"),
+        ({"homography": [[1, 0, 0], [0, 1, 0], [0, 0, "1"]]}, "'homography' must be a 3x3 list"),
+        ({"homography": [[1, 0, 0], [0, 1, 0], [0, 0, float("nan")]]}, "non-finite"),
+        ({"camera_matrix": [[600, 0, 320], [0, 600, 240]]}, "'camera_matrix'"),
+        (
+            {"camera_matrix": [[600, 0, 320], [0, 600, 240], [0, 0, 1]], "dist_coeffs": [0.1]},
+            "'dist_coeffs'",
+        ),
+        ({"marker_layout": [[0.1, 0.0]]}, "'marker_layout' needs at least 2"),
+        ({"marker_layout": [[0.1, "0"], [0, 0]]}, "'marker_layout' must be"),
+        ({"floor": [2.0]}, "'floor'"),
+        ({"marker_radius": "0.01"}, "'marker_radius'"),
+    ],
+)
+def test_a_bad_file_gives_the_same_error_to_the_camera_and_the_view(tmp_path, edit, field):
+    data = json.loads(DEFAULT_CALIBRATION.read_text())
+    data.update(edit)
+    p = tmp_path / "bad.json"
+    p.write_text(json.dumps(data))
+    with pytest.raises(CalibrationError) as camera:
+        load_calibration(p)
+    with pytest.raises(ProjectionError) as view:
+        load_projection(p)
+    assert str(view.value) == str(camera.value)
+    assert str(camera.value).startswith(f"calibration file {p}: ") and field in str(camera.value)
+
+
+def test_an_unreadable_file_gives_the_same_error_to_the_camera_and_the_view(tmp_path):
+    p = tmp_path / "x.json"
+    for text in ("{not json", "[1, 2]", None):
+        if text is None:
+            p.unlink()
+        else:
+            p.write_text(text)
+        with pytest.raises(CalibrationError) as camera:
+            load_calibration(p)
+        with pytest.raises(ProjectionError) as view:
+            load_projection(p)
+        assert str(view.value) == str(camera.value) and str(p) in str(camera.value)
+
+
+def test_a_lens_file_projects_alike_through_the_camera_and_the_view(tmp_path):
+    data = json.loads(DEFAULT_CALIBRATION.read_text())
+    data["camera_matrix"] = [[600.0, 0, 320], [0, 600.0, 240], [0, 0, 1]]
+    data["dist_coeffs"] = [[-0.2, 0.05, 0.001, -0.001, 0.0]]  # OpenCV's (1, 5) shape
+    p = tmp_path / "lens.json"
+    p.write_text(json.dumps(data))
+    cal, proj = load_calibration(p), load_projection(p)
+    assert cal.dist.tolist() == proj.dist == [-0.2, 0.05, 0.001, -0.001, 0.0]
+    pts = [(0.1, 0.1), (1.0, 0.6), (1.9, 1.05)]
+    np.testing.assert_allclose(proj.to_pixels(pts), cal.world_to_pixel(pts), atol=1e-9)
+    q = np.column_stack([pts, np.ones(3)]) @ cal.H.T
+    pinhole = q[:, :2] / q[:, 2:]
+    assert np.abs(cal.world_to_pixel(pts) - pinhole).max() > 1  # the lens moved them
 
 
 def test_unreadable_calibration_files(tmp_path):

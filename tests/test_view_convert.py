@@ -102,7 +102,9 @@ def test_a_bad_calibration_file_is_refused_naming_file_and_field(tmp_path):
     doc = json.loads(load_projection().path and open(load_projection().path).read())
     doc["homography"] = [[1, 0], [0, 1]]
     bad.write_text(json.dumps(doc))
-    with pytest.raises(ProjectionError, match=f"{bad}.*'homography' must be a 3x3 matrix"):
+    with pytest.raises(
+        ProjectionError, match=f"{bad}.*'homography' must be 3x3, got shape \\[2, 2\\]"
+    ):
         load_projection(bad)
 
 

@@ -17,8 +17,9 @@ Three ways to make one (``terresoro camera calibrate``):
 Ill-conditioned results are refused with the reason (:class:`CalibrationError`): too few or
 collinear points, a horizon inside the image, a large reprojection error, a singular matrix.
 
-The file is JSON (``docs/camera.md`` lists the fields); :func:`load_calibration` validates
-every field and names the one that is wrong.
+The file is JSON (``docs/camera.md`` lists the fields; ``common.calibration_file`` reads it,
+for the view too); :func:`load_calibration` validates every field and names the one that is
+wrong.
 """
 
 from __future__ import annotations
@@ -30,6 +31,15 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+
+from common.calibration_file import (
+    DEFAULT_CALIBRATION,
+    FORMAT,
+    CalibrationError,
+    read_calibration_file,
+    read_dist_coeffs,
+    read_matrix,
+)
 
 __all__ = [
     "CalibrationError",
@@ -45,13 +55,7 @@ __all__ = [
     "FORMAT",
 ]
 
-FORMAT = "terresoro-camera-calibration"
-DEFAULT_CALIBRATION = Path(__file__).resolve().parent.parent.parent / "worlds" / "sim_camera.json"
 MAX_RMS_PX = 2.0  # refuse homographies that miss their own points by more than this
-
-
-class CalibrationError(ValueError):
-    """A calibration that is invalid or ill-conditioned; the text gives the reason."""
 
 
 def _through(H, pts) -> list[tuple[float, float]]:
@@ -185,96 +189,34 @@ class Calibration:
         return p
 
 
-def _matrix(data: dict, key: str, shape: tuple[int, int], where: str) -> np.ndarray:
-    v = data.get(key)
-    try:
-        a = np.array(v, dtype=float)
-    except (TypeError, ValueError):
-        raise CalibrationError(
-            f"{where}: '{key}' must be a {shape[0]}x{shape[1]} list of numbers"
-        ) from None
-    if a.shape != shape:
-        raise CalibrationError(
-            f"{where}: '{key}' must be {shape[0]}x{shape[1]}, got shape {list(a.shape)}"
-        )
-    if not np.all(np.isfinite(a)):
-        raise CalibrationError(f"{where}: '{key}' has non-finite values")
-    return a
-
-
 def load_calibration(path: str | Path | None = None) -> Calibration:
     """Read and validate a calibration file (default: the simulator's camera).
 
-    Raises CalibrationError naming the file and the wrong field.
+    The fields are checked by :func:`common.calibration_file.read_calibration_file` (the
+    view reads the file with it too); then the homography must be usable
+    (:func:`check_conditioning`). Raises CalibrationError naming the file and the wrong field.
     """
-    p = Path(path) if path else DEFAULT_CALIBRATION
-    where = f"calibration file {p}"
+    f = read_calibration_file(path)
+    where = f"calibration file {f.path}"
+    K = None if f.camera_matrix is None else np.array(f.camera_matrix)
     try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise CalibrationError(f"cannot read {where}: {e.strerror or e}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise CalibrationError(f"{where} is not valid JSON: {e}") from None
-    if not isinstance(data, dict):
-        raise CalibrationError(f"{where}: must be a JSON object")
-    if data.get("format") != FORMAT:
-        raise CalibrationError(f"{where}: 'format' must be {FORMAT!r}, got {data.get('format')!r}")
-    for key in ("width", "height"):
-        v = data.get(key)
-        if isinstance(v, bool) or not isinstance(v, int) or not 8 <= v <= 16384:
-            raise CalibrationError(f"{where}: '{key}' must be an integer in 8..16384, got {v!r}")
-    if data.get("homography") is None:
-        raise CalibrationError(
-            f"{where}: 'homography' is missing (an intrinsics-only file? run "
-            f"`terresoro camera calibrate points --intrinsics {p.name} ...`)"
+        cal = Calibration(
+            width=f.width,
+            height=f.height,
+            H=np.array(f.homography),
+            K=K,
+            dist=None if K is None else np.array(f.dist_coeffs),
+            floor=f.floor,
+            marker_layout=[[a, b] for a, b in f.marker_layout],
+            marker_radius=f.marker_radius,
+            method=f.method,
+            rms_px=f.rms_px,
+            name=f.name,
+            note=f.note,
+            path=f.path,
         )
-    H = _matrix(data, "homography", (3, 3), where)
-    K = dist = None
-    if data.get("camera_matrix") is not None:
-        K = _matrix(data, "camera_matrix", (3, 3), where)
-        d = data.get("dist_coeffs") or []
-        try:
-            dist = np.array(d, dtype=float).ravel()
-        except (TypeError, ValueError):
-            raise CalibrationError(f"{where}: 'dist_coeffs' must be a list of numbers") from None
-        if dist.size not in (0, 4, 5, 8, 12, 14) or not np.all(np.isfinite(dist)):
-            raise CalibrationError(
-                f"{where}: 'dist_coeffs' must have 4, 5, 8, 12 or 14 finite values"
-            )
-    floor = data.get("floor")
-    if floor is not None:
-        if (
-            not isinstance(floor, list)
-            or len(floor) != 2
-            or not all(isinstance(v, (int, float)) and v > 0 for v in floor)
-        ):
-            raise CalibrationError(
-                f"{where}: 'floor' must be [width, height] in metres, got {floor!r}"
-            )
-        floor = (float(floor[0]), float(floor[1]))
-    layout = data.get("marker_layout") or []
-    if not isinstance(layout, list) or not all(
-        isinstance(q, list) and len(q) == 2 and all(isinstance(v, (int, float)) for v in q)
-        for q in layout
-    ):
-        raise CalibrationError(f"{where}: 'marker_layout' must be a list of [x, y] in metres")
-    if layout and len(layout) < 2:
-        raise CalibrationError(f"{where}: 'marker_layout' needs at least 2 markers")
-    cal = Calibration(
-        width=data["width"],
-        height=data["height"],
-        H=H,
-        K=K,
-        dist=dist,
-        floor=floor,
-        marker_layout=[[float(a), float(b)] for a, b in layout],
-        marker_radius=float(data.get("marker_radius") or 0.0),
-        method=str(data.get("method", "homography")),
-        rms_px=float(data.get("rms_px") or 0.0),
-        name=str(data.get("name", p.stem)),
-        note=str(data.get("note", "")),
-        path=str(p),
-    )
+    except CalibrationError as e:  # the matrix cannot be inverted: say which file
+        raise CalibrationError(f"{where}: {e}") from None
     check_conditioning(cal, where)
     return cal
 
@@ -467,9 +409,5 @@ def load_intrinsics(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
         raise CalibrationError(f"cannot read {where}: {e}") from None
     if not isinstance(data, dict) or data.get("camera_matrix") is None:
         raise CalibrationError(f"{where}: 'camera_matrix' is missing")
-    K = _matrix(data, "camera_matrix", (3, 3), where)
-    try:
-        dist = np.array(data.get("dist_coeffs") or [], dtype=float).ravel()
-    except (TypeError, ValueError):
-        raise CalibrationError(f"{where}: 'dist_coeffs' must be a list of numbers") from None
-    return K, dist
+    K = np.array(read_matrix(data, "camera_matrix", 3, 3, where))
+    return K, np.array(read_dist_coeffs(data, where))

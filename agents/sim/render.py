@@ -40,6 +40,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from common.calibration_file import DEFAULT_CALIBRATION
 from common.world import Polygon
 
 __all__ = [
@@ -54,7 +55,6 @@ __all__ = [
     "COLORS",
 ]
 
-DEFAULT_CALIBRATION = Path(__file__).resolve().parent.parent.parent / "worlds" / "sim_camera.json"
 
 # Body frame (m): x forward, y left, origin at the hub centre (the pose the robot reports).
 # Deliberately asymmetric so that no rotation maps the set onto itself: the camera can then

@@ -1,14 +1,14 @@
 """World metres on the floor -> pixels of the overhead camera, for image annotations.
 
 Reads the camera's calibration file (format ``terresoro-camera-calibration``, written by
-``terresoro camera calibrate``; ``worlds/sim_camera.json`` is the simulator's): its floor
-homography, its lens model when it has one, and the marker layout of the robot. Only the
-world -> pixel direction is needed here.
+``terresoro camera calibrate``; ``worlds/sim_camera.json`` is the simulator's) through
+:mod:`common.calibration_file`, the reader the camera uses: its floor homography, its lens
+model when it has one, and the marker layout of the robot. Only the world -> pixel
+direction is needed here.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -16,14 +16,15 @@ from pathlib import Path
 
 import numpy as np
 
+from common.calibration_file import DEFAULT_CALIBRATION, CalibrationError, read_calibration_file
+
 __all__ = ["FloorProjection", "ProjectionError", "SIM_CALIBRATION", "load_projection"]
 
-SIM_CALIBRATION = Path(__file__).resolve().parents[2] / "worlds" / "sim_camera.json"
-FORMAT = "terresoro-camera-calibration"
+SIM_CALIBRATION = DEFAULT_CALIBRATION
 
-
-class ProjectionError(ValueError):
-    """A calibration file the view cannot use; the text names the file and the field."""
+# The view's name for the file's error: the same class as the camera's, so a bad file gives
+# the same exception and text through either loader.
+ProjectionError = CalibrationError
 
 
 @dataclass
@@ -74,52 +75,19 @@ class FloorProjection:
         return [(x + c * mx - s * my, y + s * mx + c * my) for mx, my in self.marker_layout]
 
 
-def _matrix(data: dict, key: str, rows: int, cols: int, where: str) -> list[list[float]]:
-    m = data.get(key)
-    ok = (
-        isinstance(m, list)
-        and len(m) == rows
-        and all(isinstance(r, list) and len(r) == cols for r in m)
-        and all(isinstance(v, (int, float)) and math.isfinite(v) for r in m for v in r)
-    )
-    if not ok:
-        raise ProjectionError(f"{where}: {key!r} must be a {rows}x{cols} matrix of numbers")
-    return [[float(v) for v in r] for r in m]
-
-
 def load_projection(path: str | Path | None = None) -> FloorProjection:
-    """The projection of calibration file ``path`` (default: the simulator's camera)."""
-    p = Path(path) if path else SIM_CALIBRATION
-    where = f"calibration file {p}"
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise ProjectionError(f"cannot read {where}: {e.strerror or e}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise ProjectionError(f"{where} is not valid JSON: {e}") from None
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise ProjectionError(f"{where}: not a camera calibration ('format' must be {FORMAT!r})")
-    for key in ("width", "height"):
-        v = data.get(key)
-        if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
-            raise ProjectionError(f"{where}: {key!r} must be a positive integer, got {v!r}")
-    H = _matrix(data, "homography", 3, 3, where)
-    K = _matrix(data, "camera_matrix", 3, 3, where) if data.get("camera_matrix") else None
-    dist = data.get("dist_coeffs") or []
-    if not isinstance(dist, list) or not all(isinstance(v, (int, float)) for v in dist):
-        raise ProjectionError(f"{where}: 'dist_coeffs' must be a list of numbers")
-    layout = data.get("marker_layout") or []
-    if not isinstance(layout, list) or not all(
-        isinstance(q, list) and len(q) == 2 and all(isinstance(v, (int, float)) for v in q)
-        for q in layout
-    ):
-        raise ProjectionError(f"{where}: 'marker_layout' must be a list of [x, y] in metres")
+    """The projection of calibration file ``path`` (default: the simulator's camera).
+
+    Read by :func:`common.calibration_file.read_calibration_file`, so the view refuses what
+    the camera's file checks refuse, with the same ProjectionError (= CalibrationError) text.
+    """
+    f = read_calibration_file(path)
     return FloorProjection(
-        width=data["width"],
-        height=data["height"],
-        H=H,
-        K=K,
-        dist=[float(v) for v in dist],
-        marker_layout=[(float(a), float(b)) for a, b in layout],
-        path=str(p),
+        width=f.width,
+        height=f.height,
+        H=f.homography,
+        K=f.camera_matrix,
+        dist=f.dist_coeffs,
+        marker_layout=f.marker_layout,
+        path=f.path,
     )
