@@ -97,6 +97,8 @@ CLASS_UNITS = {
     ("Grid", "data"): "width*height uint8, bottom row first, 0 = free",
     ("Plan", "reason"): ", ".join(messages.PLAN_REASONS),
     ("GaitStatus", "kind"): ", ".join(messages.GAIT_STATUS_KINDS),
+    ("GaitStatus", "stop_cause"): "why a stopped command stopped: '' (unknown), "
+    + ", ".join(c for c in messages.STOP_CAUSES if c),
     ("Event", "data"): "free-form details (string keys)",
     ("World", "name"): "world name",
     ("World", "obstacles"): "rectangles",

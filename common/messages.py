@@ -67,6 +67,10 @@ MAX_FRAME_PAYLOAD = 64 * 1024 * 1024
 
 SUPERVISOR_MODES = ("idle", "planning", "executing", "stopped", "reached", "failed")
 GAIT_STATUS_KINDS = ("accepted", "state", "cycle", "done", "error", "stopped")
+# Why the bridge stopped a command (GaitStatus.stop_cause): "" unknown or not stopped;
+# "estop" an emergency stop; "supervisor_lost" the supervisor fell silent (the bridge's
+# watchdog) or left (its liveliness), so a supervisor that hears it is back and may resume.
+STOP_CAUSES = ("", "estop", "supervisor_lost")
 EVENT_LEVELS = ("debug", "info", "warning", "error")
 FRAME_ENCODINGS = ("bgr8", "jpeg", "mono8")
 PLAN_REASONS = (
@@ -562,7 +566,8 @@ class GaitStatus(Message):
     ``state`` is the current state number (0 when unknown), ``done`` is true on the last
     status of a command. ``index`` is the position in the command's ``states`` of the state
     that began (-1 when unknown); for a sequence, the edge ``states[index-1] -> states[index]``
-    has just begun, and a later status says it completed.
+    has just begun, and a later status says it completed. ``stop_cause`` says why a
+    ``stopped`` command stopped (one of :data:`STOP_CAUSES`).
     """
 
     TOPIC: ClassVar[str] = "gait/status"
@@ -578,10 +583,13 @@ class GaitStatus(Message):
     index: int = -1
     stamp: Finite = 0.0
     seq: int = -1
+    stop_cause: str = ""
 
     def _validate(self) -> None:
         if self.kind not in GAIT_STATUS_KINDS:
             raise MessageError(f"must be one of {GAIT_STATUS_KINDS}", field="kind")
+        if self.stop_cause not in STOP_CAUSES:
+            raise MessageError(f"must be one of {STOP_CAUSES}", field="stop_cause")
         if not (0 <= self.state <= 16):
             raise MessageError(f"must be in 0..16, got {self.state}", field="state")
         _require(self.cycle >= 0, "cycle", "must be >= 0")

@@ -213,6 +213,7 @@ def test_v1_estop_relaxes_all_limbs_within_50_ms(rig, transport):
     assert latency < 50, f"estop took {latency:.1f} ms (spec: < 50 ms)"
     wait_until(lambda: rec.final(3), what="stopped status")
     assert rec.final(3).kind == "stopped" and "estop" in rec.final(3).error
+    assert rec.final(3).stop_cause == "estop"
     # Latched: refused until released.
     bridge.submit(command(command_id=4))
     assert rec.final(4).kind == "error" and "estop active" in rec.final(4).error
@@ -233,6 +234,7 @@ def test_legacy_estop_stops_after_the_running_chunk_and_says_so(rig):
     assert final.kind == "stopped" and "after the running chunk" in final.error
     assert 1 <= final.cycle <= 2
     assert rec.final(3).kind == "stopped"
+    assert final.stop_cause == rec.final(3).stop_cause == "estop"  # running and queued
     deferred = [e for e in rec.events if e.kind == "stop_deferred"]
     assert deferred and "cannot interrupt" in deferred[0].message
     assert board.received.count(b"start ") == final.cycle
@@ -343,6 +345,7 @@ def test_watchdog_stops_the_robot_when_the_supervisor_falls_silent(rig, dialect)
         assert board.received.count(b"start ") == final.cycle  # no chunk after the stop
     elapsed = at_rest - silent_from
     assert final.kind == "stopped" and "watchdog" in final.error, final
+    assert final.stop_cause == "supervisor_lost"  # the supervisor may resume by itself
     assert "watchdog" in rec.event_kinds()
     # v1: the board's stop at once; legacy: the running cycle ends, no further one starts.
     limit = 0.3 + (0.1 if dialect == "v1" else cycle + 0.15)

@@ -180,9 +180,11 @@ GOLDEN = [
     (
         lambda: m.GaitStatus(gait="G", cycle=2, state=15, done=False, kind="state", cycles=4),
         (
-            "8ca467616974a147a56379636c6502a573746174650fa4646f6e65c2a46b696e64a57374617465a66379636c"
+            # The bytes as captured with ``stop_cause: ""`` (added after the capture) last;
+            # those still decode: test_gait_status_from_before_stop_cause_decodes.
+            "8da467616974a147a56379636c6502a573746174650fa4646f6e65c2a46b696e64a57374617465a66379636c"
             "657304aa636f6d6d616e645f6964ffa56572726f72a0ac626f6172645f6d696c6c6973ffa5696e646578ffa5"
-            "7374616d70cb0000000000000000a3736571ff"
+            "7374616d70cb0000000000000000a3736571ffaa73746f705f6361757365a0"
         ),
     ),
     (
@@ -200,9 +202,12 @@ GOLDEN = [
             seq=9,
         ),
         (
-            "8ca467616974a147a56379636c6504a5737461746500a4646f6e65c3a46b696e64a56572726f72a66379636c"
+            # The bytes as captured with ``stop_cause: ""`` (added after the capture) last;
+            # those still decode: test_gait_status_from_before_stop_cause_decodes.
+            "8da467616974a147a56379636c6504a5737461746500a4646f6e65c3a46b696e64a56572726f72a66379636c"
             "657304aa636f6d6d616e645f696409a56572726f72ae73657269616c2074696d656f7574ac626f6172645f6d"
-            "696c6c6973ceffffffffa5696e646578ffa57374616d70cb4014000000000000a373657109"
+            "696c6c6973ceffffffffa5696e646578ffa57374616d70cb4014000000000000a373657109aa73746f705f63"
+            "61757365a0"
         ),
     ),
     (
@@ -434,6 +439,28 @@ def test_gait_status_from_before_index_decodes():
     assert msg == m.GaitStatus(gait="G", cycle=2, state=15, done=False, kind="state", cycles=4)
 
 
+# A GaitStatus as written before its ``stop_cause`` field (default "").
+GAIT_STATUS_BEFORE_STOP_CAUSE = (
+    "8ca467616974a147a56379636c6504a5737461746500a4646f6e65c3a46b696e64a56572726f72a66379636c"
+    "657304aa636f6d6d616e645f696409a56572726f72ae73657269616c2074696d656f7574ac626f6172645f6d"
+    "696c6c6973ceffffffffa5696e646578ffa57374616d70cb4014000000000000a373657109"
+)
+
+
+def test_gait_status_from_before_stop_cause_decodes():
+    msg = m.GaitStatus.decode(bytes.fromhex(GAIT_STATUS_BEFORE_STOP_CAUSE))
+    assert (msg.kind, msg.error, msg.stop_cause) == ("error", "serial timeout", "")
+
+
+def test_gait_status_stop_cause_round_trips_and_is_checked():
+    msg = m.GaitStatus(gait="B", cycle=1, state=5, done=True, kind="stopped")
+    msg.stop_cause = "supervisor_lost"
+    assert m.GaitStatus.decode(msg.encode()).stop_cause == "supervisor_lost"
+    bad = msgpack.packb({**msgpack.unpackb(msg.encode()), "stop_cause": "gremlins"})
+    with pytest.raises(m.MessageError, match="stop_cause"):
+        m.GaitStatus.decode(bad)
+
+
 # Pose bytes as captured at d5eab23, before its ``markers_px`` field (default []).
 POSES_BEFORE_MARKERS_PX = (
     "89a178cb3ff0000000000000a179cb3fe0000000000000a57468657461cbbfd3333333333333a57374616d70"
@@ -475,7 +502,7 @@ def test_golden_bytes_cover_every_topic():
 LOG_SHA256 = "9e74bf8e4c9a3d3198a2f4e8e7263ea457c0bcd60bd8b779a49ea2a2f8060220"
 ADDED_SINCE_CAPTURE = {
     "GaitCommand": {"source": "", "sequence": False},
-    "GaitStatus": {"index": -1},
+    "GaitStatus": {"index": -1, "stop_cause": ""},
     "Pose": {"markers_px": []},
 }
 LOG_COUNTS = {

@@ -398,6 +398,25 @@ def test_bridge_stopping_a_command_waits_for_a_release_or_a_new_goal(planner3):
     assert sup.mode == "executing" and kinds(out, messages.GaitCommand)
 
 
+def test_a_command_the_bridge_stopped_for_lack_of_us_is_re_planned_from_the_measured_pose(
+    planner3,
+):
+    """The bridge's watchdog (or the supervisor's liveliness) stopped the command: once the
+    supervisor hears that, the outage is over; it re-plans from where the robot is."""
+    sup, out = start(planner3)
+    cmd = kinds(out, messages.GaitCommand)[0]
+    sup.on_pose(messages.Pose(x=0.23, y=0.61, theta=0.1), 1.0)
+    st = ended(cmd, "stopped", "watchdog: no word from the supervisor for 1.0 s")
+    out = sup.on_gait_status(
+        messages.GaitStatus(**{**st.to_dict(), "stop_cause": "supervisor_lost"}), 1.1
+    )
+    assert sup.mode == "executing" and not kinds(out, messages.Estop)
+    plan = kinds(out, messages.Plan)[-1]
+    assert plan.reason == "recovery" and plan.start == pytest.approx([0.23, 0.61, 0.1])
+    assert kinds(out, messages.GaitCommand), "no command after the re-plan"
+    assert "bridge_lost_us" in [e.kind for e in kinds(out, messages.Event)]
+
+
 def test_a_world_too_large_is_rejected_and_the_old_one_kept(planner3):
     sup = Supervisor(WORLD3, LIB)
     out = sup.on_world(messages.World(name="huge", width=500.0, height=500.0), 0.0)

@@ -63,7 +63,7 @@ def run_actuator(cfg: Config, stop: threading.Event | None = None, ready=None) -
 
         def on_supervisor(alive: bool) -> None:
             if not alive:
-                bridge.stop("supervisor (agent 'planner') disappeared")
+                bridge.stop("supervisor (agent 'planner') disappeared", cause="supervisor_lost")
                 bridge.disarm_watchdog()
 
         # The supervisor's steady status feeds the watchdog (queue 1: only "it spoke" counts).

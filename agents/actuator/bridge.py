@@ -102,6 +102,7 @@ class _Job:
     deadline: float = 0.0
     accepted: bool = False
     stop_reason: str = ""
+    stop_cause: str = ""  # GaitStatus.stop_cause of its "stopped" status
     submitted: float = field(default_factory=time.monotonic)
     # A sequence (GaitCommand.sequence): the whole of it, its chunks (each run once, see
     # agents/actuator/sequence.py), the running chunk's number and its first position.
@@ -244,18 +245,21 @@ class Bridge:
             return
         with self._lock:
             self._estop = reason or "estop"
-        self.stop(f"estop: {reason}" if reason else "estop")
+        self.stop(f"estop: {reason}" if reason else "estop", cause="estop")
 
-    def stop(self, reason: str) -> None:
-        """Stop the running command and drop the queued ones (not latched)."""
+    def stop(self, reason: str, cause: str = "") -> None:
+        """Stop the running command and drop the queued ones (not latched). ``cause``
+        (one of :data:`common.messages.STOP_CAUSES`) goes into their ``stopped`` statuses."""
         with self._lock:
             queued = list(self._queue)
             self._queue.clear()
             for job in queued:
+                job.stop_cause = cause
                 self._final(job, "stopped", f"{reason} (not started)")
             job = self._job
             if job is not None and not job.stop_reason:
                 job.stop_reason = reason
+                job.stop_cause = cause
             if self.cfg.dialect == "v1":
                 if self._ser is not None and self._ready:
                     try:
@@ -308,6 +312,7 @@ class Bridge:
             error=error,
             board_millis=millis,
             index=job.position,
+            stop_cause=job.stop_cause if kind == "stopped" else "",
         )
         if self.on_status is not None:
             try:
@@ -460,7 +465,7 @@ class Bridge:
             level="error",
             silent_for=round(now - beat, 3),
         )
-        self.stop(why)
+        self.stop(why, cause="supervisor_lost")
 
     def _pump(self) -> None:
         """Timers: readiness, heartbeat, watchdog, deadlines, the next job."""

@@ -296,6 +296,21 @@ class Supervisor:
             return self._finish(out, now)
         if st.kind == "stopped":
             self.command = None
+            if st.stop_cause == "supervisor_lost":
+                # The bridge stopped because it could not hear us (its watchdog) or saw us
+                # leave; that we hear it now means the outage is over: no user go-ahead to
+                # wait for, re-plan from the measured pose.
+                self._event(
+                    out,
+                    now,
+                    "bridge_lost_us",
+                    f"the bridge stopped gait command {cmd.command_id} while it could not "
+                    f"hear the supervisor ({st.error}); re-planning from the measured pose",
+                    "warning",
+                )
+                if self.mode == "executing":
+                    self._replan_when_possible("recovery", now, out)
+                return self._finish(out, now)
             if not self.stops and self.mode == "executing":
                 # The bridge has already relaxed the limbs: no estop of ours on top.
                 self._stop(
