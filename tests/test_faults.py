@@ -10,6 +10,7 @@ window that never reaches into the next fault: the next one waits for it to clos
 
 from __future__ import annotations
 
+import math
 import signal
 import subprocess
 import sys
@@ -249,6 +250,13 @@ def test_closed_loop_across_hosts_survives_faults(tmp_path):
             settle("moving after the vision cut")
             cut("logger", 6, "logger link cut 6 s")
             settle("moving after the logger cut")
+            # The link cuts healed without `up` restarting anything.
+            restarted = [
+                f"{h}: {line.strip()}"
+                for h, p in ups.items()
+                for _, line in list(p.lines)
+                if "restarting in" in line
+            ]
             kill("desktop", "planner", "planner SIGKILL (up restarts it)", ("supervisor/status",))
             settle("moving after the planner's restart")
             kill("router", "router", "router SIGKILL (1 of 2 meshed)")
@@ -312,6 +320,7 @@ def test_closed_loop_across_hosts_survives_faults(tmp_path):
         )
 
         assert desk.mode() == "reached", "the run did not end at the goal"
+        assert not restarted, f"agents restarted during the link cuts: {restarted}"
         by = {f.name.split(" (")[0]: f for f in faults}
         cycle = 4 * STATE
         for name in ("robot link cut 3 s", "robot link cut 15 s"):
@@ -333,6 +342,16 @@ def test_closed_loop_across_hosts_survives_faults(tmp_path):
             lim, base = lat[name, "2 Mbit/s"], lat[name, "before"]
             assert lim and _p(lim, 99) < max(250.0, 3 * _p(base, 99)), name
         _check_recording(tmp_path / "run.mcap", record_log)
+        # After the robot's long cut the supervisor re-planned from the pose it measured.
+        long_cut = by["robot link cut 15 s"]
+        plans = [
+            (t, start, pose)
+            for t, reason, start, pose in _plans(tmp_path / "run.mcap")
+            if reason == "recovery" and long_cut.back < t < long_cut.back + 15
+        ]
+        assert plans, "no recovery plan after the 15 s robot cut"
+        t, start, pose = plans[0]
+        assert pose is not None and math.dist(start[:2], pose[:2]) < 0.01, (start, pose)
 
 
 def _p(values: list[float], q: float) -> float:
@@ -371,6 +390,22 @@ def _check_recording(mcap: Path, record_log: str) -> None:
         have = set(seqs.get(pub, []))
         assert not gone & have, f"{pub}: reported missed but in the log"
         assert have | gone == set(range(min(have | gone), max(have | gone) + 1)), pub
+
+
+def _plans(mcap: Path) -> list[tuple[float, str, list[float], list[float] | None]]:
+    """(stamp, reason, start) of every plan in the log, with the last pose before it."""
+    from agents.recorder.log_reader import read_messages
+    from common.messages import decode_for_key
+
+    out, pose = [], None
+    for lm in read_messages(mcap):
+        if lm.key.endswith("/pose"):
+            p = decode_for_key(lm.key, lm.payload)
+            pose = [p.x, p.y, p.theta]
+        elif lm.key.endswith("/plan"):
+            p = decode_for_key(lm.key, lm.payload)
+            out.append((p.stamp, p.reason, list(p.start), pose))
+    return out
 
 
 def _routers_of(host: str) -> list[str]:
