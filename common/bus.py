@@ -677,7 +677,11 @@ class Bus:
 
     def close(self) -> None:
         """Undeclare everything and close the session (idempotent)."""
-        for obj in reversed(self._closeables):
+        # Subscriptions first (they finish the sample in hand), publishers last: a callback
+        # still running publishes through a live publisher, not into an undeclared one.
+        ordered = [o for o in reversed(self._closeables) if not isinstance(o, TypedPublisher)]
+        ordered += [o for o in reversed(self._closeables) if isinstance(o, TypedPublisher)]
+        for obj in ordered:
             try:
                 if isinstance(obj, (TypedPublisher, Subscription)):
                     obj.close()

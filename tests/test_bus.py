@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 
 import msgpack
 import pytest
@@ -312,3 +313,30 @@ def test_every_session_gets_the_fault_settings():
         str(WAIT_BEFORE_CLOSE_US),
     ]
     assert run(TERRESORO_ZENOH_STOCK="1") == ["None", "5000000"]
+
+
+def test_closing_a_bus_lets_callbacks_in_flight_publish(bus_config):
+    """Bus.close() closes subscriptions before publishers: a callback still finishing its
+    sample publishes (as the planner's handlers do) instead of failing on an undeclared
+    publisher, which printed a traceback at every Ctrl-C."""
+    from common.messages import Estop, Event
+
+    failures: list[Exception] = []
+    with Bus(bus_config) as sender:
+        receiver = Bus(bus_config)
+
+        def echo(ev: Event) -> None:
+            time.sleep(0.002)  # a handler with some work in it
+            try:
+                receiver.publish(Estop(active=False, reason=ev.message))  # declared lazily
+            except Exception as e:
+                failures.append(e)
+
+        sub = receiver.subscribe("events", echo)
+        pub = sender.publisher("events")
+        wait_until(lambda: pub.matching, what="receiver subscribed")
+        for i in range(300):
+            pub.put(Event(kind="probe", message=str(i)))
+        wait_until(lambda: sub.received > 20, what="samples arriving")
+        receiver.close()
+    assert sub.received > 20 and not failures, failures[:1]
