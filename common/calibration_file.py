@@ -23,6 +23,7 @@ __all__ = [
     "DIST_COEFFS_SIZES",
     "CalibrationError",
     "CalibrationFile",
+    "check_homography",
     "read_calibration_file",
     "read_matrix",
     "read_dist_coeffs",
@@ -111,10 +112,36 @@ def _optional_size(data: dict, key: str, where: str) -> float:
     return float(v)
 
 
+def check_homography(H, width: int, height: int, where: str = "calibration") -> None:
+    """Refuse a 3x3 homography ``H`` (world m -> pixels) that cannot map a ``width`` x
+    ``height`` image to the floor: singular, ill-conditioned, or with the floor's horizon
+    crossing the image. Raises CalibrationError starting with ``where``."""
+    import numpy as np  # here, not at the top: reading the fields needs no numpy
+
+    H = np.asarray(H, dtype=float)
+    if abs(np.linalg.det(H)) < 1e-12 * max(1.0, np.abs(H).max() ** 3):
+        raise CalibrationError(f"{where}: the homography is singular")
+    # Normalise so the conditioning test does not depend on the units of the two sides.
+    s = np.linalg.svd(H / np.abs(H).max(), compute_uv=False)
+    if s[-1] / s[0] < 1e-9:
+        raise CalibrationError(
+            f"{where}: the homography is ill-conditioned (cond {s[0] / s[-1]:.2g})"
+        )
+    # Every image corner must map to a finite floor point on the same side of the horizon.
+    corners = np.array([[0, 0, 1], [width, 0, 1], [width, height, 1], [0, height, 1]], float)
+    w = corners @ np.linalg.inv(H)[2]
+    if np.any(np.abs(w) < 1e-12) or not (np.all(w > 0) or np.all(w < 0)):
+        raise CalibrationError(
+            f"{where}: the floor's horizon crosses the image (points seen near the top "
+            f"would map to infinity); the floor points are probably wrong or mislabelled"
+        )
+
+
 def read_calibration_file(path: str | Path | None = None) -> CalibrationFile:
     """Read and validate calibration file ``path`` (default: the simulator's camera).
 
-    Raises CalibrationError naming the file and the wrong field.
+    Raises CalibrationError naming the file and the wrong field, or the reason the homography
+    is unusable (:func:`check_homography`, after the fields).
     """
     p = Path(path) if path else DEFAULT_CALIBRATION
     where = f"calibration file {p}"
@@ -162,6 +189,9 @@ def read_calibration_file(path: str | Path | None = None) -> CalibrationFile:
         raise CalibrationError(f"{where}: 'marker_layout' must be a list of [x, y] in metres")
     if layout and len(layout) < 2:
         raise CalibrationError(f"{where}: 'marker_layout' needs at least 2 markers")
+    marker_radius = _optional_size(data, "marker_radius", where)
+    rms_px = _optional_size(data, "rms_px", where)
+    check_homography(H, data["width"], data["height"], where)
     return CalibrationFile(
         path=str(p),
         width=data["width"],
@@ -171,9 +201,9 @@ def read_calibration_file(path: str | Path | None = None) -> CalibrationFile:
         dist_coeffs=dist,
         floor=floor,
         marker_layout=[(float(a), float(b)) for a, b in layout],
-        marker_radius=_optional_size(data, "marker_radius", where),
+        marker_radius=marker_radius,
         method=str(data.get("method", "homography")),
-        rms_px=_optional_size(data, "rms_px", where),
+        rms_px=rms_px,
         name=str(data.get("name", p.stem)),
         note=str(data.get("note", "")),
     )

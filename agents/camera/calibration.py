@@ -17,9 +17,9 @@ Three ways to make one (``terresoro camera calibrate``):
 Ill-conditioned results are refused with the reason (:class:`CalibrationError`): too few or
 collinear points, a horizon inside the image, a large reprojection error, a singular matrix.
 
-The file is JSON (``docs/camera.md`` lists the fields; ``common.calibration_file`` reads it,
-for the view too); :func:`load_calibration` validates every field and names the one that is
-wrong.
+The file is JSON (``docs/camera.md`` lists the fields; ``common.calibration_file`` reads and
+checks it, for the view and the simulator too); :func:`load_calibration` names the field that
+is wrong, or why the homography is unusable.
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ from common.calibration_file import (
     DEFAULT_CALIBRATION,
     FORMAT,
     CalibrationError,
+    check_homography,
     read_calibration_file,
     read_dist_coeffs,
     read_matrix,
@@ -192,56 +193,35 @@ class Calibration:
 def load_calibration(path: str | Path | None = None) -> Calibration:
     """Read and validate a calibration file (default: the simulator's camera).
 
-    The fields are checked by :func:`common.calibration_file.read_calibration_file` (the
-    view reads the file with it too); then the homography must be usable
-    (:func:`check_conditioning`). Raises CalibrationError naming the file and the wrong field.
+    The reader is :func:`common.calibration_file.read_calibration_file` (the view and the
+    simulator read the file with it too): it checks the fields, then whether the homography
+    is usable (:func:`check_conditioning`). Raises CalibrationError naming the file and the
+    wrong field or the reason.
     """
     f = read_calibration_file(path)
-    where = f"calibration file {f.path}"
     K = None if f.camera_matrix is None else np.array(f.camera_matrix)
-    try:
-        cal = Calibration(
-            width=f.width,
-            height=f.height,
-            H=np.array(f.homography),
-            K=K,
-            dist=None if K is None else np.array(f.dist_coeffs),
-            floor=f.floor,
-            marker_layout=[[a, b] for a, b in f.marker_layout],
-            marker_radius=f.marker_radius,
-            method=f.method,
-            rms_px=f.rms_px,
-            name=f.name,
-            note=f.note,
-            path=f.path,
-        )
-    except CalibrationError as e:  # the matrix cannot be inverted: say which file
-        raise CalibrationError(f"{where}: {e}") from None
-    check_conditioning(cal, where)
-    return cal
+    return Calibration(
+        width=f.width,
+        height=f.height,
+        H=np.array(f.homography),
+        K=K,
+        dist=None if K is None else np.array(f.dist_coeffs),
+        floor=f.floor,
+        marker_layout=[[a, b] for a, b in f.marker_layout],
+        marker_radius=f.marker_radius,
+        method=f.method,
+        rms_px=f.rms_px,
+        name=f.name,
+        note=f.note,
+        path=f.path,
+    )
 
 
 def check_conditioning(cal: Calibration, where: str = "calibration") -> None:
-    """Refuse a homography that cannot map this image to the floor (with the reason)."""
-    H = cal.H
-    if abs(np.linalg.det(H)) < 1e-12 * max(1.0, np.abs(H).max() ** 3):
-        raise CalibrationError(f"{where}: the homography is singular")
-    # Normalise so the conditioning test does not depend on the units of the two sides.
-    s = np.linalg.svd(H / np.abs(H).max(), compute_uv=False)
-    if s[-1] / s[0] < 1e-9:
-        raise CalibrationError(
-            f"{where}: the homography is ill-conditioned (cond {s[0] / s[-1]:.2g})"
-        )
-    # Every image corner must map to a finite floor point on the same side of the horizon.
-    corners = np.array(
-        [[0, 0, 1], [cal.width, 0, 1], [cal.width, cal.height, 1], [0, cal.height, 1]], float
-    )
-    w = corners @ cal.H_inv[2]
-    if np.any(np.abs(w) < 1e-12) or not (np.all(w > 0) or np.all(w < 0)):
-        raise CalibrationError(
-            f"{where}: the floor's horizon crosses the image (points seen near the top "
-            f"would map to infinity); the floor points are probably wrong or mislabelled"
-        )
+    """Refuse a homography that cannot map this image to the floor (with the reason):
+    :func:`common.calibration_file.check_homography`, which every calibration file passes
+    through too."""
+    check_homography(cal.H, cal.width, cal.height, where)
 
 
 def _spread(pts: np.ndarray) -> tuple[float, float]:
