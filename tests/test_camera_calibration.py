@@ -19,7 +19,7 @@ from agents.camera.calibration import (
     from_scale,
     load_calibration,
 )
-from agents.sim.render import CameraModel
+from agents.sim.render import CameraModel, RenderError
 from common.calibration_file import DEFAULT_CALIBRATION
 from common.view.projection import ProjectionError, load_projection
 
@@ -101,6 +101,27 @@ def test_bad_calibration_files(tmp_path, edit, match):
         load_calibration(p)
 
 
+def _edited_default(path, edit: dict):
+    """The shipped calibration file with ``edit`` applied, written to ``path``."""
+    data = json.loads(DEFAULT_CALIBRATION.read_text())
+    data.update(edit)
+    path.write_text(json.dumps(data))
+    return path
+
+
+def _refused_alike(path) -> str:
+    """The text the camera, the view and the sim's camera model refuse ``path`` with (the
+    same text from all three)."""
+    with pytest.raises(CalibrationError) as camera:
+        load_calibration(path)
+    with pytest.raises(ProjectionError) as view:
+        load_projection(path)
+    with pytest.raises(CalibrationError) as sim:
+        CameraModel.from_file(path)
+    assert str(view.value) == str(sim.value) == str(camera.value)
+    return str(camera.value)
+
+
 @pytest.mark.parametrize(
     "edit, field",
     [
@@ -122,31 +143,47 @@ def test_bad_calibration_files(tmp_path, edit, match):
         ({"marker_radius": "0.01"}, "'marker_radius'"),
     ],
 )
-def test_a_bad_file_gives_the_same_error_to_the_camera_and_the_view(tmp_path, edit, field):
-    data = json.loads(DEFAULT_CALIBRATION.read_text())
-    data.update(edit)
-    p = tmp_path / "bad.json"
-    p.write_text(json.dumps(data))
-    with pytest.raises(CalibrationError) as camera:
-        load_calibration(p)
-    with pytest.raises(ProjectionError) as view:
-        load_projection(p)
-    assert str(view.value) == str(camera.value)
-    assert str(camera.value).startswith(f"calibration file {p}: ") and field in str(camera.value)
+def test_a_bad_file_gives_the_same_error_to_the_camera_the_view_and_the_sim(tmp_path, edit, field):
+    p = _edited_default(tmp_path / "bad.json", edit)
+    text = _refused_alike(p)
+    assert text.startswith(f"calibration file {p}: ") and field in text
 
 
-def test_an_unreadable_file_gives_the_same_error_to_the_camera_and_the_view(tmp_path):
+@pytest.mark.parametrize(
+    "H, reason",
+    [
+        ([[0, 0, 0], [0, 0, 0], [0, 0, 0]], "the homography is singular"),
+        ([[1, 0, 0], [0, 1, 0], [0, 0, 1e-10]], "the homography is ill-conditioned"),
+        # Its horizon (w = 0) crosses the image: the top rows would map to infinity.
+        (
+            [[300.0, 0, 320], [0, 300.0, 240], [0, 1.0, 1.0]],
+            "the floor's horizon crosses the image",
+        ),
+    ],
+)
+def test_an_unusable_homography_is_refused_by_the_camera_the_view_and_the_sim(tmp_path, H, reason):
+    p = _edited_default(tmp_path / "unusable.json", {"homography": H})
+    assert _refused_alike(p).startswith(f"calibration file {p}: {reason}")
+
+
+def test_the_sim_refuses_a_lens_file_it_cannot_draw(tmp_path):
+    K = [[600.0, 0, 320], [0, 600.0, 240], [0, 0, 1]]
+    p = _edited_default(tmp_path / "lens.json", {"camera_matrix": K})
+    assert CameraModel.from_file(p).width == 640  # intrinsics alone draw the same
+    _edited_default(p, {"camera_matrix": K, "dist_coeffs": [-0.2, 0.05, 0.001, -0.001, 0.0]})
+    load_calibration(p)  # a good file for the camera
+    with pytest.raises(RenderError, match=f"calibration file {p}: has lens distortion"):
+        CameraModel.from_file(p)
+
+
+def test_an_unreadable_file_gives_the_same_error_to_the_camera_the_view_and_the_sim(tmp_path):
     p = tmp_path / "x.json"
     for text in ("{not json", "[1, 2]", None):
         if text is None:
             p.unlink()
         else:
             p.write_text(text)
-        with pytest.raises(CalibrationError) as camera:
-            load_calibration(p)
-        with pytest.raises(ProjectionError) as view:
-            load_projection(p)
-        assert str(view.value) == str(camera.value) and str(p) in str(camera.value)
+        assert str(p) in _refused_alike(p)
 
 
 def test_a_lens_file_projects_alike_through_the_camera_and_the_view(tmp_path):

@@ -14,7 +14,8 @@ API:
 
 - :class:`CameraModel`: resolution and the world-metres -> pixel homography ``H``; loaded
   from the shipped calibration file ``worlds/sim_camera.json`` by :meth:`CameraModel.default`
-  (or any calibration file with ``homography``, ``width`` and ``height``).
+  (or any calibration file without lens distortion by :meth:`CameraModel.from_file`, read by
+  the camera agent's reader, so a bad file gets the camera's error).
 - :data:`MARKER_LAYOUT`: body-frame marker positions (m), the same numbers as the
   ``marker_layout`` of ``worlds/sim_camera.json``, which the camera agent uses by default.
 - :func:`render_frame` ``(world, pose, state, camera, rng, ...)`` -> ``uint8 (h, w, 3)``.
@@ -31,7 +32,6 @@ fixed seeds).
 from __future__ import annotations
 
 import hashlib
-import json
 import math
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -40,7 +40,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from common.calibration_file import DEFAULT_CALIBRATION
+from common.calibration_file import DEFAULT_CALIBRATION, read_calibration_file
 from common.world import Polygon
 
 __all__ = [
@@ -113,24 +113,27 @@ class CameraModel:
     # -- construction ----------------------------------------------------------------------
     @classmethod
     def from_file(cls, path: str | Path) -> CameraModel:
-        """Load ``homography``, ``width``, ``height`` (and ``marker_layout`` when present)
-        from a calibration JSON file (the format of ``docs/camera.md``)."""
-        p = Path(path)
-        try:
-            data = json.loads(p.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as e:
-            raise RenderError(f"cannot read camera file {p}: {e}") from None
-        try:
-            layout = data.get("marker_layout") or MARKER_LAYOUT
-            return cls(
-                width=int(data["width"]),
-                height=int(data["height"]),
-                H=np.array(data["homography"], dtype=float),
-                marker_layout=tuple((float(a), float(b)) for a, b in layout),
-                name=str(data.get("name", p.stem)),
+        """The camera of calibration file ``path`` (the format of ``docs/camera.md``): its
+        ``width``, ``height``, ``homography``, and ``marker_layout`` when it has one.
+
+        Read by :func:`common.calibration_file.read_calibration_file`, the camera agent's
+        reader, so a bad file raises its CalibrationError with the text ``load_calibration``
+        gives. A file with lens distortion raises RenderError: frames are drawn through the
+        homography alone, and the camera would undistort pixels that were never distorted.
+        """
+        f = read_calibration_file(path)
+        if f.camera_matrix is not None and any(f.dist_coeffs):
+            raise RenderError(
+                f"calibration file {f.path}: has lens distortion ('dist_coeffs'), which the "
+                f"renderer does not draw; use a calibration without it for simulated frames"
             )
-        except (KeyError, TypeError, ValueError) as e:
-            raise RenderError(f"camera file {p}: bad or missing field ({e})") from None
+        return cls(
+            width=f.width,
+            height=f.height,
+            H=np.array(f.homography),
+            marker_layout=tuple(f.marker_layout) or MARKER_LAYOUT,
+            name=f.name,
+        )
 
     @classmethod
     def default(cls) -> CameraModel:
