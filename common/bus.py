@@ -34,8 +34,8 @@ from common.messages import Message, MessageError, decode_for_key, type_for_key
 
 log = logging.getLogger("terresoro.bus")
 
-# TERRESORO_ZENOH_STOCK=1 leaves Zenoh's own runtime and wait_before_close (below) as Zenoh
-# ships them: the baseline `benchmarks/network.py --faults` measures the settings against.
+# TERRESORO_ZENOH_STOCK=1 leaves Zenoh's runtime, wait_before_close and connect retry (below)
+# as Zenoh ships them: the baseline `benchmarks/network.py --faults` measures ours against.
 ZENOH_STOCK = os.environ.get("TERRESORO_ZENOH_STOCK", "") == "1"
 # Zenoh reads this when it starts its runtime, on the first session of the process (not at
 # import): more receive and network workers than its defaults (2 rx, 1 net). With the
@@ -60,6 +60,7 @@ _VERSION = "0.1.0"
 _WAIT_BEFORE_CLOSE = "transport/link/tx/queue/congestion_control/block/wait_before_close"
 _ZENOH_DEFAULT_WAIT = 5_000_000  # us
 WAIT_BEFORE_CLOSE_US = 100_000
+CONNECT_RETRY = {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}
 # Topics whose subscribers keep only the newest sample by default.
 _KEEP_NEWEST = frozenset({"camera/frame", "pose", "sim/truth"})
 _log_initialised = False
@@ -138,6 +139,10 @@ def zenoh_config(cfg: BusConfig) -> zenoh.Config:
         zc.insert_json5("scouting/gossip/enabled", "true")
     if cfg.certs:
         zc.insert_json5("transport/link/tls", _json(tls_settings(cfg)))
+    if not ZENOH_STOCK and zc.get_json("connect/retry") == "null":
+        # Zenoh retries a lost router after 1 s, then 2 s, then every 4 s: a host whose link
+        # came back waited up to 4 s more. Every 0.25-1 s costs a SYN now and then.
+        zc.insert_json5("connect/retry", _json(CONNECT_RETRY))
     if not ZENOH_STOCK and zc.get_json(_WAIT_BEFORE_CLOSE) == str(_ZENOH_DEFAULT_WAIT):
         # A reliable (BLOCK) message for a host that vanished, its queue full, holds the
         # receive thread of the link it came in on: the bus stalls behind one dead host.

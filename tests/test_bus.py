@@ -280,21 +280,26 @@ def test_peer_mode_without_router():
             )
 
 
-def test_every_session_gets_the_fault_settings():
-    """What keeps a vanished host from stalling the others (README, "Faults"): our Zenoh
-    runtime and wait_before_close, unless the user set their own runtime or asked for
-    Zenoh's stock settings (TERRESORO_ZENOH_STOCK=1, the benchmark's baseline)."""
+def test_every_session_gets_the_fault_settings(tmp_path):
+    """What keeps a vanished host from stalling the others and brings it back soon (README,
+    "Faults"): our Zenoh runtime, wait_before_close and connect retry, unless the user set
+    their own or asked for Zenoh's stock settings (TERRESORO_ZENOH_STOCK=1, the benchmark's
+    baseline)."""
     import os
 
-    from common.bus import WAIT_BEFORE_CLOSE_US, ZENOH_RUNTIME
+    from common.bus import CONNECT_RETRY, WAIT_BEFORE_CLOSE_US, ZENOH_RUNTIME
 
     show = (
-        "import os; from common.bus import BusConfig, zenoh_config; "
-        "print(os.environ.get('ZENOH_RUNTIME')); print(zenoh_config(BusConfig()).get_json("
-        "'transport/link/tx/queue/congestion_control/block/wait_before_close'))"
+        "import os, sys; from common.bus import BusConfig, zenoh_config; "
+        "c = zenoh_config(BusConfig(zenoh_config=sys.argv[1])); "
+        "print(os.environ.get('ZENOH_RUNTIME')); "
+        "print(c.get_json('transport/link/tx/queue/congestion_control/block/wait_before_close')); "
+        "print(c.get_json('connect/retry'))"
     )
+    mine = tmp_path / "zenoh.json5"
+    mine.write_text("{connect: {retry: {period_init_ms: 3000, period_max_ms: 3000}}}")
 
-    def run(**env: str) -> list[str]:
+    def run(config: str = "", **env: str) -> list[str]:
         e = {
             k: v
             for k, v in os.environ.items()
@@ -302,17 +307,20 @@ def test_every_session_gets_the_fault_settings():
         }
         e.update(env)
         r = subprocess.run(
-            [sys.executable, "-c", show], cwd=ROOT, env=e, capture_output=True, text=True
+            [sys.executable, "-c", show, config], cwd=ROOT, env=e, capture_output=True, text=True
         )
         assert r.returncode == 0, r.stderr
         return r.stdout.splitlines()
 
-    assert run() == [ZENOH_RUNTIME, str(WAIT_BEFORE_CLOSE_US)]
-    assert run(ZENOH_RUNTIME="(rx: (worker_threads: 8))") == [
-        "(rx: (worker_threads: 8))",
+    runtime, wait, retry = run()
+    assert (runtime, wait, json.loads(retry)) == (
+        ZENOH_RUNTIME,
         str(WAIT_BEFORE_CLOSE_US),
-    ]
-    assert run(TERRESORO_ZENOH_STOCK="1") == ["None", "5000000"]
+        CONNECT_RETRY,
+    )
+    assert run(ZENOH_RUNTIME="(rx: (worker_threads: 8))")[0] == "(rx: (worker_threads: 8))"
+    assert json.loads(run(str(mine))[2])["period_init_ms"] == 3000  # the user's file wins
+    assert run(TERRESORO_ZENOH_STOCK="1") == ["None", "5000000", "null"]
 
 
 def test_closing_a_bus_lets_callbacks_in_flight_publish(bus_config):
