@@ -40,6 +40,20 @@ def wait_until(pred: Callable[[], object], timeout: float = 10.0, interval: floa
         time.sleep(interval)
 
 
+def limb_changes(path: Path) -> list[float]:
+    """Wall times of the emulated board's limb changes: its ``--log-limbs`` lines
+    (``limbs  7 0110 at 812 ms, wall 1765829412.250``) in ``path``, [] while there is none."""
+    out = []
+    try:
+        text = path.read_text(errors="replace")
+    except OSError:
+        return out
+    for line in text.splitlines():
+        if line.startswith("limbs ") and ", wall " in line:
+            out.append(float(line.rsplit("wall ", 1)[1]))
+    return out
+
+
 def port_open(port: int, host: str = "127.0.0.1") -> bool:
     try:
         with socket.create_connection((host, port), timeout=0.2):

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-from conftest import ROOT
+from conftest import ROOT, limb_changes
 from netlab import NetLab, Proc, unavailable
 
 WHY = unavailable()
@@ -105,29 +105,12 @@ class Probe:
 
     def silence(self, topic: str, t0: float, t1: float) -> float:
         """The longest time without a sample of ``topic`` within [t0, t1]."""
-        return self.longest_gap(topic, t0, t1)[0]
-
-    def longest_gap(self, topic: str, t0: float, t1: float) -> tuple[float, float]:
-        """The longest time without a sample of ``topic`` within [t0, t1], and its start."""
         times = [t0] + [t for t, _, _ in self.samples(topic, t0, t1)] + [t1]
-        return max((b - a, a) for a, b in zip(times, times[1:], strict=False))
+        return max(b - a for a, b in zip(times, times[1:], strict=False))
 
     def mode(self) -> str:
         s = self.samples("supervisor/status")
         return s[-1][2] if s else ""
-
-
-def limb_changes(path: Path) -> list[float]:
-    """Wall times of the emulated board's limb changes (its --log-limbs lines)."""
-    out = []
-    try:
-        text = path.read_text(errors="replace")
-    except OSError:
-        return out
-    for line in text.splitlines():
-        if line.startswith("limbs ") and ", wall " in line:
-            out.append(float(line.rsplit("wall ", 1)[1]))
-    return out
 
 
 def wait_for(pred, timeout: float, what: str):

@@ -18,7 +18,7 @@ import threading
 import time
 
 import pytest
-from conftest import ROOT, free_port, terresoro_cmd, wait_until
+from conftest import ROOT, free_port, limb_changes, terresoro_cmd, wait_until
 
 from common.bus import Bus, BusConfig
 from common.messages import Event, Plan
@@ -62,14 +62,6 @@ def _poll(pred, seconds: float) -> bool:
     return bool(pred())
 
 
-def _limb_changes(path) -> list[float]:
-    try:
-        text = path.read_text(errors="replace")
-    except OSError:
-        return []
-    return [float(x) for x in re.findall(r"^limbs .*, wall (\d+\.\d+)$", text, re.M)]
-
-
 @pytest.mark.timeout(240)
 def test_a_frozen_supervisor_stops_a_v1_robot_and_resumes_it_by_re_planning(tmp_path):
     port, board = free_port(), free_port()
@@ -92,20 +84,21 @@ def test_a_frozen_supervisor_stops_a_v1_robot_and_resumes_it_by_re_planning(tmp_
             plans: list[Plan] = []
             bus.subscribe("events", events.append)
             bus.subscribe("plan", plans.append)
-            wait_until(lambda: len(_limb_changes(limbs)) >= 3, timeout=90, what="robot moving")
+            wait_until(lambda: len(limb_changes(limbs)) >= 3, timeout=90, what="robot moving")
             planner_pid = int(re.search(r"started planner \(pid (\d+)\)", "".join(lines))[1])
             # Freeze it while a command runs: between two commands the bridge has nothing to
             # stop (its watchdog stays quiet), so thaw and try again then.
             for _ in range(5):
-                wait_until(lambda: time.time() - max(_limb_changes(limbs)) < 0.05, timeout=30)
+                wait_until(lambda: time.time() - max(limb_changes(limbs)) < 0.05, timeout=30)
                 os.kill(planner_pid, signal.SIGSTOP)
                 frozen = time.time()
                 try:
                     tripped = _poll(lambda: any(e.kind == "watchdog" for e in events), 3.0)
                     if tripped:
                         # v1: the board's stop at once; no limb change while we are unheard.
-                        _poll(lambda: False, frozen + 2.5 - time.time())
-                        rest = _limb_changes(limbs)
+                        # The outage lasts this long: wall time is the point here.
+                        time.sleep(max(0.0, frozen + 2.5 - time.time()))
+                        rest = limb_changes(limbs)
                 finally:
                     os.kill(planner_pid, signal.SIGCONT)
                 resumed = time.time()
@@ -126,7 +119,7 @@ def test_a_frozen_supervisor_stops_a_v1_robot_and_resumes_it_by_re_planning(tmp_
                 what="a recovery plan",
             )
             wait_until(
-                lambda: sum(t > resumed for t in _limb_changes(limbs)) >= 3,
+                lambda: sum(t > resumed for t in limb_changes(limbs)) >= 3,
                 timeout=20,
                 what="the robot moving again",
             )
