@@ -11,11 +11,11 @@ frame's capture time): rendering excluded, localization, two bus hops and decodi
 included. Prints p50 and p99 of each and the ratios veth/loopback and TLS/TCP.
 
 With --faults it runs tests/test_faults.py instead, twice (about 4 minutes): with the
-project's Zenoh settings (common/bus.py: runtime workers, 100 ms wait_before_close) and with
-Zenoh's stock ones (TERRESORO_ZENOH_STOCK=1, the baseline), and prints each run's table (per
-fault: the time to the robot at rest, from recovery to moving again, the longest silences
-healthy hosts heard) and, per fault, the worst silence of the two runs side by side. Needs
-root (network namespaces).
+project's Zenoh settings (common/bus.py: runtime workers, 100 ms wait_before_close, connect
+retry every 0.25-1 s) and with Zenoh's stock ones (TERRESORO_ZENOH_STOCK=1, the baseline),
+and prints each run's table (per fault: the time to the robot at rest, from recovery to
+moving again, the longest silences healthy hosts heard) and, per fault, the worst silence of
+the two runs side by side. Needs root (network namespaces).
 """
 
 from __future__ import annotations
@@ -104,25 +104,24 @@ def across(seconds: float, pki: Path | None) -> list[float]:
 
 def _fault_run(stock: bool) -> tuple[list[str], dict[str, float], int]:
     """One run of tests/test_faults.py: its printed lines, the worst silence a healthy host
-    heard per fault, and pytest's exit code. ``stock``: Zenoh's own runtime and
-    wait_before_close (TERRESORO_ZENOH_STOCK=1) instead of the project's."""
+    heard per fault (from the faults.json the test writes), and pytest's exit code.
+    ``stock``: Zenoh's own runtime, wait_before_close and connect retry
+    (TERRESORO_ZENOH_STOCK=1) instead of the project's."""
+    import json
     import subprocess
 
     env = dict(os.environ, TERRESORO_ZENOH_STOCK="1" if stock else "0")
-    r = subprocess.run(
-        [sys.executable, "-m", "pytest", "-q", "-s", "-p", "no:cacheprovider",
-         "tests/test_faults.py", "-k", "closed_loop"],
-        cwd=ROOT, capture_output=True, text=True, env=env,
-    )  # fmt: skip
+    with tempfile.TemporaryDirectory() as base:
+        r = subprocess.run(
+            [sys.executable, "-m", "pytest", "-q", "-s", "-p", "no:cacheprovider",
+             "--basetemp", base, "tests/test_faults.py", "-k", "closed_loop"],
+            cwd=ROOT, capture_output=True, text=True, env=env,
+        )  # fmt: skip
+        found = list(Path(base).glob("*/faults.json"))
+        faults = json.loads(found[0].read_text()) if found else []
     keep = ("run:", "fault ", "robot ", "vision ", "logger ", "planner ", "router ", "latency")
     lines = [x for x in r.stdout.splitlines() if x.startswith(keep)]
-    worst = {}
-    for line in lines:
-        # "<fault name>  <stopped> s  <moving> s  N=8: host <- topic 0.20 s, ..."
-        name, sep, rest = line.partition(" N=")
-        if sep and ": " in rest:
-            first = rest.split(": ", 1)[1].split(",")[0]
-            worst[line[:34].strip()] = float(first.split()[-2])
+    worst = {f["name"]: max(f["silence"].values()) for f in faults if f["silence"]}
     if r.returncode and not worst:
         print(r.stdout[-3000:], r.stderr[-2000:])
     return lines, worst, r.returncode

@@ -1,13 +1,15 @@
-"""The camera calibration file: one reader for the camera agent and the Foxglove view.
+"""The camera calibration file: one reader for the camera agent, the Foxglove view and the
+simulator's camera model.
 
 The file is JSON with ``"format": "terresoro-camera-calibration"`` (``docs/camera.md`` lists
 the fields; ``worlds/sim_camera.json`` is the simulator's camera, :data:`DEFAULT_CALIBRATION`).
-:func:`read_calibration_file` checks every field's type, shape and range and returns the
-values as plain Python (:class:`CalibrationFile`), or raises :class:`CalibrationError` naming
-the file and the field. What the numbers mean together (a singular homography, a horizon
-inside the image) is the camera's to check: ``agents.camera.calibration.load_calibration``.
+:func:`read_calibration_file` checks every field's type, shape and range, then whether the
+homography can map the image to the floor (:func:`check_homography`), and returns the values
+as plain Python (:class:`CalibrationFile`), or raises :class:`CalibrationError` naming the
+file and the field or the reason.
 
-Plain Python only (no numpy), so that anything in ``common`` can read the file.
+The fields are read with plain Python; only :func:`check_homography` needs numpy, imported
+when it runs.
 """
 
 from __future__ import annotations

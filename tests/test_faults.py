@@ -10,6 +10,8 @@ window that never reaches into the next fault: the next one waits for it to clos
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 import signal
 import subprocess
@@ -280,6 +282,8 @@ def test_closed_loop_across_hosts_survives_faults(tmp_path):
             f"(a legacy state {STATE:.3f} s of wall time), actuator watchdog 1 s, pose timeout 3 s"
         )
         print(_table(faults))
+        # The same per fault for programs (benchmarks/network.py --faults reads it).
+        (tmp_path / "faults.json").write_text(json.dumps([dataclasses.asdict(f) for f in faults]))
         lat = {}
         for name, probe_, topic in [
             ("pose at desktop", desk, "pose"),

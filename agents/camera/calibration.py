@@ -195,8 +195,8 @@ def load_calibration(path: str | Path | None = None) -> Calibration:
 
     The reader is :func:`common.calibration_file.read_calibration_file` (the view and the
     simulator read the file with it too): it checks the fields, then whether the homography
-    is usable (:func:`check_conditioning`). Raises CalibrationError naming the file and the
-    wrong field or the reason.
+    is usable (:func:`common.calibration_file.check_homography`). Raises CalibrationError
+    naming the file and the wrong field or the reason.
     """
     f = read_calibration_file(path)
     K = None if f.camera_matrix is None else np.array(f.camera_matrix)
