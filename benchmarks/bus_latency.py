@@ -27,14 +27,9 @@ sys.path.insert(0, str(ROOT))
 
 from common.bus import BusConfig, Subscription, TypedPublisher, open_session  # noqa: E402
 from common.messages import Pose  # noqa: E402
+from common.processes import free_port  # noqa: E402
 
 PING, PONG = "terresoro/ping/pose", "terresoro/pong/pose"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def pose_payload() -> bytes:

@@ -25,10 +25,10 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from agents.gaits.euler import tours  # noqa: E402
+from agents.gaits.learn_command import learn_npz, learn_recordings  # noqa: E402
 from agents.gaits.synthetic import random_edges, tour_messages  # noqa: E402
 from agents.recorder.log_reader import read_messages  # noqa: E402
 from agents.recorder.log_writer import LogWriter  # noqa: E402
-from agents.tools.gaits_learn import learn_npz, learn_recordings  # noqa: E402
 from common.messages import decode_for_key  # noqa: E402
 
 REFERENCE = Path(os.environ.get("TERRESORO_REFERENCE", ROOT.parent / "shared/data/reference"))

@@ -19,7 +19,7 @@
    The rendered frames are played forth and back, so the robot moves without jumps.
 
 3. Occlusion (issue 16): the pose step and its accuracy per class of frames (0, 1, 2
-   markers covered) on the scenes of ``tests/camera_scenes.py``: 3 x 1500 frames along gait
+   markers covered) on the scenes of ``tests/support/camera_scenes.py``: 3 x 1500 frames along gait
    runs B/E with fingers, a hand and a cable over the markers, through mp4v and through
    JPEG at quality 75; the step's time beside the floor (cvtColor + inRange) on the same
    decoded frames.
@@ -47,6 +47,7 @@ from agents.camera.calibration import Calibration, load_calibration  # noqa: E40
 from agents.camera.localizer import Localizer  # noqa: E402
 from agents.sim.render import CameraModel, render_frame  # noqa: E402
 from common.config import CameraSection  # noqa: E402
+from common.processes import free_port  # noqa: E402
 from common.world import load_world  # noqa: E402
 
 
@@ -113,12 +114,6 @@ def bench_fps() -> None:
         target = 500 if w == 640 else 120
         best = results["pose step, window around last pose"]
         print(f"  target >= {target} fps: {'met' if best >= target else 'NOT met'} ({best:.0f})")
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def wait_port(port: int, timeout: float = 15.0) -> None:
@@ -301,7 +296,7 @@ class _TimedStep:
 
 def bench_occlusion(n: int = 1500, seeds=(1, 2, 3)) -> None:
     sys.path.insert(0, str(ROOT / "tests"))
-    from camera_scenes import (
+    from support.camera_scenes import (
         REFERENCE_DEFAULT,
         Scene,
         format_summary,

@@ -5,12 +5,12 @@
 Runs the simulator (overhead camera) and the camera agent on a "vision" host, a router on
 its own host and a listener on the "desktop" host (where the planner would run), three ways
 in the same run: (a) everything on one host's loopback, (b) hosts as network namespaces
-joined by veth pairs to a bridge (tests/netlab.py), plain TCP, (c) the same with mutual TLS
+joined by veth pairs to a bridge (tests/support/netlab.py), plain TCP, (c) the same with mutual TLS
 (`terresoro certs`). The latency is the listener's receive time minus the pose's stamp (its
 frame's capture time): rendering excluded, localization, two bus hops and decoding
 included. Prints p50 and p99 of each and the ratios veth/loopback and TLS/TCP.
 
-With --faults it runs tests/test_faults.py instead, twice (about 4 minutes): with the
+With --faults it runs tests/system/test_faults.py instead, twice (about 4 minutes): with the
 project's Zenoh settings (common/bus.py: runtime workers, 100 ms wait_before_close, connect
 retry every 0.25-1 s) and with Zenoh's stock ones (TERRESORO_ZENOH_STOCK=1, the baseline),
 and prints each run's table (per fault: the time to the robot at rest, from recovery to
@@ -31,9 +31,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from netlab import NetLab, unavailable  # noqa: E402
+from support.netlab import NetLab, unavailable  # noqa: E402
 
-PROBE = [sys.executable, str(ROOT / "tests/netlab_probe.py")]
+PROBE = [sys.executable, str(ROOT / "tests/support/netlab_probe.py")]
 
 
 def _sim_and_camera(lab: NetLab, host: str, flags: list[str]) -> None:
@@ -76,7 +76,7 @@ def across(seconds: float, pki: Path | None) -> list[float]:
         ep = f"{scheme}/{lab.addr['router']}:7447"
         sec = ["--set", f"bus.certs={pki}"] if pki else []
         if pki:
-            from common import certs
+            from agents.deployment import certs
 
             certs.issue(pki, "router", ips=[lab.addr["router"]])
             for h in ("vision", "desktop"):
@@ -103,7 +103,7 @@ def across(seconds: float, pki: Path | None) -> list[float]:
 
 
 def _fault_run(stock: bool) -> tuple[list[str], dict[str, float], int]:
-    """One run of tests/test_faults.py: its printed lines, the worst silence a healthy host
+    """One run of tests/system/test_faults.py: its printed lines, the worst silence a healthy host
     heard per fault (from the faults.json the test writes), and pytest's exit code.
     ``stock``: Zenoh's own runtime, wait_before_close and connect retry
     (TERRESORO_ZENOH_STOCK=1) instead of the project's."""
@@ -114,7 +114,7 @@ def _fault_run(stock: bool) -> tuple[list[str], dict[str, float], int]:
     with tempfile.TemporaryDirectory() as base:
         r = subprocess.run(
             [sys.executable, "-m", "pytest", "-q", "-s", "-p", "no:cacheprovider",
-             "--basetemp", base, "tests/test_faults.py", "-k", "closed_loop"],
+             "--basetemp", base, "tests/system/test_faults.py", "-k", "closed_loop"],
             cwd=ROOT, capture_output=True, text=True, env=env,
         )  # fmt: skip
         found = list(Path(base).glob("*/faults.json"))
@@ -131,7 +131,7 @@ def faults() -> int:
     """The fault run twice, the project's Zenoh settings and Zenoh's stock ones."""
     runs = {}
     for label, stock in (("project settings", False), ("Zenoh stock (baseline)", True)):
-        print(f"\n== tests/test_faults.py, {label} (about 2 minutes)", flush=True)
+        print(f"\n== tests/system/test_faults.py, {label} (about 2 minutes)", flush=True)
         lines, worst, code = _fault_run(stock)
         print(*lines, sep="\n")
         print(f"(pytest exit code {code})")
@@ -161,7 +161,7 @@ def main() -> int:
     cases = {"loopback (one host)": loopback(args.seconds)}
     cases["veth hosts, TCP"] = across(args.seconds, None)
     with tempfile.TemporaryDirectory() as d:
-        from common import certs
+        from agents.deployment import certs
 
         certs.init_ca(d)
         cases["veth hosts, mutual TLS"] = across(args.seconds, Path(d))

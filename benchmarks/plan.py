@@ -32,9 +32,9 @@ sys.path.insert(0, str(ROOT))
 
 from scipy import ndimage  # noqa: E402
 
+from agents.evaluation.evaluate import world_clearance  # noqa: E402
 from agents.planner.lattice import MODES  # noqa: E402
 from agents.planner.planner import Planner  # noqa: E402
-from agents.tools.evaluate import world_clearance  # noqa: E402
 from common.config import Config, PlannerSection  # noqa: E402
 from common.gaits import load_library  # noqa: E402
 from common.world import load_world  # noqa: E402

@@ -220,7 +220,7 @@ def replay_figures(endpoint: str, tmp: Path) -> None:
 
 
 def main() -> int:
-    from conftest import RouterProcess
+    from support import RouterProcess
 
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)

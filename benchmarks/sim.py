@@ -15,10 +15,10 @@ import time
 import cv2
 import numpy as np
 
+from agents.evaluation.evaluate import run_once
 from agents.sim.body import Body, BodyKnobs
 from agents.sim.model import load_model
 from agents.sim.render import CameraModel, render_frame
-from agents.tools.evaluate import run_once
 from common.config import Config
 from common.gaits import load_library
 from common.world import load_world

@@ -36,12 +36,7 @@ import numpy as np  # noqa: E402
 
 from common.bus import Bus, BusConfig, TypedPublisher  # noqa: E402
 from common.messages import Frame, Pose  # noqa: E402
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from common.processes import free_port  # noqa: E402
 
 
 def wait_port(port: int, timeout: float = 30) -> None:
@@ -70,9 +65,9 @@ def client(url: str, seconds: float, topics: str) -> subprocess.Popen:
 def in_process(n: int, frames: int) -> None:
     import foxglove
 
+    from adapters.foxglove.model import ViewModel, ViewSettings
+    from adapters.foxglove.projection import load_projection
     from agents.sim.render import render_frame
-    from common.view.model import ViewModel, ViewSettings
-    from common.view.projection import load_projection
     from common.world import load_world
 
     ctx = foxglove.Context()

@@ -158,7 +158,7 @@ def tls_settings(cfg: BusConfig) -> dict[str, Any]:
     certificate of the lab CA (``enable_mtls``), a server's must name the address it is
     reached at (``verify_name_on_connect``), and a link closes when a certificate expires.
     """
-    from common import certs
+    from common import tls as certs
 
     files = certs.host_files(cfg.certs, cfg.host_name)
     return {
@@ -184,7 +184,7 @@ def _check_tls(cfg: BusConfig) -> None:
         )
     if not cfg.certs:
         return
-    from common import certs
+    from common import tls as certs
 
     try:
         certs.check_certificate(certs.host_files(cfg.certs, cfg.host_name), cfg.host_name)
@@ -203,7 +203,7 @@ def _tls_reason(cfg: BusConfig, endpoint: str) -> str:
     (Zenoh says only "unable to connect"); "" when it succeeds or tells nothing."""
     import ssl
 
-    from common import certs
+    from common import tls as certs
 
     host, _, port = endpoint.partition("/")[2].split("#")[0].rpartition(":")
     host = host.strip("[]")

@@ -93,7 +93,7 @@ def render() -> str:
         "`msgspec.Struct` subclasses of `Message` with a `TOPIC` and a `stamp` and `seq`;",
         "floats are `Finite` (NaN and infinities refused), ranges and cross-field checks go in",
         "`_validate`. A new field has a default, so that old logs still decode; put it last",
-        "(the map keeps its key order, pinned by golden bytes in `tests/test_messages_golden.py`)",
+        "(the map keeps its key order, pinned by golden bytes in `tests/unit/test_messages_golden.py`)",
         "and never rename a field. Then run `python docs/make_messages_doc.py`.",
         "",
     ]

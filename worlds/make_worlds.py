@@ -21,7 +21,7 @@ from common.world import MM_PER_PX, Obstacle, WorldMap  # noqa: E402
 
 # name -> (description, start (x, y, theta), goal (x, y), goal radius), metres and radians.
 # Chosen so that the lattice planner reproduces the paper's maneuvers (checked by
-# tests/test_planner.py::test_shipped_scenarios_reproduce_the_papers_maneuvers):
+# tests/unit/test_planner.py::test_shipped_scenarios_reproduce_the_papers_maneuvers):
 # world1 a zig over the top end of the first wall; world2 a zig-zag, under the first
 # obstacle and over the second; world3 through the gap between the lower and the upper
 # obstacle; world4 through the gap between two offset obstacles.

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from common.cliflags import config_from_args, guarded, shared_flags
+from agents.cli.flags import config_from_args, guarded, shared_flags
 
 __all__ = ["register"]
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from common.cliflags import guarded
+from agents.cli.flags import guarded
 
 __all__ = ["register"]
 
@@ -216,7 +216,7 @@ def cmd_camera(args: argparse.Namespace) -> int:
     """Run the camera agent until SIGINT/SIGTERM (or until a file source ends)."""
     from agents.camera.agent import CameraAgent
     from agents.camera.pose_rate import few_poses_message
-    from common.cliflags import config_from_args
+    from agents.cli.flags import config_from_args
     from common.lifecycle import install_stop_handlers, keep_large_buffers
 
     keep_large_buffers()  # frames: reuse megabyte buffers instead of faulting in new ones
@@ -406,7 +406,7 @@ def cmd_pick(args: argparse.Namespace) -> int:
 
     from agents.camera.colour_pick import sample_points, sample_region, suggest_bounds
     from agents.camera.markers import find_blobs
-    from common.cliflags import config_from_args
+    from agents.cli.flags import config_from_args
 
     cfg = config_from_args(args).camera
     img = _read_frame(args.frame, args.index, cfg)
@@ -463,7 +463,7 @@ def cmd_localize(args: argparse.Namespace) -> int:
     from agents.camera.localizer import LocalizeError, Localizer
     from agents.camera.pose_rate import HINT, few_poses_message
     from agents.camera.sources import FolderSource, VideoSource
-    from common.cliflags import config_from_args
+    from agents.cli.flags import config_from_args
 
     cv2.setNumThreads(1)
     cfg = config_from_args(args)

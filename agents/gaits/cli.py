@@ -1,4 +1,8 @@
-"""``terresoro gaits synthesize``: primitives file -> gait library (BILP, docs/gaits.md)."""
+"""``terresoro gaits``: characterize, tour, learn, synthesize, discover (docs/gaits.md).
+
+The offline half of the paper: Euler tours over the state digraph, learning the motion
+primitives from them, gait synthesis by BILP, and measuring each gait through the bus.
+Heavy imports happen inside the commands."""
 
 from __future__ import annotations
 
@@ -8,13 +12,65 @@ import math
 import sys
 from pathlib import Path
 
-from common.cliflags import config_from_args, guarded
+from agents.cli.flags import config_from_args, guarded
 
-__all__ = ["add_synthesize", "synthesize_main"]
+__all__ = ["register", "synthesize_main"]
 
 
-def add_synthesize(gsub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -> None:
-    """Add ``synthesize`` to the ``terresoro gaits`` group."""
+def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -> None:
+    """Add the ``terresoro gaits`` group."""
+    p = sub.add_parser("gaits", parents=[parent], help="gait library tools")
+    gsub = p.add_subparsers(
+        dest="gaits_command", metavar="{characterize,tour,learn,synthesize,discover}"
+    )
+    c = gsub.add_parser(
+        "characterize",
+        parents=[parent],
+        help="measure a gait's per-cycle motion through the bus and write it to a library",
+        description="Run one gait for N cycles through the bus (gait commands to the bridge, "
+        "poses from the camera), on the sim or the real robot, and write the measured "
+        "per-cycle motion, covariance and period into a gait library file. Needs the "
+        "actuator and camera agents running; the run is recorded by a recorder process "
+        "that this command starts (--no-record: not).",
+    )
+    c.add_argument("--gait", required=True, help="gait name or label (G, T1, ...)")
+    c.add_argument("--cycles", type=int, default=120, help="cycles to run (120, as the paper)")
+    c.add_argument("--library", default="published", help="library to read (published)")
+    c.add_argument("--out", help="library file to write (default: --library's file)")
+    c.add_argument("--chunk", type=int, default=10, help="cycles per gait command (10)")
+    c.add_argument(
+        "--record",
+        metavar="MCAP",
+        help="record the run to this file (default runs/characterize-<gait>.mcap)",
+    )
+    c.add_argument("--no-record", action="store_true", help="do not record the run")
+    c.add_argument("--timeout", type=float, default=0.0, help="give up after S s (0: none)")
+    c.add_argument(
+        "--poses",
+        choices=["camera", "truth"],
+        default="camera",
+        help="pose source: the camera's pose topic, or the sim's ground truth (camera)",
+    )
+    c.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="sim speed-up, to convert wall time to robot time when the board reports none",
+    )
+    c.set_defaults(func=guarded(cmd_characterize))
+    _register_tour(gsub, parent)
+    _register_learn(gsub, parent)
+    _register_synthesize(gsub, parent)
+    _register_discover(gsub, parent)
+
+    def no_sub(args):
+        p.print_help()
+        return 2
+
+    p.set_defaults(func=no_sub)
+
+
+def _register_synthesize(gsub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -> None:
     c = gsub.add_parser(
         "synthesize",
         parents=[parent],
@@ -128,3 +184,147 @@ def format_gaits(result) -> str:
         )
     lines.append("motion per cycle: SE(2) product of the mean edge poses (body frame, y up)")
     return "\n".join(lines)
+
+
+def cmd_characterize(args: argparse.Namespace) -> int:
+    from agents.gaits.characterize import characterize_main
+
+    return characterize_main(args, config_from_args(args))
+
+
+def _register_tour(gsub, parent) -> None:
+    c = gsub.add_parser(
+        "tour",
+        parents=[parent],
+        help="run Euler tours (every one of the 240 state transitions once) and record them",
+        description="Run --repeats seeded Euler circuits of the 16-state digraph through the "
+        "actuator bridge (one sequence command per tour, split by the bridge to fit its "
+        "board) and record them with the poses and the board's state changes (a recorder "
+        "process). Needs the actuator and the camera (or, on the sim, sim/truth); no "
+        "supervisor. With --sim it starts a simulated robot itself. Ctrl-C or a lost bridge "
+        "leaves a resumable recording: --resume FILE goes on from the last completed edge.",
+    )
+    c.add_argument("--repeats", type=int, default=5, help="tours to run (5, as the paper)")
+    c.add_argument("--seed", type=int, default=0, help="seed of the tours (0)")
+    c.add_argument("-o", "--out", help="recording (tours.mcap; with --resume <stem>-resumeN.mcap)")
+    c.add_argument("--resume", metavar="MCAP", help="go on with the tours of this recording")
+    c.add_argument("--sim", action="store_true", help="start a simulated robot (router, sim, "
+                   "emulator, bridge; camera with --poses camera)")  # fmt: skip
+    c.add_argument("--speed", type=float, default=1.0, help="sim speed-up (--sim; 1)")
+    c.add_argument("--dialect", choices=["legacy", "v1"], default="legacy",
+                   help="--sim: the emulated board's firmware (legacy)")  # fmt: skip
+    c.add_argument("--world", default="world1", help="--sim: the world (world1)")
+    c.add_argument("--robot-model", help="--sim: motion model or robot variant (default)")
+    c.add_argument("--sim-seed", type=int, default=0, help="--sim: seed of the body (0)")
+    c.add_argument("--poses", choices=["camera", "truth"], default="camera",
+                   help="--sim: localize rendered frames (camera) or record the sim's truth "
+                   "only (faster)")  # fmt: skip
+    c.set_defaults(func=guarded(cmd_tour))
+
+
+def cmd_tour(args: argparse.Namespace) -> int:
+    from agents.gaits.tour import tour_main
+
+    return tour_main(args, config_from_args(args))
+
+
+def _register_learn(gsub, parent) -> None:
+    c = gsub.add_parser(
+        "learn",
+        parents=[parent],
+        help="learn the 240 edge weights (motion primitives) from recorded Euler tours",
+        description="Segment recorded tours by the board's state changes and measure each "
+        "edge's motion from rest before to rest after, in the body frame of the start "
+        "state; per edge the mean, the 3x3 covariance over trials (ddof 1) and the count. "
+        "Or learn from the published raw tracking (--euler-npz ... --state-orders FILE "
+        "--mm-per-px S), recovering the state timing from the motion and aligning each "
+        "run to its state order. SI units, world frame (y up). A trial that disagrees with "
+        "the others is reported and left out (--keep-all keeps it). Messages go to stderr.",
+    )
+    c.add_argument(
+        "recordings",
+        nargs="*",
+        metavar="RECORDING",
+        help="MCAP logs of tours, or one reference-format table (motion_primitives.npz: "
+        "imported, converted to y up, its trials checked)",
+    )
+    c.add_argument("-o", "--out", help="write the primitives file (.json)")
+    c.add_argument("--json", action="store_true", help="print the primitives JSON on stdout")
+    c.add_argument("--euler-npz", nargs="+", metavar="FILE", help="raw tracking files")
+    c.add_argument("--state-orders", metavar="FILE", help="candidate state orders (.npz)")
+    c.add_argument("--mm-per-px", type=float, help="camera scale of the raw files (mm/px)")
+    c.add_argument(
+        "--poses",
+        choices=["auto", "camera", "truth"],
+        default="auto",
+        help="pose topic of the recordings: camera (pose), truth (sim/truth), auto (camera "
+        "when recorded)",
+    )
+    c.add_argument("--keep-all", action="store_true", help="keep trials that disagree")
+    c.add_argument(
+        "--png",
+        metavar="FIG",
+        help="draw the learned edges and every trial against the others (.png, .pdf, .svg)",
+    )
+    c.add_argument(
+        "--compare",
+        metavar="PRIMITIVES",
+        help="report the agreement with another table (e.g. the reference "
+        "motion_primitives.npz: another robot, so only the kind should agree)",
+    )
+    c.add_argument(
+        "--compare-drop",
+        type=int,
+        action="append",
+        default=[],
+        metavar="TRIAL",
+        help="0-based trial of --compare's .npz to leave out (the reference's damaged: 2)",
+    )
+    c.set_defaults(func=guarded(cmd_learn))
+
+
+def cmd_learn(args: argparse.Namespace) -> int:
+    from agents.gaits.learn_command import learn_main
+
+    return learn_main(args)
+
+
+def _register_discover(gsub, parent) -> None:
+    c = gsub.add_parser(
+        "discover",
+        parents=[parent],
+        help="from a new robot to its gait library: tours, learn, synthesize, characterize",
+        description="Run --repeats Euler tours through the bridge, learn the 240 edge "
+        "weights, synthesize R and T1..T4 by BILP, characterize each gait for --cycles "
+        "cycles, and write OUT/library.toml (measured motion, for `terresoro demo --gaits` "
+        "and `terresoro eval --gaits`) and OUT/discover.png. With --sim it starts a "
+        "simulated robot (router, sim, emulated board, bridge) on an open floor; without "
+        "it, it drives the agents already on the bus (a real robot: actuator and camera). "
+        "Interrupted, the same command with the same --out goes on where it stopped.",
+    )
+    c.add_argument("--out", default="discover", help="folder of the stages' files (discover/)")
+    c.add_argument("--sim", action="store_true", help="start a simulated robot here")
+    c.add_argument("--robot-model", metavar="MODEL",
+                   help="--sim: default, a model file, or a variant (variant:SEED, lopsided, "
+                   "slippery)")  # fmt: skip
+    c.add_argument("--speed", type=float, default=1.0, help="--sim: speed-up (1; 20 is fine)")
+    c.add_argument("--sim-seed", type=int, default=0, help="--sim: seed of the body (0)")
+    c.add_argument("--dialect", choices=["legacy", "v1"], default="legacy",
+                   help="--sim: the emulated board's firmware (legacy)")  # fmt: skip
+    c.add_argument("--repeats", type=int, default=5, help="Euler tours (5, as the paper)")
+    c.add_argument("--seed", type=int, default=0, help="seed of the tours (0)")
+    c.add_argument("--cycles", type=int, default=120, help="cycles per gait (120, as the paper)")
+    c.add_argument("--chunk", type=int, default=10, help="cycles per characterize command (10)")
+    c.add_argument("--redo", choices=["learn", "synthesize", "characterize", "figure"],
+                   help="run this stage and the later ones again (e.g. synthesize with other "
+                   "--set synthesis.* weights; the tours are kept)")  # fmt: skip
+    c.add_argument("--poses", choices=["camera", "truth"],
+                   help="pose source: the camera's poses, or the sim's truth (default and only "
+                   "choice with --sim: truth; without: camera)")  # fmt: skip
+    c.set_defaults(func=guarded(cmd_discover))
+
+
+def cmd_discover(args: argparse.Namespace) -> int:
+    from agents.gaits.discover import discover_main
+
+    return discover_main(args, config_from_args(args))

@@ -12,7 +12,7 @@ with g(t) the last tracked pose at or before t (the robot still rests at t). A c
 (an Euler tour) takes its edges from the status ``index`` (``states[index-1] -> states[index]``),
 and its first state, entered from wherever the board was, is no edge of the tour. A state
 that did not complete (the command failed or was stopped during it) gives no sample.
-No I/O here: the caller reads the recording (:mod:`agents.tools.gaits_learn`).
+No I/O here: the caller reads the recording (:mod:`agents.gaits.learn_command`).
 """
 
 from __future__ import annotations

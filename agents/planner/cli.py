@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from common.cliflags import guarded
+from agents.cli.flags import guarded
 
 __all__ = ["register"]
 
@@ -83,8 +83,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     """Plan once and print it."""
     import json
 
+    from agents.cli.flags import config_from_args
     from agents.planner.planner import Planner
-    from common.cliflags import config_from_args
     from common.gaits import load_library
 
     cfg = config_from_args(args)
@@ -162,8 +162,8 @@ def _print_plan(world_name, library, plan, costmap_time) -> None:
 
 def cmd_planner(args: argparse.Namespace) -> int:
     """Run the agent until SIGINT/SIGTERM (or --duration)."""
+    from agents.cli.flags import config_from_args
     from agents.planner.agent import run_agent
-    from common.cliflags import config_from_args
 
     cfg = config_from_args(args)
     goal = parse_numbers(args.goal, 2, "--goal") if args.goal else None

@@ -9,8 +9,8 @@ from __future__ import annotations
 import argparse
 import re
 
-from common.cliflags import guarded
-from common.view.flags import add_view_settings
+from agents.cli.flags import guarded
+from agents.cli.view_flags import add_view_settings
 
 __all__ = ["register"]
 
@@ -190,8 +190,8 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
 
 
 def _recorder_settings(args):
+    from agents.cli.flags import config_from_args
     from agents.recorder.recorder import RecorderSettings
-    from common.cliflags import config_from_args
 
     cfg = config_from_args(args)
     sec = cfg.recorder
@@ -264,10 +264,10 @@ def cmd_record(args: argparse.Namespace) -> int:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     """Replay a log on the bus."""
+    from agents.cli.flags import config_from_args
     from agents.recorder.agent import run_replay
     from agents.recorder.replay import Replayer, ReplaySettings, parse_remap
     from common.bus import BusConfig
-    from common.cliflags import config_from_args
     from common.lifecycle import install_stop_handlers
 
     cfg = config_from_args(args)
@@ -362,8 +362,8 @@ def cmd_log_export(args: argparse.Namespace) -> int:
     import sys
     from pathlib import Path
 
+    from agents.cli.view_flags import view_settings_from_args
     from agents.recorder.export import export_foxglove
-    from common.view.flags import view_settings_from_args
 
     src = Path(args.file)
     out = args.output or str(src.with_suffix("")) + ".foxglove.mcap"

@@ -2,7 +2,7 @@
 
 Our logs hold msgpack payloads, which Foxglove cannot decode. The export reads every
 message in log-time order, decodes it and feeds it to the view's model
-(:class:`common.view.model.ViewModel`, one per robot), whose Foxglove channels log into an
+(:class:`adapters.foxglove.model.ViewModel`, one per robot), whose Foxglove channels log into an
 MCAP file written by the official ``foxglove-sdk`` writer: the same channels, schemas and
 rate limits as the live ``terresoro view``. Malformed messages are counted and skipped.
 """
@@ -15,12 +15,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from adapters.foxglove.model import ViewModel, ViewSettings
+from adapters.foxglove.projection import FloorProjection
 from agents.recorder.log_reader import check_log, open_summary, read_messages
 from agents.recorder.log_writer import check_writable
 from common.keys import split_key
 from common.messages import Frame, MessageError, decode_for_key
-from common.view.model import ViewModel, ViewSettings
-from common.view.projection import FloorProjection
 
 __all__ = ["ExportReport", "export_foxglove"]
 

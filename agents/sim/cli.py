@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from common.cliflags import config_from_args, guarded
+from agents.cli.flags import config_from_args, guarded
 
 __all__ = ["register"]
 

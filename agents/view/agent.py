@@ -1,4 +1,4 @@
-"""The view agent: the bus -> :class:`common.view.model.ViewModel` -> Foxglove's WebSocket
+"""The view agent: the bus -> :class:`adapters.foxglove.model.ViewModel` -> Foxglove's WebSocket
 server (the official ``foxglove-sdk``), and goals from Foxglove back onto the bus.
 
 Subscriptions never block the bus: each topic has its own bounded queue and worker thread
@@ -23,13 +23,13 @@ import foxglove
 from foxglove import StatusLevel
 from foxglove.websocket import Capability, ServerListener
 
+from adapters.foxglove.model import TOPICS, ViewModel, ViewSettings
+from adapters.foxglove.projection import FloorProjection
+from adapters.foxglove.scene import WORLD_FRAME
+from adapters.foxglove.status import GOAL_TOPICS, GoalError, goal_from_client
 from common.bus import Bus, BusConfig, TypedPublisher
 from common.keys import Keys, split_key
 from common.messages import Frame, Goal, MessageError
-from common.view.model import TOPICS, ViewModel, ViewSettings
-from common.view.projection import FloorProjection
-from common.view.scene import WORLD_FRAME
-from common.view.status import GOAL_TOPICS, GoalError, goal_from_client
 
 __all__ = ["ViewOptions", "ViewAgent", "run_view"]
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from common.cliflags import config_from_args, guarded
-from common.view.flags import add_view_settings, view_settings_from_args
+from agents.cli.flags import config_from_args, guarded
+from agents.cli.view_flags import add_view_settings, view_settings_from_args
 
 __all__ = ["register"]
 

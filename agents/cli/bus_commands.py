@@ -1,0 +1,252 @@
+"""The foundation's commands: ``router``, ``echo``, ``pub``, ``agents``, ``config show``."""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import json
+import sys
+import threading
+import time
+
+from agents.cli.flags import config_from_args, guarded
+
+__all__ = ["register"]
+
+
+def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -> None:
+    """Add the foundation's subcommands to the top-level parser."""
+    p = sub.add_parser(
+        "router",
+        parents=[parent],
+        help="run a Zenoh router (in Python) that the agents connect to",
+        description="Run a real Zenoh router inside this process. Agents on this and other "
+        "machines connect to it as clients (--connect tcp/<host>:7447).",
+    )
+    p.set_defaults(func=guarded(cmd_router))
+
+    p = sub.add_parser(
+        "echo",
+        parents=[parent],
+        help="print every message as one JSON line",
+        description="Decode every sample on KEYEXPR and print one JSON line per message "
+        "(frames summarized). Malformed payloads are reported on stderr; echo keeps running.",
+    )
+    p.add_argument("keyexpr", nargs="?", default="terresoro/**", help="default terresoro/**")
+    p.add_argument("--count", type=int, default=0, help="exit after N messages")
+    p.add_argument("--duration", type=float, default=0.0, help="exit after S seconds")
+    p.set_defaults(func=guarded(cmd_echo))
+
+    p = sub.add_parser(
+        "pub",
+        parents=[parent],
+        help="validate a JSON message against its key's type and publish it",
+        description="Publish one message. KEY is a topic (pose, goal, estop, ...) or a full "
+        "key terresoro/<robot>/<topic>. stamp and seq may be left out.",
+    )
+    p.add_argument("key")
+    p.add_argument("json", help='the message, e.g. \'{"x": 1.2, "y": 0.5, "radius": 0.05}\'')
+    p.set_defaults(func=guarded(cmd_pub))
+
+    p = sub.add_parser(
+        "agents",
+        parents=[parent],
+        help="list the agents alive now (liveliness)",
+        description="List the agents alive now, with robot id, host and pid.",
+    )
+    p.add_argument("--json", action="store_true", help="one JSON line per agent")
+    p.add_argument("--timeout", type=float, default=1.0, help="seconds to wait for answers")
+    p.set_defaults(func=guarded(cmd_agents))
+
+    p = sub.add_parser("config", parents=[parent], help="show the effective configuration")
+    csub = p.add_subparsers(dest="config_command", metavar="{show}")
+    show = csub.add_parser("show", parents=[parent], help="print the effective configuration")
+    show.set_defaults(func=guarded(cmd_config_show))
+    p.set_defaults(func=guarded(cmd_config_show))
+
+
+def _bus(args, agent: str | None):
+    from common.bus import Bus, BusConfig
+
+    cfg = config_from_args(args)
+    return Bus(BusConfig.from_section(cfg.bus), agent=agent)
+
+
+def cmd_router(args: argparse.Namespace) -> int:
+    """Run a Zenoh router until SIGINT/SIGTERM."""
+    from common.bus import BusConfig, open_session
+    from common.lifecycle import install_stop_handlers, keep_large_buffers
+
+    keep_large_buffers()  # it reassembles and forwards ~1 MB frames
+    cfg = config_from_args(args)
+    listen = list(args.listen or []) or ["tcp/127.0.0.1:7447"]
+    bcfg = BusConfig(
+        mode="router",
+        connect=list(args.connect or []),
+        listen=listen,
+        robot=cfg.bus.robot,
+        multicast_scouting=cfg.bus.multicast_scouting,
+        zenoh_config=cfg.bus.zenoh_config,
+        certs=cfg.bus.certs,
+        host=cfg.bus.host,
+    )
+    for warning in exposure_warnings(listen):
+        print(f"terresoro router: warning: {warning}", file=sys.stderr, flush=True)
+    stop = install_stop_handlers()
+    session = open_session(bcfg)
+    print(f"terresoro router: listening on {', '.join(listen)}", flush=True)
+    try:
+        stop.wait()
+    finally:
+        session.close()
+    print("terresoro router: stopped", flush=True)
+    return 0
+
+
+def exposure_warnings(listen: list[str]) -> list[str]:
+    """One sentence per endpoint that anyone on the network can reach without TLS."""
+    import ipaddress
+
+    out = []
+    for ep in listen:
+        proto, _, addr = ep.partition("/")
+        if proto == "tls":
+            continue
+        host = addr.split("#")[0].rpartition(":")[0].strip("[]")
+        try:
+            loopback = host == "localhost" or ipaddress.ip_address(host).is_loopback
+        except ValueError:
+            loopback = False
+        if not loopback:
+            out.append(
+                f"{ep} is reachable beyond this machine without TLS: anyone on that network "
+                f"can publish gait/command and move the robot. Use a deployment file with "
+                f"[security] certs (mutual TLS and access control; see the README)"
+            )
+    return out
+
+
+def _jsonable(value):
+    if isinstance(value, (bytes, bytearray, memoryview)):  # a decoded frame's pixels: a view
+        if len(value) <= 64:
+            return {"base64": base64.b64encode(value).decode()}
+        return f"<{len(value)} bytes>"
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    return value
+
+
+def message_to_json(key: str, value) -> str:
+    """One JSON line for a decoded sample (frames and large blobs summarized)."""
+    from common.messages import Frame, Message
+
+    if isinstance(value, Frame):
+        fields = value.summary()
+    elif isinstance(value, Message):
+        fields = value.to_dict()
+    else:
+        fields = value if isinstance(value, dict) else {"value": value}
+    out = {"key": key}
+    out.update(_jsonable(fields))
+    return json.dumps(out, allow_nan=False, default=str)
+
+
+def cmd_echo(args: argparse.Namespace) -> int:
+    """Print decoded messages until interrupted (or --count / --duration)."""
+    from common.lifecycle import install_stop_handlers
+
+    stop = install_stop_handlers()
+    count = [0]
+    lock = threading.Lock()
+
+    def on_item(item):
+        key, value = item
+        line = message_to_json(key, value)
+        with lock:
+            print(line, flush=True)
+            count[0] += 1
+            if args.count and count[0] >= args.count:
+                stop.set()
+
+    def on_error(err):
+        print(f"terresoro echo: dropped malformed message: {err}", file=sys.stderr, flush=True)
+
+    bus = _bus(args, agent=None)
+    try:
+        bus.subscribe_any(args.keyexpr, on_item, on_error=on_error)
+        deadline = time.monotonic() + args.duration if args.duration else None
+        while not stop.wait(0.1):
+            if deadline and time.monotonic() > deadline:
+                break
+    finally:
+        bus.close()
+    return 0
+
+
+def cmd_pub(args: argparse.Namespace) -> int:
+    """Validate and publish one message."""
+    from common.keys import TOPICS, Keys
+    from common.messages import type_for_key
+
+    cfg = config_from_args(args)
+    key = args.key if args.key.startswith("terresoro/") else Keys(cfg.bus.robot).topic(args.key)
+    cls = type_for_key(key)
+    if cls is None:
+        raise ValueError(f"key {key!r} has no message type; topics are: {', '.join(TOPICS)}")
+    try:
+        data = json.loads(args.json)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"the message is not valid JSON: {e}") from None
+    msg = cls.from_dict(data, key=key)
+    bus = _bus(args, agent=None)
+    try:
+        from common.bus import TypedPublisher
+        from common.keys import DROPPABLE_TOPICS, topic_of
+
+        pub = TypedPublisher(bus.session, key, droppable=topic_of(key) in DROPPABLE_TOPICS)
+        # Give the router a moment to tell us about subscribers, so the one message is
+        # routed to them rather than dropped before the declaration propagates.
+        deadline = time.monotonic() + 1.0
+        while not pub.matching and time.monotonic() < deadline:
+            time.sleep(0.01)
+        if not msg.stamp:
+            msg.stamp = time.time()
+        pub.put_bytes(msg.encode())  # as typed: a hand-written message keeps seq -1
+        pub.close()
+    finally:
+        bus.close()
+    print(f"published on {key}: {message_to_json(key, msg)}")
+    return 0
+
+
+def cmd_agents(args: argparse.Namespace) -> int:
+    """List alive agents."""
+    bus = _bus(args, agent=None)
+    try:
+        agents = bus.alive_agents(timeout=args.timeout)
+    finally:
+        bus.close()
+    if args.json:
+        for a in agents:
+            print(json.dumps(a, default=str))
+        return 0
+    if not agents:
+        print("no agents alive")
+        return 0
+    now = time.time()
+    print(f"{'robot':<8} {'agent':<12} {'host':<20} {'pid':>7}  up")
+    for a in agents:
+        up = now - a["started"] if "started" in a else float("nan")
+        print(
+            f"{a['robot']:<8} {a['agent']:<12} {str(a.get('host', '?')):<20} "
+            f"{a.get('pid', '?')!s:>7}  {up:.0f}s"
+        )
+    return 0
+
+
+def cmd_config_show(args: argparse.Namespace) -> int:
+    """Print the effective configuration as TOML."""
+    print(config_from_args(args).to_toml(), end="")
+    return 0

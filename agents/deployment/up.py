@@ -1,0 +1,168 @@
+"""``terresoro up deployment.toml --host NAME``: run one host's agents and keep them running.
+
+Starts the host's router (if it has one) and then its agents, each ``terresoro ...`` in its
+own process group with its output in ``LOG_DIR/<host>/<agent>.log``. A child that exits
+is reported and started again after a back-off (1 s, doubling up to 30 s; back to 1 s once
+it has run 30 s), unless its entry says ``restart = false``. Ctrl-C or SIGTERM stops them
+all (SIGTERM to each group, SIGKILL after a grace period; the router last) and nothing is
+left behind: children also get SIGTERM if ``up`` itself is killed.
+``terresoro up deployment.toml --systemd DIR`` writes one systemd unit per host instead.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from agents.deployment.deployment import Deployment
+from common.processes import ProcessSet
+
+__all__ = ["HostRunner", "write_systemd_units"]
+
+
+@dataclass
+class _Slot:
+    name: str
+    argv: list[str]
+    restart: bool
+    started: float = 0.0
+    backoff: float = 0.0
+    due: float = 0.0  # restart time while waiting out the back-off (0 = running)
+    restarts: int = 0
+
+
+class HostRunner:
+    """The children of one host of a deployment; :meth:`run` until ``stop`` is set."""
+
+    def __init__(
+        self,
+        deployment: Deployment,
+        host: str,
+        *,
+        say: Callable[[str], None] | None = None,
+        backoff: float = 1.0,
+        backoff_max: float = 30.0,
+        stable: float = 30.0,
+        grace: float = 5.0,
+    ):
+        self.dep = deployment
+        self.host = deployment.host(host)
+        self.say = say or (lambda line: print(f"terresoro up [{host}]: {line}", flush=True))
+        self.backoff0, self.backoff_max, self.stable, self.grace = (
+            backoff,
+            backoff_max,
+            stable,
+            grace,
+        )
+        self.log_dir = deployment.log_dir / host
+        self.procs = ProcessSet(self.log_dir)
+        self.slots: list[_Slot] = []
+        restart = {a.name: a.restart for a in self.host.agents}
+        acl = deployment.write_router_config(self.log_dir, host)
+        for name, argv in deployment.children(host, acl):
+            self.slots.append(_Slot(name, argv, restart.get(name, True), backoff=backoff))
+
+    def _start(self, slot: _Slot, append: bool) -> None:
+        child = self.procs.start(slot.name, *slot.argv, append=append, cwd=self.dep.path.parent)
+        slot.started = time.monotonic()
+        slot.due = 0.0
+        self.say(f"started {slot.name} (pid {child.proc.pid}), log {child.log_path}")
+
+    def _child(self, slot: _Slot):
+        return next(c for c in self.procs.children if c.name == slot.name)
+
+    def check(self, now: float) -> None:
+        """Restart what exited, after its back-off (call it often)."""
+        for slot in self.slots:
+            if slot.due:
+                if now >= slot.due:
+                    with open(self._child(slot).log_path, "a", encoding="utf-8") as log:
+                        log.write(f"\n=== terresoro up: restart {slot.restarts} ===\n")
+                    self._start(slot, append=True)
+                continue
+            child = self._child(slot)
+            if child.alive():
+                if now - slot.started >= self.stable:
+                    slot.backoff = self.backoff0
+                continue
+            code = child.proc.returncode
+            ran = now - slot.started
+            if not slot.restart:
+                if slot.started:
+                    self.say(
+                        f"{slot.name} exited with code {code} after {ran:.1f} s (restart = false)"
+                    )
+                    slot.started = 0.0
+                continue
+            slot.restarts += 1
+            slot.due = now + slot.backoff
+            self.say(
+                f"{slot.name} exited with code {code} after {ran:.1f} s; restarting in "
+                f"{slot.backoff:g} s (restart {slot.restarts}); its log: {child.log_path}\n"
+                f"{child.tail(5)}"
+            )
+            slot.backoff = min(slot.backoff * 2, self.backoff_max)
+
+    def run(self, stop: threading.Event) -> int:
+        """Start everything, supervise until ``stop``, stop everything; 0."""
+        agents = ", ".join(s.name for s in self.slots) or "nothing"
+        self.say(f"host {self.host.name}: {agents}")
+        try:
+            for slot in self.slots:
+                self._start(slot, append=False)
+            while not stop.wait(0.2):
+                self.check(time.monotonic())
+        finally:
+            self.say("stopping")
+            codes = self.procs.stop_all(grace=self.grace)
+            self.say("stopped " + ", ".join(f"{n} ({c})" for n, c in codes.items()))
+        return 0
+
+
+UNIT = """\
+[Unit]
+Description=terresoro host {host}: {agents}
+After=network-online.target
+Wants=network-online.target
+
+[Service]
+Type=simple
+WorkingDirectory={cwd}
+ExecStart={python} -m agents.cli up {file} --host {host}
+Environment=PYTHONUNBUFFERED=1
+# `up` stops its agents itself on SIGTERM (router last) and restarts crashed ones;
+# systemd restarts `up`.
+KillMode=mixed
+TimeoutStopSec=30
+Restart=on-failure
+RestartSec=2
+
+[Install]
+WantedBy=multi-user.target
+"""
+
+
+def write_systemd_units(deployment: Deployment, folder: str | Path) -> list[Path]:
+    """One ``terresoro-<host>.service`` per host of ``deployment`` in ``folder``."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    out = []
+    for host in deployment.hosts.values():
+        names = (["router"] if host.router else []) + [a.name for a in host.agents]
+        path = folder / f"terresoro-{host.name}.service"
+        path.write_text(
+            UNIT.format(
+                host=host.name,
+                agents=", ".join(names) or "nothing",
+                cwd=deployment.path.resolve().parent,
+                python=sys.executable,
+                file=deployment.path.resolve(),
+            ),
+            encoding="utf-8",
+        )
+        out.append(path)
+    return out

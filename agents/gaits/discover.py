@@ -1,0 +1,476 @@
+"""``terresoro gaits discover``: from a robot nobody has measured to its gait library.
+
+Paper, control-architecture figure: "the Gait Synthesizer uses the motion data from the
+Euler cycle experiments to build the Gait Library". The stages, each through the function
+of its own command, in this process:
+
+1. tours         (``gaits tour``) ``repeats`` Euler circuits of the 16-state digraph (the
+                 paper: five) through the bridge, recorded: ``OUT/tours.mcap`` (and
+                 ``tours-resumeN.mcap`` after an interruption)
+2. learn         (``gaits learn``) the 240 edge weights w_e = N(mu_e, Sigma_e):
+                 ``OUT/primitives.json``
+3. synthesize    (``gaits synthesize``) the gait BILP: ``OUT/synthesized.toml``, R and
+                 T1..T4 with their predicted motion and the synthesis record
+4. characterize  (``gaits characterize``) each of R, T1..T4 run for ``cycles`` cycles; its
+                 measured motion, spread and period: ``OUT/library.toml``, the library
+                 for ``terresoro demo --gaits`` and ``terresoro eval --gaits``
+5. figure        the learned edges and the chosen gaits, predicted against measured (and,
+                 on the sim, the learned means against the sim's true ones):
+                 ``OUT/discover.png``
+
+``OUT/discover.json`` keeps the options that define the run and what is complete; the
+same command with the same ``OUT`` goes on where it stopped (Ctrl-C, a lost bridge): done
+stages are skipped, the tours go on from the last completed edge, a gait whose
+characterization did not complete runs again.
+
+With ``sim`` the command starts the simulated robot itself (:class:`SimStack`: router,
+sim body, emulated board, bridge) on an open floor (``OUT/floor.toml``, 10 m square
+without obstacles, so that neither a tour nor a 120-cycle gait meets a wall); without it,
+it drives the agents already on the bus (a real robot: its bridge and camera).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+__all__ = ["DiscoverOptions", "DiscoverError", "run_discover", "discover_main", "STAGES"]
+
+STAGES = ("tours", "learn", "synthesize", "characterize", "figure")
+LIBRARY_GAITS = ("R", "T1", "T2", "T3", "T4")
+FLOOR_SIZE = 10.0  # m, the sim's open floor for discovery
+
+Say = Callable[[str], None]
+
+
+class DiscoverError(RuntimeError):
+    """A discovery that cannot go on (interrupted, an agent missing, a stage failed); what
+    is done stays in OUT and the same command resumes."""
+
+
+@dataclass
+class DiscoverOptions:
+    """What ``terresoro gaits discover`` runs (``identity`` must match on resuming)."""
+
+    out: str = "discover"
+    sim: bool = False
+    speed: float = 1.0  # sim speed-up (with a real robot: 1)
+    repeats: int = 5
+    seed: int = 0  # of the tours
+    sim_seed: int = 0  # of the simulated body
+    robot_model: str = ""  # sim: default, a model file or a variant
+    dialect: str = "legacy"  # sim: the emulated board's firmware
+    poses: str = ""  # "camera" | "truth"; "" = truth on the sim, camera on a robot
+    cycles: int = 120  # per gait, as the paper
+    chunk: int = 10  # cycles per characterize command
+    redo: str = ""  # a stage to run again, with every later one (e.g. other weights)
+    config: str | None = None
+    set: list[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        if not self.poses:
+            self.poses = "truth" if self.sim else "camera"
+        if self.poses not in ("camera", "truth"):
+            raise ValueError(f"--poses must be camera or truth, got {self.poses!r}")
+        if self.sim and self.poses == "camera":
+            raise ValueError(
+                "--poses camera with --sim: the simulated camera sees the shipped worlds' "
+                "2 x 1.15 m floor, too small for 120 cycles of a gait (discovery runs on a "
+                "10 m floor); on the sim use the truth (the default)"
+            )
+        if not self.speed > 0:
+            raise ValueError(f"--speed must be > 0, got {self.speed}")
+        if self.repeats < 3:
+            raise ValueError(
+                f"--repeats must be at least 3 (the spread of every edge, and a trial that "
+                f"disagrees with the others, need three tours), got {self.repeats}"
+            )
+        if self.cycles < 3:
+            raise ValueError(f"--cycles must be at least 3, got {self.cycles}")
+        if self.redo and self.redo not in STAGES[1:]:
+            raise ValueError(
+                f"--redo must be one of {', '.join(STAGES[1:])} (new tours: another --out), got {self.redo!r}"
+            )
+
+    def identity(self) -> dict:
+        """The options that define the robot and the data: a resumed run must keep them."""
+        keys = ("sim", "robot_model", "sim_seed", "seed", "repeats", "poses", "cycles")
+        return {k: getattr(self, k) for k in keys}
+
+
+class _State:
+    """``OUT/discover.json``: the options and what is complete (written after each step)."""
+
+    def __init__(self, out: Path, opts: DiscoverOptions):
+        self.path = out / "discover.json"
+        self.doc = {"options": opts.identity(), "done": {}, "gaits": {}, "figures": {}}
+        if self.path.exists():
+            old = json.loads(self.path.read_text(encoding="utf-8"))
+            mine = opts.identity()
+            diff = {k: (v, mine.get(k)) for k, v in old.get("options", {}).items()
+                    if mine.get(k) != v}  # fmt: skip
+            if diff:
+                what = "; ".join(f"{k} was {a!r}, now {b!r}" for k, (a, b) in diff.items())
+                raise ValueError(
+                    f"{out} holds a discovery with other options ({what}): give the same "
+                    f"options to resume it, or another --out"
+                )
+            self.doc.update({k: old[k] for k in ("done", "gaits", "figures") if k in old})
+
+        self._began: dict[str, float] = {}
+
+    def redo(self, stage: str, out: Path) -> None:
+        """Forget ``stage`` and every later one (their files are kept or set aside)."""
+        later = STAGES[STAGES.index(stage) :]
+        for st in later:
+            self.doc["done"].pop(st, None)
+        if "characterize" in later:
+            self.doc["gaits"] = {}
+            lib = out / "library.toml"
+            if lib.exists():  # the measured library of the earlier run, kept beside
+                lib.replace(out / "library.previous.toml")
+        self.save()
+
+    def done(self, stage: str) -> bool:
+        return bool(self.doc["done"].get(stage))
+
+    def begin(self, stage: str) -> None:
+        self._began[stage] = time.monotonic()
+
+    def mark(self, stage: str, **info) -> None:
+        """``stage`` is complete; with its wall time since :meth:`begin` in this run."""
+        info["at"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        if stage in self._began:
+            info["seconds"] = round(time.monotonic() - self._began[stage], 2)
+        self.doc["done"][stage] = info
+        self.save()
+
+    def save(self) -> None:
+        tmp = self.path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(self.doc, indent=1) + "\n", encoding="utf-8")
+        tmp.replace(self.path)
+
+
+def tour_files(out: Path) -> list[Path]:
+    """The tour recordings of ``out`` in the order they were made."""
+    first = out / "tours.mcap"
+    if not first.exists():
+        return []
+    rest = sorted(out.glob("tours-resume*.mcap"), key=lambda p: int(p.stem.rsplit("e", 1)[1]))
+    return [first, *rest]
+
+
+def write_floor(path: Path) -> Path:
+    """An open floor of ``FLOOR_SIZE`` m, the robot starting at its centre."""
+    c = FLOOR_SIZE / 2
+    path.write_text(
+        'name = "floor"\n'
+        'description = "an open floor for gait discovery (terresoro gaits discover): no '
+        'obstacles"\n'
+        f"width = {FLOOR_SIZE}\nheight = {FLOOR_SIZE}\nstart = [{c}, {c}, 0.0]\n",
+        encoding="utf-8",
+    )
+    return path
+
+
+def run_discover(
+    opts: DiscoverOptions, cfg, stop: threading.Event | None = None, say: Say = print
+) -> Path:
+    """Run (or resume) every stage; returns the library file. Raises DiscoverError when a
+    stage cannot complete (what is done is kept). ``redo``: run that stage and every
+    later one again (e.g. ``synthesize`` with other weights: the tours are kept)."""
+    stop = stop or threading.Event()
+    out = Path(opts.out)
+    out.mkdir(parents=True, exist_ok=True)
+    state = _State(out, opts)
+    if opts.redo:
+        state.redo(opts.redo, out)
+    state.save()
+    needs_robot = not state.done("tours") or not state.done("characterize")
+    stack = bus = None
+    t0 = time.monotonic()
+    try:
+        if needs_robot:
+            bus, stack = _connect(opts, cfg, out, stop, say)
+        _stage_tours(opts, state, out, bus, stop, say)
+        prims = _stage_learn(opts, state, out, say)
+        result = _stage_synthesize(opts, state, out, prims, cfg, say)
+        library = _stage_characterize(opts, state, out, cfg, stop, say)
+    finally:
+        if bus is not None:
+            bus.close()
+        if stack is not None:
+            stack.stop()
+    compare_library(result, library, cfg.synthesis, say)
+    _stage_figure(opts, state, out, result, prims, library, say)
+    say(f"discover: done in {time.monotonic() - t0:.0f} s wall; library {library}")
+    return library
+
+
+def _header(state: _State, stage: str, text: str, say: Say) -> None:
+    state.begin(stage)
+    say(f"[{STAGES.index(stage) + 1}/{len(STAGES)}] {stage}: {text}")
+
+
+def _connect(opts, cfg, out: Path, stop, say):
+    """(bus, stack): the sim started here, or the bus of the agents already running."""
+    from common.bus import Bus, BusConfig
+
+    stack = None
+    connect = list(cfg.bus.connect)
+    if opts.sim:
+        from agents.gaits.sim_stack import SimOptions, SimStack
+
+        floor = write_floor(out / "floor.toml")
+        sim = SimOptions(
+            speed=opts.speed, dialect=opts.dialect, world=str(floor.resolve()),
+            robot_model=opts.robot_model or None, seed=opts.sim_seed,
+            frames=opts.poses == "camera", config=opts.config, overrides=tuple(opts.set),
+        )  # fmt: skip
+        stack = SimStack(sim, out / "logs")
+        say(
+            f"discover: starting the simulated robot ({opts.robot_model or 'default'} model, "
+            f"speed {opts.speed:g}x, {opts.dialect} board; logs in {out / 'logs'})"
+        )
+        try:
+            connect = [stack.start(stop)]
+        except RuntimeError as e:
+            stack.stop()
+            raise DiscoverError(str(e)) from None
+        cfg.bus.connect = connect  # characterize opens its own session from cfg
+    try:
+        bus = Bus(BusConfig(mode="client", connect=connect), agent="discover")
+    except Exception:
+        if stack is not None:
+            stack.stop()
+        raise
+    return bus, stack
+
+
+def _stage_tours(opts, state: _State, out: Path, bus, stop, say: Say) -> None:
+    from agents.gaits.tour import (
+        TourError,
+        _bar,
+        _wait_for,
+        plan_tours,
+        read_progress,
+        resume_path,
+        run_tours,
+    )
+    from common.processes import ProcessSet
+
+    files = tour_files(out)
+    if state.done("tours"):
+        _header(state, "tours", f"done ({', '.join(p.name for p in files)})", say)
+        return
+    if files:
+        plan, done = read_progress(files[0])
+        for f in files[1:]:
+            try:
+                for name, n in read_progress(f)[1].items():
+                    done[name] = max(done[name], n)
+            except TourError:
+                pass  # a resumed recording cut before its plan: nothing of it completed
+        rec = resume_path(files[-1])
+        text = f"resuming, {sum(done.values())}/{plan.edges} edges done"
+    else:
+        plan, done, rec = plan_tours(opts.repeats, opts.seed), {}, out / "tours.mcap"
+        text = f"{opts.repeats} Euler tours of 240 edges (seed {opts.seed})"
+    _header(state, "tours", f"{text}, recording to {rec.name}", say)
+    recorder = ProcessSet(out / "logs")
+    argv = ["record", "-o", str(rec.resolve())]
+    for ep in bus.cfg.connect:
+        argv += ["--connect", ep]
+    try:
+        recorder.start("recorder", *argv)
+        try:
+            _wait_for(bus, "recorder", 20, stop, recorder)
+            _wait_for(bus, "actuator", 30, stop, None)
+            reached = run_tours(
+                bus, plan, done, stop=stop, speed=opts.speed,
+                progress=lambda n, t, s, name: _progress(_bar(n, t, s, name)),
+            )  # fmt: skip
+        except TourError as e:
+            raise DiscoverError(f"tours: {e}") from None
+        finally:
+            sys.stdout.write("\n")
+            time.sleep(0.3)  # the last statuses reach the recorder before it stops
+    finally:
+        recorder.stop_all()
+    edges = sum(reached.values())
+    if edges < plan.edges:
+        raise DiscoverError(f"tours: interrupted at {edges}/{plan.edges} edges")
+    state.mark("tours", files=[p.name for p in tour_files(out)], edges=edges)
+
+
+def _progress(line: str) -> None:
+    sys.stdout.write("\r" + line)
+    sys.stdout.flush()
+
+
+def _stage_learn(opts, state: _State, out: Path, say: Say):
+    from agents.gaits.learn_command import learn_recordings
+    from common.primitives import load_primitives
+
+    path = out / "primitives.json"
+    if state.done("learn") and path.exists():
+        _header(state, "learn", f"done ({path.name})", say)
+        return load_primitives(path)
+    files = tour_files(out)
+    _header(state, "learn", f"the 240 edge weights from {', '.join(p.name for p in files)}", say)
+    prims = learn_recordings(files, poses=opts.poses, say=lambda s: say("  " + s))
+    for t in prims.trials:
+        if not t["used"] or t.get("reason"):
+            say(f"  trial {t['source']}: {t['reason']}")
+    prims.save(path)
+    say(f"  learned {int((prims.n > 0).sum())} of 240 edges, {int(prims.n.min())}-"
+        f"{int(prims.n.max())} samples each; wrote {path}")  # fmt: skip
+    state.mark("learn", file=path.name)
+    return prims
+
+
+def _stage_synthesize(opts, state: _State, out: Path, prims, cfg, say: Say):
+    from agents.gaits.cli import format_gaits
+    from agents.gaits.library_file import save_library
+    from agents.gaits.synthesis import synthesize
+
+    path = out / "synthesized.toml"
+    _header(state, "synthesize", "the gait BILP (R, T1..T4)" + (
+        " (done; solved again for the figure)" if state.done("synthesize") else ""), say)  # fmt: skip
+    result = synthesize(prims, cfg.synthesis, log=lambda s: say("  " + s))
+    if not state.done("synthesize"):
+        save_library(result, path, name=f"{out.name}",
+                     made_by=f"terresoro gaits discover ({out / 'primitives.json'})")  # fmt: skip
+        for line in format_gaits(result).splitlines():
+            say("  " + line)
+        say(f"  wrote {path}")
+        state.mark("synthesize", file=path.name)
+    return result
+
+
+def _stage_characterize(opts, state: _State, out: Path, cfg, stop, say: Say) -> Path:
+    from agents.gaits.characterize import characterize_main
+
+    lib = out / "library.toml"
+    if not lib.exists():
+        shutil.copyfile(out / "synthesized.toml", lib)
+    gaits = state.doc["gaits"]
+    if state.done("characterize"):
+        _header(state, "characterize", f"done ({lib.name})", say)
+        return lib
+    todo = [g for g in LIBRARY_GAITS if not gaits.get(g)]
+    _header(state, "characterize", f"{opts.cycles} cycles of each of {', '.join(todo)}", say)
+    for k, label in enumerate(todo):
+        if stop.is_set():
+            break
+        say(f"  [{k + 1}/{len(todo)}] {label}")
+        rec = out / f"characterize-{label}.mcap"
+        n = 2
+        while rec.exists():  # an interrupted attempt's recording is kept
+            rec, n = out / f"characterize-{label}-{n}.mcap", n + 1
+        ns = argparse.Namespace(
+            gait=label, cycles=opts.cycles, library=str(lib), out=str(lib), chunk=opts.chunk,
+            record=str(rec), no_record=False, timeout=0.0, poses=opts.poses, speed=opts.speed,
+        )  # fmt: skip
+        code = characterize_main(ns, cfg, stop=stop)
+        if stop.is_set():
+            raise DiscoverError(f"characterize: interrupted during {label}")
+        if code != 0:
+            raise DiscoverError(f"characterize: gait {label} failed (exit {code})")
+        gaits[label] = rec.name
+        state.save()
+    state.mark("characterize", file=lib.name)
+    return lib
+
+
+def compare_library(result, library: Path, weights, say: Say) -> list[str]:
+    """Print each gait predicted (from the learned means) beside measured; return (and
+    print) a warning for every translation gait that turns more than the synthesis bound
+    as measured: T1 when its edges' learned rotations were low by chance (five trials,
+    and the BILP picks the cycles that look best), T2..T4 also when the robot is not
+    symmetric (they are T1 with the limbs rotated)."""
+    import math
+
+    from common.gaits import load_library
+
+    lib = load_library(library)
+    say(f"  {'gait':<5} {'states':<14} {'predicted dx, dy cm, dth deg':>30} "
+        f"{'measured dx, dy cm, dth deg':>30}")  # fmt: skip
+    warnings = []
+    for label in LIBRARY_GAITS:
+        g, m = result.by_label(label), lib[label]
+        p, q = g.mean, m.mean
+        say(f"  {label:<5} {' '.join(map(str, g.states)):<14} "
+            f"{p[0] * 100:>9.2f} {p[1] * 100:>7.2f} {math.degrees(p[2]):>8.1f}      "
+            f"{q[0] * 100:>9.2f} {q[1] * 100:>7.2f} {math.degrees(q[2]):>8.1f} "
+            f"({m.cycles_measured} cycles)")  # fmt: skip
+        if g.kind == "translation" and abs(math.degrees(q[2])) > weights.eps_theta_deg:
+            turn = f"{label} turns {math.degrees(q[2]):.1f} deg a cycle as measured"
+            bound = f"the synthesis bound of {weights.eps_theta_deg:g} deg"
+            if abs(math.degrees(p[2])) <= weights.eps_theta_deg:
+                why = (f", more than {bound} on the learned means ({math.degrees(p[2]):.1f}): "
+                       "its edges were measured low by chance; more tours (--repeats) "
+                       "narrow that")  # fmt: skip
+            else:
+                why = (f"(predicted {math.degrees(p[2]):.1f}), more than {bound}: it is T1 "
+                       "with the limbs rotated, and this robot's limbs differ")  # fmt: skip
+            warnings.append(turn + (why if why.startswith(",") else " " + why))
+    for w in warnings:
+        say("  warning: " + w)
+    return warnings
+
+
+def _stage_figure(opts, state: _State, out: Path, result, prims, library: Path, say: Say):
+    from agents.gaits.figure import discover_figure
+    from common.figures import save_figure
+    from common.gaits import load_library
+
+    png = out / "discover.png"
+    _header(state, "figure", f"the learned edges and the chosen gaits: {png}", say)
+    true = None
+    if opts.sim:
+        true = _true_primitives(opts)
+    save_figure(discover_figure(result, prims, load_library(library), true=true), png)
+    state.mark("figure", file=png.name)
+
+
+def _true_primitives(opts):
+    """The simulated robot's true edge means (for the figure's agreement panel)."""
+    from agents.sim.model import load_model
+    from agents.sim.variants import is_variant, load_variant, model_primitives
+
+    name = opts.robot_model or "default"
+    return model_primitives(load_variant(name) if is_variant(name) else load_model(name))
+
+
+def discover_main(args, cfg) -> int:
+    """The command (``agents/gaits/cli.py`` registers it): 0 with a library, 1 when a stage
+    could not complete (``OUT`` resumes it)."""
+    from common.lifecycle import install_stop_handlers
+
+    opts = DiscoverOptions(
+        out=args.out, sim=args.sim, speed=args.speed, repeats=args.repeats, seed=args.seed,
+        sim_seed=args.sim_seed, robot_model=args.robot_model or "", dialect=args.dialect,
+        poses=args.poses or "", cycles=args.cycles, chunk=args.chunk, redo=args.redo or "",
+        config=args.config,
+        set=list(args.set or ()),
+    )  # fmt: skip
+    stop = install_stop_handlers()
+    try:
+        lib = run_discover(opts, cfg, stop)
+    except DiscoverError as e:
+        print(f"\nterresoro gaits discover: {e}; run the same command again to resume "
+              f"({opts.out}/discover.json says what is done)", file=sys.stderr)  # fmt: skip
+        return 1
+    robot = f" --robot-model {opts.robot_model}" if opts.robot_model else ""
+    print(f"use it: terresoro demo --gaits {lib}{robot}\n"
+          f"        terresoro eval --gaits {lib}{robot} --world world1 --runs 50\n"
+          "        (--set planner.mode=risk plans with the gaits' measured spread)")  # fmt: skip
+    return 0

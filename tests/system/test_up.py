@@ -1,0 +1,248 @@
+"""`terresoro up`: a host of a deployment file as child processes (restart, logs, clean stop),
+its systemd units, and the deployment file's checks."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import threading
+
+import pytest
+from support import ROOT, free_port, terresoro_cmd, wait_until
+
+from agents.deployment.deployment import DeploymentError, load_deployment
+from common.bus import Bus, BusConfig
+
+
+def _write(tmp_path, text: str):
+    path = tmp_path / "deployment.toml"
+    path.write_text(text)
+    return path
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # A zombie is gone for our purpose (nobody reaped it yet).
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _up_bench(tmp_path) -> tuple[int, subprocess.Popen]:
+    """`terresoro up` of host bench (see _one_host): its router's port and the process."""
+    port, board = free_port(), free_port()
+    path = _write(tmp_path, _one_host(port, board))
+    up = subprocess.Popen(
+        terresoro_cmd("up", str(path), "--host", "bench"),
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    return port, up
+
+
+def _one_host(port: int, board: int) -> str:
+    return f"""
+robot = "r7"
+log_dir = "logs"
+[hosts.bench]
+router = true
+port = {port}
+[hosts.bench.agents.emulator]
+command = ["actuator", "emulate"]
+args = ["--dialect", "v1", "--speed", "20", "--listen", "127.0.0.1:{board}"]
+[hosts.bench.agents.actuator]
+args = ["--port", "socket://127.0.0.1:{board}", "--dialect", "v1"]
+set = ["actuator.heartbeat_timeout=40"]
+[hosts.bench.agents.broken]
+command = ["pub", "estop"]
+args = ["{{not json"]
+"""
+
+
+@pytest.mark.slow
+def test_up_runs_restarts_and_stops_a_host_with_no_orphans(tmp_path):
+    port, up = _up_bench(tmp_path)
+    lines: list[str] = []
+    try:
+        threading.Thread(target=lambda: lines.extend(up.stdout), daemon=True).start()
+        # The agents come up on the host's router and say which host they run on.
+        with Bus(BusConfig(connect=[f"tcp/127.0.0.1:{port}"], robot="r7", wait=True)) as bus:
+            agents = wait_until(
+                lambda: [a for a in bus.alive_agents("r7") if a["agent"] == "actuator"],
+                timeout=30,
+                what="actuator alive",
+            )
+        assert agents[0]["host"] == "bench"
+        # The broken one is restarted with a growing back-off, reported, its log kept.
+        wait_until(lambda: sum("restarting in" in x for x in lines) >= 2, timeout=20)
+        text = "".join(lines)
+        assert "broken exited with code 2" in text and "restarting in 1 s" in text
+        assert "restarting in 2 s" in text
+        log = (tmp_path / "logs/bench/broken.log").read_text()
+        assert "=== terresoro up: restart 1 ===" in log and "not valid JSON" in log
+        pids = [int(p) for p in re.findall(r"\(pid (\d+)\)", text)]
+        assert len(pids) >= 4
+    finally:
+        up.send_signal(signal.SIGTERM)
+        code = up.wait(timeout=30)
+    assert code == 0
+    wait_until(lambda: not any(_pid_alive(p) for p in pids), timeout=10, what="children gone")
+    assert "stopped" in "".join(lines)
+
+
+@pytest.mark.slow
+def test_children_die_with_a_killed_up(tmp_path):
+    _, up = _up_bench(tmp_path)
+    seen = []
+    try:
+        for line in up.stdout:
+            seen.append(line)
+            if sum("started " in x for x in seen) == 4:
+                break
+        pids = [int(p) for p in re.findall(r"\(pid (\d+)\)", "".join(seen))]
+    finally:
+        up.kill()  # SIGKILL: no chance to stop anything itself
+        up.wait(timeout=10)
+    assert len(pids) == 4
+    wait_until(lambda: not any(_pid_alive(p) for p in pids), timeout=15, what="orphans gone")
+
+
+def test_print_and_systemd_units(tmp_path):
+    path = _write(
+        tmp_path,
+        """
+[security]
+certs = "pki"
+[hosts.desktop]
+address = "10.0.0.1"
+router = true
+[hosts.desktop.agents.planner]
+args = ["--world", "world1"]
+[hosts.robot]
+address = "10.0.0.3"
+[hosts.robot.agents.actuator]
+args = "--port /dev/ttyACM0"
+""",
+    )
+    out = subprocess.run(
+        terresoro_cmd("up", str(path), "--host", "robot", "--print"),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    assert "actuator: terresoro actuator --port /dev/ttyACM0 --connect tls/10.0.0.1:7447" in out
+    assert f"bus.certs={tmp_path / 'pki'}" in out and "bus.host=robot" in out
+    units = tmp_path / "units"
+    subprocess.run(
+        terresoro_cmd("up", str(path), "--systemd", str(units)),
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+    )
+    desk = (units / "terresoro-desktop.service").read_text()
+    assert f"up {path} --host desktop" in desk and "router, planner" in desk
+    assert "Restart=on-failure" in desk and "KillMode=mixed" in desk
+    assert (units / "terresoro-robot.service").exists()
+
+
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("[hosts.a]\nrouter = true\nflavour = 1\n", ["unknown key 'flavour'", "[hosts.a]"]),
+        ("[hosts.a]\n[hosts.a.agents.planner]\n", ["no host has router = true"]),
+        ("[hosts.a]\nrouter = true\nport = '7447'\n", ["[hosts.a] port must be a int"]),
+        ("[hosts.a]\nrouter = true\nconnect = ['b']\n", ["connect names 'b'"]),
+        (
+            "[hosts.a]\nrouter = true\n[hosts.a.agents.x]\n[hosts.b.agents.x]\n",
+            ["agent 'x' is on both a and b"],
+        ),
+        ("robot = 'r 1'\n[hosts.a]\nrouter = true\n", ["robot id 'r 1' is not valid"]),
+        ("[hosts.a\n", ["not valid TOML"]),
+    ],
+)
+def test_bad_deployment_files_are_refused_naming_the_key(tmp_path, text, words):
+    path = _write(tmp_path, text)
+    with pytest.raises(DeploymentError) as e:
+        load_deployment(path)
+    assert str(path) in str(e.value)
+    for w in words:
+        assert w in str(e.value)
+
+
+def test_cli_refuses_an_unknown_host_clearly(tmp_path):
+    path = _write(tmp_path, "[hosts.a]\nrouter = true\n")
+    r = subprocess.run(
+        terresoro_cmd("up", str(path), "--host", "nope"), cwd=ROOT, capture_output=True, text=True
+    )
+    assert r.returncode == 2 and "no host 'nope'; hosts are a" in r.stderr
+
+
+def test_a_host_connects_to_its_own_router_first_and_routers_mesh(tmp_path):
+    dep = load_deployment(
+        _write(
+            tmp_path,
+            """
+[hosts.lab1]
+address = "10.0.0.1"
+router = true
+[hosts.lab2]
+address = "10.0.1.1"
+router = true
+[hosts.lab2.agents.camera]
+[hosts.far]
+[hosts.far.agents.record]
+""",
+        )
+    )
+    assert dep.connect_for(dep.host("lab2")) == ["tcp/10.0.1.1:7447", "tcp/10.0.0.1:7447"]
+    assert dep.connect_for(dep.host("far")) == ["tcp/10.0.0.1:7447", "tcp/10.0.1.1:7447"]
+    children = dict(dep.children("lab2"))
+    # The later router dials the earlier one: one link per pair.
+    assert children["router"][:5] == ["router", "--listen", "tcp/10.0.1.1:7447", "--robot", "r1"]
+    assert "--connect" in children["router"] and "tcp/10.0.0.1:7447" in children["router"]
+    assert "--connect" not in dict(dep.children("lab1"))["router"]
+    assert dep.access_control_config() is None  # no certs: plain TCP, no policy
+
+
+def test_the_readme_example_is_the_shipped_file_and_its_policy_is_the_issues():
+    shipped = ROOT / "docs/lab-deployment.toml"
+    readme = (ROOT / "README.md").read_text()
+    body = "\n".join(line for line in shipped.read_text().splitlines() if not line.startswith("# "))
+    assert body.strip() in readme
+    dep = load_deployment(shipped)
+    acl = dep.access_control_config()
+    allowed = {
+        p["subjects"][0]: [k for r in p["rules"] for k in _rule(acl, r)["key_exprs"]]
+        for p in acl["policies"]
+    }
+    assert sorted(allowed["host_desktop"]) == [
+        "terresoro/*/gait/command",
+        "terresoro/*/goal",
+        "terresoro/*/plan",
+        "terresoro/*/supervisor/status",
+    ]
+    assert sorted(allowed["host_vision"]) == [
+        "terresoro/*/camera/frame",
+        "terresoro/*/pose",
+        "terresoro/*/world",
+    ]
+    assert allowed["host_robot"] == ["terresoro/*/gait/status"]
+    assert "host_logger" not in allowed  # the recorder publishes nothing restricted
+    assert acl["default_permission"] == "deny"
+    assert [s["cert_common_names"] for s in acl["subjects"] if s["id"] == "routers"] == [
+        ["desktop-router"]
+    ]
+
+
+def _rule(acl, rid):
+    return next(r for r in acl["rules"] if r["id"] == rid)
