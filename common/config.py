@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from common import toml_file
+
 ENV_VAR = "TERRESORO_CONFIG"
 DEFAULT_FILE = "terresoro.toml"
 
@@ -355,17 +357,11 @@ class Config:
 
     def to_toml(self) -> str:
         """The configuration as TOML text (what ``terresoro config show`` prints)."""
-        lines = []
         if self.path:
-            lines.append(f"# read from {self.path}, with command-line overrides")
+            header = f"read from {self.path}, with command-line overrides"
         else:
-            lines.append("# defaults (no configuration file), with command-line overrides")
-        for name, values in self.to_dict().items():
-            lines.append("")
-            lines.append(f"[{name}]")
-            for k, v in values.items():
-                lines.append(f"{k} = {_toml_value(v)}")
-        return "\n".join(lines) + "\n"
+            header = "defaults (no configuration file), with command-line overrides"
+        return toml_file.dumps(self.to_dict(), header)
 
     def set(self, dotted: str, value: Any) -> None:
         """Set ``section.key`` to ``value``, checking the type (raises ConfigError)."""
@@ -381,18 +377,6 @@ class Config:
             known = ", ".join(hints)
             raise ConfigError(f"config key {dotted!r} is unknown; [{section_name}] has: {known}")
         setattr(section, key, _coerce(value, hints[key], dotted))
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {v!r} as TOML")
 
 
 def _coerce(value: Any, tp: Any, key: str) -> Any:

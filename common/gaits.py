@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common import se2, shipped
+from common import se2, shipped, toml_file
 
 __all__ = [
     "GaitError",
@@ -196,38 +196,40 @@ class GaitLibrary:
     # -- files -------------------------------------------------------------------------------
     def to_toml(self) -> str:
         """The library as TOML text, readable by :func:`load_library`."""
-        lines = [
-            "# terresoro gait library. Motion is per gait cycle, in the body frame of the",
-            "# cycle's start: dx, dy in metres, dtheta in radians; covariance in the same units.",
-            f'name = "{self.name}"',
-        ]
+        return toml_file.dumps(self.to_toml_data(), LIBRARY_HEADER)
+
+    def to_toml_data(self) -> dict:
+        """The library as the table :func:`to_toml` writes (plain Python values)."""
+        data: dict = {"name": self.name}
         if self.description:
-            lines.append(f"description = {_toml_str(self.description)}")
+            data["description"] = self.description
+        gaits = []
         for g in self.gaits.values():
-            lines += ["", "[[gait]]", f'name = "{g.name}"']
+            t: dict = {"name": g.name}
             if g.label:
-                lines.append(f'label = "{g.label}"')
-            lines.append(f'role = "{g.role}"')
-            lines.append(f"states = [{', '.join(str(int(s)) for s in g.states)}]")
-            lines.append(f"period = {g.period!r}")
-            lines.append(f"motion = [{', '.join(repr(float(v)) for v in g.mean)}]")
-            rows = ", ".join("[" + ", ".join(repr(float(v)) for v in row) + "]" for row in g.cov)
-            lines.append(f"covariance = [{rows}]")
-            lines.append(f"cycles_measured = {int(g.cycles_measured)}")
+                t["label"] = g.label
+            t["role"] = g.role
+            t["states"] = [int(s) for s in g.states]
+            t["period"] = g.period
+            t["motion"] = [float(v) for v in g.mean]
+            t["covariance"] = [[float(v) for v in row] for row in g.cov]
+            t["cycles_measured"] = int(g.cycles_measured)
             if g.note:
-                lines.append(f"note = {_toml_str(g.note)}")
-        return "\n".join(lines) + "\n"
+                t["note"] = g.note
+            gaits.append(t)
+        if gaits:
+            data["gait"] = gaits
+        return data
 
     def save(self, path: str | Path) -> None:
         """Write the library to ``path`` (atomically: a crash leaves the old file)."""
-        path = Path(path)
-        tmp = path.with_suffix(path.suffix + ".tmp")
-        tmp.write_text(self.to_toml(), encoding="utf-8")
-        tmp.replace(path)
+        toml_file.write_text(path, self.to_toml())
 
 
-def _toml_str(s: str) -> str:
-    return '"' + s.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+LIBRARY_HEADER = (
+    "terresoro gait library. Motion is per gait cycle, in the body frame of the\n"
+    "cycle's start: dx, dy in metres, dtheta in radians; covariance in the same units."
+)
 
 
 def _gait_from_table(t: dict, where: str) -> Gait:

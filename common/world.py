@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common import messages, shipped
+from common import messages, shipped, toml_file
 
 __all__ = [
     "WorldError",
@@ -298,8 +298,7 @@ class WorldMap:
             pixels = np.where(self.grid.occupied[::-1], 255, 0).astype(np.uint8)
             if not cv2.imwrite(str(image), pixels):
                 raise WorldError(f"cannot write the grid image {image}")
-        path.write_text(self.to_toml(grid_image=image.name if image else None), encoding="utf-8")
-        return path
+        return toml_file.write_text(path, self.to_toml(grid_image=image.name if image else None))
 
     def to_toml(self, grid_image: str | None = None) -> str:
         """The world file's text; with a grid, ``grid_image`` names its image file (see
@@ -309,45 +308,38 @@ class WorldMap:
                 f"world {self.name!r} has an occupancy grid, which a TOML file holds as an "
                 f"image: use save(), which writes both"
             )
-        lines = [
-            "# terresoro world: metres and radians, origin at the floor's bottom-left corner.",
-            f'name = "{self.name}"',
-        ]
+        data: dict = {"name": self.name}
         if self.description:
-            lines.append('description = "' + self.description.replace('"', '\\"') + '"')
-        lines.append(f"width = {self.width!r}")
-        lines.append(f"height = {self.height!r}")
+            data["description"] = self.description
+        data["width"] = self.width
+        data["height"] = self.height
         if self.start is not None:
-            lines.append(f"start = [{', '.join(repr(float(v)) for v in self.start)}]")
+            data["start"] = [float(v) for v in self.start]
         if self.goal is not None:
-            lines.append(f"goal = [{', '.join(repr(float(v)) for v in self.goal)}]")
-        lines.append(f"goal_radius = {self.goal_radius!r}")
-        lines.append(f"dilation = {self.dilation!r}")
-        for o in self.obstacles:
-            if isinstance(o, Polygon):
-                pts = ", ".join(f"[{x!r}, {y!r}]" for x, y in o.points)
-                lines += ["", "[[polygon]]", f"points = [{pts}]"]
-                continue
-            lines += [
-                "",
-                "[[obstacle]]",
-                f"cx = {o.cx!r}",
-                f"cy = {o.cy!r}",
-                f"half_w = {o.half_w!r}",
-                f"half_h = {o.half_h!r}",
-                f"angle = {o.angle!r}",
+            data["goal"] = [float(v) for v in self.goal]
+        data["goal_radius"] = self.goal_radius
+        data["dilation"] = self.dilation
+        boxes = [o for o in self.obstacles if not isinstance(o, Polygon)]
+        polygons = [o for o in self.obstacles if isinstance(o, Polygon)]
+        # The loader reads every [[obstacle]] before the [[polygon]]s: write them so.
+        if boxes:
+            data["obstacle"] = [
+                {"cx": o.cx, "cy": o.cy, "half_w": o.half_w, "half_h": o.half_h, "angle": o.angle}
+                for o in boxes
             ]
+        if polygons:
+            data["polygon"] = [{"points": [[x, y] for x, y in o.points]} for o in polygons]
         if self.grid is not None:
             g = self.grid
-            lines += [
-                "",
-                "[grid]",
-                f'image = "{grid_image}"',
-                f"resolution = {g.resolution!r}",
-                f"origin = [{g.origin_x!r}, {g.origin_y!r}]",
-                'occupied = "bright"',
-            ]
-        return "\n".join(lines) + "\n"
+            data["grid"] = {
+                "image": grid_image,
+                "resolution": g.resolution,
+                "origin": [g.origin_x, g.origin_y],
+                "occupied": "bright",
+            }
+        return toml_file.dumps(
+            data, "terresoro world: metres and radians, origin at the floor's bottom-left corner."
+        )
 
 
 def _num(t: dict, key: str, where: str, default=None) -> float:

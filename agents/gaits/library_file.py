@@ -14,64 +14,40 @@ or sense, objective, linear sums, predictions, cuts) and the warnings::
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import asdict
 from pathlib import Path
 
 from agents.gaits.synthesis import Synthesis
+from common import toml_file
+from common.gaits import LIBRARY_HEADER
 
-__all__ = ["save_library", "read_record", "toml_value"]
+__all__ = ["save_library", "read_record", "toml_data"]
 
 
-def toml_value(v) -> str:
-    """A TOML value: numbers, booleans, strings, lists, and dicts as inline tables."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, str):
-        esc = v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
-        return f'"{esc}"'
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+def toml_data(v):
+    """``v`` as values TOML writes: numpy arrays and scalars as lists and numbers, tuples as
+    lists, and dict entries that are None left out (TOML has no null)."""
     if isinstance(v, dict):
-        items = ", ".join(f"{_key(k)} = {toml_value(x)}" for k, x in v.items() if x is not None)
-        return "{" + items + "}"
+        return {str(k): toml_data(x) for k, x in v.items() if x is not None}
+    if isinstance(v, (list, tuple)):
+        return [toml_data(x) for x in v]
     if hasattr(v, "tolist"):
-        return toml_value(v.tolist())
-    raise TypeError(f"cannot write {type(v).__name__} {v!r} as TOML")
-
-
-def _key(k: str) -> str:
-    k = str(k)
-    return k if k.replace("_", "").replace("-", "").isalnum() else toml_value(k)
-
-
-def _table(header: str, d: dict) -> list[str]:
-    lines = ["", header]
-    lines += [f"{_key(k)} = {toml_value(v)}" for k, v in d.items() if v is not None]
-    return lines
+        return toml_data(v.tolist())
+    return v
 
 
 def save_library(result: Synthesis, path: str | Path, name: str = "", made_by: str = "") -> Path:
     """Write the library with its ``[synthesis]`` record (atomically); returns the path."""
     p = Path(path)
-    lib = result.library(name or p.stem)
-    lines = [lib.to_toml().rstrip("\n")]
-    head = {
+    data = result.library(name or p.stem).to_toml_data()
+    record = {
         "made_by": made_by or "agents.gaits.synthesis.synthesize",
         "warnings": list(result.warnings),
+        "weights": asdict(result.weights),
+        "provenance": result.provenance,
     }
-    lines += _table("[synthesis]", head)
-    lines += _table("[synthesis.weights]", asdict(result.weights))
-    lines += _table("[synthesis.provenance]", result.provenance)
+    solved = []
     for g in result.gaits:
         d = g.to_json()
         pred = d.pop("predicted")
@@ -82,13 +58,13 @@ def save_library(result: Synthesis, path: str | Path, name: str = "", made_by: s
         d["cuts"] = g.cuts
         d["solves"] = g.solves
         d["seconds"] = round(g.seconds, 4)
-        lines += _table("[[synthesis.solved]]", d)
-    text = "\n".join(lines) + "\n"
+        solved.append(d)
+    if solved:
+        record["solved"] = solved
+    data["synthesis"] = toml_data(record)
+    text = toml_file.dumps(data, LIBRARY_HEADER)
     tomllib.loads(text)  # never write a file the loader would refuse
-    tmp = p.with_suffix(p.suffix + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(p)
-    return p
+    return toml_file.write_text(p, text)
 
 
 def read_record(path: str | Path) -> dict:
