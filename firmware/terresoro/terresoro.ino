@@ -244,7 +244,7 @@ static void handleLine(char *text, uint8_t len, unsigned long now) {
     if (i < 1 + MAX_STATES) a[i] = v;  // more are refused below, never stored
   }
   if (nargs < lo_args || nargs > hi_args) return nack(id, "args");
-  // Range checks, as in agents/actuator/protocol.py.
+  // Range checks, as in agents/actuator/protocol/v1.py.
   if (!strcmp(verb, "def")) {
     if (a[0] >= NSLOTS) return nack(id, "range");
     for (uint8_t i = 1; i < nargs; i++) {
