@@ -25,9 +25,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from common.bus import BusConfig, Subscription, TypedPublisher, open_session  # noqa: E402
+from common.bus import Subscription, TypedPublisher  # noqa: E402
 from common.messages import Pose  # noqa: E402
 from common.processes import free_port  # noqa: E402
+from common.zenoh_session import BusConfig, open_session  # noqa: E402
 
 PING, PONG = "terresoro/ping/pose", "terresoro/pong/pose"
 

@@ -89,7 +89,7 @@ def across(seconds: float, pki: Path | None) -> list[float]:
             # The listener is plain zenoh; give it the desktop's certificate through a file.
             import json
 
-            from common.bus import BusConfig, tls_settings
+            from common.zenoh_session import BusConfig, tls_settings
 
             conf = tempfile.NamedTemporaryFile("w", suffix=".json5", delete=False)
             tls = tls_settings(BusConfig(certs=str(pki), host="desktop"))

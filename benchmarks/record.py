@@ -85,7 +85,7 @@ def core_rate(msgs: list[bytes], path: Path) -> float:
 PUBLISHER = r"""
 import sys, time, msgpack, zenoh
 sys.path.insert(0, {root!r})
-from common.bus import BusConfig, open_session
+from common.zenoh_session import BusConfig, open_session
 rate, n = float(sys.argv[1]), int(sys.argv[2])
 s = open_session(BusConfig(connect=[{endpoint!r}]))
 pub = s.declare_publisher({key!r}, congestion_control=zenoh.CongestionControl.BLOCK,

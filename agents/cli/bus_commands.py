@@ -74,8 +74,8 @@ def _bus(args, agent: str | None):
 
 def cmd_router(args: argparse.Namespace) -> int:
     """Run a Zenoh router until SIGINT/SIGTERM."""
-    from common.bus import BusConfig, open_session
     from common.lifecycle import install_stop_handlers, keep_large_buffers
+    from common.zenoh_session import BusConfig, open_session
 
     keep_large_buffers()  # it reassembles and forwards ~1 MB frames
     cfg = config_from_args(args)

@@ -189,10 +189,7 @@ def run_demo(opts: DemoOptions, stop: threading.Event | None = None) -> tuple[Ru
 
 
 def _alive(bus: Bus, agent: str) -> bool:
-    try:
-        return any(a["agent"] == agent for a in bus.alive_agents(timeout=0.3))
-    except Exception:
-        return False
+    return bus.is_alive(agent)
 
 
 def _write_plot(mcap: Path, png: Path, opts: DemoOptions) -> None:

@@ -270,10 +270,7 @@ def _mark(meter, poses, chunk, kind, st, speed, stop) -> None:
 
 
 def _alive(bus, agent: str) -> bool:
-    try:
-        return any(a["agent"] == agent for a in bus.alive_agents(timeout=0.3))
-    except Exception:
-        return False
+    return bus.is_alive(agent)
 
 
 def _log_dir(path: str):

@@ -16,7 +16,7 @@ import time
 import msgpack
 import zenoh
 
-from common.bus import BusConfig, open_session
+from common.zenoh_session import BusConfig, open_session
 
 
 def main() -> None:

@@ -287,10 +287,10 @@ def test_every_session_gets_the_fault_settings(tmp_path):
     baseline)."""
     import os
 
-    from common.bus import CONNECT_RETRY, WAIT_BEFORE_CLOSE_US, ZENOH_RUNTIME
+    from common.zenoh_session import CONNECT_RETRY, WAIT_BEFORE_CLOSE_US, ZENOH_RUNTIME
 
     show = (
-        "import os, sys; from common.bus import BusConfig, zenoh_config; "
+        "import os, sys; from common.zenoh_session import BusConfig, zenoh_config; "
         "c = zenoh_config(BusConfig(zenoh_config=sys.argv[1])); "
         "print(os.environ.get('ZENOH_RUNTIME')); "
         "print(c.get_json('transport/link/tx/queue/congestion_control/block/wait_before_close')); "

@@ -17,9 +17,10 @@ from agents.actuator.agent import run_actuator
 from agents.actuator.emulator import Board, TcpServer
 from agents.deployment import certs
 from agents.deployment.deployment import load_deployment
-from common.bus import Bus, BusConfig, BusError, zenoh_config
+from common.bus import Bus, BusConfig, BusError
 from common.config import Config
 from common.messages import Estop, Event, GaitCommand, Pose
+from common.zenoh_session import zenoh_config
 
 DEPLOYMENT = """
 [security]
