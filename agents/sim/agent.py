@@ -7,6 +7,7 @@ at ``truth_rate`` Hz of sim time (bounded to 50 Hz wall), ``camera/frame`` (bgr8
 by :mod:`agents.sim.render`, paced by :class:`~agents.sim.simulation.FramePacer`) and
 ``events``: ``sim_started`` (the frame rates), ``collision`` for every blocked primitive,
 ``sim_status`` every 5 s wall (achieved frame rate, collisions, sim time).
+``terresoro/<robot>/sim/status`` answers the same counters.
 """
 
 from __future__ import annotations
@@ -14,30 +15,35 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from dataclasses import dataclass
+from typing import Any
 
 from agents.sim.body import BodyKnobs
 from agents.sim.model import load_model
 from agents.sim.simulation import FramePacer, Simulation
-from common.bus import Bus, BusConfig
+from common.agent_shell import AgentShell
 from common.config import Config
-from common.lifecycle import install_stop_handlers, keep_large_buffers
-from common.messages import Event, Frame, LimbState, SimTruth
+from common.messages import Event, Frame, LimbState, MessageError, SimTruth
 from common.world import load_world
 
 log = logging.getLogger("terresoro.sim")
 
-__all__ = ["run_sim"]
+__all__ = ["SimAgent", "SimOptions"]
 
 STATUS_INTERVAL = 5.0  # s wall between sim_status events
 
 
-def run_sim(
-    cfg: Config, stop: threading.Event | None = None, *, publish_world: bool = False
-) -> int:
-    """Run the sim agent until ``stop`` is set (or SIGINT/SIGTERM)."""
-    sc = cfg.sim
+@dataclass
+class SimOptions:
+    """What ``terresoro sim`` adds to the ``[sim]`` section."""
+
+    publish_world: bool = False  # publish the world once on start
+
+
+def _simulation(sc) -> tuple[Simulation, FramePacer, Any]:
+    """The body in its world, the frame pacer, and the camera (None: no frames) of the
+    ``[sim]`` section ``sc``."""
     world = load_world(sc.world)
-    model = load_model(sc.model)
     knobs = BodyKnobs(
         noise_scale=sc.noise_scale,
         limb_asymmetry=tuple(sc.limb_asymmetry),
@@ -45,7 +51,7 @@ def run_sim(
         drift_time=sc.drift_time,
         seed=sc.seed,
     )
-    sim = Simulation(model, world, speed=sc.speed, knobs=knobs)
+    sim = Simulation(load_model(sc.model), world, speed=sc.speed, knobs=knobs)
     pacer = FramePacer(fps=sc.fps, speed=sc.speed, max_wall_fps=sc.max_wall_fps)
     camera = None
     if sc.frames:
@@ -54,149 +60,173 @@ def run_sim(
         camera = CameraModel.default()
         if (camera.width, camera.height) != (sc.frame_width, sc.frame_height):
             camera = camera.scaled(sc.frame_width, sc.frame_height)
+    return sim, pacer, camera
 
-    stop = stop or install_stop_handlers()
-    keep_large_buffers()  # it renders and sends ~1 MB frames: reuse their buffers
-    bus = Bus(BusConfig.from_section(cfg.bus))  # alive once subscribed, below
-    lock = threading.Lock()
-    truth_pub = bus.publisher("sim/truth")
-    frame_pub = bus.publisher("camera/frame")
-    event_pub = bus.publisher("events")
-    counters = {"limb_changes": 0, "frames": 0, "malformed": 0}
 
-    def truth(now: float) -> SimTruth:
-        p = sim.pose(now)
+def _collision(hit) -> Event:
+    return Event(
+        kind="collision",
+        message=(
+            f"body stopped against an obstacle at ({hit.pose[0]:.3f}, {hit.pose[1]:.3f}) "
+            f"during {hit.from_state} -> {hit.to_state} ({hit.fraction:.0%} of the "
+            f"primitive done)"
+        ),
+        source="sim",
+        level="warning",
+        data={
+            "pose": hit.pose,
+            "from_state": hit.from_state,
+            "to_state": hit.to_state,
+            "fraction": hit.fraction,
+            "collisions": hit.count,
+            "sim_time": hit.sim_time,
+        },
+    )
+
+
+class SimAgent(AgentShell[SimOptions]):
+    """The simulated body (moved by ``sim/limbs``) and its overhead camera on the bus. The
+    body and the renderer share one lock: limb changes come on the subscription's thread,
+    frames and truth on :meth:`run`'s."""
+
+    name = "sim"
+
+    def __init__(self, cfg: Config, options: SimOptions | None = None, *, bus=None):
+        self.sc = cfg.sim
+        self.sim, self.pacer, self.camera = _simulation(self.sc)
+        self.world = self.sim.world
+        self.counters = {"limb_changes": 0, "frames": 0, "malformed": 0}
+        self._lock = threading.Lock()
+        super().__init__(cfg, options or SimOptions(), bus=bus)
+
+    # -- the body --------------------------------------------------------------------------
+    def setup(self) -> None:
+        self.truth_pub = self.bus.publisher("sim/truth")
+        self.frame_pub = self.bus.publisher("camera/frame")
+        self.event_pub = self.bus.publisher("events")
+        self.bus.subscribe("sim/limbs", self._on_limbs, on_error=self._on_bad)
+
+    def _truth(self, now: float) -> SimTruth:
+        p = self.sim.pose(now)
         return SimTruth(
             x=float(p[0]),
             y=float(p[1]),
             theta=float(p[2]),
-            state=sim.body.state,
-            collisions=sim.body.collisions,
-            sim_time=sim.sim_time(now),
+            state=self.sim.body.state,
+            collisions=self.sim.body.collisions,
+            sim_time=self.sim.sim_time(now),
             stamp=now,
         )
 
-    def on_limbs(msg: LimbState) -> None:
+    def _on_limbs(self, msg: LimbState) -> None:
         now = time.time()
-        with lock:
-            step, hit = sim.on_limb_state(msg.state, now)
-            counters["limb_changes"] += step is not None
-            t = truth(now)
-        truth_pub.put(t)
+        with self._lock:
+            step, hit = self.sim.on_limb_state(msg.state, now)
+            self.counters["limb_changes"] += step is not None
+            t = self._truth(now)
+        self.truth_pub.put(t)
         if hit is not None:
-            event_pub.put(
-                Event(
-                    kind="collision",
-                    message=(
-                        f"body stopped against an obstacle at ({hit.pose[0]:.3f}, "
-                        f"{hit.pose[1]:.3f}) during {hit.from_state} -> {hit.to_state} "
-                        f"({hit.fraction:.0%} of the primitive done)"
-                    ),
-                    source="sim",
-                    level="warning",
-                    data={
-                        "pose": hit.pose,
-                        "from_state": hit.from_state,
-                        "to_state": hit.to_state,
-                        "fraction": hit.fraction,
-                        "collisions": hit.count,
-                        "sim_time": hit.sim_time,
-                    },
-                )
-            )
+            self.event_pub.put(_collision(hit))
 
-    def on_bad(err) -> None:
-        counters["malformed"] += 1
-        if counters["malformed"] <= 5:
+    def _on_bad(self, err: MessageError) -> None:
+        self.counters["malformed"] += 1
+        if self.counters["malformed"] <= 5:
             log.warning("sim: dropped malformed limb state: %s", err)
 
-    bus.subscribe("sim/limbs", on_limbs, on_error=on_bad)
-    bus.declare_alive("sim")
-    if publish_world:
-        bus.publisher("world").put(world.to_message())
-    event_pub.put(
-        Event(
-            kind="sim_started",
-            message=(
-                f"sim: world {world.name}, speed {sc.speed:g}x, frames "
-                + (
-                    f"{camera.width}x{camera.height} at {pacer.target_wall_fps:.1f} fps wall "
-                    f"({pacer.sim_fps:.2f} fps of sim time; asked {sc.fps:g})"
-                    if camera
-                    else "off"
-                )
-            ),
-            source="sim",
-            data={
-                "world": world.name,
-                "speed": sc.speed,
-                "seed": sc.seed,
-                "target_wall_fps": pacer.target_wall_fps if camera else 0.0,
-                "sim_fps": pacer.sim_fps if camera else 0.0,
-            },
+    # -- the world -------------------------------------------------------------------------
+    def started(self) -> None:
+        """The world (with ``publish_world``) and the ``sim_started`` event."""
+        sc, pacer, camera = self.sc, self.pacer, self.camera
+        if self.options.publish_world:
+            self.bus.publisher("world").put(self.world.to_message())
+        frames = (
+            f"{camera.width}x{camera.height} at {pacer.target_wall_fps:.1f} fps wall "
+            f"({pacer.sim_fps:.2f} fps of sim time; asked {sc.fps:g})"
+            if camera
+            else "off"
         )
-    )
-    print(
-        f"terresoro sim: world {world.name}, speed {sc.speed:g}x, seed {sc.seed}, "
-        f"frames {f'{pacer.target_wall_fps:.1f} fps wall' if camera else 'off'}",
-        flush=True,
-    )
-    truth_interval = max(1.0 / (sc.truth_rate * sc.speed), 0.02)
-    next_truth = 0.0
-    next_status = time.time() + STATUS_INTERVAL
-    try:
+        self.event_pub.put(
+            Event(
+                kind="sim_started",
+                message=f"sim: world {self.world.name}, speed {sc.speed:g}x, frames {frames}",
+                source="sim",
+                data={
+                    "world": self.world.name,
+                    "speed": sc.speed,
+                    "seed": sc.seed,
+                    "target_wall_fps": pacer.target_wall_fps if camera else 0.0,
+                    "sim_fps": pacer.sim_fps if camera else 0.0,
+                },
+            )
+        )
+
+    # -- frames, truth and status ----------------------------------------------------------
+    def run(self, stop: threading.Event) -> int:
+        """Render frames when due (each with its truth), truth at the truth rate between
+        them, and a ``sim_status`` event every 5 s, until ``stop``."""
+        truth_interval = max(1.0 / (self.sc.truth_rate * self.sc.speed), 0.02)
+        next_truth = 0.0
+        next_status = time.time() + STATUS_INTERVAL
+        camera = self.camera
         while not stop.is_set():
             now = time.time()
-            if camera is not None and pacer.due(now):
-                with lock:
-                    pose = sim.pose(now)
-                    img = sim.render(pose, camera)
-                    t = truth(now)
-                frame_pub.put(
-                    Frame(
-                        width=camera.width,
-                        height=camera.height,
-                        encoding="bgr8",
-                        data=img.tobytes(),
-                        stamp=now,
-                        camera="sim",
-                    )
-                )
-                counters["frames"] += 1
-                truth_pub.put(t)
+            if camera is not None and self.pacer.due(now):
+                self._publish_frame(now)
                 next_truth = now + truth_interval
             elif now >= next_truth:
-                with lock:
-                    t = truth(now)
-                truth_pub.put(t)
+                with self._lock:
+                    t = self._truth(now)
+                self.truth_pub.put(t)
                 next_truth = now + truth_interval
             if now >= next_status:
                 next_status = now + STATUS_INTERVAL
-                event_pub.put(
-                    Event(
-                        kind="sim_status",
-                        message=f"sim: {pacer.achieved_wall_fps():.1f} fps wall",
-                        source="sim",
-                        level="debug",
-                        data={
-                            "achieved_wall_fps": pacer.achieved_wall_fps(),
-                            "collisions": sim.body.collisions,
-                            "sim_time": sim.sim_time(now),
-                            **counters,
-                        },
-                    )
-                )
+                self._publish_status(now)
             waits = [next_truth - time.time()]
             if camera is not None:
-                waits.append(pacer.wait_time(time.time()))
+                waits.append(self.pacer.wait_time(time.time()))
             stop.wait(max(min(waits), 0.0005))
-    finally:
-        bus.close()
-    print(
-        f"terresoro sim: stopped after {sim.sim_time():.1f} s of sim time, "
-        f"{counters['limb_changes']} limb changes, {counters['frames']} frames "
-        f"({pacer.achieved_wall_fps():.1f} fps wall), {sim.body.collisions} collisions, "
-        f"{counters['malformed']} malformed limb states dropped",
-        flush=True,
-    )
-    return 0
+        return 0
+
+    def _publish_frame(self, now: float) -> None:
+        """Render the body at ``now``; publish the frame and the truth it shows."""
+        camera = self.camera
+        with self._lock:
+            img = self.sim.render(self.sim.pose(now), camera)
+            t = self._truth(now)
+        self.frame_pub.put(
+            Frame(
+                width=camera.width,
+                height=camera.height,
+                encoding="bgr8",
+                data=img.tobytes(),
+                stamp=now,
+                camera="sim",
+            )
+        )
+        self.counters["frames"] += 1
+        self.truth_pub.put(t)
+
+    def _publish_status(self, now: float) -> None:
+        self.event_pub.put(
+            Event(
+                kind="sim_status",
+                message=f"sim: {self.pacer.achieved_wall_fps():.1f} fps wall",
+                source="sim",
+                level="debug",
+                data={
+                    "achieved_wall_fps": self.pacer.achieved_wall_fps(),
+                    "collisions": self.sim.body.collisions,
+                    "sim_time": self.sim.sim_time(now),
+                    **self.counters,
+                },
+            )
+        )
+
+    def status(self) -> dict[str, Any]:
+        return {
+            "world": self.world.name,
+            "achieved_wall_fps": self.pacer.achieved_wall_fps(),
+            "collisions": self.sim.body.collisions,
+            "sim_time": self.sim.sim_time(),
+            **self.counters,
+        }

@@ -38,7 +38,9 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
-    from agents.sim.agent import run_sim
+    from agents.sim.agent import SimAgent, SimOptions
+    from common.agent_shell import run_agent
+    from common.lifecycle import install_stop_handlers, keep_large_buffers
 
     cfg = config_from_args(args)
     sc = cfg.sim
@@ -58,4 +60,25 @@ def cmd_sim(args: argparse.Namespace) -> int:
         sc.max_wall_fps = args.max_wall_fps
     if args.no_frames:
         sc.frames = False
-    return run_sim(cfg, publish_world=args.publish_world)
+    stop = install_stop_handlers()  # a signal while it connects stops it once started
+    keep_large_buffers()  # it renders and sends ~1 MB frames: reuse their buffers
+    agent = SimAgent(cfg, SimOptions(publish_world=args.publish_world))
+
+    def ready(agent: SimAgent) -> None:
+        fps = f"{agent.pacer.target_wall_fps:.1f} fps wall" if agent.camera else "off"
+        print(
+            f"terresoro sim: world {agent.world.name}, speed {sc.speed:g}x, seed {sc.seed}, "
+            f"frames {fps}",
+            flush=True,
+        )
+
+    code = run_agent(agent, stop, on_ready=ready)
+    st = agent.status()
+    print(
+        f"terresoro sim: stopped after {st['sim_time']:.1f} s of sim time, "
+        f"{st['limb_changes']} limb changes, {st['frames']} frames "
+        f"({st['achieved_wall_fps']:.1f} fps wall), {st['collisions']} collisions, "
+        f"{st['malformed']} malformed limb states dropped",
+        flush=True,
+    )
+    return code
