@@ -5,44 +5,63 @@ liveliness of the bridge (agent ``actuator``); feeds each into the supervisor wi
 current time and publishes whatever it returns (``plan``, ``gait/command``, ``estop``,
 ``supervisor/status``, ``events``). Besides, it ticks the supervisor at 10 Hz (pose timeout)
 and publishes ``supervisor/status`` at ``[supervisor] status_rate``. Malformed messages are
-counted and dropped; the agent keeps running.
+counted and dropped; the agent keeps running. ``terresoro/<robot>/planner/status`` answers
+its counters.
 """
 
 from __future__ import annotations
 
 import logging
-import sys
 import threading
 import time
+from dataclasses import dataclass
+from typing import Any
 
 from agents.planner.supervisor import Supervisor
 from common import messages
-from common.bus import Bus, BusConfig
+from common.agent_shell import AgentShell
 from common.config import Config
 from common.gaits import load_library
-from common.lifecycle import install_stop_handlers
 from common.world import WorldMap, load_world
 
-__all__ = ["PlannerAgent", "run_agent"]
+__all__ = ["PlannerAgent", "PlannerOptions"]
 
 log = logging.getLogger("terresoro.planner")
 AGENT = "planner"
 TICK = 0.1  # s between supervisor ticks
 
 
-class PlannerAgent:
+@dataclass
+class PlannerOptions:
+    """What ``terresoro planner`` adds to the ``[planner]`` section."""
+
+    world: str | None = None  # instead of [planner] world
+    gaits: str | None = None  # instead of [planner] gaits
+    goal: tuple[float, float] | None = None  # pursued from the start
+    world_goal: bool = False  # pursue the world file's goal from the start
+    duration: float = 0.0  # s before it ends by itself (0: run until stopped)
+
+
+class PlannerAgent(AgentShell[PlannerOptions]):
     """The bus shell around one supervisor. All supervisor calls hold one lock."""
 
-    def __init__(self, bus: Bus, supervisor: Supervisor):
-        self.bus = bus
-        self.sup = supervisor
+    name = AGENT
+
+    def __init__(self, cfg: Config, options: PlannerOptions | None = None, *, bus=None):
+        opts = options or PlannerOptions()
+        self.world: WorldMap = load_world(opts.world or cfg.planner.world)
+        if opts.world_goal and opts.goal is None and self.world.goal is None:
+            raise ValueError(f"world {self.world.name!r} has no goal (--world-goal)")
+        self.library = load_library(opts.gaits or cfg.planner.gaits)
+        self.sup = Supervisor(self.world, self.library, cfg.planner, cfg.supervisor, source=AGENT)
         self._lock = threading.Lock()
         self.malformed = 0
         self.errors = 0
         self.published = 0
         self._subs = []
+        super().__init__(cfg, opts, bus=bus)
 
-    def start(self) -> None:
+    def setup(self) -> None:
         """Subscribe and watch the bridge."""
         s = self.sup
         on_err = self._on_malformed
@@ -91,8 +110,17 @@ class PlannerAgent:
         with self._lock:
             self._publish([self.sup.status(time.time())])
 
-    def run(self, stop: threading.Event, status_rate: float, duration: float = 0.0) -> None:
+    def started(self) -> None:
+        """Pursue the goal of the options (or the world's) from the start."""
+        opts = self.options
+        if opts.goal is not None:
+            self.feed(self.sup.set_goal, opts.goal)
+        elif opts.world_goal:
+            self.feed(self.sup.set_goal, (*self.world.goal, self.world.goal_radius))
+
+    def run(self, stop: threading.Event) -> int:
         """Tick and publish status until ``stop`` is set (or ``duration`` s passed)."""
+        status_rate, duration = self.cfg.supervisor.status_rate, self.options.duration
         period = 1.0 / status_rate if status_rate > 0 else 0.0
         t0 = time.monotonic()
         next_status = t0
@@ -106,47 +134,13 @@ class PlannerAgent:
                 next_status = max(next_status + period, now)
             wait = TICK if not period else min(TICK, max(0.0, next_status - time.monotonic()))
             stop.wait(wait)
+        return 0
 
-
-def run_agent(
-    cfg: Config,
-    *,
-    world: str | None = None,
-    gaits: str | None = None,
-    goal: tuple[float, float] | None = None,
-    world_goal: bool = False,
-    duration: float = 0.0,
-) -> int:
-    """``terresoro planner``: run until SIGINT/SIGTERM (or ``duration`` s)."""
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
-    stop = install_stop_handlers()
-    world_map: WorldMap = load_world(world or cfg.planner.world)
-    library = load_library(gaits or cfg.planner.gaits)
-    sup = Supervisor(world_map, library, cfg.planner, cfg.supervisor, source=AGENT)
-    # Alive only once subscribed (agent.start), so that "alive" means "ready".
-    bus = Bus(BusConfig.from_section(cfg.bus))
-    agent = PlannerAgent(bus, sup)
-    try:
-        agent.start()
-        bus.declare_alive(AGENT)
-        if goal is not None:
-            agent.feed(sup.set_goal, goal)
-        elif world_goal:
-            if world_map.goal is None:
-                raise ValueError(f"world {world_map.name!r} has no goal (--world-goal)")
-            agent.feed(sup.set_goal, (*world_map.goal, world_map.goal_radius))
-        print(
-            f"terresoro planner: world {world_map.name}, gaits {library.name}, robot "
-            f"{cfg.bus.robot}; waiting for goal, pose and gait status",
-            flush=True,
-        )
-        agent.run(stop, cfg.supervisor.status_rate, duration)
-    finally:
-        bus.close()
-    print(
-        f"terresoro planner: stopped (mode {sup.mode}, {sup.replans} re-plans, "
-        f"{agent.malformed} malformed messages dropped)",
-        file=sys.stderr,
-        flush=True,
-    )
-    return 0
+    def status(self) -> dict[str, Any]:
+        return {
+            "mode": self.sup.mode,
+            "replans": self.sup.replans,
+            "malformed": self.malformed,
+            "errors": self.errors,
+            "published": self.published,
+        }

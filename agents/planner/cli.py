@@ -162,16 +162,40 @@ def _print_plan(world_name, library, plan, costmap_time) -> None:
 
 def cmd_planner(args: argparse.Namespace) -> int:
     """Run the agent until SIGINT/SIGTERM (or --duration)."""
+    import logging
+    import sys
+
     from agents.cli.flags import config_from_args
-    from agents.planner.agent import run_agent
+    from agents.planner.agent import PlannerAgent, PlannerOptions
+    from common.agent_shell import run_agent
+    from common.lifecycle import install_stop_handlers
 
     cfg = config_from_args(args)
     goal = parse_numbers(args.goal, 2, "--goal") if args.goal else None
-    return run_agent(
-        cfg,
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
+    stop = install_stop_handlers()
+    options = PlannerOptions(
         world=args.world,
         gaits=args.gaits,
         goal=goal,
         world_goal=args.world_goal,
         duration=args.duration,
     )
+    agent = PlannerAgent(cfg, options)
+
+    def ready(agent: PlannerAgent) -> None:
+        print(
+            f"terresoro planner: world {agent.world.name}, gaits {agent.library.name}, robot "
+            f"{cfg.bus.robot}; waiting for goal, pose and gait status",
+            flush=True,
+        )
+
+    code = run_agent(agent, stop, on_ready=ready)
+    st = agent.status()
+    print(
+        f"terresoro planner: stopped (mode {st['mode']}, {st['replans']} re-plans, "
+        f"{st['malformed']} malformed messages dropped)",
+        file=sys.stderr,
+        flush=True,
+    )
+    return code
