@@ -1,9 +1,15 @@
-"""The actuator agent: the bus on one side, :class:`~agents.actuator.bridge.Bridge` on the other.
+"""The actuator agents: the serial bridge and the board emulator on the bus.
 
-Subscribes ``gait/command`` and ``estop``, feeds the bridge's watchdog with every
-``supervisor/status``, watches the supervisor's liveliness (agent ``planner``), publishes ``gait/status`` and ``events``, and answers
-``terresoro/<robot>/actuator/status`` with the bridge's counters. Malformed messages are
-counted and dropped by the bus; the bridge survives every serial fault.
+:class:`ActuatorAgent` puts the bus on one side of :class:`~agents.actuator.bridge.Bridge`:
+it subscribes ``gait/command`` and ``estop``, feeds the bridge's watchdog with every
+``supervisor/status``, watches the supervisor's liveliness (agent ``planner``), publishes
+``gait/status`` and ``events``, and answers ``terresoro/<robot>/actuator/status`` with the
+bridge's counters. Malformed messages are counted and dropped by the bus; the bridge
+survives every serial fault.
+
+:class:`EmulatorAgent` serves an emulated :class:`~agents.actuator.emulator.Board` on a
+loopback TCP port or a pty; with ``publish_limbs`` it is on the bus (agent ``emulator``)
+and publishes every limb change on ``sim/limbs``, else it needs no bus at all.
 """
 
 from __future__ import annotations
@@ -11,13 +17,16 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from dataclasses import dataclass
+from typing import Any
 
 from agents.actuator.bridge import Bridge, BridgeConfig
+from common.agent_shell import AgentShell, run_agent
 from common.config import Config
 
 log = logging.getLogger("terresoro.actuator")
 
-__all__ = ["bridge_config", "run_actuator", "run_emulator"]
+__all__ = ["ActuatorAgent", "EmulatorAgent", "EmulatorOptions", "bridge_config", "run_actuator"]
 
 SUPERVISOR_AGENT = "planner"
 
@@ -43,19 +52,22 @@ def bridge_config(cfg: Config) -> BridgeConfig:
     )
 
 
-def run_actuator(cfg: Config, stop: threading.Event | None = None, ready=None) -> int:
-    """Run the bridge agent until ``stop`` is set (SIGINT/SIGTERM from the CLI)."""
-    from common.bus import Bus, BusConfig
-    from common.lifecycle import install_stop_handlers
+class ActuatorAgent(AgentShell[None]):
+    """The bridge agent: gait commands from the bus to the board, statuses back."""
 
-    bcfg = bridge_config(cfg)
-    stop = install_stop_handlers(stop)
-    # Alive only once subscribed (below), so that "alive" means "ready for commands".
-    bus = Bus(BusConfig.from_section(cfg.bus))
-    try:
+    name = "actuator"
+
+    def __init__(self, cfg: Config, options: None = None, *, bus=None):
+        self.bcfg = bridge_config(cfg)
+        self.bridge: Bridge | None = None
+        self._subs = []
+        super().__init__(cfg, options, bus=bus)
+
+    def setup(self) -> None:
+        bus = self.bus
         status_pub = bus.publisher("gait/status")
         event_pub = bus.publisher("events")
-        bridge = Bridge(bcfg, on_status=status_pub.put, on_event=event_pub.put)
+        bridge = self.bridge = Bridge(self.bcfg, on_status=status_pub.put, on_event=event_pub.put)
         bridge.start()
 
         def on_estop(msg) -> None:
@@ -67,100 +79,115 @@ def run_actuator(cfg: Config, stop: threading.Event | None = None, ready=None) -
                 bridge.disarm_watchdog()
 
         # The supervisor's steady status feeds the watchdog (queue 1: only "it spoke" counts).
-        subs = [
+        self._subs = [
             bus.subscribe("gait/command", bridge.submit),
             bus.subscribe("estop", on_estop),
             bus.subscribe("supervisor/status", lambda _msg: bridge.heartbeat(), queue=1),
         ]
         bus.watch_alive(SUPERVISOR_AGENT, on_supervisor)
 
-        def status(_req: dict) -> dict:
-            out = bridge.stats()
-            out["malformed"] = sum(s.malformed for s in subs)
-            out["last_malformed"] = next((s.last_error for s in subs if s.last_error), "")
-            return out
+    def status(self) -> dict[str, Any]:
+        out = self.bridge.stats() if self.bridge is not None else {}
+        out["malformed"] = sum(s.malformed for s in self._subs)
+        out["last_malformed"] = next((s.last_error for s in self._subs if s.last_error), "")
+        return out
 
-        bus.serve(bus.keys.service("actuator", "status"), status)
-        bus.declare_alive("actuator")
-        print(
-            f"terresoro actuator: {bcfg.dialect} board on {bcfg.port} at {bcfg.baud} baud",
-            flush=True,
-        )
-        if ready is not None:
-            ready(bridge)
-        stop.wait()
-        bridge.close()
-    finally:
-        bus.close()
-    return 0
+    def teardown(self) -> None:
+        if self.bridge is not None:
+            self.bridge.close()
 
 
-def run_emulator(
-    cfg: Config,
-    *,
-    dialect: str,
-    speed: float,
-    baud: int,
-    listen: str | None,
-    pty: bool,
-    publish_limbs: bool,
-    reset_on_connect: bool,
-    log_limbs: bool,
-    stop: threading.Event | None = None,
-) -> int:
-    """Serve an emulated board (TCP or pty) until ``stop``; optionally publish its limbs."""
-    from agents.actuator.emulator import Board, PtyServer, TcpServer
-    from common.lifecycle import install_stop_handlers
+def run_actuator(cfg: Config, stop: threading.Event | None = None, ready=None) -> int:
+    """Run the bridge agent in this process until ``stop`` is set; ``ready(bridge)`` once it
+    is alive (tests drive the bridge so)."""
+    on_ready = (lambda agent: ready(agent.bridge)) if ready is not None else None
+    return run_agent(ActuatorAgent(cfg), stop, on_ready=on_ready)
 
-    stop = install_stop_handlers(stop)
-    bus = None
-    pub = None
-    if publish_limbs:
-        from common.bus import Bus, BusConfig
 
-        bus = Bus(BusConfig.from_section(cfg.bus), agent="emulator")
-        pub = bus.publisher("sim/limbs")
+@dataclass
+class EmulatorOptions:
+    """What ``terresoro actuator emulate`` serves."""
 
-    # The board's thread and this one both print; print() writes the text and its newline
-    # separately, so without the lock one's line could land inside the other's.
-    out = threading.Lock()
+    dialect: str = "legacy"
+    speed: float = 1.0  # board clock speed factor
+    baud: int = 9600  # paces the output
+    listen: str | None = "127.0.0.1:7600"  # loopback HOST:PORT (with pty False)
+    pty: bool = False  # serve on a pty instead
+    publish_limbs: bool = False  # on the bus, publishing sim/limbs
+    reset_on_connect: bool = True  # reset the board when a TCP client connects
+    log_limbs: bool = False  # print every limb change
 
-    def say(text: str) -> None:
-        with out:
-            print(text, flush=True)
 
-    def on_limbs(state: int, millis: int) -> None:
-        if log_limbs:
-            # Board time and wall time (Unix s): a log read later tells when the robot moved.
-            say(
-                f"limbs {state:2d} {format(state - 1, '04b')} at {millis} ms, wall {time.time():.3f}"
-            )
-        if pub is not None:
-            from common.messages import LimbState
+class EmulatorAgent(AgentShell[EmulatorOptions]):
+    """An emulated board on a TCP port or a pty, on the bus only with ``publish_limbs``."""
 
-            pub.put(LimbState(state=state, board_millis=millis, source=f"emulator-{dialect}"))
+    name = "emulator"
 
-    board = Board(dialect, speed=speed, baud=baud, on_limbs=on_limbs)
-    try:
-        if pty:
-            server = PtyServer(board)
-            where = server.path
-        else:
-            host, _, port = (listen or "127.0.0.1:7600").rpartition(":")
+    def __init__(self, cfg: Config, options: EmulatorOptions | None = None, *, bus=None):
+        opts = options or EmulatorOptions()
+        self.address = None
+        if not opts.pty:
+            host, _, port = (opts.listen or "127.0.0.1:7600").rpartition(":")
             host = host or "127.0.0.1"
             if host not in ("127.0.0.1", "localhost", "::1"):
-                raise ValueError(f"--listen {listen}: the emulator serves on loopback only")
-            server = TcpServer(board, host, int(port), reset_on_connect=reset_on_connect)
-            where = server.url
-        board.start()
-        say(
-            f"terresoro actuator emulate: {dialect} board at {speed:g}x on {where}"
-            + (" (publishing sim/limbs)" if pub is not None else "")
-        )
-        stop.wait()
-        server.close()
-        board.close()
-    finally:
-        if bus is not None:
-            bus.close()
-    return 0
+                raise ValueError(f"--listen {opts.listen}: the emulator serves on loopback only")
+            self.address = (host, int(port))
+        self.board = None
+        self.server = None
+        self.where = ""
+        self._pub = None
+        # The board's thread and the command's both print; print() writes the text and its
+        # newline separately, so without the lock one's line could land inside the other's.
+        self._out = threading.Lock()
+        super().__init__(cfg, opts, bus=bus)
+
+    def open_bus(self):
+        return super().open_bus() if self.options.publish_limbs else None
+
+    def say(self, text: str) -> None:
+        """Print a line, never inside another thread's."""
+        with self._out:
+            print(text, flush=True)
+
+    def _on_limbs(self, state: int, millis: int) -> None:
+        opts = self.options
+        if opts.log_limbs:
+            # Board time and wall time (Unix s): a log read later tells when the robot moved.
+            self.say(
+                f"limbs {state:2d} {format(state - 1, '04b')} at {millis} ms, wall {time.time():.3f}"
+            )
+        if self._pub is not None:
+            from common.messages import LimbState
+
+            source = f"emulator-{opts.dialect}"
+            self._pub.put(LimbState(state=state, board_millis=millis, source=source))
+
+    def setup(self) -> None:
+        from agents.actuator.emulator import Board, PtyServer, TcpServer
+
+        opts = self.options
+        if self.bus is not None:
+            self._pub = self.bus.publisher("sim/limbs")
+        self.board = Board(opts.dialect, speed=opts.speed, baud=opts.baud, on_limbs=self._on_limbs)
+        if opts.pty:
+            self.server = PtyServer(self.board)
+            self.where = self.server.path
+        else:
+            host, port = self.address
+            self.server = TcpServer(self.board, host, port, reset_on_connect=opts.reset_on_connect)
+            self.where = self.server.url
+        self.board.start()
+
+    def status(self) -> dict[str, Any]:
+        return {
+            "dialect": self.options.dialect,
+            "speed": self.options.speed,
+            "serving": self.where,
+            "limbs": self.board.limbs if self.board is not None else 1,
+        }
+
+    def teardown(self) -> None:
+        if self.server is not None:
+            self.server.close()
+        if self.board is not None:
+            self.board.close()

@@ -73,7 +73,9 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
 
 
 def cmd_actuator(args: argparse.Namespace) -> int:
-    from agents.actuator.agent import run_actuator
+    from agents.actuator.agent import ActuatorAgent
+    from common.agent_shell import run_agent
+    from common.lifecycle import install_stop_handlers
 
     cfg = config_from_args(args)
     a = cfg.actuator
@@ -87,19 +89,27 @@ def cmd_actuator(args: argparse.Namespace) -> int:
         a.reply_timeout = args.reply_timeout
     if not a.port:
         raise ValueError("no serial port: pass --port PORT or set [actuator] port")
-    return run_actuator(cfg)
+    stop = install_stop_handlers()
+    agent = ActuatorAgent(cfg)
+
+    def ready(agent: ActuatorAgent) -> None:
+        b = agent.bcfg
+        print(f"terresoro actuator: {b.dialect} board on {b.port} at {b.baud} baud", flush=True)
+
+    return run_agent(agent, stop, on_ready=ready)
 
 
 def cmd_emulate(args: argparse.Namespace) -> int:
-    from agents.actuator.agent import run_emulator
+    from agents.actuator.agent import EmulatorAgent, EmulatorOptions
+    from common.agent_shell import run_agent
+    from common.lifecycle import install_stop_handlers
 
     if not args.speed > 0:
         raise ValueError(f"--speed must be > 0, got {args.speed}")
     if args.baud <= 0:
         raise ValueError(f"--baud must be > 0, got {args.baud}")
     cfg = config_from_args(args)
-    return run_emulator(
-        cfg,
+    options = EmulatorOptions(
         dialect=args.dialect,
         speed=args.speed,
         baud=args.baud,
@@ -109,3 +119,14 @@ def cmd_emulate(args: argparse.Namespace) -> int:
         reset_on_connect=not args.no_reset,
         log_limbs=args.log_limbs,
     )
+    stop = install_stop_handlers()
+    agent = EmulatorAgent(cfg, options)
+
+    def ready(agent: EmulatorAgent) -> None:
+        o = agent.options
+        agent.say(
+            f"terresoro actuator emulate: {o.dialect} board at {o.speed:g}x on {agent.where}"
+            + (" (publishing sim/limbs)" if agent.bus is not None else "")
+        )
+
+    return run_agent(agent, stop, on_ready=ready)
