@@ -23,7 +23,7 @@ from agents.camera.localizer import LocalizeError, Localizer
 from agents.camera.pose_rate import PoseRate
 from agents.camera.sources import SourceError, decode_frame, open_source
 from agents.camera.world_detect import detect_world
-from common.bus import Bus, BusConfig
+from common.agent_shell import AgentShell
 from common.messages import Event, Frame, MessageError
 
 log = logging.getLogger("terresoro.camera")
@@ -31,24 +31,19 @@ log = logging.getLogger("terresoro.camera")
 __all__ = ["CameraAgent"]
 
 
-class CameraAgent:
+class CameraAgent(AgentShell[None]):
     """Wires a frame source and the localizer to the bus. ``cfg`` is a full
-    :class:`common.config.Config`; ``source`` overrides ``cfg.camera.source``."""
+    :class:`common.config.Config`; the frames come from ``cfg.camera.source``."""
 
-    def __init__(self, cfg, *, source: str | None = None, bus: Bus | None = None):
-        self.cfg = cfg
+    name = "camera"
+
+    def __init__(self, cfg, options: None = None, *, bus=None):
         self.cam = cfg.camera
-        self.source_spec = source or self.cam.source
+        self.source_spec = self.cam.source
         self.cal = load_calibration(self.cam.calibration or None)
         self.localizer = Localizer(self.cal, self.cam)
         self.pose_rate = PoseRate()
         self.warning = ""  # the last few-poses warning, while it holds
-        # Liveliness is declared in run(), once the frame subscription exists: "alive" then
-        # means "ready for frames".
-        self.bus = bus or Bus(BusConfig.from_section(cfg.bus))
-        self.pose_pub = self.bus.publisher("pose")
-        self.event_pub = self.bus.publisher("events")
-        self.world_pub = self.bus.publisher("world")
         self.frames = 0
         self.poses = 0
         self.bad_frames = 0
@@ -60,8 +55,10 @@ class CameraAgent:
         self._lock = threading.Lock()
         self._source = None
         self._hd = None
-        self.bus.serve(self.bus.keys.topic("camera/world"), self._on_world_query)
-        self.bus.serve(self.bus.keys.topic("camera/status"), lambda _req: self.status())
+        super().__init__(cfg, options, bus=bus)
+        self.pose_pub = self.bus.publisher("pose")
+        self.event_pub = self.bus.publisher("events")
+        self.world_pub = self.bus.publisher("world")
 
     # -- events ----------------------------------------------------------------------------
     def event(self, kind: str, level: str, message: str, data=None) -> None:
@@ -159,8 +156,10 @@ class CameraAgent:
         return msg.to_dict()
 
     # -- run -------------------------------------------------------------------------------
-    def run(self, stop: threading.Event) -> int:
-        """Run until ``stop`` is set (or a file source ends). Returns an exit code."""
+    def setup(self) -> None:
+        """The world file, the HD recorder, and the frames: subscribed or the source opened.
+        Alive (the shell's token) then means "ready for frames"."""
+        self.bus.serve(self.bus.keys.topic("camera/world"), self._on_world_query)
         if self.cam.world_file:
             self._publish_world(self._world_message())
             self._world_sent = True
@@ -168,29 +167,29 @@ class CameraAgent:
             from agents.camera.hd_record import start_hd_recorder
 
             self._hd = start_hd_recorder(self.cam.hd_source, self.cam.hd_record)
-        try:
-            if self.source_spec == "bus":
-                self.bus.subscribe("camera/frame", self.on_frame, on_error=self.on_malformed)
-                self.bus.declare_alive("camera")
-                stop.wait()
-                return 0
+        if self.source_spec == "bus":
+            self.bus.subscribe("camera/frame", self.on_frame, on_error=self.on_malformed)
+        else:
             self._source = open_source(
                 self.source_spec, self.cam, self.event, realtime=bool(self.cam.realtime)
             )
-            self.bus.declare_alive("camera")
-            while not stop.is_set():
-                cap = self._source.read()
-                if cap is None:
-                    if getattr(self._source, "finished", False):
-                        break
-                    continue
-                self.process(cap.image, cap.stamp)
-            return 0
-        finally:
-            if self._hd is not None:
-                self._hd.stop()
-            if self._source is not None:
-                self._source.close()
 
-    def close(self) -> None:
-        self.bus.close()
+    def run(self, stop: threading.Event) -> int:
+        """Run until ``stop`` is set (or a file source ends). Returns an exit code."""
+        if self._source is None:
+            stop.wait()
+            return 0
+        while not stop.is_set():
+            cap = self._source.read()
+            if cap is None:
+                if getattr(self._source, "finished", False):
+                    break
+                continue
+            self.process(cap.image, cap.stamp)
+        return 0
+
+    def teardown(self) -> None:
+        if self._hd is not None:
+            self._hd.stop()
+        if self._source is not None:
+            self._source.close()

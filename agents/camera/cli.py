@@ -217,10 +217,13 @@ def cmd_camera(args: argparse.Namespace) -> int:
     from agents.camera.agent import CameraAgent
     from agents.camera.pose_rate import few_poses_message
     from agents.cli.flags import config_from_args
+    from common.agent_shell import run_agent
     from common.lifecycle import install_stop_handlers, keep_large_buffers
 
     keep_large_buffers()  # frames: reuse megabyte buffers instead of faulting in new ones
     cfg = config_from_args(args)
+    if args.source:
+        cfg.camera.source = args.source
     if args.calibration:
         cfg.camera.calibration = args.calibration
     if args.world:
@@ -234,17 +237,16 @@ def cmd_camera(args: argparse.Namespace) -> int:
     if args.hd_record:
         cfg.camera.hd_record = args.hd_record
     stop = install_stop_handlers()
-    agent = CameraAgent(cfg, source=args.source)
+    agent = CameraAgent(cfg)
     print(
         f"terresoro camera: source {agent.source_spec}, calibration "
         f"{agent.cal.path or agent.cal.name}, robot {cfg.bus.robot}",
         flush=True,
     )
     try:
-        return agent.run(stop)
+        return run_agent(agent, stop)
     finally:
         st = agent.status()
-        agent.close()
         print(
             f"terresoro camera: {st['frames']} frames, {st['poses']} poses, "
             f"{st['lost_frames']} lost, {st['bad_frames']} bad, {st['malformed']} malformed",
