@@ -33,7 +33,8 @@ sys.path.insert(0, str(ROOT / "tests"))
 import msgpack  # noqa: E402
 from mcap.writer import CompressionType, Writer  # noqa: E402
 
-from agents.recorder.agent import RecorderAgent, ReplayAgent  # noqa: E402
+from agents.recorder.agent import BusRecorder as RecorderAgent  # noqa: E402
+from agents.recorder.agent import BusReplayer as ReplayAgent  # noqa: E402
 from agents.recorder.log_writer import LogWriter  # noqa: E402
 from agents.recorder.recorder import RecorderSettings  # noqa: E402
 from agents.recorder.replay import Replayer, ReplaySettings  # noqa: E402

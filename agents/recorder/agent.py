@@ -1,28 +1,40 @@
 """The recorder's and the replayer's bus shells.
 
-:func:`run_recorder` subscribes (raw, no decoding) to the recorded key expressions and feeds
+:class:`BusRecorder` subscribes (raw, no decoding) to the recorded key expressions and feeds
 a :class:`~agents.recorder.recorder.Recorder`; each subscription copies samples off Zenoh's
 thread into its own bounded queue, whose overflow is counted and reported as drops. It
-answers ``terresoro/<robot>/recorder/{start,stop,status}``.
+answers ``terresoro/<robot>/recorder/{start,stop,status}``. :class:`RecorderAgent` is the
+``terresoro record`` process around one (agent ``recorder``).
 
-:func:`run_replay` publishes a log through a :class:`~agents.recorder.replay.Replayer` and
-answers ``terresoro/<robot>/replay/{pause,resume,seek,status}``.
+:class:`BusReplayer` publishes a log through a :class:`~agents.recorder.replay.Replayer`
+and answers ``terresoro/<robot>/replay/{pause,resume,seek,status}``. :class:`ReplayAgent`
+is the ``terresoro replay`` process around one (agent ``replay``).
 """
 
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import zenoh
 
 from agents.recorder.recorder import Recorder, RecorderSettings, key_matches
 from agents.recorder.replay import Replayer, ReplayReport, ReplaySettings
-from common.bus import Bus, BusConfig, TypedPublisher
+from common.agent_shell import AgentShell
+from common.bus import Bus, TypedPublisher
+from common.config import Config
 from common.keys import DROPPABLE_TOPICS, remap_robot, topic_of
 
-__all__ = ["RecorderAgent", "run_recorder", "ReplayAgent", "run_replay", "SUBSCRIPTION_QUEUE"]
+__all__ = [
+    "BusRecorder",
+    "BusReplayer",
+    "RecordOptions",
+    "RecorderAgent",
+    "ReplayAgent",
+    "ReplayOptions",
+    "SUBSCRIPTION_QUEUE",
+]
 
 # Samples held between Zenoh's thread and the writer: ~10 s of a busy bus at 10k msg/s.
 SUBSCRIPTION_QUEUE = 200_000
@@ -41,7 +53,7 @@ def _covered(pattern: str, others: list[str]) -> bool:
     return False
 
 
-class RecorderAgent:
+class BusRecorder:
     """Recording on a bus: subscriptions, flush timer and control queryables."""
 
     def __init__(self, bus: Bus, settings: RecorderSettings, *, start: bool = True):
@@ -104,32 +116,49 @@ class RecorderAgent:
         return self.recorder.status()
 
 
-def run_recorder(
-    cfg: BusConfig,
-    settings: RecorderSettings,
-    stop: threading.Event,
-    *,
-    start: bool = True,
-    on_ready: Callable[[RecorderAgent], None] | None = None,
-) -> dict[str, Any]:
-    """Record until ``stop`` is set; return the final status (counters, files)."""
-    from agents.recorder.log_writer import check_writable
+@dataclass
+class RecordOptions:
+    """What ``terresoro record`` records, and how."""
 
-    if start:
-        check_writable(settings.output)  # before opening any session
-    bus = Bus(cfg)
-    try:
-        agent = RecorderAgent(bus, settings, start=start)
-        bus.declare_alive("recorder")  # once subscribed: "alive" means "recording"
-        if on_ready:
-            on_ready(agent)
-        stop.wait()
-        return agent.close()
-    finally:
-        bus.close()
+    settings: RecorderSettings
+    start: bool = True  # False: idle until asked over recorder/start
+    duration: float = 0.0  # s before it stops by itself (0: until stopped)
 
 
-class ReplayAgent:
+class RecorderAgent(AgentShell[RecordOptions]):
+    """``terresoro record``: a :class:`BusRecorder` until stopped; alive means recording."""
+
+    name = "recorder"
+    serves_status = False  # the BusRecorder answers recorder/status
+
+    def __init__(self, cfg: Config, options: RecordOptions, *, bus: Bus | None = None):
+        if options.start:
+            from agents.recorder.log_writer import check_writable
+
+            check_writable(options.settings.output)  # before opening any session
+        self.recording: BusRecorder | None = None
+        self._final: dict[str, Any] = {}
+        super().__init__(cfg, options, bus=bus)
+
+    def setup(self) -> None:
+        self.recording = BusRecorder(self.bus, self.options.settings, start=self.options.start)
+
+    def run(self, stop: threading.Event) -> int:
+        stop.wait(self.options.duration or None)
+        return 0
+
+    def status(self) -> dict[str, Any]:
+        """The recorder's status; after :meth:`close`, the final one (counters, files)."""
+        if self._final or self.recording is None:
+            return self._final
+        return self.recording.recorder.status()
+
+    def teardown(self) -> None:
+        if self.recording is not None:
+            self._final = self.recording.close()
+
+
+class BusReplayer:
     """Publishes a log on the bus; pause/resume/seek/status queryables."""
 
     def __init__(self, bus: Bus, log: str | Replayer, settings: ReplaySettings | None = None):
@@ -189,33 +218,48 @@ class ReplayAgent:
             p.close()
 
 
-def run_replay(
-    cfg: BusConfig,
-    path: str | Replayer,
-    settings: ReplaySettings | None,
-    stop: threading.Event,
-    *,
-    on_ready: Callable[[ReplayAgent], None] | None = None,
-    wait_subscribers: float = 0.0,
-) -> ReplayReport:
-    """Replay ``path`` (or a prepared Replayer) until done or ``stop``; return the report."""
-    bus = Bus(cfg, agent=None)
-    try:
-        agent = ReplayAgent(bus, path, settings)
-        watcher = threading.Thread(target=lambda: (stop.wait(), agent.replayer.stop()), daemon=True)
-        watcher.start()
-        if wait_subscribers > 0:
-            _wait_for_subscribers(bus, agent, wait_subscribers)
-        if on_ready:
-            on_ready(agent)
-        report = agent.replayer.run()
-        agent.close()
-        return report
-    finally:
-        bus.close()
+@dataclass
+class ReplayOptions:
+    """What ``terresoro replay`` publishes: a log file (or a prepared Replayer, whose log
+    and filters were checked before any session opened) and how."""
+
+    log: str | Replayer
+    settings: ReplaySettings | None = None  # with a file
+    wait_subscribers: float = 0.0  # s to wait for a subscriber before the first message
 
 
-def _wait_for_subscribers(bus: Bus, agent: ReplayAgent, timeout: float) -> None:
+class ReplayAgent(AgentShell[ReplayOptions]):
+    """``terresoro replay``: a :class:`BusReplayer` until the log is done or ``stop``."""
+
+    name = "replay"
+    serves_status = False  # the BusReplayer answers replay/status
+
+    def __init__(self, cfg: Config, options: ReplayOptions, *, bus: Bus | None = None):
+        self.replay: BusReplayer | None = None
+        self.report: ReplayReport | None = None
+        super().__init__(cfg, options, bus=bus)
+
+    def setup(self) -> None:
+        self.replay = BusReplayer(self.bus, self.options.log, self.options.settings)
+        if self.options.wait_subscribers > 0:
+            _wait_for_subscribers(self.bus, self.replay, self.options.wait_subscribers)
+
+    def run(self, stop: threading.Event) -> int:
+        """Replay to the end (or until ``stop``); the report is :attr:`report`."""
+        replayer = self.replay.replayer
+        threading.Thread(target=lambda: (stop.wait(), replayer.stop()), daemon=True).start()
+        self.report = replayer.run()
+        return 0 if not self.report.errors else 1
+
+    def status(self) -> dict[str, Any]:
+        return self.replay.replayer.status() if self.replay is not None else {}
+
+    def teardown(self) -> None:
+        if self.replay is not None:
+            self.replay.close()
+
+
+def _wait_for_subscribers(bus: Bus, agent: BusReplayer, timeout: float) -> None:
     """Let subscriber declarations reach us so the first messages are not routed nowhere."""
     import time
 

@@ -220,29 +220,22 @@ def _recorder_settings(args):
 def cmd_record(args: argparse.Namespace) -> int:
     """Record until SIGINT/SIGTERM (or --duration)."""
     import sys
-    import threading
 
-    from agents.recorder.agent import run_recorder
-    from agents.recorder.log_writer import check_writable
-    from common.bus import BusConfig
+    from agents.recorder.agent import RecorderAgent, RecordOptions
+    from common.agent_shell import run_agent
     from common.lifecycle import install_stop_handlers
 
     cfg, s = _recorder_settings(args)
-    if not args.idle:
-        check_writable(s.output)
+    options = RecordOptions(settings=s, start=not args.idle, duration=args.duration or 0.0)
     stop = install_stop_handlers()
-    if args.duration:
-        timer = threading.Timer(args.duration, stop.set)
-        timer.daemon = True  # a Ctrl-C before the end must not wait for it
-        timer.start()
+    agent = RecorderAgent(cfg, options)  # checks the output is writable before connecting
 
     def ready(agent):
-        state = f"recording to {agent.recorder.status()['file']}" if not args.idle else "idle"
+        state = f"recording to {agent.status()['file']}" if not args.idle else "idle"
         print(f"terresoro record: {state}; keys {' '.join(s.topics)}", flush=True)
 
-    status = run_recorder(
-        BusConfig.from_section(cfg.bus), s, stop, start=not args.idle, on_ready=ready
-    )
+    run_agent(agent, stop, on_ready=ready)
+    status = agent.status()
     drops = status["queue_drops"]
     gaps = status["seq_gaps"]
     print(
@@ -265,9 +258,9 @@ def cmd_record(args: argparse.Namespace) -> int:
 def cmd_replay(args: argparse.Namespace) -> int:
     """Replay a log on the bus."""
     from agents.cli.flags import config_from_args
-    from agents.recorder.agent import run_replay
+    from agents.recorder.agent import ReplayAgent, ReplayOptions
     from agents.recorder.replay import Replayer, ReplaySettings, parse_remap
-    from common.bus import BusConfig
+    from common.agent_shell import run_agent
     from common.lifecycle import install_stop_handlers
 
     cfg = config_from_args(args)
@@ -289,9 +282,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
     # The log and the filters are checked before any session opens.
     replayer = Replayer(args.file, lambda key, payload: None, settings)
     stop = install_stop_handlers()
+    agent = ReplayAgent(cfg, ReplayOptions(replayer, wait_subscribers=args.wait_subscribers))
 
     def ready(agent):
-        r = agent.replayer
+        r = agent.replay.replayer
         print(
             f"terresoro replay: {args.file}: {len(r.keys)} keys, "
             f"{r.t_end - r.t_begin:.3f} s at rate {settings.rate:g}"
@@ -299,14 +293,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
             flush=True,
         )
 
-    report = run_replay(
-        BusConfig.from_section(cfg.bus),
-        replayer,
-        None,
-        stop,
-        on_ready=ready,
-        wait_subscribers=args.wait_subscribers,
-    )
+    code = run_agent(agent, stop, on_ready=ready)
+    report = agent.report
     rate = report.published / report.elapsed if report.elapsed > 0 else 0.0
     late = report.lateness
     timing = (
@@ -320,7 +308,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         f"({rate:.0f} msg/s), {report.loops} passes, {report.errors} errors{timing}",
         flush=True,
     )
-    return 0 if not report.errors else 1
+    return code
 
 
 def cmd_log_info(args: argparse.Namespace) -> int:

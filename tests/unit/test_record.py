@@ -13,7 +13,7 @@ import pytest
 from mcap.reader import make_reader
 from support import ROOT, terresoro_cmd, wait_until
 
-from agents.recorder.agent import RecorderAgent
+from agents.recorder.agent import BusRecorder as RecorderAgent
 from agents.recorder.log_reader import check_log, read_messages
 from agents.recorder.log_writer import LogWriter, check_writable, read_header, read_stamp_seq
 from agents.recorder.recorder import Recorder, RecorderSettings, key_matches
