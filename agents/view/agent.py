@@ -27,11 +27,13 @@ from adapters.foxglove.model import TOPICS, ViewModel, ViewSettings
 from adapters.foxglove.projection import FloorProjection
 from adapters.foxglove.scene import WORLD_FRAME
 from adapters.foxglove.status import GOAL_TOPICS, GoalError, goal_from_client
-from common.bus import Bus, BusConfig, TypedPublisher
+from common.agent_shell import AgentShell
+from common.bus import TypedPublisher
+from common.config import Config
 from common.keys import Keys, split_key
 from common.messages import Frame, Goal, MessageError
 
-__all__ = ["ViewOptions", "ViewAgent", "run_view"]
+__all__ = ["ViewOptions", "ViewAgent"]
 
 log = logging.getLogger("terresoro.view")
 AGENT = "view"
@@ -71,11 +73,13 @@ class _Listener(ServerListener):
         self.agent._on_client_message(client.id, client_channel_id, data)
 
 
-class ViewAgent:
+class ViewAgent(AgentShell[ViewOptions]):
     """Serves the view of ``options.robots`` on a Foxglove WebSocket server."""
 
-    def __init__(self, bus: Bus, options: ViewOptions):
-        self.bus = bus
+    name = AGENT
+
+    def __init__(self, cfg: Config, options: ViewOptions | None = None, *, bus=None):
+        options = options or ViewOptions()
         self.opts = options
         self.counts: Counter[str] = Counter()
         self.last_refusal = ""
@@ -87,7 +91,17 @@ class ViewAgent:
         ] = {}  # -> robot of an accepted goal channel
         self._refresh: set[str] = set()  # robots whose latched channels a new client needs
         self._stop = threading.Event()
+        self._any_robot = "*" in options.robots
+        self._subs = []
+        self._ticker: threading.Thread | None = None
+        self.server = None
+        self._port = options.port
         self.context = foxglove.Context()
+        super().__init__(cfg, options, bus=bus)
+
+    def setup(self) -> None:
+        """Start the WebSocket server, advertise the robots' channels, subscribe."""
+        options, bus = self.opts, self.bus
         self.server = foxglove.start_server(
             name="terresoro",
             host=options.host,
@@ -98,30 +112,25 @@ class ViewAgent:
             server_listener=_Listener(self),
             message_backlog_size=options.backlog,
         )
-        try:
-            self._any_robot = "*" in options.robots
-            for robot in options.robots:
-                if robot != "*":
-                    self._model(robot)  # channels advertised before any data comes
-            self._subs = []
-            for sel in ["*"] if self._any_robot else options.robots:
-                for topic in TOPICS:
-                    key = f"terresoro/{sel}/{topic}"
-                    if topic == "camera/frame":
-                        self._subs.append(bus.subscribe_raw(key, self._on_frame, queue=1))
-                    else:
-                        self._subs.append(
-                            bus.subscribe_any(key, self._on_item, on_error=self._on_malformed)
-                        )
-            self._ticker = threading.Thread(target=self._tick, name="view-tick", daemon=True)
-            self._ticker.start()
-        except BaseException:
-            self.server.stop()
-            raise
+        self._port = self.server.port
+        for robot in options.robots:
+            if robot != "*":
+                self._model(robot)  # channels advertised before any data comes
+        for sel in ["*"] if self._any_robot else options.robots:
+            for topic in TOPICS:
+                key = f"terresoro/{sel}/{topic}"
+                if topic == "camera/frame":
+                    self._subs.append(bus.subscribe_raw(key, self._on_frame, queue=1))
+                else:
+                    self._subs.append(
+                        bus.subscribe_any(key, self._on_item, on_error=self._on_malformed)
+                    )
+        self._ticker = threading.Thread(target=self._tick, name="view-tick", daemon=True)
+        self._ticker.start()
 
     @property
     def port(self) -> int:
-        return self.server.port
+        return self._port
 
     def _model(self, robot: str) -> ViewModel:
         with self._lock:
@@ -260,34 +269,16 @@ class ViewAgent:
             "last_refusal": self.last_refusal,
         }
 
-    def close(self) -> dict[str, Any]:
+    def teardown(self) -> None:
         self._stop.set()
-        self._ticker.join(timeout=2)
+        if self._ticker is not None:
+            self._ticker.join(timeout=2)
         for s in self._subs:
             s.close()
-        out = self.status()
-        self.server.stop()
+        if self.server is not None:
+            self.server.stop()
         for p in self._goal_pubs.values():
             p.close()
         with self._lock:
             for m in self._models.values():
                 m.close()
-        return out
-
-
-def run_view(cfg: BusConfig, options: ViewOptions, stop: threading.Event, on_ready=None) -> dict:
-    """Serve until ``stop`` is set; return the final counters."""
-    bus = Bus(cfg)
-    try:
-        agent = ViewAgent(bus, options)
-        try:
-            bus.serve(bus.keys.service(AGENT, "status"), lambda request: agent.status())
-            bus.declare_alive(AGENT)
-            if on_ready:
-                on_ready(agent)
-            stop.wait()
-        finally:
-            status = agent.close()
-        return status
-    finally:
-        bus.close()

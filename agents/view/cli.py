@@ -48,8 +48,8 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
 def cmd_view(args: argparse.Namespace) -> int:
     import sys
 
-    from agents.view.agent import ViewOptions, run_view
-    from common.bus import BusConfig
+    from agents.view.agent import ViewAgent, ViewOptions
+    from common.agent_shell import run_agent
     from common.keys import check_robot_id
     from common.lifecycle import install_stop_handlers
 
@@ -87,10 +87,12 @@ def cmd_view(args: argparse.Namespace) -> int:
             flush=True,
         )
 
+    agent = ViewAgent(cfg, options)
     try:
-        status = run_view(BusConfig.from_section(cfg.bus), options, stop, on_ready=ready)
+        run_agent(agent, stop, on_ready=ready)
     except RuntimeError as e:  # the SDK could not bind the port
         raise OSError(f"cannot serve on {host}:{port}: {e}") from None
+    status = agent.status()
     shown = sum(sum(c.values()) for c in status["shown"].values())
     print(
         f"terresoro view: stopped; {shown} bus messages shown, {status['malformed']} malformed "
