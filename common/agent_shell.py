@@ -34,10 +34,10 @@ from common.lifecycle import install_stop_handlers
 
 __all__ = ["AgentShell", "run_agent"]
 
-O = TypeVar("O")  # noqa: E741 - the agent's options
+OptionsT = TypeVar("OptionsT")  # what an agent's command adds to its configuration
 
 
-class AgentShell(Generic[O]):
+class AgentShell(Generic[OptionsT]):
     """Base of the project's agents. Subclasses set :attr:`name` and override the hooks
     they need (:meth:`setup`, :meth:`started`, :meth:`run`, :meth:`status`,
     :meth:`teardown`); the shell keeps the order of things the same for all.
@@ -53,7 +53,7 @@ class AgentShell(Generic[O]):
     #: recorder's and the replayer's, which tests drive on a bus of their own).
     serves_status: ClassVar[bool] = True
 
-    def __init__(self, cfg: Any, options: O | None = None, *, bus: Bus | None = None):
+    def __init__(self, cfg: Any, options: OptionsT | None = None, *, bus: Bus | None = None):
         self.cfg = cfg
         self.options = options
         self._closed = False
