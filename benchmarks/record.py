@@ -33,7 +33,8 @@ sys.path.insert(0, str(ROOT / "tests"))
 import msgpack  # noqa: E402
 from mcap.writer import CompressionType, Writer  # noqa: E402
 
-from agents.recorder.agent import RecorderAgent, ReplayAgent  # noqa: E402
+from agents.recorder.agent import BusRecorder as RecorderAgent  # noqa: E402
+from agents.recorder.agent import BusReplayer as ReplayAgent  # noqa: E402
 from agents.recorder.log_writer import LogWriter  # noqa: E402
 from agents.recorder.recorder import RecorderSettings  # noqa: E402
 from agents.recorder.replay import Replayer, ReplaySettings  # noqa: E402
@@ -85,7 +86,7 @@ def core_rate(msgs: list[bytes], path: Path) -> float:
 PUBLISHER = r"""
 import sys, time, msgpack, zenoh
 sys.path.insert(0, {root!r})
-from common.bus import BusConfig, open_session
+from common.zenoh_session import BusConfig, open_session
 rate, n = float(sys.argv[1]), int(sys.argv[2])
 s = open_session(BusConfig(connect=[{endpoint!r}]))
 pub = s.declare_publisher({key!r}, congestion_control=zenoh.CongestionControl.BLOCK,
