@@ -2,7 +2,7 @@
 
 Publishes ``terresoro/r1/beat/NAME`` at 20 Hz (a msgpack map with ``stamp``, ``seq`` and
 ``source``, reliable, congestion control BLOCK, as the project's control topics) through
-the project's own Zenoh configuration (:func:`common.bus.zenoh_config`). Nothing but the
+the project's own Zenoh configuration (:func:`common.zenoh_session.zenoh_config`). Nothing but the
 bus stands between it and a probe on another host, so a silence of the beat is the bus's
 (a stalled router or link), while a silence of an agent's topic may also be the agent's
 (busy re-planning, waiting for a frame) — the fault test prints and bounds both.
