@@ -29,7 +29,7 @@ from agents.gaits.learn_command import learn_npz, learn_recordings  # noqa: E402
 from agents.gaits.synthetic import random_edges, tour_messages  # noqa: E402
 from agents.recorder.log_reader import read_messages  # noqa: E402
 from agents.recorder.log_writer import LogWriter  # noqa: E402
-from common.messages import decode_for_key  # noqa: E402
+from common.codec import decode_for_key  # noqa: E402
 
 REFERENCE = Path(os.environ.get("TERRESORO_REFERENCE", ROOT.parent / "shared/data/reference"))
 

@@ -29,8 +29,9 @@ import msgpack
 import zenoh
 
 from common import keys as keys_mod
+from common.codec import decode_for_key, type_for_key, type_for_topic
 from common.keys import Keys
-from common.messages import Message, MessageError, decode_for_key, type_for_key
+from common.messages import Message, MessageError
 
 log = logging.getLogger("terresoro.bus")
 
@@ -61,8 +62,6 @@ _WAIT_BEFORE_CLOSE = "transport/link/tx/queue/congestion_control/block/wait_befo
 _ZENOH_DEFAULT_WAIT = 5_000_000  # us
 WAIT_BEFORE_CLOSE_US = 100_000
 CONNECT_RETRY = {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}
-# Topics whose subscribers keep only the newest sample by default.
-_KEEP_NEWEST = frozenset({"camera/frame", "pose", "sim/truth"})
 _log_initialised = False
 
 
@@ -511,7 +510,8 @@ class Bus:
             pub = self._publishers.get(topic)
             if pub is None:
                 if droppable is None:
-                    droppable = topic in keys_mod.DROPPABLE_TOPICS
+                    cls = type_for_topic(topic)
+                    droppable = cls is not None and cls.SPEC.droppable
                 pub = TypedPublisher(self.session, self.keys.topic(topic), droppable)
                 self._publishers[topic] = pub
                 self._closeables.append(pub)
@@ -539,7 +539,7 @@ class Bus:
         if cls is None:
             raise BusError(f"topic {topic!r} has no message type; use subscribe_any")
         if queue is None:
-            queue = 1 if topic in _KEEP_NEWEST else 10000
+            queue = 1 if cls.SPEC.keep_newest else 10000
         sub = Subscription(
             self.session,
             key,

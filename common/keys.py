@@ -14,24 +14,7 @@ PREFIX = "terresoro"
 DEFAULT_ROBOT = "r1"
 ALL = f"{PREFIX}/**"
 
-# Topic name -> what it carries. The message type of each lives in common.messages.TOPIC_TYPES.
-TOPICS: dict[str, str] = {
-    "camera/frame": "overhead camera frames (raw BGR or JPEG)",
-    "pose": "measured hub pose of the robot in the world frame",
-    "world": "obstacle map, start, goal and acceptance radius",
-    "goal": "goal position and acceptance radius",
-    "plan": "a gait plan with the predicted pose after every gait cycle",
-    "gait/command": "a gait to run on the robot: states and number of cycles",
-    "gait/status": "progress of the running gait command, per state and per cycle",
-    "supervisor/status": "closed-loop supervisor mode, errors and distance to goal",
-    "estop": "emergency stop (active) or its release",
-    "sim/truth": "ground-truth pose of the simulated robot",
-    "sim/limbs": "limb state entered by the emulated board (drives the simulated body)",
-    "events": "notable happenings: lost tracking, collisions, faults, re-plans",
-}
-
-# Topics whose samples may be dropped under congestion (high rate, newest is what matters).
-DROPPABLE_TOPICS = frozenset({"camera/frame"})
+# The topics and what each carries are the message types' (common.messages.TOPIC_TYPES).
 
 _ROBOT_RE = re.compile(r"^[A-Za-z0-9_-]+$")
 
@@ -59,7 +42,7 @@ class Keys:
         check_robot_id(self.robot)
 
     def topic(self, topic: str) -> str:
-        """Key of ``topic`` (one of :data:`TOPICS`, or any sub-path) for this robot."""
+        """Key of ``topic`` (a message type's ``TOPIC``, or any sub-path) for this robot."""
         return f"{PREFIX}/{self.robot}/{topic}"
 
     @property

@@ -1,4 +1,4 @@
-"""Message types of the terresoro bus and their msgpack codec.
+"""Message types of the terresoro bus: what each topic carries, with units and fixed choices.
 
 Every payload is a msgpack map with string keys and snake_case fields, no ext types, so any
 script can read it with ``msgpack.unpackb(sample.payload.to_bytes())``. Every message has
@@ -10,29 +10,39 @@ script can read it with ``msgpack.unpackb(sample.payload.to_bytes())``. Every me
 Both may be left out by a hand-written message: the decoder fills ``stamp`` with the time of
 decoding and ``seq`` with -1 ("not numbered").
 
-The types are :class:`msgspec.Struct` s: msgspec packs their fields in declaration order
-(the map this package has always written) and checks every field's type while it decodes,
-in C. What types cannot say (ranges, lengths, one field against another) each type checks in
-``_validate``, on decode and before encode. Decoding anything malformed raises
-:class:`MessageError`, whose text names the key (when known), the field and the reason.
-Nothing else escapes :func:`decode`.
+The types are :class:`msgspec.Struct` s. A fixed choice (a supervisor mode, a status kind...)
+is a :class:`enum.StrEnum` on its field: msgspec refuses any other string while it decodes,
+the JSON Schema lists the choices, the code names them (``SupervisorMode.EXECUTING``), and a
+member is the very string it stands for (``==``, hashing, formatting, msgpack, JSON). What
+types cannot say (ranges, lengths, one field against another) each type checks in
+``_validate``, on decode and before encode, raising :class:`MessageError`.
 
-The field tables, units and meanings are documented in ``docs/messages.md``; the JSON
-Schema of every type comes from :mod:`common.message_schema`.
+Each message class says how its topic travels (:class:`TopicSpec`: name, one-line
+description, droppable, keep newest) in ``SPEC``, and each record the unit and meaning of its
+fields in ``UNITS``; :data:`TOPIC_TYPES` is built from the classes. Bytes and back are
+:mod:`common.codec`'s (``msg.encode()`` and ``Type.decode(payload)`` call it); the JSON Schema
+is :mod:`common.message_schema`'s, the field tables are in ``docs/messages.md``.
 """
 
 from __future__ import annotations
 
-import re
+import enum
 import sys
-import time
+from dataclasses import dataclass
 from typing import Annotated, Any, ClassVar
 
-import msgpack
 import msgspec
 
 __all__ = [
     "MessageError",
+    "TopicSpec",
+    "SupervisorMode",
+    "GaitStatusKind",
+    "StopCause",
+    "EventLevel",
+    "FrameEncoding",
+    "PlanReason",
+    "PlanStatus",
     "Message",
     "Pose",
     "Rect",
@@ -51,11 +61,6 @@ __all__ = [
     "LimbState",
     "Event",
     "TOPIC_TYPES",
-    "type_for_topic",
-    "type_for_key",
-    "decode",
-    "decode_for_key",
-    "encode",
     "MAX_PAYLOAD",
     "MAX_FRAME_PAYLOAD",
 ]
@@ -65,24 +70,98 @@ MAX_PAYLOAD = 4 * 1024 * 1024
 # 1920x1080 BGR is 6.2 MB; leave room for 4K-wide industrial cameras.
 MAX_FRAME_PAYLOAD = 64 * 1024 * 1024
 
-SUPERVISOR_MODES = ("idle", "planning", "executing", "stopped", "reached", "failed")
-GAIT_STATUS_KINDS = ("accepted", "state", "cycle", "done", "error", "stopped")
-# Why the bridge stopped a command (GaitStatus.stop_cause): "" unknown or not stopped;
-# "estop" an emergency stop; "supervisor_lost" the supervisor fell silent (the bridge's
-# watchdog) or left (its liveliness), so a supervisor that hears it is back and may resume.
-STOP_CAUSES = ("", "estop", "supervisor_lost")
-EVENT_LEVELS = ("debug", "info", "warning", "error")
-FRAME_ENCODINGS = ("bgr8", "jpeg", "mono8")
-PLAN_REASONS = (
-    "initial",
-    "error_threshold",
-    "interval",
-    "goal_changed",
-    "world_changed",
-    "manual",
-    "recovery",
-    "surprise",
-)
+
+# ---------------------------------------------------------------------------------------------
+# Fixed choices. Each value is what goes on the wire; never rename one.
+
+
+class SupervisorMode(enum.StrEnum):
+    """``SupervisorStatus.mode``: what the closed-loop supervisor is doing."""
+
+    IDLE = "idle"
+    PLANNING = "planning"
+    EXECUTING = "executing"
+    STOPPED = "stopped"
+    REACHED = "reached"
+    FAILED = "failed"
+
+
+class GaitStatusKind(enum.StrEnum):
+    """``GaitStatus.kind``: which step of a gait command a status reports."""
+
+    ACCEPTED = "accepted"
+    STATE = "state"
+    CYCLE = "cycle"
+    DONE = "done"
+    ERROR = "error"
+    STOPPED = "stopped"
+
+
+class StopCause(enum.StrEnum):
+    """``GaitStatus.stop_cause``: why the bridge stopped a command. ``NONE`` unknown or not
+    stopped; ``ESTOP`` an emergency stop; ``SUPERVISOR_LOST`` the supervisor fell silent (the
+    bridge's watchdog) or left (its liveliness), so a supervisor that hears it is back and
+    may resume."""
+
+    NONE = ""
+    ESTOP = "estop"
+    SUPERVISOR_LOST = "supervisor_lost"
+
+
+class EventLevel(enum.StrEnum):
+    """``Event.level``."""
+
+    DEBUG = "debug"
+    INFO = "info"
+    WARNING = "warning"
+    ERROR = "error"
+
+
+class FrameEncoding(enum.StrEnum):
+    """``Frame.encoding``: raw BGR, JPEG or one grey channel."""
+
+    BGR8 = "bgr8"
+    JPEG = "jpeg"
+    MONO8 = "mono8"
+
+
+class PlanReason(enum.StrEnum):
+    """``Plan.reason``: why the supervisor planned (the paper's re-planning policies)."""
+
+    INITIAL = "initial"
+    ERROR_THRESHOLD = "error_threshold"
+    INTERVAL = "interval"
+    GOAL_CHANGED = "goal_changed"
+    WORLD_CHANGED = "world_changed"
+    MANUAL = "manual"
+    RECOVERY = "recovery"
+    SURPRISE = "surprise"
+
+
+class PlanStatus(enum.StrEnum):
+    """``Plan.status``: a plan, or why there is none (``no_plan_reason``)."""
+
+    OK = "ok"
+    NO_PLAN = "no_plan"
+
+
+def _values(choice: type[enum.StrEnum]) -> tuple[str, ...]:
+    return tuple(c.value for c in choice)
+
+
+def _one_of(choice: type[enum.StrEnum]) -> str:
+    """The reason for a value outside ``choice``, as this package has always said it."""
+    return f"must be one of {_values(choice)}"
+
+
+# Membership sets for ``_validate`` (a message built in Python holds any string until encoded).
+_MODES = frozenset(_values(SupervisorMode))
+_KINDS = frozenset(_values(GaitStatusKind))
+_STOP_CAUSES = frozenset(_values(StopCause))
+_LEVELS = frozenset(_values(EventLevel))
+_ENCODINGS = frozenset(_values(FrameEncoding))
+_REASONS = frozenset(_values(PlanReason))
+_PLAN_STATUSES = frozenset(_values(PlanStatus))
 
 # A float that must be finite: msgspec rejects NaN and infinities against these bounds while
 # it decodes (NaN fails every comparison). JSON has neither, so the schema drops the bounds.
@@ -91,7 +170,10 @@ Finite = Annotated[float, msgspec.Meta(ge=-FLOAT_MAX, le=FLOAT_MAX)]
 
 
 class MessageError(ValueError):
-    """A payload that is not a valid message. The text names key, field and reason."""
+    """A payload that is not a valid message. The text names key, field and reason.
+
+    It lives with the types because their own checks (``_validate``) raise it; the codec
+    raises it too, for what msgspec finds while decoding."""
 
     def __init__(self, reason: str, *, field: str | None = None, key: str | None = None):
         self.reason = reason
@@ -109,127 +191,53 @@ class MessageError(ValueError):
         return MessageError(self.reason, field=self.field, key=key)
 
 
-# ---------------------------------------------------------------------------------------------
-# The codec.
+@dataclass(frozen=True)
+class TopicSpec:
+    """How a message type's topic ``terresoro/<robot>/<name>`` travels.
+
+    ``droppable``: published best effort with congestion control DROP and a lower priority
+    (high rate, the newest is what matters), where control topics are reliable and BLOCK.
+    ``keep_newest``: a subscriber's queue holds one sample by default.
+    """
+
+    name: str
+    about: str
+    droppable: bool = False
+    keep_newest: bool = False
 
 
-def _enc_hook(value: Any) -> Any:
-    # What msgspec does not encode itself: numpy scalars and arrays (planner and camera
-    # results), as the plain numbers and lists they hold; uint8 arrays (pixels, grid cells)
-    # as the bytes they are, like a buffer.
-    dtype = getattr(value, "dtype", None)
-    if dtype is not None and dtype.kind == "u" and dtype.itemsize == 1 and value.ndim == 1:
-        return value.tobytes()
-    tolist = getattr(value, "tolist", None)
-    if tolist is None:
-        raise TypeError(f"cannot encode a value of type {type(value).__name__}")
-    return tolist()
-
-
-# msgspec's Encoder and Decoder keep no state between calls: one of each serves every thread.
-_ENCODER = msgspec.msgpack.Encoder(enc_hook=_enc_hook)
-_DECODERS: dict[type, msgspec.msgpack.Decoder] = {}
-
-# msgspec's names for wire types, as the errors of this package have always said them.
-_NOUNS = {
-    "float": "a number",
-    "int": "an integer",
-    "str": "a string",
-    "bool": "true or false",
-    "bytes": "bytes",
-    "array": "a list",
-    "object": "a map",
-    "null": "null",
-}
-_EXPECTED = re.compile(r"Expected `([^`]*)`, got `([^`]*)`")
-_MISSING_FIELD = re.compile(r"Object missing required field `([^`]*)`")
-_NOT_FINITE = re.compile(r"Expected `float` [<>]= [-+]?1\.7976931348623157e\+308")
-
-
-def _message_error(err: msgspec.ValidationError) -> MessageError:
-    """A msgspec validation error in this package's words: field path and reason."""
-    text, _, where = str(err).partition(" - at `")
-    path = where[:-1] if where.endswith("`") else where
-    if path.startswith("key` in `"):  # a map key that is not a string
-        path = path[len("key` in `") :]
-        text = "map keys must be strings"
-    field = path[1:].lstrip(".") if path.startswith("$") else path
-    if m := _MISSING_FIELD.fullmatch(text):
-        field = f"{field}.{m[1]}" if field else m[1]
-        reason = "is missing"
-    elif _NOT_FINITE.match(text):
-        reason = "must be finite (not NaN or infinity)"
-    elif m := _EXPECTED.fullmatch(text):
-        want = " or ".join(_NOUNS.get(t, t) for t in m[1].split(" | "))
-        got = "null" if m[2] == "None" else m[2]
-        reason = f"must be {want}, got {got}"
-    else:
-        reason = text
-    if not field and reason.startswith("must be a map"):
-        reason = "payload " + reason
-    return MessageError(reason, field=field or None)
-
-
-def _decode_struct(cls: type, payload: Any) -> Any:
-    decoder = _DECODERS.get(cls)
-    if decoder is None:
-        decoder = _DECODERS[cls] = msgspec.msgpack.Decoder(cls)
-    try:
-        return decoder.decode(payload)
-    except msgspec.ValidationError as e:
-        raise _message_error(e) from None
-    except msgspec.DecodeError as e:
-        raise MessageError(f"not valid msgpack ({e})") from None
-
-
-def _without_null_stamp(payload: bytes) -> bytes:
-    """``payload`` re-packed without a null ``stamp``/``seq`` (what "left out" means)."""
-    data = msgspec.msgpack.decode(payload)  # a map: the typed decoder got as far as its fields
-    for name in ("stamp", "seq"):
-        if name in data and data[name] is None:
-            del data[name]
-    return _ENCODER.encode(data)
-
-
-def _pack_map(data: dict) -> bytes:
-    """msgpack bytes of a plain map; what cannot be packed (an integer beyond 64 bits, an
-    object) is refused naming its field."""
-    try:
-        return msgpack.packb(data, use_bin_type=True)
-    except (OverflowError, TypeError, ValueError) as e:
-        bad = next((k for k, v in data.items() if not _packs(v)), None)
-        raise MessageError(f"cannot be sent as msgpack ({e})", field=bad) from None
-
-
-def _packs(value: Any) -> bool:
-    try:
-        msgpack.packb(value, use_bin_type=True)
-    except (OverflowError, TypeError, ValueError):
-        return False
-    return True
-
-
-class _StampOnly(msgspec.Struct):
-    stamp: Any = None
-
-
-_STAMP_DECODER = msgspec.msgpack.Decoder(_StampOnly)
-
-
-def _stamp_was_left_out(payload: bytes) -> bool:
-    # Only asked when the decoded stamp is 0.0 (the default): a payload without the bytes
-    # "stamp" cannot hold the key; one with them is read again for that key alone.
-    return b"stamp" not in payload or _STAMP_DECODER.decode(payload).stamp is None
+# Units and meanings that several fields share (same name, same meaning).
+STAMP = "s since the Unix epoch, when the data was captured"
+SEQ = "per-publisher counter (-1: not numbered)"
+WORLD_X = "m, world frame"
+WORLD_Y = "m, world frame"
+THETA = "rad, CCW from +x, in (-pi, pi]"
+POSE3 = "[x m, y m, theta rad]"
+XY = "[x m, y m]"
+SOURCE = "who produced it (agent or device)"
+GAIT = "gait name in the library (e.g. B, G)"
+CYCLES = "number of gait cycles"
+COMMAND_ID = "identifies the command in its statuses (-1: the seq is used)"
+PLAN_ID = "the plan this belongs to"
+STATE = "robot state number 1..16 (0: unknown)"
+BOARD_MILLIS = "ms on the board's clock (-1: unknown)"
+REASON = "why (free text, or the plan reason tag)"
 
 
 class _Record(msgspec.Struct):
-    """Base of messages and their nested records: a msgspec Struct with cross-field checks."""
+    """Base of messages and their nested records: a msgspec Struct with cross-field checks.
+
+    ``UNITS``: the unit and meaning of each field (a subclass's own, over its base's)."""
+
+    UNITS: ClassVar[dict[str, str]] = {}
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.UNITS = {**cls.__mro__[1].UNITS, **cls.__dict__.get("UNITS", {})}
 
     def to_dict(self) -> dict[str, Any]:
         """The message as a plain map (what goes on the wire); bytes stay bytes."""
-        return msgspec.to_builtins(
-            self, builtin_types=(bytes, bytearray, memoryview), enc_hook=_enc_hook
-        )
+        return codec.to_builtins(self)
 
     def _validate(self) -> None:
         """Cross-field checks; raise MessageError. Overridden where needed."""
@@ -258,61 +266,33 @@ def _validate_items(name: str, items: list[_Record]) -> None:
 
 
 class Message(_Record):
-    """Base of every bus message. Subclasses are Structs with ``stamp`` and ``seq``."""
+    """Base of every bus message. Subclasses are Structs with ``stamp`` and ``seq`` and a
+    ``SPEC`` (their topic); ``TOPIC`` is the topic's name."""
 
+    SPEC: ClassVar[TopicSpec]
     TOPIC: ClassVar[str] = ""
     MAX_SIZE: ClassVar[int] = MAX_PAYLOAD
+    UNITS: ClassVar[dict[str, str]] = {"stamp": STAMP, "seq": SEQ}
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.TOPIC = cls.SPEC.name
 
     def encode(self) -> bytes:
-        """msgpack bytes of this message (validated first)."""
-        self._validate()
-        return _ENCODER.encode(self)
+        """msgpack bytes of this message (validated first): :func:`common.codec.encode`."""
+        return codec.encode(self)
 
     @classmethod
     def from_dict(cls, data: dict, *, key: str | None = None):
-        """Build and validate a message from a plain map (e.g. JSON typed by a user).
-
-        ``stamp`` defaults to now and ``seq`` to -1 when absent. The map goes through the
-        same checks as a payload off the bus.
-        """
-        try:
-            if not isinstance(data, dict):
-                raise MessageError(f"payload must be a map, got {type(data).__name__}")
-            payload = _pack_map(data)
-        except MessageError as e:
-            raise e.with_key(key) if key else e from None
-        return cls.decode(payload, key=key)
+        """Build and validate a message from a plain map (e.g. JSON typed by a user):
+        :func:`common.codec.from_dict`."""
+        return codec.from_dict(cls, data, key=key)
 
     @classmethod
     def decode(cls, payload: bytes, *, key: str | None = None):
-        """Decode and validate msgpack ``payload``; raise MessageError on anything malformed."""
-        try:
-            if not isinstance(payload, (bytes, bytearray, memoryview)):
-                raise MessageError(f"payload must be bytes, got {type(payload).__name__}")
-            if len(payload) > cls.MAX_SIZE:
-                raise MessageError(
-                    f"payload of {len(payload)} bytes is over the {cls.MAX_SIZE}-byte limit"
-                )
-            if len(payload) == 0:
-                raise MessageError("payload is empty")
-            if type(payload) is not bytes:
-                # Decoded views (a frame's pixels) must not see a buffer that can change.
-                payload = bytes(payload)
-            try:
-                msg = _decode_struct(cls, payload)
-            except MessageError as e:
-                if e.field not in ("stamp", "seq") or not e.reason.endswith("got null"):
-                    raise
-                payload = _without_null_stamp(payload)
-                msg = _decode_struct(cls, payload)
-            if msg.stamp == 0.0 and _stamp_was_left_out(payload):
-                msg.stamp = time.time()
-            msg._validate()
-            return msg
-        except MessageError as e:
-            raise e.with_key(key) if key else e from None
-        except RecursionError:
-            raise MessageError("payload nested too deeply", key=key) from None
+        """Decode and validate msgpack ``payload``; raise MessageError on anything malformed:
+        :func:`common.codec.decode`."""
+        return codec.decode(cls, payload, key=key)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -322,6 +302,7 @@ class Message(_Record):
 class Rect(_Record):
     """An obstacle rectangle: centre (m), half-extents (m) and rotation (rad, CCW)."""
 
+    UNITS: ClassVar = {"cx": "m", "cy": "m", "half_w": "m", "half_h": "m", "angle": "rad"}
     cx: Finite
     cy: Finite
     half_w: Finite
@@ -337,6 +318,7 @@ class Polygon(_Record):
     """An obstacle polygon: ``points`` are its vertices [[x, y], ...] (m), in order, at
     least three, not self-intersecting."""
 
+    UNITS: ClassVar = {"points": "vertices, [x m, y m] each, in order"}
     points: list[list[Finite]]
 
     def _validate(self) -> None:
@@ -351,6 +333,14 @@ class Grid(_Record):
     """An occupancy grid: ``data`` is ``width*height`` uint8 cells, row-major, row 0 at
     ``origin_y`` (the bottom), 0 = free and anything else = obstacle."""
 
+    UNITS: ClassVar = {
+        "resolution": "m per cell",
+        "origin_x": "m",
+        "origin_y": "m",
+        "width": "cells",
+        "height": "cells",
+        "data": "width*height uint8, bottom row first, 0 = free",
+    }
     resolution: Finite
     origin_x: Finite
     origin_y: Finite
@@ -372,6 +362,7 @@ class Grid(_Record):
 class PlanStep(_Record):
     """One step of a plan: run ``gait`` for ``cycles`` full cycles."""
 
+    UNITS: ClassVar = {"gait": GAIT, "cycles": CYCLES}
     gait: str
     cycles: int
 
@@ -382,13 +373,83 @@ class PlanStep(_Record):
 
 
 # ---------------------------------------------------------------------------------------------
-# Messages.
+# Messages, in the order of the topic table (docs/messages.md).
+
+
+class Frame(Message, kw_only=True):
+    """An overhead camera frame. ``encoding`` ``bgr8`` (``data`` is height*width*3 bytes),
+    ``mono8`` (height*width) or ``jpeg``. A decoded frame's ``data`` is a read-only
+    ``memoryview`` of the payload, not a copy of its megabyte (``bytes(frame.data)`` makes
+    one); a frame to send may hold ``bytes`` or any buffer.
+
+    The pixels come last in the map (they always have on the wire), so the fields are
+    keyword-only."""
+
+    SPEC: ClassVar = TopicSpec(
+        "camera/frame", "overhead camera frames (raw BGR or JPEG)", droppable=True, keep_newest=True
+    )
+    UNITS: ClassVar = {
+        "width": "px",
+        "height": "px",
+        "encoding": "how data holds the pixels",
+        "camera": "camera id",
+        "data": "pixel bytes, row-major from the top-left",
+    }
+    MAX_SIZE: ClassVar[int] = MAX_FRAME_PAYLOAD
+    width: int
+    height: int
+    encoding: FrameEncoding
+    stamp: Finite = 0.0
+    seq: int = -1
+    camera: str = ""
+    # msgspec decodes a memoryview field as a view of the payload: no copy of the pixels.
+    data: memoryview
+
+    def _validate(self) -> None:
+        if self.encoding not in _ENCODINGS:
+            raise MessageError(_one_of(FrameEncoding), field="encoding")
+        if not (0 < self.width <= 16384):
+            raise MessageError(f"must be in 1..16384, got {self.width}", field="width")
+        if not (0 < self.height <= 16384):
+            raise MessageError(f"must be in 1..16384, got {self.height}", field="height")
+        channels = {FrameEncoding.BGR8: 3, FrameEncoding.MONO8: 1}.get(self.encoding)
+        if channels is not None:
+            expected = self.width * self.height * channels
+            if len(self.data) != expected:
+                raise MessageError(
+                    f"has {len(self.data)} bytes, expected {self.width}x{self.height}x{channels}"
+                    f" = {expected} for {self.encoding}",
+                    field="data",
+                )
+        else:
+            _require(self.data[:2] == b"\xff\xd8", "data", "is not a JPEG (no SOI marker)")
+
+    def summary(self) -> dict[str, Any]:
+        """The frame's fields with ``data`` replaced by its length (for printing)."""
+        d = self.to_dict()
+        d["data"] = f"<{len(self.data)} bytes>"
+        return d
 
 
 class Pose(Message):
     """Measured hub pose in the world frame (m, m, rad)."""
 
-    TOPIC: ClassVar[str] = "pose"
+    SPEC: ClassVar = TopicSpec(
+        "pose", "measured hub pose of the robot in the world frame", keep_newest=True
+    )
+    UNITS: ClassVar = {
+        "x": WORLD_X,
+        "y": WORLD_Y,
+        "theta": THETA,
+        "markers_seen": "hub markers measured in the frame (of 4); 1 = a degraded pose"
+        " (heading held from the last pose), not to plan from",
+        "reconstructed": "indices of markers placed from the fitted pose (occluded)",
+        "quality": "m, RMS residual of the marker fit",
+        "source": SOURCE,
+        "markers_px": "px, [u, v] per marker id: the detected blob centroid in the camera"
+        " image the pose was measured on ([] for a marker not detected; the whole list empty"
+        " when not given)",
+    }
     x: Finite
     y: Finite
     theta: Finite
@@ -419,21 +480,6 @@ class Pose(Message):
             )
 
 
-class Goal(Message):
-    """Goal position (m) and acceptance radius delta_goal (m)."""
-
-    TOPIC: ClassVar[str] = "goal"
-    x: Finite
-    y: Finite
-    radius: Finite = 0.05
-    stamp: Finite = 0.0
-    seq: int = -1
-
-    def _validate(self) -> None:
-        if not self.radius > 0:  # NaN too
-            raise MessageError(f"must be > 0 m, got {self.radius}", field="radius")
-
-
 class World(Message):
     """Obstacle map of the floor in world metres, with optional start and goal.
 
@@ -441,7 +487,19 @@ class World(Message):
     union).
     """
 
-    TOPIC: ClassVar[str] = "world"
+    SPEC: ClassVar = TopicSpec("world", "obstacle map, start, goal and acceptance radius")
+    UNITS: ClassVar = {
+        "name": "world name",
+        "width": "m",
+        "height": "m",
+        "obstacles": "rectangles",
+        "grid": "occupancy grid",
+        "start": POSE3,
+        "goal": XY,
+        "goal_radius": "m",
+        "source": SOURCE,
+        "polygons": "polygons",
+    }
     name: str
     width: Finite
     height: Finite
@@ -473,21 +531,51 @@ class World(Message):
                 raise MessageError(e.reason, field=f"grid.{e.field}") from None
 
 
+class Goal(Message):
+    """Goal position (m) and acceptance radius delta_goal (m)."""
+
+    SPEC: ClassVar = TopicSpec("goal", "goal position and acceptance radius")
+    UNITS: ClassVar = {"x": WORLD_X, "y": WORLD_Y, "radius": "m"}
+    x: Finite
+    y: Finite
+    radius: Finite = 0.05
+    stamp: Finite = 0.0
+    seq: int = -1
+
+    def _validate(self) -> None:
+        if not self.radius > 0:  # NaN too
+            raise MessageError(f"must be > 0 m, got {self.radius}", field="radius")
+
+
 class Plan(Message):
     """A gait plan. ``predicted`` holds [x, y, theta] of the start and after every gait cycle
     (so ``len(predicted) == 1 + sum(step.cycles)``). ``status`` is ``ok`` or ``no_plan`` (then
     ``no_plan_reason`` says why and ``steps`` is empty)."""
 
-    TOPIC: ClassVar[str] = "plan"
+    SPEC: ClassVar = TopicSpec("plan", "a gait plan with the predicted pose after every gait cycle")
+    UNITS: ClassVar = {
+        "plan_id": PLAN_ID,
+        "steps": "the gait sequence",
+        "predicted": "list of [x m, y m, theta rad]",
+        "reason": "why the supervisor planned (its re-planning policy)",
+        "cost": "cost-to-go of the plan's end plus path cost",
+        "start": POSE3,
+        "goal": XY,
+        "goal_radius": "m",
+        "status": "a plan, or none (no_plan_reason says why)",
+        "no_plan_reason": "why no plan was found",
+        "expansions": "poses expanded by the search",
+        "planning_time": "s",
+    }
     plan_id: int
     steps: list[PlanStep]
     predicted: list[list[Finite]]
-    reason: str = "initial"
+    reason: PlanReason = PlanReason.INITIAL
     cost: Finite = 0.0
     start: list[Finite] = msgspec.field(default_factory=lambda: [0.0, 0.0, 0.0])
     goal: list[Finite] = msgspec.field(default_factory=lambda: [0.0, 0.0])
     goal_radius: Finite = 0.05
-    status: str = "ok"
+    status: PlanStatus = PlanStatus.OK
     no_plan_reason: str = ""
     expansions: int = 0
     planning_time: Finite = 0.0
@@ -495,15 +583,16 @@ class Plan(Message):
     seq: int = -1
 
     def _validate(self) -> None:
-        if self.reason not in PLAN_REASONS:
-            raise MessageError(f"must be one of {PLAN_REASONS}", field="reason")
-        _require(self.status in ("ok", "no_plan"), "status", "must be 'ok' or 'no_plan'")
+        if self.reason not in _REASONS:
+            raise MessageError(_one_of(PlanReason), field="reason")
+        if self.status not in _PLAN_STATUSES:
+            raise MessageError(_one_of(PlanStatus), field="status")
         _pose3(self.start, "start")
         _require(len(self.goal) == 2, "goal", "must have 2 values (x, y)")
         for i, p in enumerate(self.predicted):
             _pose3(p, f"predicted[{i}]")
         _validate_items("steps", self.steps)
-        if self.status == "ok" and self.predicted:
+        if self.status == PlanStatus.OK and self.predicted:
             n = 1 + sum(s.cycles for s in self.steps)
             if len(self.predicted) != n:
                 raise MessageError(
@@ -535,7 +624,19 @@ class GaitCommand(Message):
     it into what the board can store, every transition executed exactly once.
     """
 
-    TOPIC: ClassVar[str] = "gait/command"
+    SPEC: ClassVar = TopicSpec(
+        "gait/command", "a gait to run on the robot: states and number of cycles"
+    )
+    UNITS: ClassVar = {
+        "gait": GAIT,
+        "states": "robot state numbers 1..16 (limb 1 = most significant bit)",
+        "cycles": CYCLES,
+        "command_id": COMMAND_ID,
+        "state_duration": "s per limb state",
+        "plan_id": PLAN_ID,
+        "source": SOURCE,
+        "sequence": "true: states run once, first to last (a tour), not as a cycle",
+    }
     gait: str
     states: list[int]
     cycles: int
@@ -567,15 +668,30 @@ class GaitStatus(Message):
     status of a command. ``index`` is the position in the command's ``states`` of the state
     that began (-1 when unknown); for a sequence, the edge ``states[index-1] -> states[index]``
     has just begun, and a later status says it completed. ``stop_cause`` says why a
-    ``stopped`` command stopped (one of :data:`STOP_CAUSES`).
+    ``stopped`` command stopped (a :class:`StopCause`).
     """
 
-    TOPIC: ClassVar[str] = "gait/status"
+    SPEC: ClassVar = TopicSpec(
+        "gait/status", "progress of the running gait command, per state and per cycle"
+    )
+    UNITS: ClassVar = {
+        "gait": GAIT,
+        "cycle": "cycles of the command completed so far",
+        "state": STATE,
+        "done": "true on the last status of a command",
+        "kind": "which step of the command this status reports",
+        "cycles": CYCLES,
+        "command_id": COMMAND_ID,
+        "error": "why the command failed ('' if it did not)",
+        "board_millis": BOARD_MILLIS,
+        "index": "position in the command's states of the state that began (-1: unknown)",
+        "stop_cause": "why a stopped command stopped ('': unknown, or not stopped)",
+    }
     gait: str
     cycle: int
     state: int
     done: bool
-    kind: str = "state"
+    kind: GaitStatusKind = GaitStatusKind.STATE
     cycles: int = 0
     command_id: int = -1
     error: str = ""
@@ -583,13 +699,13 @@ class GaitStatus(Message):
     index: int = -1
     stamp: Finite = 0.0
     seq: int = -1
-    stop_cause: str = ""
+    stop_cause: StopCause = StopCause.NONE
 
     def _validate(self) -> None:
-        if self.kind not in GAIT_STATUS_KINDS:
-            raise MessageError(f"must be one of {GAIT_STATUS_KINDS}", field="kind")
-        if self.stop_cause not in STOP_CAUSES:
-            raise MessageError(f"must be one of {STOP_CAUSES}", field="stop_cause")
+        if self.kind not in _KINDS:
+            raise MessageError(_one_of(GaitStatusKind), field="kind")
+        if self.stop_cause not in _STOP_CAUSES:
+            raise MessageError(_one_of(StopCause), field="stop_cause")
         if not (0 <= self.state <= 16):
             raise MessageError(f"must be in 0..16, got {self.state}", field="state")
         _require(self.cycle >= 0, "cycle", "must be >= 0")
@@ -602,8 +718,21 @@ class SupervisorStatus(Message):
     ``distance_to_goal`` (m) are null while unknown.
     """
 
-    TOPIC: ClassVar[str] = "supervisor/status"
-    mode: str
+    SPEC: ClassVar = TopicSpec(
+        "supervisor/status", "closed-loop supervisor mode, errors and distance to goal"
+    )
+    UNITS: ClassVar = {
+        "mode": "what the supervisor is doing",
+        "distance_to_goal": "m",
+        "position_error": "m",
+        "heading_error": "rad",
+        "replans": "re-plans so far in this run",
+        "plan_id": PLAN_ID,
+        "gait": GAIT,
+        "cycles_done": "gait cycles completed in this run",
+        "reason": REASON,
+    }
+    mode: SupervisorMode
     distance_to_goal: Finite | None = None
     position_error: Finite | None = None
     heading_error: Finite | None = None
@@ -616,14 +745,19 @@ class SupervisorStatus(Message):
     seq: int = -1
 
     def _validate(self) -> None:
-        if self.mode not in SUPERVISOR_MODES:
-            raise MessageError(f"must be one of {SUPERVISOR_MODES}", field="mode")
+        if self.mode not in _MODES:
+            raise MessageError(_one_of(SupervisorMode), field="mode")
 
 
 class Estop(Message):
     """Emergency stop: relax all limbs. ``active=False`` releases a previous stop."""
 
-    TOPIC: ClassVar[str] = "estop"
+    SPEC: ClassVar = TopicSpec("estop", "emergency stop (active) or its release")
+    UNITS: ClassVar = {
+        "reason": REASON,
+        "active": "true: stop now; false: release",
+        "source": SOURCE,
+    }
     reason: str
     active: bool = True
     source: str = ""
@@ -631,57 +765,21 @@ class Estop(Message):
     seq: int = -1
 
 
-class Frame(Message, kw_only=True):
-    """An overhead camera frame. ``encoding`` ``bgr8`` (``data`` is height*width*3 bytes),
-    ``mono8`` (height*width) or ``jpeg``. A decoded frame's ``data`` is a read-only
-    ``memoryview`` of the payload, not a copy of its megabyte (``bytes(frame.data)`` makes
-    one); a frame to send may hold ``bytes`` or any buffer.
-
-    The pixels come last in the map (they always have on the wire), so the fields are
-    keyword-only."""
-
-    TOPIC: ClassVar[str] = "camera/frame"
-    MAX_SIZE: ClassVar[int] = MAX_FRAME_PAYLOAD
-    width: int
-    height: int
-    encoding: str
-    stamp: Finite = 0.0
-    seq: int = -1
-    camera: str = ""
-    # msgspec decodes a memoryview field as a view of the payload: no copy of the pixels.
-    data: memoryview
-
-    def _validate(self) -> None:
-        if self.encoding not in FRAME_ENCODINGS:
-            raise MessageError(f"must be one of {FRAME_ENCODINGS}", field="encoding")
-        if not (0 < self.width <= 16384):
-            raise MessageError(f"must be in 1..16384, got {self.width}", field="width")
-        if not (0 < self.height <= 16384):
-            raise MessageError(f"must be in 1..16384, got {self.height}", field="height")
-        channels = {"bgr8": 3, "mono8": 1}.get(self.encoding)
-        if channels is not None:
-            expected = self.width * self.height * channels
-            if len(self.data) != expected:
-                raise MessageError(
-                    f"has {len(self.data)} bytes, expected {self.width}x{self.height}x{channels}"
-                    f" = {expected} for {self.encoding}",
-                    field="data",
-                )
-        else:
-            _require(self.data[:2] == b"\xff\xd8", "data", "is not a JPEG (no SOI marker)")
-
-    def summary(self) -> dict[str, Any]:
-        """The frame's fields with ``data`` replaced by its length (for printing)."""
-        d = self.to_dict()
-        d["data"] = f"<{len(self.data)} bytes>"
-        return d
-
-
 class SimTruth(Message):
     """Ground-truth state of the simulated robot: hub pose (m, rad), robot state 1..16,
     collisions so far and simulated time (s)."""
 
-    TOPIC: ClassVar[str] = "sim/truth"
+    SPEC: ClassVar = TopicSpec(
+        "sim/truth", "ground-truth pose of the simulated robot", keep_newest=True
+    )
+    UNITS: ClassVar = {
+        "x": WORLD_X,
+        "y": WORLD_Y,
+        "theta": THETA,
+        "state": STATE,
+        "collisions": "collisions so far",
+        "sim_time": "s of simulated time",
+    }
     x: Finite
     y: Finite
     theta: Finite
@@ -701,7 +799,10 @@ class LimbState(Message):
     robot state number 1..16 (limb 1 the most significant bit). The simulated body follows
     these, so the bridge talks real bytes to an emulated board that moves a simulated robot."""
 
-    TOPIC: ClassVar[str] = "sim/limbs"
+    SPEC: ClassVar = TopicSpec(
+        "sim/limbs", "limb state entered by the emulated board (drives the simulated body)"
+    )
+    UNITS: ClassVar = {"state": STATE, "board_millis": BOARD_MILLIS, "source": SOURCE}
     state: int
     board_millis: int = -1
     source: str = ""
@@ -737,78 +838,46 @@ class Event(Message):
     ``collision``, ``replan``, ``serial_fault``...), ``message`` the human sentence,
     ``data`` free-form details."""
 
-    TOPIC: ClassVar[str] = "events"
+    SPEC: ClassVar = TopicSpec(
+        "events", "notable happenings: lost tracking, collisions, faults, re-plans"
+    )
+    UNITS: ClassVar = {
+        "kind": "machine-readable tag",
+        "message": "human-readable sentence",
+        "source": SOURCE,
+        "level": "severity",
+        "data": "free-form details (string keys)",
+    }
     kind: str
     message: str = ""
     source: str = ""
-    level: str = "info"
+    level: EventLevel = EventLevel.INFO
     data: dict[str, Any] = {}
     stamp: Finite = 0.0
     seq: int = -1
 
     def _validate(self) -> None:
-        if self.level not in EVENT_LEVELS:
-            raise MessageError(f"must be one of {EVENT_LEVELS}", field="level")
+        if self.level not in _LEVELS:
+            raise MessageError(_one_of(EventLevel), field="level")
         _require(bool(self.kind), "kind", "must not be empty")
         _check_details(self.data, "data")
 
 
-TOPIC_TYPES: dict[str, type[Message]] = {
-    cls.TOPIC: cls
-    for cls in (
-        Frame,
-        Pose,
-        World,
-        Goal,
-        Plan,
-        GaitCommand,
-        GaitStatus,
-        SupervisorStatus,
-        Estop,
-        SimTruth,
-        LimbState,
-        Event,
-    )
-}
+def _topic_types() -> dict[str, type[Message]]:
+    """Topic name -> the message type that carries it, from the classes above (in the order
+    they are defined); a topic claimed twice is a mistake caught at import."""
+    out: dict[str, type[Message]] = {}
+    for cls in Message.__subclasses__():
+        if cls.__module__ != __name__:
+            continue
+        if cls.TOPIC in out:
+            raise TypeError(f"topic {cls.TOPIC!r} of {cls.__name__} is {out[cls.TOPIC].__name__}'s")
+        out[cls.TOPIC] = cls
+    return out
 
 
-def type_for_topic(topic: str) -> type[Message] | None:
-    """Message type carried on ``topic`` (e.g. ``gait/status``), or None for other topics."""
-    return TOPIC_TYPES.get(topic)
+TOPIC_TYPES: dict[str, type[Message]] = _topic_types()
 
-
-def type_for_key(key: str) -> type[Message] | None:
-    """Message type of a full key ``terresoro/<robot>/<topic>``, or None when not typed."""
-    parts = str(key).split("/", 2)
-    if len(parts) < 3 or parts[0] != "terresoro":
-        return None
-    return TOPIC_TYPES.get(parts[2])
-
-
-def decode(cls: type[Message], payload: bytes, *, key: str | None = None) -> Message:
-    """Decode ``payload`` as a ``cls`` message (raises MessageError)."""
-    return cls.decode(payload, key=key)
-
-
-def decode_for_key(key: str, payload: bytes) -> Message | dict:
-    """Decode a sample by its key: a typed message for known topics, else a plain msgpack map.
-
-    Raises MessageError for malformed payloads either way.
-    """
-    cls = type_for_key(key)
-    if cls is not None:
-        return cls.decode(payload, key=key)
-    try:
-        if len(payload) > MAX_PAYLOAD:
-            raise MessageError(f"payload of {len(payload)} bytes is over the limit")
-        try:
-            return msgpack.unpackb(bytes(payload), raw=False)
-        except Exception as e:
-            raise MessageError(f"not valid msgpack ({type(e).__name__}: {e})") from None
-    except MessageError as e:
-        raise e.with_key(key) from None
-
-
-def encode(msg: Message) -> bytes:
-    """msgpack bytes of ``msg``."""
-    return msg.encode()
+# The codec reads the types above (TOPIC_TYPES, MessageError), so it is imported once they
+# exist; the types' encode/decode/from_dict/to_dict are conveniences that call it.
+from common import codec  # noqa: E402

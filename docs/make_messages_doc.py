@@ -16,7 +16,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from common import keys, message_schema, messages  # noqa: E402
+from common import message_schema, messages  # noqa: E402
 
 
 def type_name(node: dict) -> str:
@@ -34,9 +34,19 @@ def type_name(node: dict) -> str:
         return "map"
     if kind == "string" and "contentEncoding" in node:
         return "bytes"
+    if kind == "string" and "enum" in node:
+        return " \\| ".join(f"`{v!r}`" if v == "" else f"`{v}`" for v in node["enum"])
     return {"number": "float", "integer": "int", "string": "str", "boolean": "bool"}.get(
         kind, "any"
     )
+
+
+def delivery(spec: messages.TopicSpec) -> str:
+    """How a topic travels, as the topic table says it."""
+    said = ["DROP, low priority" if spec.droppable else "BLOCK"]
+    if spec.keep_newest:
+        said.append("newest only")
+    return ", ".join(said)
 
 
 def table(schema: dict) -> list[str]:
@@ -74,24 +84,30 @@ def render() -> str:
         "are ignored, so publishers may add fields. Malformed payloads are rejected with a",
         "`MessageError` naming key, field and reason; agents count and drop them.",
         "",
-        "| topic | message | what |",
-        "| --- | --- | --- |",
+        "| topic | message | what | delivery |",
+        "| --- | --- | --- | --- |",
     ]
-    for topic, what in keys.TOPICS.items():
-        cls = messages.TOPIC_TYPES.get(topic)
-        out.append(f"| `{topic}` | {cls.__name__ if cls else '-'} | {what} |")
+    for topic, cls in messages.TOPIC_TYPES.items():
+        out.append(f"| `{topic}` | {cls.__name__} | {cls.SPEC.about} | {delivery(cls.SPEC)} |")
+    droppable = [t for t, c in messages.TOPIC_TYPES.items() if c.SPEC.droppable]
+    newest = [t for t, c in messages.TOPIC_TYPES.items() if c.SPEC.keep_newest]
     out += [
         "",
         "Liveliness tokens: `terresoro/<robot>/alive/<agent>` (agents camera, planner,",
         "actuator, recorder, sim, emulator); `terresoro/<robot>/info/<agent>` answers a query",
         "with host, pid and version (`terresoro agents` lists them).",
         "",
-        "Publishing: control topics reliable with congestion control BLOCK; `camera/frame`",
-        "best effort with DROP. Subscribers keep only the newest frame, pose and truth.",
+        "Publishing: control topics reliable with congestion control BLOCK; "
+        + ", ".join(f"`{t}`" for t in droppable)
+        + " best effort with DROP, at a lower priority. Subscribers keep only the newest "
+        + ", ".join(f"`{t}`" for t in newest)
+        + " sample by default.",
         "",
         "Adding a type or a field (in `common/messages.py`): message types are",
-        "`msgspec.Struct` subclasses of `Message` with a `TOPIC` and a `stamp` and `seq`;",
-        "floats are `Finite` (NaN and infinities refused), ranges and cross-field checks go in",
+        "`msgspec.Struct` subclasses of `Message` with a `SPEC` (a `TopicSpec`: topic, what it",
+        "carries, delivery), the unit of every field in `UNITS`, and a `stamp` and `seq`;",
+        "floats are `Finite` (NaN and infinities refused), a fixed choice is a `StrEnum`",
+        "(`SupervisorMode`...), ranges and cross-field checks go in",
         "`_validate`. A new field has a default, so that old logs still decode; put it last",
         "(the map keeps its key order, pinned by golden bytes in `tests/unit/test_messages_golden.py`)",
         "and never rename a field. Then run `python docs/make_messages_doc.py`.",

@@ -187,14 +187,15 @@ def cmd_echo(args: argparse.Namespace) -> int:
 
 def cmd_pub(args: argparse.Namespace) -> int:
     """Validate and publish one message."""
-    from common.keys import TOPICS, Keys
-    from common.messages import type_for_key
+    from common.codec import type_for_key
+    from common.keys import Keys
+    from common.messages import TOPIC_TYPES
 
     cfg = config_from_args(args)
     key = args.key if args.key.startswith("terresoro/") else Keys(cfg.bus.robot).topic(args.key)
     cls = type_for_key(key)
     if cls is None:
-        raise ValueError(f"key {key!r} has no message type; topics are: {', '.join(TOPICS)}")
+        raise ValueError(f"key {key!r} has no message type; topics are: {', '.join(TOPIC_TYPES)}")
     try:
         data = json.loads(args.json)
     except json.JSONDecodeError as e:
@@ -203,9 +204,8 @@ def cmd_pub(args: argparse.Namespace) -> int:
     bus = _bus(args, agent=None)
     try:
         from common.bus import TypedPublisher
-        from common.keys import DROPPABLE_TOPICS, topic_of
 
-        pub = TypedPublisher(bus.session, key, droppable=topic_of(key) in DROPPABLE_TOPICS)
+        pub = TypedPublisher(bus.session, key, droppable=cls.SPEC.droppable)
         # Give the router a moment to tell us about subscribers, so the one message is
         # routed to them rather than dropped before the declaration propagates.
         deadline = time.monotonic() + 1.0

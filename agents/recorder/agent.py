@@ -20,7 +20,8 @@ import zenoh
 from agents.recorder.recorder import Recorder, RecorderSettings, key_matches
 from agents.recorder.replay import Replayer, ReplayReport, ReplaySettings
 from common.bus import Bus, BusConfig, TypedPublisher
-from common.keys import DROPPABLE_TOPICS, remap_robot, topic_of
+from common.codec import type_for_key
+from common.keys import remap_robot
 
 __all__ = ["RecorderAgent", "run_recorder", "ReplayAgent", "run_replay", "SUBSCRIPTION_QUEUE"]
 
@@ -155,10 +156,8 @@ class ReplayAgent:
         return key if remap is None else remap_robot(key, *remap)
 
     def _declare(self, key: str) -> TypedPublisher:
-        try:
-            droppable = topic_of(key) in DROPPABLE_TOPICS
-        except ValueError:  # a key outside terresoro/<robot>/...
-            droppable = False
+        cls = type_for_key(key)  # None for a key outside terresoro/<robot>/<typed topic>
+        droppable = cls is not None and cls.SPEC.droppable
         pub = self._pubs[key] = TypedPublisher(self.bus.session, key, droppable)
         return pub
 

@@ -19,8 +19,9 @@ from adapters.foxglove.model import ViewModel, ViewSettings
 from adapters.foxglove.projection import FloorProjection
 from agents.recorder.log_reader import check_log, open_summary, read_messages
 from agents.recorder.log_writer import check_writable
+from common.codec import decode_for_key
 from common.keys import split_key
-from common.messages import Frame, MessageError, decode_for_key
+from common.messages import Frame, MessageError
 
 __all__ = ["ExportReport", "export_foxglove"]
 

@@ -12,7 +12,8 @@ from pathlib import Path
 from agents.recorder.log_reader import metadata, open_summary, read_messages
 from agents.recorder.log_writer import METADATA_NAME, SeqTracker, read_header
 from agents.recorder.recorder import key_matches
-from common.messages import MessageError, decode_for_key
+from common.codec import decode_for_key
+from common.messages import MessageError
 
 __all__ = ["LogInfo", "ChannelInfo", "log_info", "format_info", "cat_lines", "message_json"]
 

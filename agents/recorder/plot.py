@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from common.codec import decode_for_key
 from common.figures import (
     COLORS,
     draw_goal,
@@ -51,7 +52,6 @@ from common.messages import (
     SimTruth,
     SupervisorStatus,
     World,
-    decode_for_key,
 )
 
 __all__ = ["RunData", "RobotClock", "collect", "robot_clock", "plot_run", "plot_file"]

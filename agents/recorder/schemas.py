@@ -12,8 +12,9 @@ import functools
 import json
 from typing import Any
 
+from common.codec import type_for_key
 from common.message_schema import message_schema
-from common.messages import TOPIC_TYPES, Message, type_for_key
+from common.messages import TOPIC_TYPES, Message
 
 __all__ = ["json_schema", "schema_bytes", "schema_for_key", "SCHEMA_ENCODING"]
 

@@ -382,7 +382,7 @@ def _check_recording(mcap: Path, record_log: str) -> None:
 def _plans(mcap: Path) -> list[tuple[float, str, list[float], list[float] | None]]:
     """(stamp, reason, start) of every plan in the log, with the last pose before it."""
     from agents.recorder.log_reader import read_messages
-    from common.messages import decode_for_key
+    from common.codec import decode_for_key
 
     out, pose = [], None
     for lm in read_messages(mcap):

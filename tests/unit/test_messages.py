@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from common import codec
 from common import messages as m
 from common.messages import MessageError
 
@@ -116,10 +117,10 @@ def test_not_a_map_and_not_msgpack():
 
 def test_decode_for_key():
     p = m.Pose(x=1.0, y=2.0, theta=0.0).encode()
-    assert isinstance(m.decode_for_key("terresoro/r1/pose", p), m.Pose)
-    assert m.decode_for_key("lab/other", msgpack.packb({"a": 1})) == {"a": 1}
+    assert isinstance(codec.decode_for_key("terresoro/r1/pose", p), m.Pose)
+    assert codec.decode_for_key("lab/other", msgpack.packb({"a": 1})) == {"a": 1}
     with pytest.raises(MessageError, match="terresoro/r1/pose"):
-        m.decode_for_key("terresoro/r1/pose", b"junk")
+        codec.decode_for_key("terresoro/r1/pose", b"junk")
 
 
 def _mutations(rng: random.Random, data: bytes):
@@ -257,7 +258,7 @@ def test_frame_decode_shares_the_payload_and_refuses_what_the_general_decoder_re
 def test_every_field_dropped_nulled_or_mistyped_is_named(msg, monkeypatch):
     """Every field dropped, nulled or given a value of the wrong kind: the decoder gives a
     message, or a MessageError that names that very field (or a part of it)."""
-    monkeypatch.setattr(m.time, "time", lambda: 123.0)
+    monkeypatch.setattr(codec.time, "time", lambda: 123.0)
     cls = type(msg)
     base = msgpack.unpackb(msg.encode())
     bad_values = [None, "x", 1, 2.5, float("nan"), True, [], {}, b"\x00", 2**70, [1.0, "a"]]
@@ -287,7 +288,7 @@ def test_every_field_dropped_nulled_or_mistyped_is_named(msg, monkeypatch):
 
 
 def test_stamp_left_out_is_filled_but_an_explicit_zero_is_kept(monkeypatch):
-    monkeypatch.setattr(m.time, "time", lambda: 123.0)
+    monkeypatch.setattr(codec.time, "time", lambda: 123.0)
     assert m.Goal.decode(msgpack.packb({"x": 1.0, "y": 2.0, "stamp": None})).stamp == 123.0
     assert m.Goal.decode(msgpack.packb({"x": 1.0, "y": 2.0, "stamp": 0.0})).stamp == 0.0
     # The word "stamp" in a value is not the key.

@@ -13,6 +13,7 @@ import json
 import msgpack
 import pytest
 
+from common import codec
 from common import messages as m
 
 GOLDEN = [
@@ -534,7 +535,7 @@ def test_recorded_log_decodes_to_the_same_values_as_before():
     digest = hashlib.sha256()
     counts: dict[str, int] = {}
     for lm in read_messages(ROOT / "tests" / "data" / "supervisor_run.mcap"):
-        msg = m.decode_for_key(lm.key, lm.payload)
+        msg = codec.decode_for_key(lm.key, lm.payload)
         fields = msg.to_dict()
         # Fields added since the capture are left out: the old log gives them their default.
         for name, default in ADDED_SINCE_CAPTURE.get(type(msg).__name__, {}).items():

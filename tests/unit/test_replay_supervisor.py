@@ -18,9 +18,10 @@ from support import ROOT
 
 from agents.planner.supervisor import Supervisor
 from agents.recorder.log_reader import metadata, read_messages
+from common.codec import decode_for_key
 from common.config import PlannerSection, SupervisorSection
 from common.gaits import load_library
-from common.messages import GaitCommand, Plan, decode_for_key
+from common.messages import GaitCommand, Plan
 from common.world import load_world
 
 RUN = ROOT / "tests" / "data" / "supervisor_run.mcap"
