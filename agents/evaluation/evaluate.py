@@ -581,7 +581,7 @@ def variants_from_args(args, cfg: Config) -> list[Variant]:
     """Every combination of --planner, --replan, --noise and --learn (defaults from cfg),
     closed loop, plus open loop where asked."""
     from agents.planner.lattice import MODES
-    from agents.planner.supervisor import REPLAN_POLICIES
+    from agents.planner.replan_policy import REPLAN_POLICIES
 
     planners = _split(args.planner or cfg.planner.mode, "planner", MODES)
     replans = _split(args.replan or cfg.supervisor.replan, "replan", REPLAN_POLICIES)

@@ -29,33 +29,21 @@ Behaviour.
   published firmware cannot be interrupted mid-command), and never past the next interval
   re-plan. The next chunk goes out when the bridge reports the command ``done``.
 - Prediction: after each completed cycle (``cycle`` counts of ``gait/status``) the plan's
-  predicted pose is compared with the latest measured pose: position and heading error.
-- Re-planning (from the measured pose; each counts against ``max_replans``), by
-  ``replan``: ``threshold`` (the paper's policies below), ``interval`` (every
-  ``replan_interval`` cycles only, 12 when that is 0) or ``surprise``: after every cycle the
-  measured pose's squared Mahalanobis distance from the plan's predicted distribution
-  (predicted pose, covariance propagated along the plan, plus one measurement's) is compared
-  with the chi-square quantile ``1 - surprise_risk`` (3 dof); a surprised robot re-plans
-  (``surprise``) when the running chunk ends. The paper's policies:
-  ``error_threshold`` at a gait switch when the position error exceeds ``error_threshold``
-  (worlds 1 and 2 of the paper) and when a plan ends short of the goal; ``interval`` every
-  ``replan_interval`` cycles (world 3); ``goal_changed`` / ``world_changed`` as soon as the
+  predicted pose is compared with the latest measured pose (:mod:`agents.planner.prediction`).
+- Re-planning, from the measured pose, each counting against ``max_replans``: by the
+  ``replan`` policy (:mod:`agents.planner.replan_policy`: the paper's ``error_threshold``
+  and ``interval``, or ``surprise``), and ``goal_changed`` / ``world_changed`` as soon as the
   robot can take a command (at once when idle, else when the running chunk ends);
-  ``error_threshold`` also when, in closed loop, the next chunk run from the measured pose
-  would enter occupied cells (``check_next_chunk``);
   ``recovery`` after a stop is cleared, a command failed or a command went silent for
-  ``command_timeout`` s (no ``gait/status`` at all). After a second failed command in a
-  row (no cycle completed in between) the re-plan waits ``command_retry`` s, doubling up to
-  16 times that, so a bridge that fails every command does not use up ``max_replans``. With both policies off the run is
-  open loop: a plan that ends short of the goal fails the run.
+  ``command_timeout`` s (no ``gait/status`` at all), with a back-off after repeated failures.
 - Gait statistics: every measured cycle of a gait that ran the cycle before as well (the
   first cycle after a switch carries the switch's own primitive) updates the running mean
   and covariance of that gait (:class:`~agents.planner.gait_stats.GaitStats`), reported in
   a ``gait_stats`` event with every plan; with ``learn_gaits`` the plans use the library
   blended with them.
-- Risk mode (``[planner] mode = "risk"``): the next-chunk check also needs the chunk's
-  position ellipses, propagated from the measured pose's covariance, to clear the occupied
-  cells (the planner's own test).
+- Next chunk: in closed loop a chunk that would enter occupied cells from the measured pose
+  is re-planned instead (:mod:`agents.planner.chunk_check`, with the planner's chance
+  constraint in risk mode).
 - Goal: reached when a measured position lies within ``delta_goal`` of the goal: no further
   commands, mode ``reached``.
 - Safety: no pose for ``pose_timeout`` s, a measured pose inside an obstacle (the world's
@@ -75,33 +63,26 @@ from dataclasses import dataclass
 import numpy as np
 
 from agents.planner import uncertainty
+from agents.planner.chunk_check import next_chunk_blocked
 from agents.planner.gait_stats import GaitStats
 from agents.planner.plan import GaitPlan
 from agents.planner.planner import Planner
+from agents.planner.prediction import CycleRecord, cycle_errors
+from agents.planner.replan_policy import ReplanPolicy
+from agents.planner.supervisor_status import distance_to_goal, event, status_of
 from common import messages, se2
 from common.config import PlannerSection, SupervisorSection
 from common.gaits import GaitLibrary
+from common.messages import EventLevel, GaitStatusKind, PlanReason, StopCause
+from common.messages import SupervisorMode as Mode
 from common.world import WorldMap
 
-__all__ = ["Supervisor", "CycleRecord", "REPLAN_POLICIES"]
+__all__ = ["Supervisor"]
 
-REPLAN_POLICIES = ("threshold", "interval", "surprise")
-DEFAULT_INTERVAL = 12  # cycles, replan = "interval" with replan_interval = 0
-
-
-@dataclass
-class CycleRecord:
-    """One completed gait cycle: the plan's prediction and the measured pose then."""
-
-    plan_id: int
-    index: int  # index into the plan's predicted poses
-    gait: str
-    predicted: tuple[float, float, float]
-    measured: tuple[float, float, float] | None
-    position_error: float | None
-    heading_error: float | None
-    time: float
-    surprise: float | None = None  # squared Mahalanobis distance from the prediction
+# Modes in which the supervisor pursues a goal (a pose inside an obstacle or no pose for too
+# long stops the robot), and those in which the same goal again is nothing new.
+_PURSUING = (Mode.EXECUTING, Mode.PLANNING)
+_BUSY = (Mode.EXECUTING, Mode.PLANNING, Mode.STOPPED)
 
 
 @dataclass
@@ -130,17 +111,8 @@ class Supervisor:
         self.library = library
         self.psec = planner_section or PlannerSection()
         self.cfg = supervisor_section or SupervisorSection()
-        if self.cfg.chunk_cycles < 1:
-            raise ValueError(f"supervisor chunk_cycles must be >= 1, got {self.cfg.chunk_cycles}")
-        if self.cfg.replan not in REPLAN_POLICIES:
-            raise ValueError(
-                f"supervisor replan must be one of {REPLAN_POLICIES}, got {self.cfg.replan!r}"
-            )
-        if not 0.0 < self.cfg.surprise_risk < 1.0:
-            raise ValueError(
-                f"supervisor surprise_risk must be in (0, 1), got {self.cfg.surprise_risk}"
-            )
-        self.surprise_limit = uncertainty.chi2_quantile(1.0 - self.cfg.surprise_risk, 3)
+        self.policy = ReplanPolicy(self.cfg)
+        self.surprise_limit = self.policy.surprise_limit
         self.pose_cov = uncertainty.pose_covariance(self.psec.pose_std)
         self.gait_stats = GaitStats(self.pose_cov)
         self.surprised = False
@@ -154,7 +126,7 @@ class Supervisor:
             self.world = planner.world
         elif world is not None:
             self._set_world(world)
-        self.mode = "idle"
+        self.mode = Mode.IDLE
         self.reason = "no goal yet"
         self.goal: tuple[float, float, float] | None = None
         self.pose: np.ndarray | None = None
@@ -171,7 +143,7 @@ class Supervisor:
         self.cycles_done = 0  # over the whole run
         self.command: _Command | None = None
         self.next_command_id = 1
-        self.pending: str | None = None
+        self.pending: PlanReason | None = None
         self.stops: dict[str, str] = {}
         self.estop_out = False  # we published an active estop that is not released yet
         self.bridge_alive: bool | None = None
@@ -184,20 +156,18 @@ class Supervisor:
         self.command_failures = 0
         self.retry_at: float | None = None
 
-    # -- policies ----------------------------------------------------------------------------
+    # -- policies (see agents.planner.replan_policy) ------------------------------------------
     @property
     def replan_on_error(self) -> bool:
-        return self.cfg.replan == "threshold" and self.cfg.replan_on_error
+        return self.policy.replan_on_error
 
     @property
     def replan_interval(self) -> int:
-        if self.cfg.replan == "interval":
-            return self.cfg.replan_interval if self.cfg.replan_interval > 0 else DEFAULT_INTERVAL
-        return self.cfg.replan_interval if self.cfg.replan == "threshold" else 0
+        return self.policy.replan_interval
 
     @property
     def closed_loop(self) -> bool:
-        return self.replan_on_error or self.replan_interval > 0 or self.cfg.replan == "surprise"
+        return self.policy.closed_loop
 
     # -- inputs ------------------------------------------------------------------------------
     def set_goal(self, goal, now: float) -> list[messages.Message]:
@@ -211,7 +181,7 @@ class Supervisor:
             g = (vals[0], vals[1], radius)
         if not all(math.isfinite(v) for v in g) or g[2] <= 0:
             raise ValueError(f"goal must be finite x, y and a radius > 0, got {goal!r}")
-        if g == self.goal and self.mode in ("executing", "planning", "stopped"):
+        if g == self.goal and self.mode in _BUSY:
             return out  # the same goal again (republished): nothing new
         had_goal = self.goal is not None
         self.goal = g
@@ -220,9 +190,9 @@ class Supervisor:
         self.stops.pop("bridge_stopped", None)
         self.replans = 0
         self.plans_made = 0
-        reason = "goal_changed" if had_goal else "initial"
-        if self.mode in ("reached", "failed", "idle"):
-            self.mode = "planning"
+        reason = PlanReason.GOAL_CHANGED if had_goal else PlanReason.INITIAL
+        if self.mode in (Mode.REACHED, Mode.FAILED, Mode.IDLE):
+            self.mode = Mode.PLANNING
             self.reason = "new goal"
         self._replan_when_possible(reason, now, out)
         return self._finish(out, now)
@@ -247,7 +217,7 @@ class Supervisor:
         self._clear("pose_timeout", now, out, resume=False)
         if self.planner is not None:
             inside = bool(self.planner.costmap.obstacle_at(p[0], p[1]))
-            if inside and self.mode in ("executing", "planning"):
+            if inside and self.mode in _PURSUING:
                 self._stop(
                     "collision",
                     f"measured pose ({p[0]:.3f}, {p[1]:.3f}) is inside an obstacle",
@@ -256,14 +226,14 @@ class Supervisor:
                 )
             elif not inside:
                 self._clear("collision", now, out, resume=False)
-        if self.goal is not None and self.mode in ("executing", "planning"):
+        if self.goal is not None and self.mode in _PURSUING:
             if self._distance_to_goal() <= self.goal[2]:
                 self._reached(now, out)
                 return self._finish(out, now)
-        if not self.stops and self.mode == "stopped":
+        if not self.stops and self.mode == Mode.STOPPED:
             self._resume(now, out)
-        elif self.mode == "planning" and self.command is None and not self.stops:
-            self._replan_when_possible(self.pending or "initial", now, out)
+        elif self.mode == Mode.PLANNING and self.command is None and not self.stops:
+            self._replan_when_possible(self.pending or PlanReason.INITIAL, now, out)
         return self._finish(out, now)
 
     def on_gait_status(self, st: messages.GaitStatus, now: float) -> list[messages.Message]:
@@ -275,28 +245,28 @@ class Supervisor:
         if st.command_id != cmd.command_id and not (st.command_id < 0 and st.gait == cmd.gait):
             return out
         cmd.last_heard = now
-        if st.kind == "error":
+        if st.kind == GaitStatusKind.ERROR:
             self.command = None
             self.command_failures += 1
-            delay = self._retry_delay()
+            delay = self.policy.retry_delay(self.command_failures)
             self._event(
                 out,
                 now,
                 "gait_error",
                 f"gait command {cmd.command_id} failed: {st.error}"
                 + (f"; retrying in {delay:.1f} s" if delay else ""),
-                "warning",
+                EventLevel.WARNING,
             )
-            if self.mode == "executing":
+            if self.mode == Mode.EXECUTING:
                 if delay:
                     self.retry_at = now + delay
                     self.reason = f"{self.command_failures} commands failed; retry in {delay:.1f} s"
                 else:
-                    self._plan(now, "recovery", out)
+                    self._plan(now, PlanReason.RECOVERY, out)
             return self._finish(out, now)
-        if st.kind == "stopped":
+        if st.kind == GaitStatusKind.STOPPED:
             self.command = None
-            if st.stop_cause == "supervisor_lost":
+            if st.stop_cause == StopCause.SUPERVISOR_LOST:
                 # The bridge stopped because it could not hear us (its watchdog) or saw us
                 # leave; that we hear it now means the outage is over: no user go-ahead to
                 # wait for, re-plan from the measured pose.
@@ -306,18 +276,18 @@ class Supervisor:
                     "bridge_lost_us",
                     f"the bridge stopped gait command {cmd.command_id} while it could not "
                     f"hear the supervisor ({st.error}); re-planning from the measured pose",
-                    "warning",
+                    EventLevel.WARNING,
                 )
-                if self.mode == "executing":
-                    self._replan_when_possible("recovery", now, out)
+                if self.mode == Mode.EXECUTING:
+                    self._replan_when_possible(PlanReason.RECOVERY, now, out)
                 return self._finish(out, now)
-            if not self.stops and self.mode == "executing":
+            if not self.stops and self.mode == Mode.EXECUTING:
                 # The bridge has already relaxed the limbs: no estop of ours on top.
                 self._stop(
                     "bridge_stopped", "the bridge stopped the gait command", now, out, publish=False
                 )
             return self._finish(out, now)
-        finished = st.kind == "done" or st.done
+        finished = st.kind == GaitStatusKind.DONE or st.done
         completed = cmd.cycles if finished else min(int(st.cycle), cmd.cycles)
         while cmd.completed < completed:
             cmd.completed += 1
@@ -366,22 +336,27 @@ class Supervisor:
                 world = WorldMap.from_message(world)
             except ValueError as e:  # WorldError: e.g. a degenerate polygon
                 msg = f"world {world.name!r} rejected: {e}"
-                self._event(out, now, "world_rejected", msg, "error")
+                self._event(out, now, "world_rejected", msg, EventLevel.ERROR)
                 return self._finish(out, now)
         if self.world is not None and _same_world(self.world, world):
             return out
         try:
             self._set_world(world)
         except ValueError as e:  # e.g. too large for the cost map; keep the old world
-            self._event(out, now, "world_rejected", f"world {world.name!r} rejected: {e}", "error")
+            text = f"world {world.name!r} rejected: {e}"
+            self._event(out, now, "world_rejected", text, EventLevel.ERROR)
             return self._finish(out, now)
-        self._event(out, now, "world", f"new world {world.name!r}", "info")
+        self._event(out, now, "world", f"new world {world.name!r}", EventLevel.INFO)
         if world.goal is not None:
             g = (float(world.goal[0]), float(world.goal[1]), float(world.goal_radius))
             if self.goal is None or g != self.goal:
                 return out + self.set_goal(g, now)
-        if self.goal is not None and self.mode in ("executing", "planning"):
-            reason = "world_changed" if self.plans_made else (self.pending or "initial")
+        if self.goal is not None and self.mode in _PURSUING:
+            reason = (
+                PlanReason.WORLD_CHANGED
+                if self.plans_made
+                else (self.pending or PlanReason.INITIAL)
+            )
             self._replan_when_possible(reason, now, out)
         return self._finish(out, now)
 
@@ -391,12 +366,12 @@ class Supervisor:
         out: list[messages.Message] = []
         if self.retry_at is not None and now >= self.retry_at:
             self.retry_at = None
-            if self.mode == "executing" and self.command is None and not self.stops:
-                self._plan(now, "recovery", out)
+            if self.mode == Mode.EXECUTING and self.command is None and not self.stops:
+                self._plan(now, PlanReason.RECOVERY, out)
         cmd = self.command
         if (
             cmd is not None
-            and self.mode == "executing"
+            and self.mode == Mode.EXECUTING
             and self.cfg.command_timeout > 0
             and now - cmd.last_heard > self.cfg.command_timeout
         ):
@@ -407,10 +382,10 @@ class Supervisor:
                 "command_timeout",
                 f"no gait/status for command {cmd.command_id} for "
                 f"{now - cmd.last_heard:.1f} s; re-planning",
-                "warning",
+                EventLevel.WARNING,
             )
-            self._plan(now, "recovery", out)
-        if self.mode in ("executing", "planning") and self.goal is not None:
+            self._plan(now, PlanReason.RECOVERY, out)
+        if self.mode in _PURSUING and self.goal is not None:
             if self.pose_time is not None and now - self.pose_time > self.cfg.pose_timeout:
                 self._stop(
                     "pose_timeout",
@@ -422,19 +397,7 @@ class Supervisor:
 
     def status(self, now: float) -> messages.SupervisorStatus:
         """The current status (publish at a steady rate)."""
-        gait = self.command.gait if self.command is not None else ""
-        return messages.SupervisorStatus(
-            mode=self.mode,
-            distance_to_goal=self._distance_to_goal(),
-            position_error=self.position_error,
-            heading_error=self.heading_error,
-            replans=self.replans,
-            plan_id=self.plan_id if self.plan is not None else -1,
-            gait=gait,
-            cycles_done=self.cycles_done,
-            reason=self.reason,
-            stamp=now,
-        )
+        return status_of(self, now)
 
     # -- internals ---------------------------------------------------------------------------
     def _set_world(self, world: WorldMap) -> None:
@@ -445,25 +408,23 @@ class Supervisor:
         self.world = world
 
     def _distance_to_goal(self) -> float | None:
-        if self.goal is None or self.pose is None:
-            return None
-        return math.hypot(self.pose[0] - self.goal[0], self.pose[1] - self.goal[1])
+        return distance_to_goal(self.pose, self.goal)
 
-    def _replan_when_possible(self, reason: str, now: float, out: list) -> None:
+    def _replan_when_possible(self, reason: PlanReason, now: float, out: list) -> None:
         """Plan now if the robot can take a command, else when the running chunk ends."""
         if self.command is not None or self.stops:
             self.pending = reason
             return
         self._plan(now, reason, out)
 
-    def _plan(self, now: float, reason: str, out: list) -> None:
+    def _plan(self, now: float, reason: PlanReason, out: list) -> None:
         self.pending = None
         if self.goal is None:
-            self.mode, self.reason = "idle", "no goal yet"
+            self.mode, self.reason = Mode.IDLE, "no goal yet"
             return
         missing = [n for n, v in (("world", self.planner), ("pose", self.pose)) if v is None]
         if missing:
-            self.mode = "planning"
+            self.mode = Mode.PLANNING
             self.reason = f"waiting for a {' and a '.join(missing)}"
             self.pending = reason
             return
@@ -497,7 +458,7 @@ class Supervisor:
                 "measured cycles per gait: "
                 + ", ".join(f"{g} {d['cycles']}" for g, d in stats.items())
                 + (" (planning with them)" if self.cfg.learn_gaits else ""),
-                "debug",
+                EventLevel.DEBUG,
                 stats,
             )
         if self.plans_made > 1:
@@ -506,17 +467,22 @@ class Supervisor:
                 now,
                 "replan",
                 f"re-plan #{self.replans} ({reason}): plan {self.plan_id}",
-                "info",
+                EventLevel.INFO,
                 {"reason": reason, "plan_id": self.plan_id, "status": plan.status},
             )
         if plan.fallback:
             self._event(
-                out, now, "risk_fallback", plan.fallback, "warning", {"plan_id": self.plan_id}
+                out,
+                now,
+                "risk_fallback",
+                plan.fallback,
+                EventLevel.WARNING,
+                {"plan_id": self.plan_id},
             )
         if not plan.ok:
             self._fail(f"no plan: {plan.no_plan_reason}", now, out)
             return
-        self.mode = "executing"
+        self.mode = Mode.EXECUTING
         self.reason = f"plan {self.plan_id} ({reason}, {plan.cycles} cycles)"
         self._send_chunk(now, out)
 
@@ -543,14 +509,6 @@ class Supervisor:
             )
         )
 
-    def _retry_delay(self) -> float:
-        """Back-off before re-planning after the n-th consecutive failed command: none for
-        the first, then 0.5 s doubling up to 8 s (``command_retry``)."""
-        n = self.command_failures
-        if n <= 1:
-            return 0.0
-        return min(self.cfg.command_retry * 2 ** (n - 2), 16 * self.cfg.command_retry)
-
     def _cycle_completed(self, cmd: _Command, now: float) -> None:
         self.command_failures = 0
         self.cycles_done += 1
@@ -564,16 +522,18 @@ class Supervisor:
         meas = None
         if self.pose is not None:
             meas = tuple(float(v) for v in self.pose)
-            pe = math.hypot(self.pose[0] - pred[0], self.pose[1] - pred[1])
-            he = abs(se2.wrap(self.pose[2] - pred[2]))
-            self.position_error, self.heading_error = pe, he
             cov = self.plan.covariance
-            if len(cov) > self.plan_cycle:
-                sur = uncertainty.mahalanobis2(
-                    self.pose, pred, cov[self.plan_cycle] + self.pose_cov
-                )
+            errors = cycle_errors(
+                self.pose,
+                pred,
+                cov[self.plan_cycle] if len(cov) > self.plan_cycle else None,
+                self.pose_cov,
+            )
+            pe, he, sur = errors.position, errors.heading, errors.surprise
+            self.position_error, self.heading_error = pe, he
+            if sur is not None:
                 self.surprise = sur
-                if sur > self.surprise_limit:
+                if self.policy.is_surprise(sur):
                     self.surprised = True
             last = self._last_cycle
             if last is not None and last[1] == cmd.gait:
@@ -594,80 +554,62 @@ class Supervisor:
         )
 
     def _after_chunk(self, now: float, switch: bool, out: list) -> None:
-        if self.mode != "executing":
+        if self.mode != Mode.EXECUTING:
             return
         if self.pending:
             self._plan(now, self.pending, out)
             return
-        closed_loop = self.closed_loop
-        err = self.position_error or 0.0
         if self.plan is None or self.step_index >= len(self.plan.steps):
-            if closed_loop:
-                self._plan(now, "error_threshold", out)
+            if self.closed_loop:
+                self._plan(now, PlanReason.ERROR_THRESHOLD, out)
             else:
                 d = self._distance_to_goal()
                 where = f"{d * 1000:.0f} mm" if d is not None else "an unknown distance"
                 self._fail(f"plan completed {where} from the goal (re-planning off)", now, out)
             return
-        interval = self.replan_interval
-        if interval > 0 and self.cycles_since_plan >= interval:
-            self._plan(now, "interval", out)
-        elif self.cfg.replan == "surprise" and self.surprised:
-            self._plan(now, "surprise", out)
-        elif self.replan_on_error and switch and err > self.cfg.error_threshold:
-            self._plan(now, "error_threshold", out)
-        elif closed_loop and self.cfg.check_next_chunk and self._next_chunk_blocked():
-            self._plan(now, "error_threshold", out)
+        reason = self.policy.reason_after_chunk(
+            cycles_since_plan=self.cycles_since_plan,
+            surprised=self.surprised,
+            switch=switch,
+            position_error=self.position_error or 0.0,
+            next_chunk_blocked=self._next_chunk_blocked,
+        )
+        if reason is not None:
+            self._plan(now, reason, out)
         else:
             self._send_chunk(now, out)
 
     def _next_chunk_cycles(self) -> int:
         name, n = self.plan.steps[self.step_index]
-        cycles = min(n - self.step_done, self.cfg.chunk_cycles)
-        interval = self.replan_interval
-        if interval > 0:
-            cycles = min(cycles, max(1, interval - self.cycles_since_plan))
-        return int(cycles)
+        return self.policy.chunk_cycles(n - self.step_done, self.cycles_since_plan)
 
     def _next_chunk_blocked(self) -> bool:
-        """Whether the next chunk, run from the measured pose, would enter occupied cells
-        (deeper into the margin than the robot already is)."""
+        """Whether the next chunk, run from the measured pose, would enter occupied cells."""
         if self.pose is None or self.planner is None:
             return False
-        cm = self.planner.costmap
         gait = self.plan_library[self.plan.steps[self.step_index][0]]
-        k = max(1, self.psec.collision_samples)
-        s = np.arange(1, self._next_chunk_cycles() * k + 1) / k
-        pts = se2.compose(self.pose, se2.exp(np.outer(s * gait.period, gait.twist)))
-        threshold = max(cm.threshold, float(cm.cost_at(self.pose[0], self.pose[1])) + 1e-9)
-        if np.any(cm.cost_at(pts[:, 0], pts[:, 1]) > threshold):
-            return True
-        if self.psec.mode != "risk":
-            return False
-        # The planner's chance constraint, from the measured pose and its covariance.
-        scale = uncertainty.ellipse_scale(self.psec.risk)
-        rel, q = uncertainty.along_gait(gait, s)
-        extent = scale * uncertainty.largest_position_std(
-            uncertainty.propagate(self.pose_cov, rel, q)
+        return next_chunk_blocked(
+            self.pose,
+            gait,
+            self._next_chunk_cycles(),
+            self.planner.costmap,
+            self.psec,
+            self.pose_cov,
         )
-        slack0 = float(cm.margin_at(self.pose[0], self.pose[1])) - scale * float(
-            uncertainty.largest_position_std(self.pose_cov)
-        )
-        slack_min = min(0.0, slack0 - math.sqrt(2.0) * cm.resolution) - 1e-9
-        return bool(np.any(cm.margin_at(pts[:, 0], pts[:, 1]) - extent < slack_min))
 
     def _reached(self, now: float, out: list) -> None:
-        self.mode = "reached"
+        self.mode = Mode.REACHED
         d = self._distance_to_goal()
         self.reason = f"goal reached ({d * 1000:.0f} mm from it)"
         self.pending = None
-        self._event(out, now, "goal_reached", self.reason, "info", {"replans": self.replans})
+        data = {"replans": self.replans}
+        self._event(out, now, "goal_reached", self.reason, EventLevel.INFO, data)
 
     def _fail(self, why: str, now: float, out: list) -> None:
-        self.mode = "failed"
+        self.mode = Mode.FAILED
         self.reason = why
         self.pending = None
-        self._event(out, now, "run_failed", why, "error", {"replans": self.replans})
+        self._event(out, now, "run_failed", why, EventLevel.ERROR, {"replans": self.replans})
 
     def _stop(self, cause: str, text: str, now: float, out: list, publish: bool = True) -> None:
         if cause in self.stops:
@@ -676,25 +618,26 @@ class Supervisor:
         if publish:
             out.append(messages.Estop(reason=text, active=True, source=self.source, stamp=now))
             self.estop_out = True
-        if self.mode in ("executing", "planning", "stopped"):
+        if self.mode in _BUSY:
             self._last_cycle = None  # the robot may be moved while stopped
             if self.command is not None:
                 self.command = None  # the stop relaxes the limbs; its cycles no longer count
-            if self.plan is not None and self.mode != "stopped":
-                self.pending = self.pending or "recovery"
-            self.mode = "stopped"
+            if self.plan is not None and self.mode != Mode.STOPPED:
+                self.pending = self.pending or PlanReason.RECOVERY
+            self.mode = Mode.STOPPED
             self.reason = text
-        self._event(out, now, "stopped", text, "warning", {"cause": cause})
+        self._event(out, now, "stopped", text, EventLevel.WARNING, {"cause": cause})
 
     def _clear(self, cause: str, now: float, out: list, resume: bool = True) -> None:
         if cause not in self.stops:
             return
         del self.stops[cause]
-        self._event(out, now, "stop_cleared", f"cleared: {cause}", "info", {"cause": cause})
+        text = f"cleared: {cause}"
+        self._event(out, now, "stop_cleared", text, EventLevel.INFO, {"cause": cause})
         if resume and not self.stops:
-            if self.mode == "stopped":
+            if self.mode == Mode.STOPPED:
                 self._resume(now, out)
-            elif self.mode == "planning" and self.pending and self.command is None:
+            elif self.mode == Mode.PLANNING and self.pending and self.command is None:
                 self._plan(now, self.pending, out)
 
     def _resume(self, now: float, out: list) -> None:
@@ -705,22 +648,15 @@ class Supervisor:
                 )
             )
             self.estop_out = False
-        self.mode = "planning"
+        self.mode = Mode.PLANNING
         self.reason = "resuming"
-        self._event(out, now, "resumed", "every stop cause cleared; re-planning", "info")
-        self._plan(now, "recovery" if self.plans_made else (self.pending or "initial"), out)
+        text = "every stop cause cleared; re-planning"
+        self._event(out, now, "resumed", text, EventLevel.INFO)
+        reason = PlanReason.RECOVERY if self.plans_made else (self.pending or PlanReason.INITIAL)
+        self._plan(now, reason, out)
 
     def _event(self, out, now, kind, text, level, data=None) -> None:
-        out.append(
-            messages.Event(
-                kind=kind,
-                message=text,
-                source=self.source,
-                level=level,
-                data=dict(data or {}),
-                stamp=now,
-            )
-        )
+        out.append(event(self.source, now, kind, text, level, data))
 
     def _finish(self, out: list, now: float) -> list[messages.Message]:
         state = (self.mode, self.reason)
