@@ -12,7 +12,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from common.messages import Event, GaitStatus, Plan, Pose, SimTruth, SupervisorStatus
+from common.messages import (
+    Event,
+    GaitStatus,
+    GaitStatusKind,
+    Plan,
+    Pose,
+    SimTruth,
+    SupervisorMode,
+    SupervisorStatus,
+)
 from common.world import WorldMap
 
 __all__ = ["RunTracker", "RunSummary"]
@@ -95,9 +104,15 @@ class RunTracker:
                 self.gait = msg.gait
         elif isinstance(msg, GaitStatus):
             self.gait = msg.gait or self.gait
-            if msg.kind == "accepted" and self.first_command_sim is None and self.last_truth:
+            if (
+                msg.kind == GaitStatusKind.ACCEPTED
+                and self.first_command_sim is None
+                and self.last_truth
+            ):
                 self.first_command_sim = self.last_truth.sim_time
-            if msg.kind == "cycle" or (msg.kind == "done" and msg.cycle > 0):
+            if msg.kind == GaitStatusKind.CYCLE or (
+                msg.kind == GaitStatusKind.DONE and msg.cycle > 0
+            ):
                 key = (msg.command_id, msg.gait, msg.cycle)
                 if key not in self.cycle_keys and self.last_truth is not None:
                     # Per gait cycle: within a cycle the hub sways by each primitive.
@@ -151,12 +166,12 @@ class RunTracker:
         st = self.last_status
         d = self.distance_to_goal()
         radius = self.world.goal_radius
-        reached = st is not None and st.mode == "reached"
+        reached = st is not None and st.mode == SupervisorMode.REACHED
         if reached:
             outcome = f"reached the goal (within {radius * 1000:.0f} mm)"
         elif why_not:
             outcome = f"not reached: {why_not}"
-        elif st is not None and st.mode == "failed":
+        elif st is not None and st.mode == SupervisorMode.FAILED:
             outcome = f"not reached: the supervisor failed ({st.reason or 'no reason given'})"
         else:
             outcome = f"not reached: supervisor mode {self.mode}"

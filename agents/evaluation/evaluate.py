@@ -48,6 +48,7 @@ from agents.sim.model import MotionModel, load_model
 from common import messages, se2
 from common.config import Config
 from common.gaits import GaitLibrary, load_library
+from common.messages import SupervisorMode
 from common.world import WorldMap, load_world
 
 __all__ = [
@@ -119,7 +120,7 @@ class _Run:
         self.sup = Supervisor(world, library, cfg.planner, ssec, planner=planner)
         self.t = 0.0
         self.queue: deque[messages.GaitCommand] = deque()
-        self.mode = "idle"
+        self.mode = SupervisorMode.IDLE
         self.reason = ""
         self.reached_at: float | None = None
         self.reached_true = False
@@ -147,7 +148,7 @@ class _Run:
                     self.first_replan = self.cycles
             elif isinstance(m, messages.SupervisorStatus):
                 self.mode, self.reason = m.mode, m.reason
-                if m.mode == "reached" and self.reached_at is None:
+                if m.mode == SupervisorMode.REACHED and self.reached_at is None:
                     self.reached_at = self.t
                     self.reached_true = self.true_distance() <= self.goal_radius + REACH_TOLERANCE
         # A status message is only emitted on changes; read the mode directly too.
@@ -223,7 +224,10 @@ class _Run:
         gx, gy = self.world.goal
         self.handle(self.sup.set_goal((gx, gy, self.world.goal_radius), self.t))
         idle = 0.0
-        while self.mode not in ("reached", "failed") and self.cycles < max_cycles:
+        while (
+            self.mode not in (SupervisorMode.REACHED, SupervisorMode.FAILED)
+            and self.cycles < max_cycles
+        ):
             if self.queue:
                 idle = 0.0
                 self.run_command(self.queue.popleft())
@@ -240,7 +244,7 @@ class _Run:
         return sum(d > self.sup.surprise_limit for d in d2) / len(d2) if d2 else 0.0
 
     def result(self, seed: int, closed_loop: bool, wall: float) -> RunResult:
-        reached = self.mode == "reached"
+        reached = self.mode == SupervisorMode.REACHED
         collisions = self.body.collisions
         if not reached and not self.reason and self.cycles >= self.cfg.sim.eval_max_cycles:
             self.reason = f"gave up after {self.cycles} gait cycles"

@@ -140,7 +140,7 @@ def characterize_main(args, cfg, stop: threading.Event | None = None) -> int:
 def _characterize(args, cfg, stop: threading.Event | None = None) -> int:
     from common.bus import Bus, BusConfig
     from common.lifecycle import install_stop_handlers
-    from common.messages import GaitCommand, GaitStatus
+    from common.messages import GaitCommand, GaitStatus, GaitStatusKind
 
     library: GaitLibrary = load_library(args.library)
     try:
@@ -218,13 +218,13 @@ def _characterize(args, cfg, stop: threading.Event | None = None) -> int:
                 st: GaitStatus | None = statuses.get(timeout=0.2)
                 if st is None or st.command_id != cid:
                     continue
-                if st.kind == "error":
+                if st.kind == GaitStatusKind.ERROR:
                     raise RuntimeError(f"characterize: the bridge failed the command: {st.error}")
                 # The first chunk starts from wherever the board was; later chunks start
                 # at rest in the gait's last state, so their first cycle is a whole cycle.
-                if st.kind == "accepted" and chunk > 0:
+                if st.kind == GaitStatusKind.ACCEPTED and chunk > 0:
                     _mark(meter, poses, chunk, "start", st, speed, stop)
-                elif st.kind == "cycle":
+                elif st.kind == GaitStatusKind.CYCLE:
                     _mark(meter, poses, chunk, "end", st, speed, stop)
                     done_cycles += 1
                     sys.stdout.write("\r" + _bar(done_cycles, args.cycles))

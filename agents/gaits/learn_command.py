@@ -44,7 +44,14 @@ def read_recording(path: str | Path, poses: str = "auto"):
     counted and skipped (their count is in the returned changes' report).
     """
     from agents.recorder.log_reader import LogError, read_messages
-    from common.messages import GaitCommand, GaitStatus, MessageError, Pose, SimTruth
+    from common.messages import (
+        GaitCommand,
+        GaitStatus,
+        GaitStatusKind,
+        MessageError,
+        Pose,
+        SimTruth,
+    )
 
     p = Path(path)
     if poses not in ("auto", "camera", "truth"):
@@ -83,6 +90,7 @@ def read_recording(path: str | Path, poses: str = "auto"):
     a = np.array(rows)
     # The sim's truth knows the body's state: its poses at the state changes are exact.
     pose_states = a[:, 4].astype(int) if use == "truth" else None
+    kept = (GaitStatusKind.STATE, GaitStatusKind.DONE, GaitStatusKind.STOPPED, GaitStatusKind.ERROR)
     changes = [
         StateChange(
             s.stamp,
@@ -94,9 +102,9 @@ def read_recording(path: str | Path, poses: str = "auto"):
             sequences.get(s.command_id, False),
         )
         for s in statuses
-        if s.kind in ("state", "done", "stopped", "error")
+        if s.kind in kept
     ]
-    if not any(c.kind == "state" for c in changes):
+    if not any(c.kind == GaitStatusKind.STATE for c in changes):
         raise LearnError(
             f"{p}: the recording has no state changes (no gait/status of kind 'state'): "
             f"nothing to segment by; record the bridge's statuses while the tour runs"

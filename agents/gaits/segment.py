@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from common import se2
+from common.messages import GaitStatusKind
 
 __all__ = ["SegmentError", "StateChange", "Sample", "poses_before", "edge_samples"]
 
@@ -130,7 +131,7 @@ def edge_samples(
     Raises :class:`SegmentError` when there is no state change to segment by, or when a
     transition's stamps fall outside the pose stream (the recording has no poses there).
     """
-    if not any(c.kind == "state" for c in changes):
+    if not any(c.kind == GaitStatusKind.STATE for c in changes):
         raise SegmentError(
             "the recording has no state changes (no gait/status of kind 'state'): nothing "
             "to segment by; was the bridge running and recorded?"
@@ -141,17 +142,17 @@ def edge_samples(
     pairs = []  # (trial, i, j, t0, t1, index, the state that begins at t1 or 0)
     for cs in by_cmd.values():
         for k, c in enumerate(cs):
-            if c.kind != "state" or k == 0 or k + 1 >= len(cs):
+            if c.kind != GaitStatusKind.STATE or k == 0 or k + 1 >= len(cs):
                 continue
             prev, nxt = cs[k - 1], cs[k + 1]
-            if prev.kind != "state" or prev.state == c.state:
+            if prev.kind != GaitStatusKind.STATE or prev.state == c.state:
                 continue
             # The transition completed when the next state began or the command was done.
-            if nxt.kind not in ("state", "done"):
+            if nxt.kind not in (GaitStatusKind.STATE, GaitStatusKind.DONE):
                 continue
             if c.sequence and not (c.index > 0 and prev.index == c.index - 1):
                 continue  # a tour's first state, or a gap in the statuses (lost line)
-            after = nxt.state if nxt.kind == "state" else 0
+            after = nxt.state if nxt.kind == GaitStatusKind.STATE else 0
             pairs.append((c.trial, prev.state, c.state, c.stamp, nxt.stamp, c.index, after))
     if not pairs:
         return []

@@ -72,7 +72,7 @@ def tour_messages(tours, edges, *, topic: str = "pose", seed: int = 0, prefix: s
     ``terresoro gaits tour`` records them (one sequence command per tour, a ``state``
     status per state with its position, ``done``, and poses on ``topic``: ``pose`` or
     ``sim/truth``), tours one after another."""
-    from common.messages import GaitCommand, GaitStatus, Pose, SimTruth
+    from common.messages import GaitCommand, GaitStatus, GaitStatusKind, Pose, SimTruth
 
     out, drawn = [], []
     for r, states in enumerate(tours):
@@ -87,10 +87,10 @@ def tour_messages(tours, edges, *, topic: str = "pose", seed: int = 0, prefix: s
             msgs.append((topic, tt, pose))
         for k, (tc, st) in enumerate(zip(change, states, strict=True)):
             msgs.append(("gait/status", tc, GaitStatus(gait=name, cycle=0, state=st, done=False,
-                         kind="state", command_id=cid, index=k, stamp=tc, seq=k)))  # fmt: skip
+                         kind=GaitStatusKind.STATE, command_id=cid, index=k, stamp=tc, seq=k)))  # fmt: skip
         end = change[-1] + 0.45
         msgs.append(("gait/status", end, GaitStatus(gait=name, cycle=1, state=states[-1],
-                     done=True, kind="done", command_id=cid, index=len(states) - 1, stamp=end)))  # fmt: skip
+                     done=True, kind=GaitStatusKind.DONE, command_id=cid, index=len(states) - 1, stamp=end)))  # fmt: skip
         msgs.sort(key=lambda m: m[1])
         out += [(f"terresoro/r1/{k}", m, when) for k, when, m in msgs]
         t0 = end + 5.0

@@ -77,7 +77,7 @@ def read_progress(path: str | Path) -> tuple[TourPlan, dict[str, int]]:
     done: edge k is states[k-1] -> states[k]; 0 = none). Raises TourError when the file
     holds no tour plan."""
     from agents.recorder.log_reader import LogError, read_messages
-    from common.messages import Event, GaitCommand, GaitStatus, MessageError
+    from common.messages import Event, GaitCommand, GaitStatus, GaitStatusKind, MessageError
 
     p = Path(path)
     plan = None
@@ -103,9 +103,9 @@ def read_progress(path: str | Path) -> tuple[TourPlan, dict[str, int]]:
                     if s.command_id not in offsets:
                         continue
                     name, off = offsets[s.command_id]
-                    if s.kind == "state" and s.index >= 1:
+                    if s.kind == GaitStatusKind.STATE and s.index >= 1:
                         done[name] = max(done.get(name, 0), off + s.index - 1)
-                    elif s.kind == "done":
+                    elif s.kind == GaitStatusKind.DONE:
                         done[name] = max(done.get(name, 0), off + s.index)
             except (MessageError, KeyError, TypeError, ValueError):
                 continue  # a malformed message: the others still say where the run was
@@ -147,7 +147,7 @@ def run_tours(
     bridge on ``bus``; returns the positions reached. Raises TourError when the bridge
     fails a command or goes silent (the positions so far are in the exception's
     ``reached``); returns early when ``stop`` is set (Ctrl-C)."""
-    from common.messages import Estop, Event, GaitCommand
+    from common.messages import Estop, Event, GaitCommand, GaitStatusKind
 
     stop = stop or threading.Event()
     reached = {n: int((done or {}).get(n, 0)) for n in plan.names}
@@ -210,14 +210,14 @@ def run_tours(
             if st.command_id != cid:
                 continue
             last_word = time.monotonic()
-            if st.kind == "state" and st.index >= 1:
+            if st.kind == GaitStatusKind.STATE and st.index >= 1:
                 reached[name] = max(reached[name], start + st.index - 1)
                 report(name)
-            elif st.kind == "done":
+            elif st.kind == GaitStatusKind.DONE:
                 reached[name] = start + st.index if st.index >= 0 else len(states) - 1
                 report(name)
                 break
-            elif st.kind in ("error", "stopped"):
+            elif st.kind in (GaitStatusKind.ERROR, GaitStatusKind.STOPPED):
                 if stopping_since is not None:
                     break
                 raise _failed(reached, f"the bridge ended {name} at edge {reached[name]}/240: "

@@ -48,6 +48,7 @@ from agents.planner.costmap import CostMap
 from agents.planner.plan import GaitPlan, merge_steps, predict
 from common import se2
 from common.gaits import GaitLibrary
+from common.messages import PlanStatus
 
 __all__ = ["LatticeOptions", "Primitives", "rotation_limit", "search", "MODES"]
 
@@ -296,7 +297,7 @@ def _within(g, goal, radius) -> bool:
 
 def _no_plan(base: dict, code: str, sentence: str, expansions: int = 0, **kw) -> GaitPlan:
     return GaitPlan(
-        status="no_plan",
+        status=PlanStatus.NO_PLAN,
         no_plan_reason=f"{code}: {sentence}",
         expansions=expansions,
         predicted=np.asarray([base["start"]], dtype=float),
@@ -389,7 +390,9 @@ def search(
         chance = _Chance(rot_ext, tr_ext, margin, slack_min)
     if _within(start, goal, radius):
         return finish(
-            GaitPlan(status="ok", predicted=np.asarray([start]), covariance=p0[None], **base)
+            GaitPlan(
+                status=PlanStatus.OK, predicted=np.asarray([start]), covariance=p0[None], **base
+            )
         )
 
     explored: list[_Expansion] = []
@@ -452,7 +455,7 @@ def search(
     steps = merge_steps([s for group in steps for s in group])
     lib = prim.library
     plan = GaitPlan(
-        status="ok",
+        status=PlanStatus.OK,
         steps=steps,
         predicted=predict(start, steps, lib),
         covariance=uncertainty.predict_covariance(p0, steps, lib),

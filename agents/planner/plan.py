@@ -12,6 +12,7 @@ import numpy as np
 
 from common import messages, se2
 from common.gaits import GaitLibrary
+from common.messages import PlanStatus
 
 __all__ = ["GaitPlan", "NO_PLAN_CODES", "merge_steps", "predict"]
 
@@ -81,7 +82,7 @@ class GaitPlan:
 
     @property
     def ok(self) -> bool:
-        return self.status == "ok"
+        return self.status == PlanStatus.OK
 
     @property
     def cycles(self) -> int:

@@ -44,10 +44,12 @@ from common.messages import (
     Event,
     GaitCommand,
     GaitStatus,
+    GaitStatusKind,
     Goal,
     Message,
     MessageError,
     Plan,
+    PlanStatus,
     Pose,
     SimTruth,
     SupervisorStatus,
@@ -207,7 +209,9 @@ def _executed_split(plan: Plan, next_plan: Plan | None) -> int:
 def _gait_switch_times(run: RunData) -> list[float]:
     """Times at which a different gait began (from commands; else from gait statuses)."""
     out, last = [], None
-    source = run.commands or [s for s in run.gait_statuses if s.kind in ("accepted", "state")]
+    source = run.commands or [
+        s for s in run.gait_statuses if s.kind in (GaitStatusKind.ACCEPTED, GaitStatusKind.STATE)
+    ]
     for m in source:
         if m.gait != last:
             if last is not None:
@@ -276,7 +280,7 @@ def _paths_panel(ax, run: RunData) -> None:
     x0, y0, x1, y1 = _run_extent(run)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
-    ok_plans = [p for p in run.plans if p.status == "ok" and p.predicted]
+    ok_plans = [p for p in run.plans if p.status == PlanStatus.OK and p.predicted]
     labelled = set()
 
     def once(label: str) -> str | None:

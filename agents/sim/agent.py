@@ -21,7 +21,7 @@ from agents.sim.simulation import FramePacer, Simulation
 from common.bus import Bus, BusConfig
 from common.config import Config
 from common.lifecycle import install_stop_handlers, keep_large_buffers
-from common.messages import Event, Frame, LimbState, SimTruth
+from common.messages import Event, EventLevel, Frame, FrameEncoding, LimbState, SimTruth
 from common.world import load_world
 
 log = logging.getLogger("terresoro.sim")
@@ -93,7 +93,7 @@ def run_sim(
                         f"({hit.fraction:.0%} of the primitive done)"
                     ),
                     source="sim",
-                    level="warning",
+                    level=EventLevel.WARNING,
                     data={
                         "pose": hit.pose,
                         "from_state": hit.from_state,
@@ -156,7 +156,7 @@ def run_sim(
                     Frame(
                         width=camera.width,
                         height=camera.height,
-                        encoding="bgr8",
+                        encoding=FrameEncoding.BGR8,
                         data=img.tobytes(),
                         stamp=now,
                         camera="sim",
@@ -177,7 +177,7 @@ def run_sim(
                         kind="sim_status",
                         message=f"sim: {pacer.achieved_wall_fps():.1f} fps wall",
                         source="sim",
-                        level="debug",
+                        level=EventLevel.DEBUG,
                         data={
                             "achieved_wall_fps": pacer.achieved_wall_fps(),
                             "collisions": sim.body.collisions,
