@@ -23,8 +23,9 @@ from agents.recorder.recorder import Recorder, RecorderSettings, key_matches
 from agents.recorder.replay import Replayer, ReplayReport, ReplaySettings
 from common.agent_shell import AgentShell
 from common.bus import Bus, TypedPublisher
+from common.codec import type_for_key
 from common.config import Config
-from common.keys import DROPPABLE_TOPICS, remap_robot, topic_of
+from common.keys import remap_robot
 
 __all__ = [
     "BusRecorder",
@@ -184,10 +185,8 @@ class BusReplayer:
         return key if remap is None else remap_robot(key, *remap)
 
     def _declare(self, key: str) -> TypedPublisher:
-        try:
-            droppable = topic_of(key) in DROPPABLE_TOPICS
-        except ValueError:  # a key outside terresoro/<robot>/...
-            droppable = False
+        cls = type_for_key(key)  # None for a key outside terresoro/<robot>/<typed topic>
+        droppable = cls is not None and cls.SPEC.droppable
         pub = self._pubs[key] = TypedPublisher(self.bus.session, key, droppable)
         return pub
 

@@ -23,7 +23,15 @@ from agents.sim.model import load_model
 from agents.sim.simulation import FramePacer, Simulation
 from common.agent_shell import AgentShell
 from common.config import Config
-from common.messages import Event, Frame, LimbState, MessageError, SimTruth
+from common.messages import (
+    Event,
+    EventLevel,
+    Frame,
+    FrameEncoding,
+    LimbState,
+    MessageError,
+    SimTruth,
+)
 from common.world import load_world
 
 log = logging.getLogger("terresoro.sim")
@@ -72,7 +80,7 @@ def _collision(hit) -> Event:
             f"primitive done)"
         ),
         source="sim",
-        level="warning",
+        level=EventLevel.WARNING,
         data={
             "pose": hit.pose,
             "from_state": hit.from_state,
@@ -197,7 +205,7 @@ class SimAgent(AgentShell[SimOptions]):
             Frame(
                 width=camera.width,
                 height=camera.height,
-                encoding="bgr8",
+                encoding=FrameEncoding.BGR8,
                 data=img.tobytes(),
                 stamp=now,
                 camera="sim",
@@ -212,7 +220,7 @@ class SimAgent(AgentShell[SimOptions]):
                 kind="sim_status",
                 message=f"sim: {self.pacer.achieved_wall_fps():.1f} fps wall",
                 source="sim",
-                level="debug",
+                level=EventLevel.DEBUG,
                 data={
                     "achieved_wall_fps": self.pacer.achieved_wall_fps(),
                     "collisions": self.sim.body.collisions,
