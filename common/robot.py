@@ -63,6 +63,7 @@ __all__ = [
     "RobotError",
     "Robot",
     "load_robot",
+    "robot_from_dict",
     "ROBOTS_DIR",
     "DEFAULT_ROBOT",
     "DIALECTS",

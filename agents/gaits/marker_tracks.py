@@ -11,9 +11,11 @@ README.md``. What this module trusts, and what it does not:
   fitted under every assignment of columns to markers; the layout is 3-fold symmetric, so
   of the assignments that fit equally well the one whose heading in the camera's axes lies
   in [-60, 60) deg is taken, which depends on the positions only, not the column order),
-  then by continuity: each frame's columns are assigned to the markers by the assignment
-  nearest the previous frame's (every permutation tried, each marker's cost capped, so a
-  lost marker cannot drag the others).
+  then by continuity: a frame keeps the previous frame's assignment while that fits the
+  layout whole and turns little; otherwise every assignment is fitted and the one whose fit
+  is closest (each marker's distance capped, so a lost marker cannot drag the others) and
+  whose heading is nearest the previous one wins: of the layout's symmetric twins, which fit
+  alike, the one that keeps the heading continuous.
 - The pose per frame: the layout fitted rigidly (no mirror) to the assigned markers, markers
   farther than ``OUTLIER`` from the fit dropped and the fit repeated (a tracker that sat on
   another marker for a while); ``x, y`` the hub centre in metres (pixels times
@@ -24,9 +26,9 @@ README.md``. What this module trusts, and what it does not:
 - Time: the file's ``t`` (15.6 or 31.2 frames a second, with dropped frames), never a
   fixed frame rate.
 - The still start: the robot sits still for some seconds before it first moves. The start
-  of motion is the first frame whose markers have left their rest positions (the median of
-  the first ``REST_WINDOW`` s) by more than the still noise allows, walked back to where
-  that departure began (:func:`motion_start`).
+  of motion is found from the markers (:func:`motion_start`): the first frame that has
+  surely moved (markers displaced within ``LOOK_BACK`` s well beyond anything in the first
+  ``REST_WINDOW`` s), walked back to where the marker speed left its still noise.
 
 :func:`read_track` returns a :class:`MarkerTrack` with per-file figures (frames, duration,
 frame rate, start of motion, path length: :meth:`MarkerTrack.summary`).
@@ -266,7 +268,7 @@ def _first_identity(layout: np.ndarray, obs: np.ndarray, symmetry: int) -> np.nd
     symmetric twins) the one with heading in [-180/k, 180/k) deg in the camera's axes."""
     perms = _perms(len(layout))
     phi, d = _fit_all(layout, obs[perms])
-    cost = np.minimum(d, OUTLIER).__pow__(2).mean(axis=1) ** 0.5
+    cost = np.sqrt((np.minimum(d, OUTLIER) ** 2).mean(axis=1))
     near = np.flatnonzero(cost <= cost.min() + 0.001)
     half = math.pi / symmetry
     off = np.abs(np.mod(phi[near] + half, 2 * half) - half - phi[near])  # 0 inside the sector
@@ -278,7 +280,9 @@ def track_markers(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """Identity and pose per frame of markers ``xy`` (n, K, 2) m in any column order.
 
-    Every frame, every assignment of columns to layout markers is fitted; its cost is the
+    A frame keeps the previous assignment while its fit uses every marker within
+    ``KEEP_RMS`` and turns less than ``KEEP_TURN`` (the file's column order holds for long
+    stretches). Otherwise every assignment of columns to layout markers is fitted; its cost is the
     fit's distances (each capped at ``OUTLIER``: a lost marker costs the same wherever it
     is) plus the heading change from the previous frame as a distance at ``HUB_RADIUS``,
     so that of the layout's symmetric twins, which fit alike, the one that keeps the heading
@@ -298,11 +302,9 @@ def track_markers(
     col = _first_identity(layout, xy[0], symmetry)
     for f in range(n):
         if f:
-            # The file's own column order holds for long stretches: keep the previous
-            # assignment while it fits the layout whole and keeps the heading smooth.
-            p, _, u, r = _robust_fit(layout, xy[f, col])
-            if u.all() and r <= KEEP_RMS and abs(_wrap(p - phi[f - 1])) <= KEEP_TURN:
-                phi[f], centre[f], used[f], residual[f] = p, _, u, r
+            fit = _robust_fit(layout, xy[f, col])
+            if fit[2].all() and fit[3] <= KEEP_RMS and abs(_wrap(fit[0] - phi[f - 1])) <= KEEP_TURN:
+                phi[f], centre[f], used[f], residual[f] = fit
                 column[f] = col
                 continue
             heading, d = _fit_all(layout, xy[f][perms])

@@ -68,7 +68,7 @@ def test_every_file_gives_a_continuous_track(tracks):
         assert step.max() < MAX_STEP, f"{name}: the hub jumps {step.max() * 1000:.1f} mm"
         assert (step / np.diff(t)).max() < MAX_SPEED, f"{name}: faster than {MAX_SPEED} m/s"
         assert p[0, 2] == 0.0
-        assert not tr.off_layout[: max(end - 1, 0)].sum() > 2, f"{name}: markers off the layout"
+        assert tr.off_layout[:end].sum() <= 2, f"{name}: markers off the layout"
 
 
 def test_the_damaged_tour_is_reported(tracks):
