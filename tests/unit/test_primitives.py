@@ -69,3 +69,30 @@ def test_reference_npz_is_converted_to_si_and_y_up(reference):
     np.testing.assert_allclose(p.mean[:, 1], -kept[:, :, 1].mean(0) / 100)
     np.testing.assert_allclose(p.mean[:, 2], -kept[:, :, 2].mean(0))
     assert (p.n == 4).all() and [t["used"] for t in p.trials] == [True, True, False, True, True]
+
+
+def test_tables_of_any_number_of_states_round_trip_with_robot_and_surface(tmp_path):
+    """Eight states (the three-limb robot): 56 edges, labels by the three-limb README's
+    formula, and robot and surface kept through the file; a four-limb file has no such keys."""
+    from common.primitives import Primitives, edge_label, edge_of, load_primitives, n_edges
+
+    assert n_edges(8) == 56 and edge_label(2, 1, 8) == 8 and edge_label(1, 8, 8) == 7
+    assert [edge_of(edge_label(i, j, 8), 8) for i in (1, 8) for j in (3, 5)] == [
+        (1, 3),
+        (1, 5),
+        (8, 3),
+        (8, 5),
+    ]
+    rng = np.random.default_rng(0)
+    samples = rng.normal(size=(4, 56, 3)) * 0.01
+    samples[1, 10] = np.nan
+    table = Primitives.from_samples(samples, robot="terresoro3", surface="carpet")
+    assert table.n_states == 8 and table.n_edges == 56 and table.n[10] == 3
+    back = load_primitives(table.save(tmp_path / "p.json"))
+    assert (back.n_states, back.robot, back.surface) == (8, "terresoro3", "carpet")
+    np.testing.assert_allclose(back.mean, table.mean)
+    four = Primitives.from_samples(rng.normal(size=(2, 240, 3)))
+    doc = four.to_dict()
+    assert not {"states", "robot", "surface"} & set(doc)
+    with pytest.raises(PrimitivesError, match="55 edges is no complete digraph"):
+        Primitives.from_samples(np.zeros((2, 55, 3)))
