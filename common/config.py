@@ -324,8 +324,32 @@ class ViewSection:
             )
 
 
+@dataclass
+class RobotSection:
+    """Which robot this is: a shipped description (``terresoro4``, the paper's four-limb
+    robot, or ``terresoro3``) or a description file (``common/robot.py`` documents the format).
+    Everything that depends on the number of limbs derives it from here."""
+
+    kind: str = "terresoro4"
+
+    def check(self) -> None:
+        from common.robot import RobotError, load_robot
+
+        try:
+            load_robot(self.kind)
+        except RobotError as exc:
+            raise ConfigError(f"config key 'robot.kind' = {self.kind!r}: {exc}") from None
+
+    def description(self):
+        """The :class:`common.robot.Robot` this section names."""
+        from common.robot import load_robot
+
+        return load_robot(self.kind)
+
+
 SECTIONS: dict[str, type] = {
     "bus": BusSection,
+    "robot": RobotSection,
     "camera": CameraSection,
     "planner": PlannerSection,
     "supervisor": SupervisorSection,
@@ -342,6 +366,7 @@ class Config:
     """The effective configuration: one attribute per section."""
 
     bus: BusSection = field(default_factory=BusSection)
+    robot: RobotSection = field(default_factory=RobotSection)
     camera: CameraSection = field(default_factory=CameraSection)
     planner: PlannerSection = field(default_factory=PlannerSection)
     supervisor: SupervisorSection = field(default_factory=SupervisorSection)

@@ -42,6 +42,12 @@ def shared_flags() -> argparse.ArgumentParser:
     g.add_argument("--mode", choices=["client", "peer", "router"], help="Zenoh mode (client)")
     g.add_argument("--robot", help="robot id in every key (default r1)")
     g.add_argument(
+        "--robot-kind",
+        metavar="NAME|FILE",
+        help="robot description: terresoro4 (the paper's, default), terresoro3, or a file "
+        "([robot] kind)",
+    )
+    g.add_argument(
         "--config",
         metavar="FILE",
         help="TOML configuration (default $TERRESORO_CONFIG, else ./terresoro.toml)",
@@ -70,6 +76,9 @@ def config_from_args(args: argparse.Namespace) -> Config:
         cfg.bus.mode = args.mode
     if getattr(args, "robot", None):
         cfg.bus.robot = args.robot
+    if getattr(args, "robot_kind", None):
+        cfg.robot.kind = args.robot_kind
+        cfg.robot.check()
     if getattr(args, "wait", False):
         cfg.bus.wait = True
     return cfg

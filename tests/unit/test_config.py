@@ -101,3 +101,19 @@ def test_config_show_reports_bad_file(tmp_path):
     )
     assert out.returncode == 2
     assert "camera.fps" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_robot_kind_names_a_shipped_description_or_a_file_and_refuses_others(tmp_path):
+    """[robot] kind (and --robot-kind) picks the robot description; an unknown one is a
+    ConfigError naming the key and the shipped descriptions."""
+    from agents.cli import build_parser
+    from agents.cli.flags import config_from_args
+
+    assert load_config(None, []).robot.kind == "terresoro4"
+    assert load_config(None, ["robot.kind=terresoro3"]).robot.description().limbs == 3
+    with pytest.raises(
+        ConfigError, match=r"robot\.kind.*terresoro5.*shipped: terresoro3, terresoro4"
+    ):
+        load_config(None, ["robot.kind=terresoro5"])
+    args = build_parser().parse_args(["config", "show", "--robot-kind", "terresoro3"])
+    assert config_from_args(args).robot.description().n_states == 8
