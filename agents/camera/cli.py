@@ -50,6 +50,19 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -> None:
+    """Add ``camera`` (with ``calibrate {points,scale,checkerboard}`` and ``pick``) and
+    ``localize``."""
+    csub = _register_camera(sub, parent)
+    ksub = _register_calibrate(csub, parent)
+    _register_calibrate_points(ksub, parent)
+    _register_calibrate_scale(ksub, parent)
+    _register_calibrate_checkerboard(ksub, parent)
+    _register_pick(csub, parent)
+    _register_localize(sub, parent)
+
+
+def _register_camera(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser):
+    """``camera``; returns its subcommands."""
     p = sub.add_parser(
         "camera",
         parents=[parent],
@@ -82,7 +95,11 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     p.add_argument("--hd-record", metavar="FILE", help="HD video file to write (camera.hd_record)")
     p.set_defaults(func=guarded(cmd_camera))
     csub = p.add_subparsers(dest="camera_command", metavar="{calibrate,pick}")
+    return csub
 
+
+def _register_calibrate(csub: argparse._SubParsersAction, parent: argparse.ArgumentParser):
+    """``camera calibrate``; returns its methods."""
     c = csub.add_parser(
         "calibrate",
         parents=[parent],
@@ -94,7 +111,12 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     )
     ksub = c.add_subparsers(dest="calibrate_method", metavar="{points,scale,checkerboard}")
     c.set_defaults(func=guarded(_calibrate_help(c)))
+    return ksub
 
+
+def _register_calibrate_points(
+    ksub: argparse._SubParsersAction, parent: argparse.ArgumentParser
+) -> None:
     k = ksub.add_parser(
         "points",
         parents=[parent],
@@ -111,6 +133,10 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     k.add_argument("--out", required=True, metavar="FILE")
     k.set_defaults(func=guarded(cmd_calibrate_points))
 
+
+def _register_calibrate_scale(
+    ksub: argparse._SubParsersAction, parent: argparse.ArgumentParser
+) -> None:
     k = ksub.add_parser(
         "scale",
         parents=[parent],
@@ -125,6 +151,10 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     k.add_argument("--out", required=True, metavar="FILE")
     k.set_defaults(func=guarded(cmd_calibrate_scale))
 
+
+def _register_calibrate_checkerboard(
+    ksub: argparse._SubParsersAction, parent: argparse.ArgumentParser
+) -> None:
     k = ksub.add_parser(
         "checkerboard",
         parents=[parent],
@@ -142,6 +172,8 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     k.add_argument("--out", required=True, metavar="FILE")
     k.set_defaults(func=guarded(cmd_calibrate_checkerboard))
 
+
+def _register_pick(csub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -> None:
     k = csub.add_parser(
         "pick",
         parents=[parent],
@@ -188,6 +220,8 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     )
     k.set_defaults(func=guarded(cmd_pick))
 
+
+def _register_localize(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -> None:
     p = sub.add_parser(
         "localize",
         parents=[parent],

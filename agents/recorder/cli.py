@@ -36,6 +36,17 @@ def _nonneg(text: str) -> float:
 
 def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -> None:
     """Add the recorder's subcommands."""
+    _register_record(sub, parent)
+    _register_replay(sub, parent)
+    log = _register_log(sub, parent)
+    plot = _register_plot(sub, parent)
+    # As before the split, `terresoro log` alone prints the help of `plot` (the one-function
+    # register bound the name its last parser had): kept, since this split changes no
+    # behaviour; printing `log`'s own help is a fix of its own.
+    log.set_defaults(func=lambda args: (plot.print_help(), 2)[1])
+
+
+def _register_record(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -> None:
     p = sub.add_parser(
         "record",
         parents=[parent],
@@ -75,6 +86,8 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     )
     p.set_defaults(func=guarded(cmd_record))
 
+
+def _register_replay(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -> None:
     p = sub.add_parser(
         "replay",
         parents=[parent],
@@ -111,6 +124,9 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     )
     p.set_defaults(func=guarded(cmd_replay))
 
+
+def _register_log(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser):
+    """``log {info,cat,recover,export}``; returns the ``log`` parser."""
     p = sub.add_parser("log", parents=[parent], help="inspect, print or recover MCAP logs")
     lsub = p.add_subparsers(dest="log_command", metavar="{info,cat,recover,export}")
     info = lsub.add_parser(
@@ -166,8 +182,11 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     exp.add_argument("--force", action="store_true", help="overwrite the output if it exists")
     add_view_settings(exp)
     exp.set_defaults(func=guarded(cmd_log_export))
-    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+    return p
 
+
+def _register_plot(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser):
+    """``plot``; returns its parser."""
     p = sub.add_parser(
         "plot",
         parents=[parent],
@@ -187,6 +206,7 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     )
     p.add_argument("--title", default="", help="figure title (default: the file name)")
     p.set_defaults(func=guarded(cmd_plot))
+    return p
 
 
 def _recorder_settings(args):
