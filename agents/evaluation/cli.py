@@ -68,7 +68,7 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    from agents.evaluation.evaluate import eval_main
+    from agents.evaluation.main import eval_main
 
     args.set = list(args.set or ()) + robot_overrides(args)
     return eval_main(args, config_from_args(args))
