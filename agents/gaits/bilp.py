@@ -126,15 +126,8 @@ def solve_cycle(
     the bounds, when the inputs are malformed, or when the solver fails.
     """
     t0 = time.perf_counter()
-    tails = np.asarray(tails, dtype=int)
-    heads = np.asarray(heads, dtype=int)
+    tails, heads = _edge_lists(tails, heads, n_states)
     m = len(tails)
-    if heads.shape != (m,) or m == 0:
-        raise BilpError(f"tails and heads must be equal-length edge lists, got {m}, {heads.shape}")
-    if np.any((tails < 0) | (tails >= n_states) | (heads < 0) | (heads >= n_states)):
-        raise BilpError(f"edge states must be in 0..{n_states - 1}")
-    if np.any(tails == heads):
-        raise BilpError("a self-loop is not a transition between states")
     c = _check_vector(f"{what}: cost", cost, m)
     upper = np.ones(m)
     if allowed is not None:
@@ -142,57 +135,17 @@ def solve_cycle(
         if allowed.shape != (m,):
             raise BilpError(f"allowed must have shape ({m},), got {allowed.shape}")
         upper[~allowed] = 0.0
-    inc = np.zeros((n_states, m))
-    inc[heads, np.arange(m)] += 1.0
-    inc[tails, np.arange(m)] -= 1.0
-    indeg = np.zeros((n_states, m))
-    indeg[heads, np.arange(m)] = 1.0
-    base = [
-        LinearConstraint(csr_array(inc), 0.0, 0.0),  # B z = 0
-        LinearConstraint(csr_array(indeg), -np.inf, 1.0),  # in-degree <= 1
-        LinearConstraint(np.ones((1, m)), 2.0, np.inf),  # 1^T z >= 2
-    ]
+    base = _cycle_constraints(tails, heads, n_states)
     if A is not None:
-        A = np.atleast_2d(np.asarray(A, dtype=float))
-        if A.shape[1] != m:
-            raise BilpError(f"{what}: constraint matrix must have {m} columns, got {A.shape}")
-        if not np.all(np.isfinite(A)):
-            raise BilpError(f"{what}: constraint matrix holds NaN or infinite values")
-        lo = np.full(len(A), -np.inf) if lo is None else np.asarray(lo, dtype=float)
-        hi = np.full(len(A), np.inf) if hi is None else np.asarray(hi, dtype=float)
-        if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
-            raise BilpError(f"{what}: constraint bounds {lo.tolist()}..{hi.tolist()} are invalid")
-        # Scale each row to bounds of +-1: over the ten default problems on the reference HiGHS
-        # then takes 1.7x less time in all (5x less on the slowest one).
-        scale = np.maximum(
-            np.abs(np.where(np.isfinite(lo), lo, 0)), np.abs(np.where(np.isfinite(hi), hi, 0))
-        )
-        scale = np.where(scale > 0, scale, np.maximum(np.abs(A).max(axis=1), 1e-12))
-        base.append(LinearConstraint(A / scale[:, None], lo / scale, hi / scale))
+        base.append(_bound_constraint(A, lo, hi, m, what))
     cuts: list[np.ndarray] = []
     rounds: list[int] = []
     for solves in range(1, MAX_ROUNDS + 1):
         cons = list(base)
         if cuts:
             cons.append(LinearConstraint(np.array(cuts), -1.0, np.inf))
-        res = milp(
-            c,
-            constraints=cons,
-            integrality=np.ones(m),
-            bounds=Bounds(np.zeros(m), upper),
-            options={"time_limit": time_limit},
-        )
-        if res.status == 2:
-            raise BilpError(
-                f"{what}: no single cycle satisfies the bounds (infeasible"
-                + (f" after {len(cuts)} subtour cuts" if cuts else "")
-                + "): loosen the tolerance or check the primitives"
-            )
-        if res.status == 3:
-            raise BilpError(f"{what}: the problem is unbounded")
-        if res.status != 0 or res.x is None:
-            raise BilpError(f"{what}: the solver stopped without a proven optimum: {res.message}")
-        chosen = [int(e) for e in np.flatnonzero(res.x > 0.5)]
+        x = _solve(c, cons, upper, time_limit, what, len(cuts))
+        chosen = [int(e) for e in np.flatnonzero(x > 0.5)]
         cyc = cycles_of(chosen, tails, heads)
         if len(cyc) == 1:
             edges = cyc[0]
@@ -208,3 +161,78 @@ def solve_cycle(
         rounds.append(len(cyc))
         cuts += subtour_cuts(cyc, tails, heads, n_states)
     raise BilpError(f"{what}: still several cycles after {MAX_ROUNDS} rounds of subtour cuts")
+
+
+def _edge_lists(tails, heads, n_states: int) -> tuple[np.ndarray, np.ndarray]:
+    """``tails`` and ``heads`` as integer arrays, refused unless they are transitions between
+    states ``0 .. n_states - 1``."""
+    tails = np.asarray(tails, dtype=int)
+    heads = np.asarray(heads, dtype=int)
+    m = len(tails)
+    if heads.shape != (m,) or m == 0:
+        raise BilpError(f"tails and heads must be equal-length edge lists, got {m}, {heads.shape}")
+    if np.any((tails < 0) | (tails >= n_states) | (heads < 0) | (heads >= n_states)):
+        raise BilpError(f"edge states must be in 0..{n_states - 1}")
+    if np.any(tails == heads):
+        raise BilpError("a self-loop is not a transition between states")
+    return tails, heads
+
+
+def _cycle_constraints(tails, heads, n_states: int) -> list[LinearConstraint]:
+    """The rows that make the chosen edges one or more disjoint cycles of at least two
+    edges: flow conservation, in-degree at most 1, at least two edges."""
+    m = len(tails)
+    inc = np.zeros((n_states, m))
+    inc[heads, np.arange(m)] += 1.0
+    inc[tails, np.arange(m)] -= 1.0
+    indeg = np.zeros((n_states, m))
+    indeg[heads, np.arange(m)] = 1.0
+    return [
+        LinearConstraint(csr_array(inc), 0.0, 0.0),  # B z = 0
+        LinearConstraint(csr_array(indeg), -np.inf, 1.0),  # in-degree <= 1
+        LinearConstraint(np.ones((1, m)), 2.0, np.inf),  # 1^T z >= 2
+    ]
+
+
+def _bound_constraint(A, lo, hi, m: int, what: str) -> LinearConstraint:
+    """``lo <= A z <= hi``, checked, each row scaled to bounds of +-1."""
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    if A.shape[1] != m:
+        raise BilpError(f"{what}: constraint matrix must have {m} columns, got {A.shape}")
+    if not np.all(np.isfinite(A)):
+        raise BilpError(f"{what}: constraint matrix holds NaN or infinite values")
+    lo = np.full(len(A), -np.inf) if lo is None else np.asarray(lo, dtype=float)
+    hi = np.full(len(A), np.inf) if hi is None else np.asarray(hi, dtype=float)
+    if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
+        raise BilpError(f"{what}: constraint bounds {lo.tolist()}..{hi.tolist()} are invalid")
+    # Scale each row to bounds of +-1: over the ten default problems on the reference HiGHS
+    # then takes 1.7x less time in all (5x less on the slowest one).
+    scale = np.maximum(
+        np.abs(np.where(np.isfinite(lo), lo, 0)), np.abs(np.where(np.isfinite(hi), hi, 0))
+    )
+    scale = np.where(scale > 0, scale, np.maximum(np.abs(A).max(axis=1), 1e-12))
+    return LinearConstraint(A / scale[:, None], lo / scale, hi / scale)
+
+
+def _solve(c, cons, upper, time_limit: float, what: str, n_cuts: int) -> np.ndarray:
+    """One binary solve of ``min c^T z`` under ``cons`` (``0 <= z <= upper``); its ``z``, or a
+    :class:`BilpError` saying why there is none."""
+    m = len(c)
+    res = milp(
+        c,
+        constraints=cons,
+        integrality=np.ones(m),
+        bounds=Bounds(np.zeros(m), upper),
+        options={"time_limit": time_limit},
+    )
+    if res.status == 2:
+        raise BilpError(
+            f"{what}: no single cycle satisfies the bounds (infeasible"
+            + (f" after {n_cuts} subtour cuts" if n_cuts else "")
+            + "): loosen the tolerance or check the primitives"
+        )
+    if res.status == 3:
+        raise BilpError(f"{what}: the problem is unbounded")
+    if res.status != 0 or res.x is None:
+        raise BilpError(f"{what}: the solver stopped without a proven optimum: {res.message}")
+    return res.x

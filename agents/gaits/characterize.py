@@ -140,8 +140,42 @@ def characterize_main(args, cfg, stop: threading.Event | None = None) -> int:
 def _characterize(args, cfg, stop: threading.Event | None = None) -> int:
     from common.bus import Bus, BusConfig
     from common.lifecycle import install_stop_handlers
-    from common.messages import GaitCommand, GaitStatus
 
+    library, base, out, record = _checked_options(args)
+    stop = stop or install_stop_handlers()
+    poses = PoseBuffer()
+    meter = CycleMeter()
+    recorder = None
+    use_truth = getattr(args, "poses", "camera") == "truth"
+    speed = float(getattr(args, "speed", 1.0) or 1.0)
+    bus = Bus(BusConfig.from_section(cfg.bus), agent="characterize")
+    try:
+        if record:
+            recorder = _recorder(record)
+            _start_recording(recorder, bus, cfg, record)
+        if use_truth:
+            bus.subscribe(
+                "sim/truth", lambda t: poses.add(t.stamp, (t.x, t.y, t.theta)), queue=10000
+            )
+        else:
+            bus.subscribe("pose", lambda p: poses.add(p.stamp, (p.x, p.y, p.theta)), queue=10000)
+        statuses = bus.subscribe("gait/status", queue=100000)
+        cmd_pub = bus.publisher("gait/command")
+        _wait_for_bridge_and_poses(bus, poses, stop)
+        print(f"characterizing gait {base.name} ({base.label}) states {list(base.states)}")
+        _run_cycles(args, base, cmd_pub, statuses, meter, poses, speed, stop)
+        print()
+        _save(library, base, meter, out, use_truth)
+        return 0
+    finally:
+        bus.close()
+        if recorder is not None:
+            recorder.stop_all()
+
+
+def _checked_options(args):
+    """The library, the gait to measure, the file to write and the log to record (None:
+    none), or a ValueError naming the bad option."""
     library: GaitLibrary = load_library(args.library)
     try:
         base = library[args.gait]
@@ -155,106 +189,107 @@ def _characterize(args, cfg, stop: threading.Event | None = None) -> int:
     if args.chunk < 2:
         raise ValueError(f"--chunk must be at least 2 cycles, got {args.chunk}")
     record = None if args.no_record else (args.record or f"runs/characterize-{base.name}.mcap")
-    stop = stop or install_stop_handlers()
-    poses = PoseBuffer()
-    meter = CycleMeter()
-    recorder = None
-    use_truth = getattr(args, "poses", "camera") == "truth"
-    speed = float(getattr(args, "speed", 1.0) or 1.0)
-    bus = Bus(BusConfig.from_section(cfg.bus), agent="characterize")
-    try:
-        if record:
-            from pathlib import Path
+    return library, base, out, record
 
-            from common.processes import ProcessSet
 
-            Path(record).parent.mkdir(parents=True, exist_ok=True)
-            recorder = ProcessSet(_log_dir(record))
-            argv = ["record", "-o", str(Path(record).resolve())]
-            for ep in cfg.bus.connect:
-                argv += ["--connect", ep]
-            recorder.start("recorder", *argv)
-            deadline = time.monotonic() + 20
-            while not _alive(bus, "recorder"):
-                if time.monotonic() > deadline or recorder.dead():
-                    raise RuntimeError(
-                        f"characterize: the recorder did not start:\n{recorder.children[0].tail()}"
-                    )
-                time.sleep(0.1)
-            print(f"recording the run to {record}")
-        if use_truth:
-            bus.subscribe(
-                "sim/truth", lambda t: poses.add(t.stamp, (t.x, t.y, t.theta)), queue=10000
+def _recorder(record: str):
+    """The process set that will run ``terresoro record`` into ``record``."""
+    from pathlib import Path
+
+    from common.processes import ProcessSet
+
+    Path(record).parent.mkdir(parents=True, exist_ok=True)
+    return ProcessSet(_log_dir(record))
+
+
+def _start_recording(recorder, bus, cfg, record: str) -> None:
+    """Start the recorder and wait (20 s at most) until it is alive on the bus."""
+    from pathlib import Path
+
+    argv = ["record", "-o", str(Path(record).resolve())]
+    for ep in cfg.bus.connect:
+        argv += ["--connect", ep]
+    recorder.start("recorder", *argv)
+    deadline = time.monotonic() + 20
+    while not _alive(bus, "recorder"):
+        if time.monotonic() > deadline or recorder.dead():
+            raise RuntimeError(
+                f"characterize: the recorder did not start:\n{recorder.children[0].tail()}"
             )
-        else:
-            bus.subscribe("pose", lambda p: poses.add(p.stamp, (p.x, p.y, p.theta)), queue=10000)
-        statuses = bus.subscribe("gait/status", queue=100000)
-        cmd_pub = bus.publisher("gait/command")
-        # Wait for the bridge and the pose stream.
-        deadline = time.monotonic() + 30
-        while not stop.is_set() and not (_alive(bus, "actuator") and poses.stamps):
-            if time.monotonic() > deadline:
-                what = "the actuator agent" if not _alive(bus, "actuator") else "poses"
-                raise RuntimeError(f"characterize: no {what} on the bus after 30 s")
-            time.sleep(0.1)
-        done_cycles, chunk = 0, 0
-        t_start = time.monotonic()
-        print(f"characterizing gait {base.name} ({base.label}) states {list(base.states)}")
-        while done_cycles < args.cycles and not stop.is_set():
-            n = min(args.chunk, args.cycles - done_cycles)
-            cid = 100000 + chunk
-            cmd_pub.put(
-                GaitCommand(
-                    gait=base.name,
-                    states=list(base.states),
-                    cycles=n,
-                    command_id=cid,
-                    source="characterize",
-                )
+        time.sleep(0.1)
+    print(f"recording the run to {record}")
+
+
+def _wait_for_bridge_and_poses(bus, poses: PoseBuffer, stop: threading.Event) -> None:
+    """Wait (30 s at most) for the actuator agent and the first pose."""
+    deadline = time.monotonic() + 30
+    while not stop.is_set() and not (_alive(bus, "actuator") and poses.stamps):
+        if time.monotonic() > deadline:
+            what = "the actuator agent" if not _alive(bus, "actuator") else "poses"
+            raise RuntimeError(f"characterize: no {what} on the bus after 30 s")
+        time.sleep(0.1)
+
+
+def _run_cycles(args, base: Gait, cmd_pub, statuses, meter, poses, speed, stop) -> None:
+    """Run ``args.cycles`` cycles of ``base`` in commands of ``args.chunk`` cycles, marking
+    each cycle's start and end pose in ``meter`` from the bridge's statuses."""
+    from common.messages import GaitCommand, GaitStatus
+
+    done_cycles, chunk = 0, 0
+    t_start = time.monotonic()
+    while done_cycles < args.cycles and not stop.is_set():
+        n = min(args.chunk, args.cycles - done_cycles)
+        cid = 100000 + chunk
+        cmd_pub.put(
+            GaitCommand(
+                gait=base.name,
+                states=list(base.states),
+                cycles=n,
+                command_id=cid,
+                source="characterize",
             )
-            while not stop.is_set():
-                if args.timeout and time.monotonic() - t_start > args.timeout:
-                    raise RuntimeError(f"characterize: timed out after {args.timeout:.0f} s")
-                st: GaitStatus | None = statuses.get(timeout=0.2)
-                if st is None or st.command_id != cid:
-                    continue
-                if st.kind == "error":
-                    raise RuntimeError(f"characterize: the bridge failed the command: {st.error}")
-                # The first chunk starts from wherever the board was; later chunks start
-                # at rest in the gait's last state, so their first cycle is a whole cycle.
-                if st.kind == "accepted" and chunk > 0:
-                    _mark(meter, poses, chunk, "start", st, speed, stop)
-                elif st.kind == "cycle":
-                    _mark(meter, poses, chunk, "end", st, speed, stop)
-                    done_cycles += 1
-                    sys.stdout.write("\r" + _bar(done_cycles, args.cycles))
-                    sys.stdout.flush()
-                if st.done:
-                    break
-            chunk += 1
-        print()
-        motions = meter.motions()
-        period = meter.period()
-        gait = measured_gait(
-            base,
-            motions,
-            period,
-            note=f"measured by terresoro gaits characterize: {len(motions)} cycles, "
-            f"poses from {'sim/truth' if use_truth else 'the camera'}",
         )
-        library.with_gait(gait).save(out)
-        sd = np.sqrt(np.diag(gait.cov))
-        print(
-            f"gait {gait.name}: per cycle dx {gait.mean[0] * 100:.3f} cm, dy "
-            f"{gait.mean[1] * 100:.3f} cm, dtheta {gait.mean[2]:.4f} rad "
-            f"(sd {sd[0] * 100:.3f} cm, {sd[1] * 100:.3f} cm, {sd[2]:.4f} rad), "
-            f"period {gait.period:.3f} s, from {len(motions)} cycles; wrote {out}"
-        )
-        return 0
-    finally:
-        bus.close()
-        if recorder is not None:
-            recorder.stop_all()
+        while not stop.is_set():
+            if args.timeout and time.monotonic() - t_start > args.timeout:
+                raise RuntimeError(f"characterize: timed out after {args.timeout:.0f} s")
+            st: GaitStatus | None = statuses.get(timeout=0.2)
+            if st is None or st.command_id != cid:
+                continue
+            if st.kind == "error":
+                raise RuntimeError(f"characterize: the bridge failed the command: {st.error}")
+            # The first chunk starts from wherever the board was; later chunks start
+            # at rest in the gait's last state, so their first cycle is a whole cycle.
+            if st.kind == "accepted" and chunk > 0:
+                _mark(meter, poses, chunk, "start", st, speed, stop)
+            elif st.kind == "cycle":
+                _mark(meter, poses, chunk, "end", st, speed, stop)
+                done_cycles += 1
+                sys.stdout.write("\r" + _bar(done_cycles, args.cycles))
+                sys.stdout.flush()
+            if st.done:
+                break
+        chunk += 1
+
+
+def _save(library: GaitLibrary, base: Gait, meter, out, use_truth: bool) -> None:
+    """Write the measured gait into the library file ``out`` and say what it measured."""
+    motions = meter.motions()
+    period = meter.period()
+    gait = measured_gait(
+        base,
+        motions,
+        period,
+        note=f"measured by terresoro gaits characterize: {len(motions)} cycles, "
+        f"poses from {'sim/truth' if use_truth else 'the camera'}",
+    )
+    library.with_gait(gait).save(out)
+    sd = np.sqrt(np.diag(gait.cov))
+    print(
+        f"gait {gait.name}: per cycle dx {gait.mean[0] * 100:.3f} cm, dy "
+        f"{gait.mean[1] * 100:.3f} cm, dtheta {gait.mean[2]:.4f} rad "
+        f"(sd {sd[0] * 100:.3f} cm, {sd[1] * 100:.3f} cm, {sd[2]:.4f} rad), "
+        f"period {gait.period:.3f} s, from {len(motions)} cycles; wrote {out}"
+    )
 
 
 def _mark(meter, poses, chunk, kind, st, speed, stop) -> None:

@@ -261,6 +261,34 @@ def align(
     """Dynamic-programming alignment of ``run``'s slots to ``cand``'s edges (module doc,
     step 3). ``template`` (240, 3) by edge label (NaN: unknown) and ``spread`` (3,) the
     per-axis scale of the motion cost; without them only the activity counts."""
+    idle, active, mcost = _slot_costs(run, cand, template, spread)
+    E = N_EDGES
+    cost, back = _forward(idle, active, mcost, E)
+    end = cost[1:] + MISSING_COST * (E - np.arange(E + 1))
+    col = 1 + int(np.argmin(end))
+    total = float(end[col - 1])
+    slot_of_edge, holds, skips, entry, first_slot, damaged, hold_after = _trace(back, col, E)
+    missing = int(E - (slot_of_edge >= 0).sum() - len(damaged))
+    trusted = slot_of_edge >= 0
+    start = int(run.start_frame[first_slot]) if first_slot is not None else -1
+    return Alignment(
+        cand,
+        total,
+        slot_of_edge,
+        trusted,
+        holds,
+        skips,
+        missing,
+        entry,
+        start,
+        sorted(e + 1 for e in set(damaged)),
+        sorted(e + 1 for e in hold_after),
+    )
+
+
+def _slot_costs(run: RawRun, cand: Candidate, template, spread):
+    """Per slot k: the cost of calling it idle (or a hold), of calling it a transition, and
+    (K, E) of matching it to each of ``cand``'s edges by motion (zero without a template)."""
     z = _activity_levels(run.activity)
     idle = W_ACTIVITY * z**2  # cost of calling slot k idle or a hold
     active = W_ACTIVITY * (1.0 - z) ** 2  # cost of calling it a transition
@@ -273,6 +301,13 @@ def align(
         d2 = np.minimum(d**2, MOTION_CAP)
         d2 = np.where(np.isfinite(d2), d2, 1.0)
         mcost = W_MOTION * d2.sum(axis=2)
+    return idle, active, mcost
+
+
+def _forward(idle, active, mcost, E: int) -> tuple[np.ndarray, np.ndarray]:
+    """The DP's forward pass over the slots: the least cost of each column after the last
+    slot and, per slot and column, how it was reached."""
+    K = len(idle)
     # DP over columns c: 0 = before the tour, 1 + e = e edges done (e = 0..E).
     INF = np.inf
     n = E + 2
@@ -311,16 +346,20 @@ def align(
         new[3:] = np.where(better, s, new[3:])
         how[3:] = np.where(better, 4, how[3:])
         cost, back[k] = new, how
-    end = cost[1:] + MISSING_COST * (E - np.arange(E + 1))
-    col = 1 + int(np.argmin(end))
-    total = float(end[col - 1])
+    return cost, back
+
+
+def _trace(back: np.ndarray, col: int, E: int):
+    """The DP's backward pass from column ``col`` after the last slot: the slot of each
+    edge (-1: none), holds, skips, whether an entry transition was seen, the first slot of
+    the tour, the 0-based tour positions a skip damaged and those a hold followed."""
     slot_of_edge = np.full(E, -1)
     holds = skips = 0
     entry = False
     first_slot = None
     damaged: list[int] = []
     hold_after: set[int] = set()
-    for k in range(K - 1, -1, -1):
+    for k in range(len(back) - 1, -1, -1):
         h = back[k, col]
         if col == 0:
             continue
@@ -346,22 +385,7 @@ def align(
             col = 0
         else:
             break
-    missing = int(E - (slot_of_edge >= 0).sum() - len(damaged))
-    trusted = slot_of_edge >= 0
-    start = int(run.start_frame[first_slot]) if first_slot is not None else -1
-    return Alignment(
-        cand,
-        total,
-        slot_of_edge,
-        trusted,
-        holds,
-        skips,
-        missing,
-        entry,
-        start,
-        sorted(e + 1 for e in set(damaged)),
-        sorted(e + 1 for e in hold_after),
-    )
+    return slot_of_edge, holds, skips, entry, first_slot, damaged, hold_after
 
 
 def _edge_samples(run: RawRun, al: Alignment) -> np.ndarray:
