@@ -75,98 +75,20 @@ def recover(source: str | os.PathLike, output: str | os.PathLike | None = None) 
     files that are not MCAP at all (empty, wrong magic).
     """
     src = Path(source)
-    if not src.exists():
-        raise LogError(f"{src}: no such file")
-    size = src.stat().st_size
-    if size == 0:
-        raise LogError(f"{src}: the file is empty (0 bytes): nothing to recover")
-    with open(src, "rb") as f:
-        head = f.read(len(MCAP_MAGIC))
-    if head != MCAP_MAGIC:
-        raise LogError(f"{src}: not an MCAP file (it starts with {head[:8]!r}): nothing to recover")
+    size = _mcap_size(src)
     out = Path(output) if output else src.with_name(f"{src.stem}.recovered.mcap")
     if out.resolve() == src.resolve():
         raise LogError("the recovered copy must not overwrite its source; give another -o path")
     report = RecoveryReport(source=src, output=out, source_bytes=size)
-
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    written_schema: dict[int, int] = {}
-    written_channel: dict[int, int] = {}
     tmp = out.with_name(out.name + ".part")
     with open(src, "rb") as fin, open(tmp, "wb") as fout:
         counting = _Counting(fin)
         writer = Writer(fout, compression=CompressionType.ZSTD)
         writer.start(library=LIBRARY + " (recovered)")
-
-        def channel_id(cid: int) -> int | None:
-            if cid in written_channel:
-                return written_channel[cid]
-            ch = channels.get(cid)
-            if ch is None:
-                return None
-            sid = 0
-            if ch.schema_id:
-                sid = written_schema.get(ch.schema_id, 0)
-                sc = schemas.get(ch.schema_id)
-                if not sid and sc is not None:
-                    sid = writer.register_schema(sc.name, sc.encoding, sc.data)
-                    written_schema[ch.schema_id] = sid
-            new = writer.register_channel(ch.topic, ch.message_encoding, sid, dict(ch.metadata))
-            written_channel[cid] = new
-            return new
-
-        def keep(msg: Message) -> None:
-            cid = channel_id(msg.channel_id)
-            if cid is None:
-                return  # a message whose channel record was lost: nothing says what it is
-            writer.add_message(cid, msg.log_time, msg.data, msg.publish_time, msg.sequence)
-            report.messages += 1
-            key = channels[msg.channel_id].topic
-            report.per_key[key] = report.per_key.get(key, 0) + 1
-
-        def take(rec) -> None:
-            if isinstance(rec, Schema):
-                schemas[rec.id] = rec
-            elif isinstance(rec, Channel):
-                channels[rec.id] = rec
-            elif isinstance(rec, Message):
-                keep(rec)
-
-        reader = StreamReader(counting, emit_chunks=True, validate_crcs=False)
-        records = reader.records
-        while True:
-            try:
-                rec = next(records)
-            except StopIteration:
-                break
-            except (McapError, EOFError, ValueError, struct.error, MemoryError) as e:
-                report.stopped_by = (
-                    f"{type(e).__name__} {e} after byte {counting.count} of {size}".strip()
-                )
-                break
-            if isinstance(rec, Chunk):
-                try:
-                    if rec.uncompressed_crc:
-                        inner = breakup_chunk(rec, validate_crc=True)
-                    else:
-                        inner = breakup_chunk(rec)
-                except (McapError, ValueError, EOFError, struct.error, zlib.error, Exception):
-                    report.bad_chunks += 1
-                    continue
-                report.chunks += 1
-                for r in inner:
-                    take(r)
-            elif isinstance(rec, Metadata):
-                writer.add_metadata(rec.name, dict(rec.metadata))
-            elif isinstance(rec, (DataEnd, Footer)):
-                if isinstance(rec, Footer):
-                    report.complete = True
-                continue
-            else:
-                take(rec)
+        copy = _Copy(writer, report)
+        _read_records(counting, copy, size)
         report.bytes_read = counting.count
-        report.channels = len(written_channel)
+        report.channels = len(copy.written_channel)
         writer.add_metadata(
             "terresoro.recovery",
             {
@@ -180,3 +102,103 @@ def recover(source: str | os.PathLike, output: str | os.PathLike | None = None) 
         writer.finish()
     os.replace(tmp, out)
     return report
+
+
+def _mcap_size(src: Path) -> int:
+    """The size of ``src``; LogError unless it exists, is not empty and starts as MCAP."""
+    if not src.exists():
+        raise LogError(f"{src}: no such file")
+    size = src.stat().st_size
+    if size == 0:
+        raise LogError(f"{src}: the file is empty (0 bytes): nothing to recover")
+    with open(src, "rb") as f:
+        head = f.read(len(MCAP_MAGIC))
+    if head != MCAP_MAGIC:
+        raise LogError(f"{src}: not an MCAP file (it starts with {head[:8]!r}): nothing to recover")
+    return size
+
+
+class _Copy:
+    """The records kept so far and the copy they go into: schemas and channels are written
+    when a message first needs them, under the copy's own ids."""
+
+    def __init__(self, writer: Writer, report: RecoveryReport):
+        self.writer = writer
+        self.report = report
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+        self.written_schema: dict[int, int] = {}
+        self.written_channel: dict[int, int] = {}
+
+    def channel_id(self, cid: int) -> int | None:
+        if cid in self.written_channel:
+            return self.written_channel[cid]
+        ch = self.channels.get(cid)
+        if ch is None:
+            return None
+        sid = 0
+        if ch.schema_id:
+            sid = self.written_schema.get(ch.schema_id, 0)
+            sc = self.schemas.get(ch.schema_id)
+            if not sid and sc is not None:
+                sid = self.writer.register_schema(sc.name, sc.encoding, sc.data)
+                self.written_schema[ch.schema_id] = sid
+        new = self.writer.register_channel(ch.topic, ch.message_encoding, sid, dict(ch.metadata))
+        self.written_channel[cid] = new
+        return new
+
+    def keep(self, msg: Message) -> None:
+        cid = self.channel_id(msg.channel_id)
+        if cid is None:
+            return  # a message whose channel record was lost: nothing says what it is
+        self.writer.add_message(cid, msg.log_time, msg.data, msg.publish_time, msg.sequence)
+        report = self.report
+        report.messages += 1
+        key = self.channels[msg.channel_id].topic
+        report.per_key[key] = report.per_key.get(key, 0) + 1
+
+    def take(self, rec) -> None:
+        if isinstance(rec, Schema):
+            self.schemas[rec.id] = rec
+        elif isinstance(rec, Channel):
+            self.channels[rec.id] = rec
+        elif isinstance(rec, Message):
+            self.keep(rec)
+
+
+def _read_records(counting: _Counting, copy: _Copy, size: int) -> None:
+    """Read the stream record by record into ``copy`` until its end or the first record
+    that does not parse; chunks that do not decode are counted and skipped."""
+    report = copy.report
+    reader = StreamReader(counting, emit_chunks=True, validate_crcs=False)
+    records = reader.records
+    while True:
+        try:
+            rec = next(records)
+        except StopIteration:
+            break
+        except (McapError, EOFError, ValueError, struct.error, MemoryError) as e:
+            report.stopped_by = (
+                f"{type(e).__name__} {e} after byte {counting.count} of {size}".strip()
+            )
+            break
+        if isinstance(rec, Chunk):
+            try:
+                if rec.uncompressed_crc:
+                    inner = breakup_chunk(rec, validate_crc=True)
+                else:
+                    inner = breakup_chunk(rec)
+            except (McapError, ValueError, EOFError, struct.error, zlib.error, Exception):
+                report.bad_chunks += 1
+                continue
+            report.chunks += 1
+            for r in inner:
+                copy.take(r)
+        elif isinstance(rec, Metadata):
+            copy.writer.add_metadata(rec.name, dict(rec.metadata))
+        elif isinstance(rec, (DataEnd, Footer)):
+            if isinstance(rec, Footer):
+                report.complete = True
+            continue
+        else:
+            copy.take(rec)
