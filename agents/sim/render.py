@@ -395,12 +395,7 @@ def render_frame(
         camera = _default_camera()
     if rng is None:
         rng = np.random.default_rng(0)
-    try:
-        pose = tuple(float(v) for v in pose)
-    except (TypeError, ValueError):
-        raise RenderError(f"pose must be (x, y, theta), got {pose!r}") from None
-    if len(pose) != 3 or not all(math.isfinite(v) for v in pose):
-        raise RenderError(f"pose must be three finite numbers (x, y, theta), got {pose!r}")
+    pose = _checked_pose(pose)
     bits = state_bits(state)
     entry = _background(world, camera, blur)
     img = entry["img"].copy()
@@ -413,18 +408,7 @@ def render_frame(
     marker_px = [camera.world_to_pixel(_circle(mx, my, MARKER_RADIUS, 20)) for mx, my in markers]
     tether_px, thick = None, 0.0
     if tether:
-        hub_px = camera.world_to_pixel([pose[:2]])[0]
-        path = [hub_px]
-        if tether_via:
-            path += list(camera.world_to_pixel(tether_via))
-        anchor = np.array(tether_anchor if tether_anchor else (camera.width * 0.5, -10.0))
-        last = path[-1]
-        direction = math.atan2(anchor[1] - last[1], anchor[0] - last[0])
-        path.append(_tether_end(camera, last, direction))
-        tether_px = np.array(path)
-        # Width in pixels from the local scale of the homography at the hub.
-        scale = np.linalg.norm(camera.world_to_pixel([[pose[0] + 0.01, pose[1]]]) - hub_px) / 0.01
-        thick = tether_width * scale
+        tether_px, thick = _tether_path(camera, pose, tether_via, tether_anchor, tether_width)
         # Outside the robot's patch the tether is drawn at image resolution.
         cv2.polylines(
             img,
@@ -435,41 +419,79 @@ def render_frame(
             cv2.LINE_AA,
             _SHIFT,
         )
+    _draw_robot(img, camera, body_px, marker_px, tether_px, thick, blur)
+    _sensor(img, camera, entry, rng, noise, flicker)
+    return img
+
+
+def _checked_pose(pose) -> tuple[float, float, float]:
+    try:
+        pose = tuple(float(v) for v in pose)
+    except (TypeError, ValueError):
+        raise RenderError(f"pose must be (x, y, theta), got {pose!r}") from None
+    if len(pose) != 3 or not all(math.isfinite(v) for v in pose):
+        raise RenderError(f"pose must be three finite numbers (x, y, theta), got {pose!r}")
+    return pose
+
+
+def _tether_path(camera: CameraModel, pose, via, anchor, width: float):
+    """The tether's polyline in pixels (hub, the ``via`` world points, the image edge
+    towards ``anchor``) and its width in pixels."""
+    hub_px = camera.world_to_pixel([pose[:2]])[0]
+    path = [hub_px]
+    if via:
+        path += list(camera.world_to_pixel(via))
+    anchor = np.array(anchor if anchor else (camera.width * 0.5, -10.0))
+    last = path[-1]
+    direction = math.atan2(anchor[1] - last[1], anchor[0] - last[0])
+    path.append(_tether_end(camera, last, direction))
+    # Width in pixels from the local scale of the homography at the hub.
+    scale = np.linalg.norm(camera.world_to_pixel([[pose[0] + 0.01, pose[1]]]) - hub_px) / 0.01
+    return np.array(path), width * scale
+
+
+def _draw_robot(img, camera: CameraModel, body_px, marker_px, tether_px, thick, blur) -> None:
+    """Draw the robot (and the tether over it) into ``img`` in the patch it covers."""
     allpx = np.vstack(body_px)
     lo = np.floor(allpx.min(axis=0)).astype(int) - 6
     hi = np.ceil(allpx.max(axis=0)).astype(int) + 6
     x0, y0 = max(int(lo[0]), 0), max(int(lo[1]), 0)
     x1, y1 = min(int(hi[0]), camera.width), min(int(hi[1]), camera.height)
-    if x1 > x0 and y1 > y0:
-        # The robot is drawn 4x supersampled and averaged down: OpenCV's anti-aliased fill
-        # is coarse across scanlines, which would bias marker centroids by ~0.1 px.
-        S = _SUPER
-        roi = img[y0:y1, x0:x1]
-        big = cv2.resize(roi, ((x1 - x0) * S, (y1 - y0) * S), interpolation=cv2.INTER_NEAREST)
-        off = np.array([x0, y0], float)
+    if not (x1 > x0 and y1 > y0):
+        return
+    # The robot is drawn 4x supersampled and averaged down: OpenCV's anti-aliased fill
+    # is coarse across scanlines, which would bias marker centroids by ~0.1 px.
+    S = _SUPER
+    roi = img[y0:y1, x0:x1]
+    big = cv2.resize(roi, ((x1 - x0) * S, (y1 - y0) * S), interpolation=cv2.INTER_NEAREST)
+    off = np.array([x0, y0], float)
 
-        def sup(p):
-            return _fixed((np.asarray(p) - off) * S + (S - 1) / 2)
+    def sup(p):
+        return _fixed((np.asarray(p) - off) * S + (S - 1) / 2)
 
-        for p in body_px:  # one call per polygon: one call fills overlaps even-odd
-            cv2.fillPoly(big, [sup(p)], COLORS["body"], cv2.LINE_AA, _SHIFT)
-        for p in marker_px:
-            cv2.fillPoly(big, [sup(p)], COLORS["marker"], cv2.LINE_AA, _SHIFT)
-        if tether_px is not None:
-            cv2.polylines(
-                big,
-                [sup(tether_px)],
-                False,
-                COLORS["tether"],
-                max(1, round(thick * S)),
-                cv2.LINE_AA,
-                _SHIFT,
-            )
-        small = cv2.resize(big, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
-        # Blur what was drawn this frame (the static scene is blurred already).
-        if blur > 0:
-            small = cv2.GaussianBlur(small, (0, 0), blur)
-        roi[:] = small
+    for p in body_px:  # one call per polygon: one call fills overlaps even-odd
+        cv2.fillPoly(big, [sup(p)], COLORS["body"], cv2.LINE_AA, _SHIFT)
+    for p in marker_px:
+        cv2.fillPoly(big, [sup(p)], COLORS["marker"], cv2.LINE_AA, _SHIFT)
+    if tether_px is not None:
+        cv2.polylines(
+            big,
+            [sup(tether_px)],
+            False,
+            COLORS["tether"],
+            max(1, round(thick * S)),
+            cv2.LINE_AA,
+            _SHIFT,
+        )
+    small = cv2.resize(big, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
+    # Blur what was drawn this frame (the static scene is blurred already).
+    if blur > 0:
+        small = cv2.GaussianBlur(small, (0, 0), blur)
+    roi[:] = small
+
+
+def _sensor(img, camera: CameraModel, entry: dict, rng, noise: float, flicker: float) -> None:
+    """The sensor's noise and the lighting's flicker, in place (noise draws first)."""
     if noise > 0:
         plus, minus = _noise_planes(entry, float(noise))
         oy, ox = (int(v) for v in rng.integers(0, _NOISE_PAD, 2))
@@ -480,7 +502,6 @@ def render_frame(
         gain = float(rng.normal(1.0, flicker))
         if abs(gain - 1.0) > 1e-3:
             cv2.convertScaleAbs(img, dst=img, alpha=gain)
-    return img
 
 
 _DEFAULT_CAMERA: list[CameraModel] = []
