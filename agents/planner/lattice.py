@@ -17,10 +17,11 @@ selected pose lies within ``delta_goal`` of ``x_goal``.
 The greedy search stops making progress when no candidate lowers C_go (a dead end, or the
 start of a cycle). Then a best-first search over the same lattice, ordered by C_go with a
 closed set on the pose discretised to ``closed_cell`` metres and ``theta_bins`` headings,
-finds a plan whenever the discretised lattice admits one.
+finds a plan whenever the discretised lattice admits one (:mod:`agents.planner.best_first`).
 
 Every candidate's sample points relative to ``g_expand`` are the same at every expansion,
-so they are computed once per gait library (:class:`Primitives`) and only transformed.
+so they are computed once per gait library (:class:`Primitives`) and only transformed, one
+expansion at a time (:mod:`agents.planner.expansion`).
 
 Risk mode (``mode = "risk"``, the paper's future work): each candidate also carries its pose
 uncertainty, propagated from the measured pose's covariance ``P_0`` along the rotation and
@@ -36,7 +37,6 @@ paper's, exactly.
 
 from __future__ import annotations
 
-import heapq
 import math
 import time
 from dataclasses import dataclass
@@ -44,7 +44,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from agents.planner import uncertainty
+from agents.planner.best_first import best_first
 from agents.planner.costmap import CostMap
+from agents.planner.expansion import Chance, Expansion, expand
 from agents.planner.plan import GaitPlan, merge_steps, predict
 from common import se2
 from common.gaits import GaitLibrary
@@ -209,87 +211,6 @@ class Primitives:
         return steps
 
 
-@dataclass
-class _Expansion:
-    """The candidates of one expansion: end poses (A, d, N_T, 3), which are valid, C_go."""
-
-    pose: np.ndarray
-    ends: np.ndarray
-    valid: np.ndarray
-    cgo: np.ndarray
-    paths: np.ndarray | None = None  # (A, d, N_T*k, 2) world points (record only)
-    rot_paths: np.ndarray | None = None
-
-
-@dataclass
-class _Chance:
-    """Risk mode's sample test: radii (m) of the rotation and translation samples' ellipse
-    circles, the distance beyond the occupied boundary of every cell, and the least slack
-    (distance beyond the boundary minus radius) a sample may have."""
-
-    rot: np.ndarray
-    trans: np.ndarray
-    margin: np.ndarray
-    slack_min: float
-
-
-def _expand(
-    g: np.ndarray,
-    prim: Primitives,
-    costmap: CostMap,
-    cgo: np.ndarray,
-    threshold: float,
-    record: bool,
-    chance: _Chance | None = None,
-) -> _Expansion:
-    c, s = math.cos(g[2]), math.sin(g[2])
-    cost = costmap.cost
-    h, w = cost.shape
-    res = costmap.resolution
-    ox, oy = costmap.origin_x, costmap.origin_y
-
-    def blocked(px, py, extent=None):
-        col = np.floor((px - ox) / res).astype(np.int64)
-        row = np.floor((py - oy) / res).astype(np.int64)
-        inside = (row >= 0) & (row < h) & (col >= 0) & (col < w)
-        out = np.ones(px.shape, dtype=bool)
-        out[inside] = cost[row[inside], col[inside]] > threshold
-        if extent is not None:
-            # The chance constraint on top of the paper's test: only where a sample has a
-            # positive radius, so zero covariance leaves the paper's test exactly.
-            ri, ci = row[inside], col[inside]
-            e = extent[inside]
-            out[inside] |= (e > 0) & (chance.margin[ri, ci] - e < chance.slack_min)
-        return out, row, col, inside
-
-    rx = g[0] + c * prim.rot[..., 0] - s * prim.rot[..., 1]
-    ry = g[1] + s * prim.rot[..., 0] + c * prim.rot[..., 1]
-    rot_hit, _, _, _ = blocked(rx, ry, None if chance is None else chance.rot)
-    rot_hit = rot_hit.any(axis=1)
-    if prim.n_r[0] == 0:
-        rot_hit[0] = False  # n_R = 0 has no rotation segment
-    tr = prim.trans
-    tx = g[0] + c * tr[..., 0] - s * tr[..., 1]
-    ty = g[1] + s * tr[..., 0] + c * tr[..., 1]
-    hit, row, col, inside = blocked(tx, ty, None if chance is None else chance.trans)
-    hit = np.logical_or.accumulate(hit, axis=-1)[..., prim.end_index]  # (A, d, N_T)
-    hit |= rot_hit[:, None, None]
-    ei = prim.end_index
-    erow, ecol, ein = row[..., ei], col[..., ei], inside[..., ei]
-    values = np.full(erow.shape, np.inf)
-    values[ein] = cgo[erow[ein], ecol[ein]]
-    valid = ~hit & np.isfinite(values)
-    ends = np.stack(
-        [tx[..., ei], ty[..., ei], se2.wrap(g[2] + tr[..., ei, 2])],
-        axis=-1,
-    )
-    exp = _Expansion(pose=g, ends=ends, valid=valid, cgo=np.where(valid, values, np.inf))
-    if record:
-        exp.paths = np.stack([tx, ty], axis=-1)
-        exp.rot_paths = np.stack([rx, ry], axis=-1)
-    return exp
-
-
 def _within(g, goal, radius) -> bool:
     return math.hypot(g[0] - goal[0], g[1] - goal[1]) <= radius
 
@@ -335,66 +256,115 @@ def search(
         plan.planning_time = time.perf_counter() - t0
         return plan
 
-    if bool(costmap.obstacle_at(start[0], start[1])):
-        return finish(
-            _no_plan(
-                base,
-                "start_in_collision",
-                f"the start ({start[0]:.3f}, {start[1]:.3f}) is inside an obstacle or off the floor",
-            )
-        )
-    if bool(costmap.occupied_at(goal[0], goal[1])):
-        return finish(
-            _no_plan(
-                base,
-                "goal_in_obstacle",
-                f"the goal ({goal[0]:.3f}, {goal[1]:.3f}) is within {costmap.clearance * 1000:.0f}"
-                " mm of an obstacle (occupied cost-map cell) or off the floor",
-            )
-        )
-    # A start in the occupied margin (drifted close to an obstacle, not into it) may still
-    # leave it: for this search a sample is blocked only where the cost exceeds both the
-    # threshold and the start's own cost, so the robot can move away but not closer. The
-    # cost is sampled per cell, so a path that truly moves away can still cross a cell one
-    # diagonal closer by the grid's reckoning: allow that much (one cell's worth of C).
-    start_cost = float(costmap.cost_at(start[0], start[1]))
-    threshold = costmap.threshold
-    if start_cost > threshold:
-        one_cell = math.exp(math.sqrt(2.0) * costmap.resolution / costmap.decay_length)
-        threshold = start_cost * one_cell
-    else:
-        r, c = costmap.cell_of(start[0], start[1])
-        if not math.isfinite(cgo[int(r), int(c)]):
-            return finish(
-                _no_plan(
-                    base,
-                    "goal_unreachable",
-                    "no path of free cells joins the start to the goal (cost-to-go is "
-                    "infinite at the start)",
-                )
-            )
+    refused = _refusal(start, goal, costmap, cgo, base)
+    if refused is not None:
+        return finish(refused)
+    threshold = _sample_threshold(start, costmap)
     p0 = np.zeros((3, 3)) if start_cov is None else np.asarray(start_cov, dtype=float)
     if p0.shape != (3, 3) or not np.all(np.isfinite(p0)):
         raise ValueError(f"start covariance must be a finite 3x3 matrix, got {start_cov!r}")
-    chance = None
-    if opts.mode == "risk":
-        rot_ext, tr_ext = prim.extents(p0)
-        margin = costmap.margin()
-        # A start already closer than its own ellipse allows may still leave: samples may
-        # not have less slack than the start has (less one cell's worth), as for the cost.
-        slack0 = float(costmap.margin_at(start[0], start[1])) - prim.scale * float(
-            uncertainty.largest_position_std(p0)
-        )
-        slack_min = min(0.0, slack0 - math.sqrt(2.0) * costmap.resolution)
-        chance = _Chance(rot_ext, tr_ext, margin, slack_min)
+    chance = _chance(start, p0, costmap, prim) if opts.mode == "risk" else None
     if _within(start, goal, radius):
         return finish(
             GaitPlan(status="ok", predicted=np.asarray([start]), covariance=p0[None], **base)
         )
 
-    explored: list[_Expansion] = []
-    record = opts.record
+    explored: list[Expansion] = []
     # 1) The paper's greedy search.
+    steps, expansions, reached, chain = _greedy(
+        start, goal, radius, costmap, cgo, prim, threshold, chance, explored
+    )
+    search_kind = "greedy"
+    if not reached:
+        # 2) Complete best-first search over the same lattice from the start.
+        search_kind = "best_first"
+        found, count = best_first(
+            start, goal, radius, costmap, cgo, prim, threshold, opts.record, explored, chain, chance
+        )
+        expansions += count
+        if found is None:
+            limit = count >= opts.max_expansions
+            return finish(
+                _no_plan(
+                    base,
+                    "lattice_exhausted",
+                    (
+                        f"the expansion limit ({opts.max_expansions}) was reached"
+                        if limit
+                        else "every collision-free pose the gait lattice reaches was expanded"
+                    )
+                    + " without coming within the goal radius",
+                    expansions=expansions,
+                    explored=explored,
+                    search=search_kind,
+                )
+            )
+        steps = found
+    return finish(_plan(start, steps, p0, prim, expansions, search_kind, explored, base))
+
+
+def _refusal(start, goal, costmap: CostMap, cgo: np.ndarray, base: dict) -> GaitPlan | None:
+    """The no-plan for a start in an obstacle, a goal in the occupied margin, or a start no
+    path of free cells joins to the goal; None when the search can start."""
+    if bool(costmap.obstacle_at(start[0], start[1])):
+        return _no_plan(
+            base,
+            "start_in_collision",
+            f"the start ({start[0]:.3f}, {start[1]:.3f}) is inside an obstacle or off the floor",
+        )
+    if bool(costmap.occupied_at(goal[0], goal[1])):
+        return _no_plan(
+            base,
+            "goal_in_obstacle",
+            f"the goal ({goal[0]:.3f}, {goal[1]:.3f}) is within {costmap.clearance * 1000:.0f}"
+            " mm of an obstacle (occupied cost-map cell) or off the floor",
+        )
+    if float(costmap.cost_at(start[0], start[1])) <= costmap.threshold:
+        r, c = costmap.cell_of(start[0], start[1])
+        if not math.isfinite(cgo[int(r), int(c)]):
+            return _no_plan(
+                base,
+                "goal_unreachable",
+                "no path of free cells joins the start to the goal (cost-to-go is "
+                "infinite at the start)",
+            )
+    return None
+
+
+def _sample_threshold(start, costmap: CostMap) -> float:
+    """The cost above which a sample is blocked: the cost map's threshold, or for a start
+    in the occupied margin (drifted close to an obstacle, not into it) the start's own cost,
+    so that the robot can move away but not closer. The cost is sampled per cell, so a path
+    that truly moves away can still cross a cell one diagonal closer by the grid's
+    reckoning: that much (one cell's worth of C) is allowed."""
+    start_cost = float(costmap.cost_at(start[0], start[1]))
+    threshold = costmap.threshold
+    if start_cost > threshold:
+        one_cell = math.exp(math.sqrt(2.0) * costmap.resolution / costmap.decay_length)
+        threshold = start_cost * one_cell
+    return threshold
+
+
+def _chance(start, p0: np.ndarray, costmap: CostMap, prim: Primitives) -> Chance:
+    """Risk mode's sample test for candidates started with covariance ``p0``."""
+    rot_ext, tr_ext = prim.extents(p0)
+    margin = costmap.margin()
+    # A start already closer than its own ellipse allows may still leave: samples may
+    # not have less slack than the start has (less one cell's worth), as for the cost.
+    slack0 = float(costmap.margin_at(start[0], start[1])) - prim.scale * float(
+        uncertainty.largest_position_std(p0)
+    )
+    slack_min = min(0.0, slack0 - math.sqrt(2.0) * costmap.resolution)
+    return Chance(rot_ext, tr_ext, margin, slack_min)
+
+
+def _greedy(start, goal, radius, costmap, cgo, prim, threshold, chance, explored):
+    """The paper's greedy search: from each expansion pose the collision-free candidate of
+    least C_go is the next, until one lies within ``radius`` (``delta_goal``) of the goal,
+    or none lowers C_go. Returns (gait steps per expansion, expansions, reached, chain):
+    ``chain`` is [expansion, action taken from it] for the best-first fallback."""
+    opts = prim.options
+    record = opts.record
     steps: list[list[tuple[str, int]]] = []  # one list of gait steps per expansion
     g = start
     r, c = costmap.cell_of(g[0], g[1])
@@ -403,7 +373,7 @@ def search(
     reached = False
     chain: list[list] = []  # [expansion, action taken from it], handed to the fallback
     while expansions < opts.max_expansions:
-        e = _expand(g, prim, costmap, cgo, threshold, record, chance)
+        e = expand(g, prim, costmap, cgo, threshold, record, chance)
         expansions += 1
         chain.append([e, None])
         if record:
@@ -420,38 +390,18 @@ def search(
         if _within(g, goal, radius):
             reached = True
             break
-    search_kind = "greedy"
-    if not reached:
-        # 2) Complete best-first search over the same lattice from the start.
-        search_kind = "best_first"
-        found = _best_first(
-            start, goal, radius, costmap, cgo, prim, threshold, record, explored, chain, chance
-        )
-        expansions += found[1]
-        if found[0] is None:
-            limit = found[1] >= opts.max_expansions
-            return finish(
-                _no_plan(
-                    base,
-                    "lattice_exhausted",
-                    (
-                        f"the expansion limit ({opts.max_expansions}) was reached"
-                        if limit
-                        else "every collision-free pose the gait lattice reaches was expanded"
-                    )
-                    + " without coming within the goal radius",
-                    expansions=expansions,
-                    explored=explored,
-                    search=search_kind,
-                )
-            )
-        steps = found[0]
+    return steps, expansions, reached, chain
+
+
+def _plan(start, steps, p0, prim: Primitives, expansions, search_kind, explored, base):
+    """The ``ok`` plan of the gait steps found (one list per expansion)."""
+    opts = prim.options
     # Where each expansion's step starts (cycles into the plan): risk mode assumed a
     # measured pose there.
     starts = np.cumsum([0] + [sum(n for _, n in group) for group in steps])[:-1]
     steps = merge_steps([s for group in steps for s in group])
     lib = prim.library
-    plan = GaitPlan(
+    return GaitPlan(
         status="ok",
         steps=steps,
         predicted=predict(start, steps, lib),
@@ -464,113 +414,3 @@ def search(
         explored=explored,
         **base,
     )
-    return finish(plan)
-
-
-def _best_first(
-    start, goal, radius, costmap, cgo, prim, threshold, record, explored, chain, chance
-):
-    """Best-first over the lattice by C_go; returns (steps | None, expansions).
-
-    The closed set is a flat boolean table over the discretised pose (``closed_cell`` m,
-    ``theta_bins`` headings): a pose whose bin was already expanded is not expanded again,
-    and of the candidates of one expansion that share a bin only the lowest-C_go one is kept.
-    Successors enter the open list lazily: each expansion's candidates are sorted once and
-    only its next-best one sits in the heap, so the heap grows by O(1) per pop. The search
-    ends at the first generated pose within ``radius`` of the goal.
-
-    ``chain`` holds the greedy search's expansions (and the action it took from each): they
-    become the first closed nodes, so the fallback starts where the greedy search left off
-    (still from the start: every successor of those nodes is in the open list).
-    """
-    opts = prim.options
-    budget = opts.max_expansions
-    cell = opts.closed_cell
-    bins = opts.theta_bins
-    h, w = costmap.shape
-    nx = int(math.ceil(w * costmap.resolution / cell)) + 1
-    ny = int(math.ceil(h * costmap.resolution / cell)) + 1
-    closed = np.zeros(nx * ny * bins, dtype=bool)
-    ox, oy = costmap.origin_x, costmap.origin_y
-
-    def keys(x, y, t):
-        kx = np.clip(np.floor((x - ox) / cell).astype(np.int64), 0, nx - 1)
-        ky = np.clip(np.floor((y - oy) / cell).astype(np.int64), 0, ny - 1)
-        kb = np.floor((np.asarray(t) + math.pi) / (2 * math.pi) * bins).astype(np.int64) % bins
-        return (kx * ny + ky) * bins + kb
-
-    # Nodes: pose, parent index and the lattice action (a, i, j) that reached it.
-    poses = [start]
-    parents = [-1]
-    acts: list[tuple[int, int, int] | None] = [None]
-    # Successor lists: (values, ends, actions, keys, parent node), sorted by value.
-    succ: list[tuple[list, np.ndarray, np.ndarray, list, int]] = []
-    heap: list[tuple[float, int, int]] = []
-
-    def steps_to(n: int) -> list[list[tuple[str, int]]]:
-        out: list[list[tuple[str, int]]] = []
-        while n > 0:
-            out = [prim.actions(*acts[n])] + out
-            n = parents[n]
-        return out
-
-    def add(pose, parent, act) -> int:
-        poses.append(pose)
-        parents.append(parent)
-        acts.append(act)
-        return len(poses) - 1
-
-    def expand(n: int, e: _Expansion | None = None):
-        if e is None:
-            e = _expand(poses[n], prim, costmap, cgo, threshold, record, chance)
-            if record:
-                explored.append(e)
-        a, i, j = np.nonzero(e.valid)
-        if not len(a):
-            return None
-        ends = e.ends[a, i, j]
-        vals = e.cgo[a, i, j]
-        dist = np.hypot(ends[:, 0] - goal[0], ends[:, 1] - goal[1])
-        inside = np.nonzero(dist <= radius)[0]
-        if len(inside):
-            s = int(inside[np.argmin(vals[inside])])
-            return add(ends[s], n, (int(a[s]), int(i[s]), int(j[s])))
-        k = keys(ends[:, 0], ends[:, 1], ends[:, 2])
-        order = np.argsort(vals, kind="stable")
-        _, first = np.unique(k[order], return_index=True)
-        sel = order[np.sort(first)]  # lowest value per bin, in value order
-        sel = sel[~closed[k[sel]]]
-        if len(sel):
-            act = np.stack([a[sel], i[sel], j[sel]], axis=1)
-            succ.append((vals[sel].tolist(), ends[sel], act, k[sel].tolist(), n))
-            heapq.heappush(heap, (succ[-1][0][0], len(succ) - 1, 0))
-        return None
-
-    closed[keys(start[0], start[1], start[2])] = True
-    found = None
-    count = 0
-    n = 0
-    for e, act in chain:  # the greedy path's nodes, already expanded
-        found = expand(n, e)
-        if found is not None or act is None:
-            break
-        end = e.ends[act]
-        closed[keys(end[0], end[1], end[2])] = True
-        n = add(end, n, act)
-    if not chain:
-        found = expand(0)
-        count = 1
-    while found is None and heap and count < budget:
-        _, x, r = heapq.heappop(heap)
-        vals, ends, act, ks, parent = succ[x]
-        if r + 1 < len(vals):
-            heapq.heappush(heap, (vals[r + 1], x, r + 1))
-        if closed[ks[r]]:
-            continue
-        closed[ks[r]] = True
-        n = add(ends[r], parent, tuple(int(v) for v in act[r]))
-        found = expand(n)
-        count += 1
-    if found is None:
-        return None, count
-    return steps_to(found), count

@@ -1,0 +1,176 @@
+"""The complete fallback of the lattice search: best-first over the same gait lattice.
+
+When the paper's greedy search stops making progress (no candidate lowers ``C_go``: a dead
+end, or the start of a cycle), :func:`best_first` orders the lattice's poses by ``C_go``
+with a closed set on the pose discretised to ``closed_cell`` metres and ``theta_bins``
+headings, and so finds a plan whenever the discretised lattice admits one. The plan is
+read back from the search tree as one list of gait steps per expansion.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from agents.planner.costmap import CostMap
+from agents.planner.expansion import Expansion, expand
+
+if TYPE_CHECKING:
+    from agents.planner.lattice import Primitives
+
+__all__ = ["best_first"]
+
+
+def best_first(start, goal, radius, costmap, cgo, prim, threshold, record, explored, chain, chance):
+    """Best-first over the lattice by C_go; returns (steps | None, expansions).
+
+    The closed set is a flat boolean table over the discretised pose (``closed_cell`` m,
+    ``theta_bins`` headings): a pose whose bin was already expanded is not expanded again,
+    and of the candidates of one expansion that share a bin only the lowest-C_go one is kept.
+    Successors enter the open list lazily: each expansion's candidates are sorted once and
+    only its next-best one sits in the heap, so the heap grows by O(1) per pop. The search
+    ends at the first generated pose within ``radius`` of the goal.
+
+    ``chain`` holds the greedy search's expansions (and the action it took from each): they
+    become the first closed nodes, so the fallback starts where the greedy search left off
+    (still from the start: every successor of those nodes is in the open list).
+    """
+    opts = prim.options
+    budget = opts.max_expansions
+    closed = _ClosedSet(costmap, opts.closed_cell, opts.theta_bins)
+    tree = _Tree(start)
+    frontier = _OpenList()
+
+    def grow(n: int, e: Expansion | None = None):
+        if e is None:
+            e = expand(tree.poses[n], prim, costmap, cgo, threshold, record, chance)
+            if record:
+                explored.append(e)
+        return _successors(e, n, goal, radius, tree, closed, frontier)
+
+    closed.close(start)
+    found = None
+    count = 0
+    n = 0
+    for e, act in chain:  # the greedy path's nodes, already expanded
+        found = grow(n, e)
+        if found is not None or act is None:
+            break
+        end = e.ends[act]
+        closed.close(end)
+        n = tree.add(end, n, act)
+    if not chain:
+        found = grow(0)
+        count = 1
+    while found is None and frontier.heap and count < budget:
+        end, act, key, parent = frontier.pop()
+        if closed.table[key]:
+            continue
+        closed.table[key] = True
+        n = tree.add(end, parent, tuple(int(v) for v in act))
+        found = grow(n)
+        count += 1
+    if found is None:
+        return None, count
+    return tree.steps_to(found, prim), count
+
+
+class _ClosedSet:
+    """A flat boolean table over the pose discretised to ``cell`` metres and ``bins``
+    headings, over the cost map's extent (positions off it fall into its border bins)."""
+
+    def __init__(self, costmap: CostMap, cell: float, bins: int):
+        h, w = costmap.shape
+        self.cell = cell
+        self.bins = bins
+        self.nx = int(math.ceil(w * costmap.resolution / cell)) + 1
+        self.ny = int(math.ceil(h * costmap.resolution / cell)) + 1
+        self.ox, self.oy = costmap.origin_x, costmap.origin_y
+        self.table = np.zeros(self.nx * self.ny * bins, dtype=bool)
+
+    def keys(self, x, y, t):
+        """The table index of each pose (x, y, theta)."""
+        cell, bins, nx, ny = self.cell, self.bins, self.nx, self.ny
+        kx = np.clip(np.floor((x - self.ox) / cell).astype(np.int64), 0, nx - 1)
+        ky = np.clip(np.floor((y - self.oy) / cell).astype(np.int64), 0, ny - 1)
+        kb = np.floor((np.asarray(t) + math.pi) / (2 * math.pi) * bins).astype(np.int64) % bins
+        return (kx * ny + ky) * bins + kb
+
+    def close(self, pose) -> None:
+        self.table[self.keys(pose[0], pose[1], pose[2])] = True
+
+
+class _Tree:
+    """The search tree. Nodes: pose, parent index and the lattice action (a, i, j) that
+    reached it; node 0 is the start."""
+
+    def __init__(self, start):
+        self.poses = [start]
+        self.parents = [-1]
+        self.acts: list[tuple[int, int, int] | None] = [None]
+
+    def add(self, pose, parent: int, act) -> int:
+        self.poses.append(pose)
+        self.parents.append(parent)
+        self.acts.append(act)
+        return len(self.poses) - 1
+
+    def steps_to(self, n: int, prim: Primitives) -> list[list[tuple[str, int]]]:
+        """The gait steps from the start to node ``n``, one list per expansion."""
+        out: list[list[tuple[str, int]]] = []
+        while n > 0:
+            out = [prim.actions(*self.acts[n])] + out
+            n = self.parents[n]
+        return out
+
+
+class _OpenList:
+    """The open list, filled lazily: per expansion its successors sorted by C_go, and in
+    the heap only the next-best one of each."""
+
+    def __init__(self):
+        # Successor lists: (values, ends, actions, keys, parent node), sorted by value.
+        self.succ: list[tuple[list, np.ndarray, np.ndarray, list, int]] = []
+        self.heap: list[tuple[float, int, int]] = []
+
+    def push(self, vals: list, ends: np.ndarray, act: np.ndarray, keys: list, parent: int):
+        self.succ.append((vals, ends, act, keys, parent))
+        heapq.heappush(self.heap, (vals[0], len(self.succ) - 1, 0))
+
+    def pop(self):
+        """The best open successor: (end pose, action, closed-set key, parent node)."""
+        _, x, r = heapq.heappop(self.heap)
+        vals, ends, act, ks, parent = self.succ[x]
+        if r + 1 < len(vals):
+            heapq.heappush(self.heap, (vals[r + 1], x, r + 1))
+        return ends[r], act[r], ks[r], parent
+
+
+def _successors(
+    e: Expansion, n: int, goal, radius, tree: _Tree, closed: _ClosedSet, frontier: _OpenList
+) -> int | None:
+    """Node ``n``'s expansion ``e`` into the search: the node of its best candidate within
+    ``radius`` of the goal when there is one; else its lowest-C_go candidate per open bin
+    enters the open list (and None)."""
+    a, i, j = np.nonzero(e.valid)
+    if not len(a):
+        return None
+    ends = e.ends[a, i, j]
+    vals = e.cgo[a, i, j]
+    dist = np.hypot(ends[:, 0] - goal[0], ends[:, 1] - goal[1])
+    inside = np.nonzero(dist <= radius)[0]
+    if len(inside):
+        s = int(inside[np.argmin(vals[inside])])
+        return tree.add(ends[s], n, (int(a[s]), int(i[s]), int(j[s])))
+    k = closed.keys(ends[:, 0], ends[:, 1], ends[:, 2])
+    order = np.argsort(vals, kind="stable")
+    _, first = np.unique(k[order], return_index=True)
+    sel = order[np.sort(first)]  # lowest value per bin, in value order
+    sel = sel[~closed.table[k[sel]]]
+    if len(sel):
+        act = np.stack([a[sel], i[sel], j[sel]], axis=1)
+        frontier.push(vals[sel].tolist(), ends[sel], act, k[sel].tolist(), n)
+    return None
