@@ -65,12 +65,18 @@ def best_first(start, goal, radius, costmap, cgo, prim, threshold, record, explo
     if not chain:
         found = grow(0)
         count = 1
-    while found is None and frontier.heap and count < budget:
-        end, act, key, parent = frontier.pop()
-        if closed.table[key]:
+    # The open list is popped here, not in a method: most pops find their bin closed
+    # already (about 70 per expansion on a long search), and a call for each costs ~15%.
+    heap, succ, closed_table = frontier.heap, frontier.succ, closed.table
+    while found is None and heap and count < budget:
+        _, x, r = heapq.heappop(heap)
+        vals, ends, act, ks, parent = succ[x]
+        if r + 1 < len(vals):
+            heapq.heappush(heap, (vals[r + 1], x, r + 1))
+        if closed_table[ks[r]]:
             continue
-        closed.table[key] = True
-        n = tree.add(end, parent, tuple(int(v) for v in act))
+        closed_table[ks[r]] = True
+        n = tree.add(ends[r], parent, tuple(int(v) for v in act[r]))
         found = grow(n)
         count += 1
     if found is None:
@@ -129,7 +135,7 @@ class _Tree:
 
 class _OpenList:
     """The open list, filled lazily: per expansion its successors sorted by C_go, and in
-    the heap only the next-best one of each."""
+    the heap only the next-best one of each (popped by :func:`best_first` itself)."""
 
     def __init__(self):
         # Successor lists: (values, ends, actions, keys, parent node), sorted by value.
@@ -139,14 +145,6 @@ class _OpenList:
     def push(self, vals: list, ends: np.ndarray, act: np.ndarray, keys: list, parent: int):
         self.succ.append((vals, ends, act, keys, parent))
         heapq.heappush(self.heap, (vals[0], len(self.succ) - 1, 0))
-
-    def pop(self):
-        """The best open successor: (end pose, action, closed-set key, parent node)."""
-        _, x, r = heapq.heappop(self.heap)
-        vals, ends, act, ks, parent = self.succ[x]
-        if r + 1 < len(vals):
-            heapq.heappush(self.heap, (vals[r + 1], x, r + 1))
-        return ends[r], act[r], ks[r], parent
 
 
 def _successors(
