@@ -39,11 +39,9 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     _register_record(sub, parent)
     _register_replay(sub, parent)
     log = _register_log(sub, parent)
-    plot = _register_plot(sub, parent)
-    # As before the split, `terresoro log` alone prints the help of `plot` (the one-function
-    # register bound the name its last parser had): kept, since this split changes no
-    # behaviour; printing `log`'s own help is a fix of its own.
-    log.set_defaults(func=lambda args: (plot.print_help(), 2)[1])
+    _register_plot(sub, parent)
+    # `terresoro log` alone prints its own help (it printed `plot`'s before the split).
+    log.set_defaults(func=lambda args: (log.print_help(), 2)[1])
 
 
 def _register_record(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -> None:
