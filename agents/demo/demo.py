@@ -141,7 +141,7 @@ def run_demo(opts: DemoOptions, stop: threading.Event | None = None) -> tuple[Ru
                 def up(n=name, c=child):
                     if n == "emulator":  # it says where it serves once it listens
                         return f"127.0.0.1:{board_port}" in c.tail(5)
-                    return _alive(bus, n)
+                    return bus.is_alive(n)
 
                 ok = _wait(lambda: up() or procs.dead(), 30, stop)
                 if not ok and not procs.dead() and not stop.is_set():
@@ -150,7 +150,7 @@ def run_demo(opts: DemoOptions, stop: threading.Event | None = None) -> tuple[Ru
                 if not ok or procs.dead():
                     break
         want = ("sim", "camera", "planner", "actuator", "emulator")
-        _wait(lambda: all(_alive(bus, a) for a in want) or procs.dead(), 40, stop)
+        _wait(lambda: all(bus.is_alive(a) for a in want) or procs.dead(), 40, stop)
         last_print = 0.0
         while not stop.is_set() and not why_not:
             now = time.monotonic() - t0
@@ -186,10 +186,6 @@ def run_demo(opts: DemoOptions, stop: threading.Event | None = None) -> tuple[Ru
     _write_plot(mcap, png, opts)
     _write_foxglove(mcap, run_dir / "run.foxglove.mcap", opts)
     return summary, run_dir
-
-
-def _alive(bus: Bus, agent: str) -> bool:
-    return bus.is_alive(agent)
 
 
 def _write_plot(mcap: Path, png: Path, opts: DemoOptions) -> None:

@@ -211,7 +211,7 @@ def _start_recording(recorder, bus, cfg, record: str) -> None:
         argv += ["--connect", ep]
     recorder.start("recorder", *argv)
     deadline = time.monotonic() + 20
-    while not _alive(bus, "recorder"):
+    while not bus.is_alive("recorder"):
         if time.monotonic() > deadline or recorder.dead():
             raise RuntimeError(
                 f"characterize: the recorder did not start:\n{recorder.children[0].tail()}"
@@ -223,9 +223,9 @@ def _start_recording(recorder, bus, cfg, record: str) -> None:
 def _wait_for_bridge_and_poses(bus, poses: PoseBuffer, stop: threading.Event) -> None:
     """Wait (30 s at most) for the actuator agent and the first pose."""
     deadline = time.monotonic() + 30
-    while not stop.is_set() and not (_alive(bus, "actuator") and poses.stamps):
+    while not stop.is_set() and not (bus.is_alive("actuator") and poses.stamps):
         if time.monotonic() > deadline:
-            what = "the actuator agent" if not _alive(bus, "actuator") else "poses"
+            what = "the actuator agent" if not bus.is_alive("actuator") else "poses"
             raise RuntimeError(f"characterize: no {what} on the bus after 30 s")
         time.sleep(0.1)
 
@@ -302,10 +302,6 @@ def _mark(meter, poses, chunk, kind, st, speed, stop) -> None:
         return
     clock = st.board_millis / 1000.0 if st.board_millis >= 0 else st.stamp * speed
     meter.add(chunk, kind, clock, p)
-
-
-def _alive(bus, agent: str) -> bool:
-    return bus.is_alive(agent)
 
 
 def _log_dir(path: str):
