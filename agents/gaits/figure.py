@@ -45,7 +45,7 @@ def edges_panel(fig, ax, result: Synthesis, prims: Primitives) -> None:
     sc = ax.scatter(m[:, 0] * 100, m[:, 1] * 100, c=np.degrees(m[:, 2]), s=12, cmap="coolwarm")
     fig.colorbar(sc, ax=ax, label="edge rotation (deg)")
     for label in ("T1", "R"):
-        e = cycle_edges(result.by_label(label).states)
+        e = cycle_edges(result.by_label(label).states, prims.n_states)
         ax.scatter(prims.mean[e, 0] * 100, prims.mean[e, 1] * 100, s=70, facecolors="none",
                    edgecolors=_LIB_COLORS[label], linewidths=1.5, label=f"edges of {label}")  # fmt: skip
     ax.axhline(0, color="0.8", lw=0.5)

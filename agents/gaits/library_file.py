@@ -1,15 +1,18 @@
 """A synthesized gait library file: the project's gait-library TOML plus its record.
 
 The file is what :func:`common.gaits.load_library` reads (``terresoro demo --gaits FILE``,
-the planner), with R and T1..T4 as ``[[gait]]`` tables whose motion and covariance are the
-SE(2) predictions. After them, a ``[synthesis]`` table (ignored by the loader) records how
+the planner), with R and T1..TN as ``[[gait]]`` tables whose motion and covariance are the
+SE(2) predictions, and the library's ``robot`` and ``surface`` (written only when they are
+not the paper's robot and the unnamed surface: a four-limb library with no surface is the
+file it always was; ``common/gaits.py`` documents the format). After them, a ``[synthesis]`` table (ignored by the loader) records how
 the library was made: the weights, the primitives' provenance, every gait solved (direction
 or sense, objective, linear sums, predictions, cuts) and the warnings::
 
     [synthesis]            # made_by, primitives file, warnings
     [synthesis.weights]    # alpha_t ... directions_deg
     [synthesis.provenance] # where the primitives came from
-    [[synthesis.solved]]   # one per direction and sense, and T2..T4
+    [[synthesis.solved]]   # one per direction and sense, and T2..TN (a rotated one also
+                           # with expected_direction_deg: T1's direction + k 360/N)
 """
 
 from __future__ import annotations
@@ -58,6 +61,8 @@ def save_library(result: Synthesis, path: str | Path, name: str = "", made_by: s
         d["cuts"] = g.cuts
         d["solves"] = g.solves
         d["seconds"] = round(g.seconds, 4)
+        if g.expected_direction_deg is not None:
+            d["expected_direction_deg"] = g.expected_direction_deg
         solved.append(d)
     if solved:
         record["solved"] = solved
