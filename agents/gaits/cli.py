@@ -74,13 +74,14 @@ def _register_synthesize(gsub: argparse._SubParsersAction, parent: argparse.Argu
     c = gsub.add_parser(
         "synthesize",
         parents=[parent],
-        help="synthesize a gait library (R, T1..T4) from learned motion primitives",
+        help="synthesize a gait library (R, T1..TN) from learned motion primitives",
         description="Solve the gait BILP (docs/gaits.md, 'Synthesis') on a primitives file: a "
         "translation gait for every direction of [synthesis] directions_deg and a rotation "
-        "gait for both senses, to proven optimality; T1 = the best translation, T2..T4 = T1 "
-        "with limb bits rotated right by 1..3, R = the rotation that turns more. Writes a gait "
-        "library loadable by `terresoro demo --gaits FILE` and the planner. Weights: "
-        "--set synthesis.alpha_t=2 etc.",
+        "gait for both senses, to proven optimality; T1 = the best translation, T2..TN = T1 "
+        "with limb bits rotated right by 1..N-1 (N limbs: its direction turned by 360/N "
+        "each), R = the rotation that turns more. Writes a gait library of the primitives' "
+        "robot and surface, loadable by `terresoro demo --gaits FILE` and the planner. "
+        "Weights: --set synthesis.alpha_t=2 etc.",
     )
     c.add_argument(
         "--primitives",
@@ -108,6 +109,24 @@ def _register_synthesize(gsub: argparse._SubParsersAction, parent: argparse.Argu
         "--png",
         metavar="FILE",
         help="draw the learned edges and every gait's predicted path (.png, .pdf or .svg)",
+    )
+    c.add_argument(
+        "--surface",
+        metavar="NAME",
+        help="the library's surface (default: the primitives file's; a different one is refused)",
+    )
+    c.add_argument(
+        "--broken-limb",
+        type=int,
+        metavar="K",
+        help="limb K (1..N) no longer curls: use only the states that keep it relaxed, and "
+        "solve every direction T2..TN from the data (no limb rotation)",
+    )
+    c.add_argument(
+        "--compare-authors",
+        metavar="GAITS_JSON",
+        help="predict the authors' gaits (three_limb/gaits.json) on the same primitives and "
+        "print them beside the synthesized ones, per cycle and per second",
     )
     c.add_argument("--json", action="store_true", help="print the solved gaits as JSON only")
     c.set_defaults(func=guarded(cmd_synthesize))
@@ -152,24 +171,79 @@ def synthesize_main(args, cfg) -> int:
         print(text, file=sys.stderr, flush=True)
 
     prims = _load(args, say)
+    robot, surface = _robot_and_surface(args, cfg, prims)
     used = [t["source"] for t in prims.trials if t.get("used", True)]
     say(f"primitives: {args.primitives}" + (f" ({len(used)} trials used)" if used else ""))
-    result = synthesize(prims, cfg.synthesis, log=say)
+    broken = getattr(args, "broken_limb", None)
+    result = synthesize(prims, cfg.synthesis, log=say, robot=robot, surface=surface,
+                        broken_limb=broken)  # fmt: skip
     out = Path(args.out)
     made_by = "terresoro gaits synthesize --primitives " + str(args.primitives)
+    made_by += f" --surface {surface}" if surface else ""
+    made_by += f" --broken-limb {broken}" if broken is not None else ""
     save_library(result, out, name=args.name or out.stem, made_by=made_by)
-    say(f"wrote {out} (R, T1..T4)")
+    say(f"wrote {out} ({', '.join(result.labels)})")
     if args.png:
         from agents.gaits.figure import synthesis_figure
         from common.figures import save_figure
 
         save_figure(synthesis_figure(result, prims), args.png)
         say(f"wrote {args.png}")
+    rows = _compare_authors(args, prims, result)
     if args.json:
-        print(json.dumps(result.to_json()))
+        doc = result.to_json()
+        if rows is not None:
+            doc["authors"] = [r.to_json() for r in rows]
+        print(json.dumps(doc))
         return 0
     print(format_gaits(result))
+    if rows is not None:
+        from agents.gaits.authors import format_comparison
+
+        print()
+        print(format_comparison(rows, result.surface))
     return 0
+
+
+def _robot_and_surface(args, cfg, prims):
+    """The robot (a description, or None: the table's) and the surface of the library:
+    ``--robot-kind``/``[robot] kind`` and ``--surface`` where given, else the primitives
+    file's; a robot or surface the file contradicts is refused."""
+    from common.gaits import DEFAULT_ROBOT
+
+    kind = getattr(args, "robot_kind", None)
+    if not kind and cfg.robot.kind != DEFAULT_ROBOT:
+        kind = cfg.robot.kind
+    robot = None
+    if kind:
+        robot = cfg.robot.description()  # config_from_args put --robot-kind there
+        named = prims.robot != DEFAULT_ROBOT  # a four-limb file names no robot
+        if robot.n_states != prims.n_states or (named and prims.robot not in (kind, robot.name)):
+            raise ValueError(
+                f"--robot-kind {kind}: {args.primitives} holds the primitives of robot "
+                f"{prims.robot!r} ({prims.n_states} states), not of {robot.name!r} "
+                f"({robot.n_states} states)"
+            )
+    surface = getattr(args, "surface", None)
+    if surface is not None:
+        if not surface.strip() or surface != surface.strip():
+            raise ValueError(f"--surface {surface!r}: a surface's name, without blanks around")
+        if prims.surface and surface != prims.surface:
+            raise ValueError(
+                f"--surface {surface}: {args.primitives} holds the primitives of surface "
+                f"{prims.surface!r}"
+            )
+    return robot, surface if surface is not None else prims.surface
+
+
+def _compare_authors(args, prims, result):
+    """The rows of ``--compare-authors`` (None without it)."""
+    path = getattr(args, "compare_authors", None)
+    if not path:
+        return None
+    from agents.gaits.authors import compare_with_authors, load_authors_gaits
+
+    return compare_with_authors(prims, load_authors_gaits(path, prims.n_states), result)
 
 
 def format_gaits(result) -> str:

@@ -2,6 +2,10 @@
 
 - :func:`random_edges`: a (240, 3) table of edge means of the size the real robot shows
   (a few mm, a few hundredths of a radian).
+- :func:`random_table`: a primitives table of any robot (N limbs, 2^N states), random.
+- :func:`symmetric_table`: a table whose edges obey the limb symmetry exactly: the edge
+  between the limb-rotated states moves as the edge turned by 360/N degrees.
+- :func:`table_with_best_cycle`: a table whose best translation gait along +x is known.
 - :func:`stamped_tour`: the pose stream and state stamps a recorded tour would give (the
   robot rests, then each transition moves it by its edge's motion in the body frame).
 - :func:`tour_messages`: the bus messages a recorded tour holds (the tour's sequence
@@ -15,15 +19,86 @@ from __future__ import annotations
 import numpy as np
 
 from common import se2
-from common.primitives import edge_label
+from common.primitives import Primitives, edge_label, edge_of
+from common.robot import rotate_limbs
 
-__all__ = ["random_edges", "stamped_tour", "tour_messages", "raw_tracking"]
+__all__ = [
+    "random_edges",
+    "random_table",
+    "symmetric_table",
+    "table_with_best_cycle",
+    "stamped_tour",
+    "tour_messages",
+    "raw_tracking",
+]
+
+# Per-edge spread of a table (m, m, rad): about what the real robots show between tours.
+TABLE_SPREAD = np.array([0.0008, 0.0008, 0.01])
 
 
 def random_edges(seed: int = 0) -> np.ndarray:
     """(240, 3) edge means (m, m, rad), SI and world frame."""
     rng = np.random.default_rng(seed)
     return rng.normal(0.0, [0.003, 0.003, 0.05], size=(240, 3))
+
+
+def _table(mean, trials: int, robot: str, surface: str) -> Primitives:
+    """A table of exact means ``mean`` (m, 3), ``trials`` samples each, spread TABLE_SPREAD."""
+    m = len(mean)
+    cov = np.broadcast_to(np.diag(TABLE_SPREAD**2), (m, 3, 3)).copy()
+    return Primitives(mean, cov, np.full(m, trials), robot=robot, surface=surface)
+
+
+def random_table(limbs: int = 3, seed: int = 0, *, trials: int = 5, robot: str = "",
+                 surface: str = "") -> Primitives:  # fmt: skip
+    """A random table of a robot of ``limbs`` limbs (``2^N (2^N - 1)`` edges): translations
+    of a few mm, rotations of a few degrees, every edge measured ``trials`` times."""
+    n = 1 << limbs
+    rng = np.random.default_rng(seed)
+    mean = rng.normal(0.0, [0.004, 0.004, 0.05], size=(n * (n - 1), 3))
+    return _table(mean, trials, robot or f"terresoro{limbs}", surface)
+
+
+def symmetric_table(limbs: int = 3, seed: int = 0, *, trials: int = 5, robot: str = "",
+                    surface: str = "") -> Primitives:  # fmt: skip
+    """A random table in which the edge ``rot_k(i) -> rot_k(j)`` (limb bits rotated right by
+    k, :func:`common.robot.rotate_limbs`) moves exactly as ``i -> j`` with its translation
+    turned by ``k 360/N`` degrees counter-clockwise (the same rotation); an edge that its own
+    rotation maps onto itself then cannot translate, and does not."""
+    base = random_table(limbs, seed, trials=trials, robot=robot, surface=surface)
+    n = 1 << limbs
+    mean = np.full_like(base.mean, np.nan)
+    for e in range(len(mean)):
+        if np.isfinite(mean[e, 0]):
+            continue
+        i, j = edge_of(e + 1, n)
+        orbit = []
+        for k in range(limbs):
+            a, b = rotate_limbs([i, j], k, limbs)
+            orbit.append(edge_label(a, b, n) - 1)
+        fixed = len(set(orbit)) < limbs  # the edge's orbit is shorter than N
+        for k, f in enumerate(orbit):
+            if np.isfinite(mean[f, 0]):
+                continue
+            phi = 2 * np.pi * k / limbs
+            c, s = np.cos(phi), np.sin(phi)
+            dx, dy, dth = base.mean[e]
+            mean[f] = (0.0, 0.0, dth) if fixed else (c * dx - s * dy, s * dx + c * dy, dth)
+    return _table(mean, trials, base.robot, surface)
+
+
+def table_with_best_cycle(cycle, limbs: int = 3, seed: int = 0, *, step: float = 0.012,
+                          trials: int = 5, robot: str = "", surface: str = "") -> Primitives:  # fmt: skip
+    """A table whose best translation gait along +x (default weights) is ``cycle``: its
+    edges move ``step`` m along +x each without turning, every other edge at most 3 mm (so
+    it costs more than the weight gamma_t = 1 an edge gains, -alpha_t |p| + gamma_t > 0)."""
+    t = random_table(limbs, seed, trials=trials, robot=robot, surface=surface)
+    mean = t.mean.copy()
+    mean[:, :2] = np.clip(mean[:, :2], -0.003, 0.003)
+    s = [int(v) for v in cycle]
+    for k in range(len(s)):
+        mean[edge_label(s[k - 1], s[k], 1 << limbs) - 1] = (step, 0.0, 0.0)
+    return _table(mean, trials, t.robot, surface)
 
 
 def _draw(edges, i, j, rng, noise) -> np.ndarray:
