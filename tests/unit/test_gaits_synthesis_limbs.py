@@ -13,7 +13,7 @@ import pytest
 from support import REFERENCE
 
 from agents.gaits.authors import compare_with_authors, format_comparison, load_authors_gaits
-from agents.gaits.library_file import read_record, save_library
+from agents.gaits.library_file import read_record, save_libraries, save_library
 from agents.gaits.synthesis import (
     SynthesisError,
     Weights,
@@ -24,7 +24,7 @@ from agents.gaits.synthesis import (
 )
 from agents.gaits.synthetic import random_table, symmetric_table, table_with_best_cycle
 from common import se2
-from common.gaits import load_library
+from common.gaits import GaitError, load_libraries, load_library
 from common.robot import load_robot, rotate_limbs, state_bits
 
 THREE = load_robot("terresoro3")
@@ -299,3 +299,25 @@ def test_the_shipped_authors_gaits_predicted_on_a_synthetic_table():
     carpet = [r.name for r in rows if r.source == "authors"][:6]
     assert carpet == ["Q", "R", "S", "T", "U", "V"]
     assert all(np.isfinite(r.mean).all() for r in rows)
+
+
+def test_one_robots_syntheses_per_surface_in_one_file(tmp_path):
+    surfaces = ("black_mat", "whiteboard", "carpet")
+    results = [synthesize(symmetric_table(3, k, surface=s)) for k, s in enumerate(surfaces)]
+    path = save_libraries(results, tmp_path / "terresoro3.toml", made_by="test")
+    libs = load_libraries(path)
+    assert libs.robot == "terresoro3" and libs.surfaces == list(surfaces)
+    for r, s in zip(results, surfaces, strict=True):
+        lib = libs[s]
+        assert lib.name == s and [g.label for g in lib] == ["R", "T1", "T2", "T3"]
+        np.testing.assert_array_equal(lib["T1"].mean, r.by_label("T1").mean)
+        rec = read_record(path, surface=s)
+        assert rec["made_by"] == "test" and rec["provenance"]["surface"] == s
+        assert [g["name"] for g in rec["solved"]] == [g.name for g in r.gaits]
+    one = save_libraries(results[:1], tmp_path / "one.toml")
+    assert load_libraries(one).surfaces == ["black_mat"] and "[[library]]" in one.read_text()
+    with pytest.raises(GaitError, match="two libraries for surface 'carpet'"):
+        save_libraries([results[2], results[2]], tmp_path / "no.toml")
+    with pytest.raises(GaitError, match="every synthesis needs its surface named"):
+        save_libraries([synthesize(symmetric_table(3, 0))], tmp_path / "no.toml")
+    assert not (tmp_path / "no.toml").exists()
