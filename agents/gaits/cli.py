@@ -232,15 +232,22 @@ def _register_learn(gsub, parent) -> None:
     c = gsub.add_parser(
         "learn",
         parents=[parent],
-        help="learn the 240 edge weights (motion primitives) from recorded Euler tours",
+        help="learn the edge weights (motion primitives: 240, or 56 for three limbs) from "
+        "Euler tours",
         description="Segment recorded tours by the board's state changes and measure each "
         "edge's motion from rest before to rest after, in the body frame of the start "
         "state; per edge the mean, the 3x3 covariance over trials (ddof 1) and the count. "
         "Or learn from the published raw tracking (--euler-npz ... --state-orders FILE "
         "--mm-per-px S), recovering the state timing from the motion and aligning each "
         "run to its state order. SI units, world frame (y up). A trial that disagrees with "
-        "the others is reported and left out (--keep-all keeps it). Messages go to stderr.",
+        "the others is reported and left out (--keep-all keeps it). Messages go to stderr. "
+        "Three limbs (--limbs 3 or --robot-kind terresoro3): --euler-npz takes the marker "
+        "files of one surface (three_limb/euler_tours/<surface>/euler_N.npz; the scale from "
+        "their meta unless --mm-per-px) and prints per surface the edges trusted, the "
+        "agreement between trials per axis and the outlier trials (also in --json, "
+        "provenance.agreement).",
     )
+    _add_limbs(c)
     c.add_argument(
         "recordings",
         nargs="*",
@@ -252,7 +259,11 @@ def _register_learn(gsub, parent) -> None:
     c.add_argument("--json", action="store_true", help="print the primitives JSON on stdout")
     c.add_argument("--euler-npz", nargs="+", metavar="FILE", help="raw tracking files")
     c.add_argument("--state-orders", metavar="FILE", help="candidate state orders (.npz)")
-    c.add_argument("--mm-per-px", type=float, help="camera scale of the raw files (mm/px)")
+    c.add_argument(
+        "--mm-per-px",
+        type=float,
+        help="camera scale of the raw files (mm/px; three limbs: overrides meta.mm_per_px)",
+    )
     c.add_argument(
         "--poses",
         choices=["auto", "camera", "truth"],
@@ -286,7 +297,41 @@ def _register_learn(gsub, parent) -> None:
 def cmd_learn(args: argparse.Namespace) -> int:
     from agents.gaits.learn_command import learn_main
 
-    return learn_main(args)
+    return learn_main(args, robot_from_args(args))
+
+
+def _add_limbs(c: argparse.ArgumentParser) -> None:
+    c.add_argument(
+        "--limbs",
+        type=int,
+        metavar="N",
+        help="the robot's limb count: 4 (terresoro4, default) or 3 (terresoro3); the same as "
+        "--robot-kind NAME",
+    )
+
+
+def robot_from_args(args: argparse.Namespace):
+    """The :class:`common.robot.Robot` of ``--limbs`` and ``--robot-kind`` / ``[robot] kind``
+    (they must agree when both are given)."""
+    from common.robot import load_robot
+
+    robot = config_from_args(args).robot.description()
+    limbs = getattr(args, "limbs", None)
+    if limbs is None:
+        return robot
+    if getattr(args, "robot_kind", None):
+        if robot.limbs != limbs:
+            raise ValueError(
+                f"--limbs {limbs} but --robot-kind {args.robot_kind} has {robot.limbs} limbs"
+            )
+        return robot
+    shipped = {3: "terresoro3", 4: "terresoro4"}
+    if limbs not in shipped:
+        raise ValueError(
+            f"--limbs {limbs}: no shipped robot has {limbs} limbs (3 or 4; --robot-kind FILE "
+            "for another)"
+        )
+    return load_robot(shipped[limbs])
 
 
 def _register_discover(gsub, parent) -> None:

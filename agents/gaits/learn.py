@@ -20,7 +20,13 @@ import numpy as np
 
 from agents.gaits.outliers import AGREEMENT_THRESHOLD, trial_agreement
 from agents.gaits.segment import Sample
-from common.primitives import N_EDGES, Primitives, PrimitivesError, edge_label
+from common.primitives import (
+    N_EDGES,
+    Primitives,
+    PrimitivesError,
+    edge_label,
+    states_of_edges,
+)
 
 __all__ = [
     "LearnError",
@@ -39,8 +45,9 @@ class LearnError(ValueError):
 
 @dataclass
 class Trial:
-    """One trial: ``samples`` (240, 3) SI body-frame motions, NaN = no (trusted) sample;
-    ``source`` names it; ``notes`` say what happened (untrusted edges, repeats)."""
+    """One trial: ``samples`` (m, 3) SI body-frame motions (m = N_s (N_s - 1): 240 for the
+    paper's robot, 56 for the three-limb one), NaN = no (trusted) sample; ``source`` names
+    it; ``notes`` say what happened (untrusted edges, repeats)."""
 
     source: str
     samples: np.ndarray
@@ -49,8 +56,17 @@ class Trial:
 
     def __post_init__(self) -> None:
         s = np.asarray(self.samples, dtype=float)
-        if s.shape != (N_EDGES, 3):
-            raise LearnError(f"trial {self.source}: samples must be (240, 3), got {s.shape}")
+        ok = s.ndim == 2 and s.shape[1] == 3
+        if ok:
+            try:
+                states_of_edges(s.shape[0])
+            except PrimitivesError:
+                ok = False
+        if not ok:
+            raise LearnError(
+                f"trial {self.source}: samples must be (240, 3) (or (m, 3), m = N_s (N_s - 1), "
+                f"for another robot: 56 for three limbs), got {s.shape}"
+            )
         half = np.isfinite(s).any(axis=1) & ~np.isfinite(s).all(axis=1)
         if half.any():
             raise LearnError(
@@ -92,11 +108,17 @@ def learn(
     keep_all: bool = False,
     min_agreement: float = MIN_AGREEMENT,
     provenance: dict | None = None,
+    robot: str = "terresoro4",
+    surface: str = "",
 ) -> Primitives:
     """The primitives table of ``trials`` (module doc): disagreeing trials are reported in
-    ``trials`` with ``used: false`` and the reason, and left out unless ``keep_all``."""
+    ``trials`` with ``used: false`` and the reason, and left out unless ``keep_all``.
+    ``robot`` and ``surface`` name whose motion on what floor the table holds."""
     if not trials:
         raise LearnError("no trials to learn from")
+    sizes = {t.samples.shape[0] for t in trials}
+    if len(sizes) > 1:
+        raise LearnError(f"trials of different robots (edges per trial: {sorted(sizes)})")
     for t in trials:
         if t.n_edges == 0:
             raise LearnError(f"trial {t.source} has no usable transition")
@@ -124,7 +146,9 @@ def learn(
     if not used:
         raise LearnError("every trial disagrees with the others: nothing left to learn from")
     try:
-        prim = Primitives.from_samples(np.stack(used), report, dict(provenance or {}))
+        prim = Primitives.from_samples(
+            np.stack(used), report, dict(provenance or {}), robot=robot, surface=surface
+        )
     except PrimitivesError as e:
         raise LearnError(str(e)) from None
     prim.all_samples = np.stack([t.samples for t in trials])

@@ -223,17 +223,50 @@ def compare(p: Primitives, ref: Primitives) -> dict:
     return out
 
 
-def learn_main(args) -> int:
-    """The command (``agents/gaits/cli.py`` registers it)."""
+def _learn_raw_files(args, robot, say: Say) -> Primitives:
+    """``--euler-npz``: the four-limb raw format, or the marker files of another robot."""
+    from agents.gaits.marker_tours import check_robot_file, learn_marker_tours
+
+    if args.recordings:
+        raise LearnError("give recordings or --euler-npz files, not both")
+    if not args.state_orders:
+        raise LearnError("--euler-npz needs --state-orders FILE")
+    for f in args.euler_npz:
+        check_robot_file(f, robot)
+    if robot.limbs == 4:
+        if args.mm_per_px is None:
+            raise LearnError("--euler-npz needs --mm-per-px S (the four-limb files have no scale)")
+        return learn_npz(
+            args.euler_npz, args.state_orders, args.mm_per_px, keep_all=args.keep_all, say=say
+        )
+    prim, _ = learn_marker_tours(
+        args.euler_npz,
+        args.state_orders,
+        robot,
+        mm_per_px=args.mm_per_px,
+        keep_all=args.keep_all,
+        say=say,
+    )
+    return prim
+
+
+def learn_main(args, robot=None) -> int:
+    """The command (``agents/gaits/cli.py`` registers it); ``robot`` the
+    :class:`common.robot.Robot` of ``--limbs`` / ``--robot-kind`` (default: four limbs)."""
+    from agents.gaits.marker_tours import format_report
+
     say = _stderr
+    if robot is None:
+        from common.robot import load_robot
+
+        robot = load_robot()
     try:
         if args.euler_npz:
-            if args.recordings:
-                raise LearnError("give recordings or --euler-npz files, not both")
-            if not args.state_orders or args.mm_per_px is None:
-                raise LearnError("--euler-npz needs --state-orders FILE and --mm-per-px S")
-            prim = learn_npz(
-                args.euler_npz, args.state_orders, args.mm_per_px, keep_all=args.keep_all, say=say
+            prim = _learn_raw_files(args, robot, say)
+        elif robot.limbs != 4:
+            raise LearnError(
+                f"{robot.name} ({robot.limbs} limbs) learns from --euler-npz marker files "
+                "only (recordings and reference tables are the four-limb robot's)"
             )
         else:
             if not args.recordings:
@@ -251,13 +284,21 @@ def learn_main(args) -> int:
             if not t["used"] or t.get("reason"):
                 say(f"trial {t['source']}: {t['reason']}")
         measured = int((prim.n > 0).sum())
+        if prim.n_states != 16:
+            say(format_report(prim))
         say(
-            f"learned {measured} of 240 edges from "
+            f"learned {measured} of {prim.n_edges} edges from "
             f"{sum(t['used'] for t in prim.trials)} trial(s); samples per edge: "
             f"min {int(prim.n.min())}, median {int(np.median(prim.n))}"
         )
         if args.compare:
-            c = compare(prim, load_primitives(args.compare, drop_trials=args.compare_drop))
+            other = load_primitives(args.compare, drop_trials=args.compare_drop)
+            if other.n_edges != prim.n_edges:
+                raise LearnError(
+                    f"--compare {args.compare}: a table of {other.n_edges} edges, this one "
+                    f"has {prim.n_edges} (another robot)"
+                )
+            c = compare(prim, other)
             prim.provenance["compared_with"] = {"file": str(args.compare), **c}
             say(
                 f"against {args.compare} ({c['edges']} edges): correlation "

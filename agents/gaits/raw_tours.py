@@ -41,7 +41,7 @@ import numpy as np
 
 from agents.gaits.learn import LearnError, Trial
 from common import se2
-from common.primitives import N_EDGES, edge_label
+from common.primitives import edge_label, n_edges
 
 __all__ = [
     "FPS",
@@ -88,16 +88,23 @@ class RawRun:
 
 @dataclass(frozen=True)
 class Candidate:
-    """A candidate state order: ``name`` (array name and row), ``states`` (241)."""
+    """A candidate state order: ``name`` (array name and row), ``states`` (m + 1: 241 for
+    the paper's 16 states, 57 for the three-limb robot's 8) over ``n_states`` states."""
 
     name: str
     states: tuple[int, ...]
+    n_states: int = 16
+
+    @property
+    def n_edges(self) -> int:
+        """m = N_s (N_s - 1), the edges of the tour."""
+        return n_edges(self.n_states)
 
     @functools.cached_property
     def labels(self) -> np.ndarray:
-        """0-based edge labels of its 240 transitions, in order."""
-        s = self.states
-        return np.array([edge_label(a, b) - 1 for a, b in zip(s, s[1:], strict=False)])
+        """0-based edge labels of its m transitions, in order."""
+        s, n = self.states, self.n_states
+        return np.array([edge_label(a, b, n) - 1 for a, b in zip(s, s[1:], strict=False)])
 
 
 @dataclass
@@ -143,9 +150,11 @@ def load_tracking(path: str | Path) -> np.ndarray:
     return a
 
 
-def load_state_orders(path: str | Path) -> list[Candidate]:
-    """Every distinct row of every (rows, 241) array in a state-orders .npz; a row found in
-    several arrays is named by all of them (``state_order[0] = stateOrder[0]``)."""
+def load_state_orders(path: str | Path, n_states: int = 16) -> list[Candidate]:
+    """Every distinct row of every (rows, m + 1) array in a state-orders .npz (m = 240 for
+    16 states, 56 for 8); a row found in several arrays is named by all of them
+    (``state_order[0] = stateOrder[0]``)."""
+    m = n_edges(n_states)
     p = Path(path)
     try:
         with np.load(p) as data:
@@ -154,19 +163,22 @@ def load_state_orders(path: str | Path) -> list[Candidate]:
         raise LearnError(f"{p}: not a state-orders .npz ({exc})") from None
     names: dict[tuple[int, ...], list[str]] = {}
     for k, arr in arrays.items():
-        if arr.ndim != 2 or arr.shape[1] != N_EDGES + 1:
-            raise LearnError(f"{p}: array {k!r} must be (rows, 241), got {arr.shape}")
+        if arr.ndim != 2 or arr.shape[1] != m + 1:
+            raise LearnError(
+                f"{p}: array {k!r} must be (rows, {m + 1}) for {n_states} states (tours of "
+                f"{m} edges), got {arr.shape}"
+            )
         for r, row in enumerate(arr):
             states = tuple(int(v) for v in row)
-            if any(not 1 <= v <= 16 for v in states):
-                raise LearnError(f"{p}: {k}[{r}] holds a state outside 1..16")
+            if any(not 1 <= v <= n_states for v in states):
+                raise LearnError(f"{p}: {k}[{r}] holds a state outside 1..{n_states}")
             edges = set(zip(states, states[1:], strict=False))
-            if len(edges) != N_EDGES or any(a == b for a, b in edges):
+            if len(edges) != m or any(a == b for a, b in edges):
                 raise LearnError(f"{p}: {k}[{r}] is not an Euler tour (each edge once)")
             names.setdefault(states, []).append(f"{k}[{r}]")
     if not names:
         raise LearnError(f"{p}: no state orders in the file")
-    return [Candidate(" = ".join(n), s) for s, n in names.items()]
+    return [Candidate(" = ".join(n), s, n_states) for s, n in names.items()]
 
 
 # -- slots ------------------------------------------------------------------------------------
@@ -262,7 +274,7 @@ def align(
     step 3). ``template`` (240, 3) by edge label (NaN: unknown) and ``spread`` (3,) the
     per-axis scale of the motion cost; without them only the activity counts."""
     idle, active, mcost = _slot_costs(run, cand, template, spread)
-    E = N_EDGES
+    E = cand.n_edges
     cost, back = _forward(idle, active, mcost, E)
     end = cost[1:] + MISSING_COST * (E - np.arange(E + 1))
     col = 1 + int(np.argmin(end))
@@ -292,7 +304,7 @@ def _slot_costs(run: RawRun, cand: Candidate, template, spread):
     z = _activity_levels(run.activity)
     idle = W_ACTIVITY * z**2  # cost of calling slot k idle or a hold
     active = W_ACTIVITY * (1.0 - z) ** 2  # cost of calling it a transition
-    K, E = len(z), N_EDGES
+    K, E = len(z), cand.n_edges
     labels = cand.labels
     mcost = np.zeros((K, E))
     if template is not None:
@@ -389,8 +401,8 @@ def _trace(back: np.ndarray, col: int, E: int):
 
 
 def _edge_samples(run: RawRun, al: Alignment) -> np.ndarray:
-    """(240, 3) by edge label: the trusted samples, NaN elsewhere."""
-    out = np.full((N_EDGES, 3), np.nan)
+    """(m, 3) by edge label: the trusted samples, NaN elsewhere."""
+    out = np.full((al.candidate.n_edges, 3), np.nan)
     labels = al.candidate.labels
     ok = al.trusted
     out[labels[ok]] = run.motion[al.slot_of_edge[ok]]
@@ -451,21 +463,28 @@ SHIFTS = range(-3, 4)  # slots by which the activity-only alignment may be off
 
 
 def learn_raw(
-    runs: list[RawRun], candidates: list[Candidate], passes: int = 3
+    runs: list[RawRun],
+    candidates: list[Candidate],
+    passes: int = 3,
+    known: list[int | None] | None = None,
 ) -> tuple[list[Trial], list[Alignment]]:
     """Decide each run's candidate, align it, and return one trial per run (trusted edges
-    only) with its alignment (module doc, steps 3 and 4)."""
+    only) with its alignment (module doc, steps 3 and 4). ``known[r]``, when given and not
+    None, is the index of the candidate run ``r`` executed (a file that records its tour's
+    row): only its start and alignment are then searched."""
     if not runs:
         raise LearnError("no raw tracking files given")
     if not candidates:
         raise LearnError("no candidate state orders")
+    known = list(known) if known is not None else [None] * len(runs)
+    allowed = [range(len(candidates)) if k is None else [k] for k in known]
     # Pass 0: activity only (the slot roles do not depend on the candidate), then the
     # candidate and a small slot shift per run under which the runs agree best.
-    base = [align(r, candidates[0]) for r in runs]
-    options = [(c, d) for c in range(len(candidates)) for d in SHIFTS]
+    base = [align(r, candidates[allowed[k][0]]) for k, r in enumerate(runs)]
+    options = [[(c, d) for c in allowed[r] for d in SHIFTS] for r in range(len(runs))]
     X = [
-        [_shifted(run, al, candidates[c], d) for c, d in options]
-        for run, al in zip(runs, base, strict=True)
+        [_shifted(run, al, candidates[c], d) for c, d in options[r]]
+        for r, (run, al) in enumerate(zip(runs, base, strict=True))
     ]
     choice = _best_assignment(X)
     samples = [X[r][choice[r]] for r in range(len(runs))]
@@ -479,7 +498,10 @@ def learn_raw(
             # The first pass decides the order (the lowest cost against the other runs);
             # the later ones refine the alignment to it as the templates improve.
             if n == 0:  # each candidate, begun where the run's motions read best
-                cands = [_best_start(run, als[r], c, tmpl) for c in candidates]
+                if known[r] is not None:  # the file says which tour: its start too
+                    cands = [candidates[known[r]]]
+                else:
+                    cands = [_best_start(run, als[r], candidates[c], tmpl) for c in allowed[r]]
             else:
                 cands = [als[r].candidate]
             new_als.append(min((align(run, c, tmpl, spread) for c in cands), key=lambda a: a.cost))
@@ -499,7 +521,7 @@ def learn_raw(
             "order": al.candidate.name,
             "start_frame": al.start_frame,
             "trusted": int(al.trusted.sum()),
-            "untrusted": N_EDGES - int(al.trusted.sum()),
+            "untrusted": al.candidate.n_edges - int(al.trusted.sum()),
             "untrusted_positions": al.damaged,
             "holds": al.holds,
             "held_after": al.held_after,
@@ -513,7 +535,7 @@ def rotated(cand: Candidate, start: int) -> Candidate:
     """The same circuit begun at its position ``start`` (the same edges, another order)."""
     s = list(cand.states[:-1])
     k = start % len(s)
-    return Candidate(f"{cand.name} from position {k}", tuple(s[k:] + s[:k] + [s[k]]))
+    return Candidate(f"{cand.name} from position {k}", tuple(s[k:] + s[:k] + [s[k]]), cand.n_states)
 
 
 def _best_start(run: RawRun, al: Alignment, cand: Candidate, tmpl: np.ndarray) -> Candidate:
@@ -523,7 +545,7 @@ def _best_start(run: RawRun, al: Alignment, cand: Candidate, tmpl: np.ndarray) -
     base = cand.labels
     slots = al.slot_of_edge
     ok = slots >= 0
-    tables = np.full((len(base), N_EDGES, 3), np.nan)
+    tables = np.full((len(base), cand.n_edges, 3), np.nan)
     for r in range(len(base)):
         tables[r, np.roll(base, -r)[ok]] = run.motion[slots[ok]]
     corr = _corr_matrix(tables, tmpl[None])[:, 0]
@@ -562,22 +584,25 @@ def _flag_outliers(als: list[Alignment], samples: list[np.ndarray]) -> None:
 
 
 def _best_assignment(X: list[list[np.ndarray]], rounds: int = 4) -> list[int]:
-    """The option per run (``X[run][option]``: edge samples) maximising the summed pairwise
-    agreement of the runs: start from the best agreeing pair, then coordinate ascent."""
-    R, C = len(X), len(X[0])
+    """The option per run (``X[run][option]``: edge samples; runs may have different
+    numbers of options) maximising the summed pairwise agreement of the runs: start from
+    the best agreeing pair, then coordinate ascent."""
+    R = len(X)
     if R == 1:
         return [0]
-    S = np.zeros((R, C, R, C))
+    S: dict[tuple[int, int], np.ndarray] = {}  # (r1, r2) -> (options of r1, options of r2)
     stacks = [np.stack(x) for x in X]
     for r1, r2 in itertools.combinations(range(R), 2):
-        S[r1, :, r2, :] = _corr_matrix(stacks[r1], stacks[r2])
-        S[r2, :, r1, :] = S[r1, :, r2, :].T
+        S[r1, r2] = _corr_matrix(stacks[r1], stacks[r2])
+        S[r2, r1] = S[r1, r2].T
     # Each run's option that agrees best with the best option of every other run.
-    choice = [int(np.argmax(S[r].max(axis=2).sum(axis=1))) for r in range(R)]
+    choice = [
+        int(np.argmax(sum(S[r, k].max(axis=1) for k in range(R) if k != r))) for r in range(R)
+    ]
     for _ in range(rounds):
         changed = False
         for r in range(R):
-            score = [sum(S[r, c, k, choice[k]] for k in range(R) if k != r) for c in range(C)]
+            score = sum(S[r, k][:, choice[k]] for k in range(R) if k != r)
             best = int(np.argmax(score))
             if best != choice[r]:
                 choice[r], changed = best, True
