@@ -33,7 +33,21 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         "actuator and camera agents running; the run is recorded by a recorder process "
         "that this command starts (--no-record: not).",
     )
-    c.add_argument("--gait", required=True, help="gait name or label (G, T1, ...)")
+    c.add_argument("--gait", help="gait name or label (G, T1, ...); required without --gait-npz")
+    c.add_argument(
+        "--gait-npz",
+        nargs="+",
+        metavar="FILE",
+        help="offline, no bus: cut raw gait runs (three_limb/gait_runs/<surface>/gait_X_L.npz, "
+        "with --limbs 3) into their cycles: per run the cycles, per-cycle twist, mean and "
+        "covariance (SI, body frame, as `gaits learn`)",
+    )
+    c.add_argument(
+        "--json",
+        action="store_true",
+        help="--gait-npz: print {runs: [{source, states, cycles, mean, cov, per_cycle}]}",
+    )
+    _add_limbs(c)
     c.add_argument("--cycles", type=int, default=120, help="cycles to run (120, as the paper)")
     c.add_argument("--library", default="published", help="library to read (published)")
     c.add_argument("--out", help="library file to write (default: --library's file)")
@@ -187,6 +201,12 @@ def format_gaits(result) -> str:
 
 
 def cmd_characterize(args: argparse.Namespace) -> int:
+    if args.gait_npz:
+        from agents.gaits.characterize_runs import characterize_runs_main
+
+        return characterize_runs_main(args, robot_from_args(args))
+    if not args.gait:
+        raise ValueError("gaits characterize: --gait NAME is required (or --gait-npz FILE...)")
     from agents.gaits.characterize import characterize_main
 
     return characterize_main(args, config_from_args(args))
