@@ -8,6 +8,10 @@
 - raw: the five reference runs ``euler_tours/euler_N.npz`` (skipped when the reference data
   is absent) learned with ``learn_npz`` (state timing from the motion, the DP alignment
   against the candidate orders, three refinement passes); baseline: loading the five files.
+- one tour of each robot: the four-limb ``euler_1.npz`` (240 edges, 30 frames/s) and the
+  three-limb ``three_limb/euler_tours/black_mat/euler_1.npz`` (56 edges, 6 markers in any
+  column order tracked frame by frame, the clock fitted to the motion), both learned alone,
+  and the ratio three-limb / four-limb; then each three-limb surface's five tours.
 Medians over ``--repeat`` runs, the ratio to the baseline and the load (``uptime``).
 """
 
@@ -87,6 +91,32 @@ def main() -> int:
     print("raw: the five reference runs, 6 candidate orders")
     print(f"  learn five tours    {t * 1e3:8.1f} ms (fastest {best * 1e3:.1f})")
     print(f"  load the files      {base * 1e3:8.1f} ms   ratio {t / base:.1f}")
+    return one_tour_each(files[0], orders, args.repeat)
+
+
+def one_tour_each(four: Path, four_orders: Path, repeat: int) -> int:
+    """One four-limb and one three-limb tour learned alone, and the three-limb surfaces."""
+    from agents.gaits.marker_tours import learn_marker_tours
+    from common.robot import load_robot
+
+    three = REFERENCE / "three_limb/euler_tours"
+    if not (three / "state_orders.npz").exists():
+        print(f"three-limb: skipped (no reference three_limb at {REFERENCE})")
+        return 0
+    robot = load_robot("terresoro3")
+    orders = three / "state_orders.npz"
+    t4, _ = median_time(lambda: learn_npz([four], four_orders, 2.426, say=quiet), repeat)
+    one = three / "black_mat/euler_1.npz"
+    t3, _ = median_time(lambda: learn_marker_tours([one], orders, robot), repeat)
+    print("one tour of each robot, learned alone")
+    print(f"  four-limb {four.name:<22} {t4 * 1e3:8.1f} ms (240 edges)")
+    print(
+        f"  three-limb black_mat/{one.name:<12} {t3 * 1e3:8.1f} ms (56 edges)   ratio {t3 / t4:.2f}"
+    )
+    for s in ("black_mat", "whiteboard", "carpet"):
+        files = sorted((three / s).glob("euler_*.npz"))
+        t, _ = median_time(lambda f=files: learn_marker_tours(f, orders, robot), repeat)
+        print(f"  three-limb {s:<10} five tours {t * 1e3:8.1f} ms")
     return 0
 
 

@@ -129,8 +129,9 @@ def _cell(v: np.ndarray, sd: np.ndarray | None = None) -> str:
 
 
 def markdown_table(preds: list[Prediction]) -> str:
-    """The prediction table of ``docs/gaits.md``: one row per run, the measured cycle and
-    the three tables' predictions (mm, mm, deg per cycle) with their translation error."""
+    """The prediction table of ``docs/gaits.md``: one row per run, the measured cycle (mean
+    ± sd) and the three tables' predictions (mm, mm, deg per cycle; the run's own surface in
+    bold with its predicted ± sd) with their translation error (mm)."""
     runs: dict[tuple[str, str], list[Prediction]] = {}
     for p in preds:
         runs.setdefault((p.gait, p.run_surface), []).append(p)
@@ -144,8 +145,12 @@ def markdown_table(preds: list[Prediction]) -> str:
         cells = []
         for s in surfaces:
             p = by[s]
-            text = f"{_cell(p.predicted)} ({p.translation_error * 1000:.1f})"
-            cells.append(f"**{text}**" if p.own else text)
+            if p.own:  # with the spread the table predicts for one cycle
+                cells.append(
+                    f"**{_cell(p.predicted, p.predicted_sd)} ({p.translation_error * 1000:.1f})**"
+                )
+            else:
+                cells.append(f"{_cell(p.predicted)} ({p.translation_error * 1000:.1f})")
         p0 = ps[0]
         lines.append(
             f"| {gait} | {' '.join(map(str, p0.states))} | {surface} | "
