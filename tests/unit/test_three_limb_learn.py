@@ -324,3 +324,19 @@ def test_characterize_needs_a_gait_or_runs(capsys):
 
     assert main(["gaits", "characterize"]) == 2
     assert "--gait NAME is required (or --gait-npz FILE...)" in capsys.readouterr().err
+
+
+def test_mm_per_px_overrides_the_files_scale(synthetic, tmp_path):
+    d, files, edges = synthetic
+    wrong = []
+    for f in files:  # the same pixels, a file that says 3 mm a pixel (they are 1 mm)
+        with np.load(f) as z:
+            meta = json.loads(str(z["meta"])) | {"mm_per_px": 3.0}
+            np.savez(tmp_path / f.name, tracking=z["tracking"], t=z["t"], meta=json.dumps(meta))
+        wrong.append(tmp_path / f.name)
+    ref, _ = learn_marker_tours(files, d / "state_orders.npz", ROBOT)
+    p, _ = learn_marker_tours(wrong, d / "state_orders.npz", ROBOT, mm_per_px=1.0)
+    assert p.provenance["mm_per_px"] == [1.0]
+    np.testing.assert_allclose(p.mean, ref.mean, atol=1e-12)
+    with pytest.raises(LearnError, match="--mm-per-px must be > 0"):
+        learn_marker_tours(files, d / "state_orders.npz", ROBOT, mm_per_px=0.0)
