@@ -26,7 +26,10 @@ of which row each run executed. So, per run:
    runs' edge motions agree best (correlation over edges), then refined by the alignment
    cost against each candidate given the other runs' templates.
 
-Everything is returned in SI units and the world frame's conventions.
+Everything is returned in SI units and the world frame's conventions. Steps 3 and 4 work on
+any number of states (a :class:`Candidate` knows its N_s: the three-limb robot's tours have
+56 edges, :mod:`agents.gaits.marker_tours` builds their slots); a run whose file names its
+row (``learn_raw(..., known=)``) is aligned to that row from its first state only.
 """
 
 from __future__ import annotations
