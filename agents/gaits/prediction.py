@@ -20,17 +20,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents.gaits.synthesis import predict_cycle
-from common.primitives import Primitives, edge_label
+from agents.gaits.synthesis import cycle_edges, predict_cycle
+from common.primitives import Primitives
 
 __all__ = ["Prediction", "gait_edges", "predict_gait", "prediction_table", "markdown_table"]
 
 
 def gait_edges(states, n_states: int) -> list[int]:
-    """0-based edge labels one cycle of ``states`` traverses (the last state's edge into the
-    first one first, as the board runs a cycle after the previous one)."""
-    s = [int(v) for v in states]
-    return [edge_label(s[k - 1], s[k], n_states) - 1 for k in range(len(s))]
+    """0-based edge labels one cycle of ``states`` traverses, as synthesis counts them
+    (:func:`agents.gaits.synthesis.cycle_edges`: the last state's edge into the first one
+    first, as the board runs a cycle after the previous one)."""
+    return cycle_edges(states, n_states)
 
 
 def predict_gait(prim: Primitives, states) -> tuple[np.ndarray, np.ndarray]:
