@@ -21,6 +21,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from agents.actuator.bridge import Bridge, BridgeConfig
+from agents.actuator.protocol import bits_of
+from agents.actuator.robot_fit import check_dialect
 from common.agent_shell import AgentShell, run_agent
 from common.config import Config
 
@@ -32,11 +34,15 @@ SUPERVISOR_AGENT = "planner"
 
 
 def bridge_config(cfg: Config) -> BridgeConfig:
-    """The bridge settings of the ``[actuator]`` section (raises ValueError when bad)."""
+    """The bridge settings of the ``[actuator]`` section and the robot description
+    (``[robot] kind``: the limb count, the dialects); raises ValueError when bad."""
     a = cfg.actuator
+    robot = cfg.robot.description()
     return BridgeConfig(
         port=a.port,
-        dialect=a.dialect,
+        dialect=check_dialect(robot, a.dialect, "actuator dialect"),
+        limbs=robot.limbs,
+        robot=robot.name,
         baud=a.baud,
         reply_timeout=a.reply_timeout,
         reconnect_interval=a.reconnect_interval,
@@ -116,6 +122,7 @@ class EmulatorOptions:
     publish_limbs: bool = False  # on the bus, publishing sim/limbs
     reset_on_connect: bool = True  # reset the board when a TCP client connects
     log_limbs: bool = False  # print every limb change
+    limbs: int = 4  # the board's limb count (the robot description's; legacy: 4 only)
 
 
 class EmulatorAgent(AgentShell[EmulatorOptions]):
@@ -154,7 +161,8 @@ class EmulatorAgent(AgentShell[EmulatorOptions]):
         if opts.log_limbs:
             # Board time and wall time (Unix s): a log read later tells when the robot moved.
             self.say(
-                f"limbs {state:2d} {format(state - 1, '04b')} at {millis} ms, wall {time.time():.3f}"
+                f"limbs {state:2d} {bits_of(state, opts.limbs)} at {millis} ms, "
+                f"wall {time.time():.3f}"
             )
         if self._pub is not None:
             from common.messages import LimbState
@@ -168,7 +176,13 @@ class EmulatorAgent(AgentShell[EmulatorOptions]):
         opts = self.options
         if self.bus is not None:
             self._pub = self.bus.publisher("sim/limbs")
-        self.board = Board(opts.dialect, speed=opts.speed, baud=opts.baud, on_limbs=self._on_limbs)
+        self.board = Board(
+            opts.dialect,
+            speed=opts.speed,
+            baud=opts.baud,
+            on_limbs=self._on_limbs,
+            limbs=opts.limbs,
+        )
         if opts.pty:
             self.server = PtyServer(self.board)
             self.where = self.server.path
@@ -184,6 +198,7 @@ class EmulatorAgent(AgentShell[EmulatorOptions]):
             "speed": self.options.speed,
             "serving": self.where,
             "limbs": self.board.limbs if self.board is not None else 1,
+            "limb_count": self.options.limbs,
         }
 
     def teardown(self) -> None:

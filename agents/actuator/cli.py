@@ -48,7 +48,10 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         "Note: here --listen is the serial TCP address, not a Zenoh endpoint.",
     )
     e.add_argument(
-        "--dialect", choices=["legacy", "v1"], default="legacy", help="board dialect (legacy)"
+        "--dialect",
+        choices=["legacy", "v1"],
+        help="board dialect (legacy when the robot speaks it, else v1: --robot-kind "
+        "terresoro3 emulates a three-limb v1 board)",
     )
     e.add_argument(
         "--listen",
@@ -101,6 +104,7 @@ def cmd_actuator(args: argparse.Namespace) -> int:
 
 def cmd_emulate(args: argparse.Namespace) -> int:
     from agents.actuator.agent import EmulatorAgent, EmulatorOptions
+    from agents.actuator.robot_fit import check_dialect
     from common.agent_shell import run_agent
     from common.lifecycle import install_stop_handlers
 
@@ -109,8 +113,10 @@ def cmd_emulate(args: argparse.Namespace) -> int:
     if args.baud <= 0:
         raise ValueError(f"--baud must be > 0, got {args.baud}")
     cfg = config_from_args(args)
+    robot = cfg.robot.description()
     options = EmulatorOptions(
-        dialect=args.dialect,
+        dialect=check_dialect(robot, args.dialect),
+        limbs=robot.limbs,
         speed=args.speed,
         baud=args.baud,
         listen=args.serial_listen,
@@ -125,7 +131,9 @@ def cmd_emulate(args: argparse.Namespace) -> int:
     def ready(agent: EmulatorAgent) -> None:
         o = agent.options
         agent.say(
-            f"terresoro actuator emulate: {o.dialect} board at {o.speed:g}x on {agent.where}"
+            f"terresoro actuator emulate: {o.dialect} board"
+            + (f" with {o.limbs} limbs" if o.limbs != 4 else "")
+            + f" at {o.speed:g}x on {agent.where}"
             + (" (publishing sim/limbs)" if agent.bus is not None else "")
         )
 

@@ -31,12 +31,13 @@ def legacy_fits(states: list[int]) -> bool:
     )
 
 
-def v1_fits(states: list[int]) -> bool:
-    """Whether a v1 ``def`` of ``states`` fits the board, with the largest command id."""
+def v1_fits(states: list[int], limbs: int = P.DEFAULT_LIMBS) -> bool:
+    """Whether a v1 ``def`` of ``states`` fits a board of ``limbs`` limbs, with the largest
+    command id."""
     if len(states) > P.V1_MAX_STATES:
         return False
     try:
-        P.encode_v1_command(P.V1Command(P.V1_MAX_ID, "def", (P.V1_SLOTS - 1, *states)))
+        P.encode_v1_command(P.V1Command(P.V1_MAX_ID, "def", (P.V1_SLOTS - 1, *states)), limbs)
     except P.ProtocolError:
         return False
     return True

@@ -29,6 +29,10 @@ class BridgeConfig:
     watchdog: float = 1.0
     # accept commands whose ``source`` is one of these only (empty = from anyone)
     command_sources: tuple[str, ...] = ()
+    # the robot description's limb count (states 1..2^N) and name: a v1 board must say the
+    # same count in its hello reply; the legacy firmware has four limbs
+    limbs: int = 4
+    robot: str = "terresoro4"
 
     def __post_init__(self) -> None:
         if self.dialect not in ("legacy", "v1"):
@@ -41,5 +45,12 @@ class BridgeConfig:
             raise ValueError(f"actuator chunk_cycles {self.chunk_cycles} must be >= 1")
         if self.reply_timeout <= 0:
             raise ValueError("actuator reply_timeout must be > 0 s")
+        if isinstance(self.limbs, bool) or not isinstance(self.limbs, int) or self.limbs < 1:
+            raise ValueError(f"actuator limbs {self.limbs!r} must be a positive integer")
+        if self.dialect == "legacy" and self.limbs != 4:
+            raise ValueError(
+                f"actuator dialect 'legacy' is the published four-limb sketch; robot "
+                f"{self.robot} has {self.limbs} limbs: use --dialect v1"
+            )
         if self.watchdog < 0:
             raise ValueError(f"actuator watchdog {self.watchdog} must be >= 0 s (0 = off)")

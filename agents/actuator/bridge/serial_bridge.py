@@ -5,6 +5,7 @@ own halves are :mod:`.v1_dialect` and :mod:`.legacy_dialect`."""
 from __future__ import annotations
 
 import collections
+import functools
 import logging
 import threading
 import time
@@ -68,6 +69,10 @@ class Bridge(V1Dialect, LegacyDialect):
         self.commands = 0
         self.board_version = 0
         self.refused = 0
+        # v1: the limb count the board said in its hello reply (0: not yet), and why the
+        # bridge will not drive it when that is not the robot's ("" = it is)
+        self.board_limbs = 0
+        self._mismatch = ""
 
     @property
     def on_status(self) -> Callable[[GaitStatus], None] | None:
@@ -139,6 +144,10 @@ class Bridge(V1Dialect, LegacyDialect):
             )
             self._final(job, "error", f"command from {who} refused (not in command_sources)")
             return
+        bad = self._bad_state(job)
+        if bad:
+            self._final(job, "error", bad)
+            return
         if self._watchdog.armed:
             self.heartbeat()  # a command is the commander's word too
         with self._lock:
@@ -148,7 +157,21 @@ class Bridge(V1Dialect, LegacyDialect):
             if self._ser is None:
                 self._final(job, "error", f"board not connected on {self.cfg.port}")
                 return
+            if self._mismatch:
+                self._final(job, "error", self._mismatch)
+                return
             self._queue.append(job)
+
+    def _bad_state(self, job: Job) -> str:
+        """Why ``job`` cannot run on the robot's board (a state over 2^N), or ""."""
+        top = P.max_state(self.cfg.limbs)
+        for k, s in enumerate(job.sequence if job.sequence is not None else job.states):
+            if not 1 <= s <= top:
+                return (
+                    f"gait {job.gait}: state {s} (position {k}) is not in 1..{top}: robot "
+                    f"{self.cfg.robot} has {self.cfg.limbs} limbs"
+                )
+        return ""
 
     def estop(self, reason: str, active: bool = True) -> None:
         """Latch (``active``) or release an emergency stop. Active: stop now (v1) or after
@@ -213,6 +236,9 @@ class Bridge(V1Dialect, LegacyDialect):
             "watchdog_armed": self._watchdog.armed,
             "watchdog_trips": self.watchdog_trips,
             "refused": self.refused,
+            "limbs": self.cfg.limbs,
+            "board_limbs": self.board_limbs,
+            "limb_mismatch": self._mismatch,
         }
 
     # -- reporting ---------------------------------------------------------------------------
@@ -229,7 +255,7 @@ class Bridge(V1Dialect, LegacyDialect):
 
     # -- connection --------------------------------------------------------------------------
     def _new_decoder(self):
-        return P.LegacyDecoder() if self.cfg.dialect == "legacy" else P.V1Decoder()
+        return P.LegacyDecoder() if self.cfg.dialect == "legacy" else P.V1Decoder(self.cfg.limbs)
 
     def _connect(self) -> None:
         ser = self._port.open()
@@ -241,6 +267,8 @@ class Bridge(V1Dialect, LegacyDialect):
             self._slots.forget()
             self._ready = False
             self._in_banner = False
+            self._mismatch = ""
+            self.board_limbs = 0
             self.connects += 1
             now = time.monotonic()
             self._last_rx = now
@@ -378,7 +406,12 @@ class Bridge(V1Dialect, LegacyDialect):
             )
         if job.sequence is not None:
             try:
-                job.split_sequence(legacy_fits if self.cfg.dialect == "legacy" else v1_fits)
+                fits = (
+                    legacy_fits
+                    if self.cfg.dialect == "legacy"
+                    else functools.partial(v1_fits, limbs=self.cfg.limbs)
+                )
+                job.split_sequence(fits)
             except ValueError as e:
                 self._final(job, "error", str(e))
                 return

@@ -25,7 +25,8 @@ class V1Dialect:
         with self._lock:
             wid = self._next_id
             self._next_id = self._next_id + 1 if self._next_id < P.V1_MAX_ID else 1
-            self._write(P.encode_v1_command(P.V1Command(wid, verb, tuple(int(a) for a in args))))
+            cmd = P.V1Command(wid, verb, tuple(int(a) for a in args))
+            self._write(P.encode_v1_command(cmd, self.cfg.limbs))
             return wid
 
     def _send_hello(self) -> None:
@@ -45,6 +46,7 @@ class V1Dialect:
             # Unsolicited: the board has just booted.
             self._board_reset("hello banner")
             self._ready = False
+            self._mismatch = ""  # it may be another board now: ask again
             self._hello_first = time.monotonic()
             self._send_hello()
             return
@@ -52,12 +54,19 @@ class V1Dialect:
             if r.id == self._hello_id and not self._ready:
                 self.board_version = r.args[0] if r.args else 0
                 self._hello_id = 0
+                self.board_limbs = P.hello_limbs(r)
+                if self.board_limbs != self.cfg.limbs:
+                    self._limb_mismatch()
+                    return
                 self._send_cfg()
             elif r.id == self._cfg_id and self._cfg_id and not self._ready:
                 self._cfg_id = 0
                 self._ready = True
                 self._last_hb = time.monotonic()
-                self._report.event("ready", f"v1 board ready (protocol {self.board_version})")
+                limbs = f", {self.board_limbs} limbs" if self.board_limbs != 4 else ""
+                self._report.event(
+                    "ready", f"v1 board ready (protocol {self.board_version}{limbs})"
+                )
             elif job is not None and r.id == job.wire_id:
                 if job.phase == "define":
                     self._slots.mark_defined(job.slot)
@@ -108,6 +117,27 @@ class V1Dialect:
                 self._final(job, "error", "board heartbeat lost; all limbs relaxed", r.args[1])
             else:
                 self._final(job, "stopped", job.stop_reason or "stopped", r.args[1])
+
+    def _limb_mismatch(self) -> None:
+        """The board's limb count is not the robot's: drive nothing (its states mean other
+        limbs), say so once, fail what waits; a reset or a reconnect asks again."""
+        self._mismatch = (
+            f"the board on {self.cfg.port} has {self.board_limbs} limbs but robot "
+            f"{self.cfg.robot} has {self.cfg.limbs} (flash the sketch built with "
+            f"TERRESORO_LIMBS={self.cfg.limbs}, or pass the board's --robot-kind)"
+        )
+        self._fault(
+            "limb_mismatch",
+            self._mismatch,
+            level="error",
+            board_limbs=self.board_limbs,
+            robot_limbs=self.cfg.limbs,
+        )
+        if self._job is not None:
+            self._final(self._job, "error", self._mismatch)
+        for job in list(self._queue):
+            self._final(job, "error", self._mismatch)
+        self._queue.clear()
 
     def _pump_v1(self, now: float) -> None:
         """The v1 timers: the handshake's retries and time-out, heartbeats, a silent board."""

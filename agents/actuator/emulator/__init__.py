@@ -3,8 +3,10 @@
 :class:`Board` runs one firmware program on its own thread against a virtual clock
 (``millis()`` runs ``speed`` times faster than the wall clock) and talks bytes:
 ``receive(data)`` is what the host sent, the ``write`` callback gets what the board sends.
-Every limb-state change is reported to ``on_limbs(state, millis)`` (state 1..16), which is
-how the simulator's robot body follows the board.
+Every limb-state change is reported to ``on_limbs(state, millis)`` (state 1..2^N), which is
+how the simulator's robot body follows the board. A board has ``limbs`` limbs (4 unless
+told: a v1 board of three limbs emulates ``terresoro.ino`` built with
+``-DTERRESORO_LIMBS=3``; the legacy sketch has four).
 
 - ``legacy`` emulates the published sketch: the 16-line boot banner, the 5 s start-up delay,
   words ended by a space or by 1 s of silence, ``define``/``start`` replies, 450 ms per state

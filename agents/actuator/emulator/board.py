@@ -27,7 +27,8 @@ class BoardReset(Exception):
 
 
 class Board:
-    """An emulated board running ``dialect`` (``legacy`` or ``v1``).
+    """An emulated board running ``dialect`` (``legacy`` or ``v1``) with ``limb_count``
+    limbs (states 1..2^N; legacy: the published sketch, four limbs only).
 
     ``write(data)`` receives the board's output; ``on_limbs(state, millis)`` every limb-state
     change. ``speed`` > 1 runs the board's clock faster than the wall clock.
@@ -42,9 +43,20 @@ class Board:
         write: Callable[[bytes], None] | None = None,
         on_limbs: Callable[[int, int], None] | None = None,
         seed: int = 0,
+        limbs: int = P.DEFAULT_LIMBS,
     ):
         if dialect not in ("legacy", "v1"):
             raise ValueError(f"dialect {dialect!r} is not legacy or v1")
+        try:
+            P.check_limbs(limbs)
+        except P.ProtocolError as e:
+            raise ValueError(f"emulated board: {e}") from None
+        if dialect == "legacy" and limbs != 4:
+            raise ValueError(
+                f"the legacy dialect is the published four-limb sketch; a {limbs}-limb board "
+                "speaks v1 (--dialect v1)"
+            )
+        self.limb_count = limbs
         if not speed > 0:
             raise ValueError(f"speed {speed} must be > 0")
         self.dialect = dialect
@@ -203,7 +215,7 @@ class Board:
                 if self.dialect == "legacy":
                     run_legacy(self)
                 else:
-                    self.firmware = V1Firmware(self.set_limbs)
+                    self.firmware = V1Firmware(self.set_limbs, self.limb_count)
                     run_v1(self, self.firmware)
             except BoardReset:
                 continue

@@ -18,10 +18,13 @@ __all__ = ["V1Firmware", "run_v1"]
 
 class V1Firmware:
     """The v1 sketch's logic, clocked by the caller: ``on_line`` and ``poll`` take the
-    board's ``millis()`` and return the bytes to send. Mirrors ``terresoro.ino``."""
+    board's ``millis()`` and return the bytes to send. Mirrors ``terresoro.ino``, built for
+    ``limbs`` limbs (``-DTERRESORO_LIMBS``): states 1..2^N, and N in the hello reply when it
+    is not four."""
 
-    def __init__(self, set_limbs: Callable[[int, int], None]):
+    def __init__(self, set_limbs: Callable[[int, int], None], limbs: int = P.DEFAULT_LIMBS):
         self._set_limbs = set_limbs
+        self.limb_count = P.check_limbs(limbs)
         self.slots: list[list[int]] = [[] for _ in range(P.V1_SLOTS)]
         self.transition_ms = 450
         self.unspool_ms = 50
@@ -64,7 +67,7 @@ class V1Firmware:
         line = bytes(line).rstrip(b"\r")
         if not line:
             return b""  # an empty line is no command (a host's stray line end)
-        cmd = P.decode_v1_command(line)
+        cmd = P.decode_v1_command(line, self.limb_count)
         if isinstance(cmd, str):
             # Refusals carry the id once it is known (after the checksum and the id word).
             known = cmd in ("verb", "args", "range") or (cmd == "syntax" and P.v1_line_id(line))
@@ -77,9 +80,7 @@ class V1Firmware:
         if cmd.verb == "hb":
             return ack
         if cmd.verb == "hello":
-            return P.encode_v1_reply(
-                P.V1Reply("ack", cmd.id, (P.V1_VERSION, P.V1_SLOTS, P.V1_MAX_STATES))
-            )
+            return P.encode_v1_reply(P.V1Reply("ack", cmd.id, P.hello_ack_args(self.limb_count)))
         if cmd.verb == "stop":
             return ack + self._relax("stop", now)
         if cmd.verb == "cfg":

@@ -13,7 +13,8 @@ Two dialects (see ``docs/firmware-protocol.md``):
   millis), ``cyc`` per completed cycle, ``done``, ``stopped`` and the ``hello`` banner.
 
 Robot states are the paper's numbers 1..16 (state m is m-1 in binary, limb 1 the most
-significant bit), as in ``common.gaits``. Decoders never raise on input bytes: anything
+significant bit), as in ``common.gaits``; a v1 board of N limbs (its hello reply says N when
+it is not four) takes 1..2^N. Decoders never raise on input bytes: anything
 they do not understand becomes a :class:`Garbage` item, which the bridge counts.
 
 The dialects live in :mod:`.legacy` and :mod:`.v1`, what they share in :mod:`.shared` and
@@ -39,7 +40,15 @@ from agents.actuator.protocol.legacy import (
     legacy_start,
     legacy_state_begin,
 )
-from agents.actuator.protocol.shared import Garbage, ProtocolError, bits_of
+from agents.actuator.protocol.shared import (
+    DEFAULT_LIMBS,
+    MAX_LIMBS,
+    Garbage,
+    ProtocolError,
+    bits_of,
+    check_limbs,
+    max_state,
+)
 from agents.actuator.protocol.slots import SlotMap
 from agents.actuator.protocol.v1 import (
     BOARD_VERBS,
@@ -58,6 +67,8 @@ from agents.actuator.protocol.v1 import (
     decode_v1_reply,
     encode_v1_command,
     encode_v1_reply,
+    hello_ack_args,
+    hello_limbs,
     v1_frame,
     v1_line_id,
     v1_unframe,
@@ -66,6 +77,12 @@ from agents.actuator.protocol.v1 import (
 __all__ = [
     "ProtocolError",
     "bits_of",
+    "DEFAULT_LIMBS",
+    "MAX_LIMBS",
+    "check_limbs",
+    "max_state",
+    "hello_ack_args",
+    "hello_limbs",
     "LEGACY_SLOTS",
     "LEGACY_RX_BUFFER",
     "legacy_define",

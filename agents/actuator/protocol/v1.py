@@ -4,13 +4,25 @@
 upper-case hex digits; replies ``ack``/``nack`` with reason, one ``st`` line per limb-state
 change (command id, completed cycles, state, millis), ``cyc`` per completed cycle,
 ``done``, ``stopped`` and the ``hello`` banner.
+
+Limb count. A board of N limbs takes states 1..2^N. Its ``hello`` reply says N as a fourth
+number, ``ack <id> <protocol> <slots> <max states> <limbs>``, only when N is not four: a
+four-limb board answers ``ack <id> 1 8 20`` as it always did, and a host reads a reply
+without the field as four limbs (:func:`hello_limbs`). The encoders and decoders take
+``limbs`` (default 4) for the state range they accept.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from agents.actuator.protocol.shared import Garbage, ProtocolError
+from agents.actuator.protocol.shared import (
+    DEFAULT_LIMBS,
+    Garbage,
+    ProtocolError,
+    check_limbs,
+    max_state,
+)
 
 __all__ = [
     "V1_VERSION",
@@ -32,6 +44,8 @@ __all__ = [
     "decode_v1_reply",
     "V1Decoder",
     "v1_line_id",
+    "hello_ack_args",
+    "hello_limbs",
 ]
 
 V1_VERSION = 1
@@ -111,7 +125,8 @@ class V1Reply:
     """A board-to-host line.
 
     - ``hello``: ``args`` = (protocol version, millis); ``text`` = firmware name
-    - ``ack``: id of the command; ``args`` = extra numbers (hello: version, slots)
+    - ``ack``: id of the command; ``args`` = extra numbers (hello: version, slots, max
+      states and, on a board of other than four limbs, its limb count)
     - ``nack``: id; ``text`` = reason (one of :data:`NACK_REASONS`)
     - ``st``: id of the run; ``args`` = (completed cycles, state, millis)
     - ``cyc``: id; ``args`` = (completed cycles, millis)
@@ -142,7 +157,20 @@ def _uint(word: str) -> int | None:
     return v if v <= 0xFFFFFFFF else None
 
 
-def _check_cmd(cmd: V1Command) -> None:
+def hello_ack_args(limbs: int = DEFAULT_LIMBS) -> tuple[int, ...]:
+    """The numbers of a board's ``ack`` to ``hello``: protocol, slots, max states, and the
+    limb count when it is not four (a four-limb board's bytes are those of protocol 1)."""
+    base = (V1_VERSION, V1_SLOTS, V1_MAX_STATES)
+    return base if check_limbs(limbs) == DEFAULT_LIMBS else (*base, limbs)
+
+
+def hello_limbs(ack: V1Reply) -> int:
+    """The limb count a board's ``ack`` to ``hello`` says: its fourth number, four without
+    one (every four-limb board, and boards older than the field)."""
+    return ack.args[3] if len(ack.args) >= 4 else DEFAULT_LIMBS
+
+
+def _check_cmd(cmd: V1Command, limbs: int = DEFAULT_LIMBS) -> None:
     if cmd.verb not in HOST_VERBS:
         raise ProtocolError(f"v1 verb {cmd.verb!r} is not one of {sorted(HOST_VERBS)}")
     if not 0 <= cmd.id <= V1_MAX_ID:
@@ -154,9 +182,10 @@ def _check_cmd(cmd: V1Command) -> None:
     if cmd.verb == "def":
         if not 0 <= a[0] < V1_SLOTS:
             raise ProtocolError(f"v1 slot {a[0]} is not in 0..{V1_SLOTS - 1}")
+        top = max_state(limbs)
         for s in a[1:]:
-            if not 1 <= s <= 16:
-                raise ProtocolError(f"state {s} is not in 1..16")
+            if not 1 <= s <= top:
+                raise ProtocolError(f"state {s} is not in 1..{top} ({limbs} limbs)")
     elif cmd.verb == "run":
         if not 0 <= a[0] < V1_SLOTS:
             raise ProtocolError(f"v1 slot {a[0]} is not in 0..{V1_SLOTS - 1}")
@@ -174,17 +203,19 @@ def _check_cmd(cmd: V1Command) -> None:
             raise ProtocolError(f"heartbeat timeout {h} ms is not in 100..60000")
 
 
-def encode_v1_command(cmd: V1Command) -> bytes:
-    """The framed line of ``cmd``; raises ProtocolError when it is out of range."""
-    _check_cmd(cmd)
+def encode_v1_command(cmd: V1Command, limbs: int = DEFAULT_LIMBS) -> bytes:
+    """The framed line of ``cmd``; raises ProtocolError when it is out of range (states:
+    1..2^``limbs``)."""
+    _check_cmd(cmd, limbs)
     line = v1_frame(" ".join([str(cmd.id), cmd.verb, *(str(x) for x in cmd.args)]))
     if len(line) > V1_MAX_LINE:
         raise ProtocolError(f"v1 line of {len(line)} bytes is over {V1_MAX_LINE}")
     return line
 
 
-def decode_v1_command(line: bytes) -> V1Command | str:
-    """A command from one line (without ``\\n``), or the nack reason as a string."""
+def decode_v1_command(line: bytes, limbs: int = DEFAULT_LIMBS) -> V1Command | str:
+    """A command from one line (without ``\\n``), or the nack reason as a string; a board of
+    ``limbs`` limbs refuses states over 2^N as ``range``."""
     if len(line) + 1 > V1_MAX_LINE:
         return "toolong"
     body, reason = v1_unframe(line)
@@ -210,7 +241,7 @@ def decode_v1_command(line: bytes) -> V1Command | str:
     if not lo <= len(args) <= hi:
         return "args"
     try:
-        _check_cmd(cmd)
+        _check_cmd(cmd, limbs)
     except ProtocolError:
         return "range"
     return cmd
@@ -244,8 +275,9 @@ def encode_v1_reply(rep: V1Reply) -> bytes:
 _REPLY_ARGS = {"hello": 2, "st": 3, "cyc": 2, "done": 2, "stopped": 2}
 
 
-def decode_v1_reply(line: bytes) -> V1Reply | Garbage:
-    """A board line (without ``\\n``) as a :class:`V1Reply`, or :class:`Garbage`."""
+def decode_v1_reply(line: bytes, limbs: int = DEFAULT_LIMBS) -> V1Reply | Garbage:
+    """A board line (without ``\\n``) as a :class:`V1Reply`, or :class:`Garbage` (an ``st``
+    of a state over 2^``limbs`` too)."""
     if len(line) + 1 > V1_MAX_LINE * 2:
         return Garbage(bytes(line))
     body, _ = v1_unframe(line)
@@ -277,7 +309,7 @@ def decode_v1_reply(line: bytes) -> V1Reply | Garbage:
     want = _REPLY_ARGS.get(verb)
     if want is not None and len(nums) != want:
         return Garbage(bytes(line))
-    if verb == "st" and not 1 <= nums[1] <= 16:
+    if verb == "st" and not 1 <= nums[1] <= max_state(limbs):
         return Garbage(bytes(line))
     return V1Reply(verb, rid, tuple(nums), text)
 
@@ -285,12 +317,14 @@ def decode_v1_reply(line: bytes) -> V1Reply | Garbage:
 class V1Decoder:
     """Splits a byte stream into lines and decodes each with :func:`decode_v1_reply`.
 
-    Never raises; over-long lines and bad lines become :class:`Garbage` (counted).
+    Never raises; over-long lines and bad lines become :class:`Garbage` (counted). ``limbs``:
+    the host's robot (``st`` lines of other states are garbage).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, limbs: int = DEFAULT_LIMBS) -> None:
         self._buf = b""
         self.garbage = 0
+        self.limbs = limbs
 
     def feed(self, data: bytes) -> list:
         self._buf += bytes(data)
@@ -306,7 +340,7 @@ class V1Decoder:
             line, self._buf = self._buf[:idx], self._buf[idx + 1 :]
             if not line.strip(b"\r"):
                 continue
-            item = decode_v1_reply(line)
+            item = decode_v1_reply(line, self.limbs)
             if isinstance(item, Garbage):
                 self.garbage += 1
             out.append(item)
