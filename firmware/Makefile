@@ -2,6 +2,7 @@
 #   apt-get install --no-install-recommends gcc-avr avr-libc arduino-core-avr
 #   make -C firmware            -> firmware/build/terresoro.elf and .hex
 #   make -C firmware BUILD=/tmp/x
+#   make -C firmware LIMBS=3 BUILD=build3   -> the three-limb robot's board (default 4)
 # Flash a real Uno with e.g. avrdude -p m328p -c arduino -P /dev/ttyACM0 -U flash:w:build/terresoro.hex
 ARDUINO ?= /usr/share/arduino/hardware/arduino/avr
 CORE := $(ARDUINO)/cores/arduino
@@ -16,6 +17,10 @@ OBJCOPY := avr-objcopy
 # gcc-avr 5.4 lacks DECIMAL_DIG, which Debian's core uses: give it the compiler's own.
 DEFS := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DARDUINO=10807 -DARDUINO_AVR_UNO -DARDUINO_ARCH_AVR \
         -DDECIMAL_DIG=__DECIMAL_DIG__
+# Limbs of the robot (the sketch's TERRESORO_LIMBS); unset: the sketch's default, 4. Use a
+# BUILD folder per count: objects of another count are not rebuilt.
+LIMBS ?=
+SKETCH_DEFS := $(if $(LIMBS),-DTERRESORO_LIMBS=$(LIMBS))
 OPT := -Os -flto -ffunction-sections -fdata-sections
 INC := -I$(CORE) -I$(VARIANT)
 CFLAGS := $(DEFS) $(OPT) $(INC) -std=gnu11
@@ -44,7 +49,7 @@ $(BUILD)/core/%.S.o: $(CORE)/%.S
 
 $(BUILD)/terresoro.o: terresoro/terresoro.ino
 	@mkdir -p $(dir $@)
-	$(CXX) $(CXXFLAGS) -x c++ -c $< -o $@
+	$(CXX) $(CXXFLAGS) $(SKETCH_DEFS) -x c++ -c $< -o $@
 
 $(BUILD)/terresoro.elf: $(BUILD)/terresoro.o $(CORE_OBJ)
 	$(CC) $(LDFLAGS) -o $@ $^ -lm

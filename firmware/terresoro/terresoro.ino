@@ -1,9 +1,12 @@
 // terresoro.ino - the project's own firmware for TerreSoRo (protocol v1).
 //
-// Four DC motors spool the tendons of the robot's four limbs (paper, Sec. "TerreSoRo":
-// 450 ms per limb transition). Each motor sits on an H-bridge driven by a pin pair
-// (IN1, IN2): curled = IN1 high (spool), relaxing = IN2 high for the unspool pulse, then
-// both low (coast). The host speaks protocol v1 (docs/firmware-protocol.md):
+// One DC motor per limb spools its tendon (paper, Sec. "TerreSoRo": 450 ms per limb
+// transition). Each motor sits on an H-bridge driven by a pin pair (IN1, IN2): curled =
+// IN1 high (spool), relaxing = IN2 high for the unspool pulse, then both low (coast).
+// The limb count N is fixed at compile time: -DTERRESORO_LIMBS=3 builds the three-limb
+// robot's board (default 4, the paper's robot). States are 1..2^N, limb 1 the most
+// significant bit; the hello reply says N when it is not four. The host speaks protocol
+// v1 (docs/firmware-protocol.md):
 //
 //   host  -> board:  <id> <verb> [args...]*HH\n      HH = XOR of the bytes before '*'
 //   board -> host:   ack/nack/st/cyc/done/stopped/hello lines, framed the same way
@@ -15,8 +18,35 @@
 #include <Arduino.h>
 
 // ---- configuration ---------------------------------------------------------------------
-// H-bridge pins per limb, limb 1 first: {IN1 (spool), IN2 (unspool)}.
-static const uint8_t MOTOR_PINS[4][2] = {{2, 3}, {4, 5}, {6, 7}, {8, 9}};
+#ifndef TERRESORO_LIMBS
+#define TERRESORO_LIMBS 4
+#endif
+#if TERRESORO_LIMBS < 1 || TERRESORO_LIMBS > 6
+#error "TERRESORO_LIMBS must be 1..6 (an Uno has six pin pairs on pins 2..13)"
+#endif
+#define NLIMBS TERRESORO_LIMBS
+#define NSTATES (1 << NLIMBS)  // states 1..NSTATES
+// H-bridge pins per limb, limb 1 first: {IN1 (spool), IN2 (unspool)}; limb k on pins
+// 2k, 2k+1 (the four-limb wiring of the published robot: 2,3 4,5 6,7 8,9). The table
+// holds the built limbs only, so the four-limb build is the same image as before.
+static const uint8_t MOTOR_PINS[NLIMBS][2] = {
+    {2, 3},
+#if NLIMBS > 1
+    {4, 5},
+#endif
+#if NLIMBS > 2
+    {6, 7},
+#endif
+#if NLIMBS > 3
+    {8, 9},
+#endif
+#if NLIMBS > 4
+    {10, 11},
+#endif
+#if NLIMBS > 5
+    {12, 13},
+#endif
+};
 #define SERIAL_BAUD 9600
 #define PROTOCOL_VERSION 1
 #define NSLOTS 8        // gaits the board holds
@@ -33,8 +63,8 @@ static uint16_t unspoolMs = 50;
 static uint16_t heartbeatMs = 2000;
 
 static uint8_t limbs = 0;  // limb bits of the current state (state number - 1)
-static bool unspooling[4];
-static unsigned long unspoolStart[4];
+static bool unspooling[NLIMBS];
+static unsigned long unspoolStart[NLIMBS];
 
 static bool running = false;
 static uint32_t runId = 0;
@@ -111,10 +141,10 @@ static void drive(uint8_t limb, uint8_t in1, uint8_t in2) {
   digitalWrite(MOTOR_PINS[limb][1], in2);
 }
 
-// Enter limb bits `bits` (limb 1 = bit 3): curl by spooling, relax with an unspool pulse.
+// Enter limb bits `bits` (limb 1 = bit N-1): curl by spooling, relax with an unspool pulse.
 static void setLimbs(uint8_t bits, unsigned long now) {
-  for (uint8_t limb = 0; limb < 4; limb++) {
-    uint8_t mask = 8 >> limb;
+  for (uint8_t limb = 0; limb < NLIMBS; limb++) {
+    uint8_t mask = (1 << (NLIMBS - 1)) >> limb;
     bool curl = bits & mask;
     bool was = limbs & mask;
     if (curl) {
@@ -132,7 +162,7 @@ static void setLimbs(uint8_t bits, unsigned long now) {
 }
 
 static void updateUnspool(unsigned long now) {
-  for (uint8_t limb = 0; limb < 4; limb++) {
+  for (uint8_t limb = 0; limb < NLIMBS; limb++) {
     if (unspooling[limb] && now - unspoolStart[limb] >= unspoolMs) {
       unspooling[limb] = false;
       drive(limb, LOW, LOW);
@@ -248,7 +278,7 @@ static void handleLine(char *text, uint8_t len, unsigned long now) {
   if (!strcmp(verb, "def")) {
     if (a[0] >= NSLOTS) return nack(id, "range");
     for (uint8_t i = 1; i < nargs; i++) {
-      if (a[i] < 1 || a[i] > 16) return nack(id, "range");
+      if (a[i] < 1 || a[i] > NSTATES) return nack(id, "range");
     }
   } else if (!strcmp(verb, "run")) {
     if (a[0] >= NSLOTS || a[1] > 65535) return nack(id, "range");
@@ -266,6 +296,8 @@ static void handleLine(char *text, uint8_t len, unsigned long now) {
     outU32(PROTOCOL_VERSION);
     outU32(NSLOTS);
     outU32(MAX_STATES);
+    // The limb count only when it is not four: a four-limb board's reply is protocol 1's.
+    if (NLIMBS != 4) outU32(NLIMBS);
     return send();
   }
   if (!strcmp(verb, "stop")) {
@@ -326,7 +358,7 @@ static void readSerial(unsigned long now) {
 
 // ---- main ------------------------------------------------------------------------------
 void setup() {
-  for (uint8_t limb = 0; limb < 4; limb++) {
+  for (uint8_t limb = 0; limb < NLIMBS; limb++) {
     pinMode(MOTOR_PINS[limb][0], OUTPUT);
     pinMode(MOTOR_PINS[limb][1], OUTPUT);
     drive(limb, LOW, LOW);

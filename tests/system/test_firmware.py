@@ -33,9 +33,6 @@ NEEDED = {
     "libsimavr-dev": lambda: Path("/usr/include/simavr/sim_avr.h").is_file(),
     "libsimavrparts (uart_pty)": lambda: Path("/usr/include/simavr/parts/uart_pty.h").is_file(),
 }
-# Arduino pins of the sketch's H-bridges (IN1 = spool) -> simavr port pins.
-IN1_PINS = {"D2": 0, "D4": 1, "D6": 2, "B0": 3}  # limb index 0..3 (limb 1 first)
-IN2_PINS = {"D3": 0, "D5": 1, "D7": 2, "B1": 3}
 
 
 def _require_tools():
@@ -51,19 +48,23 @@ def _require_tools():
         pytest.skip(msg)
 
 
+def _make_firmware(out: Path, limbs: int | None = None) -> Path:
+    """Build the sketch into ``out`` (``LIMBS=limbs`` when given); its elf."""
+    argv = ["make", "-s", "-j2", "-C", str(ROOT / "firmware"), f"BUILD={out}"]
+    if limbs is not None:
+        argv.append(f"LIMBS={limbs}")
+    r = subprocess.run(argv, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, f"firmware build failed:\n{r.stdout}\n{r.stderr}"
+    assert "warning" not in r.stderr.lower(), r.stderr
+    return out / "terresoro.elf"
+
+
 @pytest.fixture(scope="module")
 def build(tmp_path_factory):
     """(firmware elf, harness executable), built once for this module."""
     _require_tools()
     out = tmp_path_factory.mktemp("fw")
-    r = subprocess.run(
-        ["make", "-s", "-j2", "-C", str(ROOT / "firmware"), f"BUILD={out}"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert r.returncode == 0, f"firmware build failed:\n{r.stdout}\n{r.stderr}"
-    assert "warning" not in r.stderr.lower(), r.stderr
+    _make_firmware(out)
     harness = out / "harness"
     cc = shutil.which("cc") or shutil.which("gcc")
     r = subprocess.run(
@@ -87,10 +88,30 @@ def build(tmp_path_factory):
     return out / "terresoro.elf", harness
 
 
-class SimBoard:
-    """The compiled firmware running in simavr; ``limbs`` follows the H-bridge pins."""
+@pytest.fixture(scope="module")
+def build3(build, tmp_path_factory):
+    """(three-limb firmware elf, harness): the sketch built with TERRESORO_LIMBS=3."""
+    return _make_firmware(tmp_path_factory.mktemp("fw3"), limbs=3), build[1]
 
-    def __init__(self, elf: Path, harness: Path):
+
+def _limb_pins(n: int) -> tuple[dict[str, int], dict[str, int]]:
+    """simavr port pins of the IN1 (spool) and IN2 pins of limbs 0..n-1 (Arduino pins 2k+2,
+    2k+3: pins 0..7 are port D, 8..13 port B)."""
+
+    def name(pin: int) -> str:
+        return f"D{pin}" if pin < 8 else f"B{pin - 8}"
+
+    return (
+        {name(2 + 2 * k): k for k in range(n)},
+        {name(3 + 2 * k): k for k in range(n)},
+    )
+
+
+class SimBoard:
+    """The compiled firmware running in simavr; ``limbs`` follows the H-bridge pins of its
+    ``n`` limbs (``others`` counts level changes of the pins of limbs it does not have)."""
+
+    def __init__(self, elf: Path, harness: Path, n: int = 4):
         self.proc = subprocess.Popen(
             [str(harness), str(elf)],
             stdout=subprocess.PIPE,
@@ -111,8 +132,13 @@ class SimBoard:
             m = re.match(r"PTY (/dev/\S+)", line)
             if m:
                 self.path = m.group(1)
-        self.in1 = [0, 0, 0, 0]
-        self.in2 = [0, 0, 0, 0]
+        self.n = n
+        self.in1_pins, self.in2_pins = _limb_pins(n)
+        spare1, spare2 = _limb_pins(6)
+        self.spare = (set(spare1) | set(spare2)) - set(self.in1_pins) - set(self.in2_pins)
+        self.others = 0
+        self.in1 = [0] * n
+        self.in2 = [0] * n
         # (time.monotonic() when read, state, simulated µs): the simulated time is the
         # firmware's own clock; the read time lags it when the machine is loaded.
         self.changes: list[tuple[float, int, int]] = []
@@ -121,10 +147,16 @@ class SimBoard:
         self._thread = threading.Thread(target=self._read, daemon=True)
         self._thread.start()
 
+    def _state(self) -> int:
+        v = 0
+        for b in self.in1:
+            v = (v << 1) | b
+        return 1 + v
+
     @property
     def limbs(self) -> int:
         with self._cond:
-            return 1 + (self.in1[0] << 3 | self.in1[1] << 2 | self.in1[2] << 1 | self.in1[3])
+            return self._state()
 
     def _read(self) -> None:
         for line in self.proc.stdout:
@@ -133,15 +165,15 @@ class SimBoard:
                 continue
             pin, level, sim_us = parts[1], int(parts[2]), int(parts[3])
             with self._cond:
-                if pin in IN1_PINS:
-                    self.in1[IN1_PINS[pin]] = level
-                elif pin in IN2_PINS:
-                    self.in2[IN2_PINS[pin]] = level
+                if pin in self.in1_pins:
+                    self.in1[self.in1_pins[pin]] = level
+                elif pin in self.in2_pins:
+                    self.in2[self.in2_pins[pin]] = level
                     self.pulses += level
                 else:
+                    self.others += pin in self.spare and level
                     continue
-                state = 1 + (self.in1[0] << 3 | self.in1[1] << 2 | self.in1[2] << 1 | self.in1[3])
-                self.changes.append((time.monotonic(), state, sim_us))
+                self.changes.append((time.monotonic(), self._state(), sim_us))
                 self._cond.notify_all()
 
     def wait_for_limbs(self, state: int, timeout: float = 5.0) -> float | None:
@@ -394,3 +426,135 @@ def test_bridge_runs_a_long_sequence_on_the_firmware(simboard):
         assert held[-60:] == seq or held[-59:] == seq[1:]  # the first may be the resting one
     finally:
         bridge.close()
+
+
+# -- the sketch built for three limbs (-DTERRESORO_LIMBS=3) ------------------------------------
+
+
+@pytest.fixture
+def simboard3(build3):
+    b = SimBoard(*build3, n=3)
+    yield b
+    b.close()
+
+
+@pytest.fixture
+def emuboard3():
+    board = Board("v1", speed=1.0, limbs=3)
+    server = PtyServer(board)
+    board.start()
+    board.path = server.path
+    yield board
+    server.close()
+    board.close()
+
+
+def three_limb_scenario(path: str, board) -> None:
+    """hello says 3 limbs; a state over 8 is refused; a gait over the three limbs runs."""
+    host = Host(path)
+    try:
+        host.send(1, "hello")
+        assert host.reply("ack", 1).args == (P.V1_VERSION, P.V1_SLOTS, P.V1_MAX_STATES, 3)
+        host.send(2, "cfg", 100, 20, 2000)
+        host.reply("ack", 2)
+        host.ser.write(P.v1_frame("3 def 0 8 9 1"))
+        assert host.reply("nack", 3).text == "range"
+        host.ser.write(P.v1_frame("4 def 0 16"))
+        assert host.reply("nack", 4).text == "range"
+        # 8 = 111, 5 = 100, 3 = 010, 2 = 001: every limb curls, each alone once
+        host.send(5, "def", 0, 8, 5, 3, 2, 1)
+        host.reply("ack", 5)
+        host.send(6, "run", 0, 1)
+        host.reply("ack", 6)
+        seen = []
+        while True:
+            r = host.expect(lambda r: r.id == 6 and r.verb in ("st", "cyc", "done"))
+            seen.append(r)
+            if r.verb == "done":
+                break
+        assert [r.args[1] for r in seen if r.verb == "st"] == [8, 5, 3, 2, 1]
+        assert board.wait_for_limbs(1, timeout=10) is not None
+    finally:
+        host.close()
+
+
+def test_three_limb_scenario_on_the_python_emulator(emuboard3):
+    three_limb_scenario(emuboard3.path, emuboard3)
+    assert [s for _, s in emuboard3.changes][-5:] == [8, 5, 3, 2, 1]
+
+
+def test_three_limb_firmware_in_simavr_says_its_limbs_and_drives_three(simboard3):
+    three_limb_scenario(simboard3.path, simboard3)
+    # The pins of limbs 1..3 went through the states (a state's pins change one by one:
+    # keep the states held for more than 20 ms of the 100, on the firmware's clock).
+    ch = [(us, s) for _, s, us in simboard3.changes] + [(float("inf"), 0)]
+    held = [s for (t, s), (t2, _) in zip(ch, ch[1:], strict=False) if t2 - t > 20_000]
+    held = [s for k, s in enumerate(held) if k == 0 or held[k - 1] != s]
+    assert held[-6:] == [1, 8, 5, 3, 2, 1], held
+    assert simboard3.pulses > 0, "the sketch never drove an unspool pulse"
+    assert simboard3.others == 0, "the three-limb build drove a fourth limb's pins"
+
+
+def test_bridge_runs_a_three_limb_tour_on_the_firmware(simboard3):
+    """The 8-state digraph's whole Euler tour (57 states, 3 chunks of a v1 slot) on the
+    three-limb sketch: its limbs go through exactly the tour."""
+    from agents.gaits.euler import euler_circuit
+
+    tour = euler_circuit(2, n_states=8)
+    rec = Recorder()
+    bridge = bridge_for(
+        simboard3.path,
+        "v1",
+        rec,
+        speed=1.0,
+        state_duration=0.05,
+        reply_timeout=8.0,
+        limbs=3,
+        robot="terresoro3",
+    )
+    try:
+        wait_ready(bridge, timeout=15)
+        assert bridge.board_limbs == 3
+        n0 = len(simboard3.changes)
+        bridge.submit(
+            command("tour", tour, cycles=1, command_id=5, sequence=True, state_duration=0.05)
+        )
+        wait_until(lambda: rec.final(5), timeout=40, what="the tour on the firmware")
+        assert rec.final(5).kind == "done"
+        assert [s.index for s in rec.of(5) if s.kind == "state"] == list(range(57))
+        ch = [(us, s) for _, s, us in simboard3.changes[n0:]] + [(float("inf"), 0)]
+        held = [s for (t, s), (t2, _) in zip(ch, ch[1:], strict=False) if t2 - t > 20_000]
+        held = [s for k, s in enumerate(held) if k == 0 or held[k - 1] != s]
+        assert held[-57:] == tour or held[-56:] == tour[1:]
+        assert simboard3.others == 0
+    finally:
+        bridge.close()
+
+
+@pytest.mark.parametrize("board_limbs", [3, 4])
+def test_bridge_reports_a_firmware_of_other_limbs(board_limbs, build, build3):
+    """A four-limb robot's bridge on the three-limb sketch, and a three-limb robot's on the
+    four-limb sketch: a limb_mismatch event, nothing driven, commands refused."""
+    board = SimBoard(*(build3 if board_limbs == 3 else build), n=board_limbs)
+    robot_limbs = 7 - board_limbs
+    rec = Recorder()
+    bridge = bridge_for(
+        board.path,
+        "v1",
+        rec,
+        speed=1.0,
+        reply_timeout=8.0,
+        limbs=robot_limbs,
+        robot=f"terresoro{robot_limbs}",
+    )
+    try:
+        wait_until(lambda: "limb_mismatch" in rec.event_kinds(), timeout=15, what="mismatch")
+        ev = next(e for e in rec.events if e.kind == "limb_mismatch")
+        assert f"has {board_limbs} limbs but robot terresoro{robot_limbs}" in ev.message
+        bridge.submit(command("G", (3, 5, 1), cycles=1, command_id=1))
+        assert rec.final(1).kind == "error" and "limbs but robot" in rec.final(1).error
+        assert not bridge.ready
+        assert {s for _, s, _ in board.changes} <= {1}  # setup()'s pins low, nothing else
+    finally:
+        bridge.close()
+        board.close()
