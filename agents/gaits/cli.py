@@ -197,7 +197,8 @@ def _register_tour(gsub, parent) -> None:
         "tour",
         parents=[parent],
         help="run Euler tours (every one of the 240 state transitions once) and record them",
-        description="Run --repeats seeded Euler circuits of the 16-state digraph through the "
+        description="Run --repeats seeded Euler circuits of the robot's state digraph (16 "
+        "states, 240 transitions; --robot-kind terresoro3: 8 and 56) through the "
         "actuator bridge (one sequence command per tour, split by the bridge to fit its "
         "board) and record them with the poses and the board's state changes (a recorder "
         "process). Needs the actuator and the camera (or, on the sim, sim/truth); no "
@@ -211,8 +212,9 @@ def _register_tour(gsub, parent) -> None:
     c.add_argument("--sim", action="store_true", help="start a simulated robot (router, sim, "
                    "emulator, bridge; camera with --poses camera)")  # fmt: skip
     c.add_argument("--speed", type=float, default=1.0, help="sim speed-up (--sim; 1)")
-    c.add_argument("--dialect", choices=["legacy", "v1"], default="legacy",
-                   help="--sim: the emulated board's firmware (legacy)")  # fmt: skip
+    c.add_argument("--dialect", choices=["legacy", "v1"],
+                   help="--sim: the emulated board's firmware (legacy when the robot speaks "
+                   "it, else v1)")  # fmt: skip
     c.add_argument("--world", default="world1", help="--sim: the world (world1)")
     c.add_argument("--robot-model", help="--sim: motion model or robot variant (default)")
     c.add_argument("--sim-seed", type=int, default=0, help="--sim: seed of the body (0)")

@@ -20,9 +20,9 @@ __all__ = ["SimOptions", "SimStack"]
 class SimOptions:
     """What to simulate: ``speed`` (sim seconds per wall second), the emulated board's
     ``dialect``, the ``world``, the ``robot_model`` (None: default; a file or a variant),
-    the body's ``seed``, ``frames`` (render and localize frames: start the camera agent)
-    and the shared ``config`` file and ``overrides`` (``SECTION.KEY=VALUE``) for every
-    agent."""
+    the body's ``seed``, ``frames`` (render and localize frames: start the camera agent),
+    the shared ``config`` file and ``overrides`` (``SECTION.KEY=VALUE``) and the
+    ``robot_kind`` (``--robot-kind``; None: the default) for every agent."""
 
     speed: float = 20.0
     dialect: str = "legacy"
@@ -32,6 +32,7 @@ class SimOptions:
     frames: bool = False
     config: str | None = None
     overrides: tuple[str, ...] = ()
+    robot_kind: str | None = None
 
 
 class SimStack:
@@ -51,6 +52,8 @@ class SimStack:
             out += ["--config", self.opts.config]
         for o in self.opts.overrides:
             out += ["--set", o]
+        if self.opts.robot_kind:
+            out += ["--robot-kind", self.opts.robot_kind]
         return out
 
     def start(self, stop: threading.Event) -> str:

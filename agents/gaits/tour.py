@@ -1,8 +1,12 @@
 """``terresoro gaits tour``: run Euler tours through the bus and record them.
 
 Paper, Sec. "Gait Synthesis": the robot executes Euler circuits of the complete state
-digraph (every one of the 240 transitions once per circuit, five circuits) while the
-overhead camera tracks it; ``terresoro gaits learn`` turns the recording into edge weights.
+digraph (every one of the m = N_s(N_s - 1) transitions once per circuit, five circuits:
+240 for the paper's 16 states, 56 for the three-limb robot's 8) while the overhead camera
+tracks it; ``terresoro gaits learn`` turns the recording into edge weights. The robot
+description (``--robot-kind``, ``[robot] kind``) gives N_s = 2^N; with ``--sim`` it is
+passed on to every agent of the simulated robot (the emulated board gets N limbs, and the
+bridge checks the board's count against it).
 
 Here each tour is one :class:`~common.messages.GaitCommand` with ``sequence`` set, which
 the actuator bridge splits to fit its board (legacy: 63-byte defines; v1: 20 states), every
@@ -27,6 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from agents.gaits.euler import is_euler_circuit, tours
+from common.primitives import N_STATES
 
 __all__ = [
     "TourPlan",
@@ -47,12 +52,14 @@ class TourError(RuntimeError):
 
 @dataclass
 class TourPlan:
-    """The tours to run: ``states[r]`` is tour ``names[r]`` (241 states, first == last)."""
+    """The tours to run: ``states[r]`` is tour ``names[r]`` (N_s(N_s - 1) + 1 states, first
+    == last: 241 for 16 states)."""
 
     seed: int
     repeats: int
     states: list[list[int]]
     names: list[str] = field(default_factory=list)
+    n_states: int = N_STATES
 
     def __post_init__(self) -> None:
         if not self.names:
@@ -62,14 +69,24 @@ class TourPlan:
     def edges(self) -> int:
         return sum(len(s) - 1 for s in self.states)
 
+    @property
+    def edges_per_tour(self) -> int:
+        """``N_s (N_s - 1)``: the transitions of one tour."""
+        return self.n_states * (self.n_states - 1)
+
     def to_data(self) -> dict:
-        return {"seed": self.seed, "repeats": self.repeats, "names": self.names,
-                "tours": self.states}  # fmt: skip
+        """The plan as the ``tour_plan`` event's data (``n_states`` only when not 16, so a
+        four-limb plan is recorded as before)."""
+        d = {"seed": self.seed, "repeats": self.repeats, "names": self.names,
+             "tours": self.states}  # fmt: skip
+        if self.n_states != N_STATES:
+            d["n_states"] = self.n_states
+        return d
 
 
-def plan_tours(repeats: int = 5, seed: int = 0) -> TourPlan:
-    """``repeats`` seeded Euler circuits (module doc)."""
-    return TourPlan(seed, repeats, tours(repeats, seed))
+def plan_tours(repeats: int = 5, seed: int = 0, n_states: int = N_STATES) -> TourPlan:
+    """``repeats`` seeded Euler circuits of the digraph on ``n_states`` states (module doc)."""
+    return TourPlan(seed, repeats, tours(repeats, seed, n_states), n_states=n_states)
 
 
 def read_progress(path: str | Path) -> tuple[TourPlan, dict[str, int]]:
@@ -92,7 +109,8 @@ def read_progress(path: str | Path) -> tuple[TourPlan, dict[str, int]]:
                     if ev.kind == "tour_plan":
                         d = ev.data
                         plan = TourPlan(int(d["seed"]), int(d["repeats"]),
-                                        [list(t) for t in d["tours"]], list(d["names"]))  # fmt: skip
+                                        [list(t) for t in d["tours"]], list(d["names"]),
+                                        int(d.get("n_states", N_STATES)))  # fmt: skip
                 elif topic == "gait/command" and plan is not None:
                     c = GaitCommand.decode(m.payload)
                     if c.sequence and c.gait in plan.names:
@@ -113,7 +131,7 @@ def read_progress(path: str | Path) -> tuple[TourPlan, dict[str, int]]:
         raise TourError(str(e)) from None
     if plan is None:
         raise TourError(f"{p}: no tour plan in this recording (not made by `gaits tour`)")
-    if not all(is_euler_circuit(s) for s in plan.states):
+    if not all(is_euler_circuit(s, plan.n_states) for s in plan.states):
         raise TourError(f"{p}: its tour plan is not a list of Euler circuits")
     return plan, {n: done.get(n, 0) for n in plan.names}
 
@@ -157,7 +175,7 @@ def run_tours(
     bus.publisher("events").put(
         Event(
             kind="tour_plan",
-            message=f"Euler tours: {len(plan.names)} x 240 edges",
+            message=f"Euler tours: {len(plan.names)} x {plan.edges_per_tour} edges",
             source=SOURCE,
             data=plan.to_data(),
         )  # fmt: skip
@@ -167,6 +185,7 @@ def run_tours(
     t_start = time.monotonic()
     done_at_start = sum(reached.values())
     per_edge = state_duration / speed
+    m = plan.edges_per_tour
 
     def report(name: str) -> None:
         if progress is None:
@@ -201,11 +220,11 @@ def run_tours(
             st = statuses.get(timeout=0.2)
             if st is None and bridge_gone.is_set() and stopping_since is None:
                 raise _failed(reached, f"lost the bridge (agent actuator left the bus) during "
-                              f"{name} at edge {reached[name]}/240")  # fmt: skip
+                              f"{name} at edge {reached[name]}/{m}")  # fmt: skip
             if st is None:
                 if stopping_since is None and time.monotonic() - last_word > reply_timeout:
                     raise _failed(reached, f"no status from the bridge for {reply_timeout:.0f} s"
-                                  f" during {name} (edge {reached[name]}/240)")  # fmt: skip
+                                  f" during {name} (edge {reached[name]}/{m})")  # fmt: skip
                 continue
             if st.command_id != cid:
                 continue
@@ -220,7 +239,7 @@ def run_tours(
             elif st.kind in (GaitStatusKind.ERROR, GaitStatusKind.STOPPED):
                 if stopping_since is not None:
                     break
-                raise _failed(reached, f"the bridge ended {name} at edge {reached[name]}/240: "
+                raise _failed(reached, f"the bridge ended {name} at edge {reached[name]}/{m}: "
                               f"{st.kind} ({st.error or 'no reason given'})")  # fmt: skip
         if stop.is_set():
             break
@@ -250,6 +269,7 @@ def tour_main(args, cfg) -> int:
 
 
 def _tour(args, cfg) -> int:
+    from agents.actuator.robot_fit import check_dialect
     from agents.gaits.sim_stack import SimOptions, SimStack
     from common.bus import Bus, BusConfig
     from common.lifecycle import install_stop_handlers
@@ -257,8 +277,15 @@ def _tour(args, cfg) -> int:
 
     if args.speed <= 0:
         raise ValueError(f"--speed must be > 0, got {args.speed}")
+    robot = cfg.robot.description()
+    dialect = check_dialect(robot, getattr(args, "dialect", None))
     if args.resume:
         plan, done = read_progress(args.resume)
+        if plan.n_states != robot.n_states:
+            raise ValueError(
+                f"{args.resume} holds tours of {plan.n_states} states, robot {robot.name} has "
+                f"{robot.n_states}: pass the recording's --robot-kind"
+            )
         out = Path(args.out) if args.out else resume_path(args.resume)
         left = plan.edges - sum(done.values())
         print(f"resuming {args.resume}: {sum(done.values())}/{plan.edges} edges done, "
@@ -267,7 +294,7 @@ def _tour(args, cfg) -> int:
             print("every tour of this recording is complete: nothing to resume")
             return 0
     else:
-        plan, done = plan_tours(args.repeats, args.seed), {}
+        plan, done = plan_tours(args.repeats, args.seed, robot.n_states), {}
         out = Path(args.out or "tours.mcap")
     if out.exists():
         raise ValueError(f"{out} exists: give another -o (a recording is never overwritten)")
@@ -280,7 +307,7 @@ def _tour(args, cfg) -> int:
               f"from --poses truth, or run the camera near --speed 1", file=sys.stderr)  # fmt: skip
     if args.sim:
         opts = SimOptions(
-            speed=args.speed, dialect=args.dialect, world=args.world,
+            speed=args.speed, dialect=dialect, world=args.world, robot_kind=_kind(cfg),
             robot_model=args.robot_model, seed=args.sim_seed, frames=args.poses == "camera",
             config=args.config, overrides=tuple(args.set or ()),
         )  # fmt: skip
@@ -298,7 +325,8 @@ def _tour(args, cfg) -> int:
         recorder.start("recorder", *argv)
         _wait_for(bus, "recorder", 20, stop, recorder)
         _wait_for(bus, "actuator", 30, stop, None)
-        print(f"{len(plan.names)} tour(s) of 240 edges, seed {plan.seed}, recording to {out}")
+        print(f"{len(plan.names)} tour(s) of {plan.edges_per_tour} edges, seed {plan.seed}, "
+              f"recording to {out}")  # fmt: skip
         try:
             reached = run_tours(
                 bus, plan, done, stop=stop, speed=args.speed,
@@ -324,6 +352,17 @@ def _tour(args, cfg) -> int:
         recorder.stop_all()
         if stack is not None:
             stack.stop()
+
+
+def _kind(cfg) -> str | None:
+    """The robot kind to pass to the simulated robot's agents: None for the default (their
+    command lines as before), a description file as an absolute path."""
+    from common.robot import DEFAULT_ROBOT
+
+    kind = cfg.robot.kind
+    if kind == DEFAULT_ROBOT:
+        return None
+    return str(Path(kind).resolve()) if Path(kind).is_file() else kind
 
 
 def _print_bar(line: str) -> None:

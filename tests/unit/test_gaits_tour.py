@@ -225,3 +225,63 @@ def test_a_lost_bridge_leaves_a_resumable_recording(router, bus_config, tmp_path
     finally:
         stop_processes(procs)
         bus.close()
+
+
+def test_three_limb_tours_cover_the_8_state_digraph_and_record_their_size():
+    from agents.gaits.tour import TourPlan, plan_tours
+
+    plan = plan_tours(3, seed=2, n_states=8)
+    assert plan.n_states == 8 and plan.edges_per_tour == 56 and plan.edges == 3 * 56
+    assert all(len(t) == 57 and is_euler_circuit(t, n_states=8) for t in plan.states)
+    assert plan.to_data()["n_states"] == 8
+    # four limbs: the plan's data as before (no n_states key), the same circuits
+    four = plan_tours(2, seed=2)
+    assert set(four.to_data()) == {"seed", "repeats", "names", "tours"}
+    assert four.states == tours(2, seed=2) and four.edges_per_tour == 240
+    assert TourPlan(0, 1, [euler_circuit(1, 8)], n_states=8).names == ["tour1-seed0"]
+
+
+@pytest.mark.parametrize("fits", [legacy_fits, v1_fits], ids=["legacy", "v1"])
+def test_three_limb_tours_chunk_within_the_limits(fits):
+    for tour in tours(3, seed=5, n_states=8):
+        chunks = chunk_sequence(tour, fits)
+        assert [s for c in chunks for s in c] == tour
+        assert all(fits(c) for c in chunks)
+    assert [len(c) for c in chunk_sequence(tours(1, 5, 8)[0], v1_fits)] == [20, 20, 17]
+
+
+@pytest.mark.system
+def test_a_three_limb_tour_on_the_sim_runs_on_a_three_limb_board(tmp_path):
+    """``gaits tour --robot-kind terresoro3 --sim``: the emulated board is a three-limb v1
+    one (the bridge refuses any other), the plan is of the 8-state digraph and every one
+    of its 56 edges completes; resuming it as another robot is refused."""
+    import subprocess
+
+    from support import ROOT, terresoro_cmd
+
+    from agents.gaits.tour import read_progress
+
+    out = tmp_path / "t3.mcap"
+    sim = ["--sim", "--speed", "20", "--poses", "truth", "--repeats", "1"]
+    res = subprocess.run(
+        terresoro_cmd("gaits", "tour", "--robot-kind", "terresoro3", *sim, "-o", str(out)),
+        cwd=ROOT, capture_output=True, text=True, timeout=180,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "1 tour(s) of 56 edges" in res.stdout and "56/56 edges" in res.stdout
+    log = (tmp_path / "logs" / "emulator.log").read_text()
+    assert "v1 board with 3 limbs" in log, log
+    plan, done = read_progress(out)
+    assert plan.n_states == 8 and len(plan.states[0]) == 57
+    assert done == {plan.names[0]: 56}
+    res = subprocess.run(
+        terresoro_cmd("gaits", "tour", "--resume", str(out)), cwd=ROOT,
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert res.returncode == 2 and "holds tours of 8 states" in res.stderr, res.stderr
+    res = subprocess.run(
+        terresoro_cmd("gaits", "tour", "--robot-kind", "terresoro3", "--dialect", "legacy",
+                      *sim, "-o", str(tmp_path / "x.mcap")),
+        cwd=ROOT, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert res.returncode == 2 and "four-limb sketch" in res.stderr, res.stderr
