@@ -1,9 +1,10 @@
 """Euler circuits of the complete state digraph (Hierholzer's algorithm).
 
-Paper, Sec. "Gait Synthesis": the motion primitives are the m = 240 directed edges
-e = (i -> j) of the complete digraph on the 16 robot states; an Euler tour traverses every
-edge exactly once, so one tour measures every primitive once. Every vertex of the complete
-digraph has in-degree = out-degree = 15, so a circuit exists from any start.
+Paper, Sec. "Gait Synthesis": the motion primitives are the m = N_s(N_s - 1) directed edges
+e = (i -> j) of the complete digraph on the N_s = 2^N robot states (240 on the paper's 16,
+56 on the three-limb robot's 8); an Euler tour traverses every edge exactly once, so one
+tour measures every primitive once. Every vertex of the complete digraph has in-degree =
+out-degree = N_s - 1, so a circuit exists from any start.
 """
 
 from __future__ import annotations

@@ -270,3 +270,48 @@ def test_cli_emulator_on_a_pty_answers_hello():
         proc.terminate()
         proc.wait(timeout=10)
     assert proc.returncode == 0
+
+
+def test_cli_emulates_a_three_limb_v1_board_for_terresoro3():
+    """``actuator emulate --robot-kind terresoro3`` serves a three-limb v1 board (its hello
+    says 3, a state over 8 is refused); legacy is refused for it, and so is a bridge of the
+    legacy dialect for a three-limb robot."""
+    import re
+
+    import serial
+
+    from agents.actuator import protocol as P
+
+    proc = subprocess.Popen(
+        terresoro_cmd("actuator", "emulate", "--robot-kind", "terresoro3", "--pty"),
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        line = proc.stdout.readline()
+        assert "v1 board with 3 limbs" in line, line
+        m = re.search(r"on (/dev/\S+)", line)
+        with serial.serial_for_url(m.group(1), timeout=0.05) as port:
+            port.write(P.encode_v1_command(P.V1Command(1, "hello")))
+            port.write(P.v1_frame("2 def 0 9"))
+            got = bytearray()
+            want = P.v1_frame("ack 1 1 8 20 3") + P.v1_frame("nack 2 range")
+            wait_until(lambda: got.extend(port.read(100)) or want in got, what="ack, nack")
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+    assert proc.returncode == 0
+    for argv, words in (
+        (("actuator", "emulate", "--dialect", "legacy"), "legacy is the published four-limb"),
+        (("actuator", "--port", "loop://"), "actuator dialect legacy: legacy is the published"),
+    ):
+        r = subprocess.run(
+            terresoro_cmd(*argv, "--robot-kind", "terresoro3"),
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert r.returncode == 2 and words in r.stderr and "--dialect v1" in r.stderr, r.stderr

@@ -13,6 +13,11 @@ port is reported and reopened (the interrupted command is not resumed), a board 
 (legacy banner, v1 ``hello``) fails the running command, garbage is counted, and no reply
 within ``reply_timeout`` fails the command.
 
+Limbs: the robot description's limb count N (``BridgeConfig.limbs``) bounds the states a
+command may hold (1..2^N, refused before anything is sent); a v1 board says its own count
+in its ``hello`` reply (none: four), and on a board of another count the bridge drives
+nothing and reports ``limb_mismatch``. The legacy firmware has four limbs.
+
 Stopping: v1 sends ``stop`` at once from the caller's thread (the board relaxes all limbs
 mid-cycle); the legacy firmware cannot interrupt a ``start``, so the bridge sends each
 command in chunks of ``chunk_cycles`` cycles and sends the next chunk only when the board
