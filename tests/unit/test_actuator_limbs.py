@@ -193,3 +193,14 @@ def test_a_board_of_other_limbs_than_the_robots_is_reported(board_limbs, robot_l
         bridge.close()
         server.close()
         board.close()
+
+
+def test_the_emulator_agent_logs_limb_lines_of_n_bits(capsys):
+    from agents.actuator.agent import EmulatorAgent, EmulatorOptions
+
+    for limbs, bits in ((3, "100"), (4, "0100")):
+        opts = EmulatorOptions(dialect="v1", limbs=limbs, log_limbs=True, pty=True)
+        agent = EmulatorAgent(Config(), opts)
+        agent._on_limbs(5, 10)
+        assert capsys.readouterr().out.startswith(f"limbs  5 {bits} at 10 ms, wall ")
+        assert agent.status()["limb_count"] == limbs
