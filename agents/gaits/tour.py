@@ -302,7 +302,8 @@ def _tour(args, cfg) -> int:
     stop = install_stop_handlers()
     stack = None
     if args.sim and args.poses == "camera" and args.speed > 2:
-        print(f"warning: at --speed {args.speed:g} a state lasts {450 / args.speed:.0f} ms of wall "
+        ms = robot.transition_time * 1000 / args.speed
+        print(f"warning: at --speed {args.speed:g} a state lasts {ms:.0f} ms of wall "
               f"time, too short for the camera's frames to catch the robot at rest; learn "
               f"from --poses truth, or run the camera near --speed 1", file=sys.stderr)  # fmt: skip
     if args.sim:
@@ -330,6 +331,7 @@ def _tour(args, cfg) -> int:
         try:
             reached = run_tours(
                 bus, plan, done, stop=stop, speed=args.speed,
+                state_duration=robot.transition_time,
                 progress=lambda n, t, s, name: _print_bar(_bar(n, t, s, name)),
             )  # fmt: skip
         except TourError as e:

@@ -274,6 +274,12 @@ def test_a_three_limb_tour_on_the_sim_runs_on_a_three_limb_board(tmp_path):
     plan, done = read_progress(out)
     assert plan.n_states == 8 and len(plan.states[0]) == 57
     assert done == {plan.names[0]: 56}
+    from agents.recorder.log_reader import read_messages
+    from common.messages import GaitCommand
+
+    cmds = [GaitCommand.decode(m.payload) for m in read_messages(out)
+            if m.key.endswith("/gait/command")]  # fmt: skip
+    assert [c.state_duration for c in cmds] == [0.55]  # terresoro3's transition time
     res = subprocess.run(
         terresoro_cmd("gaits", "tour", "--resume", str(out)), cwd=ROOT,
         capture_output=True, text=True, timeout=60,
