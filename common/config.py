@@ -263,6 +263,9 @@ class SimSection:
     speed: float = 1.0
     noise_scale: float = 1.0
     model: str = "default"  # shipped motion model name or path
+    # floor the simulated robot runs on: its model models/<robot>_<surface>.json ("": the
+    # robot's default surface; the paper's robot has one unnamed surface)
+    surface: str = ""
     frame_width: int = 640
     frame_height: int = 480
     fps: float = 30.0

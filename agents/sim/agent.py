@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from agents.sim.body import BodyKnobs
-from agents.sim.model import load_model
+from agents.sim.model import robot_model
 from agents.sim.simulation import FramePacer, Simulation
 from common.agent_shell import AgentShell
 from common.config import Config
@@ -48,9 +48,14 @@ class SimOptions:
     publish_world: bool = False  # publish the world once on start
 
 
-def _simulation(sc) -> tuple[Simulation, FramePacer, Any]:
+def _simulation(sc, robot=None) -> tuple[Simulation, FramePacer, Any]:
     """The body in its world, the frame pacer, and the camera (None: no frames) of the
-    ``[sim]`` section ``sc``."""
+    ``[sim]`` section ``sc`` for ``robot`` (a :class:`common.robot.Robot`; None: the paper's):
+    its motion model is :func:`agents.sim.model.robot_model` of ``sc.model`` and
+    ``sc.surface``."""
+    from common.robot import load_robot
+
+    robot = robot or load_robot()
     world = load_world(sc.world)
     knobs = BodyKnobs(
         noise_scale=sc.noise_scale,
@@ -59,7 +64,8 @@ def _simulation(sc) -> tuple[Simulation, FramePacer, Any]:
         drift_time=sc.drift_time,
         seed=sc.seed,
     )
-    sim = Simulation(load_model(sc.model), world, speed=sc.speed, knobs=knobs)
+    model = robot_model(sc.model, robot, sc.surface)
+    sim = Simulation(model, world, speed=sc.speed, knobs=knobs, robot=robot)
     pacer = FramePacer(fps=sc.fps, speed=sc.speed, max_wall_fps=sc.max_wall_fps)
     camera = None
     if sc.frames:
@@ -101,7 +107,8 @@ class SimAgent(AgentShell[SimOptions]):
 
     def __init__(self, cfg: Config, options: SimOptions | None = None, *, bus=None):
         self.sc = cfg.sim
-        self.sim, self.pacer, self.camera = _simulation(self.sc)
+        self.robot = cfg.robot.description()
+        self.sim, self.pacer, self.camera = _simulation(self.sc, self.robot)
         self.world = self.sim.world
         self.counters = {"limb_changes": 0, "frames": 0, "malformed": 0}
         self._lock = threading.Lock()
@@ -156,10 +163,16 @@ class SimAgent(AgentShell[SimOptions]):
         self.event_pub.put(
             Event(
                 kind="sim_started",
-                message=f"sim: world {self.world.name}, speed {sc.speed:g}x, frames {frames}",
+                message=(
+                    f"sim: robot {self.robot.name}, model {self.sim.body.model.name}, world "
+                    f"{self.world.name}, speed {sc.speed:g}x, frames {frames}"
+                ),
                 source="sim",
                 data={
                     "world": self.world.name,
+                    "robot": self.robot.name,
+                    "model": self.sim.body.model.name,
+                    "surface": self.sim.body.model.surface,
                     "speed": sc.speed,
                     "seed": sc.seed,
                     "target_wall_fps": pacer.target_wall_fps if camera else 0.0,

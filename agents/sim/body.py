@@ -4,10 +4,11 @@ Paper, Sec. "Gait Synthesis": each transition ``i -> j`` between robot states (a
 primitive, an edge e of the digraph) moves the body by a draw ``w_e ~ N(mu_e, Sigma_e)``
 expressed in the body frame of the starting state. :class:`Body` applies exactly that to its
 hub pose ``g``: ``g <- g * w_e``, with these knobs on top of the model
-(:class:`agents.sim.model.MotionModel`):
+(:class:`agents.sim.model.MotionModel`, of N_s = 2^N states for N limbs: the limb bits of a
+state are :func:`common.robot.state_bits`, limb 1 the most significant):
 
 - ``noise_scale``: multiplies every standard deviation (0 = the means, exactly);
-- ``limb_asymmetry``: four factors a_k; a transition that changes limbs C moves
+- ``limb_asymmetry``: one factor a_k per limb; a transition that changes limbs C moves
   ``1 + mean(a_k, k in C)`` times as far (a weaker or stronger limb);
 - ``drift``: a slow change of the substrate, an Ornstein-Uhlenbeck process over simulated
   time (time constant ``drift_time``) that scales translations by ``1 + d_s`` and adds a
@@ -31,9 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents.sim.model import MotionModel
+from agents.sim.model import ModelError, MotionModel
 from common import se2
-from common.gaits import state_bits
+from common.robot import state_bits
 from common.world import WorldMap
 
 __all__ = ["Body", "TimedBody", "Step", "BodyKnobs"]
@@ -47,19 +48,24 @@ class BodyKnobs:
     """The body's knobs (see the module doc)."""
 
     noise_scale: float = 1.0
-    limb_asymmetry: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    limb_asymmetry: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)  # one per limb
     drift: float = 0.0  # standard deviation of the stationary drift (fraction, rad/primitive)
     drift_time: float = 120.0  # s, time constant of the drift
     seed: int = 0
 
-    def validate(self) -> None:
+    def validate(self, limbs: int = 4) -> None:
+        """Raise ValueError for a knob out of range; ``limb_asymmetry`` needs one factor per
+        limb (all zeros, the default of ``[sim] limb_asymmetry``, fit any limb count)."""
         if not (math.isfinite(self.noise_scale) and self.noise_scale >= 0):
             raise ValueError(f"noise_scale must be >= 0, got {self.noise_scale}")
-        if len(self.limb_asymmetry) != 4 or not all(
+        if not any(self.limb_asymmetry):
+            self.limb_asymmetry = (0.0,) * limbs
+        if len(self.limb_asymmetry) != limbs or not all(
             math.isfinite(a) and -1.0 < a < 1.0 for a in self.limb_asymmetry
         ):
             raise ValueError(
-                f"limb_asymmetry must be 4 numbers in (-1, 1), got {list(self.limb_asymmetry)}"
+                f"limb_asymmetry must be {limbs} numbers in (-1, 1) (one per limb), got "
+                f"{list(self.limb_asymmetry)}"
             )
         if not (math.isfinite(self.drift) and self.drift >= 0):
             raise ValueError(f"drift must be >= 0, got {self.drift}")
@@ -94,22 +100,33 @@ class Body:
     ):
         self.model = model
         self.world = world
+        self.limbs = model.limbs
         self.knobs = knobs or BodyKnobs()
-        self.knobs.validate()
+        self.knobs.validate(self.limbs)
         self.rng = np.random.default_rng(self.knobs.seed)
         self.pose = np.asarray(pose, dtype=float).copy()
-        self.state = int(state)
-        state_bits(self.state)  # validates
+        # Limb bits of every state, computed once (the evaluator draws millions of edges).
+        self.bits = {s: state_bits(s, self.limbs) for s in range(1, model.n_states + 1)}
+        self.state = self._checked(state)
         self.collisions = 0
         self.transitions = 0
         self.sim_time = 0.0
         self._drift = np.zeros(2)  # (translation scale, rotation bias)
         # Cholesky factors per edge, computed once (PSD: add a tiny jitter where needed).
         self._chol = np.zeros_like(model.cov)
-        for i in range(16):
-            for j in range(16):
+        for i in range(model.n_states):
+            for j in range(model.n_states):
                 if i != j:
                     self._chol[i, j] = _psd_sqrt(model.cov[i, j])
+
+    def _checked(self, state) -> int:
+        s = int(state)
+        if s not in self.bits:
+            raise ModelError(
+                f"state {state} is not a state of motion model {self.model.name!r} "
+                f"(1..{self.model.n_states}, {self.limbs} limbs)"
+            )
+        return s
 
     # -- the model ----------------------------------------------------------------------------
     def draw(self, i: int, j: int, dt: float) -> np.ndarray:
@@ -118,7 +135,7 @@ class Body:
         z = self.rng.standard_normal(3)
         w = mu + self.knobs.noise_scale * (self._chol[i - 1, j - 1] @ z)
         changed = [
-            k for k, (a, b) in enumerate(zip(state_bits(i), state_bits(j), strict=True)) if a != b
+            k for k, (a, b) in enumerate(zip(self.bits[i], self.bits[j], strict=True)) if a != b
         ]
         gain = 1.0 + float(np.mean([self.knobs.limb_asymmetry[k] for k in changed]))
         if self.knobs.drift > 0:
@@ -190,10 +207,11 @@ class Body:
         return path[k - 1], float(s[k - 1]), True
 
     # -- stepping -----------------------------------------------------------------------------
-    def transition(self, new_state: int, dt: float = 0.45) -> Step | None:
-        """Enter ``new_state`` (1..16) ``dt`` s after the previous change; None if unchanged."""
-        new_state = int(new_state)
-        state_bits(new_state)
+    def transition(self, new_state: int, dt: float | None = None) -> Step | None:
+        """Enter ``new_state`` (1..N_s) ``dt`` s (default: the model's transition time) after
+        the previous change; None if unchanged."""
+        new_state = self._checked(new_state)
+        dt = self.model.transition_time if dt is None else dt
         self.sim_time += dt
         if new_state == self.state:
             return None
@@ -208,7 +226,7 @@ class Body:
             self.collisions += 1
         return Step(i, j, w, start, end, frac, hit)
 
-    def run_states(self, states, cycles: int = 1, dt: float = 0.45) -> list[Step]:
+    def run_states(self, states, cycles: int = 1, dt: float | None = None) -> list[Step]:
         """Run a cycle of states ``cycles`` times, as the firmware does (the evaluator's path)."""
         out = []
         for _ in range(int(cycles)):
@@ -231,7 +249,11 @@ class TimedBody:
 
     def set_state(self, state: int, t: float) -> Step | None:
         """The board entered ``state`` at simulated time ``t`` (s)."""
-        dt = max(t - self._last_change, 0.0) if self.body.transitions else 0.45
+        dt = (
+            max(t - self._last_change, 0.0)
+            if self.body.transitions
+            else self.body.model.transition_time
+        )
         self._last_change = t
         step = self.body.transition(state, dt)
         if step is not None:
@@ -251,14 +273,14 @@ class TimedBody:
         xi = se2.log(se2.between(m.start, m.end))
         return se2.compose(m.start, se2.exp(xi * s))
 
-    def curl_at(self, t: float) -> tuple[float, float, float, float]:
+    def curl_at(self, t: float) -> tuple[float, ...]:
         """Per-limb curl 0..1 at time ``t`` (limbs curl or relax over the motion time)."""
-        bits = state_bits(self.body.state)
+        bits = self.body.bits[self.body.state]
         m = self._moving
         if m is None:
             return tuple(float(b) for b in bits)
         s = min(max((t - self._t0) / self.body.model.motion_time, 0.0), 1.0)
-        prev = state_bits(m.from_state)
+        prev = self.body.bits[m.from_state]
         return tuple(float(a + (b - a) * s) for a, b in zip(prev, bits, strict=True))
 
 

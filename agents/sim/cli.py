@@ -30,6 +30,11 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         help="motion model: default, a file, or a robot variant (variant:SEED, lopsided, "
         "slippery; docs/simulator.md)",
     )
+    p.add_argument(
+        "--surface",
+        help="floor the robot runs on: its motion model models/<robot>_<surface>.json "
+        "(default [sim] surface, else the robot's first shipped surface)",
+    )
     p.add_argument("--noise-scale", type=float, help="multiplies every primitive's spread")
     p.add_argument("--no-frames", action="store_true", help="publish truth only, no frames")
     p.add_argument("--max-wall-fps", type=float, help="frames per wall second at most")
@@ -54,6 +59,8 @@ def cmd_sim(args: argparse.Namespace) -> int:
         sc.seed = args.seed
     if args.model:
         sc.model = args.model
+    if args.surface:
+        sc.surface = args.surface
     if args.noise_scale is not None:
         sc.noise_scale = args.noise_scale
     if args.max_wall_fps is not None:
@@ -67,8 +74,8 @@ def cmd_sim(args: argparse.Namespace) -> int:
     def ready(agent: SimAgent) -> None:
         fps = f"{agent.pacer.target_wall_fps:.1f} fps wall" if agent.camera else "off"
         print(
-            f"terresoro sim: world {agent.world.name}, speed {sc.speed:g}x, seed {sc.seed}, "
-            f"frames {fps}",
+            f"terresoro sim: robot {agent.robot.name}, model {agent.sim.body.model.name}, world "
+            f"{agent.world.name}, speed {sc.speed:g}x, seed {sc.seed}, frames {fps}",
             flush=True,
         )
 

@@ -18,7 +18,14 @@
    replaced by ``Sigma_gait / k`` (k edges), so that a cycle's spread is the library's.
    A primitive used by two gaits cannot satisfy both: that is an error.
 3. Every other primitive (the transitions between gaits, for instance) keeps the trials'
-   mean and covariance. (Before the axes were converted, the rotation corrections were all
+   mean and covariance.
+
+Any number of states: :func:`derive` takes a table of N_s = 2^N states (the three-limb
+robot's 56 primitives as well as the four-limb robot's 240) and a library of that robot
+(or an empty one: step 1 only). A robot's per-surface table learned from its tours
+(``models/<robot>_<surface>.json``, the primitives format) is a motion model as it is:
+:func:`agents.sim.model.load_model` makes it by step 1 (:func:`agents.sim.model.
+model_from_primitives`). (Before the axes were converted, the rotation corrections were all
    +0.03..0.05 rad per primitive and were applied to every primitive as a bias; in y up
    they are -0.01..+0.01 rad and no bias is applied.)
 """
@@ -32,7 +39,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from agents.sim.model import MODELS_DIR, N_STATES, MotionModel, primitive_edge
+from agents.sim.model import MODELS_DIR, MotionModel, primitive_edge
 from common import se2
 from common.gaits import GaitLibrary, load_library
 from common.primitives import Primitives, PrimitivesError, load_reference_npz
@@ -73,25 +80,33 @@ def _correction(means: list[np.ndarray], target: np.ndarray) -> np.ndarray:
 
 
 def derive(
-    primitives: np.ndarray, library: GaitLibrary, name: str = "default", body_radius: float = 0.02
+    primitives: Primitives,
+    library: GaitLibrary,
+    name: str = "default",
+    body_radius: float = 0.02,
+    transition_time: float = 0.45,
 ) -> MotionModel:
-    """The motion model of the module doc from trials ``(n, 240, 3)`` (cm, cm, rad)."""
+    """The motion model of the module doc from a primitives table of N_s states (SI units,
+    y up); ``transition_time`` is the robot's (the body moves 0.40/0.45 of it)."""
     if not isinstance(primitives, Primitives):
         raise ValueError(f"primitives must be a Primitives table, got {type(primitives).__name__}")
+    s = primitives.n_states
     if np.any(primitives.n < 2):
-        e = primitive_edge(int(np.flatnonzero(primitives.n < 2)[0]) + 1)
+        e = primitive_edge(int(np.flatnonzero(primitives.n < 2)[0]) + 1, s)
         raise ValueError(f"primitive {e[0]} -> {e[1]} has fewer than 2 samples: no covariance")
     used = ", ".join(t["source"] for t in primitives.trials if t.get("used", True)) or "trials"
-    mean = np.zeros((N_STATES, N_STATES, 3))
-    cov = np.zeros((N_STATES, N_STATES, 3, 3))
-    for label in range(1, 241):
-        i, j = primitive_edge(label)
+    mean = np.zeros((s, s, 3))
+    cov = np.zeros((s, s, 3, 3))
+    for label in range(1, primitives.n_edges + 1):
+        i, j = primitive_edge(label, s)
         mean[i - 1, j - 1] = primitives.mean[label - 1]
         cov[i - 1, j - 1] = primitives.cov[label - 1] + RIDGE
     corrections: dict[str, dict] = {}
     owner: dict[tuple[int, int], str] = {}
     for gait in library:
         edges = cycle_edges(gait.states)
+        if max(gait.states) > s:
+            raise ValueError(f"gait {gait.name} has a state above {s}: not this robot's library")
         for e in edges:
             if e in owner:
                 raise ValueError(
@@ -119,11 +134,16 @@ def derive(
         cov=cov,
         name=name,
         description=(
-            f"derived by agents/sim/derive_model.py from {used} of motion_primitives.npz "
+            f"derived by agents/sim/derive_model.py from {used} of "
+            f"{Path(str(primitives.provenance.get('source', 'motion_primitives.npz'))).name} "
             f"(y up), gait edges corrected to library {library.name!r}"
         ),
         gait_corrections=corrections,
         body_radius=body_radius,
+        motion_time=round(0.40 * transition_time / 0.45, 6),
+        robot=primitives.robot,
+        surface=primitives.surface,
+        transition_time=transition_time,
     )
 
 

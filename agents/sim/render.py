@@ -4,9 +4,12 @@ Pure numpy + OpenCV, no bus. The simulator publishes these frames on ``camera/fr
 the camera agent's tests and the Monte Carlo evaluator localize them in-process.
 
 What a frame shows (paper, Sec. "Localization"): a dark rubber mat with texture and uneven
-lighting, pink obstacles, a green goal cross, the orange body with its four limbs (a curled
-limb drawn short and round; limb bits from :func:`common.gaits.state_bits`, limb 1 the most
-significant), four blue markers on the hub, and a dark tether from the hub to the image
+lighting, pink obstacles, a green goal cross, the orange body with its N limbs (four for the
+paper's robot; limb 1 along the body's +x, the others 360/N degrees apart counter-clockwise;
+a curled limb drawn short and round; limb bits from :func:`common.robot.state_bits`, limb 1
+the most significant), the blue markers on the hub (the camera's layout, or the robot
+description's when the camera's has another count: six for the three-limb robot), and a
+dark tether from the hub to the image
 edge drawn *over* the markers, so it really occludes them. The world is mapped to pixels by
 a homography (mild perspective), then the frame is blurred and sensor noise is added.
 
@@ -18,7 +21,9 @@ API:
   the camera agent's reader, so a bad file gets the camera's error).
 - :data:`MARKER_LAYOUT`: body-frame marker positions (m), the same numbers as the
   ``marker_layout`` of ``worlds/sim_camera.json``, which the camera agent uses by default.
-- :func:`render_frame` ``(world, pose, state, camera, rng, ...)`` -> ``uint8 (h, w, 3)``.
+- :func:`render_frame` ``(world, pose, state, camera, rng, ..., robot=None)`` ->
+  ``uint8 (h, w, 3)``; ``robot`` (a :class:`common.robot.Robot`, default the paper's
+  four-limb robot) gives the limb count and the marker layout.
 
 Speed: the static scene (mat, obstacles, goal) is drawn and blurred once per
 (world, camera) and cached; each frame copies it, draws the robot and tether, blurs the
@@ -52,6 +57,7 @@ __all__ = [
     "HUB_RADIUS",
     "DEFAULT_CALIBRATION",
     "marker_points",
+    "robot_marker_layout",
     "COLORS",
 ]
 
@@ -193,6 +199,16 @@ class CameraModel:
         return np.float64([self.width, self.height, *self.H.ravel()]).tobytes()
 
 
+def robot_marker_layout(layout, robot=None) -> tuple[tuple[float, float], ...]:
+    """The markers on the hub: ``layout`` (a camera's or a calibration's) when it has as many
+    markers as ``robot`` (or no robot is given), else the robot description's layout (the
+    four-limb sim camera's four markers cannot be the three-limb robot's six)."""
+    layout = tuple(tuple(float(v) for v in p) for p in layout)
+    if robot is None or len(layout) == robot.marker_count:
+        return layout
+    return tuple(robot.marker_layout)
+
+
 def marker_points(pose, layout=MARKER_LAYOUT) -> np.ndarray:
     """World positions (n, 2) of the body-frame ``layout`` points at ``pose`` (x, y, theta)."""
     x, y, th = (float(v) for v in pose)
@@ -317,9 +333,10 @@ def _noise_planes(entry: dict, sigma: float) -> tuple[np.ndarray, np.ndarray]:
 # The robot.
 
 
-def _limb_polygon(k: int, curled: bool) -> np.ndarray:
-    """Body-frame outline of limb ``k`` (0..3, limb 1 along +x, then counter-clockwise)."""
-    a = k * math.pi / 2
+def _limb_polygon(k: int, curled: bool, limbs: int = 4) -> np.ndarray:
+    """Body-frame outline of limb ``k`` (0..N-1, limb 1 along +x, then counter-clockwise
+    360/N degrees apart)."""
+    a = k * math.pi / 2 if limbs == 4 else k * 2.0 * math.pi / limbs
     if curled:
         L, tip = LIMB_CURLED_LENGTH, LIMB_BASE_HALF_WIDTH * 0.95
     else:
@@ -375,12 +392,13 @@ def render_frame(
     noise: float = 3.0,
     blur: float = 0.7,
     flicker: float = 0.02,
+    robot=None,
 ) -> np.ndarray:
     """Render one overhead frame (BGR ``uint8``, ``camera.height`` x ``camera.width``).
 
     - ``world``: a :class:`common.world.WorldMap` (obstacles, goal) or None for a bare mat.
     - ``pose``: the hub pose (x m, y m, theta rad) in the world frame.
-    - ``state``: robot state 1..16; curled limbs (bit 1) are drawn curled.
+    - ``state``: robot state 1..2^N; curled limbs (bit 1) are drawn curled.
     - ``camera``: the :class:`CameraModel` (default: the shipped sim camera).
     - ``rng``: a ``numpy.random.Generator`` (noise, flicker); same seed, same frames.
     - ``tether``: draw the tether from the hub to the image edge (towards
@@ -388,23 +406,30 @@ def render_frame(
       world points ``tether_via`` first (e.g. over markers, to occlude them on purpose).
     - ``noise``: sensor noise sigma (grey levels), ``blur``: Gaussian blur sigma (pixels),
       ``flicker``: relative sigma of a global brightness change per frame (lighting).
+    - ``robot``: the :class:`common.robot.Robot` drawn (None: the paper's four-limb robot
+      with the camera's marker layout): its limbs, and its markers unless the camera's
+      layout has as many (:func:`robot_marker_layout`).
     """
-    from common.gaits import state_bits  # the bit order the whole project shares
+    from common.robot import state_bits  # the bit order the whole project shares
 
     if camera is None:
         camera = _default_camera()
     if rng is None:
         rng = np.random.default_rng(0)
     pose = _checked_pose(pose)
-    bits = state_bits(state)
+    limbs = 4 if robot is None else robot.limbs
+    try:
+        bits = state_bits(state, limbs)
+    except ValueError as exc:
+        raise RenderError(f"state: {exc}") from None
     entry = _background(world, camera, blur)
     img = entry["img"].copy()
 
     # Robot: limbs, hub, markers; all in world metres projected through the homography.
-    polys = [_body_to_world(_limb_polygon(k, bool(bits[k])), pose) for k in range(4)]
+    polys = [_body_to_world(_limb_polygon(k, bool(bits[k]), limbs), pose) for k in range(limbs)]
     hub = _body_to_world(_circle(0.0, 0.0, HUB_RADIUS, 32), pose)
     body_px = [camera.world_to_pixel(p) for p in polys] + [camera.world_to_pixel(hub)]
-    markers = marker_points(pose, camera.marker_layout)
+    markers = marker_points(pose, robot_marker_layout(camera.marker_layout, robot))
     marker_px = [camera.world_to_pixel(_circle(mx, my, MARKER_RADIUS, 20)) for mx, my in markers]
     tether_px, thick = None, 0.0
     if tether:

@@ -1,6 +1,7 @@
 """The simulator's core without the bus: a body in a world, a sim clock, frame pacing.
 
-:class:`Simulation` turns limb-state changes (from the emulated board) into body motion at
+:class:`Simulation` turns limb-state changes (from the emulated board; states 1..2^N of the
+robot description, which must be the motion model's) into body motion at
 simulated time ``t_sim = speed * (t_wall - t0)``, renders overhead frames
 (:func:`agents.sim.render.render_frame`) and reports collisions. :class:`FramePacer` decides
 when the next frame is due: ``fps`` frames per second of *sim* time, but above speed 1 never more than
@@ -106,6 +107,7 @@ class Simulation:
         state: int = 1,
         t0: float | None = None,
         render_seed: int | None = None,
+        robot=None,
     ):
         if not (math.isfinite(speed) and speed > 0):
             raise ValueError(f"speed must be > 0, got {speed}")
@@ -114,6 +116,9 @@ class Simulation:
             if start is not None
             else (world.start or (world.width / 2, world.height / 2, 0.0))
         )
+        if robot is not None:
+            model.check_robot(robot)
+        self.robot = robot  # a common.robot.Robot (None: the paper's four-limb robot)
         self.world = world
         self.speed = float(speed)
         self.knobs = knobs or BodyKnobs()
@@ -171,4 +176,6 @@ class Simulation:
             if self._camera is None:
                 self._camera = CameraModel.default()
             camera = self._camera
-        return render_frame(self.world, pose, self.body.state, camera, self.render_rng)
+        return render_frame(
+            self.world, pose, self.body.state, camera, self.render_rng, robot=self.robot
+        )

@@ -9,14 +9,16 @@ covariances (so that every tool that loads a model, ``terresoro sim``, ``eval``,
 - **other primitives**: every edge's mean moves by a draw of
   N(0, diag(sigma_p^2, sigma_p^2, sigma_theta^2)) (manufacture: each tendon routed a bit
   differently);
-- **asymmetry**: four limb gains ``1 + a_k``; an edge that changes limbs C moves
+- **asymmetry**: limb gains ``1 + a_k`` (one per limb: four drawn, the first N used by an
+  N-limb model); an edge that changes limbs C moves
   ``1 + mean(a_k, k in C)`` times as far (a weaker or stronger limb);
 - **surface**: every translation scaled by ``grip``, every rotation biased by ``turn`` rad
   per primitive, every spread scaled by ``noise`` (a slipperier or rougher floor).
 
 Names: ``variant:SEED`` draws the parameters from SEED (:func:`variant_params`); the named
 variants of :data:`NAMED` fix them. ``variant:SEED`` and the names work wherever a model
-name does (``--robot-model``, ``--model``, ``[sim] model``).
+name does (``--robot-model``, ``--model``, ``[sim] model``); with another robot than the
+paper's (``--robot-kind``) they vary that robot's default model on its default surface.
 """
 
 from __future__ import annotations
@@ -27,9 +29,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from agents.sim.model import N_STATES, ModelError, MotionModel
-from common.gaits import state_bits
-from common.primitives import N_EDGES, Primitives, edge_label
+from agents.sim.model import ModelError, MotionModel
+from common.primitives import Primitives, edge_label
+from common.robot import state_bits
 
 __all__ = [
     "VariantParams",
@@ -106,16 +108,17 @@ def variant_params(name: str) -> VariantParams:
 
 
 def make_variant(base: MotionModel, params: VariantParams, name: str = "") -> MotionModel:
-    """``base`` with the variant's changes (module doc) applied to every edge."""
+    """``base`` with the variant's changes (module doc) applied to every edge (an N-limb
+    model takes the first N limb gains)."""
     params.validate()
     rng = np.random.default_rng([params.seed, 0xED6E])
     mean = base.mean.copy()
     cov = base.cov.copy()
-    gains = np.asarray(params.limb_gains)
-    for i, j in itertools.permutations(range(1, N_STATES + 1), 2):
-        changed = [
-            k for k, (a, b) in enumerate(zip(state_bits(i), state_bits(j), strict=True)) if a != b
-        ]
+    limbs = base.limbs
+    gains = np.asarray(params.limb_gains)[:limbs]
+    for i, j in itertools.permutations(range(1, base.n_states + 1), 2):
+        bi, bj = state_bits(i, limbs), state_bits(j, limbs)
+        changed = [k for k, (a, b) in enumerate(zip(bi, bj, strict=True)) if a != b]
         g = (1.0 + float(np.mean(gains[changed]))) * params.grip
         d = rng.standard_normal(3) * [params.sigma_p, params.sigma_p, params.sigma_theta]
         m = mean[i - 1, j - 1] + d
@@ -130,26 +133,37 @@ def make_variant(base: MotionModel, params: VariantParams, name: str = "") -> Mo
         body_radius=base.body_radius,
         motion_time=base.motion_time,
         description=f"robot variant {label} of model {base.name!r}: {asdict(params)}",
+        robot=base.robot,
+        surface=base.surface,
+        transition_time=base.transition_time,
     )
 
 
-def load_variant(name: str) -> MotionModel:
-    """The variant ``name`` of the shipped default model."""
-    from agents.sim.model import load_model
+def load_variant(name: str, robot=None) -> MotionModel:
+    """The variant ``name`` of the shipped default model, or of ``robot``'s default model on
+    its default surface (:func:`agents.sim.model.robot_model`) for another robot."""
+    from agents.sim.model import DEFAULT_ROBOT, load_model, robot_model
 
-    return make_variant(load_model("default"), variant_params(name), name)
+    if robot is None or robot.name == DEFAULT_ROBOT:
+        base = load_model("default")
+    else:
+        base = robot_model("default", robot)
+    return make_variant(base, variant_params(name), name)
 
 
 def model_primitives(model: MotionModel, n: int = 1000) -> Primitives:
     """The model's true edge means and covariances as a primitives table (``n`` nominal
     samples per edge), e.g. to synthesize the library a perfect learner would find."""
-    mean = np.zeros((N_EDGES, 3))
-    cov = np.zeros((N_EDGES, 3, 3))
-    for i, j in itertools.permutations(range(1, N_STATES + 1), 2):
-        e = edge_label(i, j) - 1
+    s, m = model.n_states, model.n_primitives
+    mean = np.zeros((m, 3))
+    cov = np.zeros((m, 3, 3))
+    for i, j in itertools.permutations(range(1, s + 1), 2):
+        e = edge_label(i, j, s) - 1
         mean[e], cov[e] = model.mean[i - 1, j - 1], model.cov[i - 1, j - 1]
     prov = {"source": f"sim model {model.name} (true means)", "description": model.description}
-    return Primitives(mean, cov, np.full(N_EDGES, n), provenance=prov)
+    return Primitives(
+        mean, cov, np.full(m, n), provenance=prov, robot=model.robot, surface=model.surface
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
