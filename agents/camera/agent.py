@@ -41,7 +41,7 @@ class CameraAgent(AgentShell[None]):
         self.cam = cfg.camera
         self.source_spec = self.cam.source
         self.cal = load_calibration(self.cam.calibration or None)
-        self.localizer = Localizer(self.cal, self.cam)
+        self.localizer = Localizer(self.cal, self.cam, robot=cfg.robot.description())
         self.pose_rate = PoseRate()
         self.warning = ""  # the last few-poses warning, while it holds
         self.frames = 0

@@ -504,7 +504,7 @@ def cmd_localize(args: argparse.Namespace) -> int:
     cv2.setNumThreads(1)
     cfg = config_from_args(args)
     cal = load_calibration(args.calibration or cfg.camera.calibration or None)
-    loc = Localizer(cal, cfg.camera, source="localize")
+    loc = Localizer(cal, cfg.camera, source="localize", robot=cfg.robot.description())
     src = FolderSource(args.video) if Path(args.video).is_dir() else VideoSource(args.video)
     fps = args.fps or getattr(src, "fps", 0.0) or 30.0
     n = lost = bad = 0

@@ -30,9 +30,20 @@ Per frame:
    ``ONE_MARKER_MAX_FRAMES`` frames.
 6. No marker: no pose, a ``tracking_lost`` event. The last pose is kept, so two blobs
    re-acquire by step 3; every frame without a track also tries a whole-image
-   acquisition: every assignment of 3 or 4 blobs to the (asymmetric) layout is fitted and
+   acquisition: every assignment of 3 or more blobs to the layout is fitted and
    the best taken only if it fits within ``max_residual``, so a re-acquired marker keeps
    its identity.
+
+The layout: ``[camera] marker_layout``, else the calibration's when it has as many markers
+as the robot (``robot``, a :class:`common.robot.Robot`; the paper's four-limb robot when
+None), else the robot description's (the three-limb robot's six markers). An asymmetric
+layout (the four-limb robot's) tells the markers apart in one frame. A layout of
+rotational order k > 1 (the three-limb hub: 3-fold) fits one frame equally well at k
+headings 360/k degrees apart, so geometry gives the identities only up to that turn, and
+continuity does the rest: every acquisition takes, among the assignments that fit, the one
+whose heading is nearest the track's (the last pose), or ``initial_heading`` (the robot's
+placement, 0 by default) before the first pose; between frames the nearest-neighbour rule
+of step 3 keeps identities as for any layout.
 """
 
 from __future__ import annotations
@@ -49,7 +60,24 @@ from agents.camera.markers import Blob, find_blobs
 from agents.camera.rigid import planar_fit
 from common.messages import Event, Pose
 
-__all__ = ["LocalizeError", "PoseEstimate", "Localizer"]
+__all__ = ["LocalizeError", "PoseEstimate", "Localizer", "layout_symmetry"]
+
+SYMMETRY_TOLERANCE = 0.002  # m: a layout turned by 360/k deg this close to itself is k-fold
+
+
+def layout_symmetry(layout, tolerance: float = SYMMETRY_TOLERANCE) -> int:
+    """The rotational order k of a marker layout about its centroid: the largest k for which
+    the layout turned by 360/k degrees lands within ``tolerance`` of itself (1: asymmetric,
+    one frame tells the markers apart)."""
+    pts = np.asarray(layout, dtype=float)
+    pts = pts - pts.mean(axis=0)
+    for k in range(len(pts), 1, -1):
+        a = 2.0 * math.pi / k
+        rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+        gap = np.linalg.norm((pts @ rot.T)[:, None] - pts[None], axis=2).min(axis=1).max()
+        if gap <= tolerance:
+            return k
+    return 1
 
 
 class LocalizeError(ValueError):
@@ -138,7 +166,15 @@ class Localizer:
     # next-nearest marker is at least this many times further away.
     AMBIGUITY = 2.0
 
-    def __init__(self, calibration: Calibration, config, *, source: str = "camera"):
+    def __init__(
+        self,
+        calibration: Calibration,
+        config,
+        *,
+        source: str = "camera",
+        robot=None,
+        initial_heading: float = 0.0,
+    ):
         self.cal = calibration
         self.cfg = config
         self.source = source
@@ -148,6 +184,10 @@ class Localizer:
         self.low = np.array(config.marker_hsv_low, np.uint8)
         self.high = np.array(config.marker_hsv_high, np.uint8)
         layout = config.marker_layout or calibration.marker_layout
+        if robot is not None and not config.marker_layout and len(layout) != robot.marker_count:
+            layout = [list(p) for p in robot.marker_layout]  # the camera's is another robot's
+        self.initial_heading = float(initial_heading)
+        self.symmetry = 1  # rotational order of the layout (module doc)
         self.layout: np.ndarray | None = None
         self.layout_list: list[tuple[float, float]] = []
         if layout:
@@ -172,6 +212,7 @@ class Localizer:
     def _set_layout(self, layout: np.ndarray) -> None:
         self.layout = layout
         self.layout_list = [(float(x), float(y)) for x, y in layout]
+        self.symmetry = layout_symmetry(layout)
 
     # -- public ----------------------------------------------------------------------------
     def reset(self) -> None:
@@ -442,10 +483,11 @@ class Localizer:
 
     # -- acquisition -----------------------------------------------------------------------
     def _acquire(self, blobs, stamp) -> PoseEstimate | None:
-        """Every assignment of 3 or 4 of the (up to 8 largest) blobs to the layout, pruned by
-        pairwise distances while it is built; the best fit within ``max_residual`` wins,
-        assignments that explain more markers first. None (the track untouched) when no
-        assignment fits."""
+        """Every assignment of 3 or more of the (up to 8 largest) blobs to the layout, pruned
+        by pairwise distances while it is built; among the fits within ``max_residual`` (those
+        that explain more markers first) the best wins: the smallest RMS, or for a symmetric
+        layout the heading nearest the track's (module doc). None (the track untouched) when
+        no assignment fits."""
         if self.layout is None:
             return self._learn_layout(blobs, stamp)
         layout = self.layout_list
@@ -477,15 +519,23 @@ class Localizer:
                     yield from assignments(lids, bids)
                     bids.pop()
 
+        # A symmetric layout fits equally well at k headings: continuity picks among them.
+        ref = self.track.pose[2] if self.track is not None else self.initial_heading
+
+        def score(fit) -> float:
+            if self.symmetry == 1:
+                return fit.rms
+            return abs(math.remainder(fit.theta - ref, 2 * math.pi))
+
         for r in range(min(n, m), min(3, n) - 1, -1):
             for lids in itertools.combinations(range(n), r):
                 body = [layout[i] for i in lids]
                 for bids in assignments(lids, []):
                     fit = planar_fit(body, [pts[j] for j in bids])
                     if max(fit.residuals) <= self.max_residual and (
-                        best is None or fit.rms < best[0]
+                        best is None or score(fit) < best[0]
                     ):
-                        best = (fit.rms, lids, bids)
+                        best = (score(fit), lids, bids)
             if best is not None:
                 break  # prefer assignments that explain more markers
         if best is None:
