@@ -187,6 +187,7 @@ class Localizer:
         if robot is not None and not config.marker_layout and len(layout) != robot.marker_count:
             layout = [list(p) for p in robot.marker_layout]  # the camera's is another robot's
         self.initial_heading = float(initial_heading)
+        self._ref_heading = self.initial_heading
         self.symmetry = 1  # rotational order of the layout (module doc)
         self.layout: np.ndarray | None = None
         self.layout_list: list[tuple[float, float]] = []
@@ -237,6 +238,9 @@ class Localizer:
         self.check_frame(image)
         self.stats.frames += 1
         est = None
+        # The heading an acquisition of a symmetric layout stays nearest to: the last pose's
+        # before this frame (a wrong two-marker fit of this frame must not move it).
+        self._ref_heading = self.track.pose[2] if self.track is not None else self.initial_heading
         if self.track is not None:
             allow_one = not self.lost and self._one_marker_frames < self.ONE_MARKER_MAX_FRAMES
             est = self._track_step(self._blobs_near_track(image), stamp, allow_one)
@@ -520,7 +524,7 @@ class Localizer:
                     bids.pop()
 
         # A symmetric layout fits equally well at k headings: continuity picks among them.
-        ref = self.track.pose[2] if self.track is not None else self.initial_heading
+        ref = self._ref_heading
 
         def score(fit) -> float:
             if self.symmetry == 1:
