@@ -1,9 +1,10 @@
 """Plain geometry of the view: rotations, the robot's drawing, circles, polygons, paths.
 
 All in world metres (x right, y up, theta counter-clockwise from +x); nothing here knows
-Foxglove. The robot's drawing follows the paper's robot: a hub and four limbs, limb 1
-along the body's +x axis and the others counter-clockwise; a limb whose bit is 1 in the
-robot state is curled (short and fat), else relaxed (long and thin).
+Foxglove. The robot's drawing follows the robot description: a hub and N limbs (four for
+the paper's robot, three for its sibling), limb 1 along the body's +x axis and the others
+360/N degrees apart counter-clockwise; a limb whose bit is 1 in the robot state is curled
+(short and fat), else relaxed (long and thin).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from common.gaits import state_bits
+from common.robot import state_bits
 
 __all__ = [
     "yaw_quaternion",
@@ -39,12 +40,13 @@ def yaw_quaternion(theta: float) -> tuple[float, float, float, float]:
     return (0.0, 0.0, math.sin(theta / 2.0), math.cos(theta / 2.0))
 
 
-def limb_bits(state: int) -> tuple[int, int, int, int]:
-    """Limb bits (limb 1 first) of robot state ``state`` (1..16): state m is m-1 in binary,
-    limb 1 the most significant bit. Raises ValueError outside 1..16."""
-    if isinstance(state, bool) or not isinstance(state, int) or not 1 <= state <= 16:
-        raise ValueError(f"robot state {state!r} is not in 1..16")
-    return state_bits(state)
+def limb_bits(state: int, limbs: int = 4) -> tuple[int, ...]:
+    """Limb bits (limb 1 first) of robot state ``state`` (1..2^N for N ``limbs``): state m
+    is m-1 in binary, limb 1 the most significant bit. Raises ValueError outside 1..2^N."""
+    top = 1 << limbs
+    if isinstance(state, bool) or not isinstance(state, int) or not 1 <= state <= top:
+        raise ValueError(f"robot state {state!r} is not in 1..{top}")
+    return state_bits(state, limbs)
 
 
 @dataclass(frozen=True)
@@ -52,7 +54,7 @@ class LimbShape:
     """One limb in the body frame: a box from the hub along ``angle`` (rad), ``centre``
     its middle, ``length`` x ``width``; ``tip`` its end (where a curled limb's knot is)."""
 
-    limb: int  # 1..4
+    limb: int  # 1..N
     curled: bool
     angle: float
     centre: tuple[float, float]
@@ -61,12 +63,12 @@ class LimbShape:
     tip: tuple[float, float]
 
 
-def limb_shapes(state: int | None) -> list[LimbShape]:
-    """The four limbs of robot state ``state`` (None: unknown, drawn relaxed)."""
-    bits = limb_bits(state) if state is not None else (0, 0, 0, 0)
+def limb_shapes(state: int | None, limbs: int = 4) -> list[LimbShape]:
+    """The N ``limbs`` of robot state ``state`` (None: unknown, drawn relaxed)."""
+    bits = limb_bits(state, limbs) if state is not None else (0,) * limbs
     out = []
     for k, bit in enumerate(bits):
-        a = k * math.pi / 2
+        a = k * math.pi / 2 if limbs == 4 else k * 2.0 * math.pi / limbs
         end = LIMB_CURLED_LENGTH if bit else LIMB_RELAXED_LENGTH
         mid = (LIMB_ROOT + end) / 2
         c, s = math.cos(a), math.sin(a)

@@ -12,6 +12,7 @@ encoding runs outside the lock, so a frame never holds up a pose.
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from collections import Counter
 from dataclasses import dataclass
@@ -173,10 +174,22 @@ class ViewModel:
         *,
         projection: FloorProjection | None = None,
         settings: ViewSettings | None = None,
+        description=None,
     ):
         self.robot = robot
         self.settings = settings or ViewSettings()
         self.projection = projection
+        # The robot description (common.robot.Robot; None: the paper's four-limb robot):
+        # the limbs drawn and the limb bits shown, and the markers when the camera's
+        # calibration holds another robot's.
+        self.description = description
+        self.limbs = 4 if description is None else description.limbs
+        p = projection
+        if description is not None and p is not None and p.marker_layout:
+            if len(p.marker_layout) != description.marker_count:
+                self.projection = dataclasses.replace(
+                    p, marker_layout=list(description.marker_layout)
+                )
         self.ch = ViewChannels(robot, context)
         self.counts: Counter[str] = Counter()  # bus messages handled, by topic
         self._lock = threading.Lock()
@@ -327,12 +340,12 @@ class ViewModel:
 
     def _log_robot(self, stamp: float, t: int) -> None:
         layout = self.projection.marker_layout if self.projection else ()
-        entity = scene.robot_entity(self.robot, self._state, stamp, layout)
+        entity = scene.robot_entity(self.robot, self._state, stamp, layout, self.limbs)
         self.ch.log("scene/robot", scene.scene_update([entity], stamp), t)
         self._robot_drawn = True
 
     def _set_state(self, state: int, stamp: float, t: int) -> None:
-        if 1 <= state <= 16 and state != self._state:
+        if 1 <= state <= 1 << self.limbs and state != self._state:
             self._state = state
             self._log_robot(stamp, t)
 
@@ -381,7 +394,7 @@ class ViewModel:
 
     def _on_gait_status(self, g: m.GaitStatus, t: int) -> None:
         if self.ch.has_sinks("gait/status"):
-            self.ch.log("gait/status", status.gait_json(g), t)
+            self.ch.log("gait/status", status.gait_json(g, self.limbs), t)
         self._set_state(g.state, g.stamp, t)
         if g.kind == "error":
             text = f"gait {g.gait} failed: {g.error or 'no reason given'}"

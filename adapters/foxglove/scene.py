@@ -239,8 +239,9 @@ def robot_entity(
     state: int | None,
     stamp: float,
     markers: Sequence[tuple[float, float]] = (),
+    limbs: int = 4,
 ) -> SceneEntity:
-    """The hub and its four limbs, curled or relaxed as in robot ``state`` (None: unknown),
+    """The hub and its N ``limbs``, curled or relaxed as in robot ``state`` (None: unknown),
     in ``<robot>/base`` (frame-locked: it moves with the transform of each pose)."""
     cylinders = [
         CylinderPrimitive(
@@ -252,7 +253,7 @@ def robot_entity(
         )
     ]
     cubes, spheres, texts = [], [], []
-    for limb in limb_shapes(state):
+    for limb in limb_shapes(state, limbs):
         colour = LIMB_CURLED if limb.curled else LIMB_RELAXED
         height = 0.03 if limb.curled else 0.012
         cubes.append(
@@ -280,7 +281,7 @@ def robot_entity(
                 color=rgba(MARKER),
             )
         )  # fmt: skip
-    label = "state ?" if state is None else f"state {state} ({state - 1:04b})"
+    label = "state ?" if state is None else f"state {state} ({state - 1:0{limbs}b})"
     texts.append(_text(0.0, 0.0, 0.08, f"{robot}: {label}", 13.0))
     arrow = ArrowPrimitive(
         pose=pose_of(0.0, 0.0, 0.0, 0.03),

@@ -127,8 +127,9 @@ def supervisor_json(s: m.SupervisorStatus) -> dict[str, Any]:
     }
 
 
-def gait_json(g: m.GaitStatus) -> dict[str, Any]:
-    """A gait status as plain JSON."""
+def gait_json(g: m.GaitStatus, limbs: int = 4) -> dict[str, Any]:
+    """A gait status as plain JSON; ``limbs`` is the state's N limb bits (``limbs`` of the
+    robot description), limb 1 first."""
     return {
         "timestamp": _time(g.stamp),
         "gait": g.gait,
@@ -136,7 +137,7 @@ def gait_json(g: m.GaitStatus) -> dict[str, Any]:
         "cycle": g.cycle,
         "cycles": g.cycles,
         "state": g.state,
-        "limbs": f"{g.state - 1:04b}" if 1 <= g.state <= 16 else "",
+        "limbs": f"{g.state - 1:0{limbs}b}" if 1 <= g.state <= 1 << limbs else "",
         "done": g.done,
         "command_id": g.command_id,
         "error": g.error,

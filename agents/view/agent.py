@@ -97,6 +97,7 @@ class ViewAgent(AgentShell[ViewOptions]):
         self.server = None
         self._port = options.port
         self.context = foxglove.Context()
+        self.description = cfg.robot.description()  # the limbs and markers drawn
         super().__init__(cfg, options, bus=bus)
 
     def setup(self) -> None:
@@ -141,6 +142,7 @@ class ViewAgent(AgentShell[ViewOptions]):
                     self.context,
                     projection=self.opts.projection,
                     settings=self.opts.settings,
+                    description=self.description,
                 )
             return model
 
