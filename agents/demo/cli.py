@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from agents.cli.flags import config_from_args, guarded, robot_flags, robot_overrides
 
@@ -36,7 +37,13 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from agents.demo.demo import DemoOptions, demo_main
 
     args.set = list(args.set or ()) + robot_overrides(args)
+    if args.robot_kind:  # every agent the demo starts runs the same robot
+        kind = Path(args.robot_kind)
+        args.set.append(f"robot.kind={kind.resolve() if kind.is_file() else args.robot_kind}")
     cfg = config_from_args(args)
+    robot = cfg.robot.description()
+    if args.robot_kind:  # the emulated board's time per state is the robot's
+        args.set.append(f"actuator.state_duration={robot.transition_time:g}")
     if args.all and args.world:
         raise ValueError("give either --world or --all, not both")
     worlds = ["world1", "world2", "world3"] if args.all else [args.world or "world1"]
@@ -51,5 +58,6 @@ def cmd_demo(args: argparse.Namespace) -> int:
         overrides=tuple(args.set or ()),
         quiet=args.quiet,
         frames=args.frames,
+        dialect="legacy" if "legacy" in robot.dialects else robot.dialects[0],
     )
     return demo_main(opts, worlds, cfg)

@@ -1,10 +1,11 @@
 """``terresoro demo``: the whole closed loop on one machine, every agent its own process.
 
 Starts, on a private loopback port, a Zenoh router, then the recorder, the sim (body and
-overhead camera), the firmware emulator (legacy dialect, publishing its limb states), the
-camera agent (localizing the sim's frames), the planner + supervisor (pursuing the world's
-goal) and the actuator bridge (legacy dialect, talking real bytes to the emulator over
-TCP). It shows progress once a second, stops everything at the end, on a timeout or on
+overhead camera), the firmware emulator (the robot's dialect: legacy for the paper's
+robot, publishing its limb states), the camera agent (localizing the sim's frames), the
+planner + supervisor (pursuing the world's goal) and the actuator bridge (the same dialect,
+talking real bytes to the emulator over TCP). ``--robot-kind`` reaches every agent as
+``robot.kind``. It shows progress once a second, stops everything at the end, on a timeout or on
 Ctrl-C (process groups: SIGTERM, then SIGKILL), prints a summary and writes ``run.mcap``,
 ``run.png`` (the paper's three panels, drawn by the recorder's plot function) and
 ``run.foxglove.mcap`` (the log with Foxglove's schemas, ``terresoro log export``).
@@ -38,6 +39,9 @@ class DemoOptions:
     overrides: tuple[str, ...] = ()
     quiet: bool = False
     frames: bool = False  # record the camera frames too
+    # The board's serial dialect, emulated and spoken by the bridge: the robot's first
+    # (the published legacy sketch for the four-limb robot; v1 for the three-limb one).
+    dialect: str = "legacy"
 
 
 def agent_commands(opts: DemoOptions, endpoint: str, board_port: int, mcap: Path) -> list:
@@ -63,7 +67,7 @@ def agent_commands(opts: DemoOptions, endpoint: str, board_port: int, mcap: Path
         (
             "emulator",
             [
-                "actuator", "emulate", "--dialect", "legacy",
+                "actuator", "emulate", "--dialect", opts.dialect,
                 "--listen", f"127.0.0.1:{board_port}", "--speed", speed, "--publish-limbs",
                 *common,
             ],
@@ -71,10 +75,21 @@ def agent_commands(opts: DemoOptions, endpoint: str, board_port: int, mcap: Path
         ("camera", ["camera", "--source", "bus", *common]),
         (
             "actuator",
-            ["actuator", "--port", f"socket://127.0.0.1:{board_port}", "--dialect", "legacy", *common],
+            ["actuator", "--port", f"socket://127.0.0.1:{board_port}", "--dialect", opts.dialect,
+             *common, *_v1_heartbeat(opts)],
         ),
         ("planner", ["planner", "--world", opts.world, "--world-goal", *common]),
     ]  # fmt: skip
+
+
+def _v1_heartbeat(opts: DemoOptions) -> list[str]:
+    """The v1 board relaxes its limbs after ``heartbeat_timeout`` s of its own clock without
+    a heartbeat, and the emulated board's clock runs ``speed`` times fast while the bridge
+    beats every 0.5 s of wall time: the timeout is given in board time, 2 s of wall time
+    (the v1 protocol's limit: 60 s)."""
+    if opts.dialect != "v1":
+        return []
+    return ["--set", f"actuator.heartbeat_timeout={min(2.0 * opts.speed, 60.0):g}"]
 
 
 def _say(opts: DemoOptions, text: str) -> None:

@@ -107,7 +107,7 @@ class _Run:
         self.state_duration = cfg.actuator.state_duration
         self.vision = None
         if vision:
-            self.vision = _Vision(world, seed)
+            self.vision = _Vision(world, seed, cfg.robot.description())
         self.closest = math.inf
         self._costmap = planner.costmap
         self.events: list[messages.Event] = []
@@ -257,7 +257,7 @@ class _Run:
 class _Vision:
     """Render a frame of the true scene and localize it, as the camera agent does."""
 
-    def __init__(self, world: WorldMap, seed: int):
+    def __init__(self, world: WorldMap, seed: int, robot=None):
         from agents.camera.calibration import load_calibration
         from agents.camera.localizer import Localizer
         from agents.sim.render import CameraModel
@@ -265,13 +265,18 @@ class _Vision:
 
         self.world = world
         self.camera = CameraModel.default()
-        self.localizer = Localizer(load_calibration(), CameraSection(), source="eval")
+        self.robot = robot  # the robot drawn and localized (None: the paper's)
+        heading = world.start[2] if world.start is not None else 0.0
+        self.localizer = Localizer(
+            load_calibration(), CameraSection(), source="eval", robot=robot,
+            initial_heading=heading,
+        )  # fmt: skip
         self.rng = np.random.default_rng([seed, 0xCA3])
 
     def measure(self, pose, state: int, t: float):
         from agents.sim.render import render_frame
 
-        img = render_frame(self.world, pose, state, self.camera, self.rng)
+        img = render_frame(self.world, pose, state, self.camera, self.rng, robot=self.robot)
         est = self.localizer.step(img, t)
         self.localizer.take_events()
         return est.to_message(source="eval") if est is not None else None

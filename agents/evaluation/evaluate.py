@@ -21,7 +21,7 @@ from agents.evaluation.json_rows import json_safe as _json_safe
 from agents.evaluation.json_rows import load_rows
 from agents.evaluation.summary import summarize
 from agents.planner.planner import Planner
-from agents.sim.model import MotionModel, load_model
+from agents.sim.model import MotionModel, robot_model
 from common.config import Config
 from common.gaits import GaitLibrary, load_library
 from common.world import WorldMap, load_world
@@ -57,7 +57,8 @@ def evaluate(
         raise ValueError(f"world {world_name!r} needs a start and a goal to be evaluated")
     cfg = world_clearance(cfg, world)
     library = library or load_library(cfg.planner.gaits)
-    model = model or load_model(cfg.sim.model)
+    model = model or sim_model(cfg)
+    check_library(library, cfg.robot.description())
     planner = Planner(world, library, cfg.planner)
     out = []
     for k in range(runs):
@@ -70,6 +71,26 @@ def evaluate(
         if progress is not None:
             progress(out[-1])
     return out
+
+
+def sim_model(cfg: Config) -> MotionModel:
+    """The simulated robot's motion model: ``[sim] model`` for the robot of ``[robot] kind``
+    on ``[sim] surface`` (:func:`agents.sim.model.robot_model`; a model whose state count is
+    not the robot's is refused)."""
+    return robot_model(cfg.sim.model, cfg.robot.description(), cfg.sim.surface)
+
+
+def check_library(library: GaitLibrary, robot) -> None:
+    """Raise ValueError when a gait of ``library`` visits a state the robot does not have
+    (the four-limb library on the three-limb robot)."""
+    for g in library:
+        bad = [s for s in g.states if not 1 <= s <= robot.n_states]
+        if bad:
+            raise ValueError(
+                f"gait library {library.name!r}: gait {g.name} visits state {bad[0]}, but robot "
+                f"{robot.name!r} has states 1..{robot.n_states}; pass a library of this robot "
+                f"(--gaits, [planner] gaits)"
+            )
 
 
 def world_clearance(cfg: Config, world: WorldMap) -> Config:

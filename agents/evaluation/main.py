@@ -8,10 +8,10 @@ import sys
 import time
 
 from agents.evaluation.compare import compare
+from agents.evaluation.evaluate import check_library, sim_model
 from agents.evaluation.json_rows import json_safe, load_rows
 from agents.evaluation.sweep import run_cell, variants_from_args
 from agents.evaluation.table import format_markdown, format_table
-from agents.sim.model import load_model
 from common.config import Config
 from common.gaits import load_library
 from common.world import load_world
@@ -36,6 +36,9 @@ def eval_main(args, cfg: Config) -> int:
     worlds = args.world or ["world1"]
     for w in worlds:  # a bad name fails here, before any run
         load_world(w)
+    # A model or library of another robot fails here, before any run.
+    model = sim_model(cfg)
+    check_library(load_library(cfg.planner.gaits), cfg.robot.description())
     runs = args.runs if args.runs is not None else cfg.sim.eval_runs
     if runs < 1:
         raise ValueError(f"--runs must be >= 1, got {runs}")
@@ -72,8 +75,8 @@ def eval_main(args, cfg: Config) -> int:
         vis = "vision (rendered frames, localized)" if args.vision else "noisy truth"
         print(
             f"terresoro eval: {runs} seeded runs per row (seeds {args.seed}..."
-            f"{args.seed + runs - 1}), poses from {vis}, robot model "
-            f"{load_model(cfg.sim.model).name}, gaits {load_library(cfg.planner.gaits).name}"
+            f"{args.seed + runs - 1}), poses from {vis}, robot {cfg.robot.description().name}, "
+            f"robot model {model.name}, gaits {load_library(cfg.planner.gaits).name}"
         )
         print(format_table(rows))
         for line in compare(rows):
