@@ -21,12 +21,13 @@ Nothing here draws random numbers: :mod:`agents.sim.body` does.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from common import shipped
+from common import se2, shipped
 from common.primitives import Primitives, PrimitivesError, edge_label, edge_of
 
 __all__ = [
@@ -158,6 +159,39 @@ class MotionModel:
         """(mu_e, Sigma_e) of primitive ``i -> j``."""
         primitive_label(i, j, self.n_states)  # validates
         return self.mean[i - 1, j - 1], self.cov[i - 1, j - 1]
+
+    def predict(self, states, cycles: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """SE(2) prediction of a gait: the mean and first-order covariance of the motion
+        (dx m, dy m, dtheta rad, body frame of the start) after ``cycles`` cycles of
+        ``states`` run as the firmware runs them (the edge into the first state, then each
+        following one; paper, Sec. "Gait Synthesis": the composed edge weights).
+
+        Composing ``g = a * b`` with independent a ~ N(mu_a, S_a), b ~ N(mu_b, S_b):
+        ``mu = mu_a * mu_b``, ``S = J_a S_a J_a^T + J_b S_b J_b^T`` with the Jacobians of
+        SE(2) composition in (x, y, theta) at the means.
+        """
+        s = [int(v) for v in states]
+        if len(s) < 2:
+            raise ModelError(f"a gait cycle needs two states or more, got {s}")
+        for k in range(len(s)):
+            primitive_label(s[k - 1], s[k], self.n_states)  # validates (raises ModelError)
+        mu = np.zeros(3)
+        cov = np.zeros((3, 3))
+        for _ in range(int(cycles)):
+            for k in range(len(s)):
+                i, j = s[k - 1], s[k]
+                b, sb = self.mean[i - 1, j - 1], self.cov[i - 1, j - 1]
+                c, sn = math.cos(mu[2]), math.sin(mu[2])
+                ja = np.array(
+                    [[1.0, 0.0, -sn * b[0] - c * b[1]], [0.0, 1.0, c * b[0] - sn * b[1]], [0, 0, 1]]
+                )
+                jb = np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
+                cov = ja @ cov @ ja.T + jb @ sb @ jb.T
+                mu = np.array(
+                    [mu[0] + c * b[0] - sn * b[1], mu[1] + sn * b[0] + c * b[1], mu[2] + b[2]]
+                )
+        mu[2] = se2.wrap(mu[2])
+        return mu, 0.5 * (cov + cov.T)
 
     def check_robot(self, robot) -> None:
         """Raise ModelError unless this model has the states of ``robot`` (a

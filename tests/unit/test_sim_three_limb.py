@@ -149,3 +149,32 @@ def test_the_sim_agent_builds_a_three_limb_simulation(table_file):
         with pytest.raises(ModelError, match="no motion model of robot 'terresoro3'"):
             _simulation(SimSection(), R3)
     assert math.isfinite(sim.min_clearance)
+
+
+def test_the_models_se2_prediction_of_a_gait_matches_the_body(table_file):
+    """``MotionModel.predict``: the composed edge means and the first-order covariance of a
+    cycle, against 3000 cycles of the three-limb body; and on the four-limb default it
+    reproduces the published library the default was made consistent with."""
+    m = load_model(table_file)
+    mu, cov = m.predict([1, 5, 7, 3])
+    np.testing.assert_allclose(mu, cycle_motion(synthetic_table(), [1, 5, 7, 3]), atol=1e-12)
+    ends = []
+    body = Body(m, None, knobs=BodyKnobs(seed=4))
+    body.run_states([1, 5, 7, 3])  # from state 3 on, every cycle runs all four edges
+    for _ in range(3000):
+        body.pose = np.zeros(3)
+        body.run_states([1, 5, 7, 3])
+        ends.append(body.pose.copy())
+    ends = np.array(ends)
+    assert np.all(np.abs(ends.mean(axis=0) - mu) < 4 * np.sqrt(np.diag(cov) / 3000))
+    # Each entry within about three standard errors of a 3000-sample estimate.
+    sd = np.sqrt(np.diag(cov))
+    assert np.all(np.abs(np.cov(ends.T) - cov) / np.outer(sd, sd) < 0.08)
+    with pytest.raises(ModelError, match=r"1\.\.8"):
+        m.predict([1, 12])
+    from common.gaits import load_library
+
+    published = load_library("published")
+    default = load_model("default")
+    for gait in published:
+        np.testing.assert_allclose(default.predict(gait.states)[0], gait.mean, atol=1e-9)
