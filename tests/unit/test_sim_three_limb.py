@@ -178,3 +178,13 @@ def test_the_models_se2_prediction_of_a_gait_matches_the_body(table_file):
     default = load_model("default")
     for gait in published:
         np.testing.assert_allclose(default.predict(gait.states)[0], gait.mean, atol=1e-9)
+
+
+def test_the_robots_figure_draws_both_robots(tmp_path, capsys):
+    from agents.sim.robots_figure import main
+
+    out = tmp_path / "robots.png"
+    assert main(["--robot", "terresoro4", "--robot", "terresoro3", "-o", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["--robot", "terresoro5", "-o", str(out)]) == 2
+    assert "terresoro5" in capsys.readouterr().err
