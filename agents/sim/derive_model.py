@@ -42,7 +42,8 @@ from scipy.optimize import least_squares
 from agents.sim.model import MODELS_DIR, MotionModel, primitive_edge
 from common import se2
 from common.gaits import GaitLibrary, load_library
-from common.primitives import Primitives, PrimitivesError, load_reference_npz
+from common.primitives import Primitives, PrimitivesError, load_primitives
+from common.robot import RobotError, load_robot
 
 __all__ = ["derive", "cycle_edges", "compose_edges", "correction_table", "DEFAULT_PRIMITIVES"]
 
@@ -149,26 +150,49 @@ def derive(
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--primitives", default=str(DEFAULT_PRIMITIVES), help="motion_primitives.npz")
-    ap.add_argument("--library", default="published", help="gait library name or file")
+    ap.add_argument(
+        "--primitives",
+        default=str(DEFAULT_PRIMITIVES),
+        help="motion_primitives.npz, or a learned primitives .json of any robot and surface",
+    )
+    ap.add_argument(
+        "--library", default="published", help="gait library name or file ('none': step 1 only)"
+    )
     ap.add_argument(
         "--keep-trial-3", action="store_true", help="use the damaged trial 3 too (left out)"
     )
     ap.add_argument(
         "--body-radius", type=float, default=0.02, help="m, disc that touches obstacles (0.02)"
     )
-    ap.add_argument("--out", default=str(MODELS_DIR / "default.json"), help="model file")
+    ap.add_argument("--out", help="model file (default: the shipped default.json)")
     args = ap.parse_args(argv)
     try:
-        prims = load_reference_npz(args.primitives, () if args.keep_trial_3 else DAMAGED_TRIALS)
-    except PrimitivesError as e:
+        prims = load_primitives(args.primitives, () if args.keep_trial_3 else DAMAGED_TRIALS)
+        robot = load_robot(prims.robot)
+    except (PrimitivesError, RobotError) as e:
         print(f"derive_model: {e}", file=sys.stderr)
         return 2
-    model = derive(prims, load_library(args.library), body_radius=args.body_radius)
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    model.save(args.out)
+    if args.out is None and (robot.name != "terresoro4" or prims.surface):
+        # The shipped <robot>_<surface>.json is the learned table itself: never overwrite it.
+        print(f"derive_model: --out is needed for a table of {robot.name}", file=sys.stderr)
+        return 2
+    out = Path(args.out or MODELS_DIR / "default.json")
+    library = GaitLibrary("none") if args.library == "none" else load_library(args.library)
+    try:
+        model = derive(
+            prims,
+            library,
+            name="default" if robot.name == "terresoro4" and not prims.surface else out.stem,
+            body_radius=args.body_radius,
+            transition_time=robot.transition_time,
+        )
+    except ValueError as e:
+        print(f"derive_model: {e}", file=sys.stderr)
+        return 2
+    out.parent.mkdir(parents=True, exist_ok=True)
+    model.save(out)
     print(correction_table(model))
-    print(f"wrote {args.out}")
+    print(f"wrote {out}")
     return 0
 
 

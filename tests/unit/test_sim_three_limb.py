@@ -188,3 +188,34 @@ def test_the_robots_figure_draws_both_robots(tmp_path, capsys):
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["--robot", "terresoro5", "-o", str(out)]) == 2
     assert "terresoro5" in capsys.readouterr().err
+
+
+def test_derive_model_takes_a_three_limb_table_and_library(table_file, tmp_path, capsys):
+    """``python -m agents.sim.derive_model`` on a learned table of the three-limb robot:
+    step 1 alone (``--library none``), or corrected to a library of that robot whose gaits
+    share no edge; ``--out`` is required so the shipped table is never overwritten."""
+    from support.three_limb import hand_library
+
+    from agents.sim.derive_model import main
+
+    assert main(["--primitives", str(table_file), "--library", "none"]) == 2
+    assert "--out is needed" in capsys.readouterr().err
+    out = tmp_path / "m3.json"
+    assert main(["--primitives", str(table_file), "--library", "none", "--out", str(out)]) == 0
+    plain = load_model(out)
+    assert (plain.n_states, plain.transition_time, plain.name) == (8, 0.55, "m3")
+    import dataclasses
+
+    lib = hand_library(synthetic_table())
+    lib.gaits.pop("T3")  # shares 1 -> 2 with R: one correction cannot serve both
+    for name, g in lib.gaits.items():  # measured other than the table's composed means
+        lib.gaits[name] = dataclasses.replace(g, mean=g.mean * 1.3 + [0.001, 0.0, 0.02])
+    lib_file = tmp_path / "lib.toml"
+    lib.save(lib_file)
+    assert (
+        main(["--primitives", str(table_file), "--library", str(lib_file), "--out", str(out)]) == 0
+    )
+    fixed = load_model(out)
+    assert not np.allclose(plain.predict(lib["R"].states)[0], lib["R"].mean, atol=1e-4)
+    for gait in lib:
+        np.testing.assert_allclose(fixed.predict(gait.states)[0], gait.mean, atol=1e-9)
