@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from agents.sim.body import BodyKnobs
-from agents.sim.model import robot_model
+from agents.sim.model import ModelError, robot_model
 from agents.sim.simulation import FramePacer, Simulation
 from common.agent_shell import AgentShell
 from common.config import Config
@@ -136,7 +136,13 @@ class SimAgent(AgentShell[SimOptions]):
     def _on_limbs(self, msg: LimbState) -> None:
         now = time.time()
         with self._lock:
-            step, hit = self.sim.on_limb_state(msg.state, now)
+            try:
+                step, hit = self.sim.on_limb_state(msg.state, now)
+            except ModelError as exc:  # a state this robot does not have (9..16 on three limbs)
+                self.counters["malformed"] += 1
+                if self.counters["malformed"] <= 5:
+                    log.warning("sim: dropped limb state %s: %s", msg.state, exc)
+                return
             self.counters["limb_changes"] += step is not None
             t = self._truth(now)
         self.truth_pub.put(t)
