@@ -30,6 +30,10 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     p.add_argument("--frames", action="store_true", help="also record the camera frames")
     p.add_argument("--quiet", action="store_true", help="summary only, no progress lines")
     robot_flags(p)
+    p.add_argument(
+        "--surface",
+        help="floor the simulated robot runs on: its model <robot>_<surface>.json ([sim] surface)",
+    )
     p.set_defaults(func=guarded(cmd_demo))
 
 
@@ -37,6 +41,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from agents.demo.demo import DemoOptions, demo_main
 
     args.set = list(args.set or ()) + robot_overrides(args)
+    if args.surface:
+        args.set.append(f"sim.surface={args.surface}")
     if args.robot_kind:  # every agent the demo starts runs the same robot
         kind = Path(args.robot_kind)
         args.set.append(f"robot.kind={kind.resolve() if kind.is_file() else args.robot_kind}")

@@ -64,6 +64,10 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     )
     p.add_argument("--markdown", action="store_true", help="with --from-json: a Markdown table")
     robot_flags(p)
+    p.add_argument(
+        "--surface",
+        help="floor the simulated robot runs on: its model <robot>_<surface>.json ([sim] surface)",
+    )
     p.set_defaults(func=guarded(cmd_eval))
 
 
@@ -71,4 +75,6 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from agents.evaluation.main import eval_main
 
     args.set = list(args.set or ()) + robot_overrides(args)
+    if args.surface:
+        args.set.append(f"sim.surface={args.surface}")
     return eval_main(args, config_from_args(args))

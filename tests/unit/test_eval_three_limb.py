@@ -104,3 +104,21 @@ def test_the_demo_passes_the_robot_kind_to_every_agent(three_limb_files, monkeyp
     four = dict(agent_commands(DemoOptions(), "tcp/127.0.0.1:1", 2, lib))
     assert four["actuator"][four["actuator"].index("--dialect") + 1] == "legacy"
     assert not any("robot.kind" in a or "heartbeat" in a for a in four["actuator"])
+
+
+def test_eval_and_demo_take_a_surface(three_limb_files, monkeypatch):
+    """``--surface NAME`` becomes ``sim.surface``: the robot's model of that surface, and a
+    surface the robot has no model of is refused naming the file looked for."""
+    import agents.demo.demo as demo
+
+    seen = {}
+    monkeypatch.setattr(demo, "demo_main", lambda opts, worlds, cfg: seen.update(opts=opts) or 0)
+    args = build_parser().parse_args(["demo", "--robot-kind", "terresoro3", "--surface", "carpet"])
+    assert args.func(args) == 0
+    assert "sim.surface=carpet" in seen["opts"].overrides
+    r = subprocess.run(
+        terresoro_cmd("eval", "--robot-kind", "terresoro3", "--surface", "nowhere", "--runs", "1"),
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert r.returncode == 2
+    assert "no motion model of robot 'terresoro3' for surface 'nowhere'" in r.stderr
