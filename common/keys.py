@@ -28,6 +28,10 @@ def check_robot_id(robot: str) -> str:
     return robot
 
 
+# The topic of estop releases in a secure deployment (an Estop message, active=False).
+ESTOP_RELEASE = "estop/release"
+
+
 @dataclass(frozen=True)
 class Keys:
     """The key expressions of one robot.
@@ -62,6 +66,9 @@ class Keys:
     gait_status = property(lambda self: self.topic("gait/status"))
     supervisor_status = property(lambda self: self.topic("supervisor/status"))
     estop = property(lambda self: self.topic("estop"))
+    # Releases of a secure deployment: an Estop(active=False) that only the planner's and
+    # the operators' hosts may put (agents.deployment.policy); see ESTOP_RELEASE.
+    estop_release = property(lambda self: self.topic(ESTOP_RELEASE))
     sim_truth = property(lambda self: self.topic("sim/truth"))
     sim_limbs = property(lambda self: self.topic("sim/limbs"))
     events = property(lambda self: self.topic("events"))

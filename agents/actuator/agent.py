@@ -23,6 +23,8 @@ from typing import Any
 from agents.actuator.bridge import Bridge, BridgeConfig
 from common.agent_shell import AgentShell, run_agent
 from common.config import Config
+from common.keys import ESTOP_RELEASE
+from common.messages import Estop, Event, EventLevel
 
 log = logging.getLogger("terresoro.actuator")
 
@@ -70,7 +72,25 @@ class ActuatorAgent(AgentShell[None]):
         bridge = self.bridge = Bridge(self.bcfg, on_status=status_pub.put, on_event=event_pub.put)
         bridge.start()
 
+        # A secure deployment's router lets anyone press (estop) but only the planner's and
+        # the operators' hosts put on estop/release: a release on estop is then refused.
+        secured = bool(self.cfg.bus.certs)
+
         def on_estop(msg) -> None:
+            if secured and not msg.active:
+                text = (
+                    f"estop release from {msg.source or 'an unnamed source'} on 'estop' "
+                    f"dropped: a secure deployment releases on '{ESTOP_RELEASE}' only"
+                )
+                log.warning(text)
+                event_pub.put(
+                    Event(kind="estop_release_refused", message=text, source="actuator",
+                          level=EventLevel.WARNING, data={"from": msg.source})
+                )  # fmt: skip
+                return
+            bridge.estop(msg.reason, active=msg.active)
+
+        def on_release(msg) -> None:
             bridge.estop(msg.reason, active=msg.active)
 
         def on_supervisor(alive: bool) -> None:
@@ -82,6 +102,7 @@ class ActuatorAgent(AgentShell[None]):
         self._subs = [
             bus.subscribe("gait/command", bridge.submit),
             bus.subscribe("estop", on_estop),
+            bus.subscribe(ESTOP_RELEASE, on_release, as_type=Estop),
             bus.subscribe("supervisor/status", lambda _msg: bridge.heartbeat(), queue=1),
         ]
         bus.watch_alive(SUPERVISOR_AGENT, on_supervisor)

@@ -27,12 +27,12 @@ without a router connect to the routers in file order (``connect = ["desktop"]``
 several routers mesh router to router. Paths (``certs``, ``log_dir``) are relative to the
 file. Every unknown key is an error naming it.
 
-Access control (with ``certs``): a host may publish the topics of the agents it runs:
-planner ``gait/command``, ``plan``, ``supervisor/status``, ``goal``; camera ``pose``,
-``world``, ``camera/frame``; actuator ``gait/status``; sim ``camera/frame``, ``sim/truth``,
-``world``; ``actuator emulate`` ``sim/limbs``; view ``goal`` (from Foxglove). Every authenticated host may publish
-``estop`` and ``events``, subscribe to everything, declare liveliness and query; routers
-(certificate ``HOST-router``) forward everything to each other. Anything else is denied.
+Access control (with ``certs``): the routers' policy by certificate name, rule by rule in
+:mod:`agents.deployment.policy` (a host publishes the topics of the agents it runs, declares
+their liveliness and answers their services; anyone authenticated reads, presses ``estop``
+and asks read-only services; ``[security] operators`` (and the planner's host) may release
+an estop, the operators also start and stop the recorder; ``[security] revoked`` lists
+certificate names refused outright).
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from common.keys import PREFIX, check_robot_id
+from common.keys import check_robot_id
 
 __all__ = [
     "DeploymentError",
@@ -113,6 +113,8 @@ class Deployment:
     log_dir: Path = Path("logs")
     certs: Path | None = None
     access_control: bool = True
+    operators: list[str] = field(default_factory=list)  # [security] operators
+    revoked: list[str] = field(default_factory=list)  # [security] revoked
     hosts: dict[str, HostSpec] = field(default_factory=dict)
 
     @property
@@ -136,11 +138,16 @@ class Deployment:
         return f"{scheme}/{addr}:{router.port}"
 
     def connect_for(self, host: HostSpec) -> list[str]:
-        """The routers ``host``'s agents connect to, its own first."""
+        """The routers ``host``'s agents connect to: those of its ``connect``, else its own
+        router (a host with one), else every router in file order. A router's certificate
+        may carry what its hosts may say (:mod:`agents.deployment.policy`), so a router
+        host's agents do not wander to other routers."""
         if host.connect:
             chosen = [self.hosts[n] for n in host.connect]
+        elif host.router:
+            chosen = [host]
         else:
-            chosen = sorted(self.routers, key=lambda r: r.name != host.name)
+            chosen = list(self.routers)
         return [self.endpoint(r) for r in chosen]
 
     def bus_flags(self, host: HostSpec) -> list[str]:
@@ -207,89 +214,33 @@ class Deployment:
         """Agent entry name -> host name."""
         return {a.name: h.name for h in self.hosts.values() for a in h.agents}
 
+    def release_hosts(self) -> list[str]:
+        """Hosts whose certificates may release an estop: the planner's and the operators'."""
+        planners = [
+            h.name for h in self.hosts.values() if any(a.kind == "planner" for a in h.agents)
+        ]
+        return list(dict.fromkeys([*planners, *self.operators]))
+
+    def control_hosts(self, kind: str) -> list[str]:
+        """Hosts that may call the control services of agents of ``kind`` (``record``,
+        ``replay``): the operators' and the host that runs it."""
+        runs = [h.name for h in self.hosts.values() if any(a.kind == kind for a in h.agents)]
+        return list(dict.fromkeys([*self.operators, *runs]))
+
+    def behind(self, router: HostSpec) -> list[HostSpec]:
+        """The hosts whose agents may reach the bus through ``router``: its own host and
+        every host that lists it (explicitly or, with no ``connect``, as one of all)."""
+        ep = self.endpoint(router)
+        return [h for h in self.hosts.values() if ep in self.connect_for(h)]
+
     def access_control_config(self) -> dict[str, Any] | None:
-        """Zenoh's ``access_control`` for the routers (None when off: no ``certs``)."""
+        """Zenoh's ``access_control`` for the routers (None when off: no ``certs``); the
+        rules are :mod:`agents.deployment.policy`'s."""
         if not self.secure or not self.access_control:
             return None
-        robot = f"{PREFIX}/*"  # every robot id of the file's hosts
-        rules: list[dict[str, Any]] = [
-            {
-                "id": "authenticated",
-                "messages": [
-                    "declare_subscriber",
-                    "declare_queryable",
-                    "query",
-                    "reply",
-                    "liveliness_token",
-                    "liveliness_query",
-                    "declare_liveliness_subscriber",
-                ],
-                "flows": ["ingress", "egress"],
-                "permission": "allow",
-                "key_exprs": [f"{PREFIX}/**"],
-            },
-            {
-                "id": "deliver",
-                "messages": ["put", "delete"],
-                "flows": ["egress"],
-                "permission": "allow",
-                "key_exprs": [f"{PREFIX}/**"],
-            },
-            {
-                "id": "anyone_publishes",
-                "messages": ["put"],
-                "flows": ["ingress"],
-                "permission": "allow",
-                "key_exprs": [f"{robot}/{t}" for t in ANYONE_PUBLISHES],
-            },
-            {
-                "id": "router_forwards",
-                "messages": ["put", "delete"],
-                "flows": ["ingress"],
-                "permission": "allow",
-                "key_exprs": [f"{PREFIX}/**"],
-            },
-        ]
-        subjects: list[dict[str, Any]] = [{"id": "any_host"}]
-        policies: list[dict[str, Any]] = [
-            {
-                "id": "every_host",
-                "rules": ["authenticated", "deliver", "anyone_publishes"],
-                "subjects": ["any_host"],
-            }
-        ]
-        router_names = [self.router_identity(r) for r in self.routers]
-        if router_names:
-            subjects.append({"id": "routers", "cert_common_names": router_names})
-            policies.append({"id": "mesh", "rules": ["router_forwards"], "subjects": ["routers"]})
-        for host in self.hosts.values():
-            topics = sorted({t for a in host.agents for t in PUBLISHES.get(a.kind, ())})
-            if not topics:
-                continue
-            rules.append(
-                {
-                    "id": f"publish_{host.name}",
-                    "messages": ["put"],
-                    "flows": ["ingress"],
-                    "permission": "allow",
-                    "key_exprs": [f"{robot}/{t}" for t in topics],
-                }
-            )
-            subjects.append({"id": f"host_{host.name}", "cert_common_names": [host.name]})
-            policies.append(
-                {
-                    "id": f"agents_of_{host.name}",
-                    "rules": [f"publish_{host.name}"],
-                    "subjects": [f"host_{host.name}"],
-                }
-            )
-        return {
-            "enabled": True,
-            "default_permission": "deny",
-            "rules": rules,
-            "subjects": subjects,
-            "policies": policies,
-        }
+        from agents.deployment.policy import access_control
+
+        return access_control(self)
 
     def write_router_config(self, folder: Path, host_name: str) -> Path | None:
         """Write the router's Zenoh config (access control) into ``folder``; its path."""
@@ -303,7 +254,7 @@ class Deployment:
 
 
 _TOP = {"robot", "log_dir", "security", "hosts"}
-_SECURITY = {"certs", "access_control"}
+_SECURITY = {"certs", "access_control", "operators", "revoked"}
 _HOST = {"address", "router", "port", "connect", "agents"}
 _AGENT = {"command", "args", "set", "restart"}
 
@@ -361,6 +312,8 @@ def load_deployment(path: str | os.PathLike) -> Deployment:
     dep.access_control = _typed(
         sec.get("access_control", True), bool, "security.access_control", path
     )
+    dep.operators = _strings(sec.get("operators", []), "security.operators", path)
+    dep.revoked = _strings(sec.get("revoked", []), "security.revoked", path)
     hosts = _typed(data.get("hosts", {}), dict, "[hosts]", path)
     if not hosts:
         raise DeploymentError(f"{path}: no [hosts.NAME] tables: nothing to run")
@@ -405,4 +358,10 @@ def load_deployment(path: str | os.PathLike) -> Deployment:
                     f"give one of them another name (and command = [...])"
                 )
             seen[a.name] = host.name
+    for name in dep.operators:
+        if name not in dep.hosts:
+            raise DeploymentError(
+                f"{path}: security.operators names {name!r}, which is not a host of the file "
+                f"(hosts are {', '.join(dep.hosts)})"
+            )
     return dep

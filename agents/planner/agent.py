@@ -22,6 +22,7 @@ from common import messages
 from common.agent_shell import AgentShell
 from common.config import Config
 from common.gaits import load_library
+from common.keys import ESTOP_RELEASE
 from common.world import WorldMap, load_world
 
 __all__ = ["PlannerAgent", "PlannerOptions"]
@@ -72,9 +73,20 @@ class PlannerAgent(AgentShell[PlannerOptions]):
             self.bus.subscribe(
                 "gait/status", lambda m: self.feed(s.on_gait_status, m), on_error=on_err
             ),
-            self.bus.subscribe("estop", lambda m: self.feed(s.on_estop, m), on_error=on_err),
+            self.bus.subscribe("estop", self._on_estop, on_error=on_err),
+            self.bus.subscribe(
+                ESTOP_RELEASE, lambda m: self.feed(s.on_estop, m), as_type=messages.Estop
+            ),
         ]
         self.bus.watch_alive("actuator", lambda alive: self.feed(s.on_bridge_alive, alive))
+
+    def _on_estop(self, msg: messages.Estop) -> None:
+        # A secure deployment releases on estop/release only (who may put there is the
+        # router's policy): a release on estop is someone who may not release.
+        if msg.active or not self.cfg.bus.certs:
+            self.feed(self.sup.on_estop, msg)
+        else:
+            log.warning("estop release from %r on 'estop' ignored (secure deployment)", msg.source)
 
     def _on_malformed(self, err: messages.MessageError) -> None:
         with self._lock:
@@ -97,7 +109,10 @@ class PlannerAgent(AgentShell[PlannerOptions]):
     def _publish(self, out) -> None:
         for msg in out:
             try:
-                self.bus.publish(msg)
+                if isinstance(msg, messages.Estop) and not msg.active and self.cfg.bus.certs:
+                    self.bus.publisher(ESTOP_RELEASE).put(msg)
+                else:
+                    self.bus.publish(msg)
                 self.published += 1
             except Exception:
                 self.errors += 1

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import threading
 from dataclasses import dataclass
+from pathlib import Path, PurePosixPath
 from typing import Any
 
 import zenoh
@@ -35,6 +36,7 @@ __all__ = [
     "ReplayAgent",
     "ReplayOptions",
     "SUBSCRIPTION_QUEUE",
+    "start_path",
 ]
 
 # Samples held between Zenoh's thread and the writer: ~10 s of a busy bus at 10k msg/s.
@@ -52,6 +54,41 @@ def _covered(pattern: str, others: list[str]) -> bool:
         if o == "**":
             return True
     return False
+
+
+def start_path(configured: str, request: dict) -> Path:
+    """The file a ``recorder/start`` request may write: ``{"output": NAME}`` is a relative
+    name inside the configured output's folder (no absolute path, no ``..``, no folder that
+    does not exist yet); without it, the configured file. An existing file is refused
+    unless the request says ``"overwrite": true``. Raises ValueError saying why."""
+    folder = Path(configured).parent
+    output = request.get("output") if isinstance(request, dict) else None
+    overwrite = request.get("overwrite", False) if isinstance(request, dict) else False
+    if not isinstance(overwrite, bool):
+        raise ValueError("'overwrite' must be true or false")
+    if output is None:
+        path = Path(configured)
+    else:
+        if not isinstance(output, str) or not output:
+            raise ValueError("'output' must be a file name (a string)")
+        name = PurePosixPath(output.replace("\\", "/"))
+        if name.is_absolute() or Path(output).is_absolute() or ".." in name.parts:
+            raise ValueError(
+                f"'output' {output!r} must be a name relative to the recorder's folder "
+                f"{folder} (no absolute path, no '..')"
+            )
+        path = folder / name
+        if path.is_dir():
+            raise ValueError(f"'output' {path} is a directory")
+        if not path.parent.is_dir():
+            raise ValueError(f"'output' {output!r}: folder {path.parent} does not exist")
+        if folder.resolve() not in path.resolve().parents:
+            raise ValueError(f"'output' {output!r} leads outside {folder} (a symbolic link)")
+    if path.is_dir():
+        raise ValueError(f"'output' {path} is a directory")
+    if path.exists() and not overwrite:
+        raise ValueError(f'{path} exists; send "overwrite": true to replace it')
+    return path
 
 
 class BusRecorder:
@@ -91,11 +128,12 @@ class BusRecorder:
 
     # Queryables run on Zenoh's thread: each does one short thing.
     def _on_start(self, request: dict) -> dict:
-        output = request.get("output") if isinstance(request, dict) else None
-        if output is not None and not isinstance(output, str):
-            return {"ok": False, "error": "'output' must be a file path string"}
         try:
-            path = self.recorder.start(output)
+            path = start_path(self.settings.output, request)
+        except ValueError as e:
+            return {"ok": False, "error": str(e), **self.recorder.status()}
+        try:
+            path = self.recorder.start(str(path))
         except OSError as e:  # an unwritable path: say why, keep running
             return {"ok": False, "error": str(e), **self.recorder.status()}
         return {"ok": True, **self.recorder.status(), "file": str(path)}

@@ -17,34 +17,64 @@ from agents.actuator.agent import run_actuator
 from agents.actuator.emulator import Board, TcpServer
 from agents.deployment import certs
 from agents.deployment.deployment import load_deployment
+from agents.recorder.agent import BusRecorder
+from agents.recorder.recorder import RecorderSettings
 from common.bus import Bus, BusConfig, BusError
 from common.config import Config
+from common.keys import ESTOP_RELEASE
 from common.messages import Estop, Event, GaitCommand, Pose
 from common.zenoh_session import zenoh_config
 
+# The README's lab with a router per site (desktop and vision), an operator's laptop that
+# reaches the bus through the desktop's router, and the logger with the recorder.
 DEPLOYMENT = """
 [security]
 certs = "pki"
+operators = ["laptop"]
 [hosts.desktop]
 address = "127.0.0.1"
 port = {port}
 router = true
 [hosts.desktop.agents.planner]
+[hosts.vision]
+address = "127.0.0.1"
+port = {port2}
+router = true
+[hosts.vision.agents.camera]
 [hosts.robot]
 [hosts.robot.agents.actuator]
 args = ["--port", "socket://127.0.0.1:1"]
-[hosts.intruder]
-[hosts.intruder.agents.record]
+[hosts.logger]
+[hosts.logger.agents.record]
+args = ["-o", "runs/today.mcap"]
+[hosts.laptop]
+connect = ["desktop"]
 """
+
+
+def _start_router(dep, host: str, folder):
+    acl = dep.write_router_config(folder, host)
+    router = subprocess.Popen(
+        terresoro_cmd(*dep.router_argv(dep.host(host), acl)),
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    port = dep.host(host).port
+    wait_until(lambda: port_open(port) or router.poll() is not None, timeout=15, what="router")
+    assert router.poll() is None, router.stdout.read()
+    return router
 
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
-    """A secure deployment's router (access control on) and its certificates."""
+    """A secure deployment's two routers (access control on, meshed) and its certificates;
+    (deployment, pki folder, the desktop router's endpoint)."""
     tmp = tmp_path_factory.mktemp("lab")
-    port = free_port()
+    port, port2 = free_port(), free_port()
     path = tmp / "deployment.toml"
-    path.write_text(DEPLOYMENT.format(port=port))
+    path.write_text(DEPLOYMENT.format(port=port, port2=port2))
     subprocess.run(terresoro_cmd("certs", "init", str(tmp / "pki")), cwd=ROOT, check=True)
     subprocess.run(
         terresoro_cmd("certs", "issue", str(tmp / "pki"), "--deployment", str(path)),
@@ -53,20 +83,18 @@ def lab(tmp_path_factory):
         capture_output=True,
     )
     dep = load_deployment(path)
-    acl = dep.write_router_config(tmp / "logs", "desktop")
-    router = subprocess.Popen(
-        terresoro_cmd(*dep.router_argv(dep.host("desktop"), acl)),
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    wait_until(lambda: port_open(port) or router.poll() is not None, timeout=15, what="router")
-    assert router.poll() is None, router.stdout.read()
+    routers = []
     try:
+        routers.append(_start_router(dep, "desktop", tmp / "logs"))
+        routers.append(_start_router(dep, "vision", tmp / "logs"))
         yield dep, tmp / "pki", f"tls/127.0.0.1:{port}"
     finally:
-        stop_processes([router])
+        stop_processes(routers)
+
+
+def _vision_router(lab) -> str:
+    dep = lab[0]
+    return dep.endpoint(dep.host("vision"))
 
 
 def _bus(lab, host: str, **kw) -> Bus:
@@ -152,52 +180,135 @@ def robot(lab):
         board.close()
 
 
-def test_only_the_planners_host_moves_the_robot(lab, robot):
+def _seen(seen, suffix: str) -> list:
+    return [m for k, m in seen if k.endswith(suffix)]
+
+
+def test_only_the_planners_host_moves_the_robot_and_only_named_hosts_release(lab, robot):
     board, bridge = robot
     seen = []
-    with _bus(lab, "robot") as watcher, _bus(lab, "intruder") as intruder:
+    with (
+        _bus(lab, "robot") as watcher,
+        _bus(lab, "logger") as intruder,
+        _bus(lab, "vision-router", connect=[_vision_router(lab)]) as router_key,
+        _bus(lab, "vision-router") as router_key_desktop,
+        _bus(lab, "vision", connect=[_vision_router(lab)]) as vision,
+        _bus(lab, "laptop") as laptop,
+    ):
         watcher.subscribe_any("terresoro/r1/**", seen.append)
         with _bus(lab, "desktop") as desktop:
             cmd = desktop.publisher("gait/command")
             wait_until(lambda: cmd.matching, what="the bridge's subscription")
             moves = len(board.changes)  # the board's boot relaxes the limbs
-            # An authenticated host that is not the planner's, claiming to be the planner:
-            pub = intruder.publisher("gait/command")
-            wait_until(lambda: pub.matching, what="routes from the intruder")
-            pub.put(
-                GaitCommand(gait="B", states=[16, 7], cycles=50, command_id=66, source="planner")
-            )
+            # An authenticated host that is not the planner's, claiming to be the planner;
+            # and the vision site's router key (it lives on the vision host), straight to
+            # its own router and to the desktop's: routers forward, they do not originate.
+            for bus in (intruder, router_key, router_key_desktop):
+                pub = bus.publisher("gait/command")
+                wait_until(lambda pub=pub: pub.matching, what="routes to the bridge")
+                pub.put(
+                    GaitCommand(
+                        gait="B", states=[16, 7], cycles=50, command_id=66, source="planner"
+                    )
+                )
             intruder.publisher("pose").put(Pose(x=9.0, y=9.0, theta=0.0))
-            # Then something it may publish: once that has arrived, the others would have.
-            intruder.publish(Event(kind="probe", message="after the command", source="intruder"))
-            wait_until(lambda: any(k.endswith("/events") for k, _ in seen), what="the probe")
+            # Then something they may publish: once that has arrived, the others would have.
+            intruder.publish(Event(kind="probe", message="after the command", source="logger"))
+            router_key.publish(Event(kind="probe", message="after", source="vision-router"))
+            wait_until(lambda: len(_seen(seen, "/events")) >= 2, what="the probes")
             keys = [k for k, _ in seen]
             assert "terresoro/r1/gait/command" not in keys and "terresoro/r1/pose" not in keys
             assert len(board.changes) == moves and bridge.stats()["commands"] == 0
-            # Any authenticated host may stop the robot.
-            intruder.publish(Estop(reason="intruder pressed it"))
+            # Any authenticated host may press estop, but not release it: on `estop` the
+            # bridge of a secure deployment drops a release (saying so), on
+            # `estop/release` the router does (only the planner's host and the operators).
+            intruder.publish(Estop(reason="logger pressed it", source="logger"))
             wait_until(lambda: bridge.stats()["estop"], what="estop from another host")
-            intruder.publish(Estop(reason="", active=False))
+            intruder.publish(Estop(reason="", active=False, source="logger"))
+            intruder.publisher(ESTOP_RELEASE).put(Estop(reason="", active=False, source="x"))
+            router_key.publisher(ESTOP_RELEASE).put(Estop(reason="", active=False, source="x"))
+            intruder.publish(Event(kind="probe", message="after the release", source="logger"))
+            wait_until(lambda: len(_seen(seen, "/events")) >= 3, what="the probe")
+            wait_until(
+                lambda: (
+                    any(m.kind == "estop_release_refused" for m in _seen(seen, "/events"))
+                    or not bridge.stats()["estop"]
+                ),
+                what="the bridge's word on the dropped release",
+            )
+            assert bridge.stats()["estop"], "released by a host that may not release"
+            assert "terresoro/r1/estop/release" not in [k for k, _ in seen]
+            # What the vision host's own certificate publishes, its router forwards.
+            vision.publish(Pose(x=1.0, y=2.0, theta=0.0, source="camera"))
+            wait_until(lambda: _seen(seen, "/pose"), what="the camera's pose via two routers")
+            # The operator's laptop releases.
+            laptop.publisher(ESTOP_RELEASE).put(Estop(reason="", active=False, source="op"))
             wait_until(lambda: not bridge.stats()["estop"], what="estop released")
             # The planner's host may command: once from the planner, once from a script.
             cmd.put(GaitCommand(gait="B", states=[16, 7], cycles=1, command_id=1, source="planner"))
             cmd.put(GaitCommand(gait="B", states=[16, 7], cycles=1, command_id=2, source="script"))
             wait_until(lambda: bridge.stats()["refused"] == 1, what="the script's refused")
-            statuses = [m for k, m in seen if k.endswith("gait/status")]
             wait_until(
-                lambda: (
-                    statuses.extend(m for k, m in seen[len(statuses) :] if False)
-                    or any(
-                        m.command_id == 1 and m.kind == "done"
-                        for k, m in seen
-                        if k.endswith("gait/status")
-                    )
+                lambda: any(
+                    m.command_id == 1 and m.kind == "done" for m in _seen(seen, "gait/status")
                 ),
                 what="the planner's command done",
             )
-    refused = [m for k, m in seen if k.endswith("gait/status") and m.command_id == 2]
+    refused = [m for m in _seen(seen, "gait/status") if m.command_id == 2]
     assert refused and refused[-1].kind == "error" and "refused" in refused[-1].error
     assert [s for _, s in board.changes][moves : moves + 2] == [16, 7]
+
+
+def test_services_liveliness_and_the_recorders_folder_under_the_policy(lab, tmp_path):
+    dep, _pki, _ep = lab
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious")
+    (runs / "kept.mcap").write_text("an earlier run")
+    with (
+        _bus(lab, "logger") as logger,
+        _bus(lab, "vision", connect=[_vision_router(lab)]) as vision,
+        _bus(lab, "laptop") as laptop,
+    ):
+        rec = BusRecorder(logger, RecorderSettings(output=str(runs / "today.mcap")))
+        logger.declare_alive("recorder")
+        try:
+            (st,) = wait_until(
+                lambda: vision.query("terresoro/r1/recorder/status", timeout=1.0),
+                what="status, asked by anyone",
+            )
+            assert st["recording"]
+            # A host that is neither an operator nor the recorder's: its queries are dropped.
+            assert vision.query("terresoro/r1/recorder/stop", timeout=1.0) == []
+            start = {"output": str(victim)}
+            assert vision.query("terresoro/r1/recorder/start", start, timeout=1.0) == []
+            assert laptop.query("terresoro/r1/recorder/status")[0]["recording"]
+            # Nor may it answer a service of another host's agent, or fake an agent.
+            vision.serve("terresoro/r1/recorder/status", lambda req: {"recording": "fake"})
+            vision.declare_alive("planner")
+            assert [r["recording"] for r in laptop.query("terresoro/r1/recorder/status")] == [True]
+            alive = {a["agent"]: a for a in laptop.alive_agents(timeout=1.0)}
+            assert "planner" not in alive and alive["recorder"]["host"] == "logger"
+            # The operator may, and the recorder writes in its folder only.
+            (stopped,) = laptop.query("terresoro/r1/recorder/stop")
+            assert stopped["closed"] == [str(runs / "today.mcap")]
+            for bad, why in [
+                (str(victim), "must be a name relative"),
+                ("../victim.txt", "must be a name relative"),
+                ("new/x.mcap", "does not exist"),
+                ("kept.mcap", "exists"),
+            ]:
+                (r,) = laptop.query("terresoro/r1/recorder/start", {"output": bad})
+                assert not r["ok"] and why in r["error"], (bad, r)
+            (r,) = laptop.query(
+                "terresoro/r1/recorder/start", {"output": "kept.mcap", "overwrite": True}
+            )
+            assert r["ok"] and r["file"] == str(runs / "kept.mcap")
+        finally:
+            rec.close()
+    assert victim.read_text() == "precious" and not (runs / "new").exists()
+    assert not (tmp_path / "victim.txt.mcap").exists()
 
 
 def test_a_router_beyond_loopback_without_tls_is_warned_about(tmp_path):

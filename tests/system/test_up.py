@@ -204,7 +204,9 @@ router = true
 """,
         )
     )
-    assert dep.connect_for(dep.host("lab2")) == ["tcp/10.0.1.1:7447", "tcp/10.0.0.1:7447"]
+    # A router host's agents stay on their own router (its certificate carries only what
+    # the hosts behind it may say, agents.deployment.policy).
+    assert dep.connect_for(dep.host("lab2")) == ["tcp/10.0.1.1:7447"]
     assert dep.connect_for(dep.host("far")) == ["tcp/10.0.0.1:7447", "tcp/10.0.1.1:7447"]
     children = dict(dep.children("lab2"))
     # The later router dials the earlier one: one link per pair.
@@ -222,10 +224,13 @@ def test_the_readme_example_is_the_shipped_file_and_its_policy_is_the_issues():
     dep = load_deployment(shipped)
     acl = dep.access_control_config()
     allowed = {
-        p["subjects"][0]: [k for r in p["rules"] for k in _rule(acl, r)["key_exprs"]]
+        p["subjects"][0]: [
+            k for r in p["rules"] if r.endswith("_put") for k in _rule(acl, r)["key_exprs"]
+        ]
         for p in acl["policies"]
     }
     assert sorted(allowed["host_desktop"]) == [
+        "terresoro/*/estop/release",  # the planner's host releases estops
         "terresoro/*/gait/command",
         "terresoro/*/goal",
         "terresoro/*/plan",
@@ -237,10 +242,26 @@ def test_the_readme_example_is_the_shipped_file_and_its_policy_is_the_issues():
         "terresoro/*/world",
     ]
     assert allowed["host_robot"] == ["terresoro/*/gait/status"]
-    assert "host_logger" not in allowed  # the recorder publishes nothing restricted
+    assert allowed["host_logger"] == []  # the recorder publishes nothing restricted
     assert acl["default_permission"] == "deny"
-    assert [s["cert_common_names"] for s in acl["subjects"] if s["id"] == "routers"] == [
-        ["desktop-router"]
+    # The desktop's router carries what the hosts behind it (all of them) may say.
+    (router,) = [s for s in acl["subjects"] if s["id"] == "router_desktop"]
+    assert router["cert_common_names"] == ["desktop-router"]
+    assert sorted(allowed["router_desktop"]) == sorted(
+        {k for h in ("desktop", "vision", "robot") for k in allowed[f"host_{h}"]}
+    )
+    # Each host answers its own agents' services and declares their liveliness only.
+    serve = _rule(acl, "host_logger_serve")["key_exprs"]
+    assert sorted(serve) == [
+        "terresoro/*/info/recorder",
+        "terresoro/*/recorder/start",
+        "terresoro/*/recorder/status",
+        "terresoro/*/recorder/stop",
+    ]
+    assert _rule(acl, "host_robot_alive")["key_exprs"] == ["terresoro/*/alive/actuator"]
+    assert _rule(acl, "host_logger_ask")["key_exprs"] == [
+        "terresoro/*/recorder/start",
+        "terresoro/*/recorder/stop",
     ]
 
 

@@ -259,9 +259,10 @@ def test_control_queryables_start_stop_status(bus_config, tmp_path):
     try:
         (st,) = wait_until(lambda: cli.query("terresoro/r1/recorder/status"), what="status")
         assert st["recording"] is False
-        (bad,) = cli.query("terresoro/r1/recorder/start", {"output": str(tmp_path)})
+        (bad,) = cli.query("terresoro/r1/recorder/start", {"output": "."})
         assert "is a directory" in bad["error"]
-        (started,) = cli.query("terresoro/r1/recorder/start", {"output": str(out)})
+        # Names relative to the configured folder only (issue 23).
+        (started,) = cli.query("terresoro/r1/recorder/start", {"output": out.name})
         assert started["ok"] and started["recording"] and started["file"] == str(out)
         pose = cli.publisher("pose")
         wait_until(lambda: pose.matching, what="recorder subscription")
