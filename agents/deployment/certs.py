@@ -28,6 +28,7 @@ from common.tls import (
     CertError,
     HostFiles,
     check_certificate,
+    common_name,
     describe,
     host_files,
     load_cert,
@@ -40,6 +41,10 @@ __all__ = [
     "HostFiles",
     "init_ca",
     "issue",
+    "renew",
+    "request",
+    "sign",
+    "install",
     "host_files",
     "check_certificate",
     "describe",
@@ -117,28 +122,9 @@ def init_ca(folder: str | os.PathLike, name: str = "terresoro lab CA", force: bo
     return cert_path
 
 
-def issue(
-    folder: str | os.PathLike,
-    host: str,
-    *,
-    ips: list[str] | tuple[str, ...] = (),
-    dns: list[str] | tuple[str, ...] = (),
-    days: float = HOST_DAYS,
-    not_before: dt.datetime | None = None,
-) -> HostFiles:
-    """Issue ``folder/HOST.pem`` and ``HOST.key`` from the CA in ``folder``.
-
-    The certificate's common name is ``host``; its alternative names are ``host``, every
-    ``dns`` name and every ``ips`` address. It serves both as a server and as a client
-    certificate. ``days`` and ``not_before`` exist for tests of expiry.
-    """
-    if not host or any(c in host for c in "/\\ \t"):
-        raise CertError(f"host name {host!r} must be a plain name (letters, digits, '-', '.')")
-    folder = Path(folder)
-    ca_cert = load_cert(folder / "ca.pem")
-    ca_key = load_key(folder / "ca.key")
+def _sans(host: str, ips, dns) -> list[x509.GeneralName]:
     sans: list[x509.GeneralName] = [x509.DNSName(host)]
-    sans += [x509.DNSName(d) for d in dns if d != host]
+    sans += [x509.DNSName(d) for d in dict.fromkeys(dns) if d != host]
     addrs = []
     for a in ips:
         try:
@@ -147,14 +133,24 @@ def issue(
             raise CertError(f"--ip {a!r} is not an IP address") from None
         if ip not in addrs:
             addrs.append(ip)
-    sans += [x509.IPAddress(ip) for ip in addrs]
-    key = ec.generate_private_key(ec.SECP256R1())
+    return sans + [x509.IPAddress(ip) for ip in addrs]
+
+
+def _check_name(host: str) -> None:
+    if not host or any(c in host for c in "/\\ \t") or host.startswith("."):
+        raise CertError(f"host name {host!r} must be a plain name (letters, digits, '-', '.')")
+
+
+def _sign(folder: Path, host: str, public_key, sans, days: float, not_before) -> x509.Certificate:
+    """A host certificate for ``public_key``, signed by the CA in ``folder``."""
+    ca_cert = load_cert(folder / "ca.pem")
+    ca_key = load_key(folder / "ca.key")
     start = not_before or (utc_now() - dt.timedelta(minutes=5))
-    cert = (
+    return (
         x509.CertificateBuilder()
         .subject_name(_name(host))
         .issuer_name(ca_cert.subject)
-        .public_key(key.public_key())
+        .public_key(public_key)
         .serial_number(x509.random_serial_number())
         .not_valid_before(start)
         .not_valid_after(start + dt.timedelta(days=days))
@@ -171,7 +167,134 @@ def issue(
         )
         .sign(ca_key, hashes.SHA256())
     )
+
+
+def _replace_cert(path: Path, cert: x509.Certificate) -> None:
+    # Atomic: a host reading its certificate never sees half a file.
+    tmp = path.with_name(path.name + ".new")
+    _write_cert(tmp, cert)
+    os.replace(tmp, path)
+
+
+def _refuse_overwrite(files: HostFiles, host: str, force: bool) -> None:
+    if not force and (files.key.exists() or files.cert.exists()):
+        raise CertError(
+            f"{files.key.parent} already holds {host!r}'s key or certificate "
+            f"({files.key.name}); replacing it cuts that host off until the new files are "
+            f"copied there (pass --force to do it anyway; `certs renew` keeps the key)"
+        )
+
+
+def issue(
+    folder: str | os.PathLike,
+    host: str,
+    *,
+    ips: list[str] | tuple[str, ...] = (),
+    dns: list[str] | tuple[str, ...] = (),
+    days: float = HOST_DAYS,
+    not_before: dt.datetime | None = None,
+    force: bool = False,
+) -> HostFiles:
+    """Issue ``folder/HOST.pem`` and ``HOST.key`` from the CA in ``folder``.
+
+    The certificate's common name is ``host``; its alternative names are ``host``, every
+    ``dns`` name and every ``ips`` address. It serves both as a server and as a client
+    certificate. ``days`` and ``not_before`` exist for tests of expiry. Without ``force``
+    an existing key or certificate of ``host`` is refused (the ``certs issue`` command).
+    """
+    _check_name(host)
+    folder = Path(folder)
     files = host_files(folder, host)
+    _refuse_overwrite(files, host, force)
+    key = ec.generate_private_key(ec.SECP256R1())
+    cert = _sign(folder, host, key.public_key(), _sans(host, ips, dns), days, not_before)
     _write_key(files.key, key)
     _write_cert(files.cert, cert)
     return files
+
+
+def renew(folder: str | os.PathLike, host: str, *, days: float = HOST_DAYS) -> HostFiles:
+    """A new certificate for ``host``'s existing key, with the same names, valid ``days``
+    from now (``HOST.pem`` replaced atomically; ``HOST.key`` untouched)."""
+    folder = Path(folder)
+    files = host_files(folder, host)
+    old = load_cert(files.cert)
+    key = load_key(files.key)
+    try:
+        sans = list(old.extensions.get_extension_for_class(x509.SubjectAlternativeName).value)
+    except x509.ExtensionNotFound:
+        sans = _sans(host, (), ())
+    _replace_cert(files.cert, _sign(folder, host, key.public_key(), sans, days, None))
+    return files
+
+
+def request(
+    folder: str | os.PathLike,
+    host: str,
+    *,
+    ips: list[str] | tuple[str, ...] = (),
+    dns: list[str] | tuple[str, ...] = (),
+    force: bool = False,
+) -> Path:
+    """On the host: make ``folder/HOST.key`` (never leaves it) and ``HOST.csr`` (a signing
+    request naming the host and its addresses, for ``certs sign`` on the CA's machine)."""
+    _check_name(host)
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    files = host_files(folder, host)
+    _refuse_overwrite(files, host, force)
+    key = ec.generate_private_key(ec.SECP256R1())
+    csr = (
+        x509.CertificateSigningRequestBuilder()
+        .subject_name(_name(host))
+        .add_extension(x509.SubjectAlternativeName(_sans(host, ips, dns)), critical=False)
+        .sign(key, hashes.SHA256())
+    )
+    _write_key(files.key, key)
+    path = folder / f"{host}.csr"
+    path.write_bytes(csr.public_bytes(serialization.Encoding.PEM))
+    return path
+
+
+def sign(
+    folder: str | os.PathLike, csr_path: str | os.PathLike, *, days: float = HOST_DAYS
+) -> Path:
+    """On the CA's machine: sign a ``certs request`` file; write ``folder/HOST.pem`` (the
+    host's name and addresses are the request's) and return its path."""
+    folder, csr_path = Path(folder), Path(csr_path)
+    try:
+        csr = x509.load_pem_x509_csr(csr_path.read_bytes())
+    except FileNotFoundError:
+        raise CertError(f"signing request {csr_path} does not exist") from None
+    except (OSError, ValueError) as e:
+        raise CertError(f"signing request {csr_path} cannot be read: {e}") from None
+    if not csr.is_signature_valid:
+        raise CertError(f"signing request {csr_path}: its signature does not match its key")
+    names = csr.subject.get_attributes_for_oid(NameOID.COMMON_NAME)
+    host = str(names[0].value) if names else ""
+    _check_name(host)
+    try:
+        sans = list(csr.extensions.get_extension_for_class(x509.SubjectAlternativeName).value)
+    except x509.ExtensionNotFound:
+        sans = _sans(host, (), ())
+    path = host_files(folder, host).cert
+    _replace_cert(path, _sign(folder, host, csr.public_key(), sans, days, None))
+    return path
+
+
+def install(folder: str | os.PathLike, cert: str | os.PathLike, ca: str | os.PathLike) -> Path:
+    """On the host: put a signed certificate (and the lab CA's) beside the key that
+    ``certs request`` made, after checking they belong together; the certificate's path."""
+    folder = Path(folder)
+    host = common_name(load_cert(Path(cert)))
+    files = host_files(folder, host)
+    staged = HostFiles(Path(ca), Path(cert), files.key)
+    check_certificate(staged, host)  # the key here, the CA given, valid now
+    if Path(ca).resolve() != files.ca.resolve():
+        _replace_cert(files.ca, load_cert(Path(ca)))
+    if Path(cert).resolve() != files.cert.resolve():
+        _replace_cert(files.cert, load_cert(Path(cert)))
+    csr = folder / f"{host}.csr"
+    if csr.exists():
+        csr.unlink()
+    return files.cert

@@ -20,8 +20,12 @@ authenticated link: the ingress rules decide who may say what. The rules:
   forwarded message from one the router's own identity originates, so a router gets the
   union of the rights of the hosts behind it (its own host and those whose ``connect``
   lists it), never more: a stolen router key of the vision site cannot command the robot.
-- **Revoked** certificate names (``[security] revoked``) match a subject whose rule denies
-  every message in both directions (deny wins over allow in Zenoh's policy).
+- **Who is a host**: only the certificate names of the file (its hosts and routers) get any
+  right, so a genuine lab certificate for a name the file does not know (a retired host,
+  a test certificate) reaches nothing. **Revoked** names (``[security] revoked``) are taken
+  out of every subject. (Zenoh's policy under ``default_permission = "deny"`` evaluates
+  only allow rules, so a deny rule could not take a right back; and Zenoh's TLS reads no
+  revocation list: names are what a router can refuse, serials are not.)
 """
 
 from __future__ import annotations
@@ -145,7 +149,9 @@ def access_control(dep: Deployment) -> dict[str, Any]:
         _rule("anyone_publishes", ["put"], ("estop", "events")),
         _rule("anyone_asks", ["query"], ANYONE_ASKS),
     ]
-    subjects: list[dict[str, Any]] = [{"id": "any_host"}]
+    revoked = set(dep.revoked)
+    known = [n for n, _addr in dep.identities() if n not in revoked]
+    subjects: list[dict[str, Any]] = [{"id": "any_host", "cert_common_names": known}]
     policies: list[dict[str, Any]] = [
         {
             "id": "every_host",
@@ -155,8 +161,9 @@ def access_control(dep: Deployment) -> dict[str, Any]:
     ]
 
     def grant(rid: str, names: list[str], rights: dict[str, set[str]]) -> None:
+        names = [n for n in names if n not in revoked]
         granted = _rights_rules(rid, rights)
-        if not granted:
+        if not granted or not names:
             return
         rules.extend(granted)
         subjects.append({"id": rid, "cert_common_names": names})
@@ -171,18 +178,6 @@ def access_control(dep: Deployment) -> dict[str, Any]:
             for kind, topics in host_rights(dep, h).items():
                 union[kind] |= topics
         grant(f"router_{router.name}", [dep.router_identity(router)], union)
-    if dep.revoked:
-        rules.append(
-            {
-                "id": "revoked",
-                "messages": EVERY_MESSAGE,
-                "flows": ["ingress", "egress"],
-                "permission": "deny",
-                "key_exprs": ["**"],
-            }
-        )
-        subjects.append({"id": "revoked", "cert_common_names": list(dep.revoked)})
-        policies.append({"id": "revoked", "rules": ["revoked"], "subjects": ["revoked"]})
     return {
         "enabled": True,
         "default_permission": "deny",

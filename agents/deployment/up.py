@@ -11,7 +11,6 @@ left behind: children also get SIGTERM if ``up`` itself is killed.
 
 from __future__ import annotations
 
-import sys
 import threading
 import time
 from collections.abc import Callable
@@ -123,6 +122,10 @@ class HostRunner:
         return 0
 
 
+# Where `up --systemd` assumes terresoro is installed on every host, and as whom it runs.
+DEFAULT_PREFIX = "/opt/terresoro"  # the checkout or wheel install, its .venv, the file, pki/
+DEFAULT_USER = "terresoro"  # a system user: `useradd --system --home-dir PREFIX terresoro`
+
 UNIT = """\
 [Unit]
 Description=terresoro host {host}: {agents}
@@ -131,9 +134,18 @@ Wants=network-online.target
 
 [Service]
 Type=simple
-WorkingDirectory={cwd}
+# Never root: the agents need the install folder (logs, runs) and, on the bridge's host,
+# the serial port (group dialout), nothing else.
+User={user}
+Group={user}
+{groups}WorkingDirectory={prefix}
 ExecStart={python} -m agents.cli up {file} --host {host}
 Environment=PYTHONUNBUFFERED=1
+NoNewPrivileges=yes
+ProtectSystem=strict
+ProtectHome=yes
+PrivateTmp=yes
+ReadWritePaths={prefix}
 # `up` stops its agents itself on SIGTERM (router last) and restarts crashed ones;
 # systemd restarts `up`.
 KillMode=mixed
@@ -146,21 +158,45 @@ WantedBy=multi-user.target
 """
 
 
-def write_systemd_units(deployment: Deployment, folder: str | Path) -> list[Path]:
-    """One ``terresoro-<host>.service`` per host of ``deployment`` in ``folder``."""
+def write_systemd_units(
+    deployment: Deployment,
+    folder: str | Path,
+    *,
+    prefix: str = DEFAULT_PREFIX,
+    user: str = DEFAULT_USER,
+    python: str = "",
+) -> list[Path]:
+    """One ``terresoro-<host>.service`` per host of ``deployment`` in ``folder``.
+
+    The units name paths on the hosts, not on this machine: the deployment file is
+    ``PREFIX/<its name>`` (its relative paths, ``certs`` and ``log_dir``, are then under
+    PREFIX too), the interpreter ``PREFIX/.venv/bin/python`` unless ``python`` is given,
+    and the service runs as ``user`` (never root; PREFIX is the only place it may write).
+    """
+    if user in ("root", "0", ""):
+        raise ValueError(
+            f"--user {user!r}: the units never run as root (default {DEFAULT_USER!r}; create "
+            f"it with `useradd --system --home-dir {DEFAULT_PREFIX} {DEFAULT_USER}`)"
+        )
+    if not prefix.startswith("/"):
+        raise ValueError(f"--prefix {prefix!r} must be an absolute path on the hosts")
+    prefix = prefix.rstrip("/") or "/"
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     out = []
     for host in deployment.hosts.values():
         names = (["router"] if host.router else []) + [a.name for a in host.agents]
+        serial = any(a.kind == "actuator" for a in host.agents)
         path = folder / f"terresoro-{host.name}.service"
         path.write_text(
             UNIT.format(
                 host=host.name,
                 agents=", ".join(names) or "nothing",
-                cwd=deployment.path.resolve().parent,
-                python=sys.executable,
-                file=deployment.path.resolve(),
+                user=user,
+                groups="SupplementaryGroups=dialout\n" if serial else "",
+                prefix=prefix,
+                python=python or f"{prefix}/.venv/bin/python",
+                file=f"{prefix}/{deployment.path.name}",
             ),
             encoding="utf-8",
         )

@@ -7,7 +7,39 @@ import argparse
 from agents.cli.flags import config_from_args, guarded
 from agents.cli.view_flags import add_view_settings, view_settings_from_args
 
-__all__ = ["register"]
+__all__ = ["register", "exposure"]
+
+
+def _loopback(host: str) -> bool:
+    import ipaddress
+
+    if host.lower() in ("localhost", "localhost.localdomain"):
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False  # a name, or "" (every address): reachable from elsewhere
+
+
+def exposure(host: str, allow_goals: bool) -> str:
+    """The warning for serving Foxglove on ``host`` ("" on loopback); raises ValueError for
+    ``allow_goals`` beyond loopback. foxglove-sdk 0.30 authenticates no client (no token,
+    no client certificate; ``tls_cert`` only encrypts), so anyone who reaches the port
+    would set the robot's goal: goals stay on loopback, reached through ``ssh -L``."""
+    if _loopback(host):
+        return ""
+    if allow_goals:
+        raise ValueError(
+            f"--allow-goals with --host {host}: anyone who reaches ws://{host} could set the "
+            f"robot's goal, and the Foxglove SDK checks no token or client certificate. Serve "
+            f"on 127.0.0.1 and forward it to the viewer's machine, which authenticates it: "
+            f"ssh -L 8765:127.0.0.1:8765 THIS_HOST (then ws://127.0.0.1:8765 there)"
+        )
+    return (
+        f"warning: view listens on {host}, beyond this machine: anyone who reaches the port "
+        f"sees the camera, the pose and the plans (read-only; the SDK checks no client). "
+        f"Serve on 127.0.0.1 and use ssh -L 8765:127.0.0.1:8765 THIS_HOST to keep it private"
+    )
 
 
 def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -> None:
@@ -67,6 +99,9 @@ def cmd_view(args: argparse.Namespace) -> int:
     allow_goals = v.allow_goals if args.allow_goals is None else True
     if not 0 <= port <= 65535:
         raise ValueError(f"--port {port}: must be in 0..65535")
+    warning = exposure(host, allow_goals)
+    if warning:
+        print(f"terresoro view: {warning}", file=sys.stderr, flush=True)
     settings, projection = view_settings_from_args(args)
     options = ViewOptions(
         robots=robots,

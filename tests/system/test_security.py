@@ -31,6 +31,7 @@ DEPLOYMENT = """
 [security]
 certs = "pki"
 operators = ["laptop"]
+revoked = ["retired"]
 [hosts.desktop]
 address = "127.0.0.1"
 port = {port}
@@ -332,3 +333,86 @@ def test_a_router_beyond_loopback_without_tls_is_warned_about(tmp_path):
     finally:
         stop_processes([r])
     assert f"warning: tcp/0.0.0.0:{port} is reachable beyond this machine" in r.stderr.read()
+
+
+def test_view_beyond_loopback_warns_and_refuses_goals():
+    from agents.view.cli import exposure
+
+    assert exposure("127.0.0.1", True) == exposure("localhost", True) == exposure("::1", True)
+    assert exposure("127.0.0.1", True) == ""
+    assert "beyond this machine" in exposure("0.0.0.0", False)
+    assert "ssh -L" in exposure("lab-desktop.local", False)
+    with pytest.raises(ValueError, match="checks no token or client certificate"):
+        exposure("0.0.0.0", True)
+    # The command refuses before it opens anything (no router is running here).
+    r = subprocess.run(
+        terresoro_cmd("view", "--host", "0.0.0.0", "--allow-goals", "--port", "0"),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2 and "--allow-goals with --host 0.0.0.0" in r.stderr
+
+
+def test_a_revoked_certificate_is_refused_everything(lab):
+    dep, pki, _ep = lab
+    certs.issue(pki, "retired", ips=["127.0.0.1"])  # genuine, from the lab CA
+    seen = []
+    with _bus(lab, "laptop") as laptop, _bus(lab, "retired") as retired:
+        laptop.subscribe_any("terresoro/r1/**", seen.append)
+        probe = laptop.publisher("events")
+        pub = retired.publisher("events")
+        retired.publish(Estop(reason="revoked host presses", source="retired"))
+        pub.put(Event(kind="forged", message="from a revoked host", source="planner"))
+        probe.put(Event(kind="probe", message="after", source="laptop"))
+        wait_until(lambda: _seen(seen, "/events"), what="the probe")
+        assert [m.kind for m in _seen(seen, "/events")] == ["probe"]
+        assert not _seen(seen, "/estop")
+        assert retired.query("terresoro/r1/info/*", timeout=1.0) == []
+
+
+def test_keys_never_leave_their_host_and_renewal_keeps_the_key(tmp_path):
+    ca, host = tmp_path / "ca", tmp_path / "host"
+    certs.init_ca(ca)
+
+    def run(*args):
+        return subprocess.run(
+            terresoro_cmd("certs", *map(str, args)), cwd=ROOT, capture_output=True, text=True
+        )
+
+    r = run("request", host, "robot", "--ip", "10.0.0.3", "--dns", "robot.lab")
+    assert r.returncode == 0, r.stderr
+    key = (host / "robot.key").read_bytes()
+    assert (host / "robot.key").stat().st_mode & 0o777 == 0o600
+    assert run("request", host, "robot").returncode == 2  # the key exists: --force
+    r = run("sign", ca, host / "robot.csr", "--days", "20")
+    assert r.returncode == 0 and not (ca / "robot.key").exists(), r.stderr
+    r = run("install", host, ca / "robot.pem", ca / "ca.pem")
+    assert r.returncode == 0, r.stderr
+    files = certs.host_files(host, "robot")
+    cert = certs.check_certificate(files, "robot")
+    assert "robot.lab" in certs.describe(files.cert) and "10.0.0.3" in certs.describe(files.cert)
+    # Another host's certificate does not install over this key.
+    certs.issue(ca, "vision")
+    r = run("install", host, ca / "vision.pem", ca / "ca.pem")
+    assert r.returncode == 2 and "vision.key does not exist" in r.stderr
+    # issue refuses to replace a key (issue 24), as init refuses a CA.
+    r = run("issue", ca, "vision")
+    assert r.returncode == 2 and "--force" in r.stderr
+    assert run("issue", ca, "vision", "--force").returncode == 0
+    # 20 days left: show warns; renew signs the same key for longer.
+    (tmp_path / "d.toml").write_text(
+        '[security]\ncerts = "ca"\nrevoked = ["vision"]\n[hosts.robot]\nrouter = true\n'
+    )
+    r = run("show", host, "--deployment", tmp_path / "d.toml")
+    assert "robot.pem expires in 19 days" in r.stderr, r.stderr
+    r = run("show", ca, "--deployment", tmp_path / "d.toml")
+    assert "'vision'" in r.stdout and "REVOKED" in r.stdout.split("'vision'")[1].split("\n")[0]
+    shutil.copy(files.cert, ca / "robot.pem")
+    shutil.copy(files.key, ca / "robot.key")
+    assert run("renew", ca, "robot").returncode == 0
+    renewed = certs.load_cert(ca / "robot.pem")
+    assert renewed.public_key() == cert.public_key()
+    assert renewed.not_valid_after_utc > cert.not_valid_after_utc + dt.timedelta(days=700)
+    assert (host / "robot.key").read_bytes() == key

@@ -150,9 +150,32 @@ args = "--port /dev/ttyACM0"
         capture_output=True,
     )
     desk = (units / "terresoro-desktop.service").read_text()
-    assert f"up {path} --host desktop" in desk and "router, planner" in desk
+    # Paths on the hosts (the documented install location), never this machine's venv.
+    assert "up /opt/terresoro/deployment.toml --host desktop" in desk and "router, planner" in desk
+    assert "ExecStart=/opt/terresoro/.venv/bin/python -m agents.cli" in desk
+    assert str(ROOT) not in desk and str(tmp_path) not in desk
     assert "Restart=on-failure" in desk and "KillMode=mixed" in desk
-    assert (units / "terresoro-robot.service").exists()
+    # Not root: the documented system user, writing under the install folder only.
+    assert "User=terresoro" in desk and "ReadWritePaths=/opt/terresoro" in desk
+    assert (
+        "SupplementaryGroups" not in desk
+        and "SupplementaryGroups=dialout" in (units / "terresoro-robot.service").read_text()
+    )
+    subprocess.run(
+        terresoro_cmd(
+            "up", str(path), "--systemd", str(units), "--prefix", "/srv/lab", "--user", "lab",
+            "--python", "/usr/bin/python3",
+        ),
+        cwd=ROOT, check=True, capture_output=True,
+    )  # fmt: skip
+    desk = (units / "terresoro-desktop.service").read_text()
+    assert "ExecStart=/usr/bin/python3 -m agents.cli up /srv/lab/deployment.toml" in desk
+    assert "User=lab" in desk and "WorkingDirectory=/srv/lab" in desk
+    root = subprocess.run(
+        terresoro_cmd("up", str(path), "--systemd", str(units), "--user", "root"),
+        cwd=ROOT, capture_output=True, text=True,
+    )  # fmt: skip
+    assert root.returncode == 2 and "never run as root" in root.stderr
 
 
 @pytest.mark.parametrize(
