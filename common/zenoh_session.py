@@ -214,6 +214,32 @@ def _tls_reason(cfg: BusConfig, endpoint: str) -> str:
     return ""
 
 
+def _untrusted_router(cfg: BusConfig, endpoint: str) -> str:
+    """Why the router at ``endpoint`` is not one of the lab's ("" when it is, or when it
+    cannot be reached now). Zenoh's TLS client trusts the public web CAs (webpki roots)
+    besides ``root_ca_certificate``, with no setting to stop it (1.10); so before Zenoh
+    connects, a handshake of Python's own, trusting the lab CA only, checks the router's
+    certificate (its chain and the name or address dialled)."""
+    import ssl
+
+    from common import tls as certs
+
+    host, _, port = endpoint.partition("/")[2].split("#")[0].rpartition(":")
+    host = host.strip("[]")
+    files = certs.host_files(cfg.certs, cfg.host_name)
+    ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT)
+    try:
+        ctx.load_verify_locations(str(files.ca))
+        ctx.load_cert_chain(str(files.cert), str(files.key))
+        with socket.create_connection((host, int(port)), timeout=2.0) as raw:
+            with ctx.wrap_socket(raw, server_hostname=host):
+                return ""
+    except ssl.SSLCertVerificationError as e:
+        return e.verify_message or str(e)
+    except (OSError, ValueError):
+        return ""  # not reachable now, or refused for another reason: Zenoh will say
+
+
 def open_session(cfg: BusConfig) -> zenoh.Session:
     """Open a Zenoh session; raise :class:`BusError` with guidance when nothing answers."""
     global _log_initialised
@@ -222,6 +248,14 @@ def open_session(cfg: BusConfig) -> zenoh.Session:
         zenoh.init_log_from_env_or("error")
         _log_initialised = True
     _check_tls(cfg)
+    if cfg.certs:
+        for ep in cfg.connect:
+            why = _untrusted_router(cfg, ep) if ep.startswith("tls/") else ""
+            if why:
+                raise BusError(
+                    f"the router's certificate was refused: {why} (the router at {ep} is "
+                    f"not the lab's; terresoro trusts only the lab CA, {cfg.certs}/ca.pem)"
+                )
     zc = zenoh_config(cfg)
     try:
         return zenoh.open(zc)

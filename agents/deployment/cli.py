@@ -169,18 +169,19 @@ def cmd_certs_init(args: argparse.Namespace) -> int:
 def cmd_certs_issue(args: argparse.Namespace) -> int:
     from agents.deployment import certs
 
-    todo: list[tuple[str, list[str]]] = []
+    todo: list[tuple[str, list[str], list[str]]] = []
     if args.deployment:
         from agents.deployment.deployment import load_deployment
 
         dep = load_deployment(args.deployment)
-        todo += [(name, [addr]) for name, addr in dep.identities()]
-    todo += [(h, list(args.ip)) for h in args.hosts]
+        todo += [(name, [addr], dep.names_of(name)) for name, addr in dep.identities()]
+    todo += [(h, list(args.ip), []) for h in args.hosts]
     if not todo:
         raise ValueError("name at least one HOST, or --deployment FILE")
-    for host, ips in todo:
+    for host, ips, names in todo:
         ips = list(dict.fromkeys([*ips, "127.0.0.1"]))
-        files = certs.issue(args.dir, host, ips=ips, dns=args.dns, days=args.days, force=args.force)
+        dns = list(dict.fromkeys([*names, *args.dns]))
+        files = certs.issue(args.dir, host, ips=ips, dns=dns, days=args.days, force=args.force)
         print(f"issued {certs.describe(files.cert)}")
     return 0
 

@@ -100,6 +100,7 @@ class HostSpec:
     address: str = "127.0.0.1"
     router: bool = False
     port: int = DEFAULT_PORT
+    dns: list[str] = field(default_factory=list)  # other names it is reached by
     connect: list[str] = field(default_factory=list)  # host names of routers ([] = all)
     agents: list[AgentSpec] = field(default_factory=list)
 
@@ -133,8 +134,11 @@ class Deployment:
         return self.hosts[name]
 
     def endpoint(self, router: HostSpec) -> str:
+        """How clients reach ``router``: its first ``dns`` name if it has one (its
+        certificate carries it), else its address."""
         scheme = "tls" if self.secure else "tcp"
-        addr = f"[{router.address}]" if ":" in router.address else router.address
+        name = router.dns[0] if router.dns else router.address
+        addr = f"[{name}]" if ":" in name else name
         return f"{scheme}/{addr}:{router.port}"
 
     def connect_for(self, host: HostSpec) -> list[str]:
@@ -186,6 +190,13 @@ class Deployment:
         out = [(h.name, h.address) for h in self.hosts.values()]
         out += [(self.router_identity(h), h.address) for h in self.routers]
         return out
+
+    def names_of(self, identity: str) -> list[str]:
+        """The DNS names (``dns = [...]``) a certificate of ``identity`` must also carry."""
+        for h in self.hosts.values():
+            if identity in (h.name, self.router_identity(h)):
+                return list(h.dns)
+        return []
 
     def agent_argv(self, agent: AgentSpec) -> list[str]:
         argv = [*agent.command, *agent.args, *self.bus_flags(self.hosts[agent.host])]
@@ -255,7 +266,7 @@ class Deployment:
 
 _TOP = {"robot", "log_dir", "security", "hosts"}
 _SECURITY = {"certs", "access_control", "operators", "revoked"}
-_HOST = {"address", "router", "port", "connect", "agents"}
+_HOST = {"address", "dns", "router", "port", "connect", "agents"}
 _AGENT = {"command", "args", "set", "restart"}
 
 
@@ -326,6 +337,7 @@ def load_deployment(path: str | os.PathLike) -> Deployment:
         host.router = _typed(h.get("router", False), bool, f"{where} router", path)
         host.port = _typed(h.get("port", DEFAULT_PORT), int, f"{where} port", path)
         host.connect = _strings(h.get("connect", []), f"{where} connect", path)
+        host.dns = _strings(h.get("dns", []), f"{where} dns", path)
         for aname, a in _typed(h.get("agents", {}), dict, f"{where} agents", path).items():
             awhere = f"[hosts.{name}.agents.{aname}]"
             _typed(a, dict, awhere, path)

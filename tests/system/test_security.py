@@ -35,6 +35,7 @@ revoked = ["retired"]
 [hosts.desktop]
 address = "127.0.0.1"
 port = {port}
+dns = ["localhost"]
 router = true
 [hosts.desktop.agents.planner]
 [hosts.vision]
@@ -129,6 +130,40 @@ def test_clients_without_a_lab_certificate_cannot_connect(lab, tmp_path):
         Bus(BusConfig(connect=[endpoint]))
 
 
+def test_a_rogue_router_is_refused_before_zenoh_connects(lab, tmp_path):
+    """Zenoh's TLS client also trusts the public web CAs; terresoro checks the router
+    against the lab CA itself, so a waiting agent does not wait for a rogue router."""
+    dep, pki, _ep = lab
+    other = tmp_path / "other"
+    certs.init_ca(other)
+    certs.issue(other, "rogue", ips=["127.0.0.1"])
+    port = free_port()
+    rogue = subprocess.Popen(
+        terresoro_cmd(
+            "router", "--listen", f"tls/127.0.0.1:{port}", "--set", f"bus.certs={other}",
+            "--set", "bus.host=rogue",
+        ),
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        wait_until(lambda: port_open(port), timeout=15, what="the rogue router")
+        errors: list[Exception] = []
+
+        def attempt() -> None:  # without the check, Zenoh waits for ever (--wait)
+            try:
+                _bus(lab, "robot", connect=[f"tls/127.0.0.1:{port}"], wait=True).close()
+            except BusError as e:
+                errors.append(e)
+
+        t = threading.Thread(target=attempt, daemon=True)
+        t.start()
+        t.join(timeout=10)
+        assert errors, "a waiting agent kept waiting for a rogue router"
+        assert "is not the lab's; terresoro trusts only the lab CA" in str(errors[0])
+    finally:
+        stop_processes([rogue])
+
+
 def test_expired_and_wrong_host_certificates_are_refused_saying_so(lab, tmp_path):
     dep, pki, endpoint = lab
     mine = tmp_path / "pki"
@@ -146,10 +181,17 @@ def test_expired_and_wrong_host_certificates_are_refused_saying_so(lab, tmp_path
     shutil.copy(mine / "robot.key", mine / "vision.key")
     with pytest.raises(BusError, match="issued for host 'robot', not 'vision'"):
         Bus(BusConfig(connect=[endpoint], certs=str(mine), host="vision"))
-    # The router reached by a name its certificate does not carry.
-    port = endpoint.rpartition(":")[2]
+    # The router reached by a name its certificate does not carry (the vision router's),
+    # and by one it does (the desktop's `dns = ["localhost"]`; the vision router dials it so).
+    port = _vision_router(lab).rpartition(":")[2]
     with pytest.raises(BusError, match="certificate is not valid for 'localhost'"):
         _bus(lab, "robot", connect=[f"tls/localhost:{port}"])
+    assert dep.endpoint(dep.host("desktop")).startswith("tls/localhost:")
+    assert f"--connect {dep.endpoint(dep.host('desktop'))}" in " ".join(
+        dep.router_argv(dep.host("vision"), None)
+    )
+    with _bus(lab, "robot", connect=[dep.endpoint(dep.host("desktop"))]) as by_name:
+        assert by_name.alive_agents(timeout=0.5) == []
 
 
 @pytest.fixture
