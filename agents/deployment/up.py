@@ -64,6 +64,48 @@ class HostRunner:
         acl = deployment.write_router_config(self.log_dir, host)
         for name, argv in deployment.children(host, acl):
             self.slots.append(_Slot(name, argv, restart.get(name, True), backoff=backoff))
+        self._certs = self._cert_stamps()
+
+    def _cert_of(self, slot: _Slot) -> str:
+        """The certificate name a child presents (the router's own, else the host's)."""
+        return self.dep.router_identity(self.host) if slot.name == "router" else self.host.name
+
+    def _cert_stamps(self) -> dict[str, float]:
+        if self.dep.certs is None:
+            return {}
+        out = {}
+        for name in {self.host.name, self.dep.router_identity(self.host)}:
+            try:
+                out[name] = (self.dep.certs / f"{name}.pem").stat().st_mtime
+            except OSError:
+                out[name] = 0.0
+        return out
+
+    def _pick_up_renewed(self) -> None:
+        """Restart the children whose certificate file changed (``certs renew`` or
+        ``install``), once the new one checks out: Zenoh reads it only when a session
+        opens. Agents first, the router last (its clients reconnect by themselves)."""
+        stamps = self._cert_stamps()
+        changed = {n for n, t in stamps.items() if t != self._certs.get(n)}
+        if not changed:
+            return
+        from common.tls import CertError, check_certificate, host_files
+
+        for name in sorted(changed):
+            try:
+                check_certificate(host_files(self.dep.certs, name), name)
+            except CertError as e:
+                self.say(f"certificate {name} changed but is not usable ({e}); keeping the old")
+                changed.discard(name)
+                continue
+            self._certs[name] = stamps[name]
+        order = sorted(self.slots, key=lambda s: s.name == "router")
+        for slot in order:
+            if self._cert_of(slot) not in changed or slot.due or not self._child(slot).alive():
+                continue
+            self.say(f"certificate {self._cert_of(slot)} renewed: restarting {slot.name}")
+            self.procs.stop(self._child(slot), grace=self.grace)
+            self._start(slot, append=True)
 
     def _start(self, slot: _Slot, append: bool) -> None:
         child = self.procs.start(slot.name, *slot.argv, append=append, cwd=self.dep.path.parent)
@@ -75,7 +117,9 @@ class HostRunner:
         return next(c for c in self.procs.children if c.name == slot.name)
 
     def check(self, now: float) -> None:
-        """Restart what exited, after its back-off (call it often)."""
+        """Restart what exited, after its back-off, and what has a renewed certificate
+        (call it often)."""
+        self._pick_up_renewed()
         for slot in self.slots:
             if slot.due:
                 if now >= slot.due:

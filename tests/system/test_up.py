@@ -290,3 +290,66 @@ def test_the_readme_example_is_the_shipped_file_and_its_policy_is_the_issues():
 
 def _rule(acl, rid):
     return next(r for r in acl["rules"] if r["id"] == rid)
+
+
+def test_a_renewed_certificate_is_picked_up_and_the_gap_measured(tmp_path):
+    """`certs renew` on a running host: `up` restarts the children that present it (the
+    agents, then the router) once it checks out; the agent is gone for a measured while."""
+    import time
+
+    from agents.deployment import certs
+    from agents.deployment.up import HostRunner
+
+    port = free_port()
+    path = _write(
+        tmp_path,
+        f"""
+[security]
+certs = "pki"
+[hosts.desk]
+router = true
+port = {port}
+[hosts.desk.agents.record]
+args = ["-o", "runs/today.mcap"]
+""",
+    )
+    subprocess.run(terresoro_cmd("certs", "init", str(tmp_path / "pki")), cwd=ROOT, check=True)
+    subprocess.run(
+        terresoro_cmd("certs", "issue", str(tmp_path / "pki"), "--deployment", str(path)),
+        cwd=ROOT, check=True, capture_output=True,
+    )  # fmt: skip
+    (tmp_path / "runs").mkdir()
+    lines: list[str] = []
+    runner = HostRunner(load_deployment(path), "desk", say=lines.append, grace=5.0)
+    stop = threading.Event()
+    thread = threading.Thread(target=runner.run, args=(stop,))
+    thread.start()
+    cfg = BusConfig(connect=[f"tls/127.0.0.1:{port}"], certs=str(tmp_path / "pki"), host="desk")
+    try:
+        cfg.wait = True
+        with Bus(cfg) as bus:
+
+            def recorder_pid():
+                return next(
+                    (a.get("pid") for a in bus.alive_agents() if a["agent"] == "recorder"), None
+                )
+
+            first = wait_until(recorder_pid, timeout=30, what="the recorder alive")
+            before = certs.load_cert(tmp_path / "pki/desk.pem")
+            t0 = time.monotonic()
+            certs.renew(tmp_path / "pki", "desk")
+            certs.renew(tmp_path / "pki", "desk-router")
+            wait_until(
+                lambda: recorder_pid() not in (None, first), timeout=60, what="a new recorder"
+            )
+            gap = time.monotonic() - t0
+        print(f"renewed certificate picked up: recorder alive again after {gap:.2f} s")
+        text = "\n".join(lines)
+        assert "certificate desk renewed: restarting record" in text
+        assert "certificate desk-router renewed: restarting router" in text
+        after = certs.load_cert(tmp_path / "pki/desk.pem")
+        assert after.serial_number != before.serial_number
+        assert text.index("restarting record") < text.index("restarting router")
+    finally:
+        stop.set()
+        thread.join(timeout=60)
