@@ -312,15 +312,13 @@ class Bus:
         *,
         queue: int | None = None,
         on_error: Callable[[MessageError], None] | None = None,
-        as_type: type[Message] | None = None,
     ) -> Subscription:
-        """Subscribe to ``topic`` of this robot, decoding into its message type (or
-        ``as_type``, for a topic that carries another topic's type: ``estop/release``).
+        """Subscribe to ``topic`` of this robot, decoding into its message type.
 
         ``queue`` defaults to 1 (keep newest) for frames, poses and truth, 10000 otherwise.
         """
         key = self.keys.topic(topic)
-        cls = as_type or type_for_key(key)
+        cls = type_for_key(key)
         if cls is None:
             raise BusError(f"topic {topic!r} has no message type; use subscribe_any")
         if queue is None:

@@ -28,6 +28,7 @@ from typing import Any
 import msgpack
 import msgspec
 
+from common.keys import ESTOP_RELEASE
 from common.messages import MAX_PAYLOAD, TOPIC_TYPES, Message, MessageError
 
 __all__ = [
@@ -223,9 +224,14 @@ def from_dict(cls: type[Message], data: dict, *, key: str | None = None) -> Mess
     return decode(cls, payload, key=key)
 
 
+# Topics that carry another topic's message type: a secure deployment's estop releases
+# (common.keys.ESTOP_RELEASE, only the planner's and the operators' hosts may put there).
+ALIASES: dict[str, str] = {ESTOP_RELEASE: "estop"}
+
+
 def type_for_topic(topic: str) -> type[Message] | None:
     """Message type carried on ``topic`` (e.g. ``gait/status``), or None for other topics."""
-    return TOPIC_TYPES.get(topic)
+    return TOPIC_TYPES.get(ALIASES.get(topic, topic))
 
 
 def type_for_key(key: str) -> type[Message] | None:
@@ -233,7 +239,7 @@ def type_for_key(key: str) -> type[Message] | None:
     parts = str(key).split("/", 2)
     if len(parts) < 3 or parts[0] != "terresoro":
         return None
-    return TOPIC_TYPES.get(parts[2])
+    return type_for_topic(parts[2])
 
 
 def decode_for_key(key: str, payload: bytes) -> Message | dict:

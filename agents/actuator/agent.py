@@ -24,7 +24,7 @@ from agents.actuator.bridge import Bridge, BridgeConfig
 from common.agent_shell import AgentShell, run_agent
 from common.config import Config
 from common.keys import ESTOP_RELEASE
-from common.messages import Estop, Event, EventLevel
+from common.messages import Event, EventLevel
 
 log = logging.getLogger("terresoro.actuator")
 
@@ -102,7 +102,7 @@ class ActuatorAgent(AgentShell[None]):
         self._subs = [
             bus.subscribe("gait/command", bridge.submit),
             bus.subscribe("estop", on_estop),
-            bus.subscribe(ESTOP_RELEASE, on_release, as_type=Estop),
+            bus.subscribe(ESTOP_RELEASE, on_release),
             bus.subscribe("supervisor/status", lambda _msg: bridge.heartbeat(), queue=1),
         ]
         bus.watch_alive(SUPERVISOR_AGENT, on_supervisor)

@@ -236,7 +236,6 @@ def test_only_the_planners_host_moves_the_robot_and_only_named_hosts_release(lab
         _bus(lab, "vision-router", connect=[_vision_router(lab)]) as router_key,
         _bus(lab, "vision-router") as router_key_desktop,
         _bus(lab, "vision", connect=[_vision_router(lab)]) as vision,
-        _bus(lab, "laptop") as laptop,
     ):
         watcher.subscribe_any("terresoro/r1/**", seen.append)
         with _bus(lab, "desktop") as desktop:
@@ -284,8 +283,16 @@ def test_only_the_planners_host_moves_the_robot_and_only_named_hosts_release(lab
             # What the vision host's own certificate publishes, its router forwards.
             vision.publish(Pose(x=1.0, y=2.0, theta=0.0, source="camera"))
             wait_until(lambda: _seen(seen, "/pose"), what="the camera's pose via two routers")
-            # The operator's laptop releases.
-            laptop.publisher(ESTOP_RELEASE).put(Estop(reason="", active=False, source="op"))
+            # The operator's laptop releases, as an operator would.
+            dep, pki, ep = lab
+            r = subprocess.run(
+                terresoro_cmd(
+                    "pub", ESTOP_RELEASE, '{"active": false, "reason": "checked"}', "--connect",
+                    ep, "--set", f"bus.certs={pki}", "--set", "bus.host=laptop",
+                ),
+                cwd=ROOT, capture_output=True, text=True, timeout=60,
+            )  # fmt: skip
+            assert r.returncode == 0, r.stderr
             wait_until(lambda: not bridge.stats()["estop"], what="estop released")
             # The planner's host may command: once from the planner, once from a script.
             cmd.put(GaitCommand(gait="B", states=[16, 7], cycles=1, command_id=1, source="planner"))
