@@ -150,10 +150,35 @@ class HostRunner:
             )
             slot.backoff = min(slot.backoff * 2, self.backoff_max)
 
+    def expiry_warnings(self, days: float = 30.0) -> list[str]:
+        """A sentence for each certificate this host uses (and the lab CA's) that expires
+        within ``days``."""
+        if self.dep.certs is None:
+            return []
+        import datetime as dt
+
+        from common.tls import CertError, load_cert, utc_now
+
+        soon = utc_now() + dt.timedelta(days=days)
+        out = []
+        for name in ["ca", *sorted(self._certs)]:
+            path = self.dep.certs / f"{name}.pem"
+            try:
+                end = load_cert(path).not_valid_after_utc
+            except CertError:
+                continue  # a missing one is the agents' error to report, with the reason
+            if end <= soon:
+                left = max(0, (end - utc_now()).days)
+                how = "make a new CA and re-issue" if name == "ca" else f"certs renew PKI {name}"
+                out.append(f"warning: {path} expires in {left} days ({end:%Y-%m-%d}): {how}")
+        return out
+
     def run(self, stop: threading.Event) -> int:
         """Start everything, supervise until ``stop``, stop everything; 0."""
         agents = ", ".join(s.name for s in self.slots) or "nothing"
         self.say(f"host {self.host.name}: {agents}")
+        for line in self.expiry_warnings():
+            self.say(line)
         try:
             for slot in self.slots:
                 self._start(slot, append=False)

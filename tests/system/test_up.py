@@ -321,6 +321,10 @@ args = ["-o", "runs/today.mcap"]
     (tmp_path / "runs").mkdir()
     lines: list[str] = []
     runner = HostRunner(load_deployment(path), "desk", say=lines.append, grace=5.0)
+    assert runner.expiry_warnings() == []
+    soon = runner.expiry_warnings(days=900)  # 825 days left: within 900; the CA's 3650 not
+    assert [w.split("/pki/")[1].split(" ")[0] for w in soon] == ["desk.pem", "desk-router.pem"]
+    assert "certs renew PKI desk" in soon[0]
     stop = threading.Event()
     thread = threading.Thread(target=runner.run, args=(stop,))
     thread.start()
