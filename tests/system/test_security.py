@@ -6,7 +6,9 @@ from __future__ import annotations
 import datetime as dt
 import json
 import shutil
+import signal
 import subprocess
+import sys
 import threading
 
 import pytest
@@ -465,3 +467,103 @@ def test_keys_never_leave_their_host_and_renewal_keeps_the_key(tmp_path):
     assert renewed.public_key() == cert.public_key()
     assert renewed.not_valid_after_utc > cert.not_valid_after_utc + dt.timedelta(days=700)
     assert (host / "robot.key").read_bytes() == key
+
+
+# A client on a namespace host: argv ENDPOINT PKI CERT_NAME ACTION; prints what it saw.
+NS_CLIENT = """
+import sys, time
+from common.bus import Bus, BusConfig
+from common.messages import Estop, Event, GaitCommand
+ep, pki, name, action = sys.argv[1:5]
+with Bus(BusConfig(connect=[ep], certs=pki, host=name, wait=True)) as bus:
+    got = bus.subscribe("gait/status")
+    deadline = time.monotonic() + 60
+    while True:
+        agents = {a["agent"]: a.get("host") for a in bus.alive_agents() if "host" in a}
+        if {"actuator", "planner", "recorder"} <= set(agents):
+            break
+        assert time.monotonic() < deadline, f"agents: {agents}"
+    print("agents", *sorted(f"{a}@{h}" for a, h in agents.items()), flush=True)
+    pub = bus.publisher("gait/command")
+    while not pub.matching:
+        time.sleep(0.05)
+    pub.put(GaitCommand(gait="B", states=[16, 7], cycles=1, command_id=9, source="planner"))
+    end = time.monotonic() + 6
+    while time.monotonic() < end:
+        st = got.get(timeout=0.2)
+        if st is not None and st.command_id == 9 and st.done:
+            print("status", st.kind, flush=True)
+            break
+    else:
+        print("status none", flush=True)
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_the_readme_two_router_layout_across_hosts(tmp_path):
+    """The README's router per site on network-namespace hosts under `terresoro up`: the
+    vision site's router key (it lives on that host) cannot command the robot, even through
+    its own router; the vision host's agent presents the host's certificate; the planner's
+    host, one router further, moves the robot."""
+    from support.netlab import NetLab, unavailable
+
+    why = unavailable()
+    if why:
+        pytest.skip(f"no netns: {why}")
+    with NetLab(["desktop", "vision", "robot"]) as net:
+        a = net.addr
+        path = tmp_path / "deployment.toml"
+        path.write_text(
+            f"""
+[security]
+certs = "pki"
+[hosts.desktop]
+address = "{a["desktop"]}"
+router = true
+[hosts.desktop.agents.planner]
+args = ["--world", "world1"]
+[hosts.vision]
+address = "{a["vision"]}"
+router = true
+[hosts.vision.agents.record]
+args = ["-o", "runs/vision.mcap"]
+[hosts.robot]
+address = "{a["robot"]}"
+connect = ["desktop"]
+[hosts.robot.agents.emulator]
+command = ["actuator", "emulate"]
+args = ["--dialect", "v1", "--speed", "20", "--listen", "127.0.0.1:7600"]
+[hosts.robot.agents.actuator]
+args = ["--port", "socket://127.0.0.1:7600", "--dialect", "v1"]
+set = ["actuator.heartbeat_timeout=40"]
+"""
+        )
+        (tmp_path / "runs").mkdir()
+        pki = tmp_path / "pki"
+        certs.init_ca(pki)
+        dep = load_deployment(path)
+        for name, addr in dep.identities():
+            certs.issue(pki, name, ips=[addr, "127.0.0.1"])
+        ups = [net.terresoro(h, f"up-{h}", "up", str(path), "--host", h) for h in dep.hosts]
+        run = [sys.executable, "-c", NS_CLIENT]
+        try:
+            rogue = net.start(
+                "vision", "router-key",
+                [*run, f"tls/{a['vision']}:7447", str(pki), "vision-router", "command"],
+            )  # fmt: skip
+            wait_until(lambda: "status " in rogue.text() or not rogue.alive(), timeout=120)
+            desk = net.start(
+                "desktop", "planner-host",
+                [*run, f"tls/{a['desktop']}:7447", str(pki), "desktop", "command"],
+            )  # fmt: skip
+            wait_until(lambda: "status " in desk.text() or not desk.alive(), timeout=120)
+        finally:
+            for p in ups:
+                net.kill(p, signal.SIGTERM)
+            for p in ups:
+                p.popen.wait(timeout=30)
+        print(rogue.text(), desk.text(), sep="\n")
+        assert "recorder@vision" in rogue.text()  # the host's own certificate, not the router's
+        assert "status none" in rogue.text()  # the router key's command never reached the bridge
+        assert "status done" in desk.text()
