@@ -65,6 +65,43 @@ class HostRunner:
         for name, argv in deployment.children(host, acl):
             self.slots.append(_Slot(name, argv, restart.get(name, True), backoff=backoff))
         self._certs = self._cert_stamps()
+        self._acl = deployment.access_control_config()
+        self._file_stamp = self._stamp(deployment.path)
+
+    @staticmethod
+    def _stamp(path: Path) -> float:
+        try:
+            return path.stat().st_mtime
+        except OSError:
+            return 0.0
+
+    def _pick_up_policy(self) -> None:
+        """When the deployment file changes and with it the routers' policy (a name added
+        to ``[security] revoked``, an operator), rewrite this host's router config and
+        restart the router: Zenoh reads access control only at start. Other changes need
+        a restart of ``up``; a file that no longer loads is reported and ignored."""
+        stamp = self._stamp(self.dep.path)
+        if stamp == self._file_stamp:
+            return
+        self._file_stamp = stamp
+        from agents.deployment.deployment import DeploymentError, load_deployment
+
+        try:
+            new = load_deployment(self.dep.path)
+        except DeploymentError as e:
+            self.say(f"{self.dep.path} changed but does not load ({e}); keeping the old policy")
+            return
+        acl = new.access_control_config()
+        if acl == self._acl:
+            return
+        self._acl = acl
+        router = next((s for s in self.slots if s.name == "router"), None)
+        if router is None or not new.host(self.host.name).router:
+            return
+        new.write_router_config(self.log_dir, self.host.name)  # the path the router reads
+        self.say("the routers' policy changed (revoked, operators): restarting router")
+        self.procs.stop(self._child(router), grace=self.grace)
+        self._start(router, append=True)
 
     def _cert_of(self, slot: _Slot) -> str:
         """The certificate name a child presents (the router's own, else the host's)."""
@@ -119,6 +156,7 @@ class HostRunner:
     def check(self, now: float) -> None:
         """Restart what exited, after its back-off, and what has a renewed certificate
         (call it often)."""
+        self._pick_up_policy()
         self._pick_up_renewed()
         for slot in self.slots:
             if slot.due:
