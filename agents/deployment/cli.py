@@ -44,13 +44,20 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     )
     p.set_defaults(func=guarded(cmd_up))
 
+    _register_certs(sub)
+
+
+def _register_certs(sub: argparse._SubParsersAction) -> None:
+    """``terresoro certs init|issue|show|renew|request|sign|install``."""
     c = sub.add_parser(
         "certs",
         help="lab certificate authority and host certificates for mutual TLS",
-        description="Make the lab CA (init) and one certificate per host (issue), for the "
-        "mutual TLS and access control that a deployment file's [security] certs turns on. "
-        "The CA key (DIR/ca.key) signs certificates: keep it on one machine; copy ca.pem, "
-        "HOST.pem and HOST.key to each host.",
+        description="Make the lab CA (init) and the hosts' certificates, for the mutual TLS "
+        "and access control that a deployment file's [security] certs turns on. Keys that "
+        "never leave their host: `request` on the host, `sign` on the CA's machine, "
+        "`install` on the host; `issue` makes keys centrally (a trial). The CA key "
+        "(DIR/ca.key) signs certificates: keep it on one machine. `renew` re-signs a key, "
+        "`show` lists them (revoked, expiring soon).",
     )
     csub = c.add_subparsers(
         dest="certs_command", metavar="{init,issue,show,renew,request,sign,install}"

@@ -349,45 +349,7 @@ args = ["-o", "runs/today.mcap"]
                 lambda: recorder_pid() not in (None, first), timeout=60, what="a new recorder"
             )
             gap = time.monotonic() - t0
-            # Revoking a name in the running deployment's file: up restarts its router with
-            # the new policy, and the name is refused from then on.
-            seen = []
-            bus.subscribe_any("terresoro/r1/events", seen.append)
-            laptop = Bus(BusConfig(**{**cfg.__dict__, "host": "laptop"}))
-            try:
-                ev = laptop.publisher("events")
-                wait_until(lambda: ev.matching, timeout=30, what="the laptop's route")
-                ev.put(Event(kind="before", message="", source="laptop"))
-                wait_until(lambda: seen, timeout=10, what="the laptop's event")
-                routers = list(laptop.session.info.routers_zid())
-                assert routers
-                text = path.read_text().replace("[security]", '[security]\nrevoked = ["laptop"]')
-                t1 = time.monotonic()
-                path.write_text(text)
-                wait_until(
-                    lambda: "started router" in "".join(lines).partition("policy changed")[2],
-                    timeout=20,
-                    what="the router restarted",
-                )
-                wait_until(lambda: recorder_pid() is not None, timeout=30, what="routes back")
-                # The laptop's session is back on the new router (TLS still lets it in)...
-                old = [str(z) for z in routers]
-                wait_until(
-                    lambda: (z := [str(r) for r in laptop.session.info.routers_zid()]) and z != old,
-                    timeout=30,
-                    what="the laptop on the restarted router",
-                )
-                revoked_after = time.monotonic() - t1
-                for _ in range(5):
-                    ev.put(Event(kind="after", message="", source="laptop"))
-                bus.publisher("events").put(Event(kind="probe", message="", source="desk"))
-                wait_until(
-                    lambda: any(k.endswith("events") and m.kind == "probe" for k, m in seen),
-                    timeout=30, what="the probe",
-                )  # fmt: skip
-                assert not any(m.kind == "after" for _, m in seen)  # ...and refused
-            finally:
-                laptop.close()
+            revoked_after = _revoke_laptop_while_running(path, bus, cfg, lines, recorder_pid)
         print(f"renewed certificate picked up: recorder alive again after {gap:.2f} s")
         print(f"revoked name refused {revoked_after:.2f} s after the file was saved")
         text = "\n".join(lines)
@@ -399,3 +361,48 @@ args = ["-o", "runs/today.mcap"]
     finally:
         stop.set()
         thread.join(timeout=60)
+
+
+def _revoke_laptop_while_running(path, bus, cfg, lines, recorder_pid) -> float:
+    """Revoke ``laptop`` in the running deployment's file: up restarts its router with the
+    new policy and the name is refused from then on; the seconds that took."""
+    import time
+
+    seen = []
+    bus.subscribe_any("terresoro/r1/events", seen.append)
+    laptop = Bus(BusConfig(**{**cfg.__dict__, "host": "laptop"}))
+    try:
+        ev = laptop.publisher("events")
+        wait_until(lambda: ev.matching, timeout=30, what="the laptop's route")
+        ev.put(Event(kind="before", message="", source="laptop"))
+        wait_until(lambda: seen, timeout=10, what="the laptop's event")
+        routers = list(laptop.session.info.routers_zid())
+        assert routers
+        text = path.read_text().replace("[security]", '[security]\nrevoked = ["laptop"]')
+        t1 = time.monotonic()
+        path.write_text(text)
+        wait_until(
+            lambda: "started router" in "".join(lines).partition("policy changed")[2],
+            timeout=20,
+            what="the router restarted",
+        )
+        wait_until(lambda: recorder_pid() is not None, timeout=30, what="routes back")
+        # The laptop's session is back on the new router (TLS still lets it in)...
+        old = [str(z) for z in routers]
+        wait_until(
+            lambda: (z := [str(r) for r in laptop.session.info.routers_zid()]) and z != old,
+            timeout=30,
+            what="the laptop on the restarted router",
+        )
+        revoked_after = time.monotonic() - t1
+        for _ in range(5):
+            ev.put(Event(kind="after", message="", source="laptop"))
+        bus.publisher("events").put(Event(kind="probe", message="", source="desk"))
+        wait_until(
+            lambda: any(k.endswith("events") and m.kind == "probe" for k, m in seen),
+            timeout=30, what="the probe",
+        )  # fmt: skip
+        assert not any(m.kind == "after" for _, m in seen)  # ...and refused
+    finally:
+        laptop.close()
+    return revoked_after
