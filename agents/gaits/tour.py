@@ -147,6 +147,7 @@ def run_tours(
     bridge on ``bus``; returns the positions reached. Raises TourError when the bridge
     fails a command or goes silent (the positions so far are in the exception's
     ``reached``); returns early when ``stop`` is set (Ctrl-C)."""
+    from common.keys import ESTOP_RELEASE
     from common.messages import Estop, Event, GaitCommand, GaitStatusKind
 
     stop = stop or threading.Event()
@@ -195,7 +196,9 @@ def run_tours(
                 stopping_since = time.monotonic()
                 est = bus.publisher("estop")
                 est.put(Estop(reason="gaits tour interrupted", active=True, source=SOURCE))
-                est.put(Estop(reason="gaits tour interrupted", active=False, source=SOURCE))
+                # A secure deployment's bridge takes releases on estop/release only.
+                rel = bus.publisher(ESTOP_RELEASE) if bus.cfg.certs else est
+                rel.put(Estop(reason="gaits tour interrupted", active=False, source=SOURCE))
             if stopping_since is not None and time.monotonic() - stopping_since > reply_timeout:
                 break
             st = statuses.get(timeout=0.2)
