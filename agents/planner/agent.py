@@ -74,7 +74,7 @@ class PlannerAgent(AgentShell[PlannerOptions]):
                 "gait/status", lambda m: self.feed(s.on_gait_status, m), on_error=on_err
             ),
             self.bus.subscribe("estop", self._on_estop, on_error=on_err),
-            self.bus.subscribe(ESTOP_RELEASE, lambda m: self.feed(s.on_estop, m)),
+            self.bus.subscribe(ESTOP_RELEASE, lambda m: self.feed(s.on_estop, m), on_error=on_err),
         ]
         self.bus.watch_alive("actuator", lambda alive: self.feed(s.on_bridge_alive, alive))
 

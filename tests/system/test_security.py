@@ -567,3 +567,46 @@ set = ["actuator.heartbeat_timeout=40"]
         assert "recorder@vision" in rogue.text()  # the host's own certificate, not the router's
         assert "status none" in rogue.text()  # the router key's command never reached the bridge
         assert "status done" in desk.text()
+
+
+def test_the_planner_of_a_secure_deployment_takes_releases_on_the_release_key(lab, caplog):
+    from agents.planner.agent import PlannerAgent, PlannerOptions
+    from common.agent_shell import run_agent
+
+    dep, pki, endpoint = lab
+    cfg = Config()
+    cfg.bus.connect, cfg.bus.certs, cfg.bus.host = [endpoint], str(pki), "desktop"
+    stop = threading.Event()
+    ready = threading.Event()
+    agent = PlannerAgent(cfg, PlannerOptions(world="world1"))
+    t = threading.Thread(
+        target=run_agent, args=(agent, stop), kwargs={"on_ready": lambda _a: ready.set()}
+    )
+    t.start()
+    seen = []
+    try:
+        assert ready.wait(20)
+        with _bus(lab, "logger") as logger, _bus(lab, "laptop") as laptop:
+            logger.subscribe_any("terresoro/r1/events", seen.append)
+
+            def planner_events(kind):
+                return [
+                    m for m in _seen(seen, "/events") if m.source == "planner" and m.kind == kind
+                ]
+
+            press = logger.publisher("estop")
+            wait_until(lambda: press.matching, what="the planner's subscription")
+            press.put(Estop(reason="logger pressed it", source="logger"))
+            wait_until(lambda: planner_events("stopped"), what="the planner stopped")
+            with caplog.at_level("WARNING", logger="terresoro"):
+                press.put(Estop(reason="", active=False, source="logger"))
+                wait_until(
+                    lambda: "on 'estop' ignored (secure deployment)" in caplog.text,
+                    what="the planner's word on the release it ignored",
+                )
+            assert not planner_events("stop_cleared")
+            laptop.publisher(ESTOP_RELEASE).put(Estop(reason="", active=False, source="op"))
+            wait_until(lambda: planner_events("stop_cleared"), what="the operator's release")
+    finally:
+        stop.set()
+        t.join(timeout=20)
