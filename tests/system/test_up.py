@@ -14,6 +14,7 @@ from support import ROOT, free_port, terresoro_cmd, wait_until
 
 from agents.deployment.deployment import DeploymentError, load_deployment
 from common.bus import Bus, BusConfig
+from common.messages import Event
 
 
 def _write(tmp_path, text: str):
@@ -150,9 +151,32 @@ args = "--port /dev/ttyACM0"
         capture_output=True,
     )
     desk = (units / "terresoro-desktop.service").read_text()
-    assert f"up {path} --host desktop" in desk and "router, planner" in desk
+    # Paths on the hosts (the documented install location), never this machine's venv.
+    assert "up /opt/terresoro/deployment.toml --host desktop" in desk and "router, planner" in desk
+    assert "ExecStart=/opt/terresoro/.venv/bin/python -m agents.cli" in desk
+    assert str(ROOT) not in desk and str(tmp_path) not in desk
     assert "Restart=on-failure" in desk and "KillMode=mixed" in desk
-    assert (units / "terresoro-robot.service").exists()
+    # Not root: the documented system user, writing under the install folder only.
+    assert "User=terresoro" in desk and "ReadWritePaths=/opt/terresoro" in desk
+    assert (
+        "SupplementaryGroups" not in desk
+        and "SupplementaryGroups=dialout" in (units / "terresoro-robot.service").read_text()
+    )
+    subprocess.run(
+        terresoro_cmd(
+            "up", str(path), "--systemd", str(units), "--prefix", "/srv/lab", "--user", "lab",
+            "--python", "/usr/bin/python3",
+        ),
+        cwd=ROOT, check=True, capture_output=True,
+    )  # fmt: skip
+    desk = (units / "terresoro-desktop.service").read_text()
+    assert "ExecStart=/usr/bin/python3 -m agents.cli up /srv/lab/deployment.toml" in desk
+    assert "User=lab" in desk and "WorkingDirectory=/srv/lab" in desk
+    root = subprocess.run(
+        terresoro_cmd("up", str(path), "--systemd", str(units), "--user", "root"),
+        cwd=ROOT, capture_output=True, text=True,
+    )  # fmt: skip
+    assert root.returncode == 2 and "never run as root" in root.stderr
 
 
 @pytest.mark.parametrize(
@@ -204,7 +228,9 @@ router = true
 """,
         )
     )
-    assert dep.connect_for(dep.host("lab2")) == ["tcp/10.0.1.1:7447", "tcp/10.0.0.1:7447"]
+    # A router host's agents stay on their own router (its certificate carries only what
+    # the hosts behind it may say, agents.deployment.policy).
+    assert dep.connect_for(dep.host("lab2")) == ["tcp/10.0.1.1:7447"]
     assert dep.connect_for(dep.host("far")) == ["tcp/10.0.0.1:7447", "tcp/10.0.1.1:7447"]
     children = dict(dep.children("lab2"))
     # The later router dials the earlier one: one link per pair.
@@ -222,10 +248,13 @@ def test_the_readme_example_is_the_shipped_file_and_its_policy_is_the_issues():
     dep = load_deployment(shipped)
     acl = dep.access_control_config()
     allowed = {
-        p["subjects"][0]: [k for r in p["rules"] for k in _rule(acl, r)["key_exprs"]]
+        p["subjects"][0]: [
+            k for r in p["rules"] if r.endswith("_put") for k in _rule(acl, r)["key_exprs"]
+        ]
         for p in acl["policies"]
     }
     assert sorted(allowed["host_desktop"]) == [
+        "terresoro/*/estop/release",  # the planner's host releases estops
         "terresoro/*/gait/command",
         "terresoro/*/goal",
         "terresoro/*/plan",
@@ -237,12 +266,143 @@ def test_the_readme_example_is_the_shipped_file_and_its_policy_is_the_issues():
         "terresoro/*/world",
     ]
     assert allowed["host_robot"] == ["terresoro/*/gait/status"]
-    assert "host_logger" not in allowed  # the recorder publishes nothing restricted
+    assert allowed["host_logger"] == []  # the recorder publishes nothing restricted
     assert acl["default_permission"] == "deny"
-    assert [s["cert_common_names"] for s in acl["subjects"] if s["id"] == "routers"] == [
-        ["desktop-router"]
+    # The desktop's router carries what the hosts behind it (all of them) may say.
+    (router,) = [s for s in acl["subjects"] if s["id"] == "router_desktop"]
+    assert router["cert_common_names"] == ["desktop-router"]
+    assert sorted(allowed["router_desktop"]) == sorted(
+        {k for h in ("desktop", "vision", "robot") for k in allowed[f"host_{h}"]}
+    )
+    # Each host answers its own agents' services and declares their liveliness only.
+    serve = _rule(acl, "host_logger_serve")["key_exprs"]
+    assert sorted(serve) == [
+        "terresoro/*/info/recorder",
+        "terresoro/*/recorder/start",
+        "terresoro/*/recorder/status",
+        "terresoro/*/recorder/stop",
+    ]
+    assert _rule(acl, "host_robot_alive")["key_exprs"] == ["terresoro/*/alive/actuator"]
+    assert _rule(acl, "host_logger_ask")["key_exprs"] == [
+        "terresoro/*/recorder/start",
+        "terresoro/*/recorder/stop",
     ]
 
 
 def _rule(acl, rid):
     return next(r for r in acl["rules"] if r["id"] == rid)
+
+
+def test_a_renewed_certificate_is_picked_up_and_the_gap_measured(tmp_path):
+    """`certs renew` on a running host: `up` restarts the children that present it (the
+    agents, then the router) once it checks out; the agent is gone for a measured while."""
+    import time
+
+    from agents.deployment import certs
+    from agents.deployment.up import HostRunner
+
+    port = free_port()
+    path = _write(
+        tmp_path,
+        f"""
+[security]
+certs = "pki"
+[hosts.desk]
+router = true
+port = {port}
+[hosts.desk.agents.record]
+args = ["-o", "runs/today.mcap"]
+[hosts.laptop]
+""",
+    )
+    subprocess.run(terresoro_cmd("certs", "init", str(tmp_path / "pki")), cwd=ROOT, check=True)
+    subprocess.run(
+        terresoro_cmd("certs", "issue", str(tmp_path / "pki"), "--deployment", str(path)),
+        cwd=ROOT, check=True, capture_output=True,
+    )  # fmt: skip
+    (tmp_path / "runs").mkdir()
+    lines: list[str] = []
+    runner = HostRunner(load_deployment(path), "desk", say=lines.append, grace=5.0)
+    assert runner.expiry_warnings() == []
+    soon = runner.expiry_warnings(days=900)  # 825 days left: within 900; the CA's 3650 not
+    assert [w.split("/pki/")[1].split(" ")[0] for w in soon] == ["desk.pem", "desk-router.pem"]
+    assert "certs renew PKI desk" in soon[0]
+    stop = threading.Event()
+    thread = threading.Thread(target=runner.run, args=(stop,))
+    thread.start()
+    cfg = BusConfig(connect=[f"tls/127.0.0.1:{port}"], certs=str(tmp_path / "pki"), host="desk")
+    try:
+        cfg.wait = True
+        with Bus(cfg) as bus:
+
+            def recorder_pid():
+                return next(
+                    (a.get("pid") for a in bus.alive_agents() if a["agent"] == "recorder"), None
+                )
+
+            first = wait_until(recorder_pid, timeout=30, what="the recorder alive")
+            before = certs.load_cert(tmp_path / "pki/desk.pem")
+            t0 = time.monotonic()
+            certs.renew(tmp_path / "pki", "desk")
+            certs.renew(tmp_path / "pki", "desk-router")
+            wait_until(
+                lambda: recorder_pid() not in (None, first), timeout=60, what="a new recorder"
+            )
+            gap = time.monotonic() - t0
+            revoked_after = _revoke_laptop_while_running(path, bus, cfg, lines, recorder_pid)
+        print(f"renewed certificate picked up: recorder alive again after {gap:.2f} s")
+        print(f"revoked name refused {revoked_after:.2f} s after the file was saved")
+        text = "\n".join(lines)
+        assert "certificate desk renewed: restarting record" in text
+        assert "certificate desk-router renewed: restarting router" in text
+        after = certs.load_cert(tmp_path / "pki/desk.pem")
+        assert after.serial_number != before.serial_number
+        assert text.index("restarting record") < text.index("restarting router")
+    finally:
+        stop.set()
+        thread.join(timeout=60)
+
+
+def _revoke_laptop_while_running(path, bus, cfg, lines, recorder_pid) -> float:
+    """Revoke ``laptop`` in the running deployment's file: up restarts its router with the
+    new policy and the name is refused from then on; the seconds that took."""
+    import time
+
+    seen = []
+    bus.subscribe_any("terresoro/r1/events", seen.append)
+    laptop = Bus(BusConfig(**{**cfg.__dict__, "host": "laptop"}))
+    try:
+        ev = laptop.publisher("events")
+        wait_until(lambda: ev.matching, timeout=30, what="the laptop's route")
+        ev.put(Event(kind="before", message="", source="laptop"))
+        wait_until(lambda: seen, timeout=10, what="the laptop's event")
+        routers = list(laptop.session.info.routers_zid())
+        assert routers
+        text = path.read_text().replace("[security]", '[security]\nrevoked = ["laptop"]')
+        t1 = time.monotonic()
+        path.write_text(text)
+        wait_until(
+            lambda: "started router" in "".join(lines).partition("policy changed")[2],
+            timeout=20,
+            what="the router restarted",
+        )
+        wait_until(lambda: recorder_pid() is not None, timeout=30, what="routes back")
+        # The laptop's session is back on the new router (TLS still lets it in)...
+        old = [str(z) for z in routers]
+        wait_until(
+            lambda: (z := [str(r) for r in laptop.session.info.routers_zid()]) and z != old,
+            timeout=30,
+            what="the laptop on the restarted router",
+        )
+        revoked_after = time.monotonic() - t1
+        for _ in range(5):
+            ev.put(Event(kind="after", message="", source="laptop"))
+        bus.publisher("events").put(Event(kind="probe", message="", source="desk"))
+        wait_until(
+            lambda: any(k.endswith("events") and m.kind == "probe" for k, m in seen),
+            timeout=30, what="the probe",
+        )  # fmt: skip
+        assert not any(m.kind == "after" for _, m in seen)  # ...and refused
+    finally:
+        laptop.close()
+    return revoked_after
