@@ -5,7 +5,36 @@ from __future__ import annotations
 import signal
 import threading
 
-__all__ = ["install_stop_handlers"]
+__all__ = ["Interrupted", "current_stop", "install_stop_handlers", "stop_signal"]
+
+# The event the installed handlers set, and the signal that set it: code that blocks before
+# the agent's main loop (waiting for the router) looks here so that a signal ends the wait.
+_current: threading.Event | None = None
+_signum: int | None = None
+
+
+class Interrupted(KeyboardInterrupt):
+    """A stop was asked for (SIGINT or SIGTERM) while the process was still getting ready;
+    the command exits ``128 + signum`` (:attr:`exit_code`)."""
+
+    def __init__(self, signum: int | None, what: str = ""):
+        super().__init__(what)
+        self.signum = signum if signum is not None else signal.SIGINT
+        self.what = what
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + int(self.signum)
+
+
+def current_stop() -> threading.Event | None:
+    """The event :func:`install_stop_handlers` last installed (None before)."""
+    return _current
+
+
+def stop_signal() -> int | None:
+    """The signal that set :func:`current_stop`'s event (None if none came)."""
+    return _signum
 
 
 def install_stop_handlers(stop: threading.Event | None = None) -> threading.Event:
@@ -14,16 +43,20 @@ def install_stop_handlers(stop: threading.Event | None = None) -> threading.Even
     The agent's main loop waits on the event and then closes its bus, so liveliness tokens
     are withdrawn and files are closed. A second signal exits at once.
     """
+    global _current
     stop = stop or threading.Event()
 
     def handler(signum, _frame):
+        global _signum
         if stop.is_set():
             raise SystemExit(128 + signum)
+        _signum = signum
         stop.set()
 
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, handler)
         signal.signal(signal.SIGTERM, handler)
+        _current = stop
     return stop
 
 

@@ -13,12 +13,15 @@ from __future__ import annotations
 import os
 import re
 import socket
-from dataclasses import dataclass, field
+import sys
+import time
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import zenoh
 
 from common import keys as keys_mod
+from common import lifecycle
 
 __all__ = [
     "BusConfig",
@@ -48,6 +51,11 @@ _WAIT_BEFORE_CLOSE = "transport/link/tx/queue/congestion_control/block/wait_befo
 _ZENOH_DEFAULT_WAIT = 5_000_000  # us
 WAIT_BEFORE_CLOSE_US = 100_000
 CONNECT_RETRY = {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}
+# A client waiting for its router (--wait) tries once per WAIT_RETRY_S, each try bounded by
+# WAIT_ATTEMPT_MS: Zenoh's own endless wait (connect/timeout_ms -1) blocks in Rust, where
+# no Python signal handler runs, so SIGTERM and Ctrl-C went unheard until a router came.
+WAIT_RETRY_S = 0.25
+WAIT_ATTEMPT_MS = 1000
 _log_initialised = False
 
 
@@ -214,20 +222,69 @@ def _tls_reason(cfg: BusConfig, endpoint: str) -> str:
     return ""
 
 
+def _zenoh_text(e: Exception) -> str:
+    # Zenoh appends the Rust source location; users need the sentence only.
+    return re.sub(r"\s+at /\S+\.rs:\d+\.?", "", str(e)).rstrip(". ")
+
+
+def _open_waiting(cfg: BusConfig) -> zenoh.Session:
+    """A client session once a router answers (``--wait``), saying once on stderr what it
+    waits for. A stop asked for meanwhile (SIGINT/SIGTERM through
+    :func:`common.lifecycle.install_stop_handlers`, else Ctrl-C's KeyboardInterrupt) ends
+    the wait with :class:`common.lifecycle.Interrupted`."""
+    eps = ", ".join(cfg.connect) or "(none)"
+    zc_cfg = replace(cfg, wait=False)
+    stop = lifecycle.current_stop()
+    announced = False
+    while True:
+        if stop is not None and stop.is_set():
+            raise lifecycle.Interrupted(lifecycle.stop_signal(), f"waiting for the router at {eps}")
+        zc = zenoh_config(zc_cfg)
+        zc.insert_json5("connect/timeout_ms", str(WAIT_ATTEMPT_MS))
+        try:
+            session = zenoh.open(zc)
+        except zenoh.ZError as e:
+            if not announced:
+                why = ""
+                if cfg.certs:
+                    why = next(filter(None, (_tls_reason(cfg, ep) for ep in cfg.connect)), "")
+                why = why or _zenoh_text(e)
+                print(
+                    f"terresoro: waiting for the router at {eps} ({why}); start it with "
+                    f"`terresoro router --listen {cfg.connect[0] if cfg.connect else ''}`, "
+                    f"or stop with Ctrl-C",
+                    file=sys.stderr,
+                    flush=True,
+                )
+                announced = True
+            if stop is not None:
+                stop.wait(WAIT_RETRY_S)
+            else:
+                time.sleep(WAIT_RETRY_S)
+            continue
+        if announced:
+            print(f"terresoro: connected to the router at {eps}", file=sys.stderr, flush=True)
+        return session
+
+
 def open_session(cfg: BusConfig) -> zenoh.Session:
-    """Open a Zenoh session; raise :class:`BusError` with guidance when nothing answers."""
+    """Open a Zenoh session; raise :class:`BusError` with guidance when nothing answers.
+
+    With ``cfg.wait`` a client waits for its router instead, interruptibly
+    (:func:`_open_waiting`)."""
     global _log_initialised
     if not _log_initialised:
         # Zenoh's own warnings (reconnect attempts) are noise for our users; errors stay.
         zenoh.init_log_from_env_or("error")
         _log_initialised = True
     _check_tls(cfg)
+    if cfg.wait and cfg.mode == "client":
+        return _open_waiting(cfg)
     zc = zenoh_config(cfg)
     try:
         return zenoh.open(zc)
     except zenoh.ZError as e:
-        # Zenoh appends the Rust source location; users need the sentence only.
-        text = re.sub(r"\s+at /\S+\.rs:\d+\.?", "", str(e)).rstrip(". ")
+        text = _zenoh_text(e)
         if cfg.certs and cfg.connect:
             why = next(filter(None, (_tls_reason(cfg, ep) for ep in cfg.connect)), "")
             if why:

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from common.bus import BusConfig, BusError
 from common.config import Config, ConfigError, load_config
+from common.lifecycle import Interrupted
 
 __all__ = [
     "shared_flags",
@@ -102,6 +103,11 @@ def guarded(func: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Nam
             name = getattr(args, "command", "") or ""
             print(f"terresoro {name}: error: {e}".replace("  ", " "), file=sys.stderr)
             return 2
+        except Interrupted as e:
+            # Stopped before it started (SIGTERM/SIGINT while waiting for the router).
+            name = getattr(args, "command", "") or ""
+            print(f"terresoro {name}: stopped while {e.what or 'starting'}", file=sys.stderr)
+            return e.exit_code
         except KeyboardInterrupt:
             return 130
 
