@@ -208,11 +208,34 @@ def decode(cls: type[Message], payload: bytes, *, key: str | None = None) -> Mes
         raise MessageError("payload nested too deeply", key=key) from None
 
 
-def from_dict(cls: type[Message], data: dict, *, key: str | None = None) -> Message:
+def _unknown_fields(cls: type[Message], data: dict) -> str:
+    """What is wrong with the fields of ``data`` that ``cls`` does not have ("" if none):
+    each named, with the field it likely meant."""
+    import difflib
+
+    names = [f.encode_name for f in msgspec.structs.fields(cls)]
+    unknown = [k for k in data if k not in names]
+    if not unknown:
+        return ""
+    parts = []
+    for k in unknown:
+        near = difflib.get_close_matches(str(k), names, n=1)
+        parts.append(f"{k!r}" + (f" (did you mean {near[0]!r}?)" if near else ""))
+    return (
+        f"unknown field{'s' if len(unknown) > 1 else ''} {', '.join(parts)}; "
+        f"{cls.__name__} has {', '.join(names)}"
+    )
+
+
+def from_dict(
+    cls: type[Message], data: dict, *, key: str | None = None, strict: bool = False
+) -> Message:
     """Build and validate a ``cls`` message from a plain map (e.g. JSON typed by a user).
 
     ``stamp`` defaults to now and ``seq`` to -1 when absent. The map goes through the same
-    checks as a payload off the bus.
+    checks as a payload off the bus. ``strict`` (a hand-written message: ``terresoro pub``)
+    refuses fields the type does not have, naming them next to any other fault; receivers
+    stay tolerant of fields they do not know (a newer sender's).
     """
     try:
         if not isinstance(data, dict):
@@ -220,7 +243,16 @@ def from_dict(cls: type[Message], data: dict, *, key: str | None = None) -> Mess
         payload = _pack_map(data)
     except MessageError as e:
         raise e.with_key(key) if key else e from None
-    return decode(cls, payload, key=key)
+    unknown = _unknown_fields(cls, data) if strict else ""
+    try:
+        msg = decode(cls, payload, key=key)
+    except MessageError as e:
+        if unknown:
+            raise MessageError(f"{e.reason}; {unknown}", field=e.field, key=key) from None
+        raise
+    if unknown:
+        raise MessageError(unknown, key=key)
+    return msg
 
 
 def type_for_topic(topic: str) -> type[Message] | None:

@@ -283,10 +283,10 @@ class Message(_Record):
         return codec.encode(self)
 
     @classmethod
-    def from_dict(cls, data: dict, *, key: str | None = None):
+    def from_dict(cls, data: dict, *, key: str | None = None, strict: bool = False):
         """Build and validate a message from a plain map (e.g. JSON typed by a user):
-        :func:`common.codec.from_dict`."""
-        return codec.from_dict(cls, data, key=key)
+        :func:`common.codec.from_dict` (``strict``: refuse unknown fields)."""
+        return codec.from_dict(cls, data, key=key, strict=strict)
 
     @classmethod
     def decode(cls, payload: bytes, *, key: str | None = None):

@@ -200,7 +200,7 @@ def cmd_pub(args: argparse.Namespace) -> int:
         data = json.loads(args.json)
     except json.JSONDecodeError as e:
         raise ValueError(f"the message is not valid JSON: {e}") from None
-    msg = cls.from_dict(data, key=key)
+    msg = cls.from_dict(data, key=key, strict=True)  # a typo is refused, not dropped
     bus = _bus(args, agent=None)
     try:
         from common.bus import TypedPublisher

@@ -50,6 +50,7 @@ def cmd_view(args: argparse.Namespace) -> int:
 
     from agents.view.agent import ViewAgent, ViewOptions
     from common.agent_shell import run_agent
+    from common.bus import BusError
     from common.keys import check_robot_id
     from common.lifecycle import install_stop_handlers
 
@@ -90,6 +91,8 @@ def cmd_view(args: argparse.Namespace) -> int:
     agent = ViewAgent(cfg, options)
     try:
         run_agent(agent, stop, on_ready=ready)
+    except BusError:
+        raise  # a RuntimeError too, but about the router, not the port
     except RuntimeError as e:  # the SDK could not bind the port
         raise OSError(f"cannot serve on {host}:{port}: {e}") from None
     status = agent.status()

@@ -340,3 +340,25 @@ def test_numpy_values_encode_as_the_plain_numbers_and_bytes_they_hold():
     pixels = np.arange(6, dtype=np.uint8)
     frame = m.Frame(width=3, height=2, encoding="mono8", data=pixels, stamp=1.0)
     assert bytes(m.Frame.decode(frame.encode()).data) == pixels.tobytes()
+
+
+def test_a_hand_written_message_names_its_unknown_fields_and_the_missing_ones():
+    from common.messages import Goal
+
+    with pytest.raises(MessageError) as e:
+        Goal.from_dict({"x": 1, "yy": 0.6}, key="terresoro/r1/goal", strict=True)
+    text = str(e.value)
+    assert "'yy'" in text and "unknown" in text and "did you mean 'y'" in text
+    assert "'y'" in text and "is missing" in text
+    with pytest.raises(MessageError, match="'yy'"):
+        Goal.from_dict({"x": 1, "y": 0.5, "yy": 0.6}, strict=True)
+    # Receivers stay tolerant: a field they do not know is ignored, as before.
+    assert Goal.from_dict({"x": 1, "y": 0.5, "yy": 0.6}).y == 0.5
+
+
+def test_pub_refuses_an_unknown_field_naming_it(capsys):
+    from agents.cli import main
+
+    assert main(["pub", "goal", '{"x":1,"yy":0.6}', "--connect", "tcp/127.0.0.1:1"]) == 2
+    err = capsys.readouterr().err
+    assert "'yy'" in err and "'y'" in err and "is missing" in err
