@@ -83,6 +83,28 @@ class Keys:
         return self.topic(f"{agent}/{name}")
 
 
+def resolve_topic(name: str, robot: str = DEFAULT_ROBOT) -> str:
+    """The key expression a user means by ``name``: what every command taking a topic
+    (``echo``, ``pub``, ``record``, ``replay --topics``, ``log cat --topics``, ``topics``)
+    does with its argument, so that one name works everywhere.
+
+    A full key expression (``terresoro/...``, or one starting with a wildcard ``*``) is kept
+    as it is; a short name (``pose``, ``supervisor/status``, ``gait/*``, with or without a
+    leading ``/``) is that topic of ``robot`` (``--robot``; ``"*"`` for any robot).
+
+    >>> resolve_topic("supervisor/status", "r2")
+    'terresoro/r2/supervisor/status'
+    """
+    text = str(name).strip()
+    if not text.strip("/"):
+        raise ValueError(f"topic {name!r} is empty: give a topic (pose) or a key expression")
+    if text == PREFIX or text.startswith((f"{PREFIX}/", "*")):
+        return text
+    if robot != "*":
+        check_robot_id(robot)
+    return f"{PREFIX}/{robot}/{text.lstrip('/')}"
+
+
 def split_key(key: str) -> tuple[str, str]:
     """Split ``terresoro/<robot>/<topic...>`` into (robot, topic).
 

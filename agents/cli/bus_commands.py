@@ -32,7 +32,13 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         description="Decode every sample on KEYEXPR and print one JSON line per message "
         "(frames summarized). Malformed payloads are reported on stderr; echo keeps running.",
     )
-    p.add_argument("keyexpr", nargs="?", default="terresoro/**", help="default terresoro/**")
+    p.add_argument(
+        "keyexpr",
+        nargs="?",
+        default="terresoro/**",
+        help="a topic (pose, supervisor/status: --robot's) or a key expression "
+        "(terresoro/*/pose); default terresoro/**",
+    )
     p.add_argument("--count", type=int, default=0, help="exit after N messages")
     p.add_argument("--duration", type=float, default=0.0, help="exit after S seconds")
     p.set_defaults(func=guarded(cmd_echo))
@@ -173,9 +179,12 @@ def cmd_echo(args: argparse.Namespace) -> int:
     def on_error(err):
         print(f"terresoro echo: dropped malformed message: {err}", file=sys.stderr, flush=True)
 
+    from common.keys import resolve_topic
+
+    key = resolve_topic(args.keyexpr, config_from_args(args).bus.robot)
     bus = _bus(args, agent=None)
     try:
-        bus.subscribe_any(args.keyexpr, on_item, on_error=on_error)
+        bus.subscribe_any(key, on_item, on_error=on_error)
         deadline = time.monotonic() + args.duration if args.duration else None
         while not stop.wait(0.1):
             if deadline and time.monotonic() > deadline:
@@ -188,11 +197,11 @@ def cmd_echo(args: argparse.Namespace) -> int:
 def cmd_pub(args: argparse.Namespace) -> int:
     """Validate and publish one message."""
     from common.codec import type_for_key
-    from common.keys import Keys
+    from common.keys import resolve_topic
     from common.messages import TOPIC_TYPES
 
     cfg = config_from_args(args)
-    key = args.key if args.key.startswith("terresoro/") else Keys(cfg.bus.robot).topic(args.key)
+    key = resolve_topic(args.key, cfg.bus.robot)
     cls = type_for_key(key)
     if cls is None:
         raise ValueError(f"key {key!r} has no message type; topics are: {', '.join(TOPIC_TYPES)}")

@@ -56,7 +56,11 @@ def _register_record(sub: argparse._SubParsersAction, parent: argparse.ArgumentP
         "the bus: terresoro/<robot>/recorder/{start,stop,status}. Drops are counted and "
         "reported.",
     )
-    p.add_argument("keyexpr", nargs="*", help="key expressions to record (default terresoro/**)")
+    p.add_argument(
+        "keyexpr",
+        nargs="*",
+        help="topics (pose: --robot's) or key expressions to record (default terresoro/**)",
+    )
     p.add_argument("-o", "--output", metavar="FILE", help="log file (default [recorder] output)")
     p.add_argument(
         "--exclude", action="append", default=[], metavar="KEYEXPR", help="skip keys, repeatable"
@@ -106,7 +110,11 @@ def _register_replay(sub: argparse._SubParsersAction, parent: argparse.ArgumentP
         "--duration", type=_nonneg, default=0.0, metavar="S", help="replay S seconds of the log"
     )
     p.add_argument(
-        "--topics", nargs="+", default=[], metavar="KEYEXPR", help="replay only these keys"
+        "--topics",
+        nargs="+",
+        default=[],
+        metavar="TOPIC",
+        help="replay only these topics (pose: any robot's, or --robot's) or key expressions",
     )
     p.add_argument(
         "--exclude", action="append", default=[], metavar="KEYEXPR", help="skip keys, repeatable"
@@ -146,7 +154,11 @@ def _register_log(sub: argparse._SubParsersAction, parent: argparse.ArgumentPars
     )
     cat.add_argument("file")
     cat.add_argument(
-        "--topics", nargs="+", default=[], metavar="TOPIC", help="topics or key expressions"
+        "--topics",
+        nargs="+",
+        default=[],
+        metavar="TOPIC",
+        help="topics (pose: any robot's, or --robot's) or key expressions",
     )
     cat.set_defaults(func=guarded(cmd_log_cat))
     rec = lsub.add_parser(
@@ -210,13 +222,18 @@ def _register_plot(sub: argparse._SubParsersAction, parent: argparse.ArgumentPar
 def _recorder_settings(args):
     from agents.cli.flags import config_from_args
     from agents.recorder.recorder import RecorderSettings
+    from common.keys import resolve_topic
 
     cfg = config_from_args(args)
     sec = cfg.recorder
+
+    def keys(names):  # short topic names are the configured robot's
+        return [resolve_topic(n, cfg.bus.robot) for n in names]
+
     s = RecorderSettings(
         output=args.output or sec.output,
-        topics=list(args.keyexpr or sec.topics),
-        exclude=list(sec.exclude) + list(args.exclude),
+        topics=keys(args.keyexpr) or list(sec.topics),
+        exclude=list(sec.exclude) + keys(args.exclude),
         frames=bool(args.frames or sec.frames),
         frame_rate=sec.frame_rate if args.frame_rate is None else args.frame_rate,
         jpeg=bool(args.jpeg or getattr(sec, "jpeg", False)),
@@ -279,6 +296,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from agents.recorder.agent import ReplayAgent, ReplayOptions
     from agents.recorder.replay import Replayer, ReplaySettings, parse_remap
     from common.agent_shell import run_agent
+    from common.keys import resolve_topic
     from common.lifecycle import install_stop_handlers
 
     cfg = config_from_args(args)
@@ -287,8 +305,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
         loop=args.loop,
         start_offset=args.start_offset,
         duration=args.duration,
-        include=list(args.topics),
-        exclude=list(args.exclude),
+        include=[resolve_topic(t, log_robot(args)) for t in args.topics],
+        exclude=[resolve_topic(t, log_robot(args)) for t in args.exclude],
         remap=parse_remap(args.remap_robot) if args.remap_robot else None,
         paused=args.paused,
     )
@@ -342,6 +360,12 @@ def cmd_log_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def log_robot(args: argparse.Namespace) -> str:
+    """The robot a short topic name means in a log: ``--robot``, else any robot the log
+    holds (a log is not the live bus of the configured robot)."""
+    return getattr(args, "robot", None) or "*"
+
+
 def cmd_log_cat(args: argparse.Namespace) -> int:
     import sys
 
@@ -349,7 +373,7 @@ def cmd_log_cat(args: argparse.Namespace) -> int:
 
     out = sys.stdout
     try:
-        for line in cat_lines(args.file, args.topics):
+        for line in cat_lines(args.file, args.topics, log_robot(args)):
             out.write(line + "\n")
     except BrokenPipeError:  # `| head`
         return 0

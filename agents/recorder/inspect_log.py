@@ -13,6 +13,7 @@ from agents.recorder.log_reader import metadata, open_summary, read_messages
 from agents.recorder.log_writer import METADATA_NAME, SeqTracker, read_header
 from agents.recorder.recorder import key_matches
 from common.codec import decode_for_key
+from common.keys import resolve_topic
 from common.messages import MessageError
 
 __all__ = ["LogInfo", "ChannelInfo", "log_info", "format_info", "cat_lines", "message_json"]
@@ -187,12 +188,13 @@ def message_json(key: str, payload: bytes, log_time: float) -> str:
     return json.dumps(out, allow_nan=False, default=str)
 
 
-def cat_lines(path: str | os.PathLike, topics: Iterable[str] | None = None) -> Iterator[str]:
+def cat_lines(
+    path: str | os.PathLike, topics: Iterable[str] | None = None, robot: str = "*"
+) -> Iterator[str]:
     """Decoded JSON lines of a log in log-time order; ``topics`` are key expressions or
-    plain topic names (``pose`` matches ``terresoro/*/pose``)."""
-    patterns = [
-        t if t.startswith(("terresoro/", "*")) else f"terresoro/*/{t}" for t in topics or []
-    ]
+    short topic names of ``robot`` (:func:`common.keys.resolve_topic`; by default any
+    robot: ``pose`` matches ``terresoro/*/pose``)."""
+    patterns = [resolve_topic(t, robot) for t in topics or []]
     for m in read_messages(path):
         if patterns and not any(key_matches(p, m.key) for p in patterns):
             continue
