@@ -1,8 +1,11 @@
 """Write ``docs/foxglove-layout.json``: the Foxglove layout for ``terresoro view`` and
-exported logs (robot r1), built with the SDK's ``foxglove.layouts``.
+exported logs (robot r1), built with the SDK's ``foxglove.layouts``; and beside it
+``docs/foxglove-layout-lichtblick.json``, the same layout in the format Lichtblick (and the
+old Foxglove Studio) imports: they do not read the Foxglove app's ``version``/``content``
+layouts, but panels keyed ``Type!id`` in ``configById`` and a binary split tree.
 
     .venv/bin/python docs/make_foxglove_layout.py            # robot r1
-    .venv/bin/python docs/make_foxglove_layout.py r2 out.json
+    .venv/bin/python docs/make_foxglove_layout.py r2 out.json   # and out-lichtblick.json
 
 Panels: the 3D scene (world frame; points clicked with the publish tool go to
 /clicked_point, a goal with ``terresoro view --allow-goals``), the camera image with its
@@ -85,12 +88,63 @@ def layout(robot: str = "r1") -> fl.Layout:
     )
 
 
+# The Foxglove app's panel types -> Lichtblick's panel ids.
+LICHTBLICK_PANELS = {"ThreeDee": "3D", "Image": "Image", "Plot": "Plot", "Log": "RosOut"}
+
+
+def lichtblick_layout(doc: dict) -> dict:
+    """The Foxglove layout ``doc`` (``version``/``content``) as Lichtblick's layout data:
+    each panel's config under ``configById`` (``3D!1``, ...) and the splits as Lichtblick's
+    binary tree (``first``, ``second``, ``direction``, ``splitPercentage``); a split of n
+    items becomes the first item beside a split of the rest."""
+    config_by_id: dict[str, dict] = {}
+
+    def panel(node: dict) -> str:
+        kind = LICHTBLICK_PANELS[node["panelType"]]
+        key = f"{kind}!{len(config_by_id) + 1}"
+        config = json.loads(json.dumps(node.get("config", {})))
+        if kind == "Plot":  # Lichtblick wants each series switched on, and its time axis
+            config["paths"] = [
+                {**p, "enabled": True, "timestampMethod": "receiveTime"} for p in config["paths"]
+            ]
+        config_by_id[key] = config
+        return key
+
+    def tree(node: dict) -> str | dict:
+        if node["type"] == "panel":
+            return panel(node)
+        items = node["items"]
+        if len(items) == 1:
+            return tree(items[0]["content"])
+        first = tree(items[0]["content"])
+        rest = {**node, "items": items[1:]}
+        total = sum(i.get("proportion", 1) for i in items)
+        return {
+            "first": first,
+            "second": tree(rest),
+            "direction": node["direction"],
+            "splitPercentage": round(100 * items[0].get("proportion", 1) / total, 3),
+        }
+
+    mosaic = tree(doc["content"])
+    return {
+        "configById": config_by_id,
+        "globalVariables": {},
+        "userNodes": {},
+        "playbackConfig": {"speed": 1},
+        "layout": mosaic,
+    }
+
+
 def main(argv: list[str]) -> int:
     robot = argv[0] if argv else "r1"
     out = Path(argv[1]) if len(argv) > 1 else OUT
-    text = json.dumps(json.loads(layout(robot).to_json()), indent=2) + "\n"
-    out.write_text(text, encoding="utf-8")
+    doc = json.loads(layout(robot).to_json())
+    out.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
     print(f"wrote {out}")
+    lb = out.with_name(f"{out.stem}-lichtblick{out.suffix}")
+    lb.write_text(json.dumps(lichtblick_layout(doc), indent=2) + "\n", encoding="utf-8")
+    print(f"wrote {lb}")
     return 0
 
 

@@ -29,7 +29,11 @@ __all__ = [
     "goal_from_client",
 ]
 
-_NUM_OR_NULL = {"type": ["number", "null"]}
+# A number that may be unknown: declared "number" and left out of the message while unknown.
+# The open-source Foxglove viewers (Lichtblick, the old Studio) read a property's "type" only
+# as one string and refuse the whole channel for ["number", "null"] ("Unsupported type").
+_MAYBE_NUMBER = {"type": "number"}
+_MAYBE_FIELDS = ("distance_to_goal", "position_error", "heading_error", "heading_error_deg")
 _TIME = {
     "type": "object",
     "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}},
@@ -37,33 +41,36 @@ _TIME = {
 }
 
 
-def _schema(title: str, description: str, props: dict[str, Any]) -> dict[str, Any]:
+def _schema(
+    title: str, description: str, props: dict[str, Any], optional: tuple[str, ...] = ()
+) -> dict[str, Any]:
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": title,
         "description": description,
         "type": "object",
         "properties": {"timestamp": _TIME, **props},
-        "required": ["timestamp", *props],
+        "required": ["timestamp", *(p for p in props if p not in optional)],
     }
 
 
 SUPERVISOR_SCHEMA = _schema(
     "terresoro.view.SupervisorStatus",
     "Closed-loop supervisor status: errors between the measured pose and the plan's "
-    "prediction (m, rad and degrees), distance to the goal (m); null while unknown.",
+    "prediction (m, rad and degrees), distance to the goal (m); left out while unknown.",
     {
         "mode": {"type": "string"},
-        "distance_to_goal": _NUM_OR_NULL,
-        "position_error": _NUM_OR_NULL,
-        "heading_error": _NUM_OR_NULL,
-        "heading_error_deg": _NUM_OR_NULL,
+        "distance_to_goal": _MAYBE_NUMBER,
+        "position_error": _MAYBE_NUMBER,
+        "heading_error": _MAYBE_NUMBER,
+        "heading_error_deg": _MAYBE_NUMBER,
         "replans": {"type": "integer"},
         "plan_id": {"type": "integer"},
         "gait": {"type": "string"},
         "cycles_done": {"type": "integer"},
         "reason": {"type": "string"},
     },
+    optional=_MAYBE_FIELDS,
 )
 GAIT_SCHEMA = _schema(
     "terresoro.view.GaitStatus",
@@ -110,9 +117,10 @@ def _time(stamp: float) -> dict[str, int]:
 
 
 def supervisor_json(s: m.SupervisorStatus) -> dict[str, Any]:
-    """The supervisor status as plain JSON (the paper's Fig. 5 errors over time)."""
+    """The supervisor status as plain JSON (the paper's Fig. 5 errors over time); an error
+    or distance not known yet is left out (a gap in a plot), not null."""
     he = s.heading_error
-    return {
+    out = {
         "timestamp": _time(s.stamp),
         "mode": s.mode,
         "distance_to_goal": s.distance_to_goal,
@@ -125,6 +133,7 @@ def supervisor_json(s: m.SupervisorStatus) -> dict[str, Any]:
         "cycles_done": s.cycles_done,
         "reason": s.reason,
     }
+    return {k: v for k, v in out.items() if v is not None or k not in _MAYBE_FIELDS}
 
 
 def gait_json(g: m.GaitStatus) -> dict[str, Any]:
