@@ -367,6 +367,11 @@ class LogWriter:
         self._channels[key] = cid
         return cid
 
+    def skipped(self, key: str, seq: int, source: str = "") -> None:
+        """A message numbered ``seq`` that is left out on purpose (``--frame-rate``): seen,
+        so that its number is no sequence gap, but not written."""
+        self.seq.see(key, seq, source)
+
     def write(
         self,
         key: str,

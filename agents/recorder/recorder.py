@@ -184,7 +184,10 @@ class Recorder:
         stamp, seq, source = read_header(payload)
         if kind == 2:
             payload = self._frame(key, payload, stamp)
-            if payload is None:
+            if payload is None:  # skipped by --frame-rate: on purpose, so no seq gap
+                with self._lock:
+                    if self._log is not None:
+                        self._log.skipped(key, seq, source)
                 return False
         with self._lock:
             log = self._log

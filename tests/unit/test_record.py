@@ -432,3 +432,21 @@ def test_fast_chunk_builder_writes_the_same_bytes_as_mcaps_own():
         return buf.getvalue()
 
     assert make(True) == make(False)
+
+
+def test_frames_skipped_on_purpose_are_not_lost(tmp_path):
+    """``record --frame-rate`` skips frames by design: they are no sequence gaps; a frame
+    the camera numbered and the recorder never got still is one."""
+    frames = [
+        Frame(width=2, height=2, encoding="bgr8", data=bytes(12), stamp=100 + i / 30, seq=i)
+        for i in range(30)
+        if i != 17  # lost on the way
+    ]
+    rec = Recorder(RecorderSettings(output=str(tmp_path / "c.mcap"), frames=True, frame_rate=3.0))
+    rec.start()
+    for f in frames:
+        rec.handle("terresoro/r1/camera/frame", f.encode(), f.stamp)
+    rec.stop()
+    st = rec.status()
+    assert st["frames_skipped"] > 20
+    assert st["seq_gaps"] == 1 and st["seq_gaps_by_key"] == {"terresoro/r1/camera/frame": 1}
