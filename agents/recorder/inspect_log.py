@@ -41,6 +41,12 @@ class LogInfo:
     channels: list[ChannelInfo] = field(default_factory=list)
     recorder: dict[str, str] = field(default_factory=dict)
     seq_gaps: int = 0
+    library: str = ""  # the MCAP header's writer ("terresoro-recorder/0.1", "foxglove-sdk-...")
+
+    @property
+    def foxglove_export(self) -> bool:
+        """Written by ``terresoro log export --foxglove`` (the Foxglove SDK's writer)."""
+        return self.library.startswith("foxglove-sdk")
 
     @property
     def duration(self) -> float:
@@ -58,6 +64,7 @@ class LogInfo:
             "compression": self.compression,
             "seq_gaps": self.seq_gaps,
             "recorder": self.recorder,
+            "library": self.library,
             "channels": [c.__dict__ for c in self.channels],
         }
 
@@ -104,7 +111,19 @@ def log_info(path: str | os.PathLike, *, count_gaps: bool = True) -> LogInfo:
         channels=channels,
         recorder=metadata(path).get(METADATA_NAME, {}),
         seq_gaps=sum(gaps.values()),
+        library=_library(path),
     )
+
+
+def _library(path: str | os.PathLike) -> str:
+    """The writer named in the MCAP header ("" when unreadable)."""
+    from mcap.reader import make_reader
+
+    try:
+        with open(path, "rb") as f:
+            return make_reader(f).get_header().library
+    except Exception:  # the summary was read: a header we cannot is only not named
+        return ""
 
 
 def _human(n: float) -> str:
@@ -128,6 +147,13 @@ def format_info(info: LogInfo) -> str:
             f"{rec.get('queue_drops', '?')} queue overflow, {rec.get('seq_gaps', '?')} seq gaps "
             f"seen while recording"
         )
+    elif info.foxglove_export:
+        drops = (
+            f"none to report: a Foxglove export (`terresoro log export --foxglove`, written "
+            f"by {info.library}), not a recording; the recording it came from has the counts"
+        )
+    elif info.library and not info.library.startswith("terresoro-recorder"):
+        drops = f"not reported (written by {info.library}, not by `terresoro record`)"
     else:
         drops = "not reported (no recorder metadata: not written by a cleanly stopped recorder)"
     lines = [

@@ -450,3 +450,17 @@ def test_frames_skipped_on_purpose_are_not_lost(tmp_path):
     st = rec.status()
     assert st["frames_skipped"] > 20
     assert st["seq_gaps"] == 1 and st["seq_gaps_by_key"] == {"terresoro/r1/camera/frame": 1}
+
+
+def test_log_info_calls_a_foxglove_export_what_it_is(tmp_path):
+    from support import ROOT
+
+    from agents.recorder.export import export_foxglove
+    from agents.recorder.inspect_log import format_info, log_info
+
+    out = tmp_path / "run.foxglove.mcap"
+    export_foxglove(ROOT / "tests" / "data" / "supervisor_run.mcap", out)
+    text = format_info(log_info(out))
+    assert "cleanly stopped" not in text
+    assert "Foxglove export" in text and "log export --foxglove" in text
+    assert "foxglove-sdk" in text  # the writer named
