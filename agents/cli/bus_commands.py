@@ -41,6 +41,11 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     )
     p.add_argument("--count", type=int, default=0, help="exit after N messages")
     p.add_argument("--duration", type=float, default=0.0, help="exit after S seconds")
+    p.add_argument(
+        "--rate",
+        action="store_true",
+        help="also print each key's rate every second (on stderr: stdout stays JSON lines)",
+    )
     p.set_defaults(func=guarded(cmd_echo))
 
     p = sub.add_parser(
@@ -167,11 +172,18 @@ def cmd_echo(args: argparse.Namespace) -> int:
     count = [0]
     lock = threading.Lock()
 
+    from agents.cli.topic_stats import TopicStats
+
+    stats = TopicStats()
+    shown: dict[str, int] = {}
+
     def on_item(item):
         key, value = item
         line = message_to_json(key, value)
         with lock:
             print(line, flush=True)
+            if args.rate:
+                stats.add(key, b"", time.time())
             count[0] += 1
             if args.count and count[0] >= args.count:
                 stop.set()
@@ -186,9 +198,14 @@ def cmd_echo(args: argparse.Namespace) -> int:
     try:
         bus.subscribe_any(key, on_item, on_error=on_error)
         deadline = time.monotonic() + args.duration if args.duration else None
+        next_rate = time.monotonic() + 1.0
         while not stop.wait(0.1):
             if deadline and time.monotonic() > deadline:
                 break
+            if args.rate and time.monotonic() >= next_rate:
+                next_rate += 1.0
+                with lock:
+                    _print_rates(stats, shown)
     finally:
         bus.close()
     return 0
@@ -228,6 +245,18 @@ def cmd_pub(args: argparse.Namespace) -> int:
         bus.close()
     print(f"published on {key}: {message_to_json(key, msg)}")
     return 0
+
+
+def _print_rates(stats, shown: dict[str, int]) -> None:
+    """One stderr line per key: its rate over the last second and since echo began."""
+    for key, s in sorted(stats.keys.items()):
+        last = s.messages - shown.get(key, 0)
+        shown[key] = s.messages
+        print(
+            f"terresoro echo: {key}: {last} msg/s (last second), {s.rate():.2f} msg/s average",
+            file=sys.stderr,
+            flush=True,
+        )
 
 
 def cmd_agents(args: argparse.Namespace) -> int:
