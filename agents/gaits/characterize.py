@@ -164,7 +164,6 @@ def _characterize(args, cfg, stop: threading.Event | None = None) -> int:
         _wait_for_bridge_and_poses(bus, poses, stop)
         print(f"characterizing gait {base.name} ({base.label}) states {list(base.states)}")
         _run_cycles(args, base, cmd_pub, statuses, meter, poses, speed, stop)
-        print()
         _save(library, base, meter, out, use_truth)
         return 0
     finally:
@@ -233,6 +232,17 @@ def _wait_for_bridge_and_poses(bus, poses: PoseBuffer, stop: threading.Event) ->
 def _run_cycles(args, base: Gait, cmd_pub, statuses, meter, poses, speed, stop) -> None:
     """Run ``args.cycles`` cycles of ``base`` in commands of ``args.chunk`` cycles, marking
     each cycle's start and end pose in ``meter`` from the bridge's statuses."""
+
+    from common.progress import ProgressLine
+
+    bar = ProgressLine()
+    try:
+        _cycles(args, base, cmd_pub, statuses, meter, poses, speed, stop, bar)
+    finally:
+        bar.end()
+
+
+def _cycles(args, base: Gait, cmd_pub, statuses, meter, poses, speed, stop, bar) -> None:
     from common.messages import GaitCommand, GaitStatus, GaitStatusKind
 
     done_cycles, chunk = 0, 0
@@ -264,8 +274,7 @@ def _run_cycles(args, base: Gait, cmd_pub, statuses, meter, poses, speed, stop) 
             elif st.kind == GaitStatusKind.CYCLE:
                 _mark(meter, poses, chunk, "end", st, speed, stop)
                 done_cycles += 1
-                sys.stdout.write("\r" + _bar(done_cycles, args.cycles))
-                sys.stdout.flush()
+                bar.show(_bar(done_cycles, args.cycles), done_cycles / max(args.cycles, 1))
             if st.done:
                 break
         chunk += 1

@@ -288,6 +288,9 @@ def _stage_tours(opts, state: _State, out: Path, bus, stop, say: Say) -> None:
     argv = ["record", "-o", str(rec.resolve())]
     for ep in bus.cfg.connect:
         argv += ["--connect", ep]
+    from common.progress import ProgressLine
+
+    bar = ProgressLine()
     try:
         recorder.start("recorder", *argv)
         try:
@@ -295,12 +298,12 @@ def _stage_tours(opts, state: _State, out: Path, bus, stop, say: Say) -> None:
             _wait_for(bus, "actuator", 30, stop, None)
             reached = run_tours(
                 bus, plan, done, stop=stop, speed=opts.speed,
-                progress=lambda n, t, s, name: _progress(_bar(n, t, s, name)),
+                progress=lambda n, t, s, name: bar.show(_bar(n, t, s, name), n / max(t, 1)),
             )  # fmt: skip
         except TourError as e:
             raise DiscoverError(f"tours: {e}") from None
         finally:
-            sys.stdout.write("\n")
+            bar.end()
             time.sleep(0.3)  # the last statuses reach the recorder before it stops
     finally:
         recorder.stop_all()
@@ -308,11 +311,6 @@ def _stage_tours(opts, state: _State, out: Path, bus, stop, say: Say) -> None:
     if edges < plan.edges:
         raise DiscoverError(f"tours: interrupted at {edges}/{plan.edges} edges")
     state.mark("tours", files=[p.name for p in tour_files(out)], edges=edges)
-
-
-def _progress(line: str) -> None:
-    sys.stdout.write("\r" + line)
-    sys.stdout.flush()
 
 
 def _stage_learn(opts, state: _State, out: Path, say: Say):

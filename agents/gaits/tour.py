@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from agents.gaits.euler import is_euler_circuit, tours
+from common.progress import Eta, ProgressLine, format_left
 
 __all__ = [
     "TourPlan",
@@ -164,17 +165,14 @@ def run_tours(
     )
     cmd_pub = bus.publisher("gait/command")
     total = plan.edges
-    t_start = time.monotonic()
-    done_at_start = sum(reached.values())
-    per_edge = state_duration / speed
+    # Time left measured from the first edge on (it includes the start-up), else unknown.
+    eta = Eta(total, sum(reached.values()))
 
     def report(name: str) -> None:
         if progress is None:
             return
         n = sum(reached.values())
-        rate = (time.monotonic() - t_start) / max(n - done_at_start, 1)
-        left = (total - n) * (rate if n > done_at_start else per_edge)
-        progress(n, total, left, name)
+        progress(n, total, eta.left(n), name)
 
     cid = int(time.time() * 1000) % 1_000_000_000  # unique across resumed runs
     for name, states in zip(plan.names, plan.states, strict=True):
@@ -233,10 +231,9 @@ def _failed(reached: dict[str, int], why: str) -> TourError:
     return e
 
 
-def _bar(done: int, total: int, left: float, name: str, width: int = 30) -> str:
+def _bar(done: int, total: int, left: float | None, name: str, width: int = 30) -> str:
     n = int(round(width * done / max(total, 1)))
-    m, s = divmod(int(left + 0.5), 60)
-    return f"[{'#' * n}{'.' * (width - n)}] {done}/{total} edges, {m}:{s:02d} left ({name})"
+    return f"[{'#' * n}{'.' * (width - n)}] {done}/{total} edges, {format_left(left)} ({name})"
 
 
 def tour_main(args, cfg) -> int:
@@ -299,16 +296,18 @@ def _tour(args, cfg) -> int:
         _wait_for(bus, "recorder", 20, stop, recorder)
         _wait_for(bus, "actuator", 30, stop, None)
         print(f"{len(plan.names)} tour(s) of 240 edges, seed {plan.seed}, recording to {out}")
+        bar = ProgressLine()
         try:
             reached = run_tours(
                 bus, plan, done, stop=stop, speed=args.speed,
-                progress=lambda n, t, s, name: _print_bar(_bar(n, t, s, name)),
+                progress=lambda n, t, s, name: bar.show(_bar(n, t, s, name), n / max(t, 1)),
             )  # fmt: skip
         except TourError as e:
+            bar.end()
             print(f"\nterresoro gaits tour: {e}\nthe recording {out} is resumable: "
                   f"terresoro gaits tour --resume {out}", file=sys.stderr)  # fmt: skip
             return 1
-        print()
+        bar.end()
         if stop.is_set():
             print(f"interrupted: {sum(reached.values())}/{plan.edges} edges done; resume "
                   f"with: terresoro gaits tour --resume {out}", file=sys.stderr)  # fmt: skip
@@ -324,11 +323,6 @@ def _tour(args, cfg) -> int:
         recorder.stop_all()
         if stack is not None:
             stack.stop()
-
-
-def _print_bar(line: str) -> None:
-    sys.stdout.write("\r" + line)
-    sys.stdout.flush()
 
 
 def _wait_for(bus, agent: str, timeout: float, stop, procs) -> None:
