@@ -10,13 +10,18 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
 
+# setuptools says "Editable installation. ... Please be careful with folders in your working
+# directory ..." in a block of stars on every editable install (pip >= 25 shows it): it is
+# information only, so it is silenced by its text; real warnings still show.
+QUIET_EDITABLE := PYTHONWARNINGS="ignore:Editable installation"
+
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
-	$(BIN)/pip install -q -e . 2>&1 | grep -v "is ignored: it is neither" || true
+	$(QUIET_EDITABLE) $(BIN)/pip install -q -e . 2>&1 | grep -v "is ignored: it is neither" || true
 	$(BIN)/python -c "import common, agents, zenoh, cv2, mcap, foxglove"
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
-	$(BIN)/pip install -q -e '.[test]' 2>&1 | grep -v "is ignored: it is neither" || true
+	$(QUIET_EDITABLE) $(BIN)/pip install -q -e '.[test]' 2>&1 | grep -v "is ignored: it is neither" || true
 	$(BIN)/python -c "import common, agents, zenoh, cv2, mcap, foxglove, pytest, hypothesis"
 	touch $(VENV)/.installed $@
 
