@@ -51,5 +51,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         overrides=tuple(args.set or ()),
         quiet=args.quiet,
         frames=args.frames,
+        gaits=cfg.planner.gaits,
+        model=cfg.sim.model,
     )
     return demo_main(opts, worlds, cfg)

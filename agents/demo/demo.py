@@ -38,6 +38,20 @@ class DemoOptions:
     overrides: tuple[str, ...] = ()
     quiet: bool = False
     frames: bool = False  # record the camera frames too
+    gaits: str = "published"  # the planner's gait library ([planner] gaits), for the labels
+    model: str = "default"  # the simulated robot's model ([sim] model), for the labels
+
+
+def _short(name: str) -> str:
+    # A file given by path reads as its name: "my-gaits", not /home/.../my-gaits.toml.
+    p = Path(name)
+    return p.stem if p.suffix in (".toml", ".json") or len(p.parts) > 1 else name
+
+
+def run_label(opts: DemoOptions) -> str:
+    """``gaits published, robot model default``: what the header, the summary and the
+    figure title say the run used."""
+    return f"gaits {_short(opts.gaits)}, robot model {_short(opts.model)}"
 
 
 def agent_commands(opts: DemoOptions, endpoint: str, board_port: int, mcap: Path) -> list:
@@ -111,7 +125,7 @@ def run_demo(opts: DemoOptions, stop: threading.Event | None = None) -> tuple[Ru
     port, board_port = free_port(), free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     procs = ProcessSet(run_dir / "logs")
-    tracker = RunTracker(world)
+    tracker = RunTracker(world, body_radius=_body_radius(opts.model))
     why_not = ""
     t0 = time.monotonic()
     bus = None
@@ -128,8 +142,8 @@ def run_demo(opts: DemoOptions, stop: threading.Event | None = None) -> tuple[Ru
 
         for topic in ("sim/truth", "supervisor/status", "gait/status", "plan", "events"):
             bus.subscribe(topic, feed, queue=100000)
-        _say(opts, f"terresoro demo: {world.name}, speed {opts.speed:g}x, seed {opts.seed}, "
-             f"router {endpoint}, logs in {run_dir / 'logs'}")  # fmt: skip
+        _say(opts, f"terresoro demo: {world.name}, {run_label(opts)}, speed {opts.speed:g}x, "
+             f"seed {opts.seed}, router {endpoint}, logs in {run_dir / 'logs'}")  # fmt: skip
         for name, argv in agent_commands(opts, endpoint, board_port, mcap):
             procs.start(name, *argv)
             # Wait where order matters: everything after the recorder is recorded; the
@@ -188,6 +202,14 @@ def run_demo(opts: DemoOptions, stop: threading.Event | None = None) -> tuple[Ru
     return summary, run_dir
 
 
+def _body_radius(model: str) -> float:
+    """The simulated body's radius (m): closest approach is measured from its edge, as
+    ``eval`` measures it."""
+    from agents.sim.model import load_model
+
+    return load_model(model).body_radius
+
+
 def _alive(bus: Bus, agent: str) -> bool:
     return bus.is_alive(agent)
 
@@ -202,7 +224,8 @@ def _write_plot(mcap: Path, png: Path, opts: DemoOptions) -> None:
         from common.figures import save_figure
 
         _say(opts, f"terresoro demo: drawing {png}")
-        save_figure(plot_file(mcap, title=f"terresoro demo: {mcap.parent.name}"), png)
+        title = f"terresoro demo: {mcap.parent.name} ({run_label(opts)})"
+        save_figure(plot_file(mcap, title=title), png)
     except Exception as e:  # a plot failure must not hide the run's summary
         _say(opts, f"terresoro demo: could not draw {png}: {e}")
 
@@ -229,7 +252,7 @@ def demo_main(opts: DemoOptions, worlds: list[str], cfg: Config | None = None) -
             break
         o = DemoOptions(**{**opts.__dict__, "world": w})
         summary, run_dir = run_demo(o, stop)
-        print(f"\n== {w} ==")
+        print(f"\n== {w} ({run_label(o)}) ==")
         for line in summary.lines():
             print("  " + line)
         print(f"  log:               {run_dir / 'run.mcap'}")

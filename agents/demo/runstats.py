@@ -35,13 +35,13 @@ class RunSummary:
 
     reached: bool
     outcome: str  # one sentence: reached, or why not
-    sim_time: float  # s of simulated time since the first gait command
+    sim_time: float  # s of simulated time from the first gait command to the end of the run
     wall_time: float
     gait_cycles: int
     replans: int
     plans: int
     path_length: float  # m, true hub path sampled at gait-cycle ends
-    closest_approach: float  # m, hub centre to the nearest obstacle edge (inf: none)
+    closest_approach: float  # m, body disc's edge to the nearest obstacle edge (inf: none)
     collisions: int
     final_distance: float  # m, true hub to goal at the end
     frames_note: str = ""
@@ -52,11 +52,12 @@ class RunSummary:
         )
         out = [
             f"outcome:           {self.outcome}",
-            f"time:              {self.sim_time:.1f} s simulated ({self.wall_time:.1f} s wall)",
+            f"time:              {self.sim_time:.1f} s simulated from the first gait command "
+            f"({self.wall_time:.1f} s wall)",
             f"gait cycles:       {self.gait_cycles}",
             f"re-plans:          {self.replans} ({self.plans} plans)",
             f"path length:       {self.path_length:.3f} m (true hub, per gait cycle)",
-            f"closest approach:  {ca} (hub centre to obstacle edge)",
+            f"closest approach:  {ca} (body edge to obstacle edge, as in eval)",
             f"collisions:        {self.collisions}",
             f"final distance:    {self.final_distance * 1000:.0f} mm to the goal",
         ]
@@ -70,6 +71,7 @@ class RunTracker:
     """Accumulates a run's messages (call :meth:`feed` with each decoded message)."""
 
     world: WorldMap
+    body_radius: float = 0.0  # m: closest approach from the body disc's edge (as eval)
     goal: tuple[float, float] | None = None
     last_status: SupervisorStatus | None = None
     last_truth: SimTruth | None = None
@@ -81,6 +83,7 @@ class RunTracker:
     _last_cycle_xy: tuple[float, float] | None = None
     closest: float = math.inf
     first_command_sim: float | None = None
+    end_sim: float | None = None  # sim time when the supervisor ended the run
     cycle_keys: set = field(default_factory=set)
     sim_started: Event | None = None
     sim_status: Event | None = None
@@ -96,10 +99,15 @@ class RunTracker:
                 self._last_cycle_xy = (msg.x, msg.y)
             self.last_truth = msg
             self.collisions = max(self.collisions, msg.collisions)
-            if self.world.obstacles:
-                self.closest = min(self.closest, float(self.world.clearance(msg.x, msg.y)))
+            if self.world.obstacles and self.end_sim is None:
+                edge = float(self.world.clearance(msg.x, msg.y)) - self.body_radius
+                self.closest = min(self.closest, edge)
         elif isinstance(msg, SupervisorStatus):
             self.last_status = msg
+            if msg.mode in FINAL_MODES and self.end_sim is None and self.last_truth:
+                # The sim goes on while the demo waits for the last messages: the run's
+                # time ends here, in the summary as in the last progress line.
+                self.end_sim = self.last_truth.sim_time
             if msg.gait:
                 self.gait = msg.gait
         elif isinstance(msg, GaitStatus):
@@ -151,10 +159,17 @@ class RunTracker:
             return self.last_status.distance_to_goal
         return None
 
+    def sim_elapsed(self) -> float:
+        """Simulated time (s) from the first gait command to now, or to the run's end."""
+        if self.last_truth is None:
+            return 0.0
+        end = self.end_sim if self.end_sim is not None else self.last_truth.sim_time
+        return max(0.0, end - (self.first_command_sim or 0.0))
+
     def progress_line(self, wall: float) -> str:
         d = self.distance_to_goal()
         st = self.last_status
-        sim_t = self.last_truth.sim_time if self.last_truth else 0.0
+        sim_t = self.sim_elapsed()
         return (
             f"[{wall:6.1f} s] sim {sim_t:6.1f} s  distance "
             + (f"{d:.3f} m" if d is not None else "  ?  ")
@@ -175,9 +190,7 @@ class RunTracker:
             outcome = f"not reached: the supervisor failed ({st.reason or 'no reason given'})"
         else:
             outcome = f"not reached: supervisor mode {self.mode}"
-        sim_t = 0.0
-        if self.last_truth is not None:
-            sim_t = self.last_truth.sim_time - (self.first_command_sim or 0.0)
+        sim_t = self.sim_elapsed()
         note = ""
         if self.sim_started is not None:
             note = self.sim_started.message.removeprefix("sim: ")

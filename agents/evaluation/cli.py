@@ -16,7 +16,8 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         parents=[parent],
         help="Monte Carlo evaluation of the closed loop, in-process",
         description="Run seeded closed loops in-process (sim body + the planner's supervisor, "
-        "no bus, no processes) and print success rate, collisions, closest approach, re-plans "
+        "no bus, no processes) and print success rate, collisions, closest approach (the body "
+        "disc's edge to the nearest obstacle, as in the demo), re-plans "
         "and gait cycles to the goal with 95% confidence intervals, closed loop beside open "
         "loop (no re-planning); or sweep planners, re-planning policies and gait noise "
         "(--planner paper,risk --replan threshold,surprise --noise 0.5,1,2,3).",

@@ -44,8 +44,8 @@ def format_table(rows: list[dict]) -> str:
             lines.append(f"{'':<8} failures: {why}")
     lines.append(
         "success = supervisor reached the goal with the true hub inside the radius and no "
-        "collision; collided = runs with a collision; closest = body edge to an obstacle "
-        "(mean of each run's minimum); re-plans: mean per run (paper: 6, 6, 30 on worlds "
+        "collision; collided = runs with a collision; closest = closest approach, the body "
+        "disc's edge to the nearest obstacle edge, as in the demo (mean of each run's minimum); re-plans: mean per run (paper: 6, 6, 30 on worlds "
         "1-3, one run each); cycles: mean gait cycles to the goal over successful runs; "
         "intervals: Wilson (rates), Student t (means)"
     )
