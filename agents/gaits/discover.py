@@ -110,7 +110,10 @@ class _State:
 
     def __init__(self, out: Path, opts: DiscoverOptions):
         self.path = out / "discover.json"
-        self.doc = {"options": opts.identity(), "done": {}, "gaits": {}, "figures": {}}
+        # "recordings": the tour files this discovery recorded (None: a discover.json from
+        # before they were listed, whose files are taken as its own).
+        self.doc = {"options": opts.identity(), "done": {}, "gaits": {}, "figures": {},
+                    "recordings": []}  # fmt: skip
         if self.path.exists():
             old = json.loads(self.path.read_text(encoding="utf-8"))
             mine = opts.identity()
@@ -123,6 +126,7 @@ class _State:
                     f"options to resume it, or another --out"
                 )
             self.doc.update({k: old[k] for k in ("done", "gaits", "figures") if k in old})
+            self.doc["recordings"] = old.get("recordings")
 
         self._began: dict[str, float] = {}
 
@@ -136,6 +140,14 @@ class _State:
             lib = out / "library.toml"
             if lib.exists():  # the measured library of the earlier run, kept beside
                 lib.replace(out / "library.previous.toml")
+        self.save()
+
+    def recording(self, name: str) -> None:
+        """The tour file ``name`` of OUT is being recorded by this discovery."""
+        known = self.doc.get("recordings")
+        if known is None:  # an older discover.json: its files so far were its own
+            known = [p.name for p in tour_files(self.path.parent)]
+        self.doc["recordings"] = [*dict.fromkeys([*known, name])]
         self.save()
 
     def done(self, stage: str) -> bool:
@@ -167,6 +179,36 @@ def tour_files(out: Path) -> list[Path]:
     return [first, *rest]
 
 
+def check_tour_files(opts: DiscoverOptions, state: _State, out: Path) -> None:
+    """Refuse (ValueError naming the file) tour recordings in ``out`` that this discovery
+    did not record, that hold tours of other settings, or that are no tour log at all: the
+    tours resume from them, and another robot's would pass for this one's."""
+    from agents.gaits.tour import TourError, read_progress
+
+    files = tour_files(out)
+    known = state.doc.get("recordings")
+    for f in files:
+        if known is not None and f.name not in known:
+            raise ValueError(
+                f"{f}: not recorded by this discovery ({state.path} does not list it; "
+                f"another robot's tours, or another command's?): move it out of {out}, or "
+                f"give another --out"
+            )
+    if not files:
+        return
+    try:
+        plan, _ = read_progress(files[0])
+    except TourError as e:
+        raise ValueError(f"{e}: the tours cannot resume from it; move it out of {out}, or "
+                         f"give another --out") from None  # fmt: skip
+    if (plan.seed, plan.repeats) != (opts.seed, opts.repeats):
+        raise ValueError(
+            f"{files[0]}: tours of seed {plan.seed} and {plan.repeats} repeats, not this "
+            f"discovery's (seed {opts.seed}, {opts.repeats} repeats): give the same options "
+            f"to resume it, or another --out"
+        )
+
+
 def write_floor(path: Path) -> Path:
     """An open floor of ``FLOOR_SIZE`` m, the robot starting at its centre."""
     c = FLOOR_SIZE / 2
@@ -190,6 +232,8 @@ def run_discover(
     out = Path(opts.out)
     out.mkdir(parents=True, exist_ok=True)
     state = _State(out, opts)
+    if not state.done("tours"):
+        check_tour_files(opts, state, out)  # before anything starts
     if opts.redo:
         state.redo(opts.redo, out)
     state.save()
@@ -284,6 +328,7 @@ def _stage_tours(opts, state: _State, out: Path, bus, stop, say: Say) -> None:
         plan, done, rec = plan_tours(opts.repeats, opts.seed), {}, out / "tours.mcap"
         text = f"{opts.repeats} Euler tours of 240 edges (seed {opts.seed})"
     _header(state, "tours", f"{text}, recording to {rec.name}", say)
+    state.recording(rec.name)
     recorder = ProcessSet(out / "logs")
     argv = ["record", "-o", str(rec.resolve())]
     for ep in bus.cfg.connect:
