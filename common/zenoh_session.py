@@ -248,7 +248,9 @@ def _open_waiting(cfg: BusConfig) -> zenoh.Session:
                 why = ""
                 if cfg.certs:
                     why = next(filter(None, (_tls_reason(cfg, ep) for ep in cfg.connect)), "")
-                why = why or _zenoh_text(e)
+                text = _zenoh_text(e)
+                # "Unable to connect to any of [Single(tcp/...)]. Timeout!" says only that.
+                why = why or ("nothing answers there yet" if "nable to connect" in text else text)
                 print(
                     f"terresoro: waiting for the router at {eps} ({why}); start it with "
                     f"`terresoro router --listen {cfg.connect[0] if cfg.connect else ''}`, "
