@@ -65,5 +65,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         quiet=args.quiet,
         frames=args.frames,
         dialect="legacy" if "legacy" in robot.dialects else robot.dialects[0],
+        gaits=cfg.planner.gaits,
+        model=cfg.sim.model,
     )
     return demo_main(opts, worlds, cfg)
