@@ -366,7 +366,6 @@ class Bus:
     def declare_alive(self, agent: str) -> None:
         """Declare the liveliness token ``terresoro/<robot>/alive/<agent>`` and answer
         ``terresoro/<robot>/info/<agent>`` with host, pid and version."""
-        token = self.session.liveliness().declare_token(self.keys.alive(agent))
         info = {
             "agent": agent,
             "robot": self.keys.robot,
@@ -381,7 +380,9 @@ class Bus:
         def on_query(query: zenoh.Query) -> None:
             query.reply(info_key, payload)
 
+        # The queryable first: whoever sees the token can ask at once (`terresoro agents`).
         q = self.session.declare_queryable(info_key, on_query)
+        token = self.session.liveliness().declare_token(self.keys.alive(agent))
         self._closeables.extend([token, q])
 
     def alive_agents(self, robot: str = "*", timeout: float = 1.0) -> list[dict[str, Any]]:
