@@ -49,8 +49,11 @@ class TypedPublisher:
     """Publishes messages of one type on one key, numbering them (``seq``) and stamping
     them when the producer did not."""
 
-    def __init__(self, session: zenoh.Session, key: str, droppable: bool):
+    def __init__(
+        self, session: zenoh.Session, key: str, droppable: bool, low_priority: bool | None = None
+    ):
         self.key = key
+        low = droppable if low_priority is None else low_priority
         cc = zenoh.CongestionControl.DROP if droppable else zenoh.CongestionControl.BLOCK
         self._pub = session.declare_publisher(
             key,
@@ -58,7 +61,7 @@ class TypedPublisher:
             reliability=zenoh.Reliability.BEST_EFFORT if droppable else zenoh.Reliability.RELIABLE,
             # Frames queue behind control (a queue of their own, served after it): a slow
             # link full of frames delays no pose, command or estop.
-            priority=zenoh.Priority.DATA_LOW if droppable else zenoh.Priority.DATA,
+            priority=zenoh.Priority.DATA_LOW if low else zenoh.Priority.DATA,
         )
         self._seq = 0
         self._lock = threading.Lock()
@@ -292,10 +295,12 @@ class Bus:
         with self._lock:
             pub = self._publishers.get(topic)
             if pub is None:
+                cls = type_for_topic(topic)
+                low = None  # an explicit ``droppable`` also sets the priority, as before
                 if droppable is None:
-                    cls = type_for_topic(topic)
                     droppable = cls is not None and cls.SPEC.droppable
-                pub = TypedPublisher(self.session, self.keys.topic(topic), droppable)
+                    low = None if cls is None else cls.SPEC.low_priority
+                pub = TypedPublisher(self.session, self.keys.topic(topic), droppable, low)
                 self._publishers[topic] = pub
                 self._closeables.append(pub)
             return pub

@@ -195,15 +195,27 @@ class MessageError(ValueError):
 class TopicSpec:
     """How a message type's topic ``terresoro/<robot>/<name>`` travels.
 
-    ``droppable``: published best effort with congestion control DROP and a lower priority
-    (high rate, the newest is what matters), where control topics are reliable and BLOCK.
+    ``droppable``: published best effort with congestion control DROP (high rate, the newest
+    is what matters), where control topics are reliable and BLOCK.
     ``keep_newest``: a subscriber's queue holds one sample by default.
+    ``priority``: Zenoh's priority queue, ``"data"`` or ``"data_low"``; ``None`` (the
+    default) is ``data_low`` for a droppable topic, so frames queue behind control.
     """
 
     name: str
     about: str
     droppable: bool = False
     keep_newest: bool = False
+    priority: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.priority not in (None, "data", "data_low"):
+            raise ValueError(f"topic {self.name}: priority {self.priority!r}: data or data_low")
+
+    @property
+    def low_priority(self) -> bool:
+        """Whether the topic travels in Zenoh's DATA_LOW queue."""
+        return self.priority == "data_low" if self.priority else self.droppable
 
 
 # Units and meanings that several fields share (same name, same meaning).

@@ -172,3 +172,17 @@ def test_types_and_codec_import_in_either_order(first):
         "assert m.Pose.decode(p.encode()) == codec.decode(m.Pose, codec.encode(p)) == p\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_priority_follows_droppable_unless_a_topic_says_otherwise():
+    """Each class's delivery settings include Zenoh's priority queue: frames (droppable) in
+    DATA_LOW behind control, every control topic in DATA; a bad priority is refused."""
+    from common.codec import TOPIC_TYPES
+    from common.messages import TopicSpec
+
+    low = {t for t, cls in TOPIC_TYPES.items() if cls.SPEC.low_priority}
+    assert low == {"camera/frame"}
+    assert TopicSpec("x", "y", priority="data_low").low_priority
+    assert not TopicSpec("x", "y", droppable=True, priority="data").low_priority
+    with pytest.raises(ValueError, match="priority 'urgent'"):
+        TopicSpec("x", "y", priority="urgent")
