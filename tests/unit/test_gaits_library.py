@@ -31,7 +31,8 @@ def _three_limb(name: str, surface: str, shift: float = 0.0) -> GaitLibrary:
 
 
 def test_todays_four_limb_files_load_unchanged_as_one_library_for_an_unnamed_surface(tmp_path):
-    shipped = sorted((ROOT / "gaits").glob("*.toml"))
+    # today's files: every shipped library but the other robots' (gaits/terresoro3.toml)
+    shipped = [p for p in sorted((ROOT / "gaits").glob("*.toml")) if p.stem != "terresoro3"]
     assert shipped, "no shipped library"
     for path in shipped:
         lib = load_library(path)

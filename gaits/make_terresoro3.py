@@ -1,0 +1,98 @@
+"""The three-limb robot's shipped gait libraries: ``gaits/terresoro3.toml``, one
+``[[library]]`` per surface.
+
+    python gaits/make_terresoro3.py [--out FILE] [--check]
+
+For each surface (black_mat, whiteboard, carpet: the simulator's order, so the file's first
+library is the surface the simulator runs by default) it solves the gait BILP with the
+default weights (``[synthesis]`` of a default config) on the shipped motion table
+``agents/sim/models/terresoro3_<surface>.json`` (the 56 primitives learned from that
+surface's five real Euler tours, ``docs/make_three_limb_figures.py --models-only``), exactly
+as ``terresoro gaits synthesize --primitives agents/sim/models/terresoro3_<surface>.json``
+does, and writes the three libraries into one file (``agents.gaits.library_file.
+save_libraries``). The solver's wall time per gait is left out of the record so that the
+file is the same on every run; ``--check`` compares instead of writing (exit 1 when the
+shipped file is not what this script makes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from agents.gaits.library_file import save_libraries  # noqa: E402
+from agents.gaits.synthesis import Weights, synthesize  # noqa: E402
+from common import toml_file  # noqa: E402
+from common.gaits import LIBRARY_HEADER  # noqa: E402
+from common.primitives import load_primitives  # noqa: E402
+
+ROBOT = "terresoro3"
+SURFACES = ("black_mat", "whiteboard", "carpet")
+MODELS = ROOT / "agents/sim/models"
+OUT = ROOT / "gaits/terresoro3.toml"
+
+
+def table_path(surface: str) -> Path:
+    """The shipped motion table of ``surface`` the library is synthesized from."""
+    return MODELS / f"{ROBOT}_{surface}.json"
+
+
+def syntheses(log=None) -> list:
+    """One :class:`agents.gaits.synthesis.Synthesis` per surface, default weights."""
+    out = []
+    for s in SURFACES:
+        if log:
+            log(f"synthesizing {s} from {table_path(s).relative_to(ROOT)}")
+        out.append(synthesize(load_primitives(table_path(s)), Weights(), surface=s))
+    return out
+
+
+def _drop_seconds(data):
+    """``data`` without the solver's wall times (``seconds``), which differ run to run."""
+    if isinstance(data, dict):
+        return {k: _drop_seconds(v) for k, v in data.items() if k != "seconds"}
+    if isinstance(data, list):
+        return [_drop_seconds(v) for v in data]
+    return data
+
+
+def library_text(log=None) -> str:
+    """The text of ``gaits/terresoro3.toml`` as this script makes it."""
+    results = syntheses(log)
+    with tempfile.TemporaryDirectory() as tmp:
+        p = Path(tmp) / "terresoro3.toml"
+        made_by = "python gaits/make_terresoro3.py (terresoro gaits synthesize per surface)"
+        save_libraries(results, p, made_by=made_by)
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    data["description"] = (
+        "The three-limb TerreSoRo's gaits per surface: the BILP with default weights on the "
+        "56 primitives learned from each surface's real Euler tours "
+        "(agents/sim/models/terresoro3_<surface>.json). Regenerate: "
+        "python gaits/make_terresoro3.py"
+    )
+    return toml_file.dumps(_drop_seconds(data), LIBRARY_HEADER)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, default=OUT, help=f"file to write ({OUT.name})")
+    ap.add_argument("--check", action="store_true", help="compare with --out, write nothing")
+    args = ap.parse_args(argv)
+    text = library_text(lambda m: print(m, file=sys.stderr))
+    if args.check:
+        same = args.out.is_file() and args.out.read_text(encoding="utf-8") == text
+        print(f"{args.out}: " + ("up to date" if same else "differs from what this script makes"))
+        return 0 if same else 1
+    toml_file.write_text(args.out, text)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,43 @@
+"""The shipped three-limb gait libraries (gaits/terresoro3.toml, gaits/make_terresoro3.py)."""
+
+from __future__ import annotations
+
+import importlib.util
+
+import numpy as np
+from support import ROOT
+
+from agents.gaits.synthesis import Weights, synthesize
+from common.gaits import load_libraries, load_library
+from common.primitives import load_primitives
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("make_t3", ROOT / "gaits/make_terresoro3.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_shipped_file_is_what_the_script_makes():
+    mod = _script()
+    shipped = (ROOT / "gaits/terresoro3.toml").read_text(encoding="utf-8")
+    assert shipped == mod.library_text(), "rerun: python gaits/make_terresoro3.py"
+
+
+def test_three_surfaces_each_the_bilp_of_its_table():
+    libs = load_libraries("terresoro3")
+    assert libs.robot == "terresoro3"
+    assert libs.surfaces == ["black_mat", "whiteboard", "carpet"]
+    for s in libs.surfaces:
+        lib = load_library("terresoro3", surface=s)
+        assert lib.surface == s and lib.n_states == 8
+        prims = load_primitives(ROOT / f"agents/sim/models/terresoro3_{s}.json")
+        want = synthesize(prims, Weights(), surface=s).library(s)
+        assert [g.label for g in lib] == [g.label for g in want]
+        for got, exp in zip(lib, want, strict=True):
+            assert got.states == exp.states, (s, got.label)
+            np.testing.assert_allclose(got.mean, exp.mean, atol=1e-12)
+    # the surfaces' libraries are not one library copied three times
+    states = {s: load_library("terresoro3", surface=s)["T1"].states for s in libs.surfaces}
+    assert len(set(states.values())) > 1
