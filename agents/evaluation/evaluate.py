@@ -23,7 +23,8 @@ from agents.evaluation.summary import summarize
 from agents.planner.planner import Planner
 from agents.sim.model import MotionModel, robot_model
 from common.config import Config
-from common.gaits import GaitLibrary, load_library
+from common.gaits import GaitLibrary
+from common.robot_gaits import planner_library
 from common.world import WorldMap, load_world
 
 # RunResult, run_once, summarize, load_rows and _json_safe stay importable from here, where
@@ -56,7 +57,7 @@ def evaluate(
     if world.start is None or world.goal is None:
         raise ValueError(f"world {world_name!r} needs a start and a goal to be evaluated")
     cfg = world_clearance(cfg, world)
-    library = library or load_library(cfg.planner.gaits)
+    library = library or eval_library(cfg)
     model = model or sim_model(cfg)
     check_library(library, cfg.robot.description())
     planner = Planner(world, library, cfg.planner)
@@ -78,6 +79,13 @@ def sim_model(cfg: Config) -> MotionModel:
     on ``[sim] surface`` (:func:`agents.sim.model.robot_model`; a model whose state count is
     not the robot's is refused)."""
     return robot_model(cfg.sim.model, cfg.robot.description(), cfg.sim.surface)
+
+
+def eval_library(cfg: Config) -> GaitLibrary:
+    """The library the runs plan with: ``[planner] gaits`` of ``[robot] kind`` on
+    ``[sim] surface`` (:func:`common.robot_gaits.planner_library`: the robot's shipped
+    library by default; another robot's is refused)."""
+    return planner_library(cfg.planner.gaits, cfg.robot.description(), cfg.sim.surface)
 
 
 def check_library(library: GaitLibrary, robot) -> None:

@@ -8,12 +8,11 @@ import sys
 import time
 
 from agents.evaluation.compare import compare
-from agents.evaluation.evaluate import check_library, sim_model
+from agents.evaluation.evaluate import check_library, eval_library, sim_model
 from agents.evaluation.json_rows import json_safe, load_rows
 from agents.evaluation.sweep import run_cell, variants_from_args
 from agents.evaluation.table import format_markdown, format_table
 from common.config import Config
-from common.gaits import load_library
 from common.world import load_world
 
 __all__ = ["eval_main"]
@@ -38,7 +37,8 @@ def eval_main(args, cfg: Config) -> int:
         load_world(w)
     # A model or library of another robot fails here, before any run.
     model = sim_model(cfg)
-    check_library(load_library(cfg.planner.gaits), cfg.robot.description())
+    library = eval_library(cfg)
+    check_library(library, cfg.robot.description())
     runs = args.runs if args.runs is not None else cfg.sim.eval_runs
     if runs < 1:
         raise ValueError(f"--runs must be >= 1, got {runs}")
@@ -76,7 +76,8 @@ def eval_main(args, cfg: Config) -> int:
         print(
             f"terresoro eval: {runs} seeded runs per row (seeds {args.seed}..."
             f"{args.seed + runs - 1}), poses from {vis}, robot {cfg.robot.description().name}, "
-            f"robot model {model.name}, gaits {load_library(cfg.planner.gaits).name}"
+            f"robot model {model.name}, gaits {library.name}"
+            + (f" (surface {library.surface})" if library.surface else "")
         )
         print(format_table(rows))
         for line in compare(rows):

@@ -21,7 +21,7 @@ from agents.planner.supervisor import Supervisor
 from common import messages
 from common.agent_shell import AgentShell
 from common.config import Config
-from common.gaits import load_library
+from common.robot_gaits import planner_library
 from common.world import WorldMap, load_world
 
 __all__ = ["PlannerAgent", "PlannerOptions"]
@@ -52,7 +52,10 @@ class PlannerAgent(AgentShell[PlannerOptions]):
         self.world: WorldMap = load_world(opts.world or cfg.planner.world)
         if opts.world_goal and opts.goal is None and self.world.goal is None:
             raise ValueError(f"world {self.world.name!r} has no goal (--world-goal)")
-        self.library = load_library(opts.gaits or cfg.planner.gaits)
+        # the robot's library for its surface; another robot's library is refused here
+        self.library = planner_library(
+            opts.gaits or cfg.planner.gaits, cfg.robot.description(), cfg.sim.surface
+        )
         self.sup = Supervisor(self.world, self.library, cfg.planner, cfg.supervisor, source=AGENT)
         self._lock = threading.Lock()
         self.malformed = 0

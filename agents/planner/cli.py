@@ -85,7 +85,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
     from agents.cli.flags import config_from_args
     from agents.planner.planner import Planner
-    from common.gaits import load_library
+    from common.robot_gaits import planner_library
 
     cfg = config_from_args(args)
     if args.png:
@@ -93,7 +93,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
         figure_format(args.png)  # refuse an unknown extension before planning
     world = _load_any_world(args.world or cfg.planner.world, args.mm_per_px)
-    library = load_library(args.gaits or cfg.planner.gaits)
+    library = planner_library(
+        args.gaits or cfg.planner.gaits, cfg.robot.description(), cfg.sim.surface
+    )
     start = parse_numbers(args.start, 3, "--start") if args.start else world.start
     goal = parse_numbers(args.goal, 2, "--goal") if args.goal else world.goal
     if start is None:
