@@ -220,7 +220,9 @@ class ActuatorSection:
     """Serial bridge to the robot's board."""
 
     port: str = ""  # /dev/ttyACM0, socket://host:port, a pty path
-    dialect: str = "legacy"  # legacy | v1
+    # legacy | v1 | "" (the robot's: legacy for the paper's robot, else its description's
+    # first, v1 for terresoro3; agents/actuator/robot_fit.py)
+    dialect: str = ""
     baud: int = 9600
     reply_timeout: float = 8.0  # s to wait for a reply to a command
     reconnect_interval: float = 1.0  # s, first back-off when the port is missing

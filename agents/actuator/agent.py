@@ -40,7 +40,7 @@ def bridge_config(cfg: Config) -> BridgeConfig:
     robot = cfg.robot.description()
     return BridgeConfig(
         port=a.port,
-        dialect=check_dialect(robot, a.dialect, "actuator dialect"),
+        dialect=check_dialect(robot, a.dialect or None, "actuator dialect"),
         limbs=robot.limbs,
         robot=robot.name,
         baud=a.baud,

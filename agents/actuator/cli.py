@@ -27,7 +27,8 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     p.add_argument(
         "--dialect",
         choices=["legacy", "v1"],
-        help="legacy: the published firmware; v1: firmware/terresoro (default legacy)",
+        help="legacy: the published firmware; v1: firmware/terresoro (default [actuator] "
+        "dialect, else the robot's: legacy for terresoro4, v1 for terresoro3)",
     )
     p.add_argument("--baud", type=int, help="baud rate (default 9600)")
     p.add_argument("--reply-timeout", type=float, help="s to wait for the board (default 8)")

@@ -3,9 +3,11 @@ limb count and a dialect the robot's firmware speaks.
 
 The description lists its dialects (``common/robot.py``): ``terresoro4`` speaks ``legacy``
 (the published four-limb sketch) and ``v1``, ``terresoro3`` only ``v1``. Without a dialect
-given, the bridge and the emulator take ``legacy`` when the robot speaks it (today's default,
-unchanged) and else the robot's first; a dialect the robot does not speak is refused with
-the reason.
+given (``--dialect``, or ``[actuator] dialect``, whose default ``""`` means "the robot's"),
+the bridge and the emulator take ``legacy`` when the robot speaks it (today's default,
+unchanged) and else the robot's first (``actuator --robot-kind terresoro3``: v1); a dialect
+the robot does not speak is refused with the reason, also when given explicitly
+(``--dialect legacy`` for three limbs).
 """
 
 from __future__ import annotations

@@ -107,6 +107,10 @@ def test_the_robot_description_gives_the_dialect_and_the_limb_count():
     cfg.actuator.port = "loop://"
     assert (bridge_config(cfg).limbs, bridge_config(cfg).dialect) == (4, "legacy")
     cfg.robot.kind = "terresoro3"
+    # [actuator] dialect not set: the robot's (v1); set to legacy: refused
+    b = bridge_config(cfg)
+    assert (b.limbs, b.robot, b.dialect) == (3, "terresoro3", "v1")
+    cfg.actuator.dialect = "legacy"
     with pytest.raises(ValueError, match="actuator dialect legacy: .*use --dialect v1"):
         bridge_config(cfg)
     cfg.actuator.dialect = "v1"
