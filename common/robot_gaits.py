@@ -9,7 +9,9 @@ The planner, ``terresoro plan``, ``eval``, ``demo`` and the view all ask
   for another robot (``gaits/terresoro3.toml``: a library per surface);
 - any other name or path is that file;
 - the file's robot must be the robot's (same name and state count): a four-limb library
-  given to the three-limb robot, or the reverse, is refused naming both;
+  given to the three-limb robot, or the reverse, is refused naming both (a one-library file
+  that names no robot, made before libraries knew their robot, is taken when every state
+  of its gaits is one of the robot's);
 - of a file with a library per surface, ``[sim] surface`` picks one (the floor the robot runs
   on, simulated or not: the simulator's motion model and the planner's library agree); with
   no surface named, the robot description's first surface if it lists any, else the file's
@@ -40,6 +42,18 @@ def library_name(gaits: str, robot) -> str:
     return robot.name
 
 
+def _fits(libs, robot) -> bool:
+    """The libraries are the robot's; or a file of one library that names no robot (so it
+    reads as the paper's robot's, a file made before libraries knew their robot) whose
+    every state is one of the robot's."""
+    first = next(iter(libs))
+    if libs.robot == robot.name:
+        return first.n_states == robot.n_states
+    if libs.robot != DEFAULT_ROBOT or len(libs) != 1 or first.surface:
+        return False
+    return all(1 <= s <= robot.n_states for g in first for s in g.states)
+
+
 def planner_library(gaits: str, robot, surface: str = "") -> GaitLibrary:
     """The library ``robot`` plans with (module docstring): ``gaits`` is ``[planner] gaits``
     (or ``--gaits``), ``surface`` is ``[sim] surface``. Raises GaitError naming the file, its
@@ -47,7 +61,7 @@ def planner_library(gaits: str, robot, surface: str = "") -> GaitLibrary:
     name = library_name(gaits, robot)
     libs = load_libraries(name)
     first = next(iter(libs))
-    if libs.robot != robot.name or first.n_states != robot.n_states:
+    if not _fits(libs, robot):
         raise GaitError(
             f"gait library {name!r} is a library of robot {libs.robot!r} ({first.n_states} "
             f"states), but the robot is {robot.name!r} ({robot.n_states} states, [robot] kind): "

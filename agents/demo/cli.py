@@ -38,7 +38,8 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from agents.demo.demo import DemoOptions, demo_main
+    from agents.actuator.robot_fit import check_dialect
+    from agents.demo.demo import DemoOptions, demo_main, preflight
 
     args.set = list(args.set or ()) + robot_overrides(args)
     if args.surface:
@@ -48,6 +49,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
         args.set.append(f"robot.kind={kind.resolve() if kind.is_file() else args.robot_kind}")
     cfg = config_from_args(args)
     robot = cfg.robot.description()
+    # Before anything starts: the robot's model and library on its surface, and a dialect
+    # its firmware speaks ([actuator] dialect, default the robot's), or a clear refusal.
+    setup = preflight(cfg)
     if args.robot_kind:  # the emulated board's time per state is the robot's
         args.set.append(f"actuator.state_duration={robot.transition_time:g}")
     if args.all and args.world:
@@ -64,6 +68,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         overrides=tuple(args.set or ()),
         quiet=args.quiet,
         frames=args.frames,
-        dialect="legacy" if "legacy" in robot.dialects else robot.dialects[0],
+        dialect=check_dialect(robot, cfg.actuator.dialect or None, "actuator dialect"),
+        setup=setup,
     )
     return demo_main(opts, worlds, cfg)

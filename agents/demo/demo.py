@@ -42,6 +42,7 @@ class DemoOptions:
     # The board's serial dialect, emulated and spoken by the bridge: the robot's first
     # (the published legacy sketch for the four-limb robot; v1 for the three-limb one).
     dialect: str = "legacy"
+    setup: str = ""  # what runs: robot, motion model, gait library (preflight)
 
 
 def agent_commands(opts: DemoOptions, endpoint: str, board_port: int, mcap: Path) -> list:
@@ -80,6 +81,23 @@ def agent_commands(opts: DemoOptions, endpoint: str, board_port: int, mcap: Path
         ),
         ("planner", ["planner", "--world", opts.world, "--world-goal", *common]),
     ]  # fmt: skip
+
+
+def preflight(cfg: Config) -> str:
+    """What the demo will run, checked before any process starts: the robot of
+    ``[robot] kind``, its motion model on ``[sim] surface`` and the library it plans with
+    (:func:`common.robot_gaits.planner_library`: the robot's shipped library for that
+    surface by default). Raises (ModelError, GaitError) naming the file and the reason: a
+    four-limb library given to the three-limb robot, a surface it has no model of, ..."""
+    from agents.sim.model import robot_model
+    from common.robot_gaits import planner_library
+
+    robot = cfg.robot.description()
+    model = robot_model(cfg.sim.model, robot, cfg.sim.surface)
+    library = planner_library(cfg.planner.gaits, robot, cfg.sim.surface)
+    return f"robot {robot.name}, model {model.name}, gaits {library.name}" + (
+        f" (surface {library.surface})" if library.surface else ""
+    )
 
 
 def _v1_heartbeat(opts: DemoOptions) -> list[str]:
@@ -145,6 +163,8 @@ def run_demo(opts: DemoOptions, stop: threading.Event | None = None) -> tuple[Ru
             bus.subscribe(topic, feed, queue=100000)
         _say(opts, f"terresoro demo: {world.name}, speed {opts.speed:g}x, seed {opts.seed}, "
              f"router {endpoint}, logs in {run_dir / 'logs'}")  # fmt: skip
+        if opts.setup:
+            _say(opts, f"terresoro demo: {opts.setup}, {opts.dialect} board")
         for name, argv in agent_commands(opts, endpoint, board_port, mcap):
             procs.start(name, *argv)
             # Wait where order matters: everything after the recorder is recorded; the

@@ -75,10 +75,12 @@ def test_terresoro_eval_robot_kind_terresoro3_runs_5(three_limb_files):
     assert row.split()[5] == "100%", row  # success of 5 closed loops
     bad = subprocess.run(
         terresoro_cmd("eval", "--robot-kind", "terresoro3", "--robot-model", str(model),
-                      "--runs", "1"),
+                      "--gaits", "gaits/published.toml", "--runs", "1"),
         cwd=ROOT, capture_output=True, text=True, timeout=120,
     )  # fmt: skip
-    assert bad.returncode == 2 and "gait B visits state 16" in bad.stderr
+    # the four-limb library given to the three-limb robot (with no --gaits: its own)
+    assert bad.returncode == 2, bad.stderr
+    assert "library of robot 'terresoro4' (16 states), but the robot is 'terresoro3'" in bad.stderr
 
 
 def test_the_demo_passes_the_robot_kind_to_every_agent(three_limb_files, monkeypatch):
@@ -122,3 +124,29 @@ def test_eval_and_demo_take_a_surface(three_limb_files, monkeypatch):
     )  # fmt: skip
     assert r.returncode == 2
     assert "no motion model of robot 'terresoro3' for surface 'nowhere'" in r.stderr
+
+
+def test_the_demo_with_no_other_flag_runs_the_robots_model_and_library(monkeypatch):
+    """``demo --robot-kind terresoro3 [--surface S]``: the real per-surface model, its own
+    library, a v1 board; another robot's library refused before anything starts."""
+    import agents.demo.demo as demo
+    from agents.demo.demo import preflight
+
+    seen = {}
+    monkeypatch.setattr(demo, "demo_main", lambda opts, worlds, cfg: seen.update(opts=opts) or 0)
+    for surface in (None, "carpet"):
+        argv = ["demo", "--robot-kind", "terresoro3"] + (["--surface", surface] if surface else [])
+        args = build_parser().parse_args(argv)
+        assert args.func(args) == 0
+        s = surface or "black_mat"
+        assert seen["opts"].setup == (
+            f"robot terresoro3, model terresoro3_{s}, gaits {s} (surface {s})"
+        )
+        assert seen["opts"].dialect == "v1"
+    seen.clear()
+    bad = build_parser().parse_args(
+        ["demo", "--robot-kind", "terresoro3", "--gaits", "gaits/published.toml"]
+    )
+    assert bad.func(bad) == 2 and not seen  # refused: demo_main never ran
+    four = load_config(None, [])
+    assert preflight(four) == "robot terresoro4, model default, gaits published"
