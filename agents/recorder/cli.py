@@ -379,8 +379,9 @@ def cmd_log_export(args: argparse.Namespace) -> int:
         print(f"terresoro log export: {done}/{total or '?'} messages", file=sys.stderr, flush=True)
 
     report = export_foxglove(
-        src, out, projection=projection, settings=settings, overwrite=args.force, progress=progress
-    )
+        src, out, projection=projection, settings=settings, overwrite=args.force, progress=progress,
+        robot_kind=getattr(args, "robot_kind", None),
+    )  # fmt: skip
     print(f"terresoro log export: {report.summary()}")
     return 0
 
@@ -390,7 +391,9 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from common.figures import figure_format, save_figure
 
     figure_format(args.output)  # an unusable output name is refused before the log is read
-    fig = plot_file(args.file, title=args.title or None)
+    fig = plot_file(
+        args.file, title=args.title or None, robot_kind=getattr(args, "robot_kind", None)
+    )
     path = save_figure(fig, args.output)
     w, h = fig.get_size_inches()
     size = (

@@ -18,6 +18,7 @@ from pathlib import Path
 from adapters.foxglove.model import ViewModel, ViewSettings
 from adapters.foxglove.projection import FloorProjection
 from agents.recorder.log_reader import check_log, open_summary, read_messages
+from agents.recorder.log_robot import description_of, robot_kinds_of_log
 from agents.recorder.log_writer import check_writable
 from common.codec import decode_for_key
 from common.keys import split_key
@@ -58,9 +59,12 @@ def export_foxglove(
     settings: ViewSettings | None = None,
     overwrite: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    robot_kind: str | None = None,
 ) -> ExportReport:
     """Write the Foxglove view of log ``src`` to ``dst``; ``progress(done, total)`` is
-    called every few thousand messages. Raises LogError for an unreadable log and
+    called every few thousand messages. Each robot is drawn with its description's limbs:
+    ``robot_kind`` (``--robot-kind``) when given, else the kind its ``sim_started`` event
+    names (:mod:`agents.recorder.log_robot`), else the paper's four-limb robot. Raises LogError for an unreadable log and
     FileExistsError when ``dst`` exists (unless ``overwrite``) or is ``src`` itself."""
     import foxglove
 
@@ -71,6 +75,7 @@ def export_foxglove(
         raise FileExistsError(f"{dst_p}: already exists (pass --force to overwrite it)")
     check_writable(dst_p)
     summary = open_summary(src_p)
+    kinds = robot_kinds_of_log(src_p)
     stats = summary.statistics
     total = stats.message_count if stats is not None else 0
     report = ExportReport(output=str(dst_p))
@@ -94,8 +99,10 @@ def export_foxglove(
                 continue  # not a terresoro key: nothing the view shows
             model = models.get(robot)
             if model is None:
+                kind = robot_kind or kinds.get(robot)
+                desc = description_of(kind, f"{src_p}: robot {robot}") if kind else None
                 model = models[robot] = ViewModel(
-                    robot, ctx, projection=projection, settings=settings
+                    robot, ctx, projection=projection, settings=settings, description=desc
                 )
             t_ns = int(round(rec.log_time * 1e9))
             if topic == "camera/frame" and not model.frame_wanted(t_ns):

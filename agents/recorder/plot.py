@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from agents.recorder.log_robot import description_of, kind_of_events
 from common.codec import decode_for_key
 from common.figures import (
     COLORS,
@@ -260,7 +261,21 @@ def _measured_path(ax, run: RunData, panel: str, color: str, **kw) -> None:
     draw_path(ax, points, color=color, label="measured path", gid=f"{panel}-measured-path", **kw)
 
 
-def _scene_panel(ax, run: RunData) -> None:
+LIMB_LENGTH = 0.115  # m, hub centre to a relaxed limb's tip (the sim's renderer draws the same)
+
+
+def _draw_limbs(ax, pose, robot, color: str, name: str) -> None:
+    """The robot's N limbs at ``pose``: limb 1 along the body's +x, the others every 360/N
+    degrees counter-clockwise (``common/robot.py``); one SVG group per pose."""
+    x, y, t = (float(v) for v in pose[:3])
+    for k in range(robot.limbs):
+        a = t + 2 * math.pi * k / robot.limbs
+        ax.plot([x, x + LIMB_LENGTH * math.cos(a)], [y, y + LIMB_LENGTH * math.sin(a)],
+                color=color, lw=3.0, alpha=0.55, solid_capstyle="round", zorder=5,
+                gid=f"scene-{name}-limb-{k + 1}")  # fmt: skip
+
+
+def _scene_panel(ax, run: RunData, robot=None) -> None:
     _scene_base(ax, run, "scene: start, end, path")
     if run.poses:
         _measured_path(ax, run, "scene", COLORS["measured"], width=2.5)
@@ -269,6 +284,8 @@ def _scene_panel(ax, run: RunData) -> None:
             draw_pose(
                 ax, (p.x, p.y, p.theta), color=COLORS[name], label=f"{name} pose", length=0.08
             )
+            if robot is not None:
+                _draw_limbs(ax, (p.x, p.y, p.theta), robot, COLORS[name], name)
     elif run.world is not None and run.world.start is not None:
         draw_pose(ax, run.world.start, color=COLORS["start"], label="start pose")
     _legend_below(ax)
@@ -356,14 +373,27 @@ def _error_panels(ax_pos, ax_head, run: RunData) -> None:
         ax_pos.set_xlim(left=min(0.0, float(np.min(t))))
 
 
-def plot_run(messages: Iterable, title: str | None = None, dpi: float = 120):
+def run_robot(run: RunData, robot_kind: str | None = None):
+    """The robot description the figure draws the limbs of: ``robot_kind`` when given, else
+    the kind the run's ``sim_started`` event names; None for the paper's four-limb robot
+    (whose figure stays as it always was: poses as arrows, no limbs)."""
+    kind = robot_kind or kind_of_events(run.events)
+    desc = description_of(kind, "the run") if kind else None
+    return None if desc is None or desc.name == "terresoro4" else desc
+
+
+def plot_run(
+    messages: Iterable, title: str | None = None, dpi: float = 120, robot_kind: str | None = None
+):
     """The Fig. 5 row for one run (scene | paths | errors) as a matplotlib ``Figure``
     (16 x 5.6 in: 1920 x 672 px at the default dpi).
 
     ``messages``: decoded messages (or ``(key, message)`` pairs) of the run; poses, plans,
     supervisor statuses, gait commands/statuses, sim truths and events (for the sim's
     clock), world and goal are used, the rest ignored. The axes are labelled (``get_label``)
-    with the names in :data:`PANELS`.
+    with the names in :data:`PANELS`. Another robot than the paper's (``robot_kind``, or
+    the kind the sim's ``sim_started`` event names) is drawn with its N limbs at the start
+    and end poses.
     """
     run = messages if isinstance(messages, RunData) else collect(messages)
     fig = new_figure(16.0, 5.6, dpi=dpi)
@@ -372,7 +402,7 @@ def plot_run(messages: Iterable, title: str | None = None, dpi: float = 120):
     paths = fig.add_subplot(gs[:, 1], label=PANELS[1])
     ax_pos = fig.add_subplot(gs[0, 2], label=PANELS[2])
     ax_head = fig.add_subplot(gs[1, 2], sharex=ax_pos, label=PANELS[3])
-    _scene_panel(scene, run)
+    _scene_panel(scene, run, run_robot(run, robot_kind))
     _paths_panel(paths, run)
     _error_panels(ax_pos, ax_head, run)
     if title:
@@ -413,8 +443,14 @@ def read_run(path: str | os.PathLike, robot: str | None = None) -> RunData:
     return collect(v for r, v in items if r == robot and isinstance(v, Message))
 
 
-def plot_file(path: str | os.PathLike, title: str | None = None, robot: str | None = None):
-    """:func:`plot_run` of the log at ``path`` (titled with its file name by default)."""
+def plot_file(
+    path: str | os.PathLike,
+    title: str | None = None,
+    robot: str | None = None,
+    robot_kind: str | None = None,
+):
+    """:func:`plot_run` of the log at ``path`` (titled with its file name by default);
+    ``robot_kind`` as in :func:`plot_run`."""
     from pathlib import Path
 
     run = read_run(path, robot)
@@ -422,4 +458,5 @@ def plot_file(path: str | os.PathLike, title: str | None = None, robot: str | No
         from agents.recorder.log_reader import LogError
 
         raise LogError(f"{path}: no poses, plans or supervisor statuses to plot")
-    return plot_run(run, title=title if title is not None else Path(path).name)
+    title = title if title is not None else Path(path).name
+    return plot_run(run, title=title, robot_kind=robot_kind)
