@@ -305,7 +305,11 @@ def test_cli_emulates_a_three_limb_v1_board_for_terresoro3():
     assert proc.returncode == 0
     for argv, words in (
         (("actuator", "emulate", "--dialect", "legacy"), "legacy is the published four-limb"),
-        (("actuator", "--port", "loop://"), "actuator dialect legacy: legacy is the published"),
+        # [actuator] dialect unset is the robot's (v1); an explicit legacy is refused
+        (
+            ("actuator", "--dialect", "legacy", "--port", "loop://"),
+            "actuator dialect legacy: legacy is the published",
+        ),  # fmt: skip
     ):
         r = subprocess.run(
             terresoro_cmd(*argv, "--robot-kind", "terresoro3"),
