@@ -1,6 +1,6 @@
 """`terresoro demo --robot-kind terresoro3` end to end: the three-limb robot (the synthetic
-8-state model and hand-built library of ``support.three_limb``, until the per-surface ones
-land) reaches the easy world's goal through every real agent; the sim's limb states and the
+8-state model and hand-built library of ``support.three_limb``, and the shipped carpet
+model and library with no other flag) reaches the easy world's goal through every real agent; the sim's limb states and the
 board's gait states are three-limb states, the poses come from its six markers."""
 
 from __future__ import annotations
@@ -50,3 +50,29 @@ def test_three_limb_demo_reaches_goal_of_easy_world(tmp_path):
                 markers.add(len(msgpack.unpackb(msg.data).get("markers_px", [])))
     assert limbs and limbs <= set(range(1, 9)) and len(limbs) > 2
     assert markers == {6}
+
+
+def test_three_limb_demo_with_no_other_flag_runs_the_real_carpet_model_and_library(tmp_path):
+    """``demo --robot-kind terresoro3 --surface carpet``: the model learned from the carpet's
+    real tours, the shipped carpet library, a v1 board; the run's figure has three limbs."""
+    world = tmp_path / "easy.toml"
+    world.write_text(EASY)
+    out = tmp_path / "runs"
+    res = subprocess.run(
+        terresoro_cmd("demo", "--world", str(world), "--robot-kind", "terresoro3",
+                      "--surface", "carpet", "--out", str(out), "--timeout", "120"),
+        cwd=ROOT, capture_output=True, text=True, timeout=180,
+    )  # fmt: skip
+    text = res.stdout + res.stderr
+    assert res.returncode == 0, text
+    assert (
+        "robot terresoro3, model terresoro3_carpet, gaits carpet (surface carpet), v1 board" in text
+    )
+    assert "outcome:           reached the goal" in text
+    svg = tmp_path / "run.svg"
+    plot = subprocess.run(
+        terresoro_cmd("plot", str(out / "easy-seed0" / "run.mcap"), "-o", str(svg)),
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert plot.returncode == 0, plot.stderr
+    assert svg.read_text().count('id="scene-start-limb-') == 3
