@@ -28,6 +28,10 @@ def check_robot_id(robot: str) -> str:
     return robot
 
 
+# The topic of estop releases in a secure deployment (an Estop message, active=False).
+ESTOP_RELEASE = "estop/release"
+
+
 @dataclass(frozen=True)
 class Keys:
     """The key expressions of one robot.
@@ -62,6 +66,9 @@ class Keys:
     gait_status = property(lambda self: self.topic("gait/status"))
     supervisor_status = property(lambda self: self.topic("supervisor/status"))
     estop = property(lambda self: self.topic("estop"))
+    # Releases of a secure deployment: an Estop(active=False) that only the planner's and
+    # the operators' hosts may put (agents.deployment.policy); see ESTOP_RELEASE.
+    estop_release = property(lambda self: self.topic(ESTOP_RELEASE))
     sim_truth = property(lambda self: self.topic("sim/truth"))
     sim_limbs = property(lambda self: self.topic("sim/limbs"))
     events = property(lambda self: self.topic("events"))
@@ -81,6 +88,28 @@ class Keys:
     def service(self, agent: str, name: str) -> str:
         """Queryable key of a service of ``agent``, e.g. ``recorder/status``."""
         return self.topic(f"{agent}/{name}")
+
+
+def resolve_topic(name: str, robot: str = DEFAULT_ROBOT) -> str:
+    """The key expression a user means by ``name``: what every command taking a topic
+    (``echo``, ``pub``, ``record``, ``replay --topics``, ``log cat --topics``, ``topics``)
+    does with its argument, so that one name works everywhere.
+
+    A full key expression (``terresoro/...``, or one starting with a wildcard ``*``) is kept
+    as it is; a short name (``pose``, ``supervisor/status``, ``gait/*``, with or without a
+    leading ``/``) is that topic of ``robot`` (``--robot``; ``"*"`` for any robot).
+
+    >>> resolve_topic("supervisor/status", "r2")
+    'terresoro/r2/supervisor/status'
+    """
+    text = str(name).strip()
+    if not text.strip("/"):
+        raise ValueError(f"topic {name!r} is empty: give a topic (pose) or a key expression")
+    if text == PREFIX or text.startswith((f"{PREFIX}/", "*")):
+        return text
+    if robot != "*":
+        check_robot_id(robot)
+    return f"{PREFIX}/{robot}/{text.lstrip('/')}"
 
 
 def split_key(key: str) -> tuple[str, str]:

@@ -32,9 +32,20 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         description="Decode every sample on KEYEXPR and print one JSON line per message "
         "(frames summarized). Malformed payloads are reported on stderr; echo keeps running.",
     )
-    p.add_argument("keyexpr", nargs="?", default="terresoro/**", help="default terresoro/**")
+    p.add_argument(
+        "keyexpr",
+        nargs="?",
+        default="terresoro/**",
+        help="a topic (pose, supervisor/status: --robot's) or a key expression "
+        "(terresoro/*/pose); default terresoro/**",
+    )
     p.add_argument("--count", type=int, default=0, help="exit after N messages")
     p.add_argument("--duration", type=float, default=0.0, help="exit after S seconds")
+    p.add_argument(
+        "--rate",
+        action="store_true",
+        help="also print each key's rate every second (on stderr: stdout stays JSON lines)",
+    )
     p.set_defaults(func=guarded(cmd_echo))
 
     p = sub.add_parser(
@@ -161,11 +172,18 @@ def cmd_echo(args: argparse.Namespace) -> int:
     count = [0]
     lock = threading.Lock()
 
+    from agents.cli.topic_stats import TopicStats
+
+    stats = TopicStats()
+    shown: dict[str, int] = {}
+
     def on_item(item):
         key, value = item
         line = message_to_json(key, value)
         with lock:
             print(line, flush=True)
+            if args.rate:
+                stats.add(key, b"", time.time())
             count[0] += 1
             if args.count and count[0] >= args.count:
                 stop.set()
@@ -173,13 +191,21 @@ def cmd_echo(args: argparse.Namespace) -> int:
     def on_error(err):
         print(f"terresoro echo: dropped malformed message: {err}", file=sys.stderr, flush=True)
 
+    from common.keys import resolve_topic
+
+    key = resolve_topic(args.keyexpr, config_from_args(args).bus.robot)
     bus = _bus(args, agent=None)
     try:
-        bus.subscribe_any(args.keyexpr, on_item, on_error=on_error)
+        bus.subscribe_any(key, on_item, on_error=on_error)
         deadline = time.monotonic() + args.duration if args.duration else None
+        next_rate = time.monotonic() + 1.0
         while not stop.wait(0.1):
             if deadline and time.monotonic() > deadline:
                 break
+            if args.rate and time.monotonic() >= next_rate:
+                next_rate += 1.0
+                with lock:
+                    _print_rates(stats, shown)
     finally:
         bus.close()
     return 0
@@ -188,11 +214,11 @@ def cmd_echo(args: argparse.Namespace) -> int:
 def cmd_pub(args: argparse.Namespace) -> int:
     """Validate and publish one message."""
     from common.codec import type_for_key
-    from common.keys import Keys
+    from common.keys import resolve_topic
     from common.messages import TOPIC_TYPES
 
     cfg = config_from_args(args)
-    key = args.key if args.key.startswith("terresoro/") else Keys(cfg.bus.robot).topic(args.key)
+    key = resolve_topic(args.key, cfg.bus.robot)
     cls = type_for_key(key)
     if cls is None:
         raise ValueError(f"key {key!r} has no message type; topics are: {', '.join(TOPIC_TYPES)}")
@@ -200,7 +226,7 @@ def cmd_pub(args: argparse.Namespace) -> int:
         data = json.loads(args.json)
     except json.JSONDecodeError as e:
         raise ValueError(f"the message is not valid JSON: {e}") from None
-    msg = cls.from_dict(data, key=key)
+    msg = cls.from_dict(data, key=key, strict=True)  # a typo is refused, not dropped
     bus = _bus(args, agent=None)
     try:
         from common.bus import TypedPublisher
@@ -219,6 +245,18 @@ def cmd_pub(args: argparse.Namespace) -> int:
         bus.close()
     print(f"published on {key}: {message_to_json(key, msg)}")
     return 0
+
+
+def _print_rates(stats, shown: dict[str, int]) -> None:
+    """One stderr line per key: its rate over the last second and since echo began."""
+    for key, s in sorted(stats.keys.items()):
+        last = s.messages - shown.get(key, 0)
+        shown[key] = s.messages
+        print(
+            f"terresoro echo: {key}: {last} msg/s (last second), {s.rate():.2f} msg/s average",
+            file=sys.stderr,
+            flush=True,
+        )
 
 
 def cmd_agents(args: argparse.Namespace) -> int:

@@ -69,6 +69,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
         quiet=args.quiet,
         frames=args.frames,
         dialect=check_dialect(robot, cfg.actuator.dialect or None, "actuator dialect"),
-        setup=setup,
+        setup=setup.text,
+        gaits=setup.gaits,
+        model=setup.model,
     )
     return demo_main(opts, worlds, cfg)

@@ -43,6 +43,20 @@ class DemoOptions:
     # (the published legacy sketch for the four-limb robot; v1 for the three-limb one).
     dialect: str = "legacy"
     setup: str = ""  # what runs: robot, motion model, gait library (preflight)
+    gaits: str = "published"  # the planner's gait library ([planner] gaits), for the labels
+    model: str = "default"  # the simulated robot's model ([sim] model), for the labels
+
+
+def _short(name: str) -> str:
+    # A file given by path reads as its name: "my-gaits", not /home/.../my-gaits.toml.
+    p = Path(name)
+    return p.stem if p.suffix in (".toml", ".json") or len(p.parts) > 1 else name
+
+
+def run_label(opts: DemoOptions) -> str:
+    """``gaits published, robot model default``: what the header, the summary and the
+    figure title say the run used."""
+    return f"gaits {_short(opts.gaits)}, robot model {_short(opts.model)}"
 
 
 def agent_commands(opts: DemoOptions, endpoint: str, board_port: int, mcap: Path) -> list:
@@ -83,21 +97,39 @@ def agent_commands(opts: DemoOptions, endpoint: str, board_port: int, mcap: Path
     ]  # fmt: skip
 
 
-def preflight(cfg: Config) -> str:
+@dataclass(frozen=True)
+class DemoSetup:
+    """What :func:`preflight` found: ``text`` for the header; ``gaits`` and ``model`` for
+    :class:`DemoOptions` (the labels, the body's radius)."""
+
+    text: str
+    gaits: str
+    model: str
+
+
+def preflight(cfg: Config) -> DemoSetup:
     """What the demo will run, checked before any process starts: the robot of
     ``[robot] kind``, its motion model on ``[sim] surface`` and the library it plans with
     (:func:`common.robot_gaits.planner_library`: the robot's shipped library for that
     surface by default). Raises (ModelError, GaitError) naming the file and the reason: a
     four-limb library given to the three-limb robot, a surface it has no model of, ..."""
     from agents.sim.model import robot_model
-    from common.robot_gaits import planner_library
+    from common.robot_gaits import DEFAULT_GAITS, planner_library
 
     robot = cfg.robot.description()
     model = robot_model(cfg.sim.model, robot, cfg.sim.surface)
     library = planner_library(cfg.planner.gaits, robot, cfg.sim.surface)
-    return f"robot {robot.name}, model {model.name}, gaits {library.name}" + (
+    text = f"robot {robot.name}, model {model.name}, gaits {library.name}" + (
         f" (surface {library.surface})" if library.surface else ""
     )
+    # The labels name what was given, and the robot's own choice where the default was
+    # (the three-limb robot's "default" model is terresoro3_<surface>, its library that
+    # surface's section of gaits/terresoro3.toml).
+    gaits = cfg.planner.gaits
+    if gaits == DEFAULT_GAITS and library.robot != "terresoro4":
+        gaits = f"{library.robot}:{library.surface or library.name}"
+    given = cfg.sim.model not in ("", "default")
+    return DemoSetup(text, gaits, cfg.sim.model if given else model.name)
 
 
 def _v1_heartbeat(opts: DemoOptions) -> list[str]:
@@ -144,7 +176,7 @@ def run_demo(opts: DemoOptions, stop: threading.Event | None = None) -> tuple[Ru
     port, board_port = free_port(), free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     procs = ProcessSet(run_dir / "logs")
-    tracker = RunTracker(world)
+    tracker = RunTracker(world, body_radius=_body_radius(opts.model))
     why_not = ""
     t0 = time.monotonic()
     bus = None
@@ -161,8 +193,8 @@ def run_demo(opts: DemoOptions, stop: threading.Event | None = None) -> tuple[Ru
 
         for topic in ("sim/truth", "supervisor/status", "gait/status", "plan", "events"):
             bus.subscribe(topic, feed, queue=100000)
-        _say(opts, f"terresoro demo: {world.name}, speed {opts.speed:g}x, seed {opts.seed}, "
-             f"router {endpoint}, logs in {run_dir / 'logs'}")  # fmt: skip
+        _say(opts, f"terresoro demo: {world.name}, {run_label(opts)}, speed {opts.speed:g}x, "
+             f"seed {opts.seed}, router {endpoint}, logs in {run_dir / 'logs'}")  # fmt: skip
         if opts.setup:
             _say(opts, f"terresoro demo: {opts.setup}, {opts.dialect} board")
         for name, argv in agent_commands(opts, endpoint, board_port, mcap):
@@ -223,6 +255,14 @@ def run_demo(opts: DemoOptions, stop: threading.Event | None = None) -> tuple[Ru
     return summary, run_dir
 
 
+def _body_radius(model: str) -> float:
+    """The simulated body's radius (m): closest approach is measured from its edge, as
+    ``eval`` measures it."""
+    from agents.sim.model import load_model
+
+    return load_model(model).body_radius
+
+
 def _write_plot(mcap: Path, png: Path, opts: DemoOptions) -> None:
     try:
         from agents.recorder.plot import plot_file
@@ -233,7 +273,8 @@ def _write_plot(mcap: Path, png: Path, opts: DemoOptions) -> None:
         from common.figures import save_figure
 
         _say(opts, f"terresoro demo: drawing {png}")
-        save_figure(plot_file(mcap, title=f"terresoro demo: {mcap.parent.name}"), png)
+        title = f"terresoro demo: {mcap.parent.name} ({run_label(opts)})"
+        save_figure(plot_file(mcap, title=title), png)
     except Exception as e:  # a plot failure must not hide the run's summary
         _say(opts, f"terresoro demo: could not draw {png}: {e}")
 
@@ -260,7 +301,7 @@ def demo_main(opts: DemoOptions, worlds: list[str], cfg: Config | None = None) -
             break
         o = DemoOptions(**{**opts.__dict__, "world": w})
         summary, run_dir = run_demo(o, stop)
-        print(f"\n== {w} ==")
+        print(f"\n== {w} ({run_label(o)}) ==")
         for line in summary.lines():
             print("  " + line)
         print(f"  log:               {run_dir / 'run.mcap'}")

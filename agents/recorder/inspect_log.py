@@ -13,6 +13,7 @@ from agents.recorder.log_reader import metadata, open_summary, read_messages
 from agents.recorder.log_writer import METADATA_NAME, SeqTracker, read_header
 from agents.recorder.recorder import key_matches
 from common.codec import decode_for_key
+from common.keys import resolve_topic
 from common.messages import MessageError
 
 __all__ = ["LogInfo", "ChannelInfo", "log_info", "format_info", "cat_lines", "message_json"]
@@ -40,6 +41,12 @@ class LogInfo:
     channels: list[ChannelInfo] = field(default_factory=list)
     recorder: dict[str, str] = field(default_factory=dict)
     seq_gaps: int = 0
+    library: str = ""  # the MCAP header's writer ("terresoro-recorder/0.1", "foxglove-sdk-...")
+
+    @property
+    def foxglove_export(self) -> bool:
+        """Written by ``terresoro log export --foxglove`` (the Foxglove SDK's writer)."""
+        return self.library.startswith("foxglove-sdk")
 
     @property
     def duration(self) -> float:
@@ -57,6 +64,7 @@ class LogInfo:
             "compression": self.compression,
             "seq_gaps": self.seq_gaps,
             "recorder": self.recorder,
+            "library": self.library,
             "channels": [c.__dict__ for c in self.channels],
         }
 
@@ -103,7 +111,19 @@ def log_info(path: str | os.PathLike, *, count_gaps: bool = True) -> LogInfo:
         channels=channels,
         recorder=metadata(path).get(METADATA_NAME, {}),
         seq_gaps=sum(gaps.values()),
+        library=_library(path),
     )
+
+
+def _library(path: str | os.PathLike) -> str:
+    """The writer named in the MCAP header ("" when unreadable)."""
+    from mcap.reader import make_reader
+
+    try:
+        with open(path, "rb") as f:
+            return make_reader(f).get_header().library
+    except Exception:  # the summary was read: a header we cannot is only not named
+        return ""
 
 
 def _human(n: float) -> str:
@@ -127,6 +147,13 @@ def format_info(info: LogInfo) -> str:
             f"{rec.get('queue_drops', '?')} queue overflow, {rec.get('seq_gaps', '?')} seq gaps "
             f"seen while recording"
         )
+    elif info.foxglove_export:
+        drops = (
+            f"none to report: a Foxglove export (`terresoro log export --foxglove`, written "
+            f"by {info.library}), not a recording; the recording it came from has the counts"
+        )
+    elif info.library and not info.library.startswith("terresoro-recorder"):
+        drops = f"not reported (written by {info.library}, not by `terresoro record`)"
     else:
         drops = "not reported (no recorder metadata: not written by a cleanly stopped recorder)"
     lines = [
@@ -187,12 +214,13 @@ def message_json(key: str, payload: bytes, log_time: float) -> str:
     return json.dumps(out, allow_nan=False, default=str)
 
 
-def cat_lines(path: str | os.PathLike, topics: Iterable[str] | None = None) -> Iterator[str]:
+def cat_lines(
+    path: str | os.PathLike, topics: Iterable[str] | None = None, robot: str = "*"
+) -> Iterator[str]:
     """Decoded JSON lines of a log in log-time order; ``topics`` are key expressions or
-    plain topic names (``pose`` matches ``terresoro/*/pose``)."""
-    patterns = [
-        t if t.startswith(("terresoro/", "*")) else f"terresoro/*/{t}" for t in topics or []
-    ]
+    short topic names of ``robot`` (:func:`common.keys.resolve_topic`; by default any
+    robot: ``pose`` matches ``terresoro/*/pose``)."""
+    patterns = [resolve_topic(t, robot) for t in topics or []]
     for m in read_messages(path):
         if patterns and not any(key_matches(p, m.key) for p in patterns):
             continue

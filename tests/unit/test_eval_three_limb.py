@@ -143,10 +143,16 @@ def test_the_demo_with_no_other_flag_runs_the_robots_model_and_library(monkeypat
             f"robot terresoro3, model terresoro3_{s}, gaits {s} (surface {s})"
         )
         assert seen["opts"].dialect == "v1"
+        # the labels name the robot's own model and library, not the four-limb defaults
+        assert (seen["opts"].gaits, seen["opts"].model) == (
+            f"terresoro3:{s}",
+            f"terresoro3_{s}",
+        )
     seen.clear()
     bad = build_parser().parse_args(
         ["demo", "--robot-kind", "terresoro3", "--gaits", "gaits/published.toml"]
     )
     assert bad.func(bad) == 2 and not seen  # refused: demo_main never ran
     four = load_config(None, [])
-    assert preflight(four) == "robot terresoro4, model default, gaits published"
+    assert preflight(four).text == "robot terresoro4, model default, gaits published"
+    assert (preflight(four).gaits, preflight(four).model) == ("published", "default")

@@ -259,9 +259,10 @@ def test_control_queryables_start_stop_status(bus_config, tmp_path):
     try:
         (st,) = wait_until(lambda: cli.query("terresoro/r1/recorder/status"), what="status")
         assert st["recording"] is False
-        (bad,) = cli.query("terresoro/r1/recorder/start", {"output": str(tmp_path)})
+        (bad,) = cli.query("terresoro/r1/recorder/start", {"output": "."})
         assert "is a directory" in bad["error"]
-        (started,) = cli.query("terresoro/r1/recorder/start", {"output": str(out)})
+        # Names relative to the configured folder only (issue 23).
+        (started,) = cli.query("terresoro/r1/recorder/start", {"output": out.name})
         assert started["ok"] and started["recording"] and started["file"] == str(out)
         pose = cli.publisher("pose")
         wait_until(lambda: pose.matching, what="recorder subscription")
@@ -432,3 +433,35 @@ def test_fast_chunk_builder_writes_the_same_bytes_as_mcaps_own():
         return buf.getvalue()
 
     assert make(True) == make(False)
+
+
+def test_frames_skipped_on_purpose_are_not_lost(tmp_path):
+    """``record --frame-rate`` skips frames by design: they are no sequence gaps; a frame
+    the camera numbered and the recorder never got still is one."""
+    frames = [
+        Frame(width=2, height=2, encoding="bgr8", data=bytes(12), stamp=100 + i / 30, seq=i)
+        for i in range(30)
+        if i != 17  # lost on the way
+    ]
+    rec = Recorder(RecorderSettings(output=str(tmp_path / "c.mcap"), frames=True, frame_rate=3.0))
+    rec.start()
+    for f in frames:
+        rec.handle("terresoro/r1/camera/frame", f.encode(), f.stamp)
+    rec.stop()
+    st = rec.status()
+    assert st["frames_skipped"] > 20
+    assert st["seq_gaps"] == 1 and st["seq_gaps_by_key"] == {"terresoro/r1/camera/frame": 1}
+
+
+def test_log_info_calls_a_foxglove_export_what_it_is(tmp_path):
+    from support import ROOT
+
+    from agents.recorder.export import export_foxglove
+    from agents.recorder.inspect_log import format_info, log_info
+
+    out = tmp_path / "run.foxglove.mcap"
+    export_foxglove(ROOT / "tests" / "data" / "supervisor_run.mcap", out)
+    text = format_info(log_info(out))
+    assert "cleanly stopped" not in text
+    assert "Foxglove export" in text and "log export --foxglove" in text
+    assert "foxglove-sdk" in text  # the writer named
