@@ -42,6 +42,7 @@ class DemoOptions:
     # The board's serial dialect, emulated and spoken by the bridge: the robot's first
     # (the published legacy sketch for the four-limb robot; v1 for the three-limb one).
     dialect: str = "legacy"
+    setup: str = ""  # what runs: robot, motion model, gait library (preflight)
     gaits: str = "published"  # the planner's gait library ([planner] gaits), for the labels
     model: str = "default"  # the simulated robot's model ([sim] model), for the labels
 
@@ -94,6 +95,41 @@ def agent_commands(opts: DemoOptions, endpoint: str, board_port: int, mcap: Path
         ),
         ("planner", ["planner", "--world", opts.world, "--world-goal", *common]),
     ]  # fmt: skip
+
+
+@dataclass(frozen=True)
+class DemoSetup:
+    """What :func:`preflight` found: ``text`` for the header; ``gaits`` and ``model`` for
+    :class:`DemoOptions` (the labels, the body's radius)."""
+
+    text: str
+    gaits: str
+    model: str
+
+
+def preflight(cfg: Config) -> DemoSetup:
+    """What the demo will run, checked before any process starts: the robot of
+    ``[robot] kind``, its motion model on ``[sim] surface`` and the library it plans with
+    (:func:`common.robot_gaits.planner_library`: the robot's shipped library for that
+    surface by default). Raises (ModelError, GaitError) naming the file and the reason: a
+    four-limb library given to the three-limb robot, a surface it has no model of, ..."""
+    from agents.sim.model import robot_model
+    from common.robot_gaits import DEFAULT_GAITS, planner_library
+
+    robot = cfg.robot.description()
+    model = robot_model(cfg.sim.model, robot, cfg.sim.surface)
+    library = planner_library(cfg.planner.gaits, robot, cfg.sim.surface)
+    text = f"robot {robot.name}, model {model.name}, gaits {library.name}" + (
+        f" (surface {library.surface})" if library.surface else ""
+    )
+    # The labels name what was given, and the robot's own choice where the default was
+    # (the three-limb robot's "default" model is terresoro3_<surface>, its library that
+    # surface's section of gaits/terresoro3.toml).
+    gaits = cfg.planner.gaits
+    if gaits == DEFAULT_GAITS and library.robot != "terresoro4":
+        gaits = f"{library.robot}:{library.surface or library.name}"
+    given = cfg.sim.model not in ("", "default")
+    return DemoSetup(text, gaits, cfg.sim.model if given else model.name)
 
 
 def _v1_heartbeat(opts: DemoOptions) -> list[str]:
@@ -159,6 +195,8 @@ def run_demo(opts: DemoOptions, stop: threading.Event | None = None) -> tuple[Ru
             bus.subscribe(topic, feed, queue=100000)
         _say(opts, f"terresoro demo: {world.name}, {run_label(opts)}, speed {opts.speed:g}x, "
              f"seed {opts.seed}, router {endpoint}, logs in {run_dir / 'logs'}")  # fmt: skip
+        if opts.setup:
+            _say(opts, f"terresoro demo: {opts.setup}, {opts.dialect} board")
         for name, argv in agent_commands(opts, endpoint, board_port, mcap):
             procs.start(name, *argv)
             # Wait where order matters: everything after the recorder is recorded; the
