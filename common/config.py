@@ -273,6 +273,7 @@ class SimSection:
     limb_asymmetry: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0])
     drift: float = 0.0  # stationary std of the substrate drift (fraction of motion)
     drift_time: float = 120.0  # s (sim time), time constant of the drift
+    broken_limb: int = 0  # 1..N: that limb no longer curls (the body ignores it); 0: none
     max_wall_fps: float = 15.0  # frames per wall second at most (above --speed 1)
     truth_rate: float = 30.0  # Hz of sim time for sim/truth between limb changes
     frames: bool = True  # publish rendered frames on camera/frame
@@ -282,6 +283,13 @@ class SimSection:
     eval_runs: int = 50
     eval_pose_noise: float = 0.001  # m, std of the noisy-truth pose (eval without --vision)
     eval_max_cycles: int = 1500  # gait cycles before an eval run counts as failed
+
+    def check(self) -> None:
+        # The upper bound (the robot's limb count) is checked where the body is built.
+        if self.broken_limb < 0:
+            raise ConfigError(
+                f"config key 'sim.broken_limb' = {self.broken_limb}: a limb 1..N, or 0 for none"
+            )
 
 
 @dataclass

@@ -44,7 +44,7 @@ from pathlib import Path
 __all__ = ["DiscoverOptions", "DiscoverError", "run_discover", "discover_main", "STAGES"]
 
 STAGES = ("tours", "learn", "synthesize", "characterize", "figure")
-LIBRARY_GAITS = ("R", "T1", "T2", "T3", "T4")
+LIBRARY_GAITS = ("R", "T1", "T2", "T3", "T4")  # the paper's robot; N limbs: R, T1..TN
 FLOOR_SIZE = 10.0  # m, the sim's open floor for discovery
 
 Say = Callable[[str], None]
@@ -73,8 +73,26 @@ class DiscoverOptions:
     redo: str = ""  # a stage to run again, with every later one (e.g. other weights)
     config: str | None = None
     set: list[str] = field(default_factory=list)
+    robot_kind: str = "terresoro4"  # --robot-kind: the robot description
+    # the library's surface; on the sim the motion model of that surface (module doc)
+    surface: str = ""
+    broken_limb: int = 0  # sim: the body ignores limb K; synthesis keeps it relaxed
 
     def __post_init__(self) -> None:
+        from common.robot import load_robot
+
+        self.robot = load_robot(self.robot_kind)  # RobotError (a ValueError): a clear line
+        if self.broken_limb and not 1 <= self.broken_limb <= self.robot.limbs:
+            raise ValueError(
+                f"--broken-limb {self.broken_limb}: robot {self.robot.name} has limbs "
+                f"1..{self.robot.limbs}"
+            )
+        # (A real robot: the surface only names the library's floor.)
+        if self.sim and self.surface and self.robot.n_states == 16 and self.robot_model:
+            raise ValueError(
+                f"--surface {self.surface} with --robot-model {self.robot_model}: on the "
+                "four-limb sim a surface is a motion model; give one of them"
+            )
         if not self.poses:
             self.poses = "truth" if self.sim else "camera"
         if self.poses not in ("camera", "truth"):
@@ -102,7 +120,26 @@ class DiscoverOptions:
     def identity(self) -> dict:
         """The options that define the robot and the data: a resumed run must keep them."""
         keys = ("sim", "robot_model", "sim_seed", "seed", "repeats", "poses", "cycles")
-        return {k: getattr(self, k) for k in keys}
+        out = {k: getattr(self, k) for k in keys}
+        # Only where they differ from the paper's robot, so older discoveries resume.
+        for k, default in (("robot_kind", "terresoro4"), ("surface", ""), ("broken_limb", 0)):
+            if getattr(self, k) != default:
+                out[k] = getattr(self, k)
+        return out
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """The library's gaits: R, T1..TN of the robot."""
+        return ("R", *(f"T{k + 1}" for k in range(self.robot.limbs)))
+
+    @property
+    def sim_model(self) -> str:
+        """The sim's ``--robot-model``: on the four-limb sim ``--surface`` names a motion
+        model (a synthetic surface: ``default``, a file, a variant such as ``variant:3``);
+        the three-limb sim has a model per real surface (``[sim] surface``)."""
+        if self.surface and self.robot.n_states == 16:
+            return self.surface
+        return self.robot_model
 
 
 class _State:
@@ -114,8 +151,9 @@ class _State:
         if self.path.exists():
             old = json.loads(self.path.read_text(encoding="utf-8"))
             mine = opts.identity()
-            diff = {k: (v, mine.get(k)) for k, v in old.get("options", {}).items()
-                    if mine.get(k) != v}  # fmt: skip
+            theirs = old.get("options", {})
+            diff = {k: (theirs.get(k), mine.get(k)) for k in {*theirs, *mine}
+                    if mine.get(k) != theirs.get(k)}  # fmt: skip
             if diff:
                 what = "; ".join(f"{k} was {a!r}, now {b!r}" for k, (a, b) in diff.items())
                 raise ValueError(
@@ -229,15 +267,24 @@ def _connect(opts, cfg, out: Path, stop, say):
         from agents.gaits.sim_stack import SimOptions, SimStack
 
         floor = write_floor(out / "floor.toml")
+        overrides = list(opts.set)
+        if opts.surface and opts.robot.n_states != 16:
+            overrides.append(f"sim.surface={opts.surface}")
+        if opts.broken_limb:
+            overrides.append(f"sim.broken_limb={opts.broken_limb}")
         sim = SimOptions(
             speed=opts.speed, dialect=opts.dialect, world=str(floor.resolve()),
-            robot_model=opts.robot_model or None, seed=opts.sim_seed,
-            frames=opts.poses == "camera", config=opts.config, overrides=tuple(opts.set),
+            robot_model=opts.sim_model or None, seed=opts.sim_seed,
+            frames=opts.poses == "camera", config=opts.config, overrides=tuple(overrides),
+            robot_kind=opts.robot_kind if opts.robot_kind != "terresoro4" else None,
         )  # fmt: skip
         stack = SimStack(sim, out / "logs")
+        floor_of = f", surface {opts.surface}" if opts.surface else ""
+        broken = f", limb {opts.broken_limb} broken" if opts.broken_limb else ""
         say(
-            f"discover: starting the simulated robot ({opts.robot_model or 'default'} model, "
-            f"speed {opts.speed:g}x, {opts.dialect} board; logs in {out / 'logs'})"
+            f"discover: starting the simulated robot ({opts.robot.name}, {opts.sim_model or 'default'} "
+            f"model{floor_of}{broken}, speed {opts.speed:g}x, {opts.dialect} board; logs in "
+            f"{out / 'logs'})"
         )
         try:
             connect = [stack.start(stop)]
@@ -281,8 +328,10 @@ def _stage_tours(opts, state: _State, out: Path, bus, stop, say: Say) -> None:
         rec = resume_path(files[-1])
         text = f"resuming, {sum(done.values())}/{plan.edges} edges done"
     else:
-        plan, done, rec = plan_tours(opts.repeats, opts.seed), {}, out / "tours.mcap"
-        text = f"{opts.repeats} Euler tours of 240 edges (seed {opts.seed})"
+        n_states = opts.robot.n_states
+        plan = plan_tours(opts.repeats, opts.seed, n_states)
+        done, rec = {}, out / "tours.mcap"
+        text = f"{opts.repeats} Euler tours of {n_states * (n_states - 1)} edges (seed {opts.seed})"
     _header(state, "tours", f"{text}, recording to {rec.name}", say)
     recorder = ProcessSet(out / "logs")
     argv = ["record", "-o", str(rec.resolve())]
@@ -324,13 +373,14 @@ def _stage_learn(opts, state: _State, out: Path, say: Say):
         _header(state, "learn", f"done ({path.name})", say)
         return load_primitives(path)
     files = tour_files(out)
-    _header(state, "learn", f"the 240 edge weights from {', '.join(p.name for p in files)}", say)
+    m = opts.robot.n_states * (opts.robot.n_states - 1)
+    _header(state, "learn", f"the {m} edge weights from {', '.join(p.name for p in files)}", say)
     prims = learn_recordings(files, poses=opts.poses, say=lambda s: say("  " + s))
     for t in prims.trials:
         if not t["used"] or t.get("reason"):
             say(f"  trial {t['source']}: {t['reason']}")
     prims.save(path)
-    say(f"  learned {int((prims.n > 0).sum())} of 240 edges, {int(prims.n.min())}-"
+    say(f"  learned {int((prims.n > 0).sum())} of {prims.n_edges} edges, {int(prims.n.min())}-"
         f"{int(prims.n.max())} samples each; wrote {path}")  # fmt: skip
     state.mark("learn", file=path.name)
     return prims
@@ -342,9 +392,11 @@ def _stage_synthesize(opts, state: _State, out: Path, prims, cfg, say: Say):
     from agents.gaits.synthesis import synthesize
 
     path = out / "synthesized.toml"
-    _header(state, "synthesize", "the gait BILP (R, T1..T4)" + (
+    _header(state, "synthesize", f"the gait BILP (R, T1..T{opts.robot.limbs})" + (
         " (done; solved again for the figure)" if state.done("synthesize") else ""), say)  # fmt: skip
-    result = synthesize(prims, cfg.synthesis, log=lambda s: say("  " + s))
+    result = synthesize(prims, cfg.synthesis, log=lambda s: say("  " + s),
+                        robot=opts.robot_kind, surface=opts.surface or None,
+                        broken_limb=opts.broken_limb or None)  # fmt: skip
     if not state.done("synthesize"):
         save_library(result, path, name=f"{out.name}",
                      made_by=f"terresoro gaits discover ({out / 'primitives.json'})")  # fmt: skip
@@ -365,7 +417,7 @@ def _stage_characterize(opts, state: _State, out: Path, cfg, stop, say: Say) -> 
     if state.done("characterize"):
         _header(state, "characterize", f"done ({lib.name})", say)
         return lib
-    todo = [g for g in LIBRARY_GAITS if not gaits.get(g)]
+    todo = [g for g in opts.labels if not gaits.get(g)]
     _header(state, "characterize", f"{opts.cycles} cycles of each of {', '.join(todo)}", say)
     for k, label in enumerate(todo):
         if stop.is_set():
@@ -436,18 +488,45 @@ def _stage_figure(opts, state: _State, out: Path, result, prims, library: Path, 
     _header(state, "figure", f"the learned edges and the chosen gaits: {png}", say)
     true = None
     if opts.sim:
-        true = _true_primitives(opts)
+        true = _true_primitives(opts, cfg)
     save_figure(discover_figure(result, prims, load_library(library), true=true), png)
     state.mark("figure", file=png.name)
 
 
-def _true_primitives(opts):
-    """The simulated robot's true edge means (for the figure's agreement panel)."""
-    from agents.sim.model import load_model
+def _true_primitives(opts, cfg):
+    """The simulated robot's true edge means (for the figure's agreement panel): the model
+    the sim ran (``[sim] surface`` for the three-limb robot), with the broken limb's curl
+    ignored as the body ignores it."""
+    from agents.sim.model import robot_model
     from agents.sim.variants import is_variant, load_variant, model_primitives
 
-    name = opts.robot_model or "default"
-    return model_primitives(load_variant(name) if is_variant(name) else load_model(name))
+    name = opts.sim_model or "default"
+    if is_variant(name):
+        model = load_variant(name)
+    else:
+        surface = opts.surface if opts.robot.n_states != 16 else cfg.sim.surface
+        model = robot_model(name, opts.robot, surface)
+    prims = model_primitives(model)
+    if opts.broken_limb:
+        prims = broken_primitives(prims, opts.robot.limbs, opts.broken_limb)
+    return prims
+
+
+def broken_primitives(prims, limbs: int, limb: int):
+    """The table of a body that ignores limb ``limb``: edge i -> j moves as i' -> j' (both
+    with that limb relaxed), not at all when only that limb changes."""
+    import numpy as np
+
+    from common.primitives import Primitives, edge_label, edge_of
+
+    mask = 1 << (limbs - limb)
+    mean, cov = np.zeros_like(prims.mean), np.zeros_like(prims.cov)
+    for e in range(prims.n_edges):
+        i, j = (((s - 1) & ~mask) + 1 for s in edge_of(e + 1, prims.n_states))
+        if i != j:
+            k = edge_label(i, j, prims.n_states) - 1
+            mean[e], cov[e] = prims.mean[k], prims.cov[k]
+    return Primitives(mean, cov, prims.n.copy(), robot=prims.robot, surface=prims.surface)
 
 
 def discover_main(args, cfg) -> int:

@@ -63,6 +63,7 @@ def _simulation(sc, robot=None) -> tuple[Simulation, FramePacer, Any]:
         drift=sc.drift,
         drift_time=sc.drift_time,
         seed=sc.seed,
+        broken_limb=sc.broken_limb,
     )
     model = robot_model(sc.model, robot, sc.surface)
     sim = Simulation(model, world, speed=sc.speed, knobs=knobs, robot=robot)

@@ -14,7 +14,10 @@ state are :func:`common.robot.state_bits`, limb 1 the most significant):
   time (time constant ``drift_time``) that scales translations by ``1 + d_s`` and adds a
   rotation bias ``d_r`` per primitive (0 = off);
 - ``seed``: every draw comes from one ``numpy.random.Generator``; the same seed and the same
-  state sequence give the same poses, bit for bit.
+  state sequence give the same poses, bit for bit;
+- ``broken_limb``: limb K (1..N; 0 = none) no longer curls: the body ignores K's bit of every
+  commanded state, so it is in the state with K relaxed, a change of K alone moves nothing
+  and ``i -> j`` moves as ``i' -> j'`` (both with K relaxed); ``curl_at`` shows K relaxed.
 
 Obstacles are physical: the body is a disc of ``model.body_radius`` around the hub that
 slides along the primitive's path (the SE(2) geodesic ``g * exp(s log w)``, s in [0, 1]) and
@@ -52,6 +55,7 @@ class BodyKnobs:
     drift: float = 0.0  # standard deviation of the stationary drift (fraction, rad/primitive)
     drift_time: float = 120.0  # s, time constant of the drift
     seed: int = 0
+    broken_limb: int = 0  # 1..N: that limb no longer curls (0: none)
 
     def validate(self, limbs: int = 4) -> None:
         """Raise ValueError for a knob out of range; ``limb_asymmetry`` needs one factor per
@@ -67,6 +71,9 @@ class BodyKnobs:
                 f"limb_asymmetry must be {limbs} numbers in (-1, 1) (one per limb), got "
                 f"{list(self.limb_asymmetry)}"
             )
+        k = self.broken_limb
+        if isinstance(k, bool) or not isinstance(k, int) or not 0 <= k <= limbs:
+            raise ValueError(f"broken_limb must be 0 (none) or a limb 1..{limbs}, got {k!r}")
         if not (math.isfinite(self.drift) and self.drift >= 0):
             raise ValueError(f"drift must be >= 0, got {self.drift}")
         if not self.drift_time > 0:
@@ -107,7 +114,11 @@ class Body:
         self.pose = np.asarray(pose, dtype=float).copy()
         # Limb bits of every state, computed once (the evaluator draws millions of edges).
         self.bits = {s: state_bits(s, self.limbs) for s in range(1, model.n_states + 1)}
-        self.state = self._checked(state)
+        # The broken limb's bit is cleared from every commanded state (its mask in the
+        # state number: limb 1 is the most significant bit of state - 1).
+        k = self.knobs.broken_limb
+        self._broken_mask = (1 << (self.limbs - k)) if k else 0
+        self.state = self.effective(self._checked(state))
         self.collisions = 0
         self.transitions = 0
         self.sim_time = 0.0
@@ -127,6 +138,10 @@ class Body:
                 f"(1..{self.model.n_states}, {self.limbs} limbs)"
             )
         return s
+
+    def effective(self, state: int) -> int:
+        """The state the body is in when ``state`` is commanded (the broken limb relaxed)."""
+        return ((state - 1) & ~self._broken_mask) + 1
 
     # -- the model ----------------------------------------------------------------------------
     def draw(self, i: int, j: int, dt: float) -> np.ndarray:
@@ -210,7 +225,7 @@ class Body:
     def transition(self, new_state: int, dt: float | None = None) -> Step | None:
         """Enter ``new_state`` (1..N_s) ``dt`` s (default: the model's transition time) after
         the previous change; None if unchanged."""
-        new_state = self._checked(new_state)
+        new_state = self.effective(self._checked(new_state))
         dt = self.model.transition_time if dt is None else dt
         self.sim_time += dt
         if new_state == self.state:

@@ -35,6 +35,12 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         help="floor the robot runs on: its motion model models/<robot>_<surface>.json "
         "(default [sim] surface, else the robot's first shipped surface)",
     )
+    p.add_argument(
+        "--broken-limb",
+        type=int,
+        metavar="K",
+        help="limb K (1..N) no longer curls: the body ignores its bit ([sim] broken_limb)",
+    )
     p.add_argument("--noise-scale", type=float, help="multiplies every primitive's spread")
     p.add_argument("--no-frames", action="store_true", help="publish truth only, no frames")
     p.add_argument("--max-wall-fps", type=float, help="frames per wall second at most")
@@ -61,6 +67,8 @@ def cmd_sim(args: argparse.Namespace) -> int:
         sc.model = args.model
     if args.surface:
         sc.surface = args.surface
+    if args.broken_limb is not None:
+        sc.broken_limb = args.broken_limb
     if args.noise_scale is not None:
         sc.noise_scale = args.noise_scale
     if args.max_wall_fps is not None:

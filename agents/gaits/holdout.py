@@ -1,0 +1,115 @@
+"""Selection bias of the gait BILP, and predictions from trials the selection did not see.
+
+The BILP (:mod:`agents.gaits.synthesis`) picks, among many cycles, those whose *learned*
+edge means ``mu_e`` look best; a learned mean is the true one plus noise, so the cycles
+picked are those whose noise happened to help, and the SE(2) product of their learned means
+(the gait's predicted motion per cycle, ``g.mean``) overstates what the robot does (issue
+21: ``discover --sim`` on ``variant:3``, R predicted 12.8 deg a cycle, measured 9.0, true
+8.6). A prediction from the same trials that chose the gait cannot see this.
+
+Cross-validation over tours removes it at the root. With the learned table's ``T`` trials
+(one per Euler tour, ``prims.samples`` of shape (T, m, 3)), for each tour k:
+
+1. select: synthesize from the other ``T - 1`` tours (the same weights, robot, surface
+   and broken limb): gaits ``g_k`` (R, T1..TN);
+2. predict: the SE(2) product over ``g_k``'s edges of tour k's own draws, a prediction the
+   selection did not see, and compare it with ``g_k``'s in-sample prediction.
+
+The optimism of a label L is the mean over folds of (in-sample - held-out) motion per cycle:
+what selecting on noisy means adds, measured on this robot's data. The library's gait (the
+one chosen on all ``T`` tours) is then predicted as its in-sample motion minus that
+optimism (:func:`debias`), with an interval that holds the per-cycle spread over the tours
+and the folds' disagreement. Cost: T more syntheses (a few seconds for 16 states).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.gaits.synthesis import Synthesis, cycle_edges, synthesize
+from common import se2
+from common.primitives import Primitives
+
+__all__ = ["HeldOut", "holdout", "debias", "MIN_TRIALS"]
+
+MIN_TRIALS = 3  # two to select on (each edge needs a variance), one to predict
+
+
+@dataclass
+class HeldOut:
+    """One label's cross-validated prediction (SI units: m, m, rad per cycle)."""
+
+    label: str
+    optimism: np.ndarray  # mean over folds of in-sample - held-out motion (3,)
+    spread: np.ndarray  # standard deviation of that difference over the folds (3,)
+    folds: int  # folds that predicted this label (every edge of g_k measured in tour k)
+    changed: int  # folds whose g_k differs from the gait chosen on every tour
+
+    def to_json(self) -> dict:
+        return {
+            "optimism": [float(v) for v in self.optimism],
+            "spread": [float(v) for v in self.spread],
+            "folds": self.folds,
+            "changed": self.changed,
+        }
+
+
+def _product(draws: np.ndarray) -> np.ndarray:
+    g = se2.identity()
+    for w in draws:
+        g = se2.compose(g, w)
+    return g
+
+
+def holdout(prims: Primitives, result: Synthesis, say=None) -> dict[str, HeldOut]:
+    """Leave-one-tour-out predictions of the labels of ``result`` (synthesized from
+    ``prims`` with its weights, robot, surface and broken limb). Raises ValueError when
+    ``prims`` has no per-trial samples or fewer than :data:`MIN_TRIALS` trials."""
+    s = prims.samples
+    if s is None or s.shape[0] < MIN_TRIALS:
+        have = 0 if s is None else s.shape[0]
+        raise ValueError(
+            f"cross-validation over tours needs the per-tour samples of at least {MIN_TRIALS} "
+            f"tours (the table has {have})"
+        )
+    say = say or (lambda text: None)
+    diffs: dict[str, list[np.ndarray]] = {label: [] for label in result.labels}
+    changed = dict.fromkeys(result.labels, 0)
+    for k in range(s.shape[0]):
+        train = Primitives.from_samples(np.delete(s, k, axis=0), robot=prims.robot,
+                                        surface=prims.surface)  # fmt: skip
+        r = synthesize(train, result.weights, robot=result.robot, surface=result.surface,
+                       broken_limb=result.broken_limb)  # fmt: skip
+        for label in result.labels:
+            g = r.by_label(label)
+            edges = cycle_edges(g.states, prims.n_states)
+            held = s[k, edges]
+            if not np.isfinite(held).all():
+                continue  # tour k missed an edge of this gait: no held-out prediction
+            d = np.asarray(g.mean, dtype=float) - _product(held)
+            d[2] = math.remainder(d[2], 2 * math.pi)
+            diffs[label].append(d)
+            changed[label] += list(g.states) != list(result.by_label(label).states)
+        say(f"fold {k + 1}/{s.shape[0]}: selected on the other tours, predicted tour {k + 1}")
+    out = {}
+    for label, ds in diffs.items():
+        a = np.array(ds) if ds else np.zeros((0, 3))
+        opt = a.mean(axis=0) if len(a) else np.zeros(3)
+        sd = a.std(axis=0, ddof=1) if len(a) >= 2 else np.zeros(3)
+        out[label] = HeldOut(label, opt, sd, len(a), changed[label])
+    return out
+
+
+def debias(mean, cov, held: HeldOut, trials: int) -> tuple[np.ndarray, np.ndarray]:
+    """The gait's motion per cycle predicted without selection bias, and the variance of
+    that prediction (diagonal, 3): in-sample ``mean`` minus the optimism; the variance is
+    that of a mean of ``trials`` cycles (``cov``: per-cycle spread) plus the optimism's
+    standard error over the folds."""
+    m = np.asarray(mean, dtype=float) - held.optimism
+    var = np.diagonal(np.asarray(cov, dtype=float)) / max(trials, 1)
+    if held.folds:
+        var = var + held.spread**2 / held.folds
+    return m, var
