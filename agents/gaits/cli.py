@@ -435,8 +435,9 @@ def _register_discover(gsub, parent) -> None:
         "discover",
         parents=[parent],
         help="from a new robot to its gait library: tours, learn, synthesize, characterize",
-        description="Run --repeats Euler tours through the bridge, learn the 240 edge "
-        "weights, synthesize R and T1..T4 by BILP, characterize each gait for --cycles "
+        description="Run --repeats Euler tours through the bridge, learn the N_s (N_s - 1) "
+        "edge weights (240 for the paper's robot, 56 for --robot-kind terresoro3), synthesize "
+        "R and T1..TN by BILP, characterize each gait for --cycles "
         "cycles, and write OUT/library.toml (measured motion, for `terresoro demo --gaits` "
         "and `terresoro eval --gaits`) and OUT/discover.png. With --sim it starts a "
         "simulated robot (router, sim, emulated board, bridge) on an open floor; without "
@@ -450,8 +451,9 @@ def _register_discover(gsub, parent) -> None:
                    "slippery)")  # fmt: skip
     c.add_argument("--speed", type=float, default=1.0, help="--sim: speed-up (1; 20 is fine)")
     c.add_argument("--sim-seed", type=int, default=0, help="--sim: seed of the body (0)")
-    c.add_argument("--dialect", choices=["legacy", "v1"], default="legacy",
-                   help="--sim: the emulated board's firmware (legacy)")  # fmt: skip
+    c.add_argument("--dialect", choices=["legacy", "v1"],
+                   help="--sim: the emulated board's firmware (legacy; v1 for a robot whose "
+                   "firmware has no legacy dialect, e.g. terresoro3)")  # fmt: skip
     c.add_argument("--repeats", type=int, default=5, help="Euler tours (5, as the paper)")
     c.add_argument("--seed", type=int, default=0, help="seed of the tours (0)")
     c.add_argument("--cycles", type=int, default=120, help="cycles per gait (120, as the paper)")
@@ -462,6 +464,13 @@ def _register_discover(gsub, parent) -> None:
     c.add_argument("--poses", choices=["camera", "truth"],
                    help="pose source: the camera's poses, or the sim's truth (default and only "
                    "choice with --sim: truth; without: camera)")  # fmt: skip
+    c.add_argument("--surface", metavar="NAME",
+                   help="the library's surface; --sim: the three-limb robot's motion model of "
+                   "that floor (mat, whiteboard, carpet); on the four-limb sim a motion model "
+                   "named as a synthetic surface (default, lopsided, variant:SEED)")  # fmt: skip
+    c.add_argument("--broken-limb", type=int, metavar="K", default=0,
+                   help="limb K no longer curls: --sim breaks it in the body; the synthesis "
+                   "keeps it relaxed (gaits synthesize --broken-limb)")  # fmt: skip
     c.set_defaults(func=guarded(cmd_discover))
 
 

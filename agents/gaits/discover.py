@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import shutil
 import sys
 import threading
@@ -40,6 +41,8 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 __all__ = ["DiscoverOptions", "DiscoverError", "run_discover", "discover_main", "STAGES"]
 
@@ -66,7 +69,7 @@ class DiscoverOptions:
     seed: int = 0  # of the tours
     sim_seed: int = 0  # of the simulated body
     robot_model: str = ""  # sim: default, a model file or a variant
-    dialect: str = "legacy"  # sim: the emulated board's firmware
+    dialect: str = ""  # sim: the emulated board's firmware ("": legacy if the robot has it)
     poses: str = ""  # "camera" | "truth"; "" = truth on the sim, camera on a robot
     cycles: int = 120  # per gait, as the paper
     chunk: int = 10  # cycles per characterize command
@@ -82,11 +85,22 @@ class DiscoverOptions:
         from common.robot import load_robot
 
         self.robot = load_robot(self.robot_kind)  # RobotError (a ValueError): a clear line
+        if not self.dialect:
+            self.dialect = "legacy" if "legacy" in self.robot.dialects else self.robot.dialects[0]
+        if self.dialect not in self.robot.dialects:
+            raise ValueError(
+                f"--dialect {self.dialect}: robot {self.robot.name}'s firmware speaks "
+                f"{', '.join(self.robot.dialects)}"
+            )
         if self.broken_limb and not 1 <= self.broken_limb <= self.robot.limbs:
             raise ValueError(
                 f"--broken-limb {self.broken_limb}: robot {self.robot.name} has limbs "
                 f"1..{self.robot.limbs}"
             )
+        if self.sim and not self.surface and not self.robot_model and self.robot.n_states != 16:
+            from agents.sim.model import default_surface
+
+            self.surface = default_surface(self.robot)  # the floor the sim will run on
         # (A real robot: the surface only names the library's floor.)
         if self.sim and self.surface and self.robot.n_states == 16 and self.robot_model:
             raise ValueError(
@@ -247,7 +261,7 @@ def run_discover(
         if stack is not None:
             stack.stop()
     compare_library(result, library, cfg.synthesis, say)
-    _stage_figure(opts, state, out, result, prims, library, say)
+    _stage_figure(opts, state, out, result, prims, library, cfg, say)
     say(f"discover: done in {time.monotonic() - t0:.0f} s wall; library {library}")
     return library
 
@@ -375,7 +389,9 @@ def _stage_learn(opts, state: _State, out: Path, say: Say):
     files = tour_files(out)
     m = opts.robot.n_states * (opts.robot.n_states - 1)
     _header(state, "learn", f"the {m} edge weights from {', '.join(p.name for p in files)}", say)
-    prims = learn_recordings(files, poses=opts.poses, say=lambda s: say("  " + s))
+    prims = learn_recordings(files, poses=opts.poses, say=lambda s: say("  " + s),
+                             n_states=opts.robot.n_states, robot=opts.robot_kind,
+                             surface=opts.surface)  # fmt: skip
     for t in prims.trials:
         if not t["used"] or t.get("reason"):
             say(f"  trial {t['source']}: {t['reason']}")
@@ -397,6 +413,7 @@ def _stage_synthesize(opts, state: _State, out: Path, prims, cfg, say: Say):
     result = synthesize(prims, cfg.synthesis, log=lambda s: say("  " + s),
                         robot=opts.robot_kind, surface=opts.surface or None,
                         broken_limb=opts.broken_limb or None)  # fmt: skip
+    _cross_validate(prims, result, say)
     if not state.done("synthesize"):
         save_library(result, path, name=f"{out.name}",
                      made_by=f"terresoro gaits discover ({out / 'primitives.json'})")  # fmt: skip
@@ -442,44 +459,73 @@ def _stage_characterize(opts, state: _State, out: Path, cfg, stop, say: Say) -> 
     return lib
 
 
-def compare_library(result, library: Path, weights, say: Say) -> list[str]:
-    """Print each gait predicted (from the learned means) beside measured; return (and
-    print) a warning for every translation gait that turns more than the synthesis bound
-    as measured: T1 when its edges' learned rotations were low by chance (five trials,
-    and the BILP picks the cycles that look best), T2..T4 also when the robot is not
-    symmetric (they are T1 with the limbs rotated)."""
-    import math
+def _cross_validate(prims, result, say: Say) -> None:
+    """The library's predictions from tours the selection did not see (agents/gaits/holdout.py)."""
+    from agents.gaits.holdout import MIN_TRIALS, apply_holdout, holdout
 
+    trials = 0 if prims.samples is None else prims.samples.shape[0]
+    if trials < MIN_TRIALS:
+        say(f"  cross-validation: skipped ({trials} tours; it needs {MIN_TRIALS})")
+        return
+    say(f"  cross-validation over {trials} tours: select on {trials - 1}, predict the other")
+    held = holdout(prims, result)
+    for line in apply_holdout(result, held, trials):
+        say("    " + line)
+
+
+Z_INTERVAL = 3.0  # a measured mean outside predicted +- 3 sigma (any axis) warns
+
+
+def compare_library(result, library: Path, weights, say: Say) -> list[str]:
+    """Print each gait predicted beside measured (in-sample, i.e. from the learned means of
+    every tour, and, where :func:`_cross_validate` ran, from tours the selection did not
+    see); return (and print) a warning for every gait whose measured mean leaves its
+    predicted interval (``Z_INTERVAL`` sigma on an axis: the prediction's variance and the
+    measured mean's), and for every translation gait that turns more than the synthesis
+    bound as measured (T2..TN are T1 with the limbs rotated: the robot may not be
+    symmetric)."""
     from common.gaits import load_library
 
     lib = load_library(library)
     say(f"  {'gait':<5} {'states':<14} {'predicted dx, dy cm, dth deg':>30} "
-        f"{'measured dx, dy cm, dth deg':>30}")  # fmt: skip
+        f"{'cross-validated':>24} {'measured dx, dy cm, dth deg':>30}")  # fmt: skip
     warnings = []
-    for label in LIBRARY_GAITS:
+    for label in result.labels:
         g, m = result.by_label(label), lib[label]
-        p, q = g.mean, m.mean
-        say(f"  {label:<5} {' '.join(map(str, g.states)):<14} "
-            f"{p[0] * 100:>9.2f} {p[1] * 100:>7.2f} {math.degrees(p[2]):>8.1f}      "
-            f"{q[0] * 100:>9.2f} {q[1] * 100:>7.2f} {math.degrees(q[2]):>8.1f} "
+        p, q = np.asarray(g.mean), np.asarray(m.mean)
+        ins = p if g.in_sample is None else g.in_sample
+        say(f"  {label:<5} {' '.join(map(str, g.states)):<14} {_fmt(ins):>30} "
+            f"{_fmt(p) if g.in_sample is not None else '(in-sample)':>24} {_fmt(q):>30} "
             f"({m.cycles_measured} cycles)")  # fmt: skip
+        var = g.predicted_var if g.predicted_var is not None else np.zeros(3)
+        var = var + np.diagonal(np.asarray(m.cov, dtype=float)) / max(m.cycles_measured, 1)
+        z = np.abs(q - p) / np.sqrt(np.maximum(var, 1e-18))
+        if np.any(z > Z_INTERVAL):
+            k = int(np.argmax(z))
+            axis = ("dx", "dy", "dtheta")[k]
+            unit, f = ("deg", math.degrees) if k == 2 else ("cm", lambda v: v * 100)
+            warnings.append(
+                f"{label} measured {axis} {f(q[k]):.2f} {unit} a cycle, outside its predicted "
+                f"interval {f(p[k]):.2f} +- {f(Z_INTERVAL * math.sqrt(var[k])):.2f} {unit}"
+                + (" (derived by symmetry: this robot's limbs may differ)"
+                   if g.source != "BILP" else "")
+            )  # fmt: skip
         if g.kind == "translation" and abs(math.degrees(q[2])) > weights.eps_theta_deg:
-            turn = f"{label} turns {math.degrees(q[2]):.1f} deg a cycle as measured"
-            bound = f"the synthesis bound of {weights.eps_theta_deg:g} deg"
-            if abs(math.degrees(p[2])) <= weights.eps_theta_deg:
-                why = (f", more than {bound} on the learned means ({math.degrees(p[2]):.1f}): "
-                       "its edges were measured low by chance; more tours (--repeats) "
-                       "narrow that")  # fmt: skip
-            else:
-                why = (f"(predicted {math.degrees(p[2]):.1f}), more than {bound}: it is T1 "
-                       "with the limbs rotated, and this robot's limbs differ")  # fmt: skip
-            warnings.append(turn + (why if why.startswith(",") else " " + why))
+            warnings.append(
+                f"{label} turns {math.degrees(q[2]):.1f} deg a cycle as measured (predicted "
+                f"{math.degrees(p[2]):.1f}), more than the synthesis bound of "
+                f"{weights.eps_theta_deg:g} deg"
+            )
     for w in warnings:
         say("  warning: " + w)
     return warnings
 
 
-def _stage_figure(opts, state: _State, out: Path, result, prims, library: Path, say: Say):
+def _fmt(v) -> str:
+    return f"{v[0] * 100:7.2f} {v[1] * 100:7.2f} {math.degrees(v[2]):7.1f}"
+
+
+def _stage_figure(opts, state: _State, out: Path, result, prims, library: Path, cfg, say: Say):
     from agents.gaits.figure import discover_figure
     from common.figures import save_figure
     from common.gaits import load_library
@@ -536,10 +582,10 @@ def discover_main(args, cfg) -> int:
 
     opts = DiscoverOptions(
         out=args.out, sim=args.sim, speed=args.speed, repeats=args.repeats, seed=args.seed,
-        sim_seed=args.sim_seed, robot_model=args.robot_model or "", dialect=args.dialect,
+        sim_seed=args.sim_seed, robot_model=args.robot_model or "", dialect=args.dialect or "",
         poses=args.poses or "", cycles=args.cycles, chunk=args.chunk, redo=args.redo or "",
-        config=args.config,
-        set=list(args.set or ()),
+        config=args.config, set=list(args.set or ()), robot_kind=cfg.robot.kind,
+        surface=getattr(args, "surface", None) or "", broken_limb=getattr(args, "broken_limb", 0) or 0,
     )  # fmt: skip
     stop = install_stop_handlers()
     try:
@@ -549,6 +595,14 @@ def discover_main(args, cfg) -> int:
               f"({opts.out}/discover.json says what is done)", file=sys.stderr)  # fmt: skip
         return 1
     robot = f" --robot-model {opts.robot_model}" if opts.robot_model else ""
+    if opts.robot_kind != "terresoro4":
+        robot += f" --robot-kind {opts.robot_kind}"
+        if opts.sim and opts.surface:
+            robot += f" --surface {opts.surface}"
+    elif opts.sim and opts.surface:
+        robot += f" --robot-model {opts.surface}"
+    if opts.sim and opts.broken_limb:
+        robot += f" --set sim.broken_limb={opts.broken_limb}"
     print(f"use it: terresoro demo --gaits {lib}{robot}\n"
           f"        terresoro eval --gaits {lib}{robot} --world world1 --runs 50\n"
           "        (--set planner.mode=risk plans with the gaits' measured spread)")  # fmt: skip

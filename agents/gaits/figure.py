@@ -3,7 +3,9 @@
 Left: every usable edge's mean translation (dx, dy in cm, body frame of its start state),
 coloured by its mean rotation, the edges of T1 and R ringed. Right: the predicted path of
 every solved gait over ``cycles`` cycles from the origin (SE(2) products of its predicted
-per-cycle motion); the library's R and T1..T4 bold and labelled, the other directions thin.
+per-cycle motion); the library's R and T1..TN bold and labelled, the other directions thin.
+In ``discover_figure`` a rotation gait also draws its heading after each cycle (arrows), so
+a turn in place is seen.
 """
 
 from __future__ import annotations
@@ -59,12 +61,26 @@ def edges_panel(fig, ax, result: Synthesis, prims: Primitives) -> None:
 
 def _path(motion, cycles: int) -> np.ndarray:
     """(cycles + 1, 2) cm: the positions after each cycle of ``motion`` from the origin."""
+    return _poses(motion, cycles)[:, :2] * 100
+
+
+def _poses(motion, cycles: int) -> np.ndarray:
+    """(cycles + 1, 3): the poses (m, m, rad) after each cycle of ``motion``."""
     pose = se2.identity()
     path = [pose]
     for _ in range(cycles):
         pose = se2.compose(pose, motion)
         path.append(pose)
-    return np.array(path)[:, :2] * 100
+    return np.array(path)
+
+
+def _headings(ax, motion, cycles: int, color, length: float, dashed: bool) -> None:
+    """The heading after each cycle as an arrow from the position: a rotation gait barely
+    moves, so its path alone would draw as a dot."""
+    p = _poses(motion, cycles)
+    ax.quiver(p[:, 0] * 100, p[:, 1] * 100, np.cos(p[:, 2]) * length, np.sin(p[:, 2]) * length,
+              color=color, angles="xy", scale_units="xy", scale=1, width=0.004,
+              alpha=0.5 if dashed else 0.9, linestyle="--" if dashed else "-")  # fmt: skip
 
 
 def _paths_axes(ax, title: str) -> None:
@@ -85,14 +101,21 @@ def discover_figure(result: Synthesis, prims: Primitives, library, true=None, cy
     axes = fig.subplots(1, 3 if true is not None else 2)
     edges_panel(fig, axes[0], result, prims)
     ax = axes[1]
-    for label in ("R", "T1", "T2", "T3", "T4"):
-        g, c = result.by_label(label), _LIB_COLORS[label]
+    reach = max(float(np.abs(_path(library[lb].mean, cycles)).max()) for lb in result.labels)
+    for k, label in enumerate(result.labels):
+        g, c = result.by_label(label), _LIB_COLORS.get(label, f"C{k}")
         pred = _path(g.mean, cycles)
         ax.plot(pred[:, 0], pred[:, 1], "--", color=c, lw=1.2)
         m = library[label]
         meas = _path(m.mean, cycles)
-        ax.plot(meas[:, 0], meas[:, 1], "-o", color=c, lw=2, ms=3,
-                label=f"{label} {' '.join(map(str, g.states))} ({m.cycles_measured} cycles)")  # fmt: skip
+        text = f"{label} {' '.join(map(str, g.states))} ({m.cycles_measured} cycles)"
+        if g.kind == "rotation":
+            # R turns in place: its heading after each cycle, predicted and measured.
+            ln = 0.12 * max(reach, 1.0)
+            _headings(ax, g.mean, cycles, c, ln, dashed=True)
+            _headings(ax, m.mean, cycles, c, ln, dashed=False)
+            text += f", {np.degrees(m.mean[2]):.1f} deg a cycle (arrows: heading)"
+        ax.plot(meas[:, 0], meas[:, 1], "-o", color=c, lw=2, ms=3, label=text)
     _paths_axes(ax, f"the library over {cycles} cycles:\nmeasured (solid), predicted (dashed)")
     if true is not None:
         ok = (prims.n > 0) & (true.n > 0)

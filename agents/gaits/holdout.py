@@ -33,7 +33,7 @@ from agents.gaits.synthesis import Synthesis, cycle_edges, synthesize
 from common import se2
 from common.primitives import Primitives
 
-__all__ = ["HeldOut", "holdout", "debias", "MIN_TRIALS"]
+__all__ = ["HeldOut", "holdout", "debias", "apply_holdout", "MIN_TRIALS"]
 
 MIN_TRIALS = 3  # two to select on (each edge needs a variance), one to predict
 
@@ -113,3 +113,35 @@ def debias(mean, cov, held: HeldOut, trials: int) -> tuple[np.ndarray, np.ndarra
     if held.folds:
         var = var + held.spread**2 / held.folds
     return m, var
+
+
+def apply_holdout(result: Synthesis, held: dict[str, HeldOut], trials: int) -> list[str]:
+    """Predict the library's gaits without selection bias, in place: a gait the BILP chose
+    (``source`` BILP: R, T1, and with a broken limb T2..TN) gets :func:`debias`'s mean and
+    variance, its in-sample mean kept in ``in_sample``; a gait derived by rotating T1's limb
+    bits was not selected on its own edges (its in-sample bias is measured near zero, and
+    one-tour folds would only add their noise): its mean stays, with the variance of a
+    mean of ``trials`` cycles. Returns one line per gait saying what it did."""
+    lines = []
+    for label in result.labels:
+        g = result.by_label(label)
+        base_var = np.diagonal(np.asarray(g.cov, dtype=float)) / max(trials, 1)
+        h = held.get(label)
+        if g.source != "BILP" or h is None or not h.folds:
+            g.predicted_var = base_var
+            why = "derived by symmetry" if g.source != "BILP" else "no held-out tour"
+            lines.append(f"{label}: in-sample prediction kept ({why})")
+            continue
+        g.in_sample = np.array(g.mean, dtype=float)
+        g.mean, g.predicted_var = debias(g.mean, g.cov, h, trials)
+        g.prediction = (
+            f"the primitives' means less the selection's optimism, cross-validated over "
+            f"{h.folds} tours"
+        )
+        o = h.optimism
+        lines.append(
+            f"{label}: optimism of the selection ({o[0] * 100:+.2f}, {o[1] * 100:+.2f}) cm, "
+            f"{math.degrees(o[2]):+.1f} deg a cycle over {h.folds} folds "
+            f"({h.changed} chose other states)"
+        )
+    return lines

@@ -80,9 +80,12 @@ class Trial:
         return int(np.isfinite(self.samples).all(axis=1).sum())
 
 
-def trials_from_samples(samples: Sequence[Sample], source: str = "") -> list[Trial]:
-    """Group samples by trial into (240, 3) arrays; a repeated edge in a trial keeps its
-    first sample (a tour has each edge once; the repeats are counted in the notes)."""
+def trials_from_samples(
+    samples: Sequence[Sample], source: str = "", n_states: int = 16
+) -> list[Trial]:
+    """Group samples by trial into (m, 3) arrays (m = N_s (N_s - 1): 240 for 16 states); a
+    repeated edge in a trial keeps its first sample (a tour has each edge once; the repeats
+    are counted in the notes)."""
     by: dict[str, Trial] = {}
     repeats: dict[str, int] = {}
     for s in samples:
@@ -91,8 +94,9 @@ def trials_from_samples(samples: Sequence[Sample], source: str = "") -> list[Tri
         t = by.get(s.trial)
         if t is None:
             name = f"{source}:{s.trial}" if source else s.trial
-            t = by[s.trial] = Trial(name, np.full((N_EDGES, 3), np.nan))
-        e = edge_label(s.i, s.j) - 1
+            m = N_EDGES if n_states == 16 else n_states * (n_states - 1)
+            t = by[s.trial] = Trial(name, np.full((m, 3), np.nan))
+        e = edge_label(s.i, s.j, n_states) - 1
         if np.isfinite(t.samples[e, 0]):
             repeats[s.trial] = repeats.get(s.trial, 0) + 1
             continue

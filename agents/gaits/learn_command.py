@@ -118,9 +118,13 @@ def learn_recordings(
     poses: str = "auto",
     keep_all: bool = False,
     say: Say = _stderr,
+    n_states: int = 16,
+    robot: str = "terresoro4",
+    surface: str = "",
 ) -> Primitives:
     """Primitives from recorded tours (module doc); one trial per tour (gait name), its
-    pieces from several files (a resumed tour) merged."""
+    pieces from several files (a resumed tour) merged; ``n_states``, ``robot`` and
+    ``surface``: whose tours (the paper's robot by default)."""
     if not paths:
         raise LearnError("no recordings given")
     merged: dict[str, Trial] = {}
@@ -130,7 +134,7 @@ def learn_recordings(
             samples = edge_samples(t, g, changes, pose_states=pose_states)
         except SegmentError as e:
             raise LearnError(f"{path}: {e}") from None
-        trials = trials_from_samples(samples)
+        trials = trials_from_samples(samples, n_states=n_states)
         say(
             f"{path}: {len(samples)} transitions in {len(trials)} trial(s), poses from "
             f"{'the camera' if used == 'camera' else 'sim/truth'}"
@@ -146,7 +150,8 @@ def learn_recordings(
                 tr.notes.insert(0, f"from {path}")
                 merged[tr.source] = tr
     prov = {"source": [str(p) for p in paths], "poses": poses, "method": "state stamps"}
-    return learn(list(merged.values()), keep_all=keep_all, provenance=prov)
+    return learn(list(merged.values()), keep_all=keep_all, provenance=prov, robot=robot,
+                 surface=surface)  # fmt: skip
 
 
 def import_reference(path: str | Path, *, keep_all: bool = False, say: Say = _stderr) -> Primitives:

@@ -105,6 +105,12 @@ class SynthesizedGait:
     state_time: float = STATE_DURATION  # s per state on the robot
     # T_k+1 = T1 rotated by k: T1's direction of motion turned by k 360/N (deg)
     expected_direction_deg: float | None = None
+    # How ``mean`` was predicted; with cross-validation (agents/gaits/holdout.py) the
+    # in-sample prediction is kept in ``in_sample`` and ``predicted_var`` is the variance of
+    # the prediction of the mean motion per cycle (diagonal, 3).
+    prediction: str = "the primitives' means"
+    in_sample: np.ndarray | None = None
+    predicted_var: np.ndarray | None = None
 
     def to_json(self) -> dict:
         """The entry of ``terresoro gaits synthesize --json``."""
@@ -137,7 +143,7 @@ class SynthesizedGait:
             mean=np.array(self.mean, dtype=float),
             cov=np.array(self.cov, dtype=float),
             label=self.label,
-            note=f"synthesized ({self.source}); motion predicted from the primitives' means",
+            note=f"synthesized ({self.source}); motion predicted from {self.prediction}",
         )
 
 
