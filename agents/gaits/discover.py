@@ -379,6 +379,7 @@ def _progress(line: str) -> None:
 
 
 def _stage_learn(opts, state: _State, out: Path, say: Say):
+    from agents.gaits.learn import LearnError
     from agents.gaits.learn_command import learn_recordings
     from common.primitives import load_primitives
 
@@ -389,9 +390,21 @@ def _stage_learn(opts, state: _State, out: Path, say: Say):
     files = tour_files(out)
     m = opts.robot.n_states * (opts.robot.n_states - 1)
     _header(state, "learn", f"the {m} edge weights from {', '.join(p.name for p in files)}", say)
-    prims = learn_recordings(files, poses=opts.poses, say=lambda s: say("  " + s),
-                             n_states=opts.robot.n_states, robot=opts.robot_kind,
-                             surface=opts.surface)  # fmt: skip
+    kw = dict(poses=opts.poses, n_states=opts.robot.n_states, robot=opts.robot_kind,
+              surface=opts.surface)  # fmt: skip
+    try:
+        prims = learn_recordings(files, say=lambda s: say("  " + s), **kw)
+        used, total = sum(1 for t in prims.trials if t["used"]), len(prims.trials)
+    except LearnError as e:
+        if "every trial disagrees" not in str(e):
+            raise
+        used, total = 0, len(files)
+    if 2 * used < total:
+        # The agreement test finds a damaged trial among good ones; when most disagree it is
+        # the robot (a broken limb leaves few distinct motions against the same noise).
+        say(f"  only {used} of the trials agree with the others: the robot's "
+            "edges differ little against their noise, not a damaged trial; keeping them all")  # fmt: skip
+        prims = learn_recordings(files, say=lambda s: None, keep_all=True, **kw)
     for t in prims.trials:
         if not t["used"] or t.get("reason"):
             say(f"  trial {t['source']}: {t['reason']}")
@@ -567,12 +580,15 @@ def broken_primitives(prims, limbs: int, limb: int):
 
     mask = 1 << (limbs - limb)
     mean, cov = np.zeros_like(prims.mean), np.zeros_like(prims.cov)
+    n = prims.n.copy()
     for e in range(prims.n_edges):
         i, j = (((s - 1) & ~mask) + 1 for s in edge_of(e + 1, prims.n_states))
         if i != j:
             k = edge_label(i, j, prims.n_states) - 1
             mean[e], cov[e] = prims.mean[k], prims.cov[k]
-    return Primitives(mean, cov, prims.n.copy(), robot=prims.robot, surface=prims.surface)
+        else:
+            n[e] = 0  # the body does not move: no spread to compare a learned mean with
+    return Primitives(mean, cov, n, robot=prims.robot, surface=prims.surface)
 
 
 def discover_main(args, cfg) -> int:
@@ -601,9 +617,9 @@ def discover_main(args, cfg) -> int:
             robot += f" --surface {opts.surface}"
     elif opts.sim and opts.surface:
         robot += f" --robot-model {opts.surface}"
-    if opts.sim and opts.broken_limb:
-        robot += f" --set sim.broken_limb={opts.broken_limb}"
-    print(f"use it: terresoro demo --gaits {lib}{robot}\n"
+
+    broken = f" --set sim.broken_limb={opts.broken_limb}" if opts.broken_limb else ""
+    print(f"use it: terresoro demo --gaits {lib}{robot}{broken}\n"
           f"        terresoro eval --gaits {lib}{robot} --world world1 --runs 50\n"
           "        (--set planner.mode=risk plans with the gaits' measured spread)")  # fmt: skip
     return 0
