@@ -174,7 +174,8 @@ class _State:
                     f"{out} holds a discovery with other options ({what}): give the same "
                     f"options to resume it, or another --out"
                 )
-            self.doc.update({k: old[k] for k in ("done", "gaits", "figures") if k in old})
+            keep = ("done", "gaits", "figures", "solved", "symmetry_measured")
+            self.doc.update({k: old[k] for k in keep if k in old})
 
         self._began: dict[str, float] = {}
 
@@ -183,7 +184,10 @@ class _State:
         later = STAGES[STAGES.index(stage) :]
         for st in later:
             self.doc["done"].pop(st, None)
+        if "synthesize" in later:
+            self.doc.pop("solved", None)  # the symmetry check decides again
         if "characterize" in later:
+            self.doc.pop("symmetry_measured", None)
             self.doc["gaits"] = {}
             lib = out / "library.toml"
             if lib.exists():  # the measured library of the earlier run, kept beside
@@ -255,6 +259,8 @@ def run_discover(
         prims = _stage_learn(opts, state, out, say)
         result = _stage_synthesize(opts, state, out, prims, cfg, say)
         library = _stage_characterize(opts, state, out, cfg, stop, say)
+        if _measured_symmetry(prims, result, state, out, say):
+            library = _stage_characterize(opts, state, out, cfg, stop, say)
     finally:
         if bus is not None:
             bus.close()
@@ -426,6 +432,7 @@ def _stage_synthesize(opts, state: _State, out: Path, prims, cfg, say: Say):
     result = synthesize(prims, cfg.synthesis, log=lambda s: say("  " + s),
                         robot=opts.robot_kind, surface=opts.surface or None,
                         broken_limb=opts.broken_limb or None)  # fmt: skip
+    _check_symmetry(prims, result, state, say)
     _cross_validate(prims, result, say)
     if not state.done("synthesize"):
         save_library(result, path, name=f"{out.name}",
@@ -472,16 +479,73 @@ def _stage_characterize(opts, state: _State, out: Path, cfg, stop, say: Say) -> 
     return lib
 
 
+def _check_symmetry(prims, result, state: _State, say: Say) -> None:
+    """T2..TN derived by rotating T1's limbs, against the best cycle for their direction
+    (agents/gaits/symmetry.py): replaced where they fall short as predicted, or where a
+    measurement already did (``discover.json`` "solved")."""
+    from agents.gaits.symmetry import SHORTFALL, check_rotated
+
+    if result.broken_limb:
+        return  # every direction was solved from the data already
+    forced = tuple(state.doc.get("solved", {}))
+    say(f"  symmetry: each rotated gait against the best cycle for its direction (replaced "
+        f"below {SHORTFALL:.0%} of its speed)")  # fmt: skip
+    for rep in check_rotated(prims, result, force=forced):
+        say("    " + rep.line())
+
+
+def _measured_symmetry(prims, result, state: _State, out: Path, say: Say) -> bool:
+    """After characterization: a rotated gait whose *measured* speed falls short of the best
+    cycle for its direction is replaced by that cycle in both library files and
+    characterized again (True when one was)."""
+    from agents.gaits.symmetry import check_rotated
+    from common.gaits import load_library
+
+    if result.broken_limb or state.doc.get("symmetry_measured"):
+        return False
+    lib = load_library(out / "library.toml")
+    measured = {lb: np.asarray(lib[lb].mean) for lb in result.labels[2:]}
+    reps = [r for r in check_rotated(prims, result, measured=measured) if r.replace]
+    for rep in reps:
+        say("  symmetry, as measured: " + rep.line())
+        rep.solved.predicted_var = np.diagonal(rep.solved.cov) / max(prims.samples.shape[0], 1)
+        for name in ("synthesized.toml", "library.toml"):
+            _replace_gait(out / name, rep.solved.to_gait())
+        state.doc.setdefault("solved", {})[rep.label] = "measured"
+        state.doc["gaits"].pop(rep.label, None)
+    state.doc["symmetry_measured"] = True
+    if reps:
+        state.doc["done"].pop("characterize", None)
+    state.save()
+    return bool(reps)
+
+
+def _replace_gait(path: Path, gait) -> None:
+    """The gait of ``gait.label`` in library file ``path`` replaced (other tables kept)."""
+    import tomllib
+
+    from common import toml_file
+    from common.gaits import LIBRARY_HEADER, GaitLibrary
+
+    data = tomllib.loads(path.read_text(encoding="utf-8"))
+    table = GaitLibrary("one", {gait.name: gait}).to_toml_data()["gait"][0]
+    data["gait"] = [table if t.get("label") == gait.label else t for t in data["gait"]]
+    toml_file.write_text(path, toml_file.dumps(data, LIBRARY_HEADER))
+
+
 def _cross_validate(prims, result, say: Say) -> None:
     """The library's predictions from tours the selection did not see (agents/gaits/holdout.py)."""
     from agents.gaits.holdout import MIN_TRIALS, apply_holdout, holdout
+    from agents.gaits.symmetry import check_rotated
 
     trials = 0 if prims.samples is None else prims.samples.shape[0]
     if trials < MIN_TRIALS:
         say(f"  cross-validation: skipped ({trials} tours; it needs {MIN_TRIALS})")
         return
     say(f"  cross-validation over {trials} tours: select on {trials - 1}, predict the other")
-    held = holdout(prims, result)
+    # Each fold repeats the whole selection: the BILP, then the symmetry check.
+    adjust = None if result.broken_limb else (lambda train, r: check_rotated(train, r))
+    held = holdout(prims, result, adjust=adjust)
     for line in apply_holdout(result, held, trials):
         say("    " + line)
 

@@ -19,7 +19,11 @@ The optimism of a label L is the mean over folds of (in-sample - held-out) motio
 what selecting on noisy means adds, measured on this robot's data. The library's gait (the
 one chosen on all ``T`` tours) is then predicted as its in-sample motion minus that
 optimism (:func:`debias`), with an interval that holds the per-cycle spread over the tours
-and the folds' disagreement. Cost: T more syntheses (a few seconds for 16 states).
+and the optimism's standard error. Unbiased is not exact: one-tour folds are noisy (on
+variant:3 over 12 seeded sets of five tours, R's bias +1.5 -> -0.1 deg a cycle, its rms
+error 1.8 -> 2.1 deg; T1's bias +0.29 -> +0.07 cm, rms 0.34 -> 0.29 cm); skipping an axis
+whose optimism the folds cannot tell from zero was tried and left half the bias. The folds select on
+``T - 1`` tours, so the correction is a little larger than the optimism of ``T``. Cost: T more syntheses (a few seconds for 16 states).
 """
 
 from __future__ import annotations
@@ -64,10 +68,13 @@ def _product(draws: np.ndarray) -> np.ndarray:
     return g
 
 
-def holdout(prims: Primitives, result: Synthesis, say=None) -> dict[str, HeldOut]:
+def holdout(prims: Primitives, result: Synthesis, say=None, adjust=None) -> dict[str, HeldOut]:
     """Leave-one-tour-out predictions of the labels of ``result`` (synthesized from
-    ``prims`` with its weights, robot, surface and broken limb). Raises ValueError when
-    ``prims`` has no per-trial samples or fewer than :data:`MIN_TRIALS` trials."""
+    ``prims`` with its weights, robot, surface and broken limb). ``adjust(train, r)``:
+    what the caller did to ``result`` after the BILP, done to each fold's ``r`` too (e.g.
+    :func:`agents.gaits.symmetry.check_rotated`), so the folds repeat the whole selection.
+    Raises ValueError when ``prims`` has no per-trial samples or fewer than
+    :data:`MIN_TRIALS` trials."""
     s = prims.samples
     if s is None or s.shape[0] < MIN_TRIALS:
         have = 0 if s is None else s.shape[0]
@@ -83,6 +90,8 @@ def holdout(prims: Primitives, result: Synthesis, say=None) -> dict[str, HeldOut
                                         surface=prims.surface)  # fmt: skip
         r = synthesize(train, result.weights, robot=result.robot, surface=result.surface,
                        broken_limb=result.broken_limb)  # fmt: skip
+        if adjust is not None:
+            adjust(train, r)
         for label in result.labels:
             g = r.by_label(label)
             edges = cycle_edges(g.states, prims.n_states)
@@ -108,11 +117,10 @@ def debias(mean, cov, held: HeldOut, trials: int) -> tuple[np.ndarray, np.ndarra
     that prediction (diagonal, 3): in-sample ``mean`` minus the optimism; the variance is
     that of a mean of ``trials`` cycles (``cov``: per-cycle spread) plus the optimism's
     standard error over the folds."""
-    m = np.asarray(mean, dtype=float) - held.optimism
-    var = np.diagonal(np.asarray(cov, dtype=float)) / max(trials, 1)
-    if held.folds:
+    opt, var = held.optimism, np.diagonal(np.asarray(cov, dtype=float)) / max(trials, 1)
+    if held.folds >= 2:
         var = var + held.spread**2 / held.folds
-    return m, var
+    return np.asarray(mean, dtype=float) - opt, var
 
 
 def apply_holdout(result: Synthesis, held: dict[str, HeldOut], trials: int) -> list[str]:
