@@ -1,13 +1,23 @@
-"""``terresoro gaits discover --sim --speed 20``: wall time, stage by stage.
+"""``terresoro gaits discover --sim --speed 20``: wall time, stage by stage, per robot.
 
     .venv/bin/python benchmarks/discover.py [--speed 20] [--robot-model MODEL] [--cycles 120]
+        [--robot-kind terresoro4 --robot-kind terresoro3]
 
-Runs the whole discovery (5 tours, learning, synthesis, 120 cycles of each of R, T1..T4,
-the figure) on the simulated stack in a temporary folder, and prints each stage's wall time
-beside its baseline measured in the same run: the time the robot was busy, from the
-bridge's first ``accepted`` to its last ``done`` in the stage's recordings (what a tool
-chain with no start-up or turnaround would need at that speed), and the ratio. Also the
-robot time the states need by the book (0.45 s each, divided by the speed). ~2 min at 20x.
+Runs the whole discovery (5 tours, learning, synthesis with its cross-validation and
+symmetry check, 120 cycles of each of R, T1..TN, the figure) on the simulated stack in a
+temporary folder, for each ``--robot-kind`` (default: the four-limb and the three-limb
+robot, one after the other), and prints each stage's wall time beside its baseline measured
+in the same run: the time the robot was busy, from the bridge's first ``accepted`` to its
+last ``done`` in the stage's recordings (what a tool chain with no start-up or turnaround
+would need at that speed), and the ratio. Also the robot time the states need by the book
+(the robot's transition time per state, divided by the speed). ~2 min for both at 20x.
+
+    .venv/bin/python benchmarks/discover.py --variants 7919,3,11 [--runs 20]
+
+instead discovers a library on each unseen four-limb variant (``--robot-model
+variant:SEED``) and evaluates it beside the published library (``terresoro eval``, closed
+loop, worlds 1-3, ``--runs`` seeded runs each): success and the median time to the goal
+(s of gait time), and the ratio discovered / published, per world and the median over all.
 """
 
 from __future__ import annotations
@@ -26,6 +36,7 @@ sys.path.insert(0, str(ROOT))
 
 from agents.recorder.log_reader import read_messages  # noqa: E402
 from common.messages import GaitStatus  # noqa: E402
+from common.robot import load_robot  # noqa: E402
 
 
 def busy(paths) -> tuple[float, int]:
@@ -53,11 +64,26 @@ def main() -> None:
     ap.add_argument("--speed", type=float, default=20.0)
     ap.add_argument("--robot-model", default="")
     ap.add_argument("--cycles", type=int, default=120)
+    ap.add_argument("--robot-kind", action="append", help="robot(s) (terresoro4, terresoro3)")
+    ap.add_argument("--variants", help="comma-separated variant seeds: discover and eval each")
+    ap.add_argument("--runs", type=int, default=20, help="--variants: eval runs per world")
     args = ap.parse_args()
+    if args.variants:
+        compare_variants(args, [int(v) for v in args.variants.split(",")])
+        return
+    for kind in args.robot_kind or ["terresoro4", "terresoro3"]:
+        run(args, kind)
+        print()
+
+
+def run(args, kind: str) -> None:
+    """One robot's discovery and its table."""
+    robot = load_robot(kind)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "discover"
         cmd = [sys.executable, "-m", "agents.cli", "gaits", "discover", "--sim", "--speed",
-               f"{args.speed:g}", "--out", str(out), "--cycles", str(args.cycles)]  # fmt: skip
+               f"{args.speed:g}", "--out", str(out), "--cycles", str(args.cycles),
+               "--robot-kind", kind]  # fmt: skip
         if args.robot_model:
             cmd += ["--robot-model", args.robot_model]
         load = os.getloadavg()[0]
@@ -71,8 +97,9 @@ def main() -> None:
             "tours": sorted(out.glob("tours*.mcap")),
             "characterize": sorted(out.glob("characterize-*.mcap")),
         }
-        print(f"terresoro gaits discover --sim --speed {args.speed:g} "
-              f"({args.robot_model or 'default'} robot, {args.cycles} cycles a gait); "
+        print(f"terresoro gaits discover --sim --speed {args.speed:g} --robot-kind {kind} "
+              f"({robot.limbs} limbs, {robot.n_primitives} edges; "
+              f"{args.robot_model or 'default'} model, {args.cycles} cycles a gait); "
               f"load {load:.1f} at the start, {os.getloadavg()[0]:.1f} at the end")  # fmt: skip
         head = (
             f"{'stage':<13} {'wall s':>8} {'robot busy s':>13} {'x busy':>7} {'by the book s':>14}"
@@ -83,11 +110,56 @@ def main() -> None:
             sec = done[stage].get("seconds", float("nan"))
             if stage in recs:
                 b, n = busy(recs[stage])
-                book = n * 0.45 / args.speed
+                book = n * robot.transition_time / args.speed
                 print(f"{stage:<13} {sec:>8.1f} {b:>13.1f} {sec / b:>7.2f} {book:>14.1f}")
             else:
                 print(f"{stage:<13} {sec:>8.1f} {'':>13} {'':>7} {'':>14}")
         print(f"{'total':<13} {wall:>8.1f}   (the command, start-up and shut-down included)")
+
+
+def _eval(lib: str, model: str, runs: int) -> dict:
+    cmd = [sys.executable, "-m", "agents.cli", "eval", "--gaits", lib, "--robot-model", model,
+           "--world", "world1", "--world", "world2", "--world", "world3", "--runs", str(runs),
+           "--closed-loop", "--json"]  # fmt: skip
+    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    if res.returncode != 0:
+        sys.exit(f"eval failed:\n{res.stdout[-2000:]}\n{res.stderr[-2000:]}")
+    rows = [json.loads(x) for x in res.stdout.splitlines() if x.startswith("{")]
+    return {r["world"]: r for r in rows}
+
+
+def compare_variants(args, seeds: list[int]) -> None:
+    """Discover on each variant, then eval the discovered and the published library."""
+    import statistics
+
+    ratios = []
+    print(f"{'variant':<14} {'world':<7} {'published s (ok)':>18} {'discovered s (ok)':>18} "
+          f"{'ratio':>6}  discovered gaits")  # fmt: skip
+    for seed in seeds:
+        model = f"variant:{seed}"
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "d"
+            cmd = [sys.executable, "-m", "agents.cli", "gaits", "discover", "--sim", "--speed",
+                   f"{args.speed:g}", "--out", str(out), "--robot-model", model]  # fmt: skip
+            res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+            if res.returncode != 0:
+                sys.exit(f"discover failed:\n{res.stdout[-3000:]}\n{res.stderr[-3000:]}")
+            solved = [ln.strip() for ln in res.stdout.splitlines() if "replaced:" in ln]
+            pub = _eval("published", model, args.runs)
+            disc = _eval(str(out / "library.toml"), model, args.runs)
+        for w in ("world1", "world2", "world3"):
+            a, b = pub[w], disc[w]
+            r = b["time_median"] / a["time_median"] if a.get("time_median") else float("nan")
+            ratios.append(r)
+            print(f"{model:<14} {w:<7} {a.get('time_median', float('nan')):>10.1f} "
+                  f"({a['success']:>4.0%}) {b.get('time_median', float('nan')):>10.1f} "
+                  f"({b['success']:>4.0%}) {r:>6.2f}  {len(solved)} solved from the data")  # fmt: skip
+        for ln in solved:
+            print(f"{'':<14} {ln}")
+    print(
+        f"median ratio over {len(ratios)} variant-worlds {statistics.median(ratios):.2f}, "
+        f"worst {max(ratios):.2f} (target: <= 0.6, never > 1)"
+    )
 
 
 if __name__ == "__main__":
