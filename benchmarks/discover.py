@@ -149,10 +149,11 @@ def compare_variants(args, seeds: list[int]) -> None:
             disc = _eval(str(out / "library.toml"), model, args.runs)
         for w in ("world1", "world2", "world3"):
             a, b = pub[w], disc[w]
-            r = b["time_median"] / a["time_median"] if a.get("time_median") else float("nan")
+            ta, tb = (x.get("time_median") or float("nan") for x in (a, b))
+            r = tb / ta
             ratios.append(r)
-            print(f"{model:<14} {w:<7} {a.get('time_median', float('nan')):>10.1f} "
-                  f"({a['success']:>4.0%}) {b.get('time_median', float('nan')):>10.1f} "
+            print(f"{model:<14} {w:<7} {ta:>10.1f} "
+                  f"({a['success']:>4.0%}) {tb:>10.1f} "
                   f"({b['success']:>4.0%}) {r:>6.2f}  {len(solved)} solved from the data")  # fmt: skip
         for ln in solved:
             print(f"{'':<14} {ln}")
