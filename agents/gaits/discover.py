@@ -4,16 +4,20 @@ Paper, control-architecture figure: "the Gait Synthesizer uses the motion data f
 Euler cycle experiments to build the Gait Library". The stages, each through the function
 of its own command, in this process:
 
-1. tours         (``gaits tour``) ``repeats`` Euler circuits of the 16-state digraph (the
-                 paper: five) through the bridge, recorded: ``OUT/tours.mcap`` (and
-                 ``tours-resumeN.mcap`` after an interruption)
-2. learn         (``gaits learn``) the 240 edge weights w_e = N(mu_e, Sigma_e):
-                 ``OUT/primitives.json``
+1. tours         (``gaits tour``) ``repeats`` Euler circuits of the robot's 2^N-state
+                 digraph (the paper: five, of 16 states) through the bridge, recorded:
+                 ``OUT/tours.mcap`` (and ``tours-resumeN.mcap`` after an interruption)
+2. learn         (``gaits learn``) the N_s (N_s - 1) edge weights w_e = N(mu_e, Sigma_e)
+                 (240; 56 on three limbs): ``OUT/primitives.json``
 3. synthesize    (``gaits synthesize``) the gait BILP: ``OUT/synthesized.toml``, R and
-                 T1..T4 with their predicted motion and the synthesis record
-4. characterize  (``gaits characterize``) each of R, T1..T4 run for ``cycles`` cycles; its
+                 T1..TN with their predicted motion and the synthesis record; each rotated
+                 gait checked against the best cycle for its direction
+                 (:mod:`agents.gaits.symmetry`), the predictions cross-validated over tours
+                 (:mod:`agents.gaits.holdout`: free of the selection's optimism)
+4. characterize  (``gaits characterize``) each of R, T1..TN run for ``cycles`` cycles; its
                  measured motion, spread and period: ``OUT/library.toml``, the library
-                 for ``terresoro demo --gaits`` and ``terresoro eval --gaits``
+                 for ``terresoro demo --gaits`` and ``terresoro eval --gaits``; a rotated
+                 gait whose measured speed falls short is replaced and run again
 5. figure        the learned edges and the chosen gaits, predicted against measured (and,
                  on the sim, the learned means against the sim's true ones):
                  ``OUT/discover.png``
@@ -22,6 +26,11 @@ of its own command, in this process:
 same command with the same ``OUT`` goes on where it stopped (Ctrl-C, a lost bridge): done
 stages are skipped, the tours go on from the last completed edge, a gait whose
 characterization did not complete runs again.
+
+The robot is ``robot_kind`` (``--robot-kind``); ``surface`` names the library's floor and,
+on the sim, the motion model the body runs (the three-limb robot's model of that surface; on
+the four-limb sim a motion model named as a synthetic surface); ``broken_limb`` K breaks
+limb K in the sim's body and synthesizes with it kept relaxed.
 
 With ``sim`` the command starts the simulated robot itself (:class:`SimStack`: router,
 sim body, emulated board, bridge) on an open floor (``OUT/floor.toml``, 10 m square
