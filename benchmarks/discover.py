@@ -157,10 +157,11 @@ def compare_variants(args, seeds: list[int]) -> None:
                   f"({b['success']:>4.0%}) {r:>6.2f}  {len(solved)} solved from the data")  # fmt: skip
         for ln in solved:
             print(f"{'':<14} {ln}")
-    print(
-        f"median ratio over {len(ratios)} variant-worlds {statistics.median(ratios):.2f}, "
-        f"worst {max(ratios):.2f} (target: <= 0.6, never > 1)"
-    )
+    known = [r for r in ratios if r == r]  # nan: the published library never reached it
+    if known:
+        print(f"median ratio over {len(known)} variant-worlds {statistics.median(known):.2f}, "
+              f"worst {max(known):.2f} (target: <= 0.6, never > 1); "
+              f"{len(ratios) - len(known)} where the published library never reached the goal")  # fmt: skip
 
 
 if __name__ == "__main__":
