@@ -466,7 +466,7 @@ def _register_discover(gsub, parent) -> None:
                    "choice with --sim: truth; without: camera)")  # fmt: skip
     c.add_argument("--surface", metavar="NAME",
                    help="the library's surface; --sim: the three-limb robot's motion model of "
-                   "that floor (mat, whiteboard, carpet); on the four-limb sim a motion model "
+                   "that floor (black_mat, whiteboard, carpet); on the four-limb sim a motion model "
                    "named as a synthetic surface (default, lopsided, variant:SEED)")  # fmt: skip
     c.add_argument("--broken-limb", type=int, metavar="K", default=0,
                    help="limb K no longer curls: --sim breaks it in the body; the synthesis "
