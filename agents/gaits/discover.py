@@ -4,16 +4,20 @@ Paper, control-architecture figure: "the Gait Synthesizer uses the motion data f
 Euler cycle experiments to build the Gait Library". The stages, each through the function
 of its own command, in this process:
 
-1. tours         (``gaits tour``) ``repeats`` Euler circuits of the 16-state digraph (the
-                 paper: five) through the bridge, recorded: ``OUT/tours.mcap`` (and
-                 ``tours-resumeN.mcap`` after an interruption)
-2. learn         (``gaits learn``) the 240 edge weights w_e = N(mu_e, Sigma_e):
-                 ``OUT/primitives.json``
+1. tours         (``gaits tour``) ``repeats`` Euler circuits of the robot's 2^N-state
+                 digraph (the paper: five, of 16 states) through the bridge, recorded:
+                 ``OUT/tours.mcap`` (and ``tours-resumeN.mcap`` after an interruption)
+2. learn         (``gaits learn``) the N_s (N_s - 1) edge weights w_e = N(mu_e, Sigma_e)
+                 (240; 56 on three limbs): ``OUT/primitives.json``
 3. synthesize    (``gaits synthesize``) the gait BILP: ``OUT/synthesized.toml``, R and
-                 T1..T4 with their predicted motion and the synthesis record
-4. characterize  (``gaits characterize``) each of R, T1..T4 run for ``cycles`` cycles; its
+                 T1..TN with their predicted motion and the synthesis record; each rotated
+                 gait checked against the best cycle for its direction
+                 (:mod:`agents.gaits.symmetry`), the predictions cross-validated over tours
+                 (:mod:`agents.gaits.holdout`: free of the selection's optimism)
+4. characterize  (``gaits characterize``) each of R, T1..TN run for ``cycles`` cycles; its
                  measured motion, spread and period: ``OUT/library.toml``, the library
-                 for ``terresoro demo --gaits`` and ``terresoro eval --gaits``
+                 for ``terresoro demo --gaits`` and ``terresoro eval --gaits``; a rotated
+                 gait whose measured speed falls short is replaced and run again
 5. figure        the learned edges and the chosen gaits, predicted against measured (and,
                  on the sim, the learned means against the sim's true ones):
                  ``OUT/discover.png``
@@ -22,6 +26,11 @@ of its own command, in this process:
 same command with the same ``OUT`` goes on where it stopped (Ctrl-C, a lost bridge): done
 stages are skipped, the tours go on from the last completed edge, a gait whose
 characterization did not complete runs again.
+
+The robot is ``robot_kind`` (``--robot-kind``); ``surface`` names the library's floor and,
+on the sim, the motion model the body runs (the three-limb robot's model of that surface; on
+the four-limb sim a motion model named as a synthetic surface); ``broken_limb`` K breaks
+limb K in the sim's body and synthesizes with it kept relaxed.
 
 With ``sim`` the command starts the simulated robot itself (:class:`SimStack`: router,
 sim body, emulated board, bridge) on an open floor (``OUT/floor.toml``, 10 m square
@@ -33,6 +42,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import shutil
 import sys
 import threading
@@ -41,10 +51,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 __all__ = ["DiscoverOptions", "DiscoverError", "run_discover", "discover_main", "STAGES"]
 
 STAGES = ("tours", "learn", "synthesize", "characterize", "figure")
-LIBRARY_GAITS = ("R", "T1", "T2", "T3", "T4")
+LIBRARY_GAITS = ("R", "T1", "T2", "T3", "T4")  # the paper's robot; N limbs: R, T1..TN
 FLOOR_SIZE = 10.0  # m, the sim's open floor for discovery
 
 Say = Callable[[str], None]
@@ -66,15 +78,44 @@ class DiscoverOptions:
     seed: int = 0  # of the tours
     sim_seed: int = 0  # of the simulated body
     robot_model: str = ""  # sim: default, a model file or a variant
-    dialect: str = "legacy"  # sim: the emulated board's firmware
+    dialect: str = ""  # sim: the emulated board's firmware ("": legacy if the robot has it)
     poses: str = ""  # "camera" | "truth"; "" = truth on the sim, camera on a robot
     cycles: int = 120  # per gait, as the paper
     chunk: int = 10  # cycles per characterize command
     redo: str = ""  # a stage to run again, with every later one (e.g. other weights)
     config: str | None = None
     set: list[str] = field(default_factory=list)
+    robot_kind: str = "terresoro4"  # --robot-kind: the robot description
+    # the library's surface; on the sim the motion model of that surface (module doc)
+    surface: str = ""
+    broken_limb: int = 0  # sim: the body ignores limb K; synthesis keeps it relaxed
 
     def __post_init__(self) -> None:
+        from common.robot import load_robot
+
+        self.robot = load_robot(self.robot_kind)  # RobotError (a ValueError): a clear line
+        if not self.dialect:
+            self.dialect = "legacy" if "legacy" in self.robot.dialects else self.robot.dialects[0]
+        if self.dialect not in self.robot.dialects:
+            raise ValueError(
+                f"--dialect {self.dialect}: robot {self.robot.name}'s firmware speaks "
+                f"{', '.join(self.robot.dialects)}"
+            )
+        if self.broken_limb and not 1 <= self.broken_limb <= self.robot.limbs:
+            raise ValueError(
+                f"--broken-limb {self.broken_limb}: robot {self.robot.name} has limbs "
+                f"1..{self.robot.limbs}"
+            )
+        if self.sim and not self.surface and not self.robot_model and self.robot.n_states != 16:
+            from agents.sim.model import default_surface
+
+            self.surface = default_surface(self.robot)  # the floor the sim will run on
+        # (A real robot: the surface only names the library's floor.)
+        if self.sim and self.surface and self.robot.n_states == 16 and self.robot_model:
+            raise ValueError(
+                f"--surface {self.surface} with --robot-model {self.robot_model}: on the "
+                "four-limb sim a surface is a motion model; give one of them"
+            )
         if not self.poses:
             self.poses = "truth" if self.sim else "camera"
         if self.poses not in ("camera", "truth"):
@@ -102,7 +143,26 @@ class DiscoverOptions:
     def identity(self) -> dict:
         """The options that define the robot and the data: a resumed run must keep them."""
         keys = ("sim", "robot_model", "sim_seed", "seed", "repeats", "poses", "cycles")
-        return {k: getattr(self, k) for k in keys}
+        out = {k: getattr(self, k) for k in keys}
+        # Only where they differ from the paper's robot, so older discoveries resume.
+        for k, default in (("robot_kind", "terresoro4"), ("surface", ""), ("broken_limb", 0)):
+            if getattr(self, k) != default:
+                out[k] = getattr(self, k)
+        return out
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """The library's gaits: R, T1..TN of the robot."""
+        return ("R", *(f"T{k + 1}" for k in range(self.robot.limbs)))
+
+    @property
+    def sim_model(self) -> str:
+        """The sim's ``--robot-model``: on the four-limb sim ``--surface`` names a motion
+        model (a synthetic surface: ``default``, a file, a variant such as ``variant:3``);
+        the three-limb sim has a model per real surface (``[sim] surface``)."""
+        if self.surface and self.robot.n_states == 16:
+            return self.surface
+        return self.robot_model
 
 
 class _State:
@@ -117,15 +177,17 @@ class _State:
         if self.path.exists():
             old = json.loads(self.path.read_text(encoding="utf-8"))
             mine = opts.identity()
-            diff = {k: (v, mine.get(k)) for k, v in old.get("options", {}).items()
-                    if mine.get(k) != v}  # fmt: skip
+            theirs = old.get("options", {})
+            diff = {k: (theirs.get(k), mine.get(k)) for k in {*theirs, *mine}
+                    if mine.get(k) != theirs.get(k)}  # fmt: skip
             if diff:
                 what = "; ".join(f"{k} was {a!r}, now {b!r}" for k, (a, b) in diff.items())
                 raise ValueError(
                     f"{out} holds a discovery with other options ({what}): give the same "
                     f"options to resume it, or another --out"
                 )
-            self.doc.update({k: old[k] for k in ("done", "gaits", "figures") if k in old})
+            keep = ("done", "gaits", "figures", "solved", "symmetry_measured")
+            self.doc.update({k: old[k] for k in keep if k in old})
             self.doc["recordings"] = old.get("recordings")
 
         self._began: dict[str, float] = {}
@@ -135,7 +197,10 @@ class _State:
         later = STAGES[STAGES.index(stage) :]
         for st in later:
             self.doc["done"].pop(st, None)
+        if "synthesize" in later:
+            self.doc.pop("solved", None)  # the symmetry check decides again
         if "characterize" in later:
+            self.doc.pop("symmetry_measured", None)
             self.doc["gaits"] = {}
             lib = out / "library.toml"
             if lib.exists():  # the measured library of the earlier run, kept beside
@@ -247,13 +312,15 @@ def run_discover(
         prims = _stage_learn(opts, state, out, say)
         result = _stage_synthesize(opts, state, out, prims, cfg, say)
         library = _stage_characterize(opts, state, out, cfg, stop, say)
+        if _measured_symmetry(prims, result, state, out, say):
+            library = _stage_characterize(opts, state, out, cfg, stop, say)
     finally:
         if bus is not None:
             bus.close()
         if stack is not None:
             stack.stop()
     compare_library(result, library, cfg.synthesis, say)
-    _stage_figure(opts, state, out, result, prims, library, say)
+    _stage_figure(opts, state, out, result, prims, library, cfg, say)
     say(f"discover: done in {time.monotonic() - t0:.0f} s wall; library {library}")
     return library
 
@@ -273,15 +340,24 @@ def _connect(opts, cfg, out: Path, stop, say):
         from agents.gaits.sim_stack import SimOptions, SimStack
 
         floor = write_floor(out / "floor.toml")
+        overrides = list(opts.set)
+        if opts.surface and opts.robot.n_states != 16:
+            overrides.append(f"sim.surface={opts.surface}")
+        if opts.broken_limb:
+            overrides.append(f"sim.broken_limb={opts.broken_limb}")
         sim = SimOptions(
             speed=opts.speed, dialect=opts.dialect, world=str(floor.resolve()),
-            robot_model=opts.robot_model or None, seed=opts.sim_seed,
-            frames=opts.poses == "camera", config=opts.config, overrides=tuple(opts.set),
+            robot_model=opts.sim_model or None, seed=opts.sim_seed,
+            frames=opts.poses == "camera", config=opts.config, overrides=tuple(overrides),
+            robot_kind=opts.robot_kind if opts.robot_kind != "terresoro4" else None,
         )  # fmt: skip
         stack = SimStack(sim, out / "logs")
+        floor_of = f", surface {opts.surface}" if opts.surface else ""
+        broken = f", limb {opts.broken_limb} broken" if opts.broken_limb else ""
         say(
-            f"discover: starting the simulated robot ({opts.robot_model or 'default'} model, "
-            f"speed {opts.speed:g}x, {opts.dialect} board; logs in {out / 'logs'})"
+            f"discover: starting the simulated robot ({opts.robot.name}, {opts.sim_model or 'default'} "
+            f"model{floor_of}{broken}, speed {opts.speed:g}x, {opts.dialect} board; logs in "
+            f"{out / 'logs'})"
         )
         try:
             connect = [stack.start(stop)]
@@ -325,8 +401,10 @@ def _stage_tours(opts, state: _State, out: Path, bus, stop, say: Say) -> None:
         rec = resume_path(files[-1])
         text = f"resuming, {sum(done.values())}/{plan.edges} edges done"
     else:
-        plan, done, rec = plan_tours(opts.repeats, opts.seed), {}, out / "tours.mcap"
-        text = f"{opts.repeats} Euler tours of 240 edges (seed {opts.seed})"
+        n_states = opts.robot.n_states
+        plan = plan_tours(opts.repeats, opts.seed, n_states)
+        done, rec = {}, out / "tours.mcap"
+        text = f"{opts.repeats} Euler tours of {n_states * (n_states - 1)} edges (seed {opts.seed})"
     _header(state, "tours", f"{text}, recording to {rec.name}", say)
     state.recording(rec.name)
     recorder = ProcessSet(out / "logs")
@@ -359,6 +437,7 @@ def _stage_tours(opts, state: _State, out: Path, bus, stop, say: Say) -> None:
 
 
 def _stage_learn(opts, state: _State, out: Path, say: Say):
+    from agents.gaits.learn import LearnError
     from agents.gaits.learn_command import learn_recordings
     from common.primitives import load_primitives
 
@@ -367,13 +446,28 @@ def _stage_learn(opts, state: _State, out: Path, say: Say):
         _header(state, "learn", f"done ({path.name})", say)
         return load_primitives(path)
     files = tour_files(out)
-    _header(state, "learn", f"the 240 edge weights from {', '.join(p.name for p in files)}", say)
-    prims = learn_recordings(files, poses=opts.poses, say=lambda s: say("  " + s))
+    m = opts.robot.n_states * (opts.robot.n_states - 1)
+    _header(state, "learn", f"the {m} edge weights from {', '.join(p.name for p in files)}", say)
+    kw = dict(poses=opts.poses, n_states=opts.robot.n_states, robot=opts.robot_kind,
+              surface=opts.surface)  # fmt: skip
+    try:
+        prims = learn_recordings(files, say=lambda s: say("  " + s), **kw)
+        used, total = sum(1 for t in prims.trials if t["used"]), len(prims.trials)
+    except LearnError as e:
+        if "every trial disagrees" not in str(e):
+            raise
+        used, total = 0, len(files)
+    if 2 * used < total:
+        # The agreement test finds a damaged trial among good ones; when most disagree it is
+        # the robot (a broken limb leaves few distinct motions against the same noise).
+        say(f"  only {used} of the trials agree with the others: the robot's "
+            "edges differ little against their noise, not a damaged trial; keeping them all")  # fmt: skip
+        prims = learn_recordings(files, say=lambda s: None, keep_all=True, **kw)
     for t in prims.trials:
         if not t["used"] or t.get("reason"):
             say(f"  trial {t['source']}: {t['reason']}")
     prims.save(path)
-    say(f"  learned {int((prims.n > 0).sum())} of 240 edges, {int(prims.n.min())}-"
+    say(f"  learned {int((prims.n > 0).sum())} of {prims.n_edges} edges, {int(prims.n.min())}-"
         f"{int(prims.n.max())} samples each; wrote {path}")  # fmt: skip
     state.mark("learn", file=path.name)
     return prims
@@ -385,9 +479,13 @@ def _stage_synthesize(opts, state: _State, out: Path, prims, cfg, say: Say):
     from agents.gaits.synthesis import synthesize
 
     path = out / "synthesized.toml"
-    _header(state, "synthesize", "the gait BILP (R, T1..T4)" + (
+    _header(state, "synthesize", f"the gait BILP (R, T1..T{opts.robot.limbs})" + (
         " (done; solved again for the figure)" if state.done("synthesize") else ""), say)  # fmt: skip
-    result = synthesize(prims, cfg.synthesis, log=lambda s: say("  " + s))
+    result = synthesize(prims, cfg.synthesis, log=lambda s: say("  " + s),
+                        robot=opts.robot_kind, surface=opts.surface or None,
+                        broken_limb=opts.broken_limb or None)  # fmt: skip
+    _check_symmetry(prims, result, state, say)
+    _cross_validate(prims, result, say)
     if not state.done("synthesize"):
         save_library(result, path, name=f"{out.name}",
                      made_by=f"terresoro gaits discover ({out / 'primitives.json'})")  # fmt: skip
@@ -408,7 +506,7 @@ def _stage_characterize(opts, state: _State, out: Path, cfg, stop, say: Say) -> 
     if state.done("characterize"):
         _header(state, "characterize", f"done ({lib.name})", say)
         return lib
-    todo = [g for g in LIBRARY_GAITS if not gaits.get(g)]
+    todo = [g for g in opts.labels if not gaits.get(g)]
     _header(state, "characterize", f"{opts.cycles} cycles of each of {', '.join(todo)}", say)
     for k, label in enumerate(todo):
         if stop.is_set():
@@ -433,44 +531,130 @@ def _stage_characterize(opts, state: _State, out: Path, cfg, stop, say: Say) -> 
     return lib
 
 
-def compare_library(result, library: Path, weights, say: Say) -> list[str]:
-    """Print each gait predicted (from the learned means) beside measured; return (and
-    print) a warning for every translation gait that turns more than the synthesis bound
-    as measured: T1 when its edges' learned rotations were low by chance (five trials,
-    and the BILP picks the cycles that look best), T2..T4 also when the robot is not
-    symmetric (they are T1 with the limbs rotated)."""
-    import math
+def _check_symmetry(prims, result, state: _State, say: Say) -> None:
+    """T2..TN derived by rotating T1's limbs, against the best cycle for their direction
+    (agents/gaits/symmetry.py): replaced where they fall short as predicted, or where a
+    measurement already did (``discover.json`` "solved")."""
+    from agents.gaits.symmetry import SHORTFALL, check_rotated
 
+    if result.broken_limb:
+        return  # every direction was solved from the data already
+    forced = tuple(state.doc.get("solved", {}))
+    say(f"  symmetry: each rotated gait against the best cycle for its direction (replaced "
+        f"below {SHORTFALL:.0%} of its speed)")  # fmt: skip
+    for rep in check_rotated(prims, result, force=forced):
+        say("    " + rep.line())
+
+
+def _measured_symmetry(prims, result, state: _State, out: Path, say: Say) -> bool:
+    """After characterization: a rotated gait whose *measured* speed falls short of the best
+    cycle for its direction is replaced by that cycle in both library files and
+    characterized again (True when one was)."""
+    from agents.gaits.symmetry import check_rotated
+    from common.gaits import load_library
+
+    if result.broken_limb or state.doc.get("symmetry_measured"):
+        return False
+    lib = load_library(out / "library.toml")
+    measured = {lb: np.asarray(lib[lb].mean) for lb in result.labels[2:]}
+    reps = [r for r in check_rotated(prims, result, measured=measured) if r.replace]
+    for rep in reps:
+        say("  symmetry, as measured: " + rep.line())
+        rep.solved.predicted_var = np.diagonal(rep.solved.cov) / max(prims.samples.shape[0], 1)
+        for name in ("synthesized.toml", "library.toml"):
+            _replace_gait(out / name, rep.solved.to_gait())
+        state.doc.setdefault("solved", {})[rep.label] = "measured"
+        state.doc["gaits"].pop(rep.label, None)
+    state.doc["symmetry_measured"] = True
+    if reps:
+        state.doc["done"].pop("characterize", None)
+    state.save()
+    return bool(reps)
+
+
+def _replace_gait(path: Path, gait) -> None:
+    """The gait of ``gait.label`` in library file ``path`` replaced (other tables kept)."""
+    import tomllib
+
+    from common import toml_file
+    from common.gaits import LIBRARY_HEADER, GaitLibrary
+
+    data = tomllib.loads(path.read_text(encoding="utf-8"))
+    table = GaitLibrary("one", {gait.name: gait}).to_toml_data()["gait"][0]
+    data["gait"] = [table if t.get("label") == gait.label else t for t in data["gait"]]
+    toml_file.write_text(path, toml_file.dumps(data, LIBRARY_HEADER))
+
+
+def _cross_validate(prims, result, say: Say) -> None:
+    """The library's predictions from tours the selection did not see (agents/gaits/holdout.py)."""
+    from agents.gaits.holdout import MIN_TRIALS, apply_holdout, holdout
+    from agents.gaits.symmetry import check_rotated
+
+    trials = 0 if prims.samples is None else prims.samples.shape[0]
+    if trials < MIN_TRIALS:
+        say(f"  cross-validation: skipped ({trials} tours; it needs {MIN_TRIALS})")
+        return
+    say(f"  cross-validation over {trials} tours: select on {trials - 1}, predict the other")
+    # Each fold repeats the whole selection: the BILP, then the symmetry check.
+    adjust = None if result.broken_limb else (lambda train, r: check_rotated(train, r))
+    held = holdout(prims, result, adjust=adjust)
+    for line in apply_holdout(result, held, trials):
+        say("    " + line)
+
+
+Z_INTERVAL = 3.0  # a measured mean outside predicted +- 3 sigma (any axis) warns
+
+
+def compare_library(result, library: Path, weights, say: Say) -> list[str]:
+    """Print each gait predicted beside measured (in-sample, i.e. from the learned means of
+    every tour, and, where :func:`_cross_validate` ran, from tours the selection did not
+    see); return (and print) a warning for every gait whose measured mean leaves its
+    predicted interval (``Z_INTERVAL`` sigma on an axis: the prediction's variance and the
+    measured mean's), and for every translation gait that turns more than the synthesis
+    bound as measured (T2..TN are T1 with the limbs rotated: the robot may not be
+    symmetric)."""
     from common.gaits import load_library
 
     lib = load_library(library)
     say(f"  {'gait':<5} {'states':<14} {'predicted dx, dy cm, dth deg':>30} "
-        f"{'measured dx, dy cm, dth deg':>30}")  # fmt: skip
+        f"{'cross-validated':>24} {'measured dx, dy cm, dth deg':>30}")  # fmt: skip
     warnings = []
-    for label in LIBRARY_GAITS:
+    for label in result.labels:
         g, m = result.by_label(label), lib[label]
-        p, q = g.mean, m.mean
-        say(f"  {label:<5} {' '.join(map(str, g.states)):<14} "
-            f"{p[0] * 100:>9.2f} {p[1] * 100:>7.2f} {math.degrees(p[2]):>8.1f}      "
-            f"{q[0] * 100:>9.2f} {q[1] * 100:>7.2f} {math.degrees(q[2]):>8.1f} "
+        p, q = np.asarray(g.mean), np.asarray(m.mean)
+        ins = p if g.in_sample is None else g.in_sample
+        say(f"  {label:<5} {' '.join(map(str, g.states)):<14} {_fmt(ins):>30} "
+            f"{_fmt(p) if g.in_sample is not None else '(in-sample)':>24} {_fmt(q):>30} "
             f"({m.cycles_measured} cycles)")  # fmt: skip
+        var = g.predicted_var if g.predicted_var is not None else np.zeros(3)
+        var = var + np.diagonal(np.asarray(m.cov, dtype=float)) / max(m.cycles_measured, 1)
+        z = np.abs(q - p) / np.sqrt(np.maximum(var, 1e-18))
+        if np.any(z > Z_INTERVAL):
+            k = int(np.argmax(z))
+            axis = ("dx", "dy", "dtheta")[k]
+            unit, f = ("deg", math.degrees) if k == 2 else ("cm", lambda v: v * 100)
+            warnings.append(
+                f"{label} measured {axis} {f(q[k]):.2f} {unit} a cycle, outside its predicted "
+                f"interval {f(p[k]):.2f} +- {f(Z_INTERVAL * math.sqrt(var[k])):.2f} {unit}"
+                + (" (derived by symmetry: this robot's limbs may differ)"
+                   if g.source != "BILP" else "")
+            )  # fmt: skip
         if g.kind == "translation" and abs(math.degrees(q[2])) > weights.eps_theta_deg:
-            turn = f"{label} turns {math.degrees(q[2]):.1f} deg a cycle as measured"
-            bound = f"the synthesis bound of {weights.eps_theta_deg:g} deg"
-            if abs(math.degrees(p[2])) <= weights.eps_theta_deg:
-                why = (f", more than {bound} on the learned means ({math.degrees(p[2]):.1f}): "
-                       "its edges were measured low by chance; more tours (--repeats) "
-                       "narrow that")  # fmt: skip
-            else:
-                why = (f"(predicted {math.degrees(p[2]):.1f}), more than {bound}: it is T1 "
-                       "with the limbs rotated, and this robot's limbs differ")  # fmt: skip
-            warnings.append(turn + (why if why.startswith(",") else " " + why))
+            warnings.append(
+                f"{label} turns {math.degrees(q[2]):.1f} deg a cycle as measured (predicted "
+                f"{math.degrees(p[2]):.1f}), more than the synthesis bound of "
+                f"{weights.eps_theta_deg:g} deg"
+            )
     for w in warnings:
         say("  warning: " + w)
     return warnings
 
 
-def _stage_figure(opts, state: _State, out: Path, result, prims, library: Path, say: Say):
+def _fmt(v) -> str:
+    return f"{v[0] * 100:7.2f} {v[1] * 100:7.2f} {math.degrees(v[2]):7.1f}"
+
+
+def _stage_figure(opts, state: _State, out: Path, result, prims, library: Path, cfg, say: Say):
     from agents.gaits.figure import discover_figure
     from common.figures import save_figure
     from common.gaits import load_library
@@ -479,18 +663,48 @@ def _stage_figure(opts, state: _State, out: Path, result, prims, library: Path, 
     _header(state, "figure", f"the learned edges and the chosen gaits: {png}", say)
     true = None
     if opts.sim:
-        true = _true_primitives(opts)
+        true = _true_primitives(opts, cfg)
     save_figure(discover_figure(result, prims, load_library(library), true=true), png)
     state.mark("figure", file=png.name)
 
 
-def _true_primitives(opts):
-    """The simulated robot's true edge means (for the figure's agreement panel)."""
-    from agents.sim.model import load_model
+def _true_primitives(opts, cfg):
+    """The simulated robot's true edge means (for the figure's agreement panel): the model
+    the sim ran (``[sim] surface`` for the three-limb robot), with the broken limb's curl
+    ignored as the body ignores it."""
+    from agents.sim.model import robot_model
     from agents.sim.variants import is_variant, load_variant, model_primitives
 
-    name = opts.robot_model or "default"
-    return model_primitives(load_variant(name) if is_variant(name) else load_model(name))
+    name = opts.sim_model or "default"
+    if is_variant(name):
+        model = load_variant(name)
+    else:
+        surface = opts.surface if opts.robot.n_states != 16 else cfg.sim.surface
+        model = robot_model(name, opts.robot, surface)
+    prims = model_primitives(model)
+    if opts.broken_limb:
+        prims = broken_primitives(prims, opts.robot.limbs, opts.broken_limb)
+    return prims
+
+
+def broken_primitives(prims, limbs: int, limb: int):
+    """The table of a body that ignores limb ``limb``: edge i -> j moves as i' -> j' (both
+    with that limb relaxed), not at all when only that limb changes."""
+    import numpy as np
+
+    from common.primitives import Primitives, edge_label, edge_of
+
+    mask = 1 << (limbs - limb)
+    mean, cov = np.zeros_like(prims.mean), np.zeros_like(prims.cov)
+    n = prims.n.copy()
+    for e in range(prims.n_edges):
+        i, j = (((s - 1) & ~mask) + 1 for s in edge_of(e + 1, prims.n_states))
+        if i != j:
+            k = edge_label(i, j, prims.n_states) - 1
+            mean[e], cov[e] = prims.mean[k], prims.cov[k]
+        else:
+            n[e] = 0  # the body does not move: no spread to compare a learned mean with
+    return Primitives(mean, cov, n, robot=prims.robot, surface=prims.surface)
 
 
 def discover_main(args, cfg) -> int:
@@ -500,10 +714,10 @@ def discover_main(args, cfg) -> int:
 
     opts = DiscoverOptions(
         out=args.out, sim=args.sim, speed=args.speed, repeats=args.repeats, seed=args.seed,
-        sim_seed=args.sim_seed, robot_model=args.robot_model or "", dialect=args.dialect,
+        sim_seed=args.sim_seed, robot_model=args.robot_model or "", dialect=args.dialect or "",
         poses=args.poses or "", cycles=args.cycles, chunk=args.chunk, redo=args.redo or "",
-        config=args.config,
-        set=list(args.set or ()),
+        config=args.config, set=list(args.set or ()), robot_kind=cfg.robot.kind,
+        surface=getattr(args, "surface", None) or "", broken_limb=getattr(args, "broken_limb", 0) or 0,
     )  # fmt: skip
     stop = install_stop_handlers()
     try:
@@ -513,7 +727,15 @@ def discover_main(args, cfg) -> int:
               f"({opts.out}/discover.json says what is done)", file=sys.stderr)  # fmt: skip
         return 1
     robot = f" --robot-model {opts.robot_model}" if opts.robot_model else ""
-    print(f"use it: terresoro demo --gaits {lib}{robot}\n"
+    if opts.robot_kind != "terresoro4":
+        robot += f" --robot-kind {opts.robot_kind}"
+        if opts.sim and opts.surface:
+            robot += f" --surface {opts.surface}"
+    elif opts.sim and opts.surface:
+        robot += f" --robot-model {opts.surface}"
+
+    broken = f" --set sim.broken_limb={opts.broken_limb}" if opts.broken_limb else ""
+    print(f"use it: terresoro demo --gaits {lib}{robot}{broken}\n"
           f"        terresoro eval --gaits {lib}{robot} --world world1 --runs 50\n"
           "        (--set planner.mode=risk plans with the gaits' measured spread)")  # fmt: skip
     return 0
