@@ -17,12 +17,12 @@ QUIET_EDITABLE := PYTHONWARNINGS="ignore:Editable installation"
 
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	$(QUIET_EDITABLE) $(BIN)/pip install -q -e . 2>&1 | grep -v "is ignored: it is neither" || true
-	$(BIN)/python -c "import common, agents, zenoh, cv2, mcap, foxglove"
+	$(BIN)/python -c "import common, adapters, agents, zenoh, cv2, mcap, foxglove"
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 	$(QUIET_EDITABLE) $(BIN)/pip install -q -e '.[test]' 2>&1 | grep -v "is ignored: it is neither" || true
-	$(BIN)/python -c "import common, agents, zenoh, cv2, mcap, foxglove, pytest, hypothesis"
+	$(BIN)/python -c "import common, adapters, agents, zenoh, cv2, mcap, foxglove, pytest, hypothesis, xdist"
 	touch $(VENV)/.installed $@
 
 demo: $(VENV)/.installed
@@ -35,9 +35,10 @@ lint: $(VENV)/.installed-test
 test: lint
 	$(BIN)/pytest
 
-# Unit tests only (no processes, routers, network hosts or long runs): under a minute.
+# Unit tests only (no processes, routers, network hosts or long runs), on both cores:
+# under a minute.
 test-fast: $(VENV)/.installed-test
-	$(BIN)/pytest -q -m "not system and not slow" tests/unit
+	$(BIN)/pytest -q -n 2 -m "not system and not slow" tests/unit
 
 fmt: $(VENV)/.installed-test
 	$(BIN)/ruff check --fix .
