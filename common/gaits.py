@@ -72,6 +72,7 @@ __all__ = [
     "GaitError",
     "Gait",
     "GaitLibrary",
+    "gait_table",
     "GaitLibraries",
     "load_library",
     "load_libraries",
@@ -304,7 +305,7 @@ class GaitLibrary:
                 data["robot"] = self.robot
             if self.surface:
                 data["surface"] = self.surface
-        gaits = [_gait_table(g) for g in self.gaits.values()]
+        gaits = [gait_table(g) for g in self.gaits.values()]
         if gaits:
             data["gait"] = gaits
         return data
@@ -314,7 +315,8 @@ class GaitLibrary:
         toml_file.write_text(path, self.to_toml())
 
 
-def _gait_table(g: Gait) -> dict:
+def gait_table(g: Gait) -> dict:
+    """One gait as the `[[gait]]` table a library file holds (plain Python values)."""
     t: dict = {"name": g.name}
     if g.label:
         t["label"] = g.label

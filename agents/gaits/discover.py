@@ -577,10 +577,11 @@ def _replace_gait(path: Path, gait) -> None:
     import tomllib
 
     from common import toml_file
-    from common.gaits import LIBRARY_HEADER, GaitLibrary
+    from common.gaits import LIBRARY_HEADER, gait_table
 
     data = tomllib.loads(path.read_text(encoding="utf-8"))
-    table = GaitLibrary("one", {gait.name: gait}).to_toml_data()["gait"][0]
+    # The gait's table alone (a library of one gait would be refused: it has no rotation).
+    table = gait_table(gait)
     data["gait"] = [table if t.get("label") == gait.label else t for t in data["gait"]]
     toml_file.write_text(path, toml_file.dumps(data, LIBRARY_HEADER))
 

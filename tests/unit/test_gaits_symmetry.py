@@ -52,3 +52,24 @@ def test_on_an_asymmetric_variant_the_slow_rotation_is_solved_from_the_data():
         stopped = {lb: np.zeros(3) for lb in kept}
         again = check_rotated(prims, result, measured=stopped)
         assert all(r.replace for r in again if r.label in kept)
+
+
+def test_a_replaced_gait_is_written_into_the_library_file_alone(tmp_path):
+    """discover's after-characterization replacement rewrites one translation gait in the
+    library file (a library of that one gait would be refused: it has no rotation gait)."""
+    import dataclasses
+
+    from agents.gaits.discover import _replace_gait
+    from common.gaits import load_library
+
+    lib = load_library("published")
+    path = tmp_path / "library.toml"
+    lib.save(path)
+    t3 = lib["T3"]
+    new = dataclasses.replace(t3, states=(8, 10, 3))
+    _replace_gait(path, new)
+    back = load_library(path)
+    assert list(back["T3"].states) == [8, 10, 3]
+    assert [g.states for g in back.gaits.values() if g.label != "T3"] == [
+        g.states for g in lib.gaits.values() if g.label != "T3"
+    ]
