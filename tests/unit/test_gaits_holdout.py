@@ -31,6 +31,7 @@ def variant3():
     return model_primitives(load_variant("variant:3"))
 
 
+@pytest.mark.slow
 def test_identical_tours_have_no_optimism(variant3):
     same = Primitives.from_samples(np.repeat(variant3.mean[None], 3, axis=0) +
                                    np.random.default_rng(0).normal(0, 1e-9, (3, 240, 3)))  # fmt: skip
@@ -47,6 +48,7 @@ def test_holdout_needs_three_tours(variant3):
         holdout(two, synthesize(two))
 
 
+@pytest.mark.slow
 def test_apply_holdout_corrects_the_gaits_the_bilp_chose_and_keeps_the_derived(variant3):
     prims = _draws(variant3, 5, 1)
     result = synthesize(prims)
@@ -92,6 +94,7 @@ def test_cross_validation_removes_the_selection_bias_of_r_and_t1(variant3):
     assert abs(b_cv) < 0.5 * b_in
 
 
+@pytest.mark.slow
 def test_every_gait_outside_its_interval_warns_the_rotation_gait_too(tmp_path, variant3):
     from agents.gaits.library_file import save_library
 

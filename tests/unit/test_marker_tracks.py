@@ -20,6 +20,10 @@ from agents.gaits.marker_tracks import (
 )
 from common.robot import load_robot
 
+# Every test here reads the 27 real three-limb files (a few seconds): the full suite
+# runs them, the fast lane does not.
+pytestmark = pytest.mark.slow
+
 THREE_LIMB = REFERENCE / "three_limb"
 FILES = sorted(THREE_LIMB.glob("euler_tours/*/euler_*.npz")) + sorted(
     THREE_LIMB.glob("gait_runs/*/gait_*.npz")

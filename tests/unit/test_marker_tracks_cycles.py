@@ -15,6 +15,10 @@ from agents.gaits.marker_tracks import read_track, track_pixels
 from common import se2
 from common.robot import load_robot
 
+# Every test here reads the 27 real three-limb files (a few seconds): the full suite
+# runs them, the fast lane does not.
+pytestmark = pytest.mark.slow
+
 THREE_LIMB = REFERENCE / "three_limb"
 RUNS = sorted(THREE_LIMB.glob("gait_runs/*/gait_*.npz"))
 ROBOT = load_robot("terresoro3")

@@ -180,6 +180,7 @@ def test_the_models_se2_prediction_of_a_gait_matches_the_body(table_file):
         np.testing.assert_allclose(default.predict(gait.states)[0], gait.mean, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_the_robots_figure_draws_both_robots(tmp_path, capsys):
     from agents.sim.robots_figure import main
 
