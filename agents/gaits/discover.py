@@ -420,7 +420,7 @@ def _stage_tours(opts, state: _State, out: Path, bus, stop, say: Say) -> None:
             _wait_for(bus, "recorder", 20, stop, recorder)
             _wait_for(bus, "actuator", 30, stop, None)
             reached = run_tours(
-                bus, plan, done, stop=stop, speed=opts.speed,
+                bus, plan, done, stop=stop, state_duration=opts.robot.transition_time,
                 progress=lambda n, t, s, name: bar.show(_bar(n, t, s, name), n / max(t, 1)),
             )  # fmt: skip
         except TourError as e:

@@ -159,7 +159,6 @@ def run_tours(
     progress: Progress | None = None,
     stop: threading.Event | None = None,
     state_duration: float = 0.45,
-    speed: float = 1.0,
     reply_timeout: float = 30.0,
 ) -> dict[str, int]:
     """Run every tour of ``plan`` from its last completed position (``done``) through the
@@ -331,8 +330,7 @@ def _tour(args, cfg) -> int:
         bar = ProgressLine()
         try:
             reached = run_tours(
-                bus, plan, done, stop=stop, speed=args.speed,
-                state_duration=robot.transition_time,
+                bus, plan, done, stop=stop, state_duration=robot.transition_time,
                 progress=lambda n, t, s, name: bar.show(_bar(n, t, s, name), n / max(t, 1)),
             )  # fmt: skip
         except TourError as e:
