@@ -39,6 +39,7 @@ __all__ = [
     "type_for_topic",
     "type_for_key",
     "to_builtins",
+    "wire_map",
 ]
 
 
@@ -172,9 +173,30 @@ def to_builtins(record: msgspec.Struct) -> dict[str, Any]:
 
 
 def encode(msg: Message) -> bytes:
-    """msgpack bytes of ``msg`` (validated first; raises MessageError)."""
+    """msgpack bytes of ``msg`` (validated first; raises MessageError). Its type's
+    ``LATE_FIELDS`` are left out while they hold their defaults (the bytes a message that
+    does not use them has always had)."""
     msg._validate()
+    late = msg.LATE_FIELDS
+    if late and all(_is_default(msg, name) for name in late):
+        return _ENCODER.encode(wire_map(msg))
     return _ENCODER.encode(msg)
+
+
+def wire_map(msg: Message) -> dict[str, Any]:
+    """``msg`` as the plain map that goes on the wire: its fields in order, less the
+    ``LATE_FIELDS`` when they all hold their defaults (see :func:`encode`)."""
+    data = to_builtins(msg)
+    late = getattr(msg, "LATE_FIELDS", ())
+    if late and all(_is_default(msg, name) for name in late):
+        for name in late:
+            del data[name]
+    return data
+
+
+def _is_default(msg: Message, name: str) -> bool:
+    value = getattr(msg, name)
+    return value == "" or value == [] or value is None or value == {} or value is False
 
 
 def decode(cls: type[Message], payload: bytes, *, key: str | None = None) -> Message:

@@ -43,11 +43,13 @@ __all__ = [
     "FrameEncoding",
     "PlanReason",
     "PlanStatus",
+    "SurfaceLayer",
     "Message",
     "Pose",
     "Rect",
     "Polygon",
     "Grid",
+    "SurfaceArea",
     "World",
     "Goal",
     "PlanStep",
@@ -60,6 +62,7 @@ __all__ = [
     "SimTruth",
     "LimbState",
     "Event",
+    "Surface",
     "TOPIC_TYPES",
     "MAX_PAYLOAD",
     "MAX_FRAME_PAYLOAD",
@@ -136,6 +139,16 @@ class PlanReason(enum.StrEnum):
     MANUAL = "manual"
     RECOVERY = "recovery"
     SURPRISE = "surprise"
+    SURFACE_CHANGED = "surface_changed"
+
+
+class SurfaceLayer(enum.StrEnum):
+    """``SurfaceArea.layer``: on the map and the floor, only on the map (the map is wrong),
+    only on the floor (a patch the map does not know); :mod:`common.world_surfaces`."""
+
+    BOTH = "both"
+    MAP = "map"
+    FLOOR = "floor"
 
 
 class PlanStatus(enum.StrEnum):
@@ -162,6 +175,7 @@ _LEVELS = frozenset(_values(EventLevel))
 _ENCODINGS = frozenset(_values(FrameEncoding))
 _REASONS = frozenset(_values(PlanReason))
 _PLAN_STATUSES = frozenset(_values(PlanStatus))
+_LAYERS = frozenset(_values(SurfaceLayer))
 
 # A float that must be finite: msgspec rejects NaN and infinities against these bounds while
 # it decodes (NaN fails every comparison). JSON has neither, so the schema drops the bounds.
@@ -249,7 +263,7 @@ class _Record(msgspec.Struct):
 
     def to_dict(self) -> dict[str, Any]:
         """The message as a plain map (what goes on the wire); bytes stay bytes."""
-        return codec.to_builtins(self)
+        return codec.wire_map(self)
 
     def _validate(self) -> None:
         """Cross-field checks; raise MessageError. Overridden where needed."""
@@ -284,6 +298,9 @@ class Message(_Record):
     SPEC: ClassVar[TopicSpec]
     TOPIC: ClassVar[str] = ""
     MAX_SIZE: ClassVar[int] = MAX_PAYLOAD
+    # Fields added after the type's first version: left off the wire while they hold their
+    # default, so that a message which does not use them keeps its bytes (golden tests).
+    LATE_FIELDS: ClassVar[tuple[str, ...]] = ()
     UNITS: ClassVar[dict[str, str]] = {"stamp": STAMP, "seq": SEQ}
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
@@ -334,6 +351,31 @@ class Polygon(_Record):
     points: list[list[Finite]]
 
     def _validate(self) -> None:
+        if len(self.points) < 3:
+            raise MessageError(f"needs >= 3 vertices, got {len(self.points)}", field="points")
+        for i, p in enumerate(self.points):
+            if len(p) != 2:
+                raise MessageError(f"must be [x, y], got {len(p)} values", field=f"points[{i}]")
+
+
+class SurfaceArea(_Record):
+    """A region of the floor of one surface: ``points`` its vertices [[x, y], ...] (m), in
+    order (a rectangle is its four corners); ``layer`` says whether the map, the floor or
+    both have it. Later areas of a world paint over earlier ones."""
+
+    UNITS: ClassVar = {
+        "surface": "surface name (a gait library's surface)",
+        "points": "vertices, [x m, y m] each, in order",
+        "layer": "on the map and the floor, the map only, or the floor only",
+    }
+    surface: str
+    points: list[list[Finite]]
+    layer: SurfaceLayer = SurfaceLayer.BOTH
+
+    def _validate(self) -> None:
+        _require(bool(self.surface), "surface", "must not be empty")
+        if self.layer not in _LAYERS:
+            raise MessageError(_one_of(SurfaceLayer), field="layer")
         if len(self.points) < 3:
             raise MessageError(f"needs >= 3 vertices, got {len(self.points)}", field="points")
         for i, p in enumerate(self.points):
@@ -511,7 +553,10 @@ class World(Message):
         "goal_radius": "m",
         "source": SOURCE,
         "polygons": "polygons",
+        "surface": "the floor's surface outside every area (\"\": the robot's default)",
+        "surfaces": "surface areas over the floor's surface (later ones win)",
     }
+    LATE_FIELDS: ClassVar = ("surface", "surfaces")
     name: str
     width: Finite
     height: Finite
@@ -524,6 +569,8 @@ class World(Message):
     seq: int = -1
     source: str = ""
     polygons: list[Polygon] = []
+    surface: str = ""
+    surfaces: list[SurfaceArea] = []
 
     def _validate(self) -> None:
         _require(self.width > 0, "width", "must be > 0 m")
@@ -536,6 +583,7 @@ class World(Message):
                 raise MessageError(f"must have 2 values (x, y), got {len(self.goal)}", field="goal")
         _validate_items("obstacles", self.obstacles)
         _validate_items("polygons", self.polygons)
+        _validate_items("surfaces", self.surfaces)
         if self.grid is not None:
             try:
                 self.grid._validate()
@@ -578,7 +626,10 @@ class Plan(Message):
         "no_plan_reason": "why no plan was found",
         "expansions": "poses expanded by the search",
         "planning_time": "s",
+        "surfaces": "the surface each step was planned for (its library), one per step; "
+        "empty: the one library",
     }
+    LATE_FIELDS: ClassVar = ("surfaces",)
     plan_id: int
     steps: list[PlanStep]
     predicted: list[list[Finite]]
@@ -593,8 +644,13 @@ class Plan(Message):
     planning_time: Finite = 0.0
     stamp: Finite = 0.0
     seq: int = -1
+    surfaces: list[str] = []
 
     def _validate(self) -> None:
+        if self.surfaces and len(self.surfaces) != len(self.steps):
+            raise MessageError(
+                f"has {len(self.surfaces)} entries for {len(self.steps)} steps", field="surfaces"
+            )
         if self.reason not in _REASONS:
             raise MessageError(_one_of(PlanReason), field="reason")
         if self.status not in _PLAN_STATUSES:
@@ -743,7 +799,9 @@ class SupervisorStatus(Message):
         "gait": GAIT,
         "cycles_done": "gait cycles completed in this run",
         "reason": REASON,
+        "surface": 'the surface the supervisor plans the robot\'s next step on ("": one library)',
     }
+    LATE_FIELDS: ClassVar = ("surface",)
     mode: SupervisorMode
     distance_to_goal: Finite | None = None
     position_error: Finite | None = None
@@ -755,6 +813,7 @@ class SupervisorStatus(Message):
     reason: str = ""
     stamp: Finite = 0.0
     seq: int = -1
+    surface: str = ""
 
     def _validate(self) -> None:
         if self.mode not in _MODES:
@@ -873,6 +932,54 @@ class Event(Message):
             raise MessageError(_one_of(EventLevel), field="level")
         _require(bool(self.kind), "kind", "must not be empty")
         _check_details(self.data, "data")
+
+
+class Surface(Message):
+    """What the robot walks on, as the supervisor believes after a completed gait cycle:
+    the posterior probability of each of the robot's surfaces (they sum to 1), the most
+    likely one, and the completed cycles since the last change point (the run length of the
+    most probable segment, Bayesian online change-point detection:
+    :mod:`agents.planner.surface_filter`). ``switched`` is true on the cycle where the
+    confident surface changed (the supervisor then switches library and re-plans);
+    ``map_surface`` is the map's surface at the measured pose (``""``: no map regions)."""
+
+    SPEC: ClassVar = TopicSpec(
+        "surface", "posterior over the surfaces the robot walks on, after each gait cycle"
+    )
+    UNITS: ClassVar = {
+        "probabilities": "surface name -> posterior probability (sum 1)",
+        "most_likely": "the surface of highest probability",
+        "cycles_since_change": "completed cycles since the last change point",
+        "cycle": "completed gait cycles in this run",
+        "gait": GAIT,
+        "confident": "the surface the supervisor plans with (changes only past the threshold)",
+        "switched": "true on the cycle where the confident surface changed",
+        "map_surface": "the map's surface at the measured pose",
+        "source": SOURCE,
+    }
+    probabilities: dict[str, Finite]
+    most_likely: str
+    cycles_since_change: int = 0
+    cycle: int = 0
+    gait: str = ""
+    confident: str = ""
+    switched: bool = False
+    map_surface: str = ""
+    source: str = ""
+    stamp: Finite = 0.0
+    seq: int = -1
+
+    def _validate(self) -> None:
+        _require(bool(self.probabilities), "probabilities", "must name at least one surface")
+        _require(
+            self.most_likely in self.probabilities,
+            "most_likely",
+            "must be one of probabilities' surfaces",
+        )
+        for k, v in self.probabilities.items():
+            if not 0.0 <= v <= 1.0:
+                raise MessageError(f"must be in [0, 1], got {v}", field=f"probabilities.{k}")
+        _require(self.cycles_since_change >= 0, "cycles_since_change", "must be >= 0")
 
 
 def _topic_types() -> dict[str, type[Message]]:

@@ -21,9 +21,16 @@ The planner, ``terresoro plan``, ``eval``, ``demo`` and the view all ask
 
 from __future__ import annotations
 
-from common.gaits import DEFAULT_ROBOT, GAITS_DIR, GaitError, GaitLibrary, load_libraries
+from common.gaits import (
+    DEFAULT_ROBOT,
+    GAITS_DIR,
+    GaitError,
+    GaitLibraries,
+    GaitLibrary,
+    load_libraries,
+)
 
-__all__ = ["DEFAULT_GAITS", "planner_library", "library_name"]
+__all__ = ["DEFAULT_GAITS", "planner_library", "planner_libraries", "library_name"]
 
 DEFAULT_GAITS = "published"  # [planner] gaits' default: the robot's shipped library
 
@@ -52,6 +59,17 @@ def _fits(libs, robot) -> bool:
     if libs.robot != DEFAULT_ROBOT or len(libs) != 1 or first.surface:
         return False
     return all(1 <= s <= robot.n_states for g in first for s in g.states)
+
+
+def planner_libraries(gaits: str, robot) -> GaitLibraries:
+    """Every library of the file ``gaits`` means for ``robot`` (one per surface), checked
+    as :func:`planner_library` checks them: what a planner that plans across a world's
+    surfaces (and a supervisor that identifies them) is given."""
+    name = library_name(gaits, robot)
+    libs = load_libraries(name)
+    if not _fits(libs, robot):
+        planner_library(gaits, robot)  # raises, naming both robots
+    return libs
 
 
 def planner_library(gaits: str, robot, surface: str = "") -> GaitLibrary:

@@ -10,6 +10,10 @@ origin).
 Grids are stored bottom row first: cell (row i, col j) covers
 ``x in [origin_x + j*res, origin_x + (j+1)*res)`` and ``y in [origin_y + i*res, ...)``.
 
+A world may also say what the floor is made of: a default ``surface`` and
+``[[surface_region]]`` rectangles or polygons each naming a surface, on the map, on the floor or
+both (:mod:`common.world_surfaces` has the format and the rules).
+
 World files are TOML (``worlds/world1.toml``); :func:`load_world` takes a path or a shipped
 world's name. Nothing here knows about the bus beyond converting to and from
 :class:`common.messages.World`.
@@ -25,6 +29,16 @@ from pathlib import Path
 import numpy as np
 
 from common import messages, shipped, toml_file
+from common.world_surfaces import (
+    Layer,
+    SurfaceError,
+    SurfaceRegion,
+    region_from_table,
+    region_to_table,
+    surface_at,
+    surface_name,
+    surface_raster,
+)
 
 __all__ = [
     "WorldError",
@@ -32,6 +46,7 @@ __all__ = [
     "Polygon",
     "Grid",
     "WorldMap",
+    "SurfaceRegion",
     "load_world",
     "WORLDS_DIR",
     "MM_PER_PX",
@@ -188,6 +203,32 @@ class WorldMap:
     dilation: float = 0.0  # m; the authors grew obstacles by 50 mm for planning
     description: str = ""
     path: str = ""
+    surface: str = ""  # the floor's surface outside every region ("": the robot's default)
+    surfaces: list[SurfaceRegion] = field(default_factory=list)  # later regions win
+
+    # -- surfaces (common.world_surfaces) ---------------------------------------------------
+    @property
+    def has_surfaces(self) -> bool:
+        """Whether the world names any surface (a floor surface or a region)."""
+        return bool(self.surface or self.surfaces)
+
+    def surface_names(self, layer: str = "map") -> list[str]:
+        """The surfaces of ``layer`` (``"map"`` or ``"floor"``), the floor's first."""
+        return surface_raster(self.surface, self.surfaces, layer, [], [])[0]
+
+    def all_surface_names(self) -> list[str]:
+        """Every surface the world names, on either layer, the floor's first."""
+        names = self.surface_names("map")
+        return names + [n for n in self.surface_names("floor") if n not in names]
+
+    def surface_at(self, x: float, y: float, layer: str = "map") -> str:
+        """The surface at ``(x, y)``: on the map (what the planner is told) or on the floor
+        (what the robot walks on, ``layer="floor"``)."""
+        return surface_at(self.surface, self.surfaces, layer, x, y)
+
+    def surface_index(self, x, y, layer: str = "map") -> tuple[list[str], np.ndarray]:
+        """Surfaces at points (arrays): ``(names, index)``, point k on ``names[index[k]]``."""
+        return surface_raster(self.surface, self.surfaces, layer, x, y)
 
     def in_obstacle(self, x, y, margin: float = 0.0):
         """Whether points lie in an obstacle (grown by ``margin``) or off the floor."""
@@ -259,6 +300,15 @@ class WorldMap:
             start=list(self.start) if self.start is not None else None,
             goal=list(self.goal) if self.goal is not None else None,
             goal_radius=self.goal_radius,
+            surface=self.surface,
+            surfaces=[
+                messages.SurfaceArea(
+                    surface=r.surface,
+                    points=[[float(x), float(y)] for x, y in r.corners()],
+                    layer=messages.SurfaceLayer(r.layer.value),
+                )
+                for r in self.surfaces
+            ],
         )
 
     @classmethod
@@ -281,6 +331,15 @@ class WorldMap:
             start=tuple(msg.start) if msg.start is not None else None,
             goal=tuple(msg.goal) if msg.goal is not None else None,
             goal_radius=msg.goal_radius,
+            surface=msg.surface,
+            surfaces=[
+                SurfaceRegion(
+                    a.surface,
+                    _polygon(a.points, f"world message, surface area #{i + 1}"),
+                    Layer(a.layer.value),
+                )
+                for i, a in enumerate(msg.surfaces)
+            ],
         )
 
     # -- files ------------------------------------------------------------------------------
@@ -329,6 +388,10 @@ class WorldMap:
             ]
         if polygons:
             data["polygon"] = [{"points": [[x, y] for x, y in o.points]} for o in polygons]
+        if self.surface:
+            data["surface"] = self.surface
+        if self.surfaces:
+            data["surface_region"] = [region_to_table(r) for r in self.surfaces]
         if self.grid is not None:
             g = self.grid
             data["grid"] = {
@@ -419,7 +482,7 @@ def load_world(name_or_path: str | Path = "world1") -> WorldMap:
         raise WorldError(f"cannot read world file {p}: {e.strerror or e}") from None
     where = f"world file {p}"
     known = {"name", "description", "width", "height", "start", "goal", "goal_radius"}
-    known |= {"dilation", "obstacle", "polygon", "grid"}
+    known |= {"dilation", "obstacle", "polygon", "grid", "surface", "surface_region"}
     unknown = set(data) - known
     if unknown:
         raise WorldError(f"{where}: unknown keys {sorted(unknown)}")
@@ -460,6 +523,7 @@ def load_world(name_or_path: str | Path = "world1") -> WorldMap:
     goal_radius = _num(data, "goal_radius", where, 0.05)
     if goal_radius <= 0:
         raise WorldError(f"{where}: goal_radius must be > 0")
+    surface, regions = _surfaces(data, where)
     return WorldMap(
         name=str(data.get("name", p.stem)),
         width=width,
@@ -472,4 +536,28 @@ def load_world(name_or_path: str | Path = "world1") -> WorldMap:
         dilation=_num(data, "dilation", where, 0.0),
         description=str(data.get("description", "")),
         path=str(p),
+        surface=surface,
+        surfaces=regions,
     )
+
+
+def _surfaces(data: dict, where: str) -> tuple[str, list[SurfaceRegion]]:
+    """The floor's ``surface`` and the ``[[surface_region]]`` tables of a world file."""
+    tables = data.get("surface_region", [])
+    if not isinstance(tables, list):
+        raise WorldError(
+            f"{where}: 'surface_region' must be an array of tables ([[surface_region]])"
+        )
+    try:
+        floor = surface_name(data.get("surface", ""), f"{where}: 'surface'", empty_ok=True)
+        regions = [
+            region_from_table(t, f"{where}, surface_region #{i + 1}") for i, t in enumerate(tables)
+        ]
+    except SurfaceError as e:
+        raise WorldError(str(e)) from None
+    if regions and not floor:
+        raise WorldError(
+            f"{where}: a world with [[surface_region]]s must name the floor's 'surface' "
+            f"(what lies outside every region)"
+        )
+    return floor, regions

@@ -43,6 +43,7 @@ def samples():
         m.SimTruth(x=0.2, y=0.3, theta=0.1, state=16),
         m.LimbState(state=5, board_millis=1234),
         m.Event(kind="tracking_lost", message="2 markers", level="warning", data={"n": 2}),
+        m.Surface(probabilities={"black_mat": 0.8, "carpet": 0.2}, most_likely="black_mat"),
     ]
 
 

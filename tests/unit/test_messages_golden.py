@@ -495,7 +495,10 @@ def test_pose_markers_px_round_trip_and_checks():
 
 
 def test_golden_bytes_cover_every_topic():
-    assert {type(make()) for make, _ in GOLDEN} == set(m.TOPIC_TYPES.values())
+    # Types added since the capture have their bytes pinned where they were added:
+    # Surface in test_surface_messages.py.
+    newer = {m.Surface}
+    assert {type(make()) for make, _ in GOLDEN} | newer == set(m.TOPIC_TYPES.values())
 
 
 # The recorded closed-loop run: every message decoded, as plain JSON, hashed line by line.
