@@ -26,7 +26,7 @@ file"). A file holds one robot's libraries, in one of two forms:
       [[gait]]                     # one table per gait
       name = "B"                   # a name, unique in the library
       label = "R"                  # optional: R, T1..TN
-      role = "rotation"            # rotation | translation
+      role = "rotation"            # rotation | translation | other (measured, not planned with)
       states = [16, 7, 5, 11, 14]  # a cycle of state numbers 1..2^N, no state twice in a row
       period = 2.25                # optional (s): default states x the robot's time per state
       motion = [dx, dy, dtheta]    # per cycle, m m rad, body frame of the cycle's start
@@ -85,7 +85,9 @@ __all__ = [
 
 GAITS_DIR = Path(__file__).resolve().parent.parent / "gaits"
 STATE_DURATION = 0.45  # s per limb state on the robot (50 ms of it unspooling)
-ROLES = ("rotation", "translation")
+# "other": a gait measured on this surface that the planner does not plan with (another
+# surface's gait, kept so that the surface can be told from the motion it makes here).
+ROLES = ("rotation", "translation", "other")
 DEFAULT_ROBOT = "terresoro4"  # the paper's robot: a file that names none is its library
 _GAIT_KEYS = {"name", "label", "role", "states", "period", "motion", "covariance"}
 _GAIT_KEYS |= {"cycles_measured", "note"}

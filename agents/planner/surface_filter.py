@@ -175,10 +175,12 @@ class SurfaceFilter:
             d = x - mean
             d[2] = math.remainder(d[2], 2 * math.pi)
             ll[k] = -0.5 * (d @ np.linalg.solve(c, d) + math.log(np.linalg.det(2 * math.pi * c)))
-        used = bool(np.isfinite(ll).any())
+        # A cycle tells surfaces apart only where at least two have a model of the gait; a
+        # surface without one is taken as likely as the others on average (no evidence for
+        # or against it), not as the worst, which would favour whichever library holds it.
+        used = int(np.isfinite(ll).sum()) >= 2
         if used:
-            low = np.nanmin(ll) - 20.0  # a surface without this gait's model: as the worst
-            ll = np.where(np.isfinite(ll), ll, low)
+            ll = np.where(np.isfinite(ll), ll, np.nanmean(ll))
             post = predicted * np.exp(ll - ll.max())
             post /= post.sum()
         else:
