@@ -33,6 +33,7 @@ import numpy as np
 from agents.planner.planner import Planner
 from agents.planner.supervisor import Supervisor
 from agents.sim.body import Body, BodyKnobs
+from agents.sim.floor import world_floor
 from agents.sim.model import MotionModel
 from common import messages, se2
 from common.config import Config
@@ -88,7 +89,9 @@ class _Run:
             drift_time=sc.drift_time,
             seed=seed,
         )
-        self.body = Body(model, world, world.start, state=1, knobs=knobs)
+        # A world with surfaces: the body walks on each surface's model, as in the simulator.
+        floor = world_floor(world, cfg.robot.description())
+        self.body = Body(model, world, world.start, state=1, knobs=knobs, floor=floor)
         self.rng = np.random.default_rng([seed, 0x5EED])
         ssec = dataclasses.replace(cfg.supervisor)
         if not closed_loop:

@@ -6,7 +6,9 @@ body); publishes ``sim/truth`` (:class:`~common.messages.SimTruth`) on every lim
 at ``truth_rate`` Hz of sim time (bounded to 50 Hz wall), ``camera/frame`` (bgr8, rendered
 by :mod:`agents.sim.render`, paced by :class:`~agents.sim.simulation.FramePacer`) and
 ``events``: ``sim_started`` (the frame rates), ``collision`` for every blocked primitive,
-``sim_status`` every 5 s wall (achieved frame rate, collisions, sim time).
+``sim_status`` every 5 s wall (achieved frame rate, collisions, sim time), and on a world
+with surfaces ``surface_crossed`` each time the hub ends a primitive on another surface of
+the floor (:mod:`agents.sim.floor`; the floor layer, which the map may get wrong).
 ``terresoro/<robot>/sim/status`` answers the same counters.
 """
 
@@ -78,6 +80,24 @@ def _simulation(sc, robot=None) -> tuple[Simulation, FramePacer, Any]:
     return sim, pacer, camera
 
 
+def _crossing(c) -> Event:
+    return Event(
+        kind="surface_crossed",
+        message=(
+            f"hub crossed from {c.from_surface} onto {c.to_surface} at "
+            f"({c.pose[0]:.3f}, {c.pose[1]:.3f})"
+        ),
+        source="sim",
+        data={
+            "pose": c.pose,
+            "from": c.from_surface,
+            "to": c.to_surface,
+            "crossings": c.count,
+            "sim_time": c.sim_time,
+        },
+    )
+
+
 def _collision(hit) -> Event:
     return Event(
         kind="collision",
@@ -146,9 +166,12 @@ class SimAgent(AgentShell[SimOptions]):
                 return
             self.counters["limb_changes"] += step is not None
             t = self._truth(now)
+            crossings = self.sim.take_crossings()
         self.truth_pub.put(t)
         if hit is not None:
             self.event_pub.put(_collision(hit))
+        for c in crossings:
+            self.event_pub.put(_crossing(c))
 
     def _on_bad(self, err: MessageError) -> None:
         self.counters["malformed"] += 1
@@ -180,6 +203,7 @@ class SimAgent(AgentShell[SimOptions]):
                     "robot": self.robot.name,
                     "model": self.sim.body.model.name,
                     "surface": self.sim.body.model.surface,
+                    "surfaces": sorted(self.sim.floor.models) if self.sim.floor else [],
                     "speed": sc.speed,
                     "seed": sc.seed,
                     "target_wall_fps": pacer.target_wall_fps if camera else 0.0,

@@ -19,6 +19,12 @@ state are :func:`common.robot.state_bits`, limb 1 the most significant):
   commanded state, so it is in the state with K relaxed, a change of K alone moves nothing
   and ``i -> j`` moves as ``i' -> j'`` (both with K relaxed); ``curl_at`` shows K relaxed.
 
+Surfaces: with a :class:`agents.sim.floor.Floor` (a world that names surfaces), each
+transition is drawn from the model of the surface under the hub where it starts, on the
+world's floor layer (:mod:`agents.sim.floor`); the draw takes the same random numbers on
+every surface, so a world without surfaces moves exactly as before. ``surface`` says where
+the hub is, ``surface_changes`` counts the crossings onto another surface.
+
 Obstacles are physical: the body is a disc of ``model.body_radius`` around the hub that
 slides along the primitive's path (the SE(2) geodesic ``g * exp(s log w)``, s in [0, 1]) and
 stops at the last free sample before it would overlap an obstacle or leave the floor. Each
@@ -35,6 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agents.sim.floor import Floor
 from agents.sim.model import ModelError, MotionModel
 from common import se2
 from common.robot import state_bits
@@ -91,11 +98,14 @@ class Step:
     end: np.ndarray  # hub pose after (short of ``start * drawn`` when blocked)
     fraction: float  # of the drawn path travelled (1.0 unless blocked)
     collided: bool
+    surface: str = ""  # the surface it was drawn on ("" without a floor)
 
 
 class Body:
     """The discrete body: :meth:`transition` applies one primitive at once (the evaluator's
-    fast path; :class:`TimedBody` spreads it over time)."""
+    fast path; :class:`TimedBody` spreads it over time). With a ``floor``, ``model`` is the
+    floor's own surface's (``floor.default``) and each transition moves by the model of the
+    surface under the hub."""
 
     def __init__(
         self,
@@ -104,7 +114,10 @@ class Body:
         pose=(0.0, 0.0, 0.0),
         state: int = 1,
         knobs: BodyKnobs | None = None,
+        floor: Floor | None = None,
     ):
+        self.floor = floor
+        model = floor.default if floor is not None else model
         self.model = model
         self.world = world
         self.limbs = model.limbs
@@ -123,12 +136,21 @@ class Body:
         self.transitions = 0
         self.sim_time = 0.0
         self._drift = np.zeros(2)  # (translation scale, rotation bias)
-        # Cholesky factors per edge, computed once (PSD: add a tiny jitter where needed).
-        self._chol = np.zeros_like(model.cov)
-        for i in range(model.n_states):
-            for j in range(model.n_states):
-                if i != j:
-                    self._chol[i, j] = _psd_sqrt(model.cov[i, j])
+        # Each surface's edge means and Cholesky factors, computed once.
+        self._tables = {"": (model.mean, _edge_factors(model))}
+        self.surface = ""  # the surface under the hub ("" without a floor)
+        self.surface_changes = 0
+        if floor is not None:
+            self._tables = {}
+            for name, m in floor.models.items():
+                if m.n_states != model.n_states:
+                    raise ModelError(
+                        f"motion model {m.name!r} of surface {name!r} has {m.n_states} "
+                        f"states, the body {model.n_states}"
+                    )
+                self._tables[name] = (m.mean, _edge_factors(m))
+            self.surface = floor.surface_at(self.pose[0], self.pose[1])
+        self._mean, self._chol = self._tables[self.surface]
 
     def _checked(self, state) -> int:
         s = int(state)
@@ -146,7 +168,7 @@ class Body:
     # -- the model ----------------------------------------------------------------------------
     def draw(self, i: int, j: int, dt: float) -> np.ndarray:
         """One draw w_e of primitive ``i -> j`` with the knobs applied (advances the RNG)."""
-        mu = self.model.mean[i - 1, j - 1]
+        mu = self._mean[i - 1, j - 1]
         z = self.rng.standard_normal(3)
         w = mu + self.knobs.noise_scale * (self._chol[i - 1, j - 1] @ z)
         changed = [
@@ -166,6 +188,19 @@ class Body:
         s = self.knobs.drift * math.sqrt(max(1.0 - a * a, 0.0))
         scale = np.array([1.0, 0.02])  # rotation bias in rad is ~1/50 of the fractional gain
         self._drift = a * self._drift + s * scale * self.rng.standard_normal(2)
+
+    def _enter(self, surface: str) -> None:
+        """The hub is on ``surface``: later draws come from its model."""
+        if surface != self.surface:
+            self.surface = surface
+            self.surface_changes += 1
+            self._mean, self._chol = self._tables[surface]
+
+    def surface_model(self) -> MotionModel:
+        """The motion model the next transition is drawn from."""
+        if self.floor is None:
+            return self.model
+        return self.floor.models[self.surface]
 
     # -- collisions ---------------------------------------------------------------------------
     def blocked(self, x, y) -> np.ndarray:
@@ -231,15 +266,17 @@ class Body:
         if new_state == self.state:
             return None
         i, j = self.state, new_state
-        w = self.draw(i, j, dt)
         start = self.pose.copy()
+        if self.floor is not None:  # the surface under the hub where the transition starts
+            self._enter(self.floor.surface_at(start[0], start[1]))
+        w = self.draw(i, j, dt)
         end, frac, hit = self._resolve(start, w)
         self.pose = end
         self.state = j
         self.transitions += 1
         if hit:
             self.collisions += 1
-        return Step(i, j, w, start, end, frac, hit)
+        return Step(i, j, w, start, end, frac, hit, self.surface)
 
     def run_states(self, states, cycles: int = 1, dt: float | None = None) -> list[Step]:
         """Run a cycle of states ``cycles`` times, as the firmware does (the evaluator's path)."""
@@ -297,6 +334,16 @@ class TimedBody:
         s = min(max((t - self._t0) / self.body.model.motion_time, 0.0), 1.0)
         prev = self.body.bits[m.from_state]
         return tuple(float(a + (b - a) * s) for a, b in zip(prev, bits, strict=True))
+
+
+def _edge_factors(model: MotionModel) -> np.ndarray:
+    """A factor L_e (L L^T = Sigma_e) of every edge of ``model``."""
+    chol = np.zeros_like(model.cov)
+    for i in range(model.n_states):
+        for j in range(model.n_states):
+            if i != j:
+                chol[i, j] = _psd_sqrt(model.cov[i, j])
+    return chol
 
 
 def _psd_sqrt(c: np.ndarray) -> np.ndarray:

@@ -7,6 +7,12 @@ simulated time ``t_sim = speed * (t_wall - t0)``, renders overhead frames
 when the next frame is due: ``fps`` frames per second of *sim* time, but above speed 1 never more than
 ``max_wall_fps`` per wall second (above ``--speed 1`` two cores cannot render and localize
 600 frames a second), and measures the rate it achieved.
+
+A world that names surfaces gets a :class:`agents.sim.floor.Floor`: the body walks on each
+surface's motion model (the world's surfaces win over ``model``, which then only serves a
+world without surfaces), and :class:`SurfaceCrossing` records each time the hub ends a
+primitive on another surface than before. A surface the simulator has no model of is
+refused at construction, naming the ones it has.
 """
 
 from __future__ import annotations
@@ -18,10 +24,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agents.sim.body import Body, BodyKnobs, Step, TimedBody
+from agents.sim.floor import world_floor
 from agents.sim.model import MotionModel
 from common.world import WorldMap
 
-__all__ = ["Simulation", "FramePacer", "Collision"]
+__all__ = ["Simulation", "FramePacer", "Collision", "SurfaceCrossing"]
 
 
 @dataclass
@@ -34,6 +41,17 @@ class Collision:
     to_state: int
     fraction: float
     count: int
+
+
+@dataclass
+class SurfaceCrossing:
+    """The hub ended a primitive on another surface of the floor than it was on."""
+
+    sim_time: float
+    pose: list[float]
+    from_surface: str
+    to_surface: str
+    count: int  # crossings so far
 
 
 @dataclass
@@ -122,7 +140,11 @@ class Simulation:
         self.world = world
         self.speed = float(speed)
         self.knobs = knobs or BodyKnobs()
-        self.body = Body(model, world, start, state=state, knobs=self.knobs)
+        self.floor = world_floor(world, robot or _default_robot())
+        self.body = Body(model, world, start, state=state, knobs=self.knobs, floor=self.floor)
+        self.hub_surface = self.body.surface  # "" without surfaces
+        self.crossings: list[SurfaceCrossing] = []
+        self._taken = 0
         if self.body.blocked(start[0], start[1]):
             raise ValueError(
                 f"start pose {tuple(round(v, 3) for v in start)} of world {world.name!r} puts "
@@ -162,7 +184,29 @@ class Simulation:
                 count=self.body.collisions,
             )
             self.collisions.append(hit)
+        self._track_surface(t, step)
         return step, hit
+
+    def _track_surface(self, t: float, step: Step) -> None:
+        if self.floor is None:
+            return
+        now = self.floor.surface_at(step.end[0], step.end[1])
+        if now != self.hub_surface:
+            self.crossings.append(
+                SurfaceCrossing(
+                    sim_time=t,
+                    pose=[float(v) for v in step.end],
+                    from_surface=self.hub_surface,
+                    to_surface=now,
+                    count=len(self.crossings) + 1,
+                )
+            )
+            self.hub_surface = now
+
+    def take_crossings(self) -> list[SurfaceCrossing]:
+        """The crossings not taken yet (the agent publishes each as an event)."""
+        out, self._taken = self.crossings[self._taken :], len(self.crossings)
+        return out
 
     def pose(self, wall: float | None = None) -> np.ndarray:
         """True hub pose now (interpolated during a primitive)."""
@@ -179,3 +223,9 @@ class Simulation:
         return render_frame(
             self.world, pose, self.body.state, camera, self.render_rng, robot=self.robot
         )
+
+
+def _default_robot():
+    from common.robot import load_robot
+
+    return load_robot()
