@@ -32,7 +32,9 @@ def _three_limb(name: str, surface: str, shift: float = 0.0) -> GaitLibrary:
 
 def test_todays_four_limb_files_load_unchanged_as_one_library_for_an_unnamed_surface(tmp_path):
     # today's files: every shipped library but the other robots' (gaits/terresoro3.toml)
-    shipped = [p for p in sorted((ROOT / "gaits").glob("*.toml")) if p.stem != "terresoro3"]
+    # (terresoro4_surfaces.toml: one library per synthetic surface, not one of those files)
+    others = ("terresoro3", "terresoro4_surfaces")
+    shipped = [p for p in sorted((ROOT / "gaits").glob("*.toml")) if p.stem not in others]
     assert shipped, "no shipped library"
     for path in shipped:
         lib = load_library(path)
