@@ -39,6 +39,7 @@ from foxglove.messages import (
 
 from adapters.foxglove.geometry import HUB_RADIUS, limb_shapes, triangulate, yaw_quaternion
 from common import messages as m
+from common.surface_style import surface_label, surface_rgba
 
 __all__ = [
     "WORLD_FRAME",
@@ -49,6 +50,7 @@ __all__ = [
     "transform",
     "pose_in_frame",
     "world_entities",
+    "surface_entities",
     "goal_entity",
     "grid_message",
     "robot_entity",
@@ -145,7 +147,9 @@ def _text(x: float, y: float, z: float, text: str, size: float = 14.0) -> TextPr
 def world_entities(world: m.World, stamp: float) -> list[SceneEntity]:
     """The floor, the obstacles (rectangles and polygons) and the start, in ``world``.
 
-    The goal is its own entity (:func:`goal_entity`): it changes without the world.
+    The goal is its own entity (:func:`goal_entity`): it changes without the world. A world
+    with surfaces adds the ``surfaces`` entity (:func:`surface_entities`); one without has
+    exactly the one ``world`` entity.
     """
     floor = CubePrimitive(
         pose=pose_of(world.width / 2, world.height / 2, 0.0, -0.003),
@@ -192,8 +196,94 @@ def world_entities(world: m.World, stamp: float) -> list[SceneEntity]:
         _entity(
             stamp, WORLD_FRAME, "world", cubes=cubes, triangles=triangles, lines=lines,
             arrows=arrows, texts=texts,
-        )
+        ),
+        *surface_entities(world, stamp),
     ]  # fmt: skip
+
+
+Z_SURFACE = 0.0004  # m: the surfaces lie on the floor, each region a little above the last
+SURFACE_ALPHA = 0.75
+
+
+def _dashes(pts, dash: float = 0.02) -> list[tuple[float, float]]:
+    """The closed outline ``pts`` as dash segments (pairs of points, for a LineList)."""
+    out = []
+    for k in range(len(pts)):
+        (x0, y0), (x1, y1) = pts[k - 1], pts[k]
+        n = max(1, int(((x1 - x0) ** 2 + (y1 - y0) ** 2) ** 0.5 / dash))
+        for i in range(0, n, 2):
+            a, b = i / n, min(i + 1, n) / n
+            out += [
+                (x0 + a * (x1 - x0), y0 + a * (y1 - y0)),
+                (x0 + b * (x1 - x0), y0 + b * (y1 - y0)),
+            ]
+    return out
+
+
+def _hatch(pts, step: float = 0.03) -> list[tuple[float, float]]:
+    """Diagonal hatch lines (x - y = c) clipped to the convex hull's bounding box, kept
+    where their midpoint falls inside ``pts`` (pairs of points, for a LineList)."""
+    from common.world import Polygon
+
+    poly = Polygon(tuple(pts))
+    xs, ys = [p[0] for p in pts], [p[1] for p in pts]
+    out = []
+    c = min(xs) - max(ys)
+    while c < max(xs) - min(ys):
+        # the segment of x - y = c inside the bounding box, cut in short pieces
+        y_lo, y_hi = max(min(ys), min(xs) - c), min(max(ys), max(xs) - c)
+        if y_hi <= y_lo:
+            c += step
+            continue
+        n = max(1, int((y_hi - y_lo) / step))
+        for i in range(n):
+            ya, yb = y_lo + (y_hi - y_lo) * i / n, y_lo + (y_hi - y_lo) * (i + 1) / n
+            if poly.contains((ya + yb) / 2 + c, (ya + yb) / 2):
+                out += [(ya + c, ya), (yb + c, yb)]
+        c += step
+    return out
+
+
+def surface_entities(world: m.World, stamp: float) -> list[SceneEntity]:
+    """The floor coloured per surface (``common/surface_style.py``'s colours): the floor's
+    own surface over the whole floor, each region above it in file order (the last on
+    top); a map-only region hatched, a floor-only region dashed, each with its label
+    ("map says X", "floor is X, map does not know"). Empty for a world naming no surface."""
+    if not world.surface and not world.surfaces:
+        return []
+    tris: list[TriangleListPrimitive] = []
+    lines: list[LinePrimitive] = []
+    texts: list[TextPrimitive] = []
+
+    def fill(pts, surface: str, z: float) -> None:
+        idx = triangulate(pts)
+        if idx:
+            tris.append(TriangleListPrimitive(
+                pose=pose_of(0.0, 0.0, 0.0, z),
+                points=[Point3(x=pts[i][0], y=pts[i][1], z=0.0) for t in idx for i in t],
+                color=rgba(surface_rgba(surface, SURFACE_ALPHA)),
+            ))  # fmt: skip
+
+    if world.surface:
+        w, h = world.width, world.height
+        fill([(0.0, 0.0), (w, 0.0), (w, h), (0.0, h)], world.surface, Z_SURFACE)
+        texts.append(_text(w, 0.0, 0.02, f"floor: {world.surface}", 12.0))
+    for k, a in enumerate(world.surfaces):
+        pts = [(float(p[0]), float(p[1])) for p in a.points]
+        layer = str(a.layer.value)
+        z = Z_SURFACE * (k + 2)
+        color = surface_rgba(a.surface)
+        if layer == "map":
+            lines.append(_line(_hatch(pts), color, 1.5, LinePrimitiveLineType.LineList))
+            lines.append(_line(pts, color, 2.0, LinePrimitiveLineType.LineLoop))
+        else:
+            fill(pts, a.surface, z)
+            if layer == "floor":
+                lines.append(_line(_dashes(pts), color, 2.5, LinePrimitiveLineType.LineList))
+        cx = sum(p[0] for p in pts) / len(pts)
+        cy = sum(p[1] for p in pts) / len(pts)
+        texts.append(_text(cx, cy, 0.03 + 0.02 * k, surface_label(a.surface, layer), 12.0))
+    return [_entity(stamp, WORLD_FRAME, "surfaces", triangles=tris, lines=lines, texts=texts)]
 
 
 def goal_entity(x: float, y: float, radius: float, stamp: float) -> SceneEntity:

@@ -1,7 +1,9 @@
 """The planner figure (paper, Fig. "Trajectory planner"): cost map C(x, y) as a heatmap
 (dark blue low, yellow high) with the configuration-space obstacles outlined, the obstacles,
 explored expansions (one colour per translation gait T1..T4 after the rotation R), the plan
-(dark red), the start pose g_0 and the goal x_goal with its radius delta_goal.
+(dark red), the start pose g_0 and the goal x_goal with its radius delta_goal. A world with
+surfaces shows them over the cost map as the planner is told them (the map layer's regions
+filled, the map-only ones hatched, the floor-only ones dashed: :mod:`common.surface_style`).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from common.figures import (
     draw_world,
     new_figure,
 )
+from common.surface_style import draw_surfaces
 
 __all__ = ["draw_plan"]
 
@@ -72,6 +75,7 @@ def draw_plan(planner: Planner, plan: GaitPlan, max_expansions: int = 400, dpi: 
             linewidths=0.8,
             zorder=1,
         )
+    draw_surfaces(ax, world, fill_floor=False, zorder=1.5)  # nothing for a world without
     draw_world(ax, world)
     names = [t.label or t.name for t in planner.library.translations]
     segments: list[list[np.ndarray]] = [[] for _ in names]

@@ -3,7 +3,9 @@
 Three panels, as in the paper's closed-loop figure:
 
 1. *scene*: obstacles (red), the measured path (cyan), start and end pose, the target
-   (green X) with its acceptance circle of radius delta_goal;
+   (green X) with its acceptance circle of radius delta_goal; on a world with surfaces, the
+   floor coloured by surface (:mod:`common.surface_style`: one colour per surface, map-only
+   regions hatched, floor-only ones dashed), on this panel and the next;
 2. *paths*: the measured path (blue) against the planned path (maroon): the part of every
    plan that was executed, with the abandoned rest of re-planned plans dotted pink, gait
    switches (blue dots) and path recalculations (red);
@@ -56,6 +58,7 @@ from common.messages import (
     SupervisorStatus,
     World,
 )
+from common.surface_style import draw_surfaces
 
 __all__ = ["RunData", "RobotClock", "collect", "robot_clock", "plot_run", "plot_file"]
 
@@ -242,6 +245,7 @@ def _scene_base(ax, run: RunData, title: str) -> None:
     """Obstacles and goal; the axes are the whole floor when the log holds the world."""
     ax.set_title(title)
     if run.world is not None:
+        draw_surfaces(ax, run.world)  # nothing for a world that names no surface
         draw_world(ax, run.world)
     else:
         x0, y0, x1, y1 = _run_extent(run)
