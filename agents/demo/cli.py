@@ -57,6 +57,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
     if args.all and args.world:
         raise ValueError("give either --world or --all, not both")
     worlds = ["world1", "world2", "world3"] if args.all else [args.world or "world1"]
+    from agents.sim.floor import world_floor
+    from common.world import load_world
+
+    for w in worlds:  # the sim walks on each surface a world names: it must have its model
+        world_floor(load_world(w), robot)
     speed = args.speed if args.speed is not None else cfg.sim.demo_speed
     opts = DemoOptions(
         world=worlds[0],
