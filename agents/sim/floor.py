@@ -23,6 +23,7 @@ before, by its one model. A world naming a surface the simulator has no model of
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from agents.sim.model import DEFAULT_ROBOT, ModelError, MotionModel, load_model, robot_surfaces
@@ -82,14 +83,56 @@ class Floor:
     world: WorldMap
     models: dict[str, MotionModel]
 
+    def __post_init__(self) -> None:
+        # The floor's regions, the last first (it wins), as plain-float point tests: the
+        # body asks once a transition, and numpy on one point costs ~10 us a region.
+        self._tests = [
+            (r.surface, _point_test(r.shape))
+            for r in reversed(self.world.surfaces)
+            if r.on("floor")
+        ]
+
     @property
     def default(self) -> MotionModel:
         """The model of the floor's own surface (outside every region)."""
         return self.models[self.world.surface]
 
     def surface_at(self, x: float, y: float) -> str:
-        """The surface under the hub at ``(x, y)`` (the floor layer)."""
-        return self.world.surface_at(float(x), float(y), layer="floor")
+        """The surface under the hub at ``(x, y)`` on the floor layer: the same answer as
+        ``world.surface_at(x, y, layer="floor")``, faster."""
+        x, y = float(x), float(y)
+        for surface, inside in self._tests:
+            if inside(x, y):
+                return surface
+        return self.world.surface
+
+
+def _point_test(shape):
+    """``inside(x, y) -> bool`` for a region's shape: a rotated rectangle or a polygon,
+    with the same rule as its ``contains`` (edges count as inside the rectangle; the polygon
+    by the even-odd rule)."""
+    from common.world import Obstacle
+
+    if isinstance(shape, Obstacle):
+        c, s = math.cos(shape.angle), math.sin(shape.angle)
+        cx, cy, hw, hh = shape.cx, shape.cy, shape.half_w, shape.half_h
+
+        def inside_rect(x: float, y: float) -> bool:
+            dx, dy = x - cx, y - cy
+            return abs(c * dx + s * dy) <= hw and abs(-s * dx + c * dy) <= hh
+
+        return inside_rect
+    pts = [(float(a), float(b)) for a, b in shape.points]
+
+    def inside_polygon(x: float, y: float) -> bool:
+        inside = False
+        for k in range(len(pts)):
+            (x0, y0), (x1, y1) = pts[k - 1], pts[k]
+            if y0 != y1 and (y0 > y) != (y1 > y) and x < x0 + (y - y0) * (x1 - x0) / (y1 - y0):
+                inside = not inside
+        return inside
+
+    return inside_polygon
 
 
 def world_floor(world: WorldMap, robot) -> Floor | None:

@@ -140,7 +140,8 @@ class Simulation:
         self.world = world
         self.speed = float(speed)
         self.knobs = knobs or BodyKnobs()
-        self.floor = world_floor(world, robot or _default_robot())
+        # (no robot given: the robot whose model it is)
+        self.floor = world_floor(world, robot or _robot_of(model))
         self.body = Body(model, world, start, state=state, knobs=self.knobs, floor=self.floor)
         self.hub_surface = self.body.surface  # "" without surfaces
         self.crossings: list[SurfaceCrossing] = []
@@ -225,7 +226,7 @@ class Simulation:
         )
 
 
-def _default_robot():
+def _robot_of(model: MotionModel):
     from common.robot import load_robot
 
-    return load_robot()
+    return load_robot(model.robot)

@@ -139,3 +139,26 @@ def test_the_evaluators_body_walks_on_the_worlds_surfaces():
     lib = load_library("published")
     r = _Run(w, lib, load_model("default"), Planner(w, lib), cfg, 1, True, False)
     assert r.body.floor is not None and sorted(r.body.floor.models) == ["default", "slippery"]
+
+
+def test_the_floors_point_test_agrees_with_the_worlds_surface_at():
+    w = _world(
+        "black_mat",
+        [
+            {"surface": "carpet", "rect": [0.2, 0.1, 1.3, 0.9]},
+            {"surface": "whiteboard", "points": [[0.5, 0.2], [1.8, 0.4], [1.1, 1.1], [0.9, 0.5]]},
+            {"surface": "black_mat", "rect": [0.6, 0.3, 0.8, 0.6], "layer": "floor"},
+            {"surface": "whiteboard", "rect": [0.0, 0.0, 0.4, 0.4], "layer": "map"},
+        ],
+    )
+    fl = world_floor(w, R3)
+    rng = np.random.default_rng(3)
+    for x, y in rng.uniform([0, 0], [w.width, w.height], (2000, 2)):
+        assert fl.surface_at(x, y) == w.surface_at(x, y, "floor"), (x, y)
+    assert fl.surface_at(0.2, 0.5) == "carpet"  # on the rectangle's edge: inside, as contains
+
+
+def test_a_simulation_given_no_robot_walks_as_the_robot_of_its_model():
+    w = _world("black_mat", [{"surface": "carpet", "rect": [1.0, 0.0, 2.0, 1.14]}])
+    sim = Simulation(load_model("terresoro3_black_mat", robot=R3), w, t0=0.0)
+    assert sorted(sim.floor.models) == ["black_mat", "carpet"]
