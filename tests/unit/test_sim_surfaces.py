@@ -162,3 +162,17 @@ def test_a_simulation_given_no_robot_walks_as_the_robot_of_its_model():
     w = _world("black_mat", [{"surface": "carpet", "rect": [1.0, 0.0, 2.0, 1.14]}])
     sim = Simulation(load_model("terresoro3_black_mat", robot=R3), w, t0=0.0)
     assert sorted(sim.floor.models) == ["black_mat", "carpet"]
+
+
+def test_the_sim_agent_tells_a_crossing_as_an_event():
+    from agents.sim.agent import _crossing
+    from agents.sim.simulation import SurfaceCrossing
+
+    e = _crossing(SurfaceCrossing(12.0, [0.9, 0.5, 0.1], "default", "slippery", 1))
+    assert e.kind == "surface_crossed" and e.source == "sim"
+    assert "from default onto slippery" in e.message
+    assert e.data == {
+        "pose": [0.9, 0.5, 0.1], "from": "default", "to": "slippery", "crossings": 1,
+        "sim_time": 12.0,
+    }  # fmt: skip
+    type(e).decode(e.encode())  # a valid Event on the wire
