@@ -137,10 +137,11 @@ class Body:
         self.sim_time = 0.0
         self._drift = np.zeros(2)  # (translation scale, rotation bias)
         # Each surface's edge means and Cholesky factors, computed once.
-        self._tables = {"": (model.mean, _edge_factors(model))}
         self.surface = ""  # the surface under the hub ("" without a floor)
         self.surface_changes = 0
-        if floor is not None:
+        if floor is None:
+            self._tables = {"": (model.mean, _edge_factors(model))}
+        else:
             self._tables = {}
             for name, m in floor.models.items():
                 if m.n_states != model.n_states:
@@ -148,7 +149,7 @@ class Body:
                         f"motion model {m.name!r} of surface {name!r} has {m.n_states} "
                         f"states, the body {model.n_states}"
                     )
-                self._tables[name] = (m.mean, _edge_factors(m))
+                self._tables[name] = (m.mean, _shared_factors(m))
             self.surface = floor.surface_at(self.pose[0], self.pose[1])
         self._mean, self._chol = self._tables[self.surface]
 
@@ -334,6 +335,19 @@ class TimedBody:
         s = min(max((t - self._t0) / self.body.model.motion_time, 0.0), 1.0)
         prev = self.body.bits[m.from_state]
         return tuple(float(a + (b - a) * s) for a, b in zip(prev, bits, strict=True))
+
+
+# The factors of the surfaces' models, which agents.sim.floor loads once per process: the
+# evaluator builds a body per run (id -> (model, factors); the model kept so the id stays
+# its own).
+_FACTORS: dict[int, tuple[MotionModel, np.ndarray]] = {}
+
+
+def _shared_factors(model: MotionModel) -> np.ndarray:
+    hit = _FACTORS.get(id(model))
+    if hit is None or hit[0] is not model:
+        hit = _FACTORS[id(model)] = (model, _edge_factors(model))
+    return hit[1]
 
 
 def _edge_factors(model: MotionModel) -> np.ndarray:
