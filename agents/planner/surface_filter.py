@@ -17,13 +17,24 @@ The interface the supervisor, ``terresoro gaits identify`` and the evaluator use
   ``prior`` is the map's surface at the pose (or a map of probabilities), mixed into the
   change-point prior. Returns a :class:`SurfaceEstimate`.
 
-The filter is a change-point model: a surface persists from one cycle to the next, or
-changes with hazard ``h`` (Bayesian online change-point detection, Adams and MacKay 2007,
-with a finite set of segment labels; with labels, the run-length recursion sums to the
-forward recursion of a hidden Markov model whose transition matrix is
-``(1-h) I + h Q``, Q the prior over the next segment's surface). A confident surface
-(what the supervisor plans with) changes only when another surface's probability passes
-``threshold``.
+The filter is Bayesian online change-point detection (Adams and MacKay 2007) with a
+finite set of segment labels (the surfaces): the floor under the robot persists from one
+cycle to the next, or a new segment begins with hazard ``h`` on a surface drawn from ``q``
+(the map's surface at the pose, weighted ``map_weight``, else uniform). The run length is
+kept, not summed out, because the models drift: inside a segment each (surface, gait) mean
+follows a Kalman random walk (:mod:`agents.planner.surface_bocpd`), started at the
+library's model when the segment begins. So a gait whose motion wanders slowly within a run
+(the real runs: gait H on the mat 0.67 cm a cycle in cycles 1-10, 0.32 cm in 51-60, noise
+0.06 cm) is followed, while a jump (the floor changed) fits neither the tracked model nor
+noise and starts a new segment, whose label is the library model that explains the new
+cycles best. A fixed-model filter (``FilterOptions(drift=False)``, the same recursion with
+models that never move: an HMM with transition ``(1-h) I + h q``) compares a drifted run
+with its library's mean and misses changes or makes false ones; it is kept as the
+baseline. The confident surface (what the supervisor plans with) changes only when another
+surface's probability passes ``threshold``; the hazard is what keeps noise from switching
+it back and forth (a change costs ``log h`` that the cycles must pay back). The drift rate
+default is fitted on the real runs (:mod:`agents.planner.surface_drift`), and a model
+characterized from a run carries its own.
 """
 
 from __future__ import annotations
@@ -33,65 +44,119 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from agents.planner.surface_bocpd import RunLengths
+
 __all__ = ["SurfaceModels", "SurfaceFilter", "SurfaceEstimate", "FilterOptions"]
 
 
 @dataclass
 class FilterOptions:
-    """The filter's settings: ``hazard`` the prior probability of a change per cycle,
-    ``threshold`` the probability another surface needs before the confident surface
-    switches, ``map_weight`` how much of the change prior follows the map (0: none),
-    ``floor_std`` (m, rad) added to every model's spread (noise the models do not hold)."""
+    """The filter's settings (m, m, rad; per completed cycle).
+
+    - ``hazard`` (0.02): the prior probability that a segment ends at a cycle (the expected
+      segment 50 cycles). It is what keeps the surface from switching back and forth on
+      noise: a change must be paid for by cycles that fit the other surface better.
+    - ``threshold`` (0.9): the probability another surface needs before the confident
+      surface (the one the supervisor plans with) switches to it.
+    - ``map_weight`` (0.8): how much of a new segment's surface prior follows the map's
+      surface at the pose (0: none; the rest is uniform, so the map can be wrong).
+    - ``floor_std`` (0.3 mm, 0.3 mm, 0.003 rad): noise added to every model's cycle noise
+      (the pose's own error, which a model characterized in the lab may not hold).
+    - ``drift`` (True): each (surface, gait) mean follows a random walk inside a segment
+      (module docstring); False: the fixed-model filter, the models never move (baseline).
+    - ``drift_std`` (0.3 mm, 0.3 mm, 0.003 rad): the drift per cycle of a model that says
+      none (a library's gait; a characterized run fits its own, :mod:`surface_drift`).
+      The default is the median of the fits on the shipped runs of gaits A and D (lags 1-10,
+      ``docs/make_surface_identification.py``): 0.1-0.6 mm and 0.001-0.005 rad a cycle.
+    - ``model_std`` (1 mm, 1 mm, 0.01 rad): how far the segment's true mean may be from the
+      library's when the segment begins (another day, another part of the run); added to
+      the model's drift accumulated over ``model_cycles``.
+    - ``model_cycles`` (10): cycles of drift the library's mean is taken to be off by.
+    - ``max_run`` (100): run lengths kept apart (longer ones are merged).
+    """
 
     hazard: float = 0.02
     threshold: float = 0.9
     map_weight: float = 0.8
-    floor_std: tuple[float, float, float] = (0.002, 0.002, 0.02)
+    floor_std: tuple[float, float, float] = (0.0003, 0.0003, 0.003)
+    drift: bool = True
+    drift_std: tuple[float, float, float] = (0.0003, 0.0003, 0.003)
+    model_std: tuple[float, float, float] = (0.001, 0.001, 0.01)
+    model_cycles: float = 10.0
+    max_run: int = 100
 
     def validate(self) -> None:
+        """Raise ValueError naming the setting that is out of range."""
         if not 0.0 < self.hazard < 1.0:
             raise ValueError(f"hazard must be in (0, 1), got {self.hazard}")
         if not 0.5 < self.threshold < 1.0:
             raise ValueError(f"threshold must be in (0.5, 1), got {self.threshold}")
         if not 0.0 <= self.map_weight <= 1.0:
             raise ValueError(f"map_weight must be in [0, 1], got {self.map_weight}")
+        for name in ("floor_std", "drift_std", "model_std"):
+            v = getattr(self, name)
+            if len(v) != 3 or any(not (math.isfinite(a) and a >= 0) for a in v):
+                raise ValueError(f"{name} must be 3 numbers >= 0 (m, m, rad), got {v}")
+        if not (math.isfinite(self.model_cycles) and self.model_cycles >= 0):
+            raise ValueError(f"model_cycles must be >= 0, got {self.model_cycles}")
+        if int(self.max_run) < 1:
+            raise ValueError(f"max_run must be >= 1, got {self.max_run}")
 
 
 class SurfaceModels:
     """Per surface, per gait (its states as a tuple), one cycle's mean motion and
-    covariance (body frame of the cycle's start)."""
+    covariance (body frame of the cycle's start), and optionally the drift of that mean per
+    cycle (3x3; ``(mean, cov, drift)``; None: the filter's ``drift_std``)."""
 
     def __init__(self, models: dict[str, dict[tuple[int, ...], tuple]]):
         if not models:
             raise ValueError("surface models: no surface given")
-        self.models = {
-            s: {
-                tuple(int(v) for v in k): (np.asarray(m, float), np.asarray(c, float))
-                for k, (m, c) in g.items()
-            }
-            for s, g in models.items()
-        }
+        self.models: dict[str, dict] = {}
+        self.drifts: dict[str, dict] = {}
+        for s, g in models.items():
+            self.models[s], self.drifts[s] = {}, {}
+            for k, entry in g.items():
+                key = tuple(int(v) for v in k)
+                mean, cov = np.asarray(entry[0], float), np.asarray(entry[1], float)
+                if mean.shape != (3,) or cov.shape != (3, 3):
+                    raise ValueError(
+                        f"surface models: {s} gait {list(key)}: mean must be 3 numbers and "
+                        f"cov 3x3, got shapes {mean.shape} and {cov.shape}"
+                    )
+                self.models[s][key] = (mean, cov)
+                if len(entry) > 2 and entry[2] is not None:
+                    self.drifts[s][key] = np.asarray(entry[2], float).reshape(3, 3)
 
     @property
     def surfaces(self) -> list[str]:
         """The surfaces, in the order given."""
         return list(self.models)
 
+    @property
+    def gaits(self) -> list[tuple[int, ...]]:
+        """Every gait (states) that some surface has a model of, first seen first."""
+        return list(dict.fromkeys(k for g in self.models.values() for k in g))
+
     def model(self, surface: str, states) -> tuple[np.ndarray, np.ndarray] | None:
         """``(mean, cov)`` of one cycle of ``states`` on ``surface``; None when unknown."""
         return self.models[surface].get(tuple(int(v) for v in states))
 
+    def drift(self, surface: str, states) -> np.ndarray | None:
+        """The per-cycle drift covariance of that model; None when it states none."""
+        return self.drifts[surface].get(tuple(int(v) for v in states))
+
     @classmethod
     def from_libraries(cls, libraries, fallback=None) -> SurfaceModels:
         """Models from per-surface gait libraries (:class:`common.gaits.GaitLibraries`):
-        every gait of every surface's library, on every surface. A gait whose states a
-        surface's library does not hold comes from ``fallback(surface, states)`` (e.g. the
-        motion composed from that surface's primitives) when given, else is left out."""
+        every gait of every surface's library (role ``other`` included: that is what it is
+        for), on every surface. A gait whose states a surface's library does not hold comes
+        from ``fallback(surface, states)`` (e.g. the motion composed from that surface's
+        primitives) when given, else is left out."""
         states = {tuple(g.states) for s in libraries.surfaces for g in libraries[s]}
         out: dict = {}
         for s in libraries.surfaces:
-            own = {tuple(g.states): (g.motion, g.covariance) for g in libraries[s]}
-            for st in states:
+            own = {tuple(g.states): (g.mean, g.cov) for g in libraries[s]}
+            for st in sorted(states):
                 if st in own:
                     out.setdefault(s, {})[st] = own[st]
                 elif fallback is not None and (got := fallback(s, st)) is not None:
@@ -104,7 +169,10 @@ class SurfaceModels:
 class SurfaceEstimate:
     """The posterior after a cycle: ``probabilities`` per surface, ``most_likely``,
     ``confident`` (switches only past the threshold), ``switched`` (on this cycle),
-    ``cycles_since_change`` (run length of the current segment), ``cycle`` (updates so far)."""
+    ``cycles_since_change`` (the most probable run length: cycles since the current
+    segment began), ``cycle`` (updates so far), ``used`` (False: fewer than two surfaces
+    have a model of this gait, the cycle told nothing), ``log_likelihood`` per surface of
+    the cycle under the most probable segment's models."""
 
     probabilities: dict[str, float]
     most_likely: str
@@ -112,12 +180,12 @@ class SurfaceEstimate:
     switched: bool = False
     cycles_since_change: int = 0
     cycle: int = 0
-    used: bool = True  # False: no surface has a model of this gait (the posterior only drifted)
+    used: bool = True
     log_likelihood: dict[str, float] = field(default_factory=dict)
 
 
 class SurfaceFilter:
-    """The change-point filter (see the module docstring)."""
+    """The change-point filter with drifting models (see the module docstring)."""
 
     def __init__(
         self, models: SurfaceModels, options: FilterOptions | None = None, start: str | None = None
@@ -126,14 +194,43 @@ class SurfaceFilter:
         self.options = options or FilterOptions()
         self.options.validate()
         self.surfaces = models.surfaces
+        self._gaits = {st: k for k, st in enumerate(models.gaits)}
+        self._runs = self._run_lengths()
         self.reset(start)
+
+    def _run_lengths(self) -> RunLengths:
+        o, ms = self.options, self.models
+        n_s, n_g = len(self.surfaces), max(1, len(self._gaits))
+        mean0, noise = np.zeros((n_s, n_g, 3)), np.tile(np.eye(3), (n_s, n_g, 1, 1))
+        p0, drift = np.zeros((n_s, n_g, 3, 3)), np.zeros((n_s, n_g, 3, 3))
+        known = np.zeros((n_s, n_g), bool)
+        floor = np.diag(np.square(o.floor_std))
+        default_q = np.diag(np.square(o.drift_std))
+        for i, s in enumerate(self.surfaces):
+            for st, j in self._gaits.items():
+                got = ms.model(s, st)
+                if got is None:
+                    continue
+                known[i, j] = True
+                mean0[i, j], noise[i, j] = got[0], got[1] + floor
+                if o.drift:
+                    q = ms.drift(s, st)
+                    drift[i, j] = default_q if q is None else q
+                    p0[i, j] = np.diag(np.square(o.model_std)) + o.model_cycles * drift[i, j]
+        return RunLengths(mean0, p0, noise, drift, known, o.max_run)
+
+    @property
+    def p(self) -> np.ndarray:
+        """The posterior over ``surfaces`` (in their order)."""
+        return self._runs.surface_probabilities()
 
     def reset(self, surface: str | None = None) -> None:
         """Start again: sure of ``surface``, or uniform over the surfaces."""
         n = len(self.surfaces)
         if surface is not None and surface not in self.surfaces:
             raise ValueError(f"unknown surface {surface!r}: the models have {self.surfaces}")
-        self.p = np.full(n, 1.0 / n) if surface is None else np.eye(n)[self.surfaces.index(surface)]
+        p = np.full(n, 1.0 / n) if surface is None else np.eye(n)[self.surfaces.index(surface)]
+        self._runs.reset(p)
         self.confident = surface if surface is not None else self.surfaces[0]
         self.cycle = 0
         self.run_length = 0
@@ -160,40 +257,29 @@ class SurfaceFilter:
         (``[dx, dy, dtheta]``, body frame of the cycle's start); ``prior``: the map's
         surface at the pose (a name) or probabilities per surface."""
         o = self.options
-        h = o.hazard
         q = self._prior(prior)
-        predicted = (1 - h) * self.p + h * q  # persist, or change to a surface drawn from q
         x = np.asarray(motion, dtype=float)
-        floor = np.diag(np.square(o.floor_std))
-        ll = np.full(len(self.surfaces), np.nan)
-        for k, s in enumerate(self.surfaces):
-            got = self.models.model(s, states)
-            if got is None:
-                continue
-            mean, cov = got
-            c = cov + floor
-            d = x - mean
-            d[2] = math.remainder(d[2], 2 * math.pi)
-            ll[k] = -0.5 * (d @ np.linalg.solve(c, d) + math.log(np.linalg.det(2 * math.pi * c)))
-        # A cycle tells surfaces apart only where at least two have a model of the gait; a
-        # surface without one is taken as likely as the others on average (no evidence for
-        # or against it), not as the worst, which would favour whichever library holds it.
-        used = int(np.isfinite(ll).sum()) >= 2
+        if x.shape != (3,) or not np.all(np.isfinite(x)):
+            raise ValueError(f"motion must be 3 finite numbers (dx m, dy m, dtheta rad), got {x}")
+        g = self._gaits.get(tuple(int(v) for v in states))
+        used = g is not None and int(self._runs.known[:, g].sum()) >= 2
+        ll = None
         if used:
-            ll = np.where(np.isfinite(ll), ll, np.nanmean(ll))
-            post = predicted * np.exp(ll - ll.max())
-            post /= post.sum()
+            ll = self._runs.update(g, x, o.hazard, q)
         else:
-            post = predicted
-        before = int(np.argmax(self.p))
-        self.p = post
+            self._runs.drift_only(o.hazard, q)
+        post = self.p
         self.cycle += 1
         best = int(np.argmax(post))
-        self.run_length = 0 if best != before else self.run_length + 1
+        self.run_length = self._runs.map_run_length()
         switched = False
         if self.surfaces[best] != self.confident and post[best] >= o.threshold:
             self.confident = self.surfaces[best]
             switched = True
+        lls = {}
+        if ll is not None:
+            row = ll[min(max(self.run_length - 1, 0), len(ll) - 1)]
+            lls = {s: float(v) for s, v in zip(self.surfaces, row, strict=True)}
         return SurfaceEstimate(
             probabilities={s: float(v) for s, v in zip(self.surfaces, post, strict=True)},
             most_likely=self.surfaces[best],
@@ -202,7 +288,5 @@ class SurfaceFilter:
             cycles_since_change=self.run_length,
             cycle=self.cycle,
             used=used,
-            log_likelihood={s: float(v) for s, v in zip(self.surfaces, ll, strict=True)}
-            if used
-            else {},
+            log_likelihood=lls,
         )
