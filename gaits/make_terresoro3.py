@@ -13,6 +13,14 @@ does, and writes the three libraries into one file (``agents.gaits.library_file.
 save_libraries``). The solver's wall time per gait is left out of the record so that the
 file is the same on every run; ``--check`` compares instead of writing (exit 1 when the
 shipped file is not what this script makes).
+
+Each surface's library then gets the other surfaces' gaits it does not hold (same states
+counted once) with role ``"other"``: measured on no surface, their motion and covariance
+composed from this surface's learned primitives (``agents.gaits.prediction.predict_gait``,
+the BILP's own prediction; ``cycles_measured = 0``, the note says so). The planner plans
+with none of them (it reads the rotation and the translations only); the surface filter
+(``SurfaceModels.from_libraries``) then finds every gait on every surface, so a cycle of
+any gait the robot runs tells the surfaces apart.
 """
 
 from __future__ import annotations
@@ -27,6 +35,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from agents.gaits.library_file import save_libraries  # noqa: E402
+from agents.gaits.prediction import predict_gait  # noqa: E402
 from agents.gaits.synthesis import Weights, synthesize  # noqa: E402
 from common import toml_file  # noqa: E402
 from common.gaits import LIBRARY_HEADER  # noqa: E402
@@ -53,6 +62,44 @@ def syntheses(log=None) -> list:
     return out
 
 
+def other_gaits(data: dict, log=None) -> None:
+    """Add to each ``[[library]]`` of ``data`` the other surfaces' gaits, role ``other``
+    (module docstring), in the surfaces' order, each after the library's own gaits."""
+    libs = data["library"]
+    own = {lib["surface"]: list(lib["gait"]) for lib in libs}  # before any 'other' is added
+    for lib in libs:
+        surface = lib["surface"]
+        prim = load_primitives(table_path(surface))
+        have = {tuple(g["states"]) for g in lib["gait"]}
+        for other in libs:
+            if other is lib:
+                continue
+            for g in own[other["surface"]]:
+                states = tuple(g["states"])
+                if states in have:
+                    continue
+                have.add(states)
+                mean, cov = predict_gait(prim, states)
+                cov = 0.5 * (cov + cov.T)
+                label = g.get("label") or g["name"]
+                lib["gait"].append(
+                    {
+                        "name": f"{other['surface']}_{label}",
+                        "role": "other",
+                        "states": list(states),
+                        "period": g["period"],
+                        "motion": [float(v) for v in mean],
+                        "covariance": [[float(v) for v in row] for row in cov],
+                        "cycles_measured": 0,
+                        "note": f"{other['surface']}'s {label}, not planned with here: motion "
+                        f"composed from {surface}'s learned primitives (kept to identify the "
+                        "surface)",
+                    }
+                )
+        if log:
+            log(f"{surface}: {len(lib['gait'])} gaits, the other surfaces' as role 'other'")
+
+
 def _drop_seconds(data):
     """``data`` without the solver's wall times (``seconds``), which differ run to run."""
     if isinstance(data, dict):
@@ -70,6 +117,7 @@ def library_text(log=None) -> str:
         made_by = "python gaits/make_terresoro3.py (terresoro gaits synthesize per surface)"
         save_libraries(results, p, made_by=made_by)
         data = tomllib.loads(p.read_text(encoding="utf-8"))
+    other_gaits(data, log)
     data["description"] = (
         "The three-limb TerreSoRo's gaits per surface: the BILP with default weights on the "
         "56 primitives learned from each surface's real Euler tours "

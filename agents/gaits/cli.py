@@ -21,7 +21,7 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     """Add the ``terresoro gaits`` group."""
     p = sub.add_parser("gaits", parents=[parent], help="gait library tools")
     gsub = p.add_subparsers(
-        dest="gaits_command", metavar="{characterize,tour,learn,synthesize,discover}"
+        dest="gaits_command", metavar="{characterize,tour,learn,synthesize,discover,identify}"
     )
     c = gsub.add_parser(
         "characterize",
@@ -76,6 +76,7 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     _register_learn(gsub, parent)
     _register_synthesize(gsub, parent)
     _register_discover(gsub, parent)
+    _register_identify(gsub, parent)
 
     def no_sub(args):
         p.print_help()
@@ -478,3 +479,45 @@ def cmd_discover(args: argparse.Namespace) -> int:
     from agents.gaits.discover import discover_main
 
     return discover_main(args, config_from_args(args))
+
+
+def _register_identify(gsub, parent) -> None:
+    c = gsub.add_parser(
+        "identify",
+        parents=[parent],
+        help="which surface each completed cycle of a run was walked on (offline)",
+        description="Offline, no bus: the surface filter (change-point detection with "
+        "drifting models, docs/surfaces.md 'Identification') over the completed cycles of "
+        "RUN, with one model per surface. Prints the surface per cycle and the change "
+        "points; --json: {cycles: [{cycle, gait, surface, p}], changes: [{cycle, from, to}]}.",
+    )
+    c.add_argument(
+        "run",
+        metavar="RUN",
+        help="a recorded MCAP run (poses, gait commands and status), a raw gait run .npz "
+        "(three_limb/gait_runs, --limbs 3) or `gaits characterize --gait-npz ... --json` "
+        "output (its runs taken end to end)",
+    )
+    c.add_argument(
+        "--models",
+        action="append",
+        metavar="SURFACE=FILE",
+        required=True,
+        help="a surface's models: a gait library (TOML; its section for SURFACE) or the "
+        "--json output of `gaits characterize --gait-npz` on that surface; repeat per surface",
+    )
+    _add_limbs(c)
+    c.add_argument("--json", action="store_true", help="print the JSON document")
+    c.add_argument("--start", metavar="SURFACE", help="the surface the run starts on")
+    c.add_argument(
+        "--threshold",
+        type=float,
+        help="probability a surface needs to become the confident one (0.9)",
+    )
+    c.set_defaults(func=guarded(cmd_identify))
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    from agents.gaits.identify_command import identify_main
+
+    return identify_main(args, robot_from_args(args))

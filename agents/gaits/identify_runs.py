@@ -19,6 +19,7 @@ cycle's start.
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -50,7 +51,9 @@ def _json_cycles(path: Path) -> list:
         runs = data["runs"]
         out = []
         for k, r in enumerate(runs):
-            name = str(r.get("gait") or Path(str(r.get("source", f"run{k + 1}"))).stem)
+            stem = Path(str(r.get("source", f"run{k + 1}"))).stem
+            got = re.fullmatch(r"gait_([A-Za-z0-9]+)_.*", stem)
+            name = str(r.get("gait") or (got.group(1) if got else stem))
             out += [
                 (name, tuple(int(s) for s in r["states"]), np.asarray(m, float))
                 for m in r["per_cycle"]
