@@ -34,10 +34,33 @@ def test_three_surfaces_each_the_bilp_of_its_table():
         assert lib.surface == s and lib.n_states == 8
         prims = load_primitives(ROOT / f"agents/sim/models/terresoro3_{s}.json")
         want = synthesize(prims, Weights(), surface=s).library(s)
-        assert [g.label for g in lib] == [g.label for g in want]
-        for got, exp in zip(lib, want, strict=True):
+        planned = [g for g in lib if g.role != "other"]  # the other surfaces' gaits follow
+        assert [g.label for g in planned] == [g.label for g in want]
+        for got, exp in zip(planned, want, strict=True):
             assert got.states == exp.states, (s, got.label)
             np.testing.assert_allclose(got.mean, exp.mean, atol=1e-12)
     # the surfaces' libraries are not one library copied three times
     states = {s: load_library("terresoro3", surface=s)["T1"].states for s in libs.surfaces}
     assert len(set(states.values())) > 1
+
+
+def test_every_surface_holds_every_gait_the_others_composed_from_its_primitives():
+    from agents.gaits.prediction import predict_gait
+
+    libs = load_libraries("terresoro3")
+    every = {tuple(g.states) for s in libs.surfaces for g in libs[s] if g.role != "other"}
+    for s in libs.surfaces:
+        lib = libs[s]
+        assert {tuple(g.states) for g in lib} == every, s
+        prims = load_primitives(ROOT / f"agents/sim/models/terresoro3_{s}.json")
+        own = {tuple(g.states) for g in lib if g.role != "other"}
+        for g in lib:
+            if g.role != "other":
+                continue
+            assert tuple(g.states) not in own and g.cycles_measured == 0 and not g.label
+            assert "composed from" in g.note and s in g.note
+            mean, cov = predict_gait(prims, g.states)
+            np.testing.assert_allclose(g.mean, mean, atol=1e-12)
+            np.testing.assert_allclose(g.cov, 0.5 * (cov + cov.T), atol=1e-15)
+        # the planner's gaits are the BILP's alone
+        assert {g.role for g in [lib.rotation, *lib.translations]} == {"rotation", "translation"}
