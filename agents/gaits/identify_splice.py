@@ -16,10 +16,11 @@ boundary in its middle into halves ``0`` (cycles 1-30) and ``1`` (31-60).
 - An **unspliced** run ``(gait, surface, half)``: the half alone, the models as above; every
   switch of the confident surface is a false one.
 
-Three kinds of models: ``drift`` (characterized, each model with its fitted drift: the
-filter), ``fixed`` (the same models, ``FilterOptions(drift=False)``: the baseline) and
+Four kinds of models: ``drift`` (characterized, each model with its fitted drift: the
+filter), ``fixed`` (the same models, ``FilterOptions(drift=False)``: the baseline),
 ``composed`` (each gait composed from the surface's 56 learned primitives,
-``agents/sim/models/terresoro3_<surface>.json``, with the drift filter).
+``agents/sim/models/terresoro3_<surface>.json``, with the drift filter) and
+``composed_fixed`` (those, with fixed models).
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ __all__ = ["SURFACES", "GAITS", "Trial", "load_runs", "splices", "unspliced", "s
 SURFACES = ("black_mat", "carpet", "whiteboard")
 GAITS = ("A", "D")
 HALF = 30
-KINDS = ("drift", "fixed", "composed")
+KINDS = ("drift", "fixed", "composed", "composed_fixed")
 MODELS_DIR = Path(__file__).resolve().parents[2] / "agents/sim/models"
 
 
@@ -108,7 +109,7 @@ def _models(runs, gait: str, used: set[str], half: int, kind: str) -> SurfaceMod
     out = {}
     for s in SURFACES:
         run = runs[(gait, s)]
-        if kind == "composed":
+        if kind.startswith("composed"):
             prim = _primitives(s)
             out[s] = {tuple(run.states): predict_gait(prim, run.states)}
             continue
@@ -129,7 +130,7 @@ def _primitives(surface: str):
 def _run(kind, runs, gait, first, second, half, options) -> Trial:
     used = {first} | ({second} if second else set())
     models = _models(runs, gait, used, half, kind)
-    opts = dataclasses.replace(options, drift=kind != "fixed")
+    opts = dataclasses.replace(options, drift=kind in ("drift", "composed"))
     parts = [(first, _halves(runs[(gait, first)], half)[0])]
     if second:
         parts.append((second, _halves(runs[(gait, second)], half)[0]))

@@ -114,15 +114,31 @@ def _kalman(m, P, R, x):
     S = P + R
     d = x - m
     d[..., 2] = np.remainder(d[..., 2] + np.pi, 2 * np.pi) - np.pi
-    Sinv = np.linalg.inv(S)
+    Sinv, det = _inv3(S)
     maha = np.einsum("...i,...ij,...j->...", d, Sinv, d)
-    _, logdet = np.linalg.slogdet(S)
-    ll = -0.5 * (maha + logdet + 3 * np.log(2 * np.pi))
+    ll = -0.5 * (maha + np.log(det) + 3 * np.log(2 * np.pi))
     K = P @ Sinv
     m2 = m + np.einsum("...ij,...j->...i", K, d)
     P2 = P - K @ P
     P2 = 0.5 * (P2 + np.swapaxes(P2, -1, -2))
     return ll, m2, P2
+
+
+def _inv3(S):
+    """Inverse and determinant of symmetric positive definite 3x3 matrices (batched): the
+    cofactors in closed form, several times faster than ``np.linalg.inv`` + ``slogdet`` on
+    the few hundred small matrices of one update."""
+    a, b, c = S[..., 0, 0], S[..., 0, 1], S[..., 0, 2]
+    e, f, i = S[..., 1, 1], S[..., 1, 2], S[..., 2, 2]
+    A = e * i - f * f
+    B = c * f - b * i
+    C = b * f - c * e
+    det = a * A + b * B + c * C
+    E = a * i - c * c
+    F = b * c - a * f
+    I_ = a * e - b * b
+    inv = np.stack([np.stack([A, B, C], -1), np.stack([B, E, F], -1), np.stack([C, F, I_], -1)], -2)
+    return inv / det[..., None, None], det
 
 
 def _fill_unknown(ll: np.ndarray, known: np.ndarray) -> np.ndarray:

@@ -61,16 +61,19 @@ class FilterOptions:
     - ``map_weight`` (0.8): how much of a new segment's surface prior follows the map's
       surface at the pose (0: none; the rest is uniform, so the map can be wrong).
     - ``floor_std`` (0.3 mm, 0.3 mm, 0.003 rad): noise added to every model's cycle noise
-      (the pose's own error, which a model characterized in the lab may not hold).
+      (the pose's own error, which a model characterized in the lab may not hold); no more
+      than the quietest real run's cycle noise (gait A on the mat: 0.34 mm in dx).
     - ``drift`` (True): each (surface, gait) mean follows a random walk inside a segment
       (module docstring); False: the fixed-model filter, the models never move (baseline).
-    - ``drift_std`` (0.3 mm, 0.3 mm, 0.003 rad): the drift per cycle of a model that says
-      none (a library's gait; a characterized run fits its own, :mod:`surface_drift`).
-      The default is the median of the fits on the shipped runs of gaits A and D (lags 1-10,
-      ``docs/make_surface_identification.py``): 0.1-0.6 mm and 0.001-0.005 rad a cycle.
+    - ``drift_std`` (0.25 mm, 0.25 mm, 0.004 rad): the drift per cycle of a model that
+      states none (a library's gait; a characterized run fits its own,
+      :mod:`agents.planner.surface_drift`). The medians of the fits on the six shipped runs
+      of gaits A and D (``docs/make_surface_identification.py`` prints them): 0.26 mm in dx,
+      0.13 mm in dy (the larger taken for both), 3.8 mrad in the heading.
     - ``model_std`` (1 mm, 1 mm, 0.01 rad): how far the segment's true mean may be from the
-      library's when the segment begins (another day, another part of the run); added to
-      the model's drift accumulated over ``model_cycles``.
+      library's when the segment begins (another day, another part of the run: the halves
+      of the shipped runs differ by a median 0.7 mm, 0.5 mm and 8 mrad); added to the drift
+      accumulated over ``model_cycles``.
     - ``model_cycles`` (10): cycles of drift the library's mean is taken to be off by.
     - ``max_run`` (100): run lengths kept apart (longer ones are merged).
     """
@@ -80,7 +83,7 @@ class FilterOptions:
     map_weight: float = 0.8
     floor_std: tuple[float, float, float] = (0.0003, 0.0003, 0.003)
     drift: bool = True
-    drift_std: tuple[float, float, float] = (0.0003, 0.0003, 0.003)
+    drift_std: tuple[float, float, float] = (0.00025, 0.00025, 0.004)
     model_std: tuple[float, float, float] = (0.001, 0.001, 0.01)
     model_cycles: float = 10.0
     max_run: int = 100
