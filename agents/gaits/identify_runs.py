@@ -3,7 +3,9 @@ motion)`` per cycle, motion ``[dx, dy, dtheta]`` (m, m, rad) in the body frame o
 cycle's start.
 
 - A raw three-limb gait run ``.npz`` (``three_limb/gait_runs/<surface>/gait_X_L.npz``): cut
-  by :func:`agents.gaits.gait_cycles.gait_cycles` (the clock fitted to the motion).
+  by :func:`agents.gaits.gait_cycles.gait_cycles` (the clock fitted to the motion); or
+  runs joined end to end in that layout (:mod:`agents.gaits.identify_join`), each part cut
+  on its own clock.
 - ``gaits characterize --gait-npz ... --json`` output: its runs' ``per_cycle`` taken end to
   end, in the order given (a run that joins several surfaces' runs; the motion per cycle is
   in the body frame, so moving the second part to continue from the first's last pose
@@ -27,6 +29,7 @@ import numpy as np
 from agents.gaits.characterize import PoseBuffer
 from agents.gaits.gait_cycles import gait_cycles
 from agents.gaits.identify import IdentifyError
+from agents.gaits.identify_join import is_joined, joined_cycles
 from agents.gaits.marker_tracks import TrackError
 from common import se2
 
@@ -39,8 +42,12 @@ def _npz_cycles(path: Path, robot) -> list:
             f"{path}: a raw gait run .npz is the three-limb robot's layout: pass --limbs 3"
         )
     try:
+        with np.load(path) as data:
+            meta = json.loads(str(data["meta"])) if "meta" in data.files else None
+        if is_joined(meta):  # runs joined end to end (agents.gaits.identify_join)
+            return [(g, st, m) for g, st, per in joined_cycles(path, robot) for m in per]
         g = gait_cycles(path, robot)
-    except (TrackError, KeyError, ValueError) as e:
+    except (TrackError, KeyError, ValueError, OSError) as e:
         raise IdentifyError(f"{path}: not a raw gait run ({e})") from None
     return [(g.gait, g.states, m) for m in g.per_cycle]
 

@@ -246,3 +246,52 @@ def test_a_raw_gait_run(files, capsys):
         f"carpet={files['carpet']}",
     )
     assert rc == 2 and "--limbs 3" in err
+
+
+@pytest.mark.slow
+def test_raw_runs_joined_end_to_end(tmp_path, capsys):
+    from agents.gaits.gait_cycles import gait_cycles
+    from agents.gaits.identify_join import join_runs, joined_cycles
+
+    runs = REFERENCE / "three_limb/gait_runs"
+    mat, carpet = runs / "black_mat/gait_D_L.npz", runs / "carpet/gait_D_L.npz"
+    if not mat.is_file():
+        pytest.skip(f"reference data not found at {runs}")
+    tracking, t, meta = join_runs([(mat, 31, 60), (carpet, 1, 30)])
+    joined = tmp_path / "mat-then-carpet.npz"
+    np.savez_compressed(joined, tracking=tracking, t=t, meta=json.dumps(meta))
+    assert tracking.shape[1] == 42 and np.all(np.diff(t) > 0)
+    # the second part continues from the first's last pose, and its cycles are its run's own
+    gm, gc = gait_cycles(mat), gait_cycles(carpet)
+    parts = joined_cycles(joined)
+    np.testing.assert_allclose(parts[0][2], gm.per_cycle[30:60], atol=1e-6)
+    np.testing.assert_allclose(parts[1][2], gc.per_cycle[:30], atol=1e-6)
+    assert meta["parts"][1]["frames"][0] == meta["parts"][0]["frames"][1]
+    models = {}
+    for name, g, cycles in (
+        ("black_mat", gm, gm.per_cycle[:30]),
+        ("carpet", gc, gc.per_cycle[30:]),
+    ):
+        path = tmp_path / f"{name}.json"
+        path.write_text(
+            json.dumps({"runs": [{"states": list(g.states), "per_cycle": cycles.tolist()}]})
+        )
+        models[name] = path
+    rc, out, err = _identify(
+        capsys,
+        joined,
+        "--models",
+        f"black_mat={models['black_mat']}",
+        "--models",
+        f"carpet={models['carpet']}",
+        "--json",
+        "--limbs",
+        "3",
+        "--start",
+        "black_mat",
+    )
+    assert rc == 0, err
+    doc = json.loads(out)
+    assert len(doc["cycles"]) == 60 and doc["cycles"][0]["gait"] == "D"
+    assert [c["to"] for c in doc["changes"]][-1] == "carpet"
+    assert 31 <= doc["changes"][-1]["cycle"] <= 36
