@@ -16,9 +16,12 @@ boundary in its middle into halves ``0`` (cycles 1-30) and ``1`` (31-60).
 - An **unspliced** run ``(gait, surface, half)``: the half alone, the models as above; every
   switch of the confident surface is a false one.
 
-Four kinds of models: ``drift`` (characterized, each model with its fitted drift: the
+Six kinds of models: ``drift`` (characterized, each model with its fitted drift: the
 filter), ``fixed`` (the same models, ``FilterOptions(drift=False)``: the baseline),
-``composed`` (each gait composed from the surface's 56 learned primitives,
+``library`` (what a library written by ``gaits characterize`` holds: the mean and the
+sample covariance of the cycles, which includes their drift; the filter's default
+``drift_std``) and ``library_fixed`` (those held fixed: the fixed-model filter as a library
+gives it), ``composed`` (each gait composed from the surface's 56 learned primitives,
 ``agents/sim/models/terresoro3_<surface>.json``, with the drift filter) and
 ``composed_fixed`` (those, with fixed models).
 """
@@ -43,7 +46,8 @@ __all__ = ["SURFACES", "GAITS", "Trial", "load_runs", "splices", "unspliced", "s
 SURFACES = ("black_mat", "carpet", "whiteboard")
 GAITS = ("A", "D")
 HALF = 30
-KINDS = ("drift", "fixed", "composed", "composed_fixed")
+KINDS = ("drift", "fixed", "library", "library_fixed", "composed", "composed_fixed")
+DRIFTING = ("drift", "library", "composed")
 MODELS_DIR = Path(__file__).resolve().parents[2] / "agents/sim/models"
 
 
@@ -114,6 +118,9 @@ def _models(runs, gait: str, used: set[str], half: int, kind: str) -> SurfaceMod
             out[s] = {tuple(run.states): predict_gait(prim, run.states)}
             continue
         cycles = _halves(run, half)[1] if s in used else run.per_cycle
+        if kind.startswith("library"):  # what a characterized library holds: mean, sample cov
+            out[s] = {tuple(run.states): (cycles.mean(axis=0), np.cov(cycles, rowvar=False))}
+            continue
         out[s] = models_from_runs([{"states": run.states, "per_cycle": cycles}])
     return SurfaceModels(out)
 
@@ -130,7 +137,7 @@ def _primitives(surface: str):
 def _run(kind, runs, gait, first, second, half, options) -> Trial:
     used = {first} | ({second} if second else set())
     models = _models(runs, gait, used, half, kind)
-    opts = dataclasses.replace(options, drift=kind in ("drift", "composed"))
+    opts = dataclasses.replace(options, drift=kind in DRIFTING)
     parts = [(first, _halves(runs[(gait, first)], half)[0])]
     if second:
         parts.append((second, _halves(runs[(gait, second)], half)[0]))
