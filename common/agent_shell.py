@@ -58,6 +58,10 @@ class AgentShell(Generic[OptionsT]):
         self.options = options
         self._closed = False
         self.bus: Bus | None = bus if bus is not None else self.open_bus()
+        if isinstance(self.bus, Bus) and self.name:
+            # Its events go on events/<name>, the key a secure deployment lets only this
+            # agent's host put on (common.keys); before setup() declares any publisher.
+            self.bus.source = self.name
 
     def open_bus(self) -> Bus | None:
         """The agent's bus, from ``cfg.bus``. An agent that needs none (a board emulator

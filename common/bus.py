@@ -10,6 +10,10 @@ decodes it and hands it on, so a slow consumer costs queue slots (oldest dropped
 from seq gaps), never a stalled network. Frames and poses keep only the
 newest; control topics keep up to ``queue`` samples. Control topics are published reliable
 with congestion control BLOCK; frames may DROP.
+
+Events are published on the key of their sender, ``events/<agent>`` (the bus's
+:attr:`Bus.source`; :mod:`common.keys`), and every subscription to ``events`` reads
+``events/**``, taking each event's ``source`` from its key.
 """
 
 from __future__ import annotations
@@ -184,6 +188,7 @@ class Subscription:
     def _run(self) -> None:
         typed = self._kind == "typed"
         keyexpr = self.keyexpr
+        wild = "*" in keyexpr  # events/**: the sample's own key names its sender
         decode = self._expected.decode if typed else None
         while True:
             try:
@@ -193,11 +198,12 @@ class Subscription:
             self.received += 1
             try:
                 if typed:
-                    # The key has no wildcards, so it is the sample's key: no per-sample key
+                    # Without wildcards the key is the sample's key: no per-sample key
                     # string (a conversion from Rust), no Received record, no receive time.
-                    value = decode(sample.payload.to_bytes(), key=keyexpr)
+                    key = str(sample.key_expr) if wild else keyexpr
+                    value = decode(sample.payload.to_bytes(), key=key)
                     if value.seq >= 0:
-                        self._count_gap((keyexpr, getattr(value, "source", "")), value.seq)
+                        self._count_gap((key, getattr(value, "source", "")), value.seq)
                 else:
                     key = str(sample.key_expr)
                     value = self._decode(Received(key, sample.payload.to_bytes(), time.time()))
@@ -283,6 +289,10 @@ class Bus:
         self.keys = Keys(self.cfg.robot)
         self.session = open_session(self.cfg)
         self.agent = agent
+        #: Who this bus speaks for: its events go on ``events/<source>``. The agent shell
+        #: sets its agent's name before its publishers; a secure bus (``certs``) of no agent
+        #: (a script, ``terresoro pub``) speaks as its host; else None, the plain ``events``.
+        self.source: str | None = agent or (self.cfg.host_name if self.cfg.certs else None)
         self._closeables: list[Any] = []
         self._publishers: dict[str, TypedPublisher] = {}
         self._lock = threading.Lock()
@@ -291,7 +301,8 @@ class Bus:
 
     # -- publish ---------------------------------------------------------------------------
     def publisher(self, topic: str, *, droppable: bool | None = None) -> TypedPublisher:
-        """Publisher for ``topic`` of this robot (e.g. ``"pose"``), one per topic."""
+        """Publisher for ``topic`` of this robot (e.g. ``"pose"``), one per topic; ``events``
+        publishes on ``events/<source>`` when the bus has a :attr:`source`."""
         with self._lock:
             pub = self._publishers.get(topic)
             if pub is None:
@@ -300,7 +311,10 @@ class Bus:
                 if droppable is None:
                     droppable = cls is not None and cls.SPEC.droppable
                     low = None if cls is None else cls.SPEC.low_priority
-                pub = TypedPublisher(self.session, self.keys.topic(topic), droppable, low)
+                key = self.keys.topic(topic)
+                if topic == keys_mod.EVENTS and self.source:
+                    key = self.keys.events_of(self.source)
+                pub = TypedPublisher(self.session, key, droppable, low)
                 self._publishers[topic] = pub
                 self._closeables.append(pub)
             return pub
@@ -321,8 +335,9 @@ class Bus:
         """Subscribe to ``topic`` of this robot, decoding into its message type.
 
         ``queue`` defaults to 1 (keep newest) for frames, poses and truth, 10000 otherwise.
+        ``events`` reads every agent's (``events/**``).
         """
-        key = self.keys.topic(topic)
+        key = keys_mod.widen_events(self.keys.topic(topic))
         cls = type_for_key(key)
         if cls is None:
             raise BusError(f"topic {topic!r} has no message type; use subscribe_any")
@@ -348,9 +363,15 @@ class Bus:
         queue: int = 10000,
         on_error: Callable[[MessageError], None] | None = None,
     ) -> Subscription:
-        """Subscribe to any key expression; items are ``(key, message or plain map)``."""
+        """Subscribe to any key expression; items are ``(key, message or plain map)``.
+        A key of ``events`` reads every agent's (``events/**``)."""
         sub = Subscription(
-            self.session, keyexpr, kind="any", callback=callback, queue=queue, on_error=on_error
+            self.session,
+            keys_mod.widen_events(keyexpr),
+            kind="any",
+            callback=callback,
+            queue=queue,
+            on_error=on_error,
         )
         self._closeables.append(sub)
         return sub
@@ -362,8 +383,11 @@ class Bus:
         *,
         queue: int = 100000,
     ) -> Subscription:
-        """Subscribe without decoding; items are :class:`Received` (key, bytes, time)."""
-        sub = Subscription(self.session, keyexpr, kind="raw", callback=callback, queue=queue)
+        """Subscribe without decoding; items are :class:`Received` (key, bytes, time).
+        A key of ``events`` reads every agent's (``events/**``)."""
+        sub = Subscription(
+            self.session, keys_mod.widen_events(keyexpr), kind="raw", callback=callback, queue=queue
+        )
         self._closeables.append(sub)
         return sub
 

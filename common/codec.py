@@ -28,7 +28,7 @@ from typing import Any
 import msgpack
 import msgspec
 
-from common.keys import ESTOP_RELEASE
+from common.keys import ESTOP_RELEASE, base_topic, event_agent
 from common.messages import MAX_PAYLOAD, TOPIC_TYPES, Message, MessageError
 
 __all__ = [
@@ -224,6 +224,8 @@ def decode(cls: type[Message], payload: bytes, *, key: str | None = None) -> Mes
         if msg.stamp == 0.0 and _stamp_was_left_out(payload):
             msg.stamp = time.time()
         msg._validate()
+        if key is not None and cls is _EVENT:
+            _source_from_key(msg, key)
         return msg
     except MessageError as e:
         raise e.with_key(key) if key else e from None
@@ -284,8 +286,26 @@ ALIASES: dict[str, str] = {ESTOP_RELEASE: "estop"}
 
 
 def type_for_topic(topic: str) -> type[Message] | None:
-    """Message type carried on ``topic`` (e.g. ``gait/status``), or None for other topics."""
+    """Message type carried on ``topic`` (e.g. ``gait/status``; ``events/<agent>`` carries
+    events), or None for other topics."""
+    topic = base_topic(topic)
     return TOPIC_TYPES.get(ALIASES.get(topic, topic))
+
+
+_EVENT = TOPIC_TYPES["events"]
+
+
+def _source_from_key(event: Message, key: str) -> None:
+    """An event on ``events/<agent>`` is that agent's, whatever its payload says: the key
+    is what a secure deployment's routers check (:mod:`common.keys`). A payload ``source``
+    that disagrees is overwritten and kept in ``data["claimed_source"]`` (flagged: a bug,
+    or a host speaking for another agent); the plain ``events`` key keeps the payload's."""
+    agent = event_agent(key)
+    if agent is None or event.source == agent:
+        return
+    if event.source:
+        event.data = {**event.data, "claimed_source": event.source}
+    event.source = agent
 
 
 def type_for_key(key: str) -> type[Message] | None:

@@ -3,6 +3,13 @@
 Every key is ``terresoro/<robot>/<topic>``; the robot id defaults to ``r1``. Liveliness tokens
 are ``terresoro/<robot>/alive/<agent>``; each agent also answers a query on
 ``terresoro/<robot>/info/<agent>`` with its host, pid and version.
+
+Events carry their sender in the key: each agent publishes on
+``terresoro/<robot>/events/<agent>`` (:meth:`Keys.events_of`), so that a secure deployment's
+routers, which see keys and certificates but no payloads, let a host put only on its own
+agents' event keys; subscribers read ``events/**`` (which also matches the plain ``events``
+of older senders and recorded logs) and take the ``source`` from the key
+(:func:`event_agent`; :func:`common.codec.decode` applies it).
 """
 
 from __future__ import annotations
@@ -30,6 +37,36 @@ def check_robot_id(robot: str) -> str:
 
 # The topic of estop releases in a secure deployment (an Estop message, active=False).
 ESTOP_RELEASE = "estop/release"
+
+
+# The topic of events; an agent's own are ``events/<agent>`` (see the module doc).
+EVENTS = "events"
+
+
+def event_agent(key: str) -> str | None:
+    """The agent a key of ``events/<agent>`` names (``terresoro/r1/events/planner`` ->
+    ``planner``); None for the plain ``events`` key (older senders, old logs) and others."""
+    parts = str(key).split("/")
+    if len(parts) == 4 and parts[0] == PREFIX and parts[2] == EVENTS and parts[3]:
+        return parts[3]
+    return None
+
+
+def base_topic(topic: str) -> str:
+    """The topic whose message type ``topic`` carries: ``events/<agent>`` -> ``events``;
+    any other topic is returned as it is."""
+    if topic.startswith(EVENTS + "/") and topic.count("/") == 1:
+        return EVENTS
+    return topic
+
+
+def widen_events(keyexpr: str) -> str:
+    """A subscription key that means the events: ``.../events`` becomes ``.../events/**``
+    (every agent's events and the plain key); other key expressions are kept."""
+    text = str(keyexpr)
+    if text.endswith("/" + EVENTS) and text.count("/") == 2:
+        return text + "/**"
+    return text
 
 
 @dataclass(frozen=True)
@@ -71,7 +108,15 @@ class Keys:
     estop_release = property(lambda self: self.topic(ESTOP_RELEASE))
     sim_truth = property(lambda self: self.topic("sim/truth"))
     sim_limbs = property(lambda self: self.topic("sim/limbs"))
-    events = property(lambda self: self.topic("events"))
+    # The plain events key (older senders, old logs); agents publish on events_of(agent).
+    events = property(lambda self: self.topic(EVENTS))
+    events_all = property(lambda self: self.topic(EVENTS + "/**"))
+
+    def events_of(self, agent: str) -> str:
+        """The key of ``agent``'s own events, ``terresoro/<robot>/events/<agent>``."""
+        if not agent or "/" in agent or "*" in agent:
+            raise ValueError(f"agent name {agent!r} is not one key chunk")
+        return self.topic(f"{EVENTS}/{agent}")
 
     def alive(self, agent: str) -> str:
         """Liveliness token key of ``agent`` (e.g. ``actuator``)."""

@@ -907,7 +907,10 @@ def _check_details(value: Any, name: str, depth: int = 0) -> None:
 class Event(Message):
     """Something notable: ``kind`` is a short machine-readable tag (``tracking_lost``,
     ``collision``, ``replan``, ``serial_fault``...), ``message`` the human sentence,
-    ``data`` free-form details."""
+    ``data`` free-form details. Each agent publishes its events on ``events/<agent>``
+    (subscribers read ``events/**``); a receiver takes ``source`` from that key, and a
+    payload ``source`` that disagrees is kept in ``data["claimed_source"]``. The plain
+    ``events`` key (older senders, old logs) keeps the payload's ``source``."""
 
     SPEC: ClassVar = TopicSpec(
         "events", "notable happenings: lost tracking, collisions, faults, re-plans"

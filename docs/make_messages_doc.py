@@ -97,6 +97,12 @@ def render() -> str:
         "actuator, recorder, sim, emulator); `terresoro/<robot>/info/<agent>` answers a query",
         "with host, pid and version (`terresoro agents` lists them).",
         "",
+        "Events: each agent publishes on `terresoro/<robot>/events/<agent>` (a script on a",
+        "secure bus on `events/<host>`); subscribers read `events/**`, which also matches the",
+        "plain `events` of older senders and logs, and take an event's `source` from its key.",
+        "A secure deployment's routers let a host put only its own agents' event keys",
+        "([security.md](security.md)).",
+        "",
         "Publishing: control topics reliable with congestion control BLOCK; "
         + ", ".join(f"`{t}`" for t in droppable)
         + " best effort with DROP, at a lower priority. Subscribers keep only the newest "

@@ -35,6 +35,7 @@ from adapters.foxglove import scene, status
 from adapters.foxglove.geometry import PathTrail
 from adapters.foxglove.projection import FloorProjection
 from common import messages as m
+from common.keys import ESTOP_RELEASE, base_topic
 
 __all__ = ["ViewChannels", "ViewModel", "ViewSettings", "channel_topics"]
 
@@ -67,8 +68,9 @@ TOPICS = (
     "plan",
     "gait/status",
     "supervisor/status",
-    "events",
+    "events",  # events/** on the bus: every agent's, the source taken from the key
     "estop",
+    ESTOP_RELEASE,
     "sim/truth",
     "sim/limbs",
 )
@@ -202,6 +204,8 @@ class ViewModel:
         self._robot_drawn = False
         self._mode = ""
         self._status_line = ""
+        self._supervisor_line = ""  # the supervisor's part of the status line
+        self._estop_line = ""  # the estop's part: pressed, or just released
         self._trail = PathTrail()
         self._path_dirty = False
         self._next_path = 0
@@ -216,13 +220,16 @@ class ViewModel:
             "supervisor/status": self._on_supervisor,
             "events": self._on_event,
             "estop": self._on_estop,
+            ESTOP_RELEASE: self._on_release,
             "sim/truth": self._on_truth,
             "sim/limbs": self._on_limbs,
         }
 
     # -- entry points ------------------------------------------------------------------------
     def handle(self, topic: str, msg: m.Message, t_ns: int) -> bool:
-        """Log what bus message ``msg`` on ``topic`` changes; False for topics not shown."""
+        """Log what bus message ``msg`` on ``topic`` changes; False for topics not shown.
+        ``events/<agent>`` is shown as ``events`` (the event's source is the agent)."""
+        topic = base_topic(topic)
         if topic == "camera/frame":
             return self.handle_frame(msg, t_ns)
         fn = self._handlers.get(topic)
@@ -408,16 +415,57 @@ class ViewModel:
             level = "warning" if s.mode in ("failed", "stopped") else "info"
             self.ch.log("log", status.text_log(s.stamp, level, "supervisor", text), t)
             self._mode = s.mode
+            if self._estop_line.startswith("estop released"):
+                self._estop_line = ""  # the release was seen; the mode says what followed
         d = s.distance_to_goal
-        self._status_line = s.mode + (f"  goal {d * 100:.1f} cm" if d is not None else "")
+        self._supervisor_line = s.mode + (f"  goal {d * 100:.1f} cm" if d is not None else "")
+        self._compose_status()
+
+    def _compose_status(self) -> None:
+        # The estop first: a pressed stop matters more than the mode it put the robot in.
+        parts = [p for p in (self._estop_line, self._supervisor_line) if p]
+        self._status_line = "  |  ".join(parts)
+
+    @property
+    def status_line(self) -> str:
+        """The line drawn over the camera image: the estop (``ESTOP by SOURCE: reason``
+        while pressed, ``estop released by SOURCE`` until the next mode change), then the
+        supervisor's mode and distance to the goal."""
+        with self._lock:
+            return self._status_line
 
     def _on_event(self, e: m.Event, t: int) -> None:
+        claimed = e.data.get("claimed_source")
+        if claimed:  # its payload named another sender than its key (common.codec)
+            text = f"{e.kind}: {e.message} (claims to be {claimed}'s; sent as {e.source})"
+            self.ch.log("log", status.text_log(e.stamp, "warning", e.source, text), t)
+            return
         self.ch.log("log", status.event_log(e), t)
 
     def _on_estop(self, e: m.Estop, t: int) -> None:
-        text = f"estop: {e.reason}" if e.active else f"estop released: {e.reason}"
-        level = "warning" if e.active else "info"
-        self.ch.log("log", status.text_log(e.stamp, level, e.source or "estop", text), t)
+        if not e.active:
+            # A release on estop itself: what a deployment without certificates uses (a
+            # secure one's bridge drops it and says so in an estop_release_refused event).
+            self._released(e, t, "estop")
+            return
+        who = e.source or "an unnamed source"
+        self.ch.log("log", status.text_log(e.stamp, "warning", e.source or "estop",
+                                           f"estop pressed by {who}: {e.reason}"), t)  # fmt: skip
+        self._estop_line = f"ESTOP by {who}: {e.reason}" if e.reason else f"ESTOP by {who}"
+        self._compose_status()
+
+    def _on_release(self, e: m.Estop, t: int) -> None:
+        if e.active:  # a press put on the release topic: still a press
+            self._on_estop(e, t)
+            return
+        self._released(e, t, ESTOP_RELEASE)
+
+    def _released(self, e: m.Estop, t: int, topic: str) -> None:
+        who = e.source or "an unnamed source"
+        text = f"estop released by {who} on {topic}" + (f": {e.reason}" if e.reason else "")
+        self.ch.log("log", status.text_log(e.stamp, "info", e.source or "estop", text), t)
+        self._estop_line = f"estop released by {who}"
+        self._compose_status()
 
     def _on_truth(self, s: m.SimTruth, t: int) -> None:
         if self.ch.has_sinks("sim/truth"):

@@ -7,7 +7,12 @@ authenticated link: the ingress rules decide who may say what. The rules:
 
 - **Reading** (subscribe, liveliness subscribe and query): every authenticated host.
 - **Publishing** (``put``): a host publishes the topics of the agents it runs
-  (:data:`agents.deployment.deployment.PUBLISHES`); anyone ``estop`` (press) and ``events``.
+  (:data:`agents.deployment.deployment.PUBLISHES`); anyone ``estop`` (press).
+- **Events** carry their sender in the key (:mod:`common.keys`): a host puts only
+  ``events/<agent>`` for the agents it runs, and ``events/<host>`` for its operator's and
+  scripts' events (unless the host is named like an agent); nobody puts the plain
+  ``events`` key, whose payload ``source`` nothing checks, so an event's source is the
+  sender's identity.
   ``estop/release`` only the planner's host and the ``[security] operators``; the bridge
   of a secure deployment takes a release only from that key.
 - **Liveliness** ``alive/<agent>``: only the host that runs the agent.
@@ -32,7 +37,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from common.keys import ESTOP_RELEASE, PREFIX
+from common.keys import ESTOP_RELEASE, EVENTS, PREFIX
 
 if TYPE_CHECKING:
     from agents.deployment.deployment import Deployment, HostSpec
@@ -92,6 +97,16 @@ def _rule(rid: str, messages: list[str], topics, flows=("ingress",)) -> dict[str
     }
 
 
+def event_keys(host: HostSpec) -> set[str]:
+    """The event topics ``host`` may put: ``events/<agent>`` of each agent it runs, and
+    ``events/<host>`` (what a script or an operator there says; :attr:`common.bus.Bus.source`
+    defaults to the host's name on a secure bus), unless that name is an agent's."""
+    names = {AGENT_NAMES.get(a.kind, a.kind.split()[0]) for a in host.agents}
+    if host.name not in AGENT_NAMES.values():
+        names.add(host.name)
+    return {f"{EVENTS}/{n}" for n in names}
+
+
 def host_rights(dep: Deployment, host: HostSpec) -> dict[str, set[str]]:
     """What ``host``'s certificate may do beyond every host's rights: message kind ->
     topics (``put``, ``liveliness_token``, ``serve`` (declare and reply), ``ask``)."""
@@ -100,7 +115,7 @@ def host_rights(dep: Deployment, host: HostSpec) -> dict[str, set[str]]:
     kinds = {a.kind for a in host.agents}
     names = {AGENT_NAMES.get(k, k.split()[0]) for k in kinds}
     rights: dict[str, set[str]] = {
-        "put": {t for k in kinds for t in PUBLISHES.get(k, ())},
+        "put": {t for k in kinds for t in PUBLISHES.get(k, ())} | event_keys(host),
         "liveliness_token": {f"alive/{n}" for n in names},
         "serve": {f"info/{n}" for n in names}
         | {f"{n}/status" for n in names}
@@ -146,7 +161,7 @@ def access_control(dep: Deployment) -> dict[str, Any]:
             "permission": "allow",
             "key_exprs": everything,
         },
-        _rule("anyone_publishes", ["put"], ("estop", "events")),
+        _rule("anyone_publishes", ["put"], ("estop",)),
         _rule("anyone_asks", ["query"], ANYONE_ASKS),
     ]
     revoked = set(dep.revoked)

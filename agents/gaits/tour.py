@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from agents.gaits.euler import is_euler_circuit, tours
+from common.keys import base_topic
 from common.primitives import N_STATES
 from common.progress import Eta, ProgressLine, format_left
 
@@ -103,7 +104,7 @@ def read_progress(path: str | Path) -> tuple[TourPlan, dict[str, int]]:
     done: dict[str, int] = {}
     try:
         for m in read_messages(p):
-            topic = m.key.split("/", 2)[-1]
+            topic = base_topic(m.key.split("/", 2)[-1])  # events/<agent> is an event
             try:
                 if topic == "events" and plan is None:
                     ev = Event.decode(m.payload)

@@ -33,10 +33,11 @@ def robot_kinds_of_log(path: str | os.PathLike) -> dict[str, str]:
     channels are read, so a log of frames is not decoded)."""
     from agents.recorder.log_reader import open_summary, read_messages
     from common.codec import decode_for_key
+    from common.keys import base_topic
     from common.messages import MessageError
 
     keys = [c.topic for c in open_summary(path).channels.values()]
-    keys = [k for k in keys if k.count("/") == 2 and k.endswith("/events")]
+    keys = [k for k in keys if k.count("/") >= 2 and base_topic(k.split("/", 2)[2]) == "events"]
     out: dict[str, str] = {}
     if not keys:
         return out

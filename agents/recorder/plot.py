@@ -41,6 +41,7 @@ from common.figures import (
     draw_world,
     new_figure,
 )
+from common.keys import base_topic
 from common.messages import (
     Event,
     GaitCommand,
@@ -429,7 +430,7 @@ def read_run(path: str | os.PathLike, robot: str | None = None) -> RunData:
     items = []
     for m in read_messages(path):
         parts = m.key.split("/", 2)
-        if len(parts) != 3 or parts[2] not in wanted:
+        if len(parts) != 3 or base_topic(parts[2]) not in wanted:
             continue
         if robot is not None and parts[1] != robot:
             continue

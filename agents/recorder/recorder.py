@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.recorder.log_writer import LogWriter, check_writable, read_header
-from common.keys import PREFIX
+from common.keys import PREFIX, widen_events
 
 __all__ = ["RecorderSettings", "Recorder", "key_matches"]
 
@@ -25,8 +25,10 @@ FRAME_TOPIC = "camera/frame"
 
 
 def key_matches(pattern: str, key: str) -> bool:
-    """Zenoh-style key expression match (``*`` one chunk, ``**`` any number of chunks)."""
-    return _match(pattern.split("/"), key.split("/"))
+    """Zenoh-style key expression match (``*`` one chunk, ``**`` any number of chunks);
+    a pattern of ``events`` matches every agent's ``events/<agent>`` too, as the bus's
+    subscriptions do (:func:`common.keys.widen_events`)."""
+    return _match(widen_events(pattern).split("/"), key.split("/"))
 
 
 def _match(pat: list[str], key: list[str]) -> bool:

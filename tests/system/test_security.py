@@ -23,7 +23,7 @@ from agents.recorder.agent import BusRecorder
 from agents.recorder.recorder import RecorderSettings
 from common.bus import Bus, BusConfig, BusError
 from common.config import Config
-from common.keys import ESTOP_RELEASE
+from common.keys import ESTOP_RELEASE, base_topic, topic_of
 from common.messages import Estop, Event, GaitCommand, Pose
 from common.zenoh_session import zenoh_config
 
@@ -226,6 +226,10 @@ def robot(lab):
 
 
 def _seen(seen, suffix: str) -> list:
+    """The messages of ``seen`` on keys ending in ``suffix``; ``/events`` takes every
+    agent's ``events/<agent>`` too."""
+    if suffix == "/events":
+        return [m for k, m in seen if base_topic(topic_of(k)) == "events"]
     return [m for k, m in seen if k.endswith(suffix)]
 
 
@@ -258,6 +262,8 @@ def test_only_the_planners_host_moves_the_robot_and_only_named_hosts_release(lab
             intruder.publisher("pose").put(Pose(x=9.0, y=9.0, theta=0.0))
             # Then something they may publish: once that has arrived, the others would have.
             intruder.publish(Event(kind="probe", message="after the command", source="logger"))
+            # A router's own name has no event key: it speaks for the hosts behind it.
+            router_key.source = "vision"
             router_key.publish(Event(kind="probe", message="after", source="vision-router"))
             wait_until(lambda: len(_seen(seen, "/events")) >= 2, what="the probes")
             keys = [k for k, _ in seen]
@@ -610,3 +616,30 @@ def test_the_planner_of_a_secure_deployment_takes_releases_on_the_release_key(la
     finally:
         stop.set()
         t.join(timeout=20)
+
+
+def test_events_cannot_be_faked_their_source_is_the_senders_key(lab):
+    """The logger's certificate, claiming the planner's events: on the plain key and on the
+    planner's key the routers drop them; on its own keys they arrive as the logger's (the
+    source is taken from the key, the claim kept in ``claimed_source``). Before, a plain
+    ``events`` put with ``source: planner`` arrived as the planner's."""
+    from common.bus import TypedPublisher
+
+    seen = []
+    with _bus(lab, "laptop") as laptop, _bus(lab, "logger") as logger:
+        laptop.subscribe_any("terresoro/r1/events", seen.append)  # as `echo events` does
+        forged = Event(kind="stop_cleared", message="forged", source="planner")
+        for key in ("terresoro/r1/events", "terresoro/r1/events/planner"):
+            pub = TypedPublisher(logger.session, key, droppable=False)
+            wait_until(lambda pub=pub: pub.matching, what="the laptop's subscription")
+            pub.put(forged)
+        logger.publisher("events").put(forged)  # its host's own key: events/logger
+        recorder = TypedPublisher(logger.session, logger.keys.events_of("recorder"), False)
+        recorder.put(Event(kind="probe", message="the recorder's", source="recorder"))
+        wait_until(lambda: len(_seen(seen, "/events")) >= 2, what="the logger's events")
+    keys = [k for k, _ in seen]
+    assert keys == ["terresoro/r1/events/logger", "terresoro/r1/events/recorder"], keys
+    own, rec = _seen(seen, "/events")
+    assert own.source == "logger" and own.data["claimed_source"] == "planner"
+    assert rec.source == "recorder" and "claimed_source" not in rec.data
+    assert not any(m.source == "planner" for m in _seen(seen, "/events"))

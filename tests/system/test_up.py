@@ -399,7 +399,7 @@ def _revoke_laptop_while_running(path, bus, cfg, lines, recorder_pid) -> float:
             ev.put(Event(kind="after", message="", source="laptop"))
         bus.publisher("events").put(Event(kind="probe", message="", source="desk"))
         wait_until(
-            lambda: any(k.endswith("events") and m.kind == "probe" for k, m in seen),
+            lambda: any("/events" in k and m.kind == "probe" for k, m in seen),
             timeout=30, what="the probe",
         )  # fmt: skip
         assert not any(m.kind == "after" for _, m in seen)  # ...and refused
