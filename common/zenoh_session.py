@@ -16,6 +16,7 @@ import socket
 import sys
 import time
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any
 
 import zenoh
@@ -222,13 +223,54 @@ def _tls_reason(cfg: BusConfig, endpoint: str) -> str:
     return ""
 
 
-def _untrusted_router(cfg: BusConfig, endpoint: str) -> str:
+#: In a certs folder: the serial numbers of revoked certificates, one hexadecimal number a
+#: line (``#`` comments), written by ``terresoro up`` from the deployment file's
+#: ``[security] revoked = ["serial:HEX"]`` (:func:`agents.deployment.certs.write_revoked`).
+REVOKED_SERIALS = "revoked-serials.txt"
+
+
+def parse_serial(text: str) -> int:
+    """A certificate serial number written in hexadecimal (``serial:`` and ``0x`` prefixes
+    and ``:`` separators allowed, as ``openssl`` prints them); ValueError if it is not."""
+    t = str(text).strip().lower().removeprefix("serial:").strip().removeprefix("0x")
+    t = t.replace(":", "")
+    if not t or any(c not in "0123456789abcdef" for c in t):
+        raise ValueError(f"{text!r} is not a serial number in hexadecimal (e.g. serial:1f2e...)")
+    return int(t, 16)
+
+
+def revoked_serials(certs_dir: str | os.PathLike) -> set[int]:
+    """The revoked serials of the certs folder's :data:`REVOKED_SERIALS` (none without it);
+    a bad line is refused naming the file and the line."""
+    path = Path(certs_dir) / REVOKED_SERIALS
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except FileNotFoundError:
+        return set()
+    except OSError as e:
+        raise BusError(f"cannot read {path}: {e.strerror or e}") from None
+    out = set()
+    for n, line in enumerate(lines, 1):
+        text = line.partition("#")[0].strip()
+        if text:
+            try:
+                out.add(parse_serial(text))
+            except ValueError as e:
+                raise BusError(f"{path}, line {n}: {e}") from None
+    return out
+
+
+def _router_certificate(cfg: BusConfig, endpoint: str) -> tuple[str, int | None]:
     """Why the router at ``endpoint`` is not one of the lab's ("" when it is, or when it
-    cannot be reached now). Zenoh's TLS client trusts the public web CAs (webpki roots)
-    besides ``root_ca_certificate``, with no setting to stop it (1.10); so before Zenoh
-    connects, a handshake of Python's own, trusting the lab CA only, checks the router's
-    certificate (its chain and the name or address dialled)."""
+    cannot be reached now), and its certificate's serial number (None: no handshake).
+    Zenoh's TLS client trusts the public web CAs (webpki roots) besides
+    ``root_ca_certificate``, with no setting to stop it (1.10), and reads no revocation
+    list; so before Zenoh connects, a handshake of Python's own, trusting the lab CA only,
+    checks the router's certificate (its chain and the name or address dialled) and hands
+    its serial to the revocation check."""
     import ssl
+
+    from cryptography import x509
 
     from common import tls as certs
 
@@ -240,12 +282,13 @@ def _untrusted_router(cfg: BusConfig, endpoint: str) -> str:
         ctx.load_verify_locations(str(files.ca))
         ctx.load_cert_chain(str(files.cert), str(files.key))
         with socket.create_connection((host, int(port)), timeout=2.0) as raw:
-            with ctx.wrap_socket(raw, server_hostname=host):
-                return ""
+            with ctx.wrap_socket(raw, server_hostname=host) as s:
+                der = s.getpeercert(binary_form=True)
+                return "", x509.load_der_x509_certificate(der).serial_number if der else None
     except ssl.SSLCertVerificationError as e:
-        return e.verify_message or str(e)
+        return e.verify_message or str(e), None
     except (OSError, ValueError):
-        return ""  # not reachable now, or refused for another reason: Zenoh will say
+        return "", None  # not reachable now, or refused for another reason: Zenoh will say
 
 
 def _zenoh_text(e: Exception) -> str:
@@ -307,12 +350,18 @@ def open_session(cfg: BusConfig) -> zenoh.Session:
         _log_initialised = True
     _check_tls(cfg)
     if cfg.certs:
-        for ep in cfg.connect:
-            why = _untrusted_router(cfg, ep) if ep.startswith("tls/") else ""
+        revoked = revoked_serials(cfg.certs)
+        for ep in [e for e in cfg.connect if e.startswith("tls/")]:
+            why, serial = _router_certificate(cfg, ep)
             if why:
                 raise BusError(
                     f"the router's certificate was refused: {why} (the router at {ep} is "
                     f"not the lab's; terresoro trusts only the lab CA, {cfg.certs}/ca.pem)"
+                )
+            if serial is not None and serial in revoked:
+                raise BusError(
+                    f"the router at {ep} presents a revoked certificate (serial {serial:x}, "
+                    f"listed in {Path(cfg.certs) / REVOKED_SERIALS}): refused"
                 )
     if cfg.wait and cfg.mode == "client":
         return _open_waiting(cfg)

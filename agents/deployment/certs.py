@@ -37,6 +37,9 @@ from common.tls import (
 )
 
 __all__ = [
+    "revoked_serials_of",
+    "write_revoked",
+    "serial_of",
     "CertError",
     "HostFiles",
     "init_ca",
@@ -298,3 +301,52 @@ def install(folder: str | os.PathLike, cert: str | os.PathLike, ca: str | os.Pat
     if csr.exists():
         csr.unlink()
     return files.cert
+
+
+# -- revocation by serial ------------------------------------------------------------------
+SERIAL_PREFIX = "serial:"
+
+
+def revoked_serials_of(dep) -> dict[int, str]:
+    """The serials a deployment revokes (``[security] revoked = ["serial:HEX"]``, beside
+    names), each with the text it was written as; a bad one is refused naming the file."""
+    from agents.deployment.deployment import DeploymentError
+    from common.zenoh_session import parse_serial
+
+    out: dict[int, str] = {}
+    for entry in dep.revoked:
+        if entry.lower().startswith(SERIAL_PREFIX):
+            try:
+                out[parse_serial(entry)] = entry
+            except ValueError as e:
+                raise DeploymentError(f"{dep.path}: security.revoked: {e}") from None
+    return out
+
+
+def write_revoked(dep) -> Path | None:
+    """Write the deployment's revoked serials into its certs folder
+    (:data:`common.zenoh_session.REVOKED_SERIALS`), where every session of the host reads
+    them when it opens (a router presenting one is refused); None without certificates.
+    The file is replaced only when its text changes."""
+    from common.zenoh_session import REVOKED_SERIALS
+
+    if dep.certs is None:
+        return None
+    serials = sorted(revoked_serials_of(dep))
+    path = Path(dep.certs) / REVOKED_SERIALS
+    text = "# written by terresoro up from [security] revoked; one serial a line\n"
+    text += "".join(f"{s:x}\n" for s in serials)
+    if not serials and not path.exists():
+        return None
+    try:
+        if path.read_text(encoding="utf-8") == text:
+            return path
+    except OSError:
+        pass
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def serial_of(cert) -> str:
+    """A certificate's serial number as :func:`write_revoked` and ``certs show`` write it."""
+    return f"{cert.serial_number:x}"

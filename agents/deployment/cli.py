@@ -205,15 +205,26 @@ def cmd_certs_show(args: argparse.Namespace) -> int:
     from common.tls import common_name, load_cert, utc_now
 
     revoked: set[str] = set()
+    serials: dict[int, str] = {}
     if args.deployment:
         from agents.deployment.deployment import load_deployment
 
-        revoked = set(load_deployment(args.deployment).revoked)
+        dep = load_deployment(args.deployment)
+        revoked, serials = set(dep.revoked), certs.revoked_serials_of(dep)
     soon = utc_now() + dt.timedelta(days=EXPIRY_WARNING_DAYS)
     for path in sorted(Path(args.dir).glob("*.pem")):
         cert = load_cert(path)
         mark = "  REVOKED (security.revoked)" if common_name(cert) in revoked else ""
-        print(certs.describe(path) + mark)
+        if cert.serial_number in serials:
+            mark = f"  REVOKED (security.revoked {serials[cert.serial_number]})"
+            if common_name(cert) not in revoked and not _is_router(common_name(cert)):
+                # The routers' policy knows names: a client's serial alone lets it in.
+                print(
+                    f"warning: {path.name} is revoked by serial, but routers refuse clients by "
+                    f"name only: add {common_name(cert)!r} to security.revoked too",
+                    file=sys.stderr,
+                )
+        print(certs.describe(path) + f", serial {certs.serial_of(cert)}" + mark)
         if not mark and cert.not_valid_after_utc <= soon:
             left = (cert.not_valid_after_utc - utc_now()).days
             print(
@@ -222,6 +233,10 @@ def cmd_certs_show(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
     return 0
+
+
+def _is_router(name: str) -> bool:
+    return name.endswith("-router")
 
 
 def cmd_certs_renew(args: argparse.Namespace) -> int:

@@ -164,7 +164,10 @@ def access_control(dep: Deployment) -> dict[str, Any]:
         _rule("anyone_publishes", ["put"], ("estop",)),
         _rule("anyone_asks", ["query"], ANYONE_ASKS),
     ]
-    revoked = set(dep.revoked)
+    from agents.deployment.certs import revoked_serials_of
+
+    revoked_serials_of(dep)  # a bad serial is refused here, naming the file
+    revoked = set(dep.revoked)  # names (serials, "serial:HEX", name no certificate)
     known = [n for n, _addr in dep.identities() if n not in revoked]
     subjects: list[dict[str, Any]] = [{"id": "any_host", "cert_common_names": known}]
     policies: list[dict[str, Any]] = [

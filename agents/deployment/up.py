@@ -17,6 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from agents.deployment.certs import write_revoked
 from agents.deployment.deployment import Deployment
 from common.processes import ProcessSet
 
@@ -62,6 +63,7 @@ class HostRunner:
         self.slots: list[_Slot] = []
         restart = {a.name: a.restart for a in self.host.agents}
         acl = deployment.write_router_config(self.log_dir, host)
+        write_revoked(deployment)  # revoked serials: each session checks its router's
         for name, argv in deployment.children(host, acl):
             self.slots.append(_Slot(name, argv, restart.get(name, True), backoff=backoff))
         self._certs = self._cert_stamps()
@@ -88,6 +90,7 @@ class HostRunner:
 
         try:
             new = load_deployment(self.dep.path)
+            write_revoked(new)  # sessions opened from now on refuse a router revoked by serial
         except DeploymentError as e:
             self.say(f"{self.dep.path} changed but does not load ({e}); keeping the old policy")
             return

@@ -643,3 +643,30 @@ def test_events_cannot_be_faked_their_source_is_the_senders_key(lab):
     assert own.source == "logger" and own.data["claimed_source"] == "planner"
     assert rec.source == "recorder" and "claimed_source" not in rec.data
     assert not any(m.source == "planner" for m in _seen(seen, "/events"))
+
+
+def test_a_router_revoked_by_serial_is_refused_when_a_session_opens(lab, tmp_path, capsys):
+    """``[security] revoked = ["serial:HEX"]``: ``up`` writes the serials into the certs
+    folder, and a session refuses a router presenting one, before Zenoh connects (before,
+    the vision router's revoked certificate was dialled and used). Prints how fast."""
+    import time
+
+    from agents.deployment.deployment import Deployment
+
+    dep, pki, _ep = lab
+    mine = tmp_path / "pki"
+    shutil.copytree(pki, mine)
+    serial = certs.load_cert(pki / "vision-router.pem").serial_number
+    written = certs.write_revoked(
+        Deployment(path=dep.path, certs=mine, revoked=[f"serial:{serial:X}"])
+    )
+    assert written is not None and f"{serial:x}" in written.read_text()
+    t0 = time.monotonic()
+    with pytest.raises(BusError, match=f"revoked certificate \\(serial {serial:x}"):
+        _bus(lab, "laptop", certs=mine, connect=[_vision_router(lab)])
+    refused = time.monotonic() - t0
+    with _bus(lab, "laptop", certs=mine) as laptop:  # the desktop's router is not revoked
+        assert laptop.session.info.routers_zid()
+    with capsys.disabled():
+        print(f"\nrevoked router refused {refused * 1000:.0f} ms after the session began to open")
+    assert refused < 5.0

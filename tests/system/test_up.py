@@ -255,6 +255,8 @@ def test_the_readme_example_is_the_shipped_file_and_its_policy_is_the_issues():
     }
     assert sorted(allowed["host_desktop"]) == [
         "terresoro/*/estop/release",  # the planner's host releases estops
+        "terresoro/*/events/desktop",  # events keyed by sender: its host's own
+        "terresoro/*/events/planner",  # and its agents'
         "terresoro/*/gait/command",
         "terresoro/*/goal",
         "terresoro/*/plan",
@@ -262,17 +264,27 @@ def test_the_readme_example_is_the_shipped_file_and_its_policy_is_the_issues():
     ]
     assert sorted(allowed["host_vision"]) == [
         "terresoro/*/camera/frame",
+        "terresoro/*/events/camera",
+        "terresoro/*/events/vision",
         "terresoro/*/pose",
         "terresoro/*/world",
     ]
-    assert allowed["host_robot"] == ["terresoro/*/gait/status"]
-    assert allowed["host_logger"] == []  # the recorder publishes nothing restricted
+    assert sorted(allowed["host_robot"]) == [
+        "terresoro/*/events/actuator",
+        "terresoro/*/events/robot",
+        "terresoro/*/gait/status",
+    ]
+    # The recorder publishes nothing restricted but its events.
+    assert sorted(allowed["host_logger"]) == [
+        "terresoro/*/events/logger",
+        "terresoro/*/events/recorder",
+    ]
     assert acl["default_permission"] == "deny"
     # The desktop's router carries what the hosts behind it (all of them) may say.
     (router,) = [s for s in acl["subjects"] if s["id"] == "router_desktop"]
     assert router["cert_common_names"] == ["desktop-router"]
     assert sorted(allowed["router_desktop"]) == sorted(
-        {k for h in ("desktop", "vision", "robot") for k in allowed[f"host_{h}"]}
+        {k for h in ("desktop", "vision", "robot", "logger") for k in allowed[f"host_{h}"]}
     )
     # Each host answers its own agents' services and declares their liveliness only.
     serve = _rule(acl, "host_logger_serve")["key_exprs"]
