@@ -116,6 +116,7 @@ class Deployment:
     access_control: bool = True
     operators: list[str] = field(default_factory=list)  # [security] operators
     revoked: list[str] = field(default_factory=list)  # [security] revoked
+    replay: list[str] = field(default_factory=list)  # [security] replay: more topics replayed
     hosts: dict[str, HostSpec] = field(default_factory=dict)
 
     @property
@@ -265,7 +266,7 @@ class Deployment:
 
 
 _TOP = {"robot", "log_dir", "security", "hosts"}
-_SECURITY = {"certs", "access_control", "operators", "revoked"}
+_SECURITY = {"certs", "access_control", "operators", "revoked", "replay"}
 _HOST = {"address", "dns", "router", "port", "connect", "agents"}
 _AGENT = {"command", "args", "set", "restart"}
 
@@ -325,6 +326,7 @@ def load_deployment(path: str | os.PathLike) -> Deployment:
     )
     dep.operators = _strings(sec.get("operators", []), "security.operators", path)
     dep.revoked = _strings(sec.get("revoked", []), "security.revoked", path)
+    dep.replay = _strings(sec.get("replay", []), "security.replay", path)
     hosts = _typed(data.get("hosts", {}), dict, "[hosts]", path)
     if not hosts:
         raise DeploymentError(f"{path}: no [hosts.NAME] tables: nothing to run")

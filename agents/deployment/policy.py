@@ -21,6 +21,10 @@ authenticated link: the ingress rules decide who may say what. The rules:
   ``view/status``). Anyone may ask the read-only ones (``info/*``, ``*/status``,
   ``camera/world``); the recorder's ``start``/``stop`` and the replayer's
   ``pause``/``resume``/``seek`` only the operators and the host that runs it.
+- **Replay**: the host of a ``replay`` agent may put what a log holds
+  (:func:`replay_topics`: every topic of the bus) but never ``gait/command`` or
+  ``estop/release`` unless ``[security] replay`` lists them; its events go on
+  ``events/replay`` (the replayer of a secure bus re-keys recorded events).
 - **Routers** (certificate ``HOST-router``) forward router to router. Zenoh cannot tell a
   forwarded message from one the router's own identity originates, so a router gets the
   union of the rights of the hosts behind it (its own host and those whose ``connect``
@@ -38,6 +42,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from common.keys import ESTOP_RELEASE, EVENTS, PREFIX
+from common.messages import TOPIC_TYPES
 
 if TYPE_CHECKING:
     from agents.deployment.deployment import Deployment, HostSpec
@@ -97,6 +102,27 @@ def _rule(rid: str, messages: list[str], topics, flows=("ingress",)) -> dict[str
     }
 
 
+# What a replay host never puts unless the deployment's ``[security] replay`` lists it: the
+# robot's commands and estop releases (a log's would move or release the live robot).
+REPLAY_NEVER = ("gait/command", ESTOP_RELEASE)
+
+
+def replay_topics(dep: Deployment) -> set[str]:
+    """The topics the host of a ``replay`` agent may put: every topic of the bus but
+    :data:`REPLAY_NEVER` and the plain ``events`` (the replayer re-keys events to its own),
+    plus those ``[security] replay`` adds (refused naming the key if not a topic)."""
+    from agents.deployment.deployment import DeploymentError
+
+    known = set(TOPIC_TYPES) | {ESTOP_RELEASE}
+    for topic in dep.replay:
+        if topic not in known or topic == EVENTS:
+            raise DeploymentError(
+                f"{dep.path}: security.replay names {topic!r}, which is not a topic a replay "
+                f"may be allowed (topics: {', '.join(sorted(known - {EVENTS}))})"
+            )
+    return (known - {EVENTS} - set(REPLAY_NEVER)) | set(dep.replay)
+
+
 def event_keys(host: HostSpec) -> set[str]:
     """The event topics ``host`` may put: ``events/<agent>`` of each agent it runs, and
     ``events/<host>`` (what a script or an operator there says; :attr:`common.bus.Bus.source`
@@ -124,6 +150,8 @@ def host_rights(dep: Deployment, host: HostSpec) -> dict[str, set[str]]:
     }
     if host.name in dep.release_hosts():
         rights["put"].add(RELEASE_TOPIC)
+    if "replay" in kinds:
+        rights["put"] |= replay_topics(dep)
     for kind, services in CONTROL.items():
         if host.name in dep.control_hosts(kind):
             rights["ask"].update(services)

@@ -26,7 +26,7 @@ from common.agent_shell import AgentShell
 from common.bus import Bus, TypedPublisher
 from common.codec import type_for_key
 from common.config import Config
-from common.keys import remap_robot
+from common.keys import EVENTS, Keys, base_topic, remap_robot
 
 __all__ = [
     "BusRecorder",
@@ -203,6 +203,12 @@ class BusReplayer:
     def __init__(self, bus: Bus, log: str | Replayer, settings: ReplaySettings | None = None):
         self.bus = bus
         self._pubs: dict[str, TypedPublisher] = {}
+        # A secure deployment lets the replay's host put events on its own key only
+        # (agents.deployment.policy): recorded events/<agent> go out on events/<source>,
+        # their payload's source kept as the claim (common.codec). Without certificates
+        # the log's keys are kept.
+        self._speaker = bus.source if bus.cfg.certs else None
+        self._rekeyed: dict[str, str] = {}
         if isinstance(log, Replayer):
             self.replayer = log
             self.replayer.publish = self._publish
@@ -211,7 +217,7 @@ class BusReplayer:
         # Declared up front: a declaration costs milliseconds, which must not land on the
         # first message of each key (and subscribers see the publishers early).
         for key in self.replayer.keys[:1000]:
-            self._declare(self._remapped(key))
+            self._declare(self._keyed(self._remapped(key)))
         k = bus.keys
         bus.serve(k.service("replay", "pause"), self._on_pause)
         bus.serve(k.service("replay", "resume"), self._on_resume)
@@ -228,7 +234,20 @@ class BusReplayer:
         pub = self._pubs[key] = TypedPublisher(self.bus.session, key, droppable)
         return pub
 
+    def _keyed(self, key: str) -> str:
+        """The key a recorded sample goes out on (events re-keyed on a secure bus)."""
+        out = self._rekeyed.get(key)
+        if out is None:
+            out = key
+            if self._speaker and key.count("/") >= 2:
+                robot, _, topic = key.partition("/")[2].partition("/")
+                if base_topic(topic) == EVENTS and not set("*$?#") & set(robot):
+                    out = Keys(robot).events_of(self._speaker)
+            self._rekeyed[key] = out
+        return out
+
     def _publish(self, key: str, payload: bytes) -> None:
+        key = self._keyed(key)
         pub = self._pubs.get(key) or self._declare(key)
         pub.put_bytes(payload)
 

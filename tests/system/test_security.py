@@ -670,3 +670,91 @@ def test_a_router_revoked_by_serial_is_refused_when_a_session_opens(lab, tmp_pat
     with capsys.disabled():
         print(f"\nrevoked router refused {refused * 1000:.0f} ms after the session began to open")
     assert refused < 5.0
+
+
+REPLAY_WATCH = """
+import sys, time
+from common.bus import Bus, BusConfig
+ep, pki, name = sys.argv[1:4]
+with Bus(BusConfig(connect=[ep], certs=pki, host=name, wait=True)) as bus:
+    sub = bus.subscribe_any("terresoro/r1/**")
+    seen, end = {}, time.monotonic() + 90
+    while time.monotonic() < end:
+        item = sub.get(timeout=0.2)
+        if item is not None:
+            seen.setdefault(*item)
+            if end - time.monotonic() > 4 and {"pose", "events/replay"} <= {k[13:] for k in seen}:
+                end = time.monotonic() + 4  # two more loops of the log: what else comes
+    for key, msg in sorted(seen.items()):
+        data = getattr(msg, "data", None) or {}
+        src = getattr(msg, "source", "") or "-"
+        print("seen", key, src, data.get("claimed_source", "-"), flush=True)
+    print("done", flush=True)
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_replay_as_a_host_of_a_secure_deployment_across_hosts(tmp_path):
+    """`terresoro replay` under `terresoro up` on its own namespace host and certificate:
+    the recorded pose reaches the desktop's host; the recorded gait command and estop
+    release do not (the `replay` role never puts them unless `[security] replay` says
+    so); the recorded planner's event arrives as the replay's (`events/replay`, its claim
+    kept). Before, the replay host's certificate could put none of the log's topics."""
+    from support.netlab import NetLab, unavailable
+
+    from agents.recorder.log_writer import LogWriter
+
+    why = unavailable()
+    if why:
+        pytest.skip(f"no netns: {why}")
+    t0 = 1_800_000_000.0
+    log = LogWriter(tmp_path / "run.mcap")
+    log.write("terresoro/r1/pose", Pose(x=0.1, y=0.2, theta=0.0, stamp=t0).encode(), t0)
+    cmd = GaitCommand(gait="B", states=[16, 7], cycles=1, source="planner", stamp=t0)
+    log.write("terresoro/r1/gait/command", cmd.encode(), t0 + 0.2)
+    release = Estop(reason="", active=False, source="planner", stamp=t0)
+    log.write("terresoro/r1/estop/release", release.encode(), t0 + 0.4)
+    ev = Event(kind="replan", message="", source="planner", stamp=t0)
+    log.write("terresoro/r1/events/planner", ev.encode(), t0 + 0.6)
+    log.close()
+    with NetLab(["desktop", "player"]) as net:
+        a = net.addr
+        path = tmp_path / "deployment.toml"
+        path.write_text(
+            f"""
+[security]
+certs = "pki"
+[hosts.desktop]
+address = "{a["desktop"]}"
+router = true
+[hosts.player]
+address = "{a["player"]}"
+connect = ["desktop"]
+[hosts.player.agents.replay]
+args = ["run.mcap", "--loop"]
+"""
+        )
+        pki = tmp_path / "pki"
+        certs.init_ca(pki)
+        dep = load_deployment(path)
+        for name, addr in dep.identities():
+            certs.issue(pki, name, ips=[addr, "127.0.0.1"])
+        ups = [net.terresoro(h, f"up-{h}", "up", str(path), "--host", h) for h in dep.hosts]
+        try:
+            watch = net.start(
+                "desktop", "watch",
+                [sys.executable, "-c", REPLAY_WATCH, f"tls/{a['desktop']}:7447", str(pki), "desktop"],
+            )  # fmt: skip
+            wait_until(lambda: "done" in watch.text() or not watch.alive(), timeout=150)
+        finally:
+            for p in ups:
+                net.kill(p, signal.SIGTERM)
+            for p in ups:
+                p.popen.wait(timeout=30)
+        print(watch.text())
+        seen = [line.split()[1:] for line in watch.text().splitlines() if line.startswith("seen")]
+        keys = {k: (src, claim) for k, src, claim in seen}
+        assert "terresoro/r1/pose" in keys, watch.text()
+        assert keys["terresoro/r1/events/replay"] == ("replay", "planner")
+        assert not {"gait/command", "estop/release", "events/planner"} & {k[13:] for k in keys}

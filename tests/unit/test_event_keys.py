@@ -103,3 +103,35 @@ def test_a_host_puts_only_its_own_agents_and_its_own_event_keys(tmp_path):
     puts = [k for r in acl["rules"] if "put" in r["messages"] for k in r["key_exprs"]]
     assert "terresoro/*/events" not in puts
     assert not any(k.endswith("/events/*") or k.endswith("/events/**") for k in puts)
+
+
+REPLAY = """
+[security]
+certs = "pki"
+{extra}
+[hosts.desktop]
+router = true
+[hosts.desktop.agents.planner]
+[hosts.player]
+[hosts.player.agents.replay]
+args = ["run.mcap"]
+"""
+
+
+def test_a_replay_host_puts_recorded_topics_but_no_command_or_release_unless_allowed(tmp_path):
+    from agents.deployment.deployment import DeploymentError
+    from agents.deployment.policy import REPLAY_NEVER
+
+    path = tmp_path / "d.toml"
+    path.write_text(REPLAY.format(extra=""))
+    dep = load_deployment(path)
+    put = host_rights(dep, dep.host("player"))["put"]
+    assert {"pose", "world", "plan", "supervisor/status", "camera/frame", "gait/status"} <= put
+    assert {"events/replay", "events/player"} <= put
+    assert not put & set(REPLAY_NEVER) and "events" not in put and "events/planner" not in put
+    path.write_text(REPLAY.format(extra='replay = ["gait/command"]'))
+    put = host_rights(load_deployment(path), load_deployment(path).host("player"))["put"]
+    assert "gait/command" in put and "estop/release" not in put
+    path.write_text(REPLAY.format(extra='replay = ["gait/cmd"]'))
+    with pytest.raises(DeploymentError, match="security.replay names 'gait/cmd'"):
+        access_control(load_deployment(path))
