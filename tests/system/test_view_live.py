@@ -259,3 +259,26 @@ def test_a_client_that_stops_reading_does_not_slow_the_bus(stack):
     )
     assert len(slow) == len(base) == 200  # nothing lost
     assert p99(slow) < 5 * p99(base) + 0.010
+
+
+def test_an_estop_and_its_release_lead_the_status_line_live(stack):
+    """A press on estop and a release on estop/release (issue 23), seen by the live view:
+    the status line drawn over the image says so (the log lines: tests/unit/test_view_estop.py)."""
+    from common.keys import ESTOP_RELEASE
+    from common.messages import Estop
+
+    def shown(topic: str) -> int:
+        replies = stack.bus.query("terresoro/r1/view/status", timeout=1.0)
+        return replies[0]["shown"].get("r1", {}).get(topic, 0) if replies else 0
+
+    def status_texts() -> list[str]:
+        notes = _messages(stack.client(seconds=1.5), "/r1/camera/annotations")
+        return [t["text"] for e in notes for t in e["message"]["texts"]]
+
+    stack.bus.publisher("estop").put(Estop(reason="hand in the arena", source="test"))
+    wait_until(lambda: shown("estop") >= 1, 20, what="the view took the press")
+    assert any("ESTOP by test: hand in the arena" in t for t in status_texts())
+    release = stack.bus.publisher(ESTOP_RELEASE)
+    release.put(Estop(reason="", active=False, source="op"))
+    wait_until(lambda: shown(ESTOP_RELEASE) >= 1, 20, what="the view took the release")
+    assert any("estop released by op" in t for t in status_texts())
