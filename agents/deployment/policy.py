@@ -7,7 +7,12 @@ authenticated link: the ingress rules decide who may say what. The rules:
 
 - **Reading** (subscribe, liveliness subscribe and query): every authenticated host.
 - **Publishing** (``put``): a host publishes the topics of the agents it runs
-  (:data:`agents.deployment.deployment.PUBLISHES`); anyone ``estop`` (press) and ``events``.
+  (:data:`agents.deployment.deployment.PUBLISHES`); anyone ``estop`` (press).
+- **Events** carry their sender in the key (:mod:`common.keys`): a host puts only
+  ``events/<agent>`` for the agents it runs, and ``events/<host>`` for its operator's and
+  scripts' events (unless the host is named like an agent); nobody puts the plain
+  ``events`` key, whose payload ``source`` nothing checks, so an event's source is the
+  sender's identity.
   ``estop/release`` only the planner's host and the ``[security] operators``; the bridge
   of a secure deployment takes a release only from that key.
 - **Liveliness** ``alive/<agent>``: only the host that runs the agent.
@@ -16,6 +21,10 @@ authenticated link: the ingress rules decide who may say what. The rules:
   ``view/status``). Anyone may ask the read-only ones (``info/*``, ``*/status``,
   ``camera/world``); the recorder's ``start``/``stop`` and the replayer's
   ``pause``/``resume``/``seek`` only the operators and the host that runs it.
+- **Replay**: the host of a ``replay`` agent may put what a log holds
+  (:func:`replay_topics`: every topic of the bus) but never ``gait/command`` or
+  ``estop/release`` unless ``[security] replay`` lists them; its events go on
+  ``events/replay`` (the replayer of a secure bus re-keys recorded events).
 - **Routers** (certificate ``HOST-router``) forward router to router. Zenoh cannot tell a
   forwarded message from one the router's own identity originates, so a router gets the
   union of the rights of the hosts behind it (its own host and those whose ``connect``
@@ -32,7 +41,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from common.keys import ESTOP_RELEASE, PREFIX
+from common.keys import ESTOP_RELEASE, EVENTS, PREFIX
+from common.messages import TOPIC_TYPES
 
 if TYPE_CHECKING:
     from agents.deployment.deployment import Deployment, HostSpec
@@ -92,6 +102,37 @@ def _rule(rid: str, messages: list[str], topics, flows=("ingress",)) -> dict[str
     }
 
 
+# What a replay host never puts unless the deployment's ``[security] replay`` lists it: the
+# robot's commands and estop releases (a log's would move or release the live robot).
+REPLAY_NEVER = ("gait/command", ESTOP_RELEASE)
+
+
+def replay_topics(dep: Deployment) -> set[str]:
+    """The topics the host of a ``replay`` agent may put: every topic of the bus but
+    :data:`REPLAY_NEVER` and the plain ``events`` (the replayer re-keys events to its own),
+    plus those ``[security] replay`` adds (refused naming the key if not a topic)."""
+    from agents.deployment.deployment import DeploymentError
+
+    known = set(TOPIC_TYPES) | {ESTOP_RELEASE}
+    for topic in dep.replay:
+        if topic not in known or topic == EVENTS:
+            raise DeploymentError(
+                f"{dep.path}: security.replay names {topic!r}, which is not a topic a replay "
+                f"may be allowed (topics: {', '.join(sorted(known - {EVENTS}))})"
+            )
+    return (known - {EVENTS} - set(REPLAY_NEVER)) | set(dep.replay)
+
+
+def event_keys(host: HostSpec) -> set[str]:
+    """The event topics ``host`` may put: ``events/<agent>`` of each agent it runs, and
+    ``events/<host>`` (what a script or an operator there says; :attr:`common.bus.Bus.source`
+    defaults to the host's name on a secure bus), unless that name is an agent's."""
+    names = {AGENT_NAMES.get(a.kind, a.kind.split()[0]) for a in host.agents}
+    if host.name not in AGENT_NAMES.values():
+        names.add(host.name)
+    return {f"{EVENTS}/{n}" for n in names}
+
+
 def host_rights(dep: Deployment, host: HostSpec) -> dict[str, set[str]]:
     """What ``host``'s certificate may do beyond every host's rights: message kind ->
     topics (``put``, ``liveliness_token``, ``serve`` (declare and reply), ``ask``)."""
@@ -100,7 +141,7 @@ def host_rights(dep: Deployment, host: HostSpec) -> dict[str, set[str]]:
     kinds = {a.kind for a in host.agents}
     names = {AGENT_NAMES.get(k, k.split()[0]) for k in kinds}
     rights: dict[str, set[str]] = {
-        "put": {t for k in kinds for t in PUBLISHES.get(k, ())},
+        "put": {t for k in kinds for t in PUBLISHES.get(k, ())} | event_keys(host),
         "liveliness_token": {f"alive/{n}" for n in names},
         "serve": {f"info/{n}" for n in names}
         | {f"{n}/status" for n in names}
@@ -109,6 +150,8 @@ def host_rights(dep: Deployment, host: HostSpec) -> dict[str, set[str]]:
     }
     if host.name in dep.release_hosts():
         rights["put"].add(RELEASE_TOPIC)
+    if "replay" in kinds:
+        rights["put"] |= replay_topics(dep)
     for kind, services in CONTROL.items():
         if host.name in dep.control_hosts(kind):
             rights["ask"].update(services)
@@ -146,10 +189,13 @@ def access_control(dep: Deployment) -> dict[str, Any]:
             "permission": "allow",
             "key_exprs": everything,
         },
-        _rule("anyone_publishes", ["put"], ("estop", "events")),
+        _rule("anyone_publishes", ["put"], ("estop",)),
         _rule("anyone_asks", ["query"], ANYONE_ASKS),
     ]
-    revoked = set(dep.revoked)
+    from agents.deployment.certs import revoked_serials_of
+
+    revoked_serials_of(dep)  # a bad serial is refused here, naming the file
+    revoked = set(dep.revoked)  # names (serials, "serial:HEX", name no certificate)
     known = [n for n, _addr in dep.identities() if n not in revoked]
     subjects: list[dict[str, Any]] = [{"id": "any_host", "cert_common_names": known}]
     policies: list[dict[str, Any]] = [
