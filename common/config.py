@@ -213,6 +213,34 @@ class SupervisorSection:
     # in events); plan with them (blended with the library) when learn_gaits is on
     learn_gaits: bool = False
     learn_prior_cycles: int = 10  # weight of the library's figures, in cycles
+    # With a gait library per surface (a world with surfaces): after every gait cycle,
+    # identify the surface from the cycle's measured motion, publish it on `surface`, and
+    # switch library and re-plan when another surface becomes confident (off: plan with the
+    # map's surfaces only; one library: nothing to identify)
+    identify_surface: bool = True
+    # posterior probability another surface needs before the supervisor switches to it
+    surface_threshold: float = 0.9
+    # prior probability that the surface changes from one gait cycle to the next
+    surface_hazard: float = 0.02
+    # share of a change's prior that follows the map's surface at the pose (0: ignore the map)
+    surface_map_weight: float = 0.8
+
+    def check(self) -> None:
+        """Raise ConfigError naming the key for a surface setting out of range (called by
+        :func:`load_config`, and by the supervisor's surface tracker for a section built
+        in code)."""
+        for key, low, high, text in (
+            ("surface_threshold", 0.5, 1.0, "in (0.5, 1)"),
+            ("surface_hazard", 0.0, 1.0, "in (0, 1)"),
+        ):
+            v = getattr(self, key)
+            if not (math.isfinite(v) and low < v < high):
+                raise ConfigError(f"config key 'supervisor.{key}' = {v!r}: must be {text}")
+        v = self.surface_map_weight
+        if not (math.isfinite(v) and 0.0 <= v <= 1.0):
+            raise ConfigError(
+                f"config key 'supervisor.surface_map_weight' = {v!r}: must be in [0, 1]"
+            )
 
 
 @dataclass

@@ -53,6 +53,15 @@ Behaviour.
   outside obstacles, the bridge back, the estop released) the stop is released and the
   supervisor re-plans from the measured pose (``recovery``).
 - ``failed``: no plan (its reason), the re-plan limit, or an open-loop miss.
+- Surfaces (issue 22): given a :class:`~common.gaits.GaitLibraries` (or a ``planner=`` whose
+  ``libraries`` hold two or more surfaces), each chunk's states come from the library of its
+  plan step's surface (``plan.surfaces``), and with ``identify_surface`` every completed
+  cycle updates the surface posterior (:mod:`agents.planner.surface_tracking`): a
+  :class:`~common.messages.Surface` message per update; when the confident surface changes,
+  an event ``surface_changed`` and a re-plan from the measured pose (``surface_changed``,
+  as soon as the running chunk ends) on the identified surface. ``SupervisorStatus.surface``
+  is the surface of the next step. With one library none of this happens (no ``Surface``
+  message, the same commands as before); ``learn_gaits`` blends only a single library.
 """
 
 from __future__ import annotations
@@ -70,9 +79,10 @@ from agents.planner.planner import Planner
 from agents.planner.prediction import CycleRecord, cycle_errors
 from agents.planner.replan_policy import ReplanPolicy
 from agents.planner.supervisor_status import distance_to_goal, event, status_of
+from agents.planner.surface_tracking import SurfaceTracker, tracker_for
 from common import messages, se2
 from common.config import PlannerSection, SupervisorSection
-from common.gaits import GaitLibrary
+from common.gaits import GaitLibraries, GaitLibrary
 from common.messages import EventLevel, GaitStatusKind, PlanReason, StopCause
 from common.messages import SupervisorMode as Mode
 from common.world import WorldMap
@@ -93,6 +103,8 @@ class _Command:
     sent: float
     last_heard: float
     completed: int = 0
+    states: tuple[int, ...] = ()
+    surface: str = ""  # the library its states came from ("": the one library)
 
 
 class Supervisor:
@@ -101,13 +113,17 @@ class Supervisor:
     def __init__(
         self,
         world: WorldMap | None,
-        library: GaitLibrary,
+        library: GaitLibrary | GaitLibraries,
         planner_section: PlannerSection | None = None,
         supervisor_section: SupervisorSection | None = None,
         *,
         planner: Planner | None = None,
         source: str = "planner",
     ):
+        # several surfaces' libraries: the planner holds them; self.library is its default's
+        self._given = library
+        if isinstance(library, GaitLibraries):
+            library = planner.library if planner is not None else next(iter(library))
         self.library = library
         self.psec = planner_section or PlannerSection()
         self.cfg = supervisor_section or SupervisorSection()
@@ -117,7 +133,8 @@ class Supervisor:
         self.gait_stats = GaitStats(self.pose_cov)
         self.surprised = False
         self.surprise: float | None = None  # of the last cycle
-        self._last_cycle: tuple[np.ndarray, str] | None = None  # measured pose, gait
+        # measured pose at the end of the last cycle, its gait's key and states
+        self._last_cycle: tuple[np.ndarray, str, tuple[int, ...]] | None = None
         self.source = source
         self.planner = planner
         self.plan_library = library  # the library of the current plan (learned, or as given)
@@ -126,6 +143,7 @@ class Supervisor:
             self.world = planner.world
         elif world is not None:
             self._set_world(world)
+        self.tracker: SurfaceTracker | None = tracker_for(self.planner, self.cfg)
         self.mode = Mode.IDLE
         self.reason = "no goal yet"
         self.goal: tuple[float, float, float] | None = None
@@ -291,7 +309,7 @@ class Supervisor:
         completed = cmd.cycles if finished else min(int(st.cycle), cmd.cycles)
         while cmd.completed < completed:
             cmd.completed += 1
-            self._cycle_completed(cmd, now)
+            self._cycle_completed(cmd, now, out)
         if finished:
             self.command = None
             switch = False
@@ -402,7 +420,10 @@ class Supervisor:
     # -- internals ---------------------------------------------------------------------------
     def _set_world(self, world: WorldMap) -> None:
         if self.planner is None:
-            self.planner = Planner(world, self.library, self.psec)
+            self.planner = Planner(world, self._given, self.psec)
+            self.library = self.planner.library
+            self.plan_library = self.library
+            self.tracker = tracker_for(self.planner, self.cfg)
         else:
             self.planner.set_world(world)
         self.world = world
@@ -438,10 +459,15 @@ class Supervisor:
             self.replans += 1
         self.plans_made += 1
         planner = self.planner
-        if self.cfg.learn_gaits and self.gait_stats.report():
+        if self.cfg.learn_gaits and self.gait_stats.report() and not self._surfaces:
             self.plan_library = self.gait_stats.library(self.library, self.cfg.learn_prior_cycles)
             planner = self.planner.with_library(self.plan_library)
-        plan = planner.plan(tuple(self.pose), self.goal[:2], self.goal[2], reason, self.pose_cov)
+        args = (tuple(self.pose), self.goal[:2], self.goal[2], reason, self.pose_cov)
+        if self.tracker is not None:
+            # the identified surface where the robot stands (None before any cycle: the map)
+            plan = planner.plan(*args, here=self.tracker.confident or None)
+        else:
+            plan = planner.plan(*args)
         self.surprised = False
         self.plan_id += 1
         self.plan = plan
@@ -492,8 +518,9 @@ class Supervisor:
             return
         name = plan.steps[self.step_index][0]
         cycles = self._next_chunk_cycles()
-        gait = self.plan_library[name]
-        cmd = _Command(self.next_command_id, name, int(cycles), now, now)
+        surface, gait = self._step_gait(self.step_index)
+        states = tuple(int(s) for s in gait.states)
+        cmd = _Command(self.next_command_id, name, int(cycles), now, now, 0, states, surface)
         self.next_command_id += 1
         self.command = cmd
         out.append(
@@ -509,7 +536,42 @@ class Supervisor:
             )
         )
 
-    def _cycle_completed(self, cmd: _Command, now: float) -> None:
+    @property
+    def _surfaces(self) -> bool:
+        """Whether the planner plans with several surfaces' libraries."""
+        libraries = getattr(self.planner, "libraries", None)
+        return libraries is not None and len(libraries) > 1
+
+    @property
+    def planning_surface(self) -> str:
+        """The surface the next step is planned on (``""``: one library)."""
+        plan = self.plan
+        if plan is not None and plan.ok and self.step_index < len(getattr(plan, "surfaces", [])):
+            return plan.surfaces[self.step_index]
+        if self.tracker is not None and self.tracker.confident:
+            return self.tracker.confident
+        return self.library.surface if self._surfaces else ""
+
+    def _step_gait(self, index: int):
+        """``(surface, gait)`` of plan step ``index``: from the library of the step's surface
+        with several libraries, else from the plan's library (``surface`` ``""``)."""
+        name = self.plan.steps[index][0]
+        surfaces = getattr(self.plan, "surfaces", None) or []
+        if self._surfaces and index < len(surfaces):
+            return surfaces[index], self.planner.library_for(surfaces[index])[name]
+        return "", self.plan_library[name]
+
+    def _identify(self, start, cmd: _Command, now: float, out: list) -> None:
+        """One measured cycle of ``cmd`` from ``start`` to the measured pose: the surface
+        message, and on a confident change its event and a re-plan."""
+        got, switched = self.tracker.observe(
+            start, self.pose, cmd.states, cmd.gait, self.world, self.source, now
+        )
+        out.extend(got)
+        if switched and self.mode == Mode.EXECUTING and self.goal is not None:
+            self._replan_when_possible(PlanReason.SURFACE_CHANGED, now, out)
+
+    def _cycle_completed(self, cmd: _Command, now: float, out: list) -> None:
         self.command_failures = 0
         self.cycles_done += 1
         if self.plan is None or not self.plan.ok:
@@ -535,10 +597,14 @@ class Supervisor:
                 self.surprise = sur
                 if self.policy.is_surprise(sur):
                     self.surprised = True
+            # one library: stats per gait name, as before; several: per gait and surface
+            key = f"{cmd.gait}@{cmd.surface}" if cmd.surface else cmd.gait
             last = self._last_cycle
-            if last is not None and last[1] == cmd.gait:
-                self.gait_stats.add(cmd.gait, se2.between(last[0], self.pose))
-            self._last_cycle = (self.pose.copy(), cmd.gait)
+            self._last_cycle = (self.pose.copy(), key, cmd.states)
+            if last is not None and last[1] == key and last[2] == cmd.states:
+                self.gait_stats.add(key, se2.between(last[0], self.pose))
+                if self.tracker is not None:
+                    self._identify(last[0], cmd, now, out)
         self.history.append(
             CycleRecord(
                 self.plan_id,
@@ -587,7 +653,7 @@ class Supervisor:
         """Whether the next chunk, run from the measured pose, would enter occupied cells."""
         if self.pose is None or self.planner is None:
             return False
-        gait = self.plan_library[self.plan.steps[self.step_index][0]]
+        gait = self._step_gait(self.step_index)[1]
         return next_chunk_blocked(
             self.pose,
             gait,

@@ -25,7 +25,8 @@ def distance_to_goal(pose, goal) -> float | None:
 
 def status_of(sup: Supervisor, now: float) -> SupervisorStatus:
     """The status of ``sup`` at ``now``: mode and reason, errors against the plan's
-    prediction, distance to the goal, re-plans and progress."""
+    prediction, distance to the goal, re-plans and progress, and the surface of the next step
+    (``""`` with one library: the status keeps its bytes)."""
     return SupervisorStatus(
         mode=sup.mode,
         distance_to_goal=distance_to_goal(sup.pose, sup.goal),
@@ -37,6 +38,7 @@ def status_of(sup: Supervisor, now: float) -> SupervisorStatus:
         cycles_done=sup.cycles_done,
         reason=sup.reason,
         stamp=now,
+        surface=sup.planning_surface,
     )
 
 

@@ -90,7 +90,7 @@ class SurfaceModels:
         states = {tuple(g.states) for s in libraries.surfaces for g in libraries[s]}
         out: dict = {}
         for s in libraries.surfaces:
-            own = {tuple(g.states): (g.motion, g.covariance) for g in libraries[s]}
+            own = {tuple(g.states): (g.mean, g.cov) for g in libraries[s]}
             for st in states:
                 if st in own:
                     out.setdefault(s, {})[st] = own[st]
