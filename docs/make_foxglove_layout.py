@@ -10,7 +10,9 @@ layouts, but panels keyed ``Type!id`` in ``configById`` and a binary split tree.
 Panels: the 3D scene (world frame; points clicked with the publish tool go to
 /clicked_point, a goal with ``terresoro view --allow-goals``), the camera image with its
 annotations, the position and heading errors over time (the paper's Fig. 5) with the
-distance to the goal, and the log (events, plans, mode changes).
+distance to the goal, the surface posterior (the probability of every surface the shipped
+gait libraries name, one series each, and of the confident surface; issue 22), and the log
+(events, plans, mode changes). Run it again after shipping a library of a new surface.
 """
 
 from __future__ import annotations
@@ -21,7 +23,19 @@ from pathlib import Path
 
 import foxglove.layouts as fl
 
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+from common.gaits import GAITS_DIR, load_libraries  # noqa: E402
+
 OUT = Path(__file__).resolve().parent / "foxglove-layout.json"
+
+
+def shipped_surfaces() -> list[str]:
+    """Every surface named by a library in ``gaits/``, in file then library order."""
+    names: list[str] = []
+    for f in sorted(GAITS_DIR.glob("*.toml")):
+        names += [s for s in load_libraries(f).surfaces if s and s not in names]
+    return names
 
 
 def layout(robot: str = "r1") -> fl.Layout:
@@ -74,6 +88,19 @@ def layout(robot: str = "r1") -> fl.Layout:
             show_legend=True,
         )
     )
+    surface = f"{p}/surface"
+    posterior = fl.PlotPanel(
+        config=fl.PlotConfig(
+            paths=[
+                fl.PlotSeries(
+                    value=f'{surface}.probabilities[:]{{surface=="{name}"}}.p', label=f"p({name})"
+                )
+                for name in shipped_surfaces()
+            ]
+            + [fl.PlotSeries(value=f"{surface}.confident_p", label="p(confident surface)")],
+            show_legend=True,
+        )
+    )
     logs = fl.LogPanel(config=fl.LogConfig(topic_to_render=f"{p}/log"))
 
     def item(content, proportion):
@@ -81,7 +108,13 @@ def layout(robot: str = "r1") -> fl.Layout:
 
     right = fl.SplitContainer(
         direction="column",
-        items=[item(image, 2), item(errors, 1), item(heading, 1), item(logs, 1)],
+        items=[
+            item(image, 2),
+            item(errors, 1),
+            item(heading, 1),
+            item(posterior, 1),
+            item(logs, 1),
+        ],
     )
     return fl.Layout(
         content=fl.SplitContainer(direction="row", items=[item(three_d, 3), item(right, 2)])

@@ -53,6 +53,7 @@ CHANNELS: dict[str, str] = {
     "supervisor/status": status.SUPERVISOR_SCHEMA["title"],
     "gait/status": status.GAIT_SCHEMA["title"],
     "plan": status.PLAN_SCHEMA["title"],
+    "surface": status.SURFACE_SCHEMA["title"],
     "log": "foxglove.Log",
 }
 # Channels whose last message a newly subscribed client needs at once (the scene is built
@@ -67,6 +68,7 @@ TOPICS = (
     "plan",
     "gait/status",
     "supervisor/status",
+    "surface",
     "events",
     "estop",
     "sim/truth",
@@ -103,6 +105,7 @@ class ViewChannels:
             ),
             "gait/status": foxglove.Channel(t("gait/status"), schema=status.GAIT_SCHEMA, **c),
             "plan": foxglove.Channel(t("plan"), schema=status.PLAN_SCHEMA, **c),
+            "surface": foxglove.Channel(t("surface"), schema=status.SURFACE_SCHEMA, **c),
             "log": LogChannel(t("log"), **c),
         }
         self._last: dict[tuple[str, str], Any] = {}
@@ -202,6 +205,7 @@ class ViewModel:
         self._robot_drawn = False
         self._mode = ""
         self._status_line = ""
+        self._surface: m.Surface | None = None  # the latest surface posterior
         self._trail = PathTrail()
         self._path_dirty = False
         self._next_path = 0
@@ -214,6 +218,7 @@ class ViewModel:
             "plan": self._on_plan,
             "gait/status": self._on_gait_status,
             "supervisor/status": self._on_supervisor,
+            "surface": self._on_surface,
             "events": self._on_event,
             "estop": self._on_estop,
             "sim/truth": self._on_truth,
@@ -408,8 +413,11 @@ class ViewModel:
             level = "warning" if s.mode in ("failed", "stopped") else "info"
             self.ch.log("log", status.text_log(s.stamp, level, "supervisor", text), t)
             self._mode = s.mode
-        d = s.distance_to_goal
-        self._status_line = s.mode + (f"  goal {d * 100:.1f} cm" if d is not None else "")
+        self._status_line = status.status_line(s, self._surface)
+
+    def _on_surface(self, s: m.Surface, t: int) -> None:
+        self._surface = s
+        self.ch.log("surface", status.surface_json(s), t)
 
     def _on_event(self, e: m.Event, t: int) -> None:
         self.ch.log("log", status.event_log(e), t)

@@ -1,4 +1,5 @@
-"""The view's text and number channels: supervisor status, gait status and plans as JSON
+"""The view's text and number channels: supervisor status, gait status, plans and the
+surface posterior as JSON
 (with their JSON Schemas, for Foxglove's Plot and Raw Message panels), events, re-plans and
 mode changes as ``foxglove.Log`` lines (Log panel); and goals published from Foxglove's 3D
 panel turned into bus goals."""
@@ -18,7 +19,10 @@ __all__ = [
     "SUPERVISOR_SCHEMA",
     "GAIT_SCHEMA",
     "PLAN_SCHEMA",
+    "SURFACE_SCHEMA",
     "supervisor_json",
+    "surface_json",
+    "status_line",
     "gait_json",
     "plan_json",
     "event_log",
@@ -69,8 +73,9 @@ SUPERVISOR_SCHEMA = _schema(
         "gait": {"type": "string"},
         "cycles_done": {"type": "integer"},
         "reason": {"type": "string"},
+        "surface": {"type": "string"},
     },
-    optional=_MAYBE_FIELDS,
+    optional=(*_MAYBE_FIELDS, "surface"),
 )
 GAIT_SCHEMA = _schema(
     "terresoro.view.GaitStatus",
@@ -111,6 +116,36 @@ PLAN_SCHEMA = _schema(
 )
 
 
+# The posterior per surface as a list (the surfaces are the robot's, known only when the
+# messages come): a Plot series picks one with a filter,
+# ``/r1/surface.probabilities[:]{surface=="carpet"}.p``.
+SURFACE_SCHEMA = _schema(
+    "terresoro.view.Surface",
+    "What the robot walks on, after each gait cycle: the posterior probability p of every "
+    "surface, the most likely and the confident one (what the supervisor plans with), the "
+    "probability of the confident one, the map's surface at the pose, and the cycles since "
+    "the last change point; switched is true on the cycle the confident surface changed.",
+    {
+        "probabilities": {
+            "type": "array",
+            "items": {
+                "type": "object",
+                "properties": {"surface": {"type": "string"}, "p": {"type": "number"}},
+                "required": ["surface", "p"],
+            },
+        },
+        "most_likely": {"type": "string"},
+        "confident": {"type": "string"},
+        "confident_p": {"type": "number"},
+        "map_surface": {"type": "string"},
+        "cycles_since_change": {"type": "integer"},
+        "cycle": {"type": "integer"},
+        "gait": {"type": "string"},
+        "switched": {"type": "boolean"},
+    },
+)
+
+
 def _time(stamp: float) -> dict[str, int]:
     t = timestamp(stamp)
     return {"sec": t.sec, "nsec": t.nsec}
@@ -133,7 +168,39 @@ def supervisor_json(s: m.SupervisorStatus) -> dict[str, Any]:
         "cycles_done": s.cycles_done,
         "reason": s.reason,
     }
+    if s.surface:  # one library: no surface, the channel's messages as before
+        out["surface"] = s.surface
     return {k: v for k, v in out.items() if v is not None or k not in _MAYBE_FIELDS}
+
+
+def surface_json(s: m.Surface) -> dict[str, Any]:
+    """The surface posterior as plain JSON (:data:`SURFACE_SCHEMA`)."""
+    probs = s.probabilities
+    return {
+        "timestamp": _time(s.stamp),
+        "probabilities": [{"surface": k, "p": float(v)} for k, v in probs.items()],
+        "most_likely": s.most_likely,
+        "confident": s.confident,
+        "confident_p": float(probs.get(s.confident, 0.0)),
+        "map_surface": s.map_surface,
+        "cycles_since_change": s.cycles_since_change,
+        "cycle": s.cycle,
+        "gait": s.gait,
+        "switched": s.switched,
+    }
+
+
+def status_line(s: m.SupervisorStatus, surface: m.Surface | None = None) -> str:
+    """The line drawn on the camera image: the mode, the distance to the goal and, with
+    several surfaces, the surface the next step is planned on with its probability (from
+    the latest ``surface`` message), e.g. ``executing  goal 12.3 cm  on carpet (p 0.97)``."""
+    d = s.distance_to_goal
+    line = s.mode + (f"  goal {d * 100:.1f} cm" if d is not None else "")
+    if s.surface:
+        line += f"  on {s.surface}"
+        if surface is not None and s.surface in surface.probabilities:
+            line += f" (p {surface.probabilities[s.surface]:.2f})"
+    return line
 
 
 def gait_json(g: m.GaitStatus, limbs: int = 4) -> dict[str, Any]:

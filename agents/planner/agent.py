@@ -3,7 +3,11 @@
 Subscribes to ``pose``, ``goal``, ``world``, ``gait/status`` and ``estop`` and watches the
 liveliness of the bridge (agent ``actuator``); feeds each into the supervisor with the
 current time and publishes whatever it returns (``plan``, ``gait/command``, ``estop``,
-``supervisor/status``, ``events``). Besides, it ticks the supervisor at 10 Hz (pose timeout)
+``supervisor/status``, ``events``, and ``surface`` when it identifies the surface).
+On a world with surfaces and a gait file with a library per surface (``planner_libraries``)
+the supervisor plans with every surface's library and identifies the surface after every
+cycle (``[supervisor] identify_surface``); otherwise it plans with the one library of
+``[sim] surface``, as always. Besides, it ticks the supervisor at 10 Hz (pose timeout)
 and publishes ``supervisor/status`` at ``[supervisor] status_rate``. Malformed messages are
 counted and dropped; the agent keeps running. ``terresoro/<robot>/planner/status`` answers
 its counters.
@@ -17,12 +21,13 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
+from agents.planner.planner import Planner
 from agents.planner.supervisor import Supervisor
 from common import messages
 from common.agent_shell import AgentShell
 from common.config import Config
 from common.keys import ESTOP_RELEASE
-from common.robot_gaits import planner_library
+from common.robot_gaits import planner_libraries, planner_library
 from common.world import WorldMap, load_world
 
 __all__ = ["PlannerAgent", "PlannerOptions"]
@@ -43,6 +48,25 @@ class PlannerOptions:
     duration: float = 0.0  # s before it ends by itself (0: run until stopped)
 
 
+def surface_libraries(world: WorldMap, gaits: str, robot):
+    """Every surface's library of ``gaits`` for ``robot`` when ``world`` names surfaces and
+    the file holds two or more; None otherwise (plan with one library, as always)."""
+    if not world.has_surfaces:
+        return None
+    libraries = planner_libraries(gaits, robot)
+    if len(libraries) < 2:
+        return None
+    if not hasattr(Planner, "library_for"):
+        # the planner of this tree plans with one library (issue 22's planner not in yet)
+        log.warning(
+            "world %r names surfaces but this planner plans with one library: "
+            "no surface identification",
+            world.name,
+        )
+        return None
+    return libraries
+
+
 class PlannerAgent(AgentShell[PlannerOptions]):
     """The bus shell around one supervisor. All supervisor calls hold one lock."""
 
@@ -54,10 +78,11 @@ class PlannerAgent(AgentShell[PlannerOptions]):
         if opts.world_goal and opts.goal is None and self.world.goal is None:
             raise ValueError(f"world {self.world.name!r} has no goal (--world-goal)")
         # the robot's library for its surface; another robot's library is refused here
-        self.library = planner_library(
-            opts.gaits or cfg.planner.gaits, cfg.robot.description(), cfg.sim.surface
-        )
-        self.sup = Supervisor(self.world, self.library, cfg.planner, cfg.supervisor, source=AGENT)
+        gaits, robot = opts.gaits or cfg.planner.gaits, cfg.robot.description()
+        self.library = planner_library(gaits, robot, cfg.sim.surface)
+        self.libraries = surface_libraries(self.world, gaits, robot)
+        given = self.libraries if self.libraries is not None else self.library
+        self.sup = Supervisor(self.world, given, cfg.planner, cfg.supervisor, source=AGENT)
         self._lock = threading.Lock()
         self.malformed = 0
         self.errors = 0

@@ -40,15 +40,19 @@ def test_the_lichtblick_layout_shows_the_view_s_channels():
     leaves = _leaves(doc["layout"])
     assert sorted(leaves) == sorted(doc["configById"])
     kinds = [k.split("!")[0] for k in leaves]
-    assert set(kinds) == PANELS and kinds.count("Plot") == 2
+    assert set(kinds) == PANELS and kinds.count("Plot") == 3
     topics = channel_topics("r1")
-    schemas = {s["title"]: s for s in (status.SUPERVISOR_SCHEMA, status.GAIT_SCHEMA)}
+    schemas = {
+        s["title"]: s for s in (status.SUPERVISOR_SCHEMA, status.GAIT_SCHEMA, status.SURFACE_SCHEMA)
+    }
     for key, config in doc["configById"].items():
         kind = key.split("!")[0]
         if kind == "Plot":
             for path in config["paths"]:
                 topic, _, field = path["value"].partition(".")
-                assert field in schemas[topics[topic]]["properties"], path
+                # a field, or a filtered array's element: probabilities[:]{surface=="x"}.p
+                root = field.split("[")[0].split(".")[0]
+                assert root in schemas[topics[topic]]["properties"], path
                 assert path["enabled"] is True and path["timestampMethod"] == "receiveTime"
         elif kind == "Image":
             assert config["imageMode"]["imageTopic"] in topics

@@ -241,9 +241,15 @@ def test_the_shipped_layout_is_current_and_names_the_views_channels(tmp_path):
 
             schema = {
                 s["title"]: s
-                for s in (status.SUPERVISOR_SCHEMA, status.GAIT_SCHEMA, status.PLAN_SCHEMA)
+                for s in (
+                    status.SUPERVISOR_SCHEMA,
+                    status.GAIT_SCHEMA,
+                    status.PLAN_SCHEMA,
+                    status.SURFACE_SCHEMA,
+                )
             }
-            assert field in schema[topics[topic]]["properties"], name
+            root = field.split("[")[0].split(".")[0]  # probabilities[:]{surface=="x"}.p
+            assert root in schema[topics[topic]]["properties"], name
     assert {"/r1/camera/image", "/r1/camera/annotations", "/r1/log", "/r1/scene/world"} <= set(
         names
     )

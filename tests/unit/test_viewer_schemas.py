@@ -36,7 +36,7 @@ def test_every_live_channel_schema_is_read_by_the_viewers():
             continue
         json_channels += 1
         assert viewer_refusals(json.loads(schema.data), f"/r1/{suffix}") == []
-    assert json_channels == 3
+    assert json_channels == 4  # supervisor/status, gait/status, plan, surface
 
 
 def _check_values(schema: dict, value: dict, where: str) -> None:
