@@ -19,7 +19,7 @@ from support.surface_loop import (
 from agents.planner.supervisor import Supervisor
 from agents.planner.surface_tracking import SurfaceTracker, tracker_for
 from common import messages
-from common.config import ConfigError, SupervisorSection, load_config
+from common.config import Config, ConfigError, SupervisorSection, load_config
 from common.gaits import GaitLibraries, load_library
 from common.world import load_world
 
@@ -164,3 +164,33 @@ def test_config_knows_the_keys(tmp_path):
     assert "surface_threshold = 0.95" in cfg.to_toml()
     with pytest.raises(ConfigError, match="'supervisor.surface_threshold' = 1.5"):
         load_config(f, ["supervisor.surface_threshold=1.5"])
+
+
+def test_the_agent_takes_every_surfaces_library_on_a_world_with_surfaces(tmp_path):
+    from agents.planner.agent import PlannerAgent, PlannerOptions, surface_libraries
+    from agents.planner.planner import Planner
+    from common.robot import load_robot
+
+    three = load_robot("terresoro3")
+    plain = load_world("world1")
+    # world1 with a carpet strip over a black_mat floor (the surface key before any table)
+    world = tmp_path / "w.toml"
+    world.write_text(
+        'surface = "black_mat"\n'
+        + open(plain.path).read()
+        + '\n[[surface_region]]\nsurface = "carpet"\nrect = [0.5, 0.0, 0.9, 1.2]\n'
+    )
+    surfaced = load_world(world)
+    assert surface_libraries(plain, "published", three) is None  # no surfaces: one library
+    four = load_robot("terresoro4")
+    assert surface_libraries(surfaced, "published", four) is None  # a file of one library
+    got = surface_libraries(surfaced, "published", three)
+    if hasattr(Planner, "library_for"):  # issue 22's planner is in
+        assert got is not None and got.surfaces == ["black_mat", "whiteboard", "carpet"]
+    else:  # the one-library planner: warned, planned with one library
+        assert got is None
+    cfg = Config()
+    cfg.robot.kind = "terresoro3"
+    agent = PlannerAgent(cfg, PlannerOptions(world=str(world)), bus=object())
+    assert agent.libraries is got or agent.libraries.surfaces == got.surfaces
+    assert (agent.sup.tracker is not None) == (got is not None)
