@@ -28,6 +28,7 @@ __all__ = [
     "surface_world",
     "FloorRobot",
     "SurfacePlannerStandIn",
+    "spy",
     "drive",
 ]
 
@@ -113,13 +114,13 @@ class SurfacePlannerStandIn:
     plan carries ``surfaces`` (one per step). It plans the whole way with the library of
     the surface where the plan starts (``here``, else the map's): enough to drive the
     supervisor, not the lattice's per-step prediction. ``calls`` keeps each plan's
-    ``(reason, here, surface)``."""
+    ``(reason, here, surfaces)``, as :func:`spy` does for the real planner."""
 
     def __init__(self, world, libs: GaitLibraries, section=None):
         self.libraries = libs
         self.library = libs[libs.surfaces[0]]
         self._planners = {s: Planner(world, libs[s], section) for s in libs.surfaces}
-        self.calls: list[tuple[str, str | None, str]] = []
+        self.calls: list[tuple[str, str | None, list[str]]] = []
 
     @property
     def world(self):
@@ -144,8 +145,23 @@ class SurfacePlannerStandIn:
         surface = here or self.world.surface_at(start[0], start[1]) or self.library.surface
         plan = self._planners[surface].plan(start, goal, radius, reason, start_cov)
         plan.surfaces = [surface] * len(plan.steps)
-        self.calls.append((str(reason), here, surface))
+        self.calls.append((str(reason), here, list(plan.surfaces)))
         return plan
+
+
+def spy(planner):
+    """``planner`` keeping, like the stand-in, ``calls``: each plan's ``(reason, here,
+    surfaces)`` (plan k of a supervisor is call k)."""
+    planner.calls = []
+    plan = planner.plan
+
+    def recorded(start, goal, radius=None, reason="initial", start_cov=None, *, here=None):
+        got = plan(start, goal, radius, reason, start_cov, here=here)
+        planner.calls.append((str(reason), here, list(got.surfaces)))
+        return got
+
+    planner.plan = recorded
+    return planner
 
 
 def drive(sup, robot: FloorRobot, max_cycles: int = 600):
