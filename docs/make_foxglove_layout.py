@@ -30,9 +30,17 @@ from common.gaits import GAITS_DIR, load_libraries  # noqa: E402
 OUT = Path(__file__).resolve().parent / "foxglove-layout.json"
 
 
+# The surfaces of the shipped libraries: the three-limb robot's real ones
+# (gaits/terresoro3.toml) and the four-limb robot's synthetic ones named after the
+# simulator's variants (gaits/terresoro4_surfaces.toml). Listed here so that the layout
+# does not depend on which of those files a tree has; a library of another surface in
+# gaits/ is added after them.
+SURFACES = ("black_mat", "whiteboard", "carpet", "default", "slippery", "lopsided")
+
+
 def shipped_surfaces() -> list[str]:
-    """Every surface named by a library in ``gaits/``, in file then library order."""
-    names: list[str] = []
+    """:data:`SURFACES`, then any other surface a library in ``gaits/`` names."""
+    names = list(SURFACES)
     for f in sorted(GAITS_DIR.glob("*.toml")):
         names += [s for s in load_libraries(f).surfaces if s and s not in names]
     return names

@@ -7,6 +7,7 @@ import json
 
 import foxglove
 from mcap.reader import make_reader
+from support import ROOT
 from support.viewer_schema import viewer_refusals
 
 from adapters.foxglove import status
@@ -80,3 +81,20 @@ def test_log_export_carries_the_surface(tmp_path):
     assert [d["confident_p"] for d in surfaces] == [0.98, 0.6, 0.93, 0.99]
     assert [d["switched"] for d in surfaces] == [False, False, True, False]
     assert [d["surface"] for t, d in got if t == "/r1/supervisor/status"] == ["carpet"]
+
+
+def test_the_layout_plots_every_shipped_surface():
+    from common.gaits import GAITS_DIR, load_libraries
+
+    doc = json.loads((ROOT / "docs" / "foxglove-layout-lichtblick.json").read_text())
+    plotted = {
+        path["value"]
+        for key, config in doc["configById"].items()
+        if key.startswith("Plot!")
+        for path in config["paths"]
+    }
+    shipped = {s for f in GAITS_DIR.glob("*.toml") for s in load_libraries(f).surfaces if s}
+    assert "carpet" in shipped
+    for name in shipped:
+        assert f'/r1/surface.probabilities[:]{{surface=="{name}"}}.p' in plotted, name
+    assert "/r1/surface.confident_p" in plotted
