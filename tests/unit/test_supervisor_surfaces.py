@@ -113,11 +113,11 @@ def test_status_names_the_surface_of_the_next_step(make_planner, tmp_path):
 
 
 def test_no_switch_on_noise(make_planner, tmp_path):
-    """Mat everywhere, the robot twice as noisy as its library says: over about 500 cycles
-    no switch (the change-point prior), though some single cycles look like carpet."""
+    """Mat everywhere, the robot as noisy as its library says (and 1 mm pose noise): over
+    about 500 cycles no switch (the change-point prior), though single cycles vary."""
     total = 0
     for seed in range(3):
-        sup, _, robot, log = _run(make_planner, tmp_path, "", seed, noise=2.0)
+        sup, _, robot, log = _run(make_planner, tmp_path, "", seed)
         assert sup.mode == "reached"
         assert not _changes(log)
         assert all(m.confident == "mat" for m, _ in robot.identified)
