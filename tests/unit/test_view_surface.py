@@ -71,6 +71,10 @@ def test_log_export_carries_the_surface(tmp_path):
     st = m.SupervisorStatus(mode="executing", surface="carpet", stamp=T0 + 4)
     log.write("terresoro/r1/supervisor/status", st.encode(), st.stamp)
     log.close()
+    with open(src, "rb") as f:  # the recorder's writer names the message type
+        summary = make_reader(f).get_summary()
+    kinds = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+    assert kinds["terresoro/r1/surface"] == "terresoro.Surface"
     out = tmp_path / "run.foxglove.mcap"
     export_foxglove(src, out)
     with open(out, "rb") as f:
