@@ -47,6 +47,8 @@ SUPPORT_ALLOWED = {
     "benchmarks/localize.py",  # the occlusion scenes of tests/support/camera_scenes.py
     "benchmarks/network.py",  # the network hosts of tests/support/netlab.py (the fault test)
     "benchmarks/record.py",  # a real router process (support.RouterProcess)
+    # the two-surface closed loop of tests/support/surface_loop.py (the supervisor's tests)
+    "benchmarks/surface_tracking.py",
 }
 
 # What an example may import besides the standard library: what a user's script has.
