@@ -79,9 +79,19 @@ def test_a_real_change_is_identified_switched_and_replanned_for(make_planner, tm
     # each switch is followed by a re-plan on the identified surface, from the measured pose
     plans = kinds(log, messages.Plan)
     assert sum(p.reason == "surface_changed" for p in plans) >= 1
-    replans = [c for c in planner.calls if c[0] == "surface_changed"]
-    assert replans and all(surfaces[0] == here for _, here, surfaces in replans)
-    assert replans[0][1] == "carpet"
+    # ... told the surface confident when it is made (the robot may have stepped back
+    # within the chunk: then the switch back is in the same re-plan)
+    confident, k, told = "mat", 0, []
+    for msg in log:
+        if isinstance(msg, messages.Surface):
+            confident = msg.confident
+        elif isinstance(msg, messages.Plan):
+            reason, here, surfaces = planner.calls[k]
+            k += 1
+            if reason == "surface_changed":
+                assert here == confident == surfaces[0]
+                told.append(here)
+    assert "carpet" in told
 
 
 def test_chunks_take_the_states_of_their_steps_surface(make_planner, tmp_path):
