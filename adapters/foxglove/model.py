@@ -54,6 +54,7 @@ CHANNELS: dict[str, str] = {
     "supervisor/status": status.SUPERVISOR_SCHEMA["title"],
     "gait/status": status.GAIT_SCHEMA["title"],
     "plan": status.PLAN_SCHEMA["title"],
+    "surface": status.SURFACE_SCHEMA["title"],
     "log": "foxglove.Log",
 }
 # Channels whose last message a newly subscribed client needs at once (the scene is built
@@ -68,6 +69,7 @@ TOPICS = (
     "plan",
     "gait/status",
     "supervisor/status",
+    "surface",
     "events",  # events/** on the bus: every agent's, the source taken from the key
     "estop",
     ESTOP_RELEASE,
@@ -105,6 +107,7 @@ class ViewChannels:
             ),
             "gait/status": foxglove.Channel(t("gait/status"), schema=status.GAIT_SCHEMA, **c),
             "plan": foxglove.Channel(t("plan"), schema=status.PLAN_SCHEMA, **c),
+            "surface": foxglove.Channel(t("surface"), schema=status.SURFACE_SCHEMA, **c),
             "log": LogChannel(t("log"), **c),
         }
         self._last: dict[tuple[str, str], Any] = {}
@@ -206,6 +209,7 @@ class ViewModel:
         self._status_line = ""
         self._supervisor_line = ""  # the supervisor's part of the status line
         self._estop_line = ""  # the estop's part: pressed, or just released
+        self._surface: m.Surface | None = None  # the latest surface posterior
         self._trail = PathTrail()
         self._path_dirty = False
         self._next_path = 0
@@ -218,6 +222,7 @@ class ViewModel:
             "plan": self._on_plan,
             "gait/status": self._on_gait_status,
             "supervisor/status": self._on_supervisor,
+            "surface": self._on_surface,
             "events": self._on_event,
             "estop": self._on_estop,
             ESTOP_RELEASE: self._on_release,
@@ -417,8 +422,7 @@ class ViewModel:
             self._mode = s.mode
             if self._estop_line.startswith("estop released"):
                 self._estop_line = ""  # the release was seen; the mode says what followed
-        d = s.distance_to_goal
-        self._supervisor_line = s.mode + (f"  goal {d * 100:.1f} cm" if d is not None else "")
+        self._supervisor_line = status.status_line(s, self._surface)
         self._compose_status()
 
     def _compose_status(self) -> None:
@@ -433,6 +437,10 @@ class ViewModel:
         supervisor's mode and distance to the goal."""
         with self._lock:
             return self._status_line
+
+    def _on_surface(self, s: m.Surface, t: int) -> None:
+        self._surface = s
+        self.ch.log("surface", status.surface_json(s), t)
 
     def _on_event(self, e: m.Event, t: int) -> None:
         claimed = e.data.get("claimed_source")

@@ -44,7 +44,8 @@ def test_a_world_without_surfaces_moves_the_body_exactly_as_before():
     ]
     assert (b.collisions, b.transitions, b.surface) == (0, 85, "")
     b3 = Body(load_model("terresoro3_carpet", robot=R3), w, w.start, knobs=BodyKnobs(seed=11))
-    for g in load_libraries("terresoro3")["carpet"]:
+    carpet = load_libraries("terresoro3")["carpet"]
+    for g in [carpet.rotation, *carpet.translations]:  # the planned gaits (not role "other")
         b3.run_states(g.states, cycles=6)
     assert [float(v) for v in b3.pose] == [
         0.29577591299718664,
