@@ -46,9 +46,14 @@ def best_first(start, goal, radius, costmap, cgo, prim, threshold, record, explo
 
     def grow(n: int, e: Expansion | None = None):
         if e is None:
-            e = expand(tree.poses[n], prim, costmap, cgo, threshold, record, chance)
+            g = tree.poses[n]
+            here = prim.at(g[0], g[1])  # the table of the surface where the step starts
+            e = expand(
+                g, here, costmap, cgo, threshold, record, None if chance is None else chance(here)
+            )
             if record:
                 explored.append(e)
+        tree.tables[n] = e.prim
         return _successors(e, n, goal, radius, tree, closed, frontier)
 
     closed.close(start)
@@ -81,7 +86,7 @@ def best_first(start, goal, radius, costmap, cgo, prim, threshold, record, explo
         count += 1
     if found is None:
         return None, count
-    return tree.steps_to(found, prim), count
+    return tree.steps_to(found), count
 
 
 class _ClosedSet:
@@ -111,12 +116,14 @@ class _ClosedSet:
 
 class _Tree:
     """The search tree. Nodes: pose, parent index and the lattice action (a, i, j) that
-    reached it; node 0 is the start."""
+    reached it; node 0 is the start. ``tables[n]``: the lattice table node n was expanded
+    with (its surface's), which names the actions of its children."""
 
     def __init__(self, start):
         self.poses = [start]
         self.parents = [-1]
         self.acts: list[tuple[int, int, int] | None] = [None]
+        self.tables: dict[int, Primitives] = {}
 
     def add(self, pose, parent: int, act) -> int:
         self.poses.append(pose)
@@ -124,11 +131,12 @@ class _Tree:
         self.acts.append(act)
         return len(self.poses) - 1
 
-    def steps_to(self, n: int, prim: Primitives) -> list[list[tuple[str, int]]]:
-        """The gait steps from the start to node ``n``, one list per expansion."""
-        out: list[list[tuple[str, int]]] = []
+    def steps_to(self, n: int) -> list[tuple[str, list[tuple[str, int]]]]:
+        """The gait steps from the start to node ``n``: (surface, steps) per expansion."""
+        out: list[tuple[str, list[tuple[str, int]]]] = []
         while n > 0:
-            out = [prim.actions(*self.acts[n])] + out
+            table = self.tables[self.parents[n]]
+            out = [(table.surface, table.actions(*self.acts[n]))] + out
             n = self.parents[n]
         return out
 

@@ -41,6 +41,7 @@ class Expansion:
     cgo: np.ndarray
     paths: np.ndarray | None = None  # (A, d, N_T*k, 2) world points (record only)
     rot_paths: np.ndarray | None = None
+    prim: Primitives | None = None  # the lattice table (its surface's) that made it
 
 
 @dataclass
@@ -111,7 +112,7 @@ def expand(
         [tx[..., ei], ty[..., ei], se2.wrap(g[2] + tr[..., ei, 2])],
         axis=-1,
     )
-    exp = Expansion(pose=g, ends=ends, valid=valid, cgo=np.where(valid, values, np.inf))
+    exp = Expansion(pose=g, ends=ends, valid=valid, cgo=np.where(valid, values, np.inf), prim=prim)
     if record:
         exp.paths = np.stack([tx, ty], axis=-1)
         exp.rot_paths = np.stack([rx, ry], axis=-1)

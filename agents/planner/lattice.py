@@ -33,6 +33,15 @@ from ``P_0``: every rotate-then-translate step is run from a measured pose, whic
 supervisor checks with the same test before it sends the step (it re-plans when the test
 fails). With ``P_0 = 0`` and zero gait covariances every radius is 0 and the search is the
 paper's, exactly.
+
+Across surfaces (issue 22): :class:`SurfacePrimitives` holds one :class:`Primitives` per
+surface of the map, and every expansion uses the table of the surface of the cell where its
+step starts (``g_expand``'s), so each rotate-then-translate step is predicted, mean and
+covariance, with that surface's library even where it runs onto another surface (the
+supervisor measures the pose, and re-plans, long before such a step is over). Gaits are
+matched by name across surfaces (R, T1..TN): a surface's library that lacks a translation
+gait the others have simply offers no candidate of it there. Each step of the plan names
+its surface (``GaitPlan.surfaces``); consecutive steps of one gait merge only on one surface.
 """
 
 from __future__ import annotations
@@ -47,12 +56,12 @@ from agents.planner import uncertainty
 from agents.planner.best_first import best_first
 from agents.planner.costmap import CostMap
 from agents.planner.expansion import Chance, Expansion, expand
-from agents.planner.plan import GaitPlan, merge_steps, predict
+from agents.planner.plan import GaitPlan, merge_surface_steps, predict
 from common import se2
 from common.gaits import GaitLibrary
 from common.messages import PlanStatus
 
-__all__ = ["LatticeOptions", "Primitives", "rotation_limit", "search", "MODES"]
+__all__ = ["LatticeOptions", "Primitives", "SurfacePrimitives", "rotation_limit", "search", "MODES"]
 
 MODES = ("paper", "risk")
 
@@ -107,10 +116,11 @@ class Primitives:
     ``rot[a]`` the sub-sampled points of the rotation segment (padded with its end).
     """
 
-    def __init__(self, library: GaitLibrary, options: LatticeOptions):
+    def __init__(self, library: GaitLibrary, options: LatticeOptions, surface: str = ""):
         options.validate()
         self.library = library
         self.options = options
+        self.surface = surface  # the surface the library is of ("": one library, unnamed)
         self.rotation = library.rotation
         self.translations = library.translations
         self.n_max = rotation_limit(library)
@@ -203,6 +213,14 @@ class Primitives:
             self._extents[key] = hit
         return hit
 
+    def at(self, x: float, y: float) -> Primitives:
+        """The table for a step from ``(x, y)``: this one (one surface everywhere)."""
+        return self
+
+    def library_for(self, surface: str) -> GaitLibrary:
+        """The library of ``surface``'s steps: this table's (one surface everywhere)."""
+        return self.library
+
     def actions(self, a: int, i: int, j: int) -> list[tuple[str, int]]:
         """The gait steps of candidate (rotation index a, translation i, n_T index j)."""
         steps = []
@@ -210,6 +228,35 @@ class Primitives:
             steps.append((self.rotation.name, int(self.n_r[a])))
         steps.append((self.translations[i].name, int(self.n_t[j])))
         return steps
+
+
+class SurfacePrimitives:
+    """One :class:`Primitives` per surface of a map of several: ``at(x, y)`` is the table
+    of the surface under ``(x, y)`` (``names[index[row, col]]`` on the cost map's grid)."""
+
+    def __init__(self, tables: dict[str, Primitives], smap, costmap: CostMap):
+        self.tables = tables
+        self.names = smap.names
+        self.index = smap.index
+        self._by_index = [tables.get(n) for n in smap.names]
+        first = tables[smap.names[smap.present[0]]]
+        self.options = first.options
+        self.scale = first.scale
+        self.surface = first.surface
+        self._floor = self._by_index[0] or first
+        self._cm = costmap
+
+    def at(self, x: float, y: float) -> Primitives:
+        cm = self._cm
+        col = math.floor((x - cm.origin_x) / cm.resolution)
+        row = math.floor((y - cm.origin_y) / cm.resolution)
+        h, w = self.index.shape
+        if 0 <= row < h and 0 <= col < w:
+            return self._by_index[self.index[row, col]]
+        return self._floor
+
+    def library_for(self, surface: str) -> GaitLibrary:
+        return self.tables[surface].library
 
 
 def _within(g, goal, radius) -> bool:
@@ -264,7 +311,7 @@ def search(
     p0 = np.zeros((3, 3)) if start_cov is None else np.asarray(start_cov, dtype=float)
     if p0.shape != (3, 3) or not np.all(np.isfinite(p0)):
         raise ValueError(f"start covariance must be a finite 3x3 matrix, got {start_cov!r}")
-    chance = _chance(start, p0, costmap, prim) if opts.mode == "risk" else None
+    chance = _Chances(start, p0, costmap) if opts.mode == "risk" else None
     if _within(start, goal, radius):
         return finish(
             GaitPlan(
@@ -348,27 +395,44 @@ def _sample_threshold(start, costmap: CostMap) -> float:
     return threshold
 
 
-def _chance(start, p0: np.ndarray, costmap: CostMap, prim: Primitives) -> Chance:
-    """Risk mode's sample test for candidates started with covariance ``p0``."""
-    rot_ext, tr_ext = prim.extents(p0)
-    margin = costmap.margin()
-    # A start already closer than its own ellipse allows may still leave: samples may
-    # not have less slack than the start has (less one cell's worth), as for the cost.
-    slack0 = float(costmap.margin_at(start[0], start[1])) - prim.scale * float(
-        uncertainty.largest_position_std(p0)
-    )
-    slack_min = min(0.0, slack0 - math.sqrt(2.0) * costmap.resolution)
-    return Chance(rot_ext, tr_ext, margin, slack_min)
+class _Chances:
+    """Risk mode's sample test for candidates started with covariance ``p0``, per table
+    (each surface's gaits spread differently): ``chances(prim)`` (built on first use)."""
+
+    def __init__(self, start, p0: np.ndarray, costmap: CostMap):
+        self.p0 = p0
+        self.costmap = costmap
+        self.start = start
+        self._made: dict[int, Chance] = {}
+
+    def __call__(self, prim: Primitives) -> Chance:
+        hit = self._made.get(id(prim))
+        if hit is None:
+            hit = self._made[id(prim)] = self._chance(prim)
+        return hit
+
+    def _chance(self, prim: Primitives) -> Chance:
+        costmap, start, p0 = self.costmap, self.start, self.p0
+        rot_ext, tr_ext = prim.extents(p0)
+        margin = costmap.margin()
+        # A start already closer than its own ellipse allows may still leave: samples may
+        # not have less slack than the start has (less one cell's worth), as for the cost.
+        slack0 = float(costmap.margin_at(start[0], start[1])) - prim.scale * float(
+            uncertainty.largest_position_std(p0)
+        )
+        slack_min = min(0.0, slack0 - math.sqrt(2.0) * costmap.resolution)
+        return Chance(rot_ext, tr_ext, margin, slack_min)
 
 
 def _greedy(start, goal, radius, costmap, cgo, prim, threshold, chance, explored):
     """The paper's greedy search: from each expansion pose the collision-free candidate of
     least C_go is the next, until one lies within ``radius`` (``delta_goal``) of the goal,
     or none lowers C_go. Returns (gait steps per expansion, expansions, reached, chain):
-    ``chain`` is [expansion, action taken from it] for the best-first fallback."""
+    the steps as (surface, [(gait, cycles)]) per expansion; ``chain`` is [expansion, action
+    taken from it] for the best-first fallback."""
     opts = prim.options
     record = opts.record
-    steps: list[list[tuple[str, int]]] = []  # one list of gait steps per expansion
+    steps: list[tuple[str, list[tuple[str, int]]]] = []  # (surface, gait steps) per expansion
     g = start
     r, c = costmap.cell_of(g[0], g[1])
     current = float(cgo[int(r), int(c)]) if costmap.inside(r, c) else math.inf
@@ -376,7 +440,10 @@ def _greedy(start, goal, radius, costmap, cgo, prim, threshold, chance, explored
     reached = False
     chain: list[list] = []  # [expansion, action taken from it], handed to the fallback
     while expansions < opts.max_expansions:
-        e = expand(g, prim, costmap, cgo, threshold, record, chance)
+        here = prim.at(g[0], g[1])  # the table of the surface where this step starts
+        e = expand(
+            g, here, costmap, cgo, threshold, record, None if chance is None else chance(here)
+        )
         expansions += 1
         chain.append([e, None])
         if record:
@@ -387,7 +454,7 @@ def _greedy(start, goal, radius, costmap, cgo, prim, threshold, chance, explored
             break  # dead end, or no progress (a cycle would follow)
         a, i, j = (int(v) for v in np.unravel_index(flat, e.cgo.shape))
         chain[-1][1] = (a, i, j)
-        steps.append(prim.actions(a, i, j))
+        steps.append((here.surface, here.actions(a, i, j)))
         g = e.ends[a, i, j]
         current = best
         if _within(g, goal, radius):
@@ -396,22 +463,25 @@ def _greedy(start, goal, radius, costmap, cgo, prim, threshold, chance, explored
     return steps, expansions, reached, chain
 
 
-def _plan(start, steps, p0, prim: Primitives, expansions, search_kind, explored, base):
-    """The ``ok`` plan of the gait steps found (one list per expansion)."""
+def _plan(start, groups, p0, prim, expansions, search_kind, explored, base):
+    """The ``ok`` plan of the gait steps found ((surface, steps) per expansion)."""
     opts = prim.options
     # Where each expansion's step starts (cycles into the plan): risk mode assumed a
     # measured pose there.
-    starts = np.cumsum([0] + [sum(n for _, n in group) for group in steps])[:-1]
-    steps = merge_steps([s for group in steps for s in group])
-    lib = prim.library
+    starts = np.cumsum([0] + [sum(n for _, n in group) for _, group in groups])[:-1]
+    steps, surfaces = merge_surface_steps(
+        [(g, n, surface) for surface, group in groups for g, n in group]
+    )
+    libs = [prim.library_for(s) for s in surfaces]
     return GaitPlan(
         status=PlanStatus.OK,
         steps=steps,
-        predicted=predict(start, steps, lib),
-        covariance=uncertainty.predict_covariance(p0, steps, lib),
+        surfaces=surfaces if any(surfaces) else [],
+        predicted=predict(start, steps, libs),
+        covariance=uncertainty.predict_covariance(p0, steps, libs),
         mode=opts.mode,
         step_starts=[int(v) for v in starts],
-        cost=float(sum(n * lib[gname].period for gname, n in steps)),
+        cost=float(sum(n * lib[gname].period for (gname, n), lib in zip(steps, libs, strict=True))),
         expansions=expansions,
         search=search_kind,
         explored=explored,

@@ -14,7 +14,14 @@ from common import messages, se2
 from common.gaits import GaitLibrary
 from common.messages import PlanStatus
 
-__all__ = ["GaitPlan", "NO_PLAN_CODES", "merge_steps", "predict"]
+__all__ = [
+    "GaitPlan",
+    "NO_PLAN_CODES",
+    "merge_steps",
+    "merge_surface_steps",
+    "predict",
+    "step_libraries",
+]
 
 # Why there is no plan (the code starts ``no_plan_reason``; a sentence follows).
 NO_PLAN_CODES = ("start_in_collision", "goal_in_obstacle", "goal_unreachable", "lattice_exhausted")
@@ -33,13 +40,43 @@ def merge_steps(steps: list[tuple[str, int]]) -> list[tuple[str, int]]:
     return out
 
 
-def predict(start, steps: list[tuple[str, int]], library: GaitLibrary) -> np.ndarray:
+def merge_surface_steps(
+    steps: list[tuple[str, int, str]],
+) -> tuple[list[tuple[str, int]], list[str]]:
+    """Join consecutive steps ``(gait, cycles, surface)`` of the same gait on the same
+    surface; returns the steps and their surfaces (a step's library is its surface's)."""
+    out: list[tuple[str, int]] = []
+    surfaces: list[str] = []
+    for gait, n, surface in steps:
+        if n <= 0:
+            continue
+        if out and out[-1][0] == gait and surfaces[-1] == surface:
+            out[-1] = (gait, out[-1][1] + n)
+        else:
+            out.append((gait, n))
+            surfaces.append(surface)
+    return out, surfaces
+
+
+def step_libraries(library, steps) -> list[GaitLibrary]:
+    """One library per step: ``library`` is one :class:`GaitLibrary` for every step, or a
+    sequence of them, one per step (a plan across surfaces)."""
+    if isinstance(library, GaitLibrary):
+        return [library] * len(steps)
+    libs = list(library)
+    if len(libs) != len(steps):
+        raise ValueError(f"{len(libs)} libraries for {len(steps)} steps: one per step")
+    return libs
+
+
+def predict(start, steps: list[tuple[str, int]], library) -> np.ndarray:
     """Poses (1 + total cycles, 3): ``start`` then after every gait cycle, integrated exactly
-    with each gait's mean per-cycle motion ``exp(xi Q)``."""
+    with each gait's mean per-cycle motion ``exp(xi Q)``. ``library``: one
+    :class:`GaitLibrary`, or one per step (:func:`step_libraries`)."""
     g = np.asarray(start, dtype=float)
     out = [g[None, :]]
-    for gait, n in steps:
-        gt = library[gait]
+    for (gait, n), lib in zip(steps, step_libraries(library, steps), strict=True):
+        gt = lib[gait]
         # exp(xi * k * Q) for k = 1..n at once: the same as composing k single cycles.
         rel = se2.exp(np.outer(np.arange(1, n + 1) * gt.period, gt.twist))
         poses = se2.compose(g, rel)
@@ -57,6 +94,8 @@ class GaitPlan:
     sum of cycles times periods). ``reason`` says why the plan was made (``initial``,
     ``error_threshold``, ``interval``, ``goal_changed``, ``world_changed``, ``recovery``).
     ``search`` is ``greedy`` (the paper's search) or ``best_first`` (the fallback).
+    ``surfaces``: the surface each step was predicted with (its library), one per step;
+    empty when the planner has one library.
     """
 
     status: str
@@ -79,6 +118,7 @@ class GaitPlan:
     fallback: str = ""  # risk mode planned as the paper: why
     # cycle index (into predicted) where each lattice expansion's step starts
     step_starts: list[int] = field(default_factory=list)
+    surfaces: list[str] = field(default_factory=list)  # one per step ([]: one library)
 
     @property
     def ok(self) -> bool:
@@ -108,6 +148,7 @@ class GaitPlan:
             expansions=int(self.expansions),
             planning_time=float(self.planning_time),
             stamp=stamp,
+            surfaces=list(self.surfaces) if self.ok else [],
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -122,7 +163,12 @@ class GaitPlan:
             "start": [float(v) for v in self.start],
             "goal": [float(v) for v in self.goal],
             "goal_radius": float(self.goal_radius),
-            "steps": [{"gait": g, "cycles": int(n)} for g, n in self.steps],
+            "steps": [
+                {"gait": g, "cycles": int(n)} | ({"surface": s} if s else {})
+                for (g, n), s in zip(
+                    self.steps, self.surfaces or [""] * len(self.steps), strict=True
+                )
+            ],
             "cycles": self.cycles,
             "cost_s": round(float(self.cost), 6),
             "end": [float(v) for v in self.end],

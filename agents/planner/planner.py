@@ -19,6 +19,17 @@ When the chance constraint leaves no plan at all (a robot much noisier than its 
 clearance allows: every candidate's ellipse grows faster than it moves away from the
 obstacle), risk mode plans as the paper does rather than stop; such a plan says so
 (``mode = "paper"``, ``fallback`` set).
+
+**Across surfaces** (issue 22). Given :class:`common.gaits.GaitLibraries` (one library per
+surface) and a world whose map names surfaces, each lattice step is predicted with the
+library of the map's surface where it starts, and the cost-to-go is weighted by each
+surface's slowness (:mod:`agents.planner.surface_map`). ``surface``: the floor's surface
+where the world names none (``""``: the libraries' first). A world naming a surface that has
+no library is refused (:class:`common.world_surfaces.SurfaceError`, naming both). A
+:class:`GaitLibrary`, a world that names no surface, or a file of one unnamed library (it
+serves any surface) plan exactly as with one library. ``plan(..., here=S)``: the robot was
+identified on ``S``; it overrides the map over the map's connected area of one surface under
+the start.
 No Zenoh here: the agent, the evaluator and the tests all call this in-process.
 """
 
@@ -28,17 +39,20 @@ import copy
 import dataclasses
 import math
 import time
+from collections import OrderedDict
 
 import numpy as np
 
 from agents.planner import uncertainty
 from agents.planner.costmap import CostMap, build_costmap
-from agents.planner.lattice import LatticeOptions, Primitives, search
+from agents.planner.lattice import LatticeOptions, Primitives, SurfacePrimitives, search
 from agents.planner.plan import GaitPlan
+from agents.planner.surface_map import SurfaceMap, surface_map, surface_speed, uniform_map
 from agents.planner.wavefront import Wavefront
 from common.config import PlannerSection
-from common.gaits import GaitLibrary
+from common.gaits import GaitLibraries, GaitLibrary
 from common.world import WorldMap
+from common.world_surfaces import SurfaceError, check_surfaces
 
 __all__ = ["Planner", "options_from_section"]
 
@@ -59,69 +73,203 @@ def options_from_section(section: PlannerSection, record: bool = False) -> Latti
 
 
 class Planner:
-    """Plans gait sequences on one world with one gait library (see module docstring)."""
+    """Plans gait sequences on one world with one gait library, or one per surface (see
+    the module docstring)."""
 
     def __init__(
         self,
         world: WorldMap,
-        library: GaitLibrary,
+        library: GaitLibrary | GaitLibraries,
         section: PlannerSection | None = None,
         *,
         record: bool = False,
+        surface: str = "",
     ):
         self.section = section or PlannerSection()
-        self.library = library
-        self.primitives = Primitives(library, options_from_section(self.section, record))
+        self._options = options_from_section(self.section, record)
+        self._tables: dict[tuple[str, str], Primitives] = {}  # (mode, surface) -> table
+        self._surface_arg = surface
+        self._set_libraries(library)
         self.pose_cov = uncertainty.pose_covariance(self.section.pose_std)
-        self._risk_wavefront: tuple[float, Wavefront] | None = None
-        self._paper_primitives: Primitives | None = None  # risk mode's fallback
         self.world: WorldMap | None = None
         self.costmap: CostMap | None = None
         self.wavefront: Wavefront | None = None
         self.costmap_time = 0.0
         self.set_world(world)
 
+    # -- libraries and surfaces ---------------------------------------------------------------
+    def _set_libraries(self, library) -> None:
+        if isinstance(library, GaitLibraries):
+            if not len(library):
+                raise SurfaceError("the planner was given no gait library")
+            only = next(iter(library))
+            # A file of one unnamed library serves any surface (common.robot_gaits).
+            self.libraries = None if len(library) == 1 and not only.surface else library
+            if self.libraries is None:
+                library = only
+        else:
+            self.libraries = None
+        if self.libraries is None:
+            self.library = library
+            self.surface = ""
+            self.primitives = self._table("", self._options.mode)
+        else:
+            self.surface = self._default_surface(None)
+            self.library = self.libraries[self.surface]
+            self.primitives = self._table(self.surface, self._options.mode)
+
+    def _default_surface(self, world: WorldMap | None) -> str:
+        """The floor's surface: the world's, else ``surface=``, else the libraries' first."""
+        floor = (world.surface if world is not None else "") or self._surface_arg
+        floor = floor or self.libraries.surfaces[0]
+        check_surfaces([floor], self.libraries.surfaces, "planner surface", self.libraries.robot)
+        return floor
+
+    def library_for(self, surface: str) -> GaitLibrary:
+        """The library a step on ``surface`` is planned (and sent) with: with one library
+        that library, whatever ``surface`` is."""
+        if self.libraries is None:
+            return self.library
+        check_surfaces([surface], self.libraries.surfaces, "planner surface", self.libraries.robot)
+        return self.libraries[surface or self.surface]
+
+    def _table(self, surface: str, mode: str) -> Primitives:
+        """The lattice table of ``surface``'s library in ``mode`` (built once)."""
+        key = (mode, surface)
+        hit = self._tables.get(key)
+        if hit is None:
+            lib = self.library if self.libraries is None else self.libraries[surface]
+            opts = dataclasses.replace(self._options, mode=mode)
+            hit = self._tables[key] = Primitives(lib, opts, surface)
+        return hit
+
     def set_world(self, world: WorldMap) -> None:
-        """Use ``world`` from now on (rebuilds the cost map, drops cached cost-to-go)."""
+        """Use ``world`` from now on (rebuilds the cost map, drops cached cost-to-go).
+        Raises SurfaceError, keeping the world it had, when ``world`` names a surface the
+        libraries do not have."""
         s = self.section
         t0 = time.perf_counter()
-        self.costmap = build_costmap(world, s.resolution, s.decay_length, s.occupied_threshold)
-        self.wavefront = Wavefront(self.costmap)
+        floor = self.surface
+        if self.libraries is not None:
+            check_surfaces(
+                world.all_surface_names(),
+                self.libraries.surfaces,
+                f"world {world.name!r}",
+                self.libraries.robot,
+            )
+            floor = self._default_surface(world)
+        costmap = build_costmap(world, s.resolution, s.decay_length, s.occupied_threshold)
+        self.costmap = costmap
+        self.wavefront = Wavefront(costmap)
         self.world = world
-        self._risk_wavefront = None
+        if self.libraries is not None:
+            self.surface = floor
+            self.library = self.libraries[floor]
+            self.primitives = self._table(floor, self._options.mode)
+            self.surface_map = surface_map(world, costmap, floor)
+        else:
+            self.surface_map = uniform_map("")
+        self._fields: OrderedDict[tuple, Wavefront] = OrderedDict()  # surface map variants
+        self._risk_fields: OrderedDict[tuple, Wavefront] = OrderedDict()
         self.costmap_time = time.perf_counter() - t0
 
-    def with_library(self, library: GaitLibrary) -> Planner:
+    def with_library(self, library: GaitLibrary | GaitLibraries) -> Planner:
         """A planner for ``library`` sharing this one's world, cost map and cost-to-go cache
         (this one is left as it is)."""
         other = copy.copy(self)
-        other.library = library
-        other.primitives = Primitives(library, self.primitives.options)
-        other._paper_primitives = None
+        other._tables = {}
+        other._set_libraries(library)
+        if other.libraries is not None:
+            check_surfaces(
+                self.world.all_surface_names(),
+                other.libraries.surfaces,
+                f"world {self.world.name!r}",
+                other.libraries.robot,
+            )
+            other.surface = other._default_surface(self.world)
+            other.library = other.libraries[other.surface]
+            other.primitives = other._table(other.surface, other._options.mode)
+            if self.libraries is None:
+                other.surface_map = surface_map(self.world, self.costmap, other.surface)
+        else:
+            other.surface_map = uniform_map("")
         return other
 
-    def risk_margin(self, p0) -> float:
+    def _plan_map(self, start, here: str | None) -> SurfaceMap:
+        """The map's surfaces for a plan from ``start``, with ``here`` over its area."""
+        m = self.surface_map
+        if here is None or self.libraries is None:
+            return m
+        check_surfaces([here], self.libraries.surfaces, "identified surface (here)")
+        r, c = self.costmap.cell_of(start[0], start[1])
+        return m.with_here(int(r), int(c), here)
+
+    def _lattice(self, smap: SurfaceMap, mode: str):
+        """The lattice table(s) for ``smap``: one table, or one per surface."""
+        one = smap.single
+        if one is not None:
+            return self._table(one if self.libraries is not None else "", mode)
+        tables = {n: self._table(n, mode) for n in smap.names}
+        return SurfacePrimitives(tables, smap, self.costmap)
+
+    def _slowness(self, smap: SurfaceMap):
+        if self.libraries is None or smap.single is not None:
+            return None, ()
+        speeds = {n: surface_speed(self.libraries[n]) for n in smap.surfaces()}
+        return smap.slowness(speeds), tuple(sorted(speeds.items()))
+
+    def _field(self, smap: SurfaceMap, cache: OrderedDict, key: tuple, make) -> Wavefront:
+        hit = cache.get(key)
+        if hit is None:
+            hit = cache[key] = make()
+            while len(cache) > 4:
+                cache.popitem(last=False)
+        else:
+            cache.move_to_end(key)
+        return hit
+
+    def _wavefront_for(self, smap: SurfaceMap) -> Wavefront:
+        """The cost-to-go of ``smap``'s surfaces (the paper's with one surface)."""
+        slow, speeds = self._slowness(smap)
+        if slow is None:
+            return self.wavefront
+        key = (smap.key, speeds)
+        return self._field(smap, self._fields, key, lambda: Wavefront(self.costmap, slowness=slow))
+
+    def risk_margin(self, p0, libraries=None) -> float:
         """Distance (m) beyond the occupied boundary that one cycle's ellipse needs: the
-        least, over translation gaits, of ``k sigma_max`` after one cycle from ``p0``."""
+        least, over translation gaits (of every library in ``libraries``, default the
+        planner's one), of ``k sigma_max`` after one cycle from ``p0``."""
         k = self.primitives.scale
+        libs = [self.library] if libraries is None else libraries
         return min(
             k * float(uncertainty.largest_position_std(
                 uncertainty.propagate(p0, t.displacement(1.0), uncertainty.cycle_noise(t))
             ))
-            for t in self.library.translations
+            for lib in libs
+            for t in lib.translations
         )  # fmt: skip
 
-    def _risk_cost_to_go(self, goal, start, p0):
-        margin = self.risk_margin(p0)
+    def _risk_cost_to_go(self, goal, start, p0, smap: SurfaceMap):
+        libs = None
+        if self.libraries is not None:
+            libs = [self.libraries[n] for n in smap.surfaces()]
+        margin = self.risk_margin(p0, libs)
         if margin <= 0:
             return None
-        cached = self._risk_wavefront
-        if cached is None or abs(cached[0] - margin) > 1e-6:
+        slow, speeds = self._slowness(smap)
+        key = (round(margin, 6), smap.key if slow is not None else None, speeds)
+
+        def make():
             cm = self.costmap
             tight = dataclasses.replace(cm, occupied=cm.occupied | (cm.margin() < margin))
-            cached = (margin, Wavefront(tight))
-            self._risk_wavefront = cached
-        wf = cached[1]
+            return Wavefront(tight, slowness=slow)
+
+        hit = None
+        for (m, *rest), wf in self._risk_fields.items():  # a margin within 1e-6 is the same
+            if abs(m - margin) <= 1e-6 and tuple(rest) == key[1:]:
+                hit = wf
+        wf = hit or self._field(smap, self._risk_fields, key, make)
         if not wf.goal_free(goal):
             return None
         cgo = wf.cost_to_go(goal)
@@ -130,9 +278,11 @@ class Planner:
             return None
         return cgo
 
-    def cost_to_go(self, goal):
-        """C_go field (H, W) to ``goal`` (cached)."""
-        return self.wavefront.cost_to_go(goal)
+    def cost_to_go(self, goal, here: str | None = None, start=None):
+        """C_go field (H, W) to ``goal`` (cached), of the world's map (or with ``here`` over
+        the area under ``start``)."""
+        smap = self.surface_map if start is None else self._plan_map(start, here)
+        return self._wavefront_for(smap).cost_to_go(goal)
 
     def plan(
         self,
@@ -141,11 +291,14 @@ class Planner:
         radius: float | None = None,
         reason: str = "initial",
         start_cov=None,
+        *,
+        here: str | None = None,
     ) -> GaitPlan:
         """Plan from pose ``start`` (x, y, theta) to ``goal`` (x, y) within ``radius``
         (default ``delta_goal``). ``start_cov``: the start's 3x3 covariance (body frame),
-        default from ``[planner] pose_std``. ``planning_time`` includes any cost-to-go
-        computed."""
+        default from ``[planner] pose_std``. ``here``: the surface the robot was identified
+        on (None: trust the map), over the map's connected area of one surface under the
+        start. ``planning_time`` includes any cost-to-go computed."""
         if len(start) != 3 or not all(math.isfinite(float(v)) for v in start):
             raise ValueError(f"start must be 3 finite numbers (x, y, theta), got {start!r}")
         if len(goal) < 2 or not all(math.isfinite(float(v)) for v in goal[:2]):
@@ -155,23 +308,20 @@ class Planner:
             raise ValueError(f"goal radius (delta_goal) must be > 0 m, got {radius}")
         t0 = time.perf_counter()
         p0 = self.pose_cov if start_cov is None else np.asarray(start_cov, dtype=float)
+        smap = self._plan_map(start, here)
+        mode = self._options.mode
+        prim = self._lattice(smap, mode)
         cgo = None
-        if self.primitives.options.mode == "risk":
-            cgo = self._risk_cost_to_go(goal[:2], start, p0)
+        if mode == "risk":
+            cgo = self._risk_cost_to_go(goal[:2], start, p0, smap)
         if cgo is None:
-            cgo = self.wavefront.cost_to_go(goal[:2])
-        plan = search(start, goal[:2], radius, self.costmap, cgo, self.primitives, reason, p0)
-        if self.primitives.options.mode == "risk" and plan.no_plan_reason.startswith(
-            "lattice_exhausted"
-        ):
+            cgo = self._wavefront_for(smap).cost_to_go(goal[:2])
+        plan = search(start, goal[:2], radius, self.costmap, cgo, prim, reason, p0)
+        if mode == "risk" and plan.no_plan_reason.startswith("lattice_exhausted"):
             why = plan.no_plan_reason
-            if self._paper_primitives is None:
-                opts = dataclasses.replace(self.primitives.options, mode="paper")
-                self._paper_primitives = Primitives(self.library, opts)
-            cgo = self.wavefront.cost_to_go(goal[:2])
-            plan = search(
-                start, goal[:2], radius, self.costmap, cgo, self._paper_primitives, reason, p0
-            )
+            cgo = self._wavefront_for(smap).cost_to_go(goal[:2])
+            paper = self._lattice(smap, "paper")
+            plan = search(start, goal[:2], radius, self.costmap, cgo, paper, reason, p0)
             plan.fallback = f"the chance constraint left no plan ({why}); planned as the paper"
         plan.planning_time = time.perf_counter() - t0
         return plan

@@ -24,8 +24,9 @@ import math
 
 import numpy as np
 
+from agents.planner.plan import step_libraries
 from common import se2
-from common.gaits import Gait, GaitLibrary
+from common.gaits import Gait
 
 __all__ = [
     "adjoint",
@@ -115,18 +116,17 @@ def along_gait(gait: Gait, cycles) -> tuple[np.ndarray, np.ndarray]:
     return rel, q
 
 
-def predict_covariance(
-    p0, steps: list[tuple[str, int]], library: GaitLibrary, restarts=()
-) -> np.ndarray:
+def predict_covariance(p0, steps: list[tuple[str, int]], library, restarts=()) -> np.ndarray:
     """P after every cycle of ``steps`` from ``p0`` (body frame of each predicted pose):
     (1 + total cycles, 3, 3), aligned with :func:`agents.planner.plan.predict`. At the cycle
-    indices in ``restarts`` P starts again from ``p0`` (a measured pose there)."""
+    indices in ``restarts`` P starts again from ``p0`` (a measured pose there). ``library``:
+    one :class:`GaitLibrary`, or one per step (a plan across surfaces)."""
     p0 = np.asarray(p0, dtype=float)
     again = set(int(v) for v in restarts)
     p = p0
     out = [p]
-    for name, n in steps:
-        gait = library[name]
+    for (name, n), lib in zip(steps, step_libraries(library, steps), strict=True):
+        gait = lib[name]
         one, noise = gait.displacement(1.0), cycle_noise(gait)
         for _ in range(int(n)):
             if len(out) - 1 in again:

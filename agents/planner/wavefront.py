@@ -8,6 +8,12 @@ front never reaches (walled off, or occupied) have C_go = inf.
 
 :class:`Wavefront` keeps the free-cell graph of one cost map and the C_go of the last goal
 cells it was asked for, so re-planning with the same map and goal costs one table lookup.
+
+On a floor of several surfaces (issue 22) a slow surface costs more per metre: with a
+per-cell ``slowness`` (``v_max / v_s``, :meth:`agents.planner.surface_map.SurfaceMap.slowness`)
+an edge between cells a and b weighs ``length * (s_a + s_b) / 2``, so C_go is the time to the
+goal at the fastest surface's speed, in metres. Without it (one surface) the graph is the
+paper's, bit for bit.
 """
 
 from __future__ import annotations
@@ -31,8 +37,11 @@ def _shifted(d: int, n: int) -> tuple[slice, slice]:
     return (slice(0, n - d), slice(d, n)) if d >= 0 else (slice(-d, n), slice(0, n + d))
 
 
-def free_graph(free: np.ndarray, resolution: float) -> sp.csr_matrix:
-    """The 8-connected graph of ``free`` cells (node = row * W + col), edge weights in m.
+def free_graph(
+    free: np.ndarray, resolution: float, slowness: np.ndarray | None = None
+) -> sp.csr_matrix:
+    """The 8-connected graph of ``free`` cells (node = row * W + col), edge weights in m,
+    times the mean ``slowness`` (H, W) of the edge's two cells when given.
 
     Only four of the eight directions are stored; the search treats the graph as undirected.
     """
@@ -45,7 +54,11 @@ def free_graph(free: np.ndarray, resolution: float) -> sp.csr_matrix:
         ok = (free[ra, ca] & free[rb, cb]).ravel()
         rows.append(idx[ra, ca].ravel()[ok])
         cols.append(idx[rb, cb].ravel()[ok])
-        weights.append(np.full(int(ok.sum()), length * resolution))
+        if slowness is None:
+            weights.append(np.full(int(ok.sum()), length * resolution))
+        else:
+            mean = 0.5 * (slowness[ra, ca] + slowness[rb, cb]).ravel()[ok]
+            weights.append(length * resolution * mean)
     r = np.concatenate(rows)
     c = np.concatenate(cols)
     wt = np.concatenate(weights)
@@ -53,10 +66,17 @@ def free_graph(free: np.ndarray, resolution: float) -> sp.csr_matrix:
 
 
 class Wavefront:
-    """Cost-to-go fields of one cost map, cached per goal cell (most recent ``keep``)."""
+    """Cost-to-go fields of one cost map, cached per goal cell (most recent ``keep``);
+    ``slowness``: per-cell factor of a floor of several surfaces (module docstring)."""
 
-    def __init__(self, costmap: CostMap, keep: int = 4):
+    def __init__(
+        self,
+        costmap: CostMap,
+        keep: int = 4,
+        slowness: np.ndarray | None = None,
+    ):
         self.costmap = costmap
+        self.slowness = slowness
         self._free = ~costmap.occupied
         self._graph: sp.csr_matrix | None = None
         self._cache: OrderedDict[tuple[int, int], np.ndarray] = OrderedDict()
@@ -89,7 +109,7 @@ class Wavefront:
             field = np.full((h, w), np.inf)
         else:
             if self._graph is None:
-                self._graph = free_graph(self._free, self.costmap.resolution)
+                self._graph = free_graph(self._free, self.costmap.resolution, self.slowness)
             field = dijkstra(self._graph, directed=False, indices=r * w + c).reshape(h, w)
             field[~self._free] = np.inf
         field.flags.writeable = False
