@@ -37,6 +37,12 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     p.add_argument("--start", metavar="X,Y,THETA", help="start pose in m, m, rad")
     p.add_argument("--goal", metavar="X,Y", help="goal position in m")
     p.add_argument("--radius", type=float, help="goal radius delta_goal in m")
+    p.add_argument(
+        "--here",
+        metavar="SURFACE",
+        help="the surface the robot stands on, over the map's area of one surface under the "
+        "start (the map is wrong there); plans with the robot's library per surface",
+    )
     p.add_argument("--json", action="store_true", help="print the plan as one JSON object")
     p.add_argument(
         "--png",
@@ -85,7 +91,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
     from agents.cli.flags import config_from_args
     from agents.planner.planner import Planner
-    from common.robot_gaits import planner_library
+    from common.robot_gaits import planner_libraries, planner_library
 
     cfg = config_from_args(args)
     if args.png:
@@ -93,9 +99,13 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
         figure_format(args.png)  # refuse an unknown extension before planning
     world = _load_any_world(args.world or cfg.planner.world, args.mm_per_px)
-    library = planner_library(
-        args.gaits or cfg.planner.gaits, cfg.robot.description(), cfg.sim.surface
-    )
+    robot = cfg.robot.description()
+    gaits = args.gaits or cfg.planner.gaits
+    if world.has_surfaces or args.here:
+        # A floor of surfaces: every library of the robot, each step with its surface's.
+        library = planner_libraries(gaits, robot)
+    else:
+        library = planner_library(gaits, robot, cfg.sim.surface)
     start = parse_numbers(args.start, 3, "--start") if args.start else world.start
     goal = parse_numbers(args.goal, 2, "--goal") if args.goal else world.goal
     if start is None:
@@ -103,8 +113,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if goal is None:
         raise ValueError(f"world {world.name!r} has no goal: give --goal X,Y")
     radius = args.radius if args.radius is not None else world.goal_radius
-    planner = Planner(world, library, cfg.planner, record=bool(args.png))
-    plan = planner.plan(start, goal, radius)
+    planner = Planner(world, library, cfg.planner, record=bool(args.png), surface=cfg.sim.surface)
+    plan = planner.plan(start, goal, radius, here=args.here)
     if args.png:
         from agents.planner.draw import draw_plan
         from common.figures import save_figure
@@ -113,10 +123,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.json:
         d = plan.to_dict()
         d["world"] = world.name
-        d["gaits"] = library.name
+        d["gaits"] = planner.library.name
         print(json.dumps(d))
     else:
-        _print_plan(world.name, library, plan, planner.costmap_time)
+        _print_plan(world.name, planner, plan, planner.costmap_time)
         if args.png:
             print(f"figure: {args.png}")
     return 0 if plan.ok else 1
@@ -136,23 +146,32 @@ def _load_any_world(name: str, mm_per_px: float | None):
     return load_world(name)
 
 
-def _print_plan(world_name, library, plan, costmap_time) -> None:
+def _print_plan(world_name, planner, plan, costmap_time) -> None:
     s = plan.start
+    names = planner.library.name
+    if planner.libraries is not None:
+        names = "one per surface (" + ", ".join(planner.libraries.surfaces) + ")"
     print(
-        f"world {world_name}, gaits {library.name}: start ({s[0]:.3f}, {s[1]:.3f}, "
+        f"world {world_name}, gaits {names}: start ({s[0]:.3f}, {s[1]:.3f}, "
         f"{s[2]:.3f}) -> goal ({plan.goal[0]:.3f}, {plan.goal[1]:.3f}) within "
         f"{plan.goal_radius * 1000:.0f} mm"
     )
     if not plan.ok:
         print(f"no plan: {plan.no_plan_reason}")
         return
-    print(f"{'#':>3}  {'gait':<6} {'label':<5} {'cycles':>6}  end pose (m, m, rad)")
+    surfaces = plan.surfaces or [""] * len(plan.steps)
+    column = f"  {'surface':<12}" if plan.surfaces else ""
+    print(f"{'#':>3}  {'gait':<6} {'label':<5} {'cycles':>6}{column}  end pose (m, m, rad)")
     k = 0
-    for n, (gait, cycles) in enumerate(plan.steps, 1):
+    for n, ((gait, cycles), surface) in enumerate(zip(plan.steps, surfaces, strict=True), 1):
         k += cycles
         e = plan.predicted[k]
-        label = library[gait].label
-        print(f"{n:>3}  {gait:<6} {label:<5} {cycles:>6}  ({e[0]:.3f}, {e[1]:.3f}, {e[2]:+.3f})")
+        label = planner.library_for(surface)[gait].label
+        where = f"  {surface:<12}" if plan.surfaces else ""
+        print(
+            f"{n:>3}  {gait:<6} {label:<5} {cycles:>6}{where}  "
+            f"({e[0]:.3f}, {e[1]:.3f}, {e[2]:+.3f})"
+        )
     e = plan.end
     miss = ((e[0] - plan.goal[0]) ** 2 + (e[1] - plan.goal[1]) ** 2) ** 0.5
     print(

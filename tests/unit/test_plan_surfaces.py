@@ -246,3 +246,42 @@ def test_the_default_surface_is_the_worlds_floor_else_the_argument_else_the_firs
     assert Planner(carpet_floor, libs).surface == "carpet"
     plan = Planner(bare, libs, surface="carpet").plan(bare.start, bare.goal, bare.goal_radius)
     assert set(plan.surfaces) == {"carpet"}
+
+
+CARPET_WORLD = """name = "carpet_patch"
+width = 1.6
+height = 1.0
+start = [0.2, 0.5, 0.0]
+goal = [1.4, 0.5]
+surface = "black_mat"
+
+[[surface_region]]
+surface = "{surface}"
+rect = [0.6, 0.3, 0.9, 0.7]
+"""
+
+
+def test_cli_plan_uses_the_robots_library_per_surface(tmp_path, capsys):
+    import json
+
+    from agents.cli import main
+
+    world = tmp_path / "carpet.toml"
+    world.write_text(CARPET_WORLD.format(surface="carpet"))
+    kind = ["--robot-kind", "terresoro3"]
+    assert main(["plan", "--world", str(world), *kind, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    surfaces = [s["surface"] for s in out["steps"]]
+    assert set(surfaces) <= {"black_mat", "carpet", "whiteboard"} and "black_mat" in surfaces
+    assert main(["plan", "--world", str(world), *kind]) == 0
+    text = capsys.readouterr().out
+    assert "one per surface (black_mat, whiteboard, carpet)" in text and "surface" in text
+    # The identified surface over the whole of a world that names none.
+    assert main(["plan", "--world", "world3", *kind, "--here", "carpet", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {s["surface"] for s in out["steps"]} == {"carpet"}
+    # A surface the robot has no library for: refused, naming both (exit 2).
+    world.write_text(CARPET_WORLD.format(surface="sand"))
+    assert main(["plan", "--world", str(world), *kind]) == 2
+    err = capsys.readouterr().err
+    assert "'sand'" in err and "'black_mat', 'whiteboard', 'carpet'" in err
