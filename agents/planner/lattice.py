@@ -315,7 +315,10 @@ def search(
     if _within(start, goal, radius):
         return finish(
             GaitPlan(
-                status=PlanStatus.OK, predicted=np.asarray([start]), covariance=p0[None], **base
+                status=PlanStatus.OK,
+                predicted=np.asarray([start]),
+                covariance_of=lambda: p0[None],
+                **base,
             )
         )
 
@@ -473,12 +476,13 @@ def _plan(start, groups, p0, prim, expansions, search_kind, explored, base):
         [(g, n, surface) for surface, group in groups for g, n in group]
     )
     libs = [prim.library_for(s) for s in surfaces]
+    p0 = p0.copy()  # the covariance is computed on first use: from this start's
     return GaitPlan(
         status=PlanStatus.OK,
         steps=steps,
         surfaces=surfaces if any(surfaces) else [],
         predicted=predict(start, steps, libs),
-        covariance=uncertainty.predict_covariance(p0, steps, libs),
+        covariance_of=lambda: uncertainty.predict_covariance(p0, steps, libs),
         mode=opts.mode,
         step_starts=[int(v) for v in starts],
         cost=float(sum(n * lib[gname].period for (gname, n), lib in zip(steps, libs, strict=True))),

@@ -5,6 +5,7 @@ Convertible to the bus message :class:`common.messages.Plan` and to plain JSON.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -111,14 +112,30 @@ class GaitPlan:
     search: str = "greedy"
     planning_time: float = 0.0
     explored: list[Any] = field(default_factory=list)  # for drawing (record=True)
-    # P after every predicted pose (1 + cycles, 3, 3): the pose distribution the plan predicts,
-    # predicted * exp(eps), eps ~ N(0, P), propagated along the whole plan from the start's
-    covariance: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))
+    # P after every predicted pose (1 + cycles, 3, 3): see the ``covariance`` property.
+    covariance_of: Callable[[], np.ndarray] | None = field(default=None, repr=False)
     mode: str = "paper"  # the planner mode that made it
     fallback: str = ""  # risk mode planned as the paper: why
     # cycle index (into predicted) where each lattice expansion's step starts
     step_starts: list[int] = field(default_factory=list)
     surfaces: list[str] = field(default_factory=list)  # one per step ([]: one library)
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """P after every predicted pose (1 + cycles, 3, 3): the pose distribution the plan
+        predicts, ``predicted * exp(eps)``, ``eps ~ N(0, P)``, propagated along the whole plan
+        from the start's. Computed on first use (``covariance_of``): a paper-mode plan that
+        nobody asks it of does not pay for it (a cycle's 3x3 products, ~1 ms a plan)."""
+        cov = self.__dict__.get("_covariance")
+        if cov is None:
+            make = self.covariance_of
+            cov = make() if make is not None else np.zeros((0, 3, 3))
+            self.__dict__["_covariance"] = cov
+        return cov
+
+    @covariance.setter
+    def covariance(self, value: np.ndarray) -> None:
+        self.__dict__["_covariance"] = value
 
     @property
     def ok(self) -> bool:

@@ -127,11 +127,14 @@ def predict_covariance(p0, steps: list[tuple[str, int]], library, restarts=()) -
     out = [p]
     for (name, n), lib in zip(steps, step_libraries(library, steps), strict=True):
         gait = lib[name]
-        one, noise = gait.displacement(1.0), cycle_noise(gait)
+        noise = cycle_noise(gait)
+        # Ad(mu^-1) once per step (what propagate computes every cycle: the same numbers).
+        a = adjoint(se2.inverse(gait.displacement(1.0)))
+        at = np.swapaxes(a, -1, -2)
         for _ in range(int(n)):
             if len(out) - 1 in again:
                 p = p0
-            p = propagate(p, one, noise)
+            p = a @ p @ at + noise
             out.append(p)
     return np.array(out)
 
