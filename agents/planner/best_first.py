@@ -24,8 +24,9 @@ if TYPE_CHECKING:
 __all__ = ["best_first"]
 
 
-def best_first(start, goal, radius, costmap, cgo, prim, threshold, record, explored, chain, chance):
-    """Best-first over the lattice by C_go; returns (steps | None, expansions).
+def best_first(start, goal, radius, costmap, prim, grid, record, explored, chain, chance):
+    """Best-first over the lattice by C_go; returns (steps | None, expansions). ``grid``:
+    the search's blocked cells and C_go (:class:`agents.planner.expansion.SearchGrid`).
 
     The closed set is a flat boolean table over the discretised pose (``closed_cell`` m,
     ``theta_bins`` headings): a pose whose bin was already expanded is not expanded again,
@@ -48,9 +49,7 @@ def best_first(start, goal, radius, costmap, cgo, prim, threshold, record, explo
         if e is None:
             g = tree.poses[n]
             here = prim.at(g[0], g[1])  # the table of the surface where the step starts
-            e = expand(
-                g, here, costmap, cgo, threshold, record, None if chance is None else chance(here)
-            )
+            e = expand(g, here, grid, record, None if chance is None else chance(here))
             if record:
                 explored.append(e)
         tree.tables[n] = e.prim

@@ -28,7 +28,7 @@ from common import se2
 if TYPE_CHECKING:
     from agents.planner.lattice import Primitives
 
-__all__ = ["Expansion", "Chance", "expand"]
+__all__ = ["Expansion", "Chance", "SearchGrid", "expand"]
 
 
 @dataclass
@@ -54,60 +54,81 @@ class Chance:
     trans: np.ndarray
     margin: np.ndarray
     slack_min: float
+    _flat: np.ndarray | None = None
+
+    def flat(self) -> np.ndarray:
+        """The radii of every sample, rotation samples then translation samples (the
+        order of :attr:`Primitives.points_x`)."""
+        if self._flat is None:
+            self._flat = np.concatenate([self.rot.ravel(), self.trans.ravel()])
+        return self._flat
+
+
+class SearchGrid:
+    """What one search reads per sample, as flat tables padded by one cell on every side so
+    that a point off the grid lands on the border (blocked, C_go infinite) without a mask:
+    whether a cell is blocked (cost above the search's threshold), its C_go and, in risk
+    mode, its margin. Built once per search (a few 0.1 ms), read at every expansion."""
+
+    def __init__(self, costmap: CostMap, cgo: np.ndarray, threshold: float, risk: bool):
+        h, w = costmap.shape
+        self.h, self.w, self.stride = h, w, w + 2
+        self.res = costmap.resolution
+        self.ox, self.oy = costmap.origin_x, costmap.origin_y
+        self.blocked = np.pad(costmap.cost > threshold, 1, constant_values=True).ravel()
+        self.cgo = np.pad(cgo, 1, constant_values=np.inf).ravel()
+        self.margin = None
+        if risk:
+            self.margin = np.pad(costmap.margin(), 1, constant_values=-np.inf).ravel()
+
+    def cells(self, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+        """The flat padded index of each point's cell (the border off the grid)."""
+        col = np.floor((px - self.ox) / self.res).astype(np.int64)
+        row = np.floor((py - self.oy) / self.res).astype(np.int64)
+        np.clip(col, -1, self.w, out=col)
+        np.clip(row, -1, self.h, out=row)
+        return (row + 1) * self.stride + (col + 1)
 
 
 def expand(
     g: np.ndarray,
     prim: Primitives,
-    costmap: CostMap,
-    cgo: np.ndarray,
-    threshold: float,
+    grid: SearchGrid,
     record: bool,
     chance: Chance | None = None,
 ) -> Expansion:
     """Every candidate of the expansion pose ``g`` (``g^expand``): its end pose
     ``g(n_R, i, n_T) = g^expand * g^R_{n_R} * g^{T_i}_{n_T}`` (``prim``'s table, transformed),
     whether it is collision-free (its end and the sub-samples along both segments outside
-    the cells costing more than ``threshold``, and in risk mode outside ``chance``), and its
-    cost-to-go ``C_go`` (``cgo``; infinite where not collision-free). ``record`` keeps the
-    sample points in world coordinates for drawing."""
+    the cells costing more than the search's threshold, and in risk mode outside
+    ``chance``), and its cost-to-go ``C_go`` (infinite where not collision-free), all read
+    from ``grid``. ``record`` keeps the sample points in world coordinates for drawing."""
     c, s = math.cos(g[2]), math.sin(g[2])
-    cost = costmap.cost
-    h, w = cost.shape
-    res = costmap.resolution
-    ox, oy = costmap.origin_x, costmap.origin_y
-
-    def blocked(px, py, extent=None):
-        col = np.floor((px - ox) / res).astype(np.int64)
-        row = np.floor((py - oy) / res).astype(np.int64)
-        inside = (row >= 0) & (row < h) & (col >= 0) & (col < w)
-        out = np.ones(px.shape, dtype=bool)
-        out[inside] = cost[row[inside], col[inside]] > threshold
-        if extent is not None:
-            # The chance constraint on top of the paper's test: only where a sample has a
-            # positive radius, so zero covariance leaves the paper's test exactly.
-            ri, ci = row[inside], col[inside]
-            e = extent[inside]
-            out[inside] |= (e > 0) & (chance.margin[ri, ci] - e < chance.slack_min)
-        return out, row, col, inside
-
-    rx = g[0] + c * prim.rot[..., 0] - s * prim.rot[..., 1]
-    ry = g[1] + s * prim.rot[..., 0] + c * prim.rot[..., 1]
-    rot_hit, _, _, _ = blocked(rx, ry, None if chance is None else chance.rot)
-    rot_hit = rot_hit.any(axis=1)
+    # Every sample of the rotation and translation segments at once (one transform, one
+    # lookup): the same arithmetic per point as transforming each segment on its own.
+    qx, qy = prim.points_x, prim.points_y
+    px = g[0] + c * qx - s * qy
+    py = g[1] + s * qx + c * qy
+    cell = grid.cells(px, py)
+    hit = grid.blocked[cell]
+    if chance is not None:
+        # The chance constraint on top of the paper's test: only where a sample has a
+        # positive radius, so zero covariance leaves the paper's test exactly.
+        e = chance.flat()
+        hit |= (e > 0) & (grid.margin[cell] - e < chance.slack_min)
+    m = prim.n_rot_points
+    tr = prim.trans
+    rot_hit = hit[:m].reshape(prim.rot.shape[:2]).any(axis=1)
     if prim.n_r[0] == 0:
         rot_hit[0] = False  # n_R = 0 has no rotation segment
-    tr = prim.trans
-    tx = g[0] + c * tr[..., 0] - s * tr[..., 1]
-    ty = g[1] + s * tr[..., 0] + c * tr[..., 1]
-    hit, row, col, inside = blocked(tx, ty, None if chance is None else chance.trans)
-    hit = np.logical_or.accumulate(hit, axis=-1)[..., prim.end_index]  # (A, d, N_T)
-    hit |= rot_hit[:, None, None]
+    thit = hit[m:].reshape(tr.shape[:3])
+    thit = np.logical_or.accumulate(thit, axis=-1)[..., prim.end_index]  # (A, d, N_T)
+    thit |= rot_hit[:, None, None]
     ei = prim.end_index
-    erow, ecol, ein = row[..., ei], col[..., ei], inside[..., ei]
-    values = np.full(erow.shape, np.inf)
-    values[ein] = cgo[erow[ein], ecol[ein]]
-    valid = ~hit & np.isfinite(values)
+    tx = px[m:].reshape(tr.shape[:3])
+    ty = py[m:].reshape(tr.shape[:3])
+    values = grid.cgo[cell[m:].reshape(tr.shape[:3])[..., ei]]
+    valid = ~thit & np.isfinite(values)
     ends = np.stack(
         [tx[..., ei], ty[..., ei], se2.wrap(g[2] + tr[..., ei, 2])],
         axis=-1,
@@ -115,5 +136,7 @@ def expand(
     exp = Expansion(pose=g, ends=ends, valid=valid, cgo=np.where(valid, values, np.inf), prim=prim)
     if record:
         exp.paths = np.stack([tx, ty], axis=-1)
-        exp.rot_paths = np.stack([rx, ry], axis=-1)
+        exp.rot_paths = np.stack(
+            [px[:m].reshape(prim.rot.shape[:2]), py[:m].reshape(prim.rot.shape[:2])], axis=-1
+        )
     return exp

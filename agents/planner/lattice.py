@@ -55,7 +55,7 @@ import numpy as np
 from agents.planner import uncertainty
 from agents.planner.best_first import best_first
 from agents.planner.costmap import CostMap
-from agents.planner.expansion import Chance, Expansion, expand
+from agents.planner.expansion import Chance, Expansion, SearchGrid, expand
 from agents.planner.plan import GaitPlan, merge_surface_steps, predict
 from common import se2
 from common.gaits import GaitLibrary
@@ -150,6 +150,11 @@ class Primitives:
             for a in range(len(self.n_r)):
                 trans[a, i] = se2.compose(self.rot_end[a], rel)
         self.trans = trans
+        # Every sample point, rotation segments then translation segments, as two flat
+        # arrays: an expansion transforms and looks them up in one go.
+        self.points_x = np.concatenate([rot[..., 0].ravel(), trans[..., 0].ravel()])
+        self.points_y = np.concatenate([rot[..., 1].ravel(), trans[..., 1].ravel()])
+        self.n_rot_points = rot[..., 0].size
         self.end_index = np.arange(1, nt + 1) * k - 1  # sub-sample index of each cycle end
         self.n_t = np.arange(1, nt + 1)
         self.scale = uncertainty.ellipse_scale(options.risk)
@@ -324,15 +329,16 @@ def search(
 
     explored: list[Expansion] = []
     # 1) The paper's greedy search.
+    grid = SearchGrid(costmap, cgo, threshold, opts.mode == "risk")
     steps, expansions, reached, chain = _greedy(
-        start, goal, radius, costmap, cgo, prim, threshold, chance, explored
+        start, goal, radius, costmap, cgo, prim, grid, chance, explored
     )
     search_kind = "greedy"
     if not reached:
         # 2) Complete best-first search over the same lattice from the start.
         search_kind = "best_first"
         found, count = best_first(
-            start, goal, radius, costmap, cgo, prim, threshold, opts.record, explored, chain, chance
+            start, goal, radius, costmap, prim, grid, opts.record, explored, chain, chance
         )
         expansions += count
         if found is None:
@@ -427,7 +433,7 @@ class _Chances:
         return Chance(rot_ext, tr_ext, margin, slack_min)
 
 
-def _greedy(start, goal, radius, costmap, cgo, prim, threshold, chance, explored):
+def _greedy(start, goal, radius, costmap, cgo, prim, grid, chance, explored):
     """The paper's greedy search: from each expansion pose the collision-free candidate of
     least C_go is the next, until one lies within ``radius`` (``delta_goal``) of the goal,
     or none lowers C_go. Returns (gait steps per expansion, expansions, reached, chain):
@@ -444,9 +450,7 @@ def _greedy(start, goal, radius, costmap, cgo, prim, threshold, chance, explored
     chain: list[list] = []  # [expansion, action taken from it], handed to the fallback
     while expansions < opts.max_expansions:
         here = prim.at(g[0], g[1])  # the table of the surface where this step starts
-        e = expand(
-            g, here, costmap, cgo, threshold, record, None if chance is None else chance(here)
-        )
+        e = expand(g, here, grid, record, None if chance is None else chance(here))
         expansions += 1
         chain.append([e, None])
         if record:

@@ -76,10 +76,21 @@ def predict(start, steps: list[tuple[str, int]], library) -> np.ndarray:
     :class:`GaitLibrary`, or one per step (:func:`step_libraries`)."""
     g = np.asarray(start, dtype=float)
     out = [g[None, :]]
-    for (gait, n), lib in zip(steps, step_libraries(library, steps), strict=True):
-        gt = lib[gait]
-        # exp(xi * k * Q) for k = 1..n at once: the same as composing k single cycles.
-        rel = se2.exp(np.outer(np.arange(1, n + 1) * gt.period, gt.twist))
+    gaits = [
+        lib[gait] for (gait, _), lib in zip(steps, step_libraries(library, steps), strict=True)
+    ]
+    # exp(xi * k * Q) for k = 1..n at once: the same as composing k single cycles. Row k
+    # does not depend on n, so each gait's rows are computed once, for its longest step.
+    longest: dict[int, tuple] = {}
+    for gt, (_, n) in zip(gaits, steps, strict=True):
+        if n > longest.get(id(gt), (gt, 0))[1]:
+            longest[id(gt)] = (gt, n)
+    table = {
+        k: se2.exp(np.outer(np.arange(1, n + 1) * gt.period, gt.twist))
+        for k, (gt, n) in longest.items()
+    }
+    for gt, (_, n) in zip(gaits, steps, strict=True):
+        rel = table[id(gt)][:n]
         poses = se2.compose(g, rel)
         out.append(poses)
         g = poses[-1]
