@@ -10,12 +10,16 @@ For each shipped world (start and goal from the world file):
   predicted pose a third of the way along (what the supervisor does after drifting);
 - floor: one ``scipy.ndimage.distance_transform_edt`` of the world's occupancy grid.
 Medians over ``--repeat`` runs (the fastest run too: the machine may be shared), and their
-ratio to the floor. Targets (on the medians): full <= 50 ms, re-plan <= 10 ms.
+ratio to the floor. Targets (on the medians): full <= 50 ms, re-plan <= 10 ms; then
+(issue 25) full <= 25 ms, re-plan <= 5 ms, about 10x the floor.
 
 Then risk mode beside paper mode on the same worlds and the narrow-passage worlds (planned
 with their own 25 mm clearance, as ``terresoro eval`` does), the two modes timed in turn so
 that both see the same load: full plan and re-plan medians and their ratio, risk / paper.
-Target: within 2x.
+Target: within 1.5x (issue 25; 2x before).
+
+``--cpu`` times with the process's CPU time instead of the wall clock: on a machine shared
+with other jobs the wall clock also counts the time this process waited for a core.
 """
 
 from __future__ import annotations
@@ -41,7 +45,9 @@ from common.world import load_world  # noqa: E402
 
 FULL_TARGET = 0.050
 REPLAN_TARGET = 0.010
-RISK_TARGET = 2.0  # risk mode / paper mode
+FULL_GOAL, REPLAN_GOAL = 0.025, 0.005  # issue 25: within ~10x of the EDT floor
+RISK_TARGET = 1.5  # risk mode / paper mode
+CLOCK = [time.perf_counter]  # --cpu: time.process_time
 
 
 BEST: list[float] = []  # the fastest run of each measurement, printed beside the medians
@@ -49,10 +55,11 @@ BEST: list[float] = []  # the fastest run of each measurement, printed beside th
 
 def median_time(fn, repeat: int) -> float:
     times = []
+    clock = CLOCK[0]
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
     BEST.append(min(times))
     return statistics.median(times)
 
@@ -61,10 +68,14 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=15)
     ap.add_argument("--resolution", type=float, default=0.005)
+    ap.add_argument("--cpu", action="store_true", help="CPU time of this process, not wall")
     args = ap.parse_args()
+    if args.cpu:
+        CLOCK[0] = time.process_time
     lib = load_library("published")
     section = PlannerSection(resolution=args.resolution)
-    print(f"cells {args.resolution * 1000:g} mm, median of {args.repeat} runs")
+    clock = "CPU time" if args.cpu else "wall clock"
+    print(f"cells {args.resolution * 1000:g} mm, median of {args.repeat} runs ({clock})")
     print(
         f"{'world':<8} {'grid':>9} {'search':>10} {'floor ms':>9} {'full ms':>8} {'x floor':>8}"
         f" {'replan ms':>9} {'x floor':>8}   (fastest run: full, replan ms)"
@@ -104,7 +115,9 @@ def main() -> int:
         f"worst full plan {worst_full * 1e3:.1f} ms (target {FULL_TARGET * 1e3:.0f}: "
         f"{'met' if worst_full <= FULL_TARGET else 'MISSED'}), worst re-plan "
         f"{worst_replan * 1e3:.2f} ms (target {REPLAN_TARGET * 1e3:.0f}: "
-        f"{'met' if worst_replan <= REPLAN_TARGET else 'MISSED'})"
+        f"{'met' if worst_replan <= REPLAN_TARGET else 'MISSED'}); issue 25's full <= "
+        f"{FULL_GOAL * 1e3:.0f} ms: {'met' if worst_full <= FULL_GOAL else 'missed'}, re-plan <= "
+        f"{REPLAN_GOAL * 1e3:.0f} ms: {'met' if worst_replan <= REPLAN_GOAL else 'missed'}"
     )
     return risk_beside_paper(lib, args)
 
@@ -131,15 +144,16 @@ def risk_beside_paper(lib, args) -> int:
         full: dict[str, list[float]] = {m: [] for m in MODES}
         replan: dict[str, list[float]] = {m: [] for m in MODES}
         fresh = {m: Planner(w, lib, dataclasses.replace(base, mode=m)) for m in MODES}
+        clock = CLOCK[0]
         for _ in range(args.repeat):
             for m in MODES:
-                t0 = time.perf_counter()
+                t0 = clock()
                 fresh[m].set_world(w)
                 fresh[m].plan(w.start, w.goal, w.goal_radius)
-                full[m].append(time.perf_counter() - t0)
-                t0 = time.perf_counter()
+                full[m].append(clock() - t0)
+                t0 = clock()
                 planners[m].plan(mids[m], w.goal, w.goal_radius, "error_threshold")
-                replan[m].append(time.perf_counter() - t0)
+                replan[m].append(clock() - t0)
         f = {m: statistics.median(v) for m, v in full.items()}
         r = {m: statistics.median(v) for m, v in replan.items()}
         rf, rr = f["risk"] / f["paper"], r["risk"] / r["paper"]

@@ -68,18 +68,29 @@ class SearchGrid:
     """What one search reads per sample, as flat tables padded by one cell on every side so
     that a point off the grid lands on the border (blocked, C_go infinite) without a mask:
     whether a cell is blocked (cost above the search's threshold), its C_go and, in risk
-    mode, its margin. Built once per search (a few 0.1 ms), read at every expansion."""
+    mode, its margin. The tables are kept with the cost map (per threshold, per C_go field),
+    so a re-plan with the same world and goal builds none of them."""
 
     def __init__(self, costmap: CostMap, cgo: np.ndarray, threshold: float, risk: bool):
         h, w = costmap.shape
         self.h, self.w, self.stride = h, w, w + 2
         self.res = costmap.resolution
         self.ox, self.oy = costmap.origin_x, costmap.origin_y
-        self.blocked = np.pad(costmap.cost > threshold, 1, constant_values=True).ravel()
-        self.cgo = np.pad(cgo, 1, constant_values=np.inf).ravel()
+        self.blocked = _padded(
+            costmap,
+            ("blocked", threshold),
+            lambda: np.pad(costmap.cost > threshold, 1, constant_values=True).ravel(),
+        )
+        self.cgo = _padded(
+            costmap, ("cgo", id(cgo)), lambda: np.pad(cgo, 1, constant_values=np.inf).ravel(), cgo
+        )
         self.margin = None
         if risk:
-            self.margin = np.pad(costmap.margin(), 1, constant_values=-np.inf).ravel()
+            self.margin = _padded(
+                costmap,
+                ("margin",),
+                lambda: np.pad(costmap.margin(), 1, constant_values=-np.inf).ravel(),
+            )
 
     def cells(self, px: np.ndarray, py: np.ndarray) -> np.ndarray:
         """The flat padded index of each point's cell (the border off the grid)."""
@@ -88,6 +99,18 @@ class SearchGrid:
         np.clip(col, -1, self.w, out=col)
         np.clip(row, -1, self.h, out=row)
         return (row + 1) * self.stride + (col + 1)
+
+
+def _padded(costmap: CostMap, key: tuple, make, owner=None) -> np.ndarray:
+    """A padded table of ``costmap``, made once (``owner``: the array it was made from,
+    kept so that its ``id`` in the key stays its own)."""
+    store = costmap.__dict__.setdefault("_padded", {})
+    hit = store.get(key)
+    if hit is None or hit[0] is not owner:
+        if len(store) >= 16:
+            store.clear()
+        hit = store[key] = (owner, make())
+    return hit[1]
 
 
 def expand(

@@ -178,6 +178,7 @@ class Planner:
         (this one is left as it is)."""
         other = copy.copy(self)
         other._tables = {}
+        other._margin_memo = None
         other._set_libraries(library)
         if other.libraries is not None:
             check_surfaces(
@@ -239,16 +240,25 @@ class Planner:
     def risk_margin(self, p0, libraries=None) -> float:
         """Distance (m) beyond the occupied boundary that one cycle's ellipse needs: the
         least, over translation gaits (of every library in ``libraries``, default the
-        planner's one), of ``k sigma_max`` after one cycle from ``p0``."""
+        planner's one), of ``k sigma_max`` after one cycle from ``p0`` (kept for the last
+        ``p0`` and libraries: a re-plan from a measured pose has the same)."""
+        libs = (self.library,) if libraries is None else tuple(libraries)
+        p0 = np.asarray(p0, dtype=float)
+        key = p0.tobytes()
+        hit = self.__dict__.get("_margin_memo")
+        if hit is not None and hit[0] == key and len(hit[1]) == len(libs):
+            if all(a is b for a, b in zip(hit[1], libs, strict=True)):
+                return hit[2]
         k = self.primitives.scale
-        libs = [self.library] if libraries is None else libraries
-        return min(
+        margin = min(
             k * float(uncertainty.largest_position_std(
                 uncertainty.propagate(p0, t.displacement(1.0), uncertainty.cycle_noise(t))
             ))
             for lib in libs
             for t in lib.translations
         )  # fmt: skip
+        self._margin_memo = (key, libs, margin)
+        return margin
 
     def _risk_cost_to_go(self, goal, start, p0, smap: SurfaceMap):
         libs = None
