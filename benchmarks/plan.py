@@ -36,8 +36,6 @@ sys.path.insert(0, str(ROOT))
 
 from scipy import ndimage  # noqa: E402
 
-from agents.evaluation.evaluate import world_clearance  # noqa: E402
-from agents.planner.lattice import MODES  # noqa: E402
 from agents.planner.planner import Planner  # noqa: E402
 from common.config import Config, PlannerSection  # noqa: E402
 from common.gaits import load_library  # noqa: E402
@@ -69,6 +67,11 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=15)
     ap.add_argument("--resolution", type=float, default=0.005)
     ap.add_argument("--cpu", action="store_true", help="CPU time of this process, not wall")
+    ap.add_argument(
+        "--paper-only",
+        action="store_true",
+        help="skip risk mode (to time a checkout from before it: copy this file there)",
+    )
     args = ap.parse_args()
     if args.cpu:
         CLOCK[0] = time.process_time
@@ -119,11 +122,14 @@ def main() -> int:
         f"{FULL_GOAL * 1e3:.0f} ms: {'met' if worst_full <= FULL_GOAL else 'missed'}, re-plan <= "
         f"{REPLAN_GOAL * 1e3:.0f} ms: {'met' if worst_replan <= REPLAN_GOAL else 'missed'}"
     )
-    return risk_beside_paper(lib, args)
+    return 0 if args.paper_only else risk_beside_paper(lib, args)
 
 
 def risk_beside_paper(lib, args) -> int:
     """Full plan and re-plan, risk mode against paper mode (see the module doc)."""
+    from agents.evaluation.evaluate import world_clearance
+    from agents.planner.lattice import MODES
+
     print(f"\nrisk mode beside paper mode, median of {args.repeat} runs each, modes in turn")
     print(
         f"{'world':<8} {'paper full':>10} {'risk full':>10} {'x':>5} {'paper re':>9} "

@@ -73,11 +73,14 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=15)
     ap.add_argument("--mode", choices=("paper", "risk"), default="paper")
+    ap.add_argument("--cpu", action="store_true", help="CPU time of this process, not wall")
     args = ap.parse_args()
+    clock = time.process_time if args.cpu else time.perf_counter
     lib = load_library("published")
     section = PlannerSection(mode=args.mode)
     libraries = {"one": lib, "equal": two_surfaces(lib, 1.0), "slow": two_surfaces(lib, 0.6)}
-    print(f"{args.mode} mode, 5 mm cells, median of {args.repeat} runs, the three in turn")
+    what = "CPU time" if args.cpu else "wall clock"
+    print(f"{args.mode} mode, 5 mm cells, median of {args.repeat} runs ({what}), the three in turn")
     print(
         f"{'world':<8} {'one full':>9} {'equal':>7} {'x':>5} {'slow':>7} {'x':>5}   "
         f"{'one re':>7} {'equal':>7} {'x':>5} {'slow':>7} {'x':>5}   slow plan"
@@ -97,13 +100,13 @@ def main() -> int:
         replan: dict[str, list[float]] = {k: [] for k in KINDS}
         for _ in range(args.repeat):
             for k in KINDS:
-                t0 = time.perf_counter()
+                t0 = clock()
                 fresh[k].set_world(worlds[k])
                 fresh[k].plan(base.start, base.goal, base.goal_radius)
-                full[k].append(time.perf_counter() - t0)
-                t0 = time.perf_counter()
+                full[k].append(clock() - t0)
+                t0 = clock()
                 warm[k].plan(mids[k], base.goal, base.goal_radius, "error_threshold")
-                replan[k].append(time.perf_counter() - t0)
+                replan[k].append(clock() - t0)
         f = {k: statistics.median(v) for k, v in full.items()}
         r = {k: statistics.median(v) for k, v in replan.items()}
         ratios = [f["equal"] / f["one"], f["slow"] / f["one"]]
