@@ -96,6 +96,7 @@ def main() -> int:
             print(f"{name}: no plan for {[k for k, p in plans.items() if not p.ok]}")
             return 1
         mids = {k: tuple(p.predicted[len(p.predicted) // 3]) for k, p in plans.items()}
+        again = {k: warm[k].plan(mids[k], base.goal, base.goal_radius) for k in KINDS}
         full: dict[str, list[float]] = {k: [] for k in KINDS}
         replan: dict[str, list[float]] = {k: [] for k in KINDS}
         for _ in range(args.repeat):
@@ -121,7 +122,9 @@ def main() -> int:
             f"{f['slow'] * 1e3:>7.1f} {ratios[1]:>5.2f}   {r['one'] * 1e3:>7.2f} "
             f"{r['equal'] * 1e3:>7.2f} {ratios[2]:>5.2f} {r['slow'] * 1e3:>7.2f} {ratios[3]:>5.2f}"
             f"   {slow.cycles} cycles ({plans['one'].cycles} one), {on_carpet} from the carpet,"
-            f" {slow.search}, {slow.expansions} expansions ({plans['one'].expansions} one)"
+            f" {slow.search}, {slow.expansions} expansions ({plans['one'].expansions} one);"
+            f" re-plan {again['slow'].search}, {again['slow'].expansions} expansions"
+            f" ({again['one'].search}, {again['one'].expansions} one)"
         )
     print(
         f"worst ratio with surfaces / one surface {worst:.2f} (target {TARGET:g}x: "
