@@ -190,8 +190,7 @@ class Planner:
             other.surface = other._default_surface(self.world)
             other.library = other.libraries[other.surface]
             other.primitives = other._table(other.surface, other._options.mode)
-            if self.libraries is None:
-                other.surface_map = surface_map(self.world, self.costmap, other.surface)
+            other.surface_map = surface_map(self.world, self.costmap, other.surface)
         else:
             other.surface_map = uniform_map("")
         return other
@@ -219,7 +218,9 @@ class Planner:
         speeds = {n: surface_speed(self.libraries[n]) for n in smap.surfaces()}
         return smap.slowness(speeds), tuple(sorted(speeds.items()))
 
-    def _field(self, smap: SurfaceMap, cache: OrderedDict, key: tuple, make) -> Wavefront:
+    @staticmethod
+    def _field(cache: OrderedDict, key: tuple, make) -> Wavefront:
+        """``cache[key]``, made by ``make()`` when missing (the last four kept)."""
         hit = cache.get(key)
         if hit is None:
             hit = cache[key] = make()
@@ -235,7 +236,7 @@ class Planner:
         if slow is None:
             return self.wavefront
         key = (smap.key, speeds)
-        return self._field(smap, self._fields, key, lambda: Wavefront(self.costmap, slowness=slow))
+        return self._field(self._fields, key, lambda: Wavefront(self.costmap, slowness=slow))
 
     def risk_margin(self, p0, libraries=None) -> float:
         """Distance (m) beyond the occupied boundary that one cycle's ellipse needs: the
@@ -279,7 +280,7 @@ class Planner:
         for (m, *rest), wf in self._risk_fields.items():  # a margin within 1e-6 is the same
             if abs(m - margin) <= 1e-6 and tuple(rest) == key[1:]:
                 hit = wf
-        wf = hit or self._field(smap, self._risk_fields, key, make)
+        wf = hit or self._field(self._risk_fields, key, make)
         if not wf.goal_free(goal):
             return None
         cgo = wf.cost_to_go(goal)
@@ -308,7 +309,9 @@ class Planner:
         (default ``delta_goal``). ``start_cov``: the start's 3x3 covariance (body frame),
         default from ``[planner] pose_std``. ``here``: the surface the robot was identified
         on (None: trust the map), over the map's connected area of one surface under the
-        start. ``planning_time`` includes any cost-to-go computed."""
+        start (a planner of one library has nothing to switch to and ignores it; one of
+        several refuses a surface it has no library for). ``planning_time`` includes any
+        cost-to-go computed."""
         if len(start) != 3 or not all(math.isfinite(float(v)) for v in start):
             raise ValueError(f"start must be 3 finite numbers (x, y, theta), got {start!r}")
         if len(goal) < 2 or not all(math.isfinite(float(v)) for v in goal[:2]):

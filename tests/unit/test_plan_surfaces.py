@@ -285,3 +285,42 @@ def test_cli_plan_uses_the_robots_library_per_surface(tmp_path, capsys):
     assert main(["plan", "--world", str(world), *kind]) == 2
     err = capsys.readouterr().err
     assert "'sand'" in err and "'black_mat', 'whiteboard', 'carpet'" in err
+
+
+def test_risk_mode_predicts_each_steps_covariance_with_its_surface():
+    """A carpet whose gaits spread 4x as much: the plan's covariance grows by the carpet's
+    noise on the carpet's steps."""
+    from agents.planner import uncertainty
+    from common.config import PlannerSection
+
+    mat = renamed(PUB, "mat")
+    noisy = renamed(PUB, "carpet", 0.8)
+    noisy = GaitLibrary(
+        "carpet",
+        {g.name: dataclasses.replace(g, cov=16 * g.cov) for g in noisy},
+        robot=PUB.robot,
+        surface="carpet",
+    )
+    w = patch_world([0.6, 0.0, 0.9, 1.0])
+    p = Planner(w, libraries(mat, noisy), PlannerSection(mode="risk"))
+    plan = p.plan(START, GOAL, 0.05)
+    assert plan.ok and plan.mode == "risk" and "carpet" in plan.surfaces
+    libs = [p.library_for(s) for s in plan.surfaces]
+    want = uncertainty.predict_covariance(p.pose_cov, plan.steps, libs)
+    assert plan.covariance.tobytes() == want.tobytes()
+    mat_only = uncertainty.predict_covariance(p.pose_cov, plan.steps, mat)
+    assert np.trace(plan.covariance[-1]) > 1.5 * np.trace(mat_only[-1])
+
+
+def test_with_library_keeps_the_world_and_follows_the_libraries():
+    w = patch_world([0.6, 0.0, 0.9, 1.0])
+    p = Planner(w, libraries(renamed(PUB, "mat"), renamed(PUB, "carpet", 0.6)))
+    one = p.with_library(PUB)
+    assert one.libraries is None and one.costmap is p.costmap
+    assert one.plan(START, GOAL, 0.05).surfaces == []
+    faster = p.with_library(libraries(renamed(PUB, "mat"), renamed(PUB, "carpet", 0.9)))
+    assert faster.costmap is p.costmap and faster.library_for("carpet") is not p.library_for(
+        "carpet"
+    )
+    assert "carpet" in faster.plan(START, GOAL, 0.05).surfaces
+    assert p.libraries is not None and "carpet" in p.plan(START, GOAL, 0.05).surfaces
