@@ -164,7 +164,7 @@ def _successors(
     if not len(a):
         return None
     ends = e.ends[a, i, j]
-    vals = e.cgo[a, i, j]
+    vals = (e.cgo if e.score is None else e.score)[a, i, j]
     dist = np.hypot(ends[:, 0] - goal[0], ends[:, 1] - goal[1])
     inside = np.nonzero(dist <= radius)[0]
     if len(inside):

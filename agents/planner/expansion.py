@@ -42,6 +42,9 @@ class Expansion:
     paths: np.ndarray | None = None  # (A, d, N_T*k, 2) world points (record only)
     rot_paths: np.ndarray | None = None
     prim: Primitives | None = None  # the lattice table (its surface's) that made it
+    # across surfaces: C_go + the time the candidate's path loses on slower surfaces than
+    # the one it is predicted on (None: one surface, C_go alone ranks the candidates)
+    score: np.ndarray | None = None
 
 
 @dataclass
@@ -71,7 +74,14 @@ class SearchGrid:
     mode, its margin. The tables are kept with the cost map (per threshold, per C_go field),
     so a re-plan with the same world and goal builds none of them."""
 
-    def __init__(self, costmap: CostMap, cgo: np.ndarray, threshold: float, risk: bool):
+    def __init__(
+        self,
+        costmap: CostMap,
+        cgo: np.ndarray,
+        threshold: float,
+        risk: bool,
+        slowness: np.ndarray | None = None,
+    ):
         h, w = costmap.shape
         self.h, self.w, self.stride = h, w, w + 2
         self.res = costmap.resolution
@@ -84,6 +94,14 @@ class SearchGrid:
         self.cgo = _padded(
             costmap, ("cgo", id(cgo)), lambda: np.pad(cgo, 1, constant_values=np.inf).ravel(), cgo
         )
+        self.slow = None  # per cell v_max / v_s of a floor of several surfaces
+        if slowness is not None:
+            self.slow = _padded(
+                costmap,
+                ("slow", id(slowness)),
+                lambda: np.pad(slowness, 1, mode="edge").ravel(),
+                slowness,
+            )
         self.margin = None
         if risk:
             self.margin = _padded(
@@ -111,6 +129,16 @@ def _padded(costmap: CostMap, key: tuple, make, owner=None) -> np.ndarray:
             store.clear()
         hit = store[key] = (owner, make())
     return hit[1]
+
+
+def _excess(g, prim: Primitives, grid: SearchGrid, cells: np.ndarray) -> np.ndarray:
+    """Per candidate (A, d, N_T): the time, in metres at the fastest surface's speed, that
+    its translation loses on cells slower than the one it starts from (and is predicted
+    with): the sum over its samples of ``ds (s_cell - s_start)+``, ``ds`` the distance
+    between consecutive samples as predicted."""
+    start = grid.cells(np.array([g[0]]), np.array([g[1]]))[0]
+    extra = np.maximum(grid.slow[cells] - grid.slow[start], 0.0) * prim.trans_ds
+    return np.cumsum(extra, axis=-1)[..., prim.end_index]
 
 
 def expand(
@@ -157,6 +185,8 @@ def expand(
         axis=-1,
     )
     exp = Expansion(pose=g, ends=ends, valid=valid, cgo=np.where(valid, values, np.inf), prim=prim)
+    if grid.slow is not None:
+        exp.score = exp.cgo + _excess(g, prim, grid, cell[m:].reshape(tr.shape[:3]))
     if record:
         exp.paths = np.stack([tx, ty], axis=-1)
         exp.rot_paths = np.stack(

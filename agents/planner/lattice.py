@@ -42,6 +42,10 @@ supervisor measures the pose, and re-plans, long before such a step is over). Ga
 matched by name across surfaces (R, T1..TN): a surface's library that lacks a translation
 gait the others have simply offers no candidate of it there. Each step of the plan names
 its surface (``GaitPlan.surfaces``); consecutive steps of one gait merge only on one surface.
+A step predicted with its start's (fast) surface may run over a slow patch, which C_go at
+its end does not see: across surfaces the candidates are ranked by C_go plus the time their
+path loses on cells slower than their start's (:func:`agents.planner.expansion._excess`);
+the greedy search takes the least of those that lower C_go. With one surface that is C_go.
 """
 
 from __future__ import annotations
@@ -155,6 +159,14 @@ class Primitives:
         self.points_x = np.concatenate([rot[..., 0].ravel(), trans[..., 0].ravel()])
         self.points_y = np.concatenate([rot[..., 1].ravel(), trans[..., 1].ravel()])
         self.n_rot_points = rot[..., 0].size
+        # Distance between consecutive translation samples (the first from the rotation's
+        # end): what a sample's path costs, for the excess time on slower surfaces.
+        prev = np.concatenate(
+            [np.broadcast_to(self.rot_end[:, None, None, :2], trans.shape[:2] + (1, 2)),
+             trans[..., :-1, :2]],
+            axis=2,
+        )  # fmt: skip
+        self.trans_ds = np.hypot(*(trans[..., :2] - prev).transpose(3, 0, 1, 2))
         self.end_index = np.arange(1, nt + 1) * k - 1  # sub-sample index of each cycle end
         self.n_t = np.arange(1, nt + 1)
         self.scale = uncertainty.ellipse_scale(options.risk)
@@ -288,9 +300,11 @@ def search(
     prim: Primitives,
     reason: str = "initial",
     start_cov=None,
+    slowness: np.ndarray | None = None,
 ) -> GaitPlan:
     """Plan from pose ``start`` to position ``goal`` (within ``radius``) on ``costmap`` with
     cost-to-go ``cgo``. Returns a :class:`GaitPlan` (``status`` ``ok`` or ``no_plan``).
+    ``slowness``: per cell ``v_max / v_s`` of a floor of several surfaces (None: one).
 
     ``start_cov``: the measured pose's 3x3 covariance (body frame; zero when None). Risk mode
     tests the samples with it; either mode returns the plan's predicted covariances."""
@@ -329,7 +343,7 @@ def search(
 
     explored: list[Expansion] = []
     # 1) The paper's greedy search.
-    grid = SearchGrid(costmap, cgo, threshold, opts.mode == "risk")
+    grid = SearchGrid(costmap, cgo, threshold, opts.mode == "risk", slowness)
     steps, expansions, reached, chain = _greedy(
         start, goal, radius, costmap, cgo, prim, grid, chance, explored
     )
@@ -455,10 +469,17 @@ def _greedy(start, goal, radius, costmap, cgo, prim, grid, chance, explored):
         chain.append([e, None])
         if record:
             explored.append(e)
-        flat = int(np.argmin(e.cgo))
-        best = float(e.cgo.flat[flat])
-        if not math.isfinite(best) or best >= current - 1e-12:
-            break  # dead end, or no progress (a cycle would follow)
+        if e.score is None:
+            flat = int(np.argmin(e.cgo))
+            best = float(e.cgo.flat[flat])
+            if not math.isfinite(best) or best >= current - 1e-12:
+                break  # dead end, or no progress (a cycle would follow)
+        else:  # across surfaces: of the candidates that lower C_go, the least score
+            ranked = np.where(e.cgo < current - 1e-12, e.score, np.inf)
+            flat = int(np.argmin(ranked))
+            if not math.isfinite(float(ranked.flat[flat])):
+                break
+            best = float(e.cgo.flat[flat])
         a, i, j = (int(v) for v in np.unravel_index(flat, e.cgo.shape))
         chain[-1][1] = (a, i, j)
         steps.append((here.surface, here.actions(a, i, j)))

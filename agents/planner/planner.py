@@ -329,12 +329,13 @@ class Planner:
             cgo = self._risk_cost_to_go(goal[:2], start, p0, smap)
         if cgo is None:
             cgo = self._wavefront_for(smap).cost_to_go(goal[:2])
-        plan = search(start, goal[:2], radius, self.costmap, cgo, prim, reason, p0)
+        slow = self._slowness(smap)[0]
+        plan = search(start, goal[:2], radius, self.costmap, cgo, prim, reason, p0, slow)
         if mode == "risk" and plan.no_plan_reason.startswith("lattice_exhausted"):
             why = plan.no_plan_reason
             cgo = self._wavefront_for(smap).cost_to_go(goal[:2])
             paper = self._lattice(smap, "paper")
-            plan = search(start, goal[:2], radius, self.costmap, cgo, paper, reason, p0)
+            plan = search(start, goal[:2], radius, self.costmap, cgo, paper, reason, p0, slow)
             plan.fallback = f"the chance constraint left no plan ({why}); planned as the paper"
         plan.planning_time = time.perf_counter() - t0
         return plan

@@ -324,3 +324,33 @@ def test_with_library_keeps_the_world_and_follows_the_libraries():
     )
     assert "carpet" in faster.plan(START, GOAL, 0.05).surfaces
     assert p.libraries is not None and "carpet" in p.plan(START, GOAL, 0.05).surfaces
+
+
+@pytest.mark.parametrize(
+    ("world", "gaits", "across"),
+    [
+        ("patch3_whiteboard", "terresoro3", True),  # 0.88 of the carpet's speed: across
+        ("patch3_mat", "terresoro3", False),  # 0.52: around
+        ("patch4_slippery", "terresoro4_surfaces", False),  # 0.70: around
+    ],
+)
+def test_shipped_patch_worlds_across_or_around(world, gaits, across):
+    """The shipped patch worlds (worlds/make_surface_worlds.py): the plan crosses the patch
+    where that is faster and keeps (mostly) off it where it is not, against the plan of the
+    floor's library alone, which goes straight over it."""
+    from common.gaits import load_libraries
+
+    w = load_world(world)
+    libs = load_libraries(gaits)
+    plan = Planner(w, libs).plan(w.start, w.goal, w.goal_radius)
+    blind = Planner(w, libs[w.surface]).plan(w.start, w.goal, w.goal_radius)
+    assert plan.ok and blind.ok
+    patch = w.surfaces[0]
+
+    def on_patch(p):
+        return int(patch.contains(p.predicted[:, 0], p.predicted[:, 1]).sum())
+
+    if across:
+        assert patch.surface in plan.surfaces
+    else:  # it may clip the patch's edge, no more
+        assert on_patch(plan) < 0.6 * on_patch(blind)
