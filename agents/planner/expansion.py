@@ -131,13 +131,18 @@ def _padded(costmap: CostMap, key: tuple, make, owner=None) -> np.ndarray:
     return hit[1]
 
 
-def _excess(g, prim: Primitives, grid: SearchGrid, cells: np.ndarray) -> np.ndarray:
+def _excess(g, prim: Primitives, grid: SearchGrid, cells: np.ndarray):
     """Per candidate (A, d, N_T): the time, in metres at the fastest surface's speed, that
     its translation loses on cells slower than the one it starts from (and is predicted
     with): the sum over its samples of ``ds (s_cell - s_start)+``, ``ds`` the distance
-    between consecutive samples as predicted."""
-    start = grid.cells(np.array([g[0]]), np.array([g[1]]))[0]
-    extra = np.maximum(grid.slow[cells] - grid.slow[start], 0.0) * prim.trans_ds
+    between consecutive samples as predicted. 0 when no sample is on a slower cell."""
+    col = min(max(math.floor((g[0] - grid.ox) / grid.res), -1), grid.w)
+    row = min(max(math.floor((g[1] - grid.oy) / grid.res), -1), grid.h)
+    s0 = grid.slow[(row + 1) * grid.stride + col + 1]
+    slow = grid.slow[cells]
+    if slow.max() <= s0:
+        return 0.0
+    extra = np.maximum(slow - s0, 0.0) * prim.trans_ds
     return np.cumsum(extra, axis=-1)[..., prim.end_index]
 
 

@@ -329,7 +329,7 @@ class Planner:
             cgo = self._risk_cost_to_go(goal[:2], start, p0, smap)
         if cgo is None:
             cgo = self._wavefront_for(smap).cost_to_go(goal[:2])
-        slow = self._slowness(smap)[0]
+        slow = self._slowness(smap)[0]  # the same array as the cost-to-go's (kept by smap)
         plan = search(start, goal[:2], radius, self.costmap, cgo, prim, reason, p0, slow)
         if mode == "risk" and plan.no_plan_reason.startswith("lattice_exhausted"):
             why = plan.no_plan_reason

@@ -122,7 +122,15 @@ class SurfaceMap:
 
     def slowness(self, speeds: dict[str, float]) -> np.ndarray | None:
         """Per cell ``v_max / v_s`` (H, W), ``v_max`` the fastest surface on the map; None
-        when every cell's factor is 1 (one surface, or surfaces equally fast)."""
+        when every cell's factor is 1 (one surface, or surfaces equally fast). Kept per
+        ``speeds`` (the same array for a re-plan, so its cost-to-go and tables are reused)."""
+        memo = self._variants.setdefault("slowness", {})
+        key = tuple(sorted(speeds.items()))
+        if key not in memo:
+            memo[key] = self._slowness(speeds)
+        return memo[key]
+
+    def _slowness(self, speeds: dict[str, float]) -> np.ndarray | None:
         present = self.present
         v = {k: float(speeds[self.names[k]]) for k in present}
         v_max = max(v.values())
