@@ -151,10 +151,16 @@ def cmd_synthesize(args: argparse.Namespace) -> int:
 
 
 def _load(args, say):
+    from agents.gaits.file_kinds import expect
     from agents.gaits.outliers import disagreeing_trials, trial_agreement
     from common.primitives import load_primitives, load_reference_npz
 
     path = Path(args.primitives)
+    expect(path, ("primitives", "reference"), "--primitives",
+           "a primitives file (.json from `gaits learn`) or a reference-format .npz table")  # fmt: skip
+    if getattr(args, "compare_authors", None):
+        expect(args.compare_authors, ("json",), "--compare-authors",
+               "the authors' gaits (three_limb/gaits.json)")  # fmt: skip
     drop = [n - 1 for n in args.drop_trial]
     if path.suffix != ".npz":
         if drop or args.drop_outliers:
@@ -275,6 +281,12 @@ def format_gaits(result) -> str:
 
 
 def cmd_characterize(args: argparse.Namespace) -> int:
+    from agents.gaits.file_kinds import expect
+
+    for f in args.gait_npz or []:
+        expect(f, ("npz",), "--gait-npz", "raw gait runs (gait_X_L.npz)")
+    if Path(args.library).suffix in (".toml", ".json") or Path(args.library).exists():
+        expect(args.library, ("library", "json"), "--library", "a gait library (TOML) or its name")
     if args.gait_npz:
         from agents.gaits.characterize_runs import characterize_runs_main
 
@@ -319,7 +331,11 @@ def _register_tour(gsub, parent) -> None:
 
 
 def cmd_tour(args: argparse.Namespace) -> int:
+    from agents.gaits.file_kinds import expect
     from agents.gaits.tour import tour_main
+
+    if args.resume:
+        expect(args.resume, ("mcap",), "--resume", "the MCAP log of an interrupted tour")
 
     return tour_main(args, config_from_args(args))
 
@@ -380,12 +396,21 @@ def _register_learn(gsub, parent) -> None:
         "motion_primitives.npz: another robot, so only the kind should agree)",
     )
     c.add_argument(
+        "--compare-drop-trial",
+        type=int,
+        action="append",
+        default=[],
+        metavar="N",
+        help="leave out trial N (1-based, as printed) of --compare's .npz, repeatable (the "
+        "reference's damaged trial: 3)",
+    )
+    c.add_argument(
         "--compare-drop",
         type=int,
         action="append",
         default=[],
-        metavar="TRIAL",
-        help="0-based trial of --compare's .npz to leave out (the reference's damaged: 2)",
+        metavar="I",
+        help="deprecated: trial I counted from 0 (--compare-drop 2 = --compare-drop-trial 3)",
     )
     c.set_defaults(func=guarded(cmd_learn))
 

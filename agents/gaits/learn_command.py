@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from agents.gaits.file_kinds import FileKindError, expect
 from agents.gaits.learn import LearnError, Trial, learn, trials_from_samples
 from agents.gaits.segment import SegmentError, StateChange, edge_samples
 from common.primitives import Primitives, load_primitives
@@ -60,10 +61,13 @@ def read_recording(path: str | Path, poses: str = "auto"):
     truth: list[tuple[float, float, float, float, int]] = []
     statuses: list[GaitStatus] = []
     sequences: dict[int, bool] = {}
+    commands: list[GaitCommand] = []
+    topics: dict[str, int] = {}
     bad = 0
     try:
         for m in read_messages(p):
             topic = m.key.split("/", 2)[-1] if m.key.count("/") >= 2 else m.key
+            topics[topic] = topics.get(topic, 0) + 1
             try:
                 if topic == "pose":
                     q = Pose.decode(m.payload, key=m.key)
@@ -76,10 +80,12 @@ def read_recording(path: str | Path, poses: str = "auto"):
                 elif topic == "gait/command":
                     c = GaitCommand.decode(m.payload, key=m.key)
                     sequences[c.command_id if c.command_id >= 0 else max(c.seq, 0)] = c.sequence
+                    commands.append(c)
             except MessageError:
                 bad += 1
     except LogError as e:
         raise LearnError(str(e)) from None
+    _check_holds_a_tour(p, commands, topics)
     use = poses
     if poses == "auto":
         use = "camera" if cam else "truth"
@@ -110,6 +116,31 @@ def read_recording(path: str | Path, poses: str = "auto"):
             f"nothing to segment by; record the bridge's statuses while the tour runs"
         )
     return a[:, 0], a[:, 1:4], changes, use, bad, pose_states
+
+
+def _check_holds_a_tour(path: Path, commands: list, topics: dict[str, int]) -> None:
+    """Refuse a log in which no gait command is a tour (``sequence`` set, as ``gaits tour``
+    and ``discover`` send one per tour): a demo's or a gait run's cycles are not the Euler
+    tour whose every edge the table needs, and learning from them fills a few edges with
+    samples of whatever the planner chose."""
+    if any(c.sequence for c in commands):
+        return
+    held = ", ".join(f"{k} ({n})" for k, n in sorted(topics.items(), key=lambda kv: -kv[1]))
+    if commands:
+        gaits = sorted({c.gait for c in commands})
+        sources = sorted({c.source for c in commands if c.source})
+        what = (
+            f"{len(commands)} gait command(s) that run gait cycles ({', '.join(gaits[:6])}"
+            + (f" from {', '.join(sources)}" if sources else "")
+            + "), none an Euler tour"
+        )
+    else:
+        what = "no gait command"
+    raise LearnError(
+        f"{path} holds no Euler tour: {what}; its topics: {held or 'none'}. It looks like a "
+        f"closed-loop run (`terresoro demo`, `record`, `gaits characterize`). `gaits learn` "
+        f"takes a tour recorded by `terresoro gaits tour` or `terresoro gaits discover`"
+    )
 
 
 def learn_recordings(
@@ -228,12 +259,52 @@ def compare(p: Primitives, ref: Primitives) -> dict:
     return out
 
 
+def check_learn_inputs(args) -> None:
+    """Every file argument of ``gaits learn`` is of the kind it takes (raises
+    FileKindError saying what a wrong one is and which command takes it)."""
+    for r in args.recordings or []:
+        expect(r, ("mcap", "reference"), "RECORDING",
+               "MCAP logs of Euler tours (or one reference-format .npz table)")  # fmt: skip
+    for f in getattr(args, "euler_npz", None) or []:
+        expect(f, ("npz",), "--euler-npz", "raw tracking files (.npz)")
+    if getattr(args, "state_orders", None):
+        expect(args.state_orders, ("npz",), "--state-orders", "the state orders (.npz)")
+    if getattr(args, "compare", None):
+        expect(args.compare, ("primitives", "reference"), "--compare",
+               "a primitives file (.json) or a reference-format .npz table")  # fmt: skip
+
+
+def compare_drops(args, say: Say) -> list[int]:
+    """The 0-based trials of ``--compare``'s table to leave out: ``--compare-drop-trial N``
+    counts from 1 like every trial number printed (``trial 3``) and ``synthesize
+    --drop-trial``; the old ``--compare-drop I`` (0-based) still works, with a note."""
+    drops = [n - 1 for n in getattr(args, "compare_drop_trial", None) or []]
+    for i in getattr(args, "compare_drop", None) or []:
+        say(
+            f"note: --compare-drop {i} (counting from 0) is deprecated: say "
+            f"--compare-drop-trial {i + 1} (trials count from 1, as printed)"
+        )
+        drops.append(i)
+    if drops and not str(args.compare).endswith(".npz"):
+        raise LearnError("--compare-drop-trial applies to a reference-format .npz table only")
+    if drops:
+        import numpy as np
+
+        with np.load(args.compare) as z:
+            t = int(z["primitives"].shape[0])
+        bad = [n + 1 for n in drops if not 0 <= n < t]
+        if bad:
+            raise LearnError(f"--compare-drop-trial {bad[0]}: {args.compare} has trials 1..{t}")
+    return sorted(set(drops))
+
+
 def _learn_raw_files(args, robot, say: Say) -> Primitives:
     """``--euler-npz``: the four-limb raw format, or the marker files of another robot."""
     from agents.gaits.marker_tours import check_robot_file, learn_marker_tours
 
     if args.recordings:
         raise LearnError("give recordings or --euler-npz files, not both")
+    check_learn_inputs(args)
     if not args.state_orders:
         raise LearnError("--euler-npz needs --state-orders FILE")
     for f in args.euler_npz:
@@ -276,6 +347,7 @@ def learn_main(args, robot=None) -> int:
         else:
             if not args.recordings:
                 raise LearnError("give recordings (MCAP) or --euler-npz files")
+            check_learn_inputs(args)
             tables = [r for r in args.recordings if str(r).endswith(".npz")]
             if tables and len(args.recordings) > 1:
                 raise LearnError("a reference table (.npz) is imported alone, not with others")
@@ -297,7 +369,7 @@ def learn_main(args, robot=None) -> int:
             f"min {int(prim.n.min())}, median {int(np.median(prim.n))}"
         )
         if args.compare:
-            other = load_primitives(args.compare, drop_trials=args.compare_drop)
+            other = load_primitives(args.compare, drop_trials=compare_drops(args, say))
             if other.n_edges != prim.n_edges:
                 raise LearnError(
                     f"--compare {args.compare}: a table of {other.n_edges} edges, this one "
@@ -327,6 +399,6 @@ def learn_main(args, robot=None) -> int:
             sys.stdout.write(json.dumps(prim.to_dict()) + "\n")
             sys.stdout.flush()
         return 0
-    except LearnError as e:
+    except (LearnError, FileKindError) as e:
         print(f"terresoro gaits learn: error: {e}", file=sys.stderr)
         return 2

@@ -4,7 +4,8 @@ Left: every learned edge's mean translation (dx, dy in cm, body frame of its sta
 with one standard deviation over the trials as bars, coloured by its mean rotation. Middle:
 each trial's rotation per edge against the other trials' mean for that edge; a trial that
 agrees lies on the diagonal, one left out (grey crosses) does not. Right: the same for the
-translation along x. The legend gives each trial's agreement score.
+translation along x and along y (the body frame's sideways step, where a gait that drifts
+shows). The legend gives each trial's agreement score.
 """
 
 from __future__ import annotations
@@ -21,8 +22,8 @@ __all__ = ["learn_figure"]
 
 def learn_figure(prim: Primitives):
     """A matplotlib Figure of the module doc (save it with common.figures.save_figure)."""
-    fig = new_figure(15, 5)
-    ax_e, ax_t, ax_x = fig.subplots(1, 3)
+    fig = new_figure(20, 5)
+    ax_e, ax_t, ax_x, ax_y = fig.subplots(1, 4)
     ok = prim.n > 0
     m = prim.mean[ok]
     sd = np.sqrt(np.nan_to_num(np.diagonal(prim.cov[ok], axis1=1, axis2=2)))
@@ -39,9 +40,10 @@ def learn_figure(prim: Primitives):
     ax_e.set_aspect("equal", adjustable="datalim")
     samples = prim.all_samples if prim.all_samples is not None else prim.samples
     if samples is not None and len(samples) >= 2:
-        for ax, axis, scale, unit in ((ax_t, 2, 180 / np.pi, "deg"), (ax_x, 0, 100.0, "cm")):
+        panels = ((ax_t, 2, 180 / np.pi, "deg"), (ax_x, 0, 100.0, "cm"), (ax_y, 1, 100.0, "cm"))
+        for ax, axis, scale, unit in panels:
             _trials_against_others(ax, samples, prim.trials, axis, scale)
-            name = "dtheta" if axis == 2 else "dx"
+            name = ("dx", "dy", "dtheta")[axis]
             ax.set_xlabel(f"{name}, mean of the other trials ({unit})")
             ax.set_ylabel(f"{name}, this trial ({unit})")
             ax.set_title(f"each trial against the others: {name}")

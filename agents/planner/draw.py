@@ -117,7 +117,10 @@ def _draw_ellipses(ax, planner: Planner, plan: GaitPlan, most: int = 40) -> None
     """Position ellipses at confidence 1 - risk along the plan (at most ``most``): dashed,
     the distribution the plan predicts from its start (the supervisor's surprise test);
     solid, in risk mode, the ones the chance constraint checked, each step started again
-    from a measured pose's covariance."""
+    from a measured pose's covariance. The predicted rings grow large and cross walls:
+    thin, half-transparent outlines under the obstacles (zorder 1.5: above the cost map
+    and its outline, below the obstacles at 2), so they do not hide the map. The checked
+    rings clear the obstacles by the chance constraint: on top, over the plan."""
     from matplotlib.collections import LineCollection
 
     from agents.planner import uncertainty
@@ -136,7 +139,7 @@ def _draw_ellipses(ax, planner: Planner, plan: GaitPlan, most: int = 40) -> None
     ax.add_collection(
         LineCollection(
             rings(plan.covariance), colors="white", linewidths=0.7, linestyles="--",
-            label=f"predicted {pct} ellipse", zorder=5,
+            alpha=0.6, label=f"predicted {pct} ellipse", zorder=1.5,
         )
     )  # fmt: skip
     if plan.mode == "risk" and not plan.fallback:
@@ -144,7 +147,7 @@ def _draw_ellipses(ax, planner: Planner, plan: GaitPlan, most: int = 40) -> None
         checked = uncertainty.predict_covariance(p0, plan.steps, planner.library, plan.step_starts)
         ax.add_collection(
             LineCollection(
-                rings(checked), colors="#ff3cc8", linewidths=1.0,
+                rings(checked), colors="#ff3cc8", linewidths=1.0, alpha=0.8,
                 label=f"checked {pct} ellipse (per step)", zorder=5,
             )
         )  # fmt: skip
