@@ -14,10 +14,13 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     p = sub.add_parser(
         "up",
         help="run one host's agents of a deployment file (restarts, logs, clean stop)",
-        description="Start the router and agents that DEPLOYMENT gives host NAME, each a "
-        "child process with its log in LOG_DIR/NAME/<agent>.log; restart a crashed one "
-        "with back-off (reported); stop them all on Ctrl-C or SIGTERM. With --systemd DIR, "
-        "write one systemd unit per host instead (`terresoro-<host>.service`).",
+        description="Check the whole file and this host's certificates (exit 2 with every "
+        "problem, before anything starts), then start the router and agents that DEPLOYMENT "
+        "gives host NAME, each a child process with its log in LOG_DIR/NAME/<agent>.log; "
+        "restart a crashed one with back-off (reported; one that exits 2, a configuration "
+        "error, is not restarted); stop them all on Ctrl-C (exit 130) or SIGTERM (exit 0). "
+        "With --systemd DIR, write one systemd unit per host instead "
+        "(`terresoro-<host>.service`).",
         epilog="The file format and a worked example: the README, 'Running agents on "
         "separate machines'.",
     )
@@ -25,7 +28,7 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--host", help="the host of the file this machine is")
     g.add_argument("--systemd", metavar="DIR", help="write systemd units for every host")
-    p.add_argument("--print", action="store_true", help="print the commands and exit")
+    p.add_argument("--print", action="store_true", help="check, print the commands and exit")
     p.add_argument(
         "--prefix",
         default="/opt/terresoro",
@@ -154,6 +157,9 @@ def cmd_up(args: argparse.Namespace) -> int:
             f"enable --now terresoro-HOST"
         )
         return 0
+    from agents.deployment.preflight import check_host
+
+    check_host(dep, args.host)  # the whole file and this host's certificates, first
     if args.print:
         for name, argv in dep.children(args.host):
             print(f"{name}: terresoro {' '.join(argv)}")

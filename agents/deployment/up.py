@@ -1,16 +1,25 @@
 """``terresoro up deployment.toml --host NAME``: run one host's agents and keep them running.
 
-Starts the host's router (if it has one) and then its agents, each ``terresoro ...`` in its
-own process group with its output in ``LOG_DIR/<host>/<agent>.log``. A child that exits
-is reported and started again after a back-off (1 s, doubling up to 30 s; back to 1 s once
-it has run 30 s), unless its entry says ``restart = false``. Ctrl-C or SIGTERM stops them
-all (SIGTERM to each group, SIGKILL after a grace period; the router last) and nothing is
-left behind: children also get SIGTERM if ``up`` itself is killed.
+Before anything starts, ``terresoro up`` checks the whole file and this host's certificates
+(:mod:`agents.deployment.preflight`) and exits 2 with every problem found. Then it starts
+the host's router (if it has one) and then its agents, each ``terresoro ...`` in its own
+process group with its output in ``LOG_DIR/<host>/<agent>.log``. A child that exits is
+reported and started again after a back-off (1 s, doubling up to 30 s; back to 1 s once it
+has run 30 s), unless its entry says ``restart = false`` or it exited with code 2 (a
+configuration error: the same command would fail the same way, so it is reported with its
+log's last lines and left stopped; the other agents keep running). The router is the one
+essential child: when it exits 2, ``up`` stops everything and exits 2. Ctrl-C or SIGTERM
+stops them all (SIGTERM to each group, SIGKILL after a grace period; the router last) and
+nothing is left behind: children also get SIGTERM if ``up`` itself is killed.
+
+Exit codes: 0 after SIGTERM (how a service manager stops it: a clean stop), 130 after
+Ctrl-C (SIGINT), 2 for a configuration error (found first, or the router's).
 ``terresoro up deployment.toml --systemd DIR`` writes one systemd unit per host instead.
 """
 
 from __future__ import annotations
 
+import signal
 import threading
 import time
 from collections.abc import Callable
@@ -20,7 +29,9 @@ from pathlib import Path
 from agents.deployment.deployment import Deployment
 from common.processes import ProcessSet
 
-__all__ = ["HostRunner", "write_systemd_units"]
+__all__ = ["HostRunner", "write_systemd_units", "CONFIG_ERROR"]
+
+CONFIG_ERROR = 2  # the exit code of a configuration error, every terresoro command's
 
 
 @dataclass
@@ -32,6 +43,7 @@ class _Slot:
     backoff: float = 0.0
     due: float = 0.0  # restart time while waiting out the back-off (0 = running)
     restarts: int = 0
+    failed: bool = False  # exited 2 (a configuration error): never restarted
 
 
 class HostRunner:
@@ -67,6 +79,7 @@ class HostRunner:
         self._certs = self._cert_stamps()
         self._acl = deployment.access_control_config()
         self._file_stamp = self._stamp(deployment.path)
+        self.failed_essential = ""  # the essential child that exited 2 ("" = none)
 
     @staticmethod
     def _stamp(path: Path) -> float:
@@ -159,6 +172,8 @@ class HostRunner:
         self._pick_up_policy()
         self._pick_up_renewed()
         for slot in self.slots:
+            if slot.failed:
+                continue
             if slot.due:
                 if now >= slot.due:
                     with open(self._child(slot).log_path, "a", encoding="utf-8") as log:
@@ -172,6 +187,9 @@ class HostRunner:
                 continue
             code = child.proc.returncode
             ran = now - slot.started
+            if code == CONFIG_ERROR:
+                self._config_error(slot, child, ran)
+                continue
             if not slot.restart:
                 if slot.started:
                     self.say(
@@ -187,6 +205,20 @@ class HostRunner:
                 f"{child.tail(5)}"
             )
             slot.backoff = min(slot.backoff * 2, self.backoff_max)
+
+    def _config_error(self, slot: _Slot, child, ran: float) -> None:
+        """A child that exited 2: not restarted (the same command fails the same way);
+        the router's failure stops the host (:attr:`failed_essential`)."""
+        slot.failed = True
+        essential = slot.name == "router"
+        self.say(
+            f"{slot.name} exited with code 2 after {ran:.1f} s: a configuration error; not "
+            f"restarted (fix it and start up again)"
+            + ("; the router is essential: stopping this host" if essential else "")
+            + f"; its log: {child.log_path}\n{child.tail(5)}"
+        )
+        if essential:
+            self.failed_essential = slot.name
 
     def expiry_warnings(self, days: float = 30.0) -> list[str]:
         """A sentence for each certificate this host uses (and the lab CA's) that expires
@@ -212,7 +244,11 @@ class HostRunner:
         return out
 
     def run(self, stop: threading.Event) -> int:
-        """Start everything, supervise until ``stop``, stop everything; 0."""
+        """Start everything, supervise until ``stop`` (or the router's configuration
+        error), stop everything; the exit code of the module doc (0 when ``stop`` was set
+        by no signal)."""
+        from common.lifecycle import stop_signal
+
         agents = ", ".join(s.name for s in self.slots) or "nothing"
         self.say(f"host {self.host.name}: {agents}")
         for line in self.expiry_warnings():
@@ -220,13 +256,15 @@ class HostRunner:
         try:
             for slot in self.slots:
                 self._start(slot, append=False)
-            while not stop.wait(0.2):
+            while not stop.wait(0.2) and not self.failed_essential:
                 self.check(time.monotonic())
         finally:
             self.say("stopping")
             codes = self.procs.stop_all(grace=self.grace)
             self.say("stopped " + ", ".join(f"{n} ({c})" for n, c in codes.items()))
-        return 0
+        if self.failed_essential:
+            return CONFIG_ERROR
+        return 128 + signal.SIGINT if stop_signal() == signal.SIGINT else 0
 
 
 # Where `up --systemd` assumes terresoro is installed on every host, and as whom it runs.
@@ -254,11 +292,13 @@ ProtectHome=yes
 PrivateTmp=yes
 ReadWritePaths={prefix}
 # `up` stops its agents itself on SIGTERM (router last) and restarts crashed ones;
-# systemd restarts `up`.
+# systemd restarts `up`, except after exit 2: a configuration error (a bad file, a
+# certificate that does not check out) fails the same way every time.
 KillMode=mixed
 TimeoutStopSec=30
 Restart=on-failure
 RestartSec=2
+RestartPreventExitStatus=2
 
 [Install]
 WantedBy=multi-user.target

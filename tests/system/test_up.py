@@ -66,6 +66,9 @@ set = ["actuator.heartbeat_timeout=40"]
 [hosts.bench.agents.broken]
 command = ["pub", "estop"]
 args = ["{{not json"]
+[hosts.bench.agents.crasher]
+command = ["plan"]
+args = ["--world", "world1", "--goal", "0.45,0.5"]
 """
 
 
@@ -83,21 +86,64 @@ def test_up_runs_restarts_and_stops_a_host_with_no_orphans(tmp_path):
                 what="actuator alive",
             )
         assert agents[0]["host"] == "bench"
-        # The broken one is restarted with a growing back-off, reported, its log kept.
-        wait_until(lambda: sum("restarting in" in x for x in lines) >= 2, timeout=20)
+        # The crashing one (exit 1: no plan) is restarted with a growing back-off,
+        # reported, its log kept.
+        wait_until(lambda: sum("restarting in" in x for x in lines) >= 2, timeout=30)
         text = "".join(lines)
-        assert "broken exited with code 2" in text and "restarting in 1 s" in text
+        assert "crasher exited with code 1" in text and "restarting in 1 s" in text
         assert "restarting in 2 s" in text
+        log = (tmp_path / "logs/bench/crasher.log").read_text()
+        assert "=== terresoro up: restart 1 ===" in log and "no plan" in log
+        # The broken one (exit 2, a configuration error) is reported once, not restarted.
+        assert (
+            "broken exited with code 2" in text and "a configuration error; not restarted" in text
+        )
+        assert "not valid JSON" in text  # its log's last lines
+        assert text.count("started broken") == 1
+        assert not re.search(r"broken exited .*restarting in", text)
         log = (tmp_path / "logs/bench/broken.log").read_text()
-        assert "=== terresoro up: restart 1 ===" in log and "not valid JSON" in log
+        assert "restart" not in log and "not valid JSON" in log
         pids = [int(p) for p in re.findall(r"\(pid (\d+)\)", text)]
-        assert len(pids) >= 4
+        assert len(pids) >= 5
     finally:
         up.send_signal(signal.SIGTERM)
         code = up.wait(timeout=30)
-    assert code == 0
+    assert code == 0  # SIGTERM: the service manager's clean stop
     wait_until(lambda: not any(_pid_alive(p) for p in pids), timeout=10, what="children gone")
     assert "stopped" in "".join(lines)
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_up_with_130(tmp_path):
+    _, up = _up_bench(tmp_path)
+    seen = []
+    try:
+        for line in up.stdout:
+            seen.append(line)
+            if sum("started " in x for x in seen) == 5:
+                break
+    finally:
+        up.send_signal(signal.SIGINT)
+        code = up.wait(timeout=30)
+    assert code == 130, "".join(seen)
+
+
+def test_a_router_that_exits_2_stops_the_host_with_2(tmp_path):
+    """The router is essential: its configuration error stops every child and `up` exits 2
+    (the preflight would refuse the file; here the router's argv is broken after it)."""
+    from agents.deployment.up import HostRunner
+
+    path = _write(tmp_path, _one_host(free_port(), free_port()))
+    lines: list[str] = []
+    runner = HostRunner(load_deployment(path), "bench", say=lines.append, grace=3.0)
+    runner.slots[0].argv += ["--set", "bus.nope=1"]
+    assert runner.slots[0].name == "router"
+    code = runner.run(threading.Event())
+    text = "\n".join(lines)
+    assert code == 2, text
+    assert "router exited with code 2" in text and "the router is essential" in text
+    assert "config key 'bus.nope' is unknown" in text
+    assert "stopped " in text and "router (2)" in text  # every child stopped
 
 
 @pytest.mark.slow
@@ -134,6 +180,17 @@ address = "10.0.0.3"
 args = "--port /dev/ttyACM0"
 """,
     )
+    refused = subprocess.run(
+        terresoro_cmd("up", str(path), "--host", "robot", "--print"),
+        cwd=ROOT, capture_output=True, text=True,
+    )  # fmt: skip
+    # --print checks the host's certificates first (issue 24): none made yet.
+    assert refused.returncode == 2 and "pki/ca.pem does not exist" in refused.stderr
+    subprocess.run(terresoro_cmd("certs", "init", str(tmp_path / "pki")), cwd=ROOT, check=True)
+    subprocess.run(
+        terresoro_cmd("certs", "issue", str(tmp_path / "pki"), "--deployment", str(path)),
+        cwd=ROOT, check=True, capture_output=True,
+    )  # fmt: skip
     out = subprocess.run(
         terresoro_cmd("up", str(path), "--host", "robot", "--print"),
         cwd=ROOT,
@@ -156,6 +213,7 @@ args = "--port /dev/ttyACM0"
     assert "ExecStart=/opt/terresoro/.venv/bin/python -m agents.cli" in desk
     assert str(ROOT) not in desk and str(tmp_path) not in desk
     assert "Restart=on-failure" in desk and "KillMode=mixed" in desk
+    assert "RestartPreventExitStatus=2" in desk  # a configuration error is not retried
     # Not root: the documented system user, writing under the install folder only.
     assert "User=terresoro" in desk and "ReadWritePaths=/opt/terresoro" in desk
     assert (
