@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import base64
 import json
+import os
 import sys
 import threading
 import time
@@ -57,6 +58,14 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     )
     p.add_argument("key")
     p.add_argument("json", help='the message, e.g. \'{"x": 1.2, "y": 0.5, "radius": 0.05}\'')
+    p.add_argument(
+        "--no-check",
+        action="store_true",
+        help="do not check that the router passed the message on (by default a second "
+        "session of this host subscribes to KEY and must hear it back within "
+        f"{ECHO_TIMEOUT:g} s; exit 1 if not, e.g. when the router's access control does "
+        "not let this host publish KEY)",
+    )
     p.set_defaults(func=guarded(cmd_pub))
 
     p = sub.add_parser(
@@ -90,6 +99,16 @@ def cmd_router(args: argparse.Namespace) -> int:
 
     keep_large_buffers()  # it reassembles and forwards ~1 MB frames
     cfg = config_from_args(args)
+    denials = None
+    if cfg.bus.zenoh_config and "RUST_LOG" not in os.environ:
+        # Access control (a deployment's policy): its denials in the router's log, one line
+        # each (agents/cli/router_log.py). RUST_LOG, when set, wins as given
+        # (zenoh.init_log_from_env_or reads it).
+        from agents.cli.router_log import ROUTER_LOG_FILTER, filter_output
+
+        os.environ["RUST_LOG"] = ROUTER_LOG_FILTER
+        os.environ.setdefault("NO_COLOR", "1")  # zenoh's lines are parsed, not shown
+        denials = filter_output()
     listen = list(args.listen or []) or ["tcp/127.0.0.1:7447"]
     bcfg = BusConfig(
         mode="router",
@@ -104,12 +123,16 @@ def cmd_router(args: argparse.Namespace) -> int:
     for warning in exposure_warnings(listen):
         print(f"terresoro router: warning: {warning}", file=sys.stderr, flush=True)
     stop = install_stop_handlers()
-    session = open_session(bcfg)
-    print(f"terresoro router: listening on {', '.join(listen)}", flush=True)
     try:
-        stop.wait()
+        session = open_session(bcfg)
+        print(f"terresoro router: listening on {', '.join(listen)}", flush=True)
+        try:
+            stop.wait()
+        finally:
+            session.close()
     finally:
-        session.close()
+        if denials is not None:
+            denials.close()
     print("terresoro router: stopped", flush=True)
     return 0
 
@@ -227,6 +250,10 @@ def cmd_pub(args: argparse.Namespace) -> int:
     except json.JSONDecodeError as e:
         raise ValueError(f"the message is not valid JSON: {e}") from None
     msg = cls.from_dict(data, key=key, strict=True)  # a typo is refused, not dropped
+    if not msg.stamp:
+        msg.stamp = time.time()
+    check = not args.no_check and cfg.bus.mode == "client"
+    echo = _Echo(_bus(args, agent=None), key, msg) if check else None
     bus = _bus(args, agent=None)
     try:
         from common.bus import TypedPublisher
@@ -237,14 +264,61 @@ def cmd_pub(args: argparse.Namespace) -> int:
         deadline = time.monotonic() + 1.0
         while not pub.matching and time.monotonic() < deadline:
             time.sleep(0.01)
-        if not msg.stamp:
-            msg.stamp = time.time()
         pub.put_bytes(msg.encode())  # as typed: a hand-written message keeps seq -1
+        heard = echo.wait(ECHO_TIMEOUT) if echo else True
         pub.close()
     finally:
         bus.close()
+        if echo:
+            echo.close()
+    if not heard:
+        print(f"terresoro pub: error: {_not_passed_on(cfg, key)}", file=sys.stderr)
+        return 1
     print(f"published on {key}: {message_to_json(key, msg)}")
     return 0
+
+
+ECHO_TIMEOUT = 2.0  # s: how long pub waits to hear its own message back through the router
+
+
+class _Echo:
+    """A second session of this host subscribed to ``key``, through the same router: it
+    hears the one message only if the router passed it on. The router's access control
+    drops a denied put on arrival (ingress) without a word to the sender, while every
+    authenticated host may read every key (:mod:`agents.deployment.policy`), so a message
+    that does not come back was not forwarded: an observation, not a guess from the
+    policy file (which this host may not even have)."""
+
+    def __init__(self, bus, key: str, msg):
+        self.bus, self.msg, self.heard = bus, msg, threading.Event()
+        bus.subscribe_any(key, self._on)
+
+    def _on(self, item) -> None:
+        if item[1] == self.msg:
+            self.heard.set()
+
+    def wait(self, timeout: float) -> bool:
+        return self.heard.wait(timeout)
+
+    def close(self) -> None:
+        self.bus.close()
+
+
+def _not_passed_on(cfg, key: str) -> str:
+    """Why a message did not come back, as far as this host can tell."""
+    routers = ", ".join(cfg.bus.connect)
+    if cfg.bus.certs:
+        return (
+            f"the router at {routers} did not pass on the message on {key} (no subscriber of "
+            f"this host heard it within {ECHO_TIMEOUT:g} s): the deployment's access control "
+            f"does not let host {cfg.bus.host or '?'!r} (its certificate's name) publish "
+            f"{key}; a host publishes the topics of the agents it runs (docs/security.md). The "
+            f"router's log names the denial ('is unauthorized to Put'); nothing was published"
+        )
+    return (
+        f"the router at {routers} did not pass on the message on {key} (no subscriber of "
+        f"this host heard it within {ECHO_TIMEOUT:g} s); nothing was published"
+    )
 
 
 def _print_rates(stats, shown: dict[str, int]) -> None:
