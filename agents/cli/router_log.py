@@ -58,14 +58,16 @@ class DenialLog:
         if _TARGET not in line or " ERROR " in line or " WARN " in line:
             self.write(line)  # errors of the access control itself (a bad policy) stay
             return
+        if "Using cached result: " in line:  # one per message: the hot path
+            if " is unauthorized to " in line:
+                m = _DENIED.search(line)
+                if m:
+                    self._denied(m["zid"], m["action"], m["key"])
+            return
         m = _SUBJECT.search(line)
         if m:
             cn = _CN.search(m["subject"])
             self.subjects[m["zid"]] = cn.group(1) if cn else m["subject"]
-            return
-        m = _DENIED.search(line)
-        if m:
-            self._denied(m["zid"], m["action"], m["key"])
         # other access-control lines (allowed messages, caching notes): not printed
 
     def _denied(self, zid: str, action: str, key: str) -> None:
