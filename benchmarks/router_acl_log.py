@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import socket
 import subprocess
 import sys
 import tempfile
@@ -23,9 +24,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tests"))
-
-from support import port_open  # noqa: E402
 
 from agents.deployment import certs  # noqa: E402
 from agents.deployment.deployment import load_deployment  # noqa: E402
@@ -45,6 +43,12 @@ router = true
 """
 
 
+def _port_open(port: int) -> bool:
+    with socket.socket() as s:
+        s.settimeout(0.2)
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
 def _rate(folder: Path, env_extra: dict, n: int) -> float:
     port = free_port()
     path = folder / "deployment.toml"
@@ -62,7 +66,7 @@ def _rate(folder: Path, env_extra: dict, n: int) -> float:
         )  # fmt: skip
     try:
         deadline = time.monotonic() + 15
-        while not port_open(port) and time.monotonic() < deadline:
+        while not _port_open(port) and time.monotonic() < deadline:
             time.sleep(0.1)
         cfg = {"connect": [f"tls/127.0.0.1:{port}"], "certs": str(folder / "pki")}
         done, count = threading.Event(), [0]
