@@ -27,6 +27,11 @@ KINDS: dict[str, tuple[str, str]] = {
         "`terresoro gaits learn LOG -o primitives.json` turns a recorded Euler tour into a "
         "primitives file; `terresoro log info LOG` says what it holds",
     ),
+    "foxglove": (
+        "a Foxglove export (`terresoro log export --foxglove`: JSON for viewers, not the "
+        "recorder's msgpack log)",
+        "the commands read the recorder's log it was exported from",
+    ),
     "primitives": (
         "a primitives file (the edge weights `terresoro gaits learn` writes)",
         "`terresoro gaits synthesize --primitives FILE` turns it into a gait library",
@@ -67,6 +72,23 @@ def _npz_kind(path: Path) -> str:
     return "reference" if "primitives" in names else "npz"
 
 
+def _mcap_library(path: Path) -> str:
+    """The writer named in an MCAP file's header record (opcode 1: profile, library)."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read(4096)
+        at = len(MCAP_MAGIC)
+        if data[at] != 0x01:
+            return ""
+        at += 9  # opcode, record length (u64)
+        n = int.from_bytes(data[at : at + 4], "little")
+        at += 4 + n  # the profile
+        n = int.from_bytes(data[at : at + 4], "little")
+        return data[at + 4 : at + 4 + n].decode("utf-8", "replace")
+    except (OSError, IndexError):
+        return ""
+
+
 def sniff(path: str | Path) -> str:
     """The kind of ``path`` (a key of :data:`KINDS`), from its content, not its name."""
     p = Path(path)
@@ -78,7 +100,7 @@ def sniff(path: str | Path) -> str:
     except FileNotFoundError:
         return "missing"
     if head == MCAP_MAGIC:
-        return "mcap"
+        return "foxglove" if _mcap_library(p).startswith("foxglove-sdk") else "mcap"
     if head.startswith(b"PK\x03\x04"):
         return _npz_kind(p)
     try:

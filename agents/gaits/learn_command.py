@@ -85,7 +85,6 @@ def read_recording(path: str | Path, poses: str = "auto"):
                 bad += 1
     except LogError as e:
         raise LearnError(str(e)) from None
-    _check_holds_a_tour(p, commands, topics)
     use = poses
     if poses == "auto":
         use = "camera" if cam else "truth"
@@ -115,6 +114,7 @@ def read_recording(path: str | Path, poses: str = "auto"):
             f"{p}: the recording has no state changes (no gait/status of kind 'state'): "
             f"nothing to segment by; record the bridge's statuses while the tour runs"
         )
+    _check_holds_a_tour(p, commands, topics)
     return a[:, 0], a[:, 1:4], changes, use, bad, pose_states
 
 
@@ -357,9 +357,10 @@ def learn_main(args, robot=None) -> int:
                 prim = learn_recordings(
                     args.recordings, poses=args.poses, keep_all=args.keep_all, say=say
                 )
-        for t in prim.trials:
+        for k, t in enumerate(prim.trials):
             if not t["used"] or t.get("reason"):
-                say(f"trial {t['source']}: {t['reason']}")
+                # Trials count from 1 (as --compare-drop-trial and synthesize --drop-trial).
+                say(f"trial {k + 1} ({t['source']}): {t['reason']}")
         measured = int((prim.n > 0).sum())
         if prim.n_states != 16:
             say(format_report(prim))

@@ -53,7 +53,7 @@ def reference(tmp_path_factory):
     return path
 
 
-def test_the_kinds_are_read_from_the_content(logs, reference, tmp_path):
+def test_the_kinds_are_read_from_the_content(logs, reference, tmp_path, capsys):
     tour, _ = logs
     renamed = tmp_path / "tours.json"
     renamed.write_bytes(tour.read_bytes())
@@ -61,6 +61,12 @@ def test_the_kinds_are_read_from_the_content(logs, reference, tmp_path):
     assert sniff(reference) == "reference"
     assert sniff("gaits/published.toml") == "library"
     assert sniff(tmp_path / "nothing.json") == "missing"
+    from agents.recorder.export import export_foxglove
+
+    export_foxglove(tour, tmp_path / "tours.foxglove.mcap")
+    assert sniff(tmp_path / "tours.foxglove.mcap") == "foxglove"
+    assert main(["gaits", "learn", str(tmp_path / "tours.foxglove.mcap")]) == 2
+    assert "is a Foxglove export" in capsys.readouterr().err
 
 
 def test_learn_refuses_a_demo_log_naming_what_it_holds(logs, capsys):
@@ -165,3 +171,18 @@ def test_learn_figure_has_a_dy_panel():
     pts = np.vstack([c.get_offsets() for c in ax.collections if len(c.get_offsets())])
     assert len(pts) == 3 * 240
     np.testing.assert_allclose(pts[:, 0], pts[:, 1], atol=0.05)
+
+
+def test_learn_prints_a_left_out_trial_counting_from_1(tmp_path, capsys):
+    """A reference table whose third trial disagrees: printed as trial 3 (its JSON source
+    keeps the file's array index, motion_primitives.npz[2])."""
+    rng = np.random.default_rng(5)
+    base = rng.normal(0.0, [0.4, 0.4, 0.05], size=(240, 3))
+    raw = base + rng.normal(0.0, [0.02, 0.02, 0.003], size=(4, 240, 3))
+    raw[2] = rng.normal(0.0, [0.4, 0.4, 0.05], size=(240, 3))  # unrelated: disagrees
+    path = tmp_path / "motion_primitives.npz"
+    np.savez(path, primitives=raw)
+    assert main(["gaits", "learn", str(path), "--json"]) == 0
+    out = capsys.readouterr()
+    assert "trial 3 (motion_primitives.npz[2]): disagrees" in out.err
+    assert json.loads(out.out)["trials"][2]["source"] == "motion_primitives.npz[2]"
