@@ -148,6 +148,13 @@ class GaitPlan:
     def covariance(self, value: np.ndarray) -> None:
         self.__dict__["_covariance"] = value
 
+    def __getstate__(self) -> dict:
+        # A pickled plan carries its covariance, not the function that would make it.
+        state = dict(self.__dict__)
+        state["_covariance"] = self.covariance
+        state["covariance_of"] = None
+        return state
+
     @property
     def ok(self) -> bool:
         return self.status == PlanStatus.OK

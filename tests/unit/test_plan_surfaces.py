@@ -354,3 +354,13 @@ def test_shipped_patch_worlds_across_or_around(world, gaits, across):
         assert patch.surface in plan.surfaces
     else:  # it may clip the patch's edge, no more
         assert on_patch(plan) < 0.6 * on_patch(blind)
+
+
+def test_a_plan_pickles_with_its_covariance():
+    import pickle
+
+    w = load_world("world3")
+    plan = Planner(w, PUB).plan(w.start, w.goal, w.goal_radius)
+    back = pickle.loads(pickle.dumps(plan))
+    assert back.covariance.tobytes() == plan.covariance.tobytes()
+    assert back.steps == plan.steps and back.covariance.shape == (1 + plan.cycles, 3, 3)
