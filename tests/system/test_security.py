@@ -23,7 +23,7 @@ from agents.recorder.agent import BusRecorder
 from agents.recorder.recorder import RecorderSettings
 from common.bus import Bus, BusConfig, BusError
 from common.config import Config
-from common.keys import ESTOP_RELEASE
+from common.keys import ESTOP_RELEASE, base_topic, topic_of
 from common.messages import Estop, Event, GaitCommand, Pose
 from common.zenoh_session import zenoh_config
 
@@ -226,6 +226,10 @@ def robot(lab):
 
 
 def _seen(seen, suffix: str) -> list:
+    """The messages of ``seen`` on keys ending in ``suffix``; ``/events`` takes every
+    agent's ``events/<agent>`` too."""
+    if suffix == "/events":
+        return [m for k, m in seen if base_topic(topic_of(k)) == "events"]
     return [m for k, m in seen if k.endswith(suffix)]
 
 
@@ -258,6 +262,8 @@ def test_only_the_planners_host_moves_the_robot_and_only_named_hosts_release(lab
             intruder.publisher("pose").put(Pose(x=9.0, y=9.0, theta=0.0))
             # Then something they may publish: once that has arrived, the others would have.
             intruder.publish(Event(kind="probe", message="after the command", source="logger"))
+            # A router's own name has no event key: it speaks for the hosts behind it.
+            router_key.source = "vision"
             router_key.publish(Event(kind="probe", message="after", source="vision-router"))
             wait_until(lambda: len(_seen(seen, "/events")) >= 2, what="the probes")
             keys = [k for k, _ in seen]
@@ -610,3 +616,145 @@ def test_the_planner_of_a_secure_deployment_takes_releases_on_the_release_key(la
     finally:
         stop.set()
         t.join(timeout=20)
+
+
+def test_events_cannot_be_faked_their_source_is_the_senders_key(lab):
+    """The logger's certificate, claiming the planner's events: on the plain key and on the
+    planner's key the routers drop them; on its own keys they arrive as the logger's (the
+    source is taken from the key, the claim kept in ``claimed_source``). Before, a plain
+    ``events`` put with ``source: planner`` arrived as the planner's."""
+    from common.bus import TypedPublisher
+
+    seen = []
+    with _bus(lab, "laptop") as laptop, _bus(lab, "logger") as logger:
+        laptop.subscribe_any("terresoro/r1/events", seen.append)  # as `echo events` does
+        forged = Event(kind="stop_cleared", message="forged", source="planner")
+        for key in ("terresoro/r1/events", "terresoro/r1/events/planner"):
+            pub = TypedPublisher(logger.session, key, droppable=False)
+            wait_until(lambda pub=pub: pub.matching, what="the laptop's subscription")
+            pub.put(forged)
+        logger.publisher("events").put(forged)  # its host's own key: events/logger
+        recorder = TypedPublisher(logger.session, logger.keys.events_of("recorder"), False)
+        recorder.put(Event(kind="probe", message="the recorder's", source="recorder"))
+        wait_until(lambda: len(_seen(seen, "/events")) >= 2, what="the logger's events")
+    keys = [k for k, _ in seen]
+    assert keys == ["terresoro/r1/events/logger", "terresoro/r1/events/recorder"], keys
+    own, rec = _seen(seen, "/events")
+    assert own.source == "logger" and own.data["claimed_source"] == "planner"
+    assert rec.source == "recorder" and "claimed_source" not in rec.data
+    assert not any(m.source == "planner" for m in _seen(seen, "/events"))
+
+
+def test_a_router_revoked_by_serial_is_refused_when_a_session_opens(lab, tmp_path, capsys):
+    """``[security] revoked = ["serial:HEX"]``: ``up`` writes the serials into the certs
+    folder, and a session refuses a router presenting one, before Zenoh connects (before,
+    the vision router's revoked certificate was dialled and used). Prints how fast."""
+    import time
+
+    from agents.deployment.deployment import Deployment
+
+    dep, pki, _ep = lab
+    mine = tmp_path / "pki"
+    shutil.copytree(pki, mine)
+    serial = certs.load_cert(pki / "vision-router.pem").serial_number
+    written = certs.write_revoked(
+        Deployment(path=dep.path, certs=mine, revoked=[f"serial:{serial:X}"])
+    )
+    assert written is not None and f"{serial:x}" in written.read_text()
+    t0 = time.monotonic()
+    with pytest.raises(BusError, match=f"revoked certificate \\(serial {serial:x}"):
+        _bus(lab, "laptop", certs=mine, connect=[_vision_router(lab)])
+    refused = time.monotonic() - t0
+    with _bus(lab, "laptop", certs=mine) as laptop:  # the desktop's router is not revoked
+        assert laptop.session.info.routers_zid()
+    with capsys.disabled():
+        print(f"\nrevoked router refused {refused * 1000:.0f} ms after the session began to open")
+    assert refused < 5.0
+
+
+REPLAY_WATCH = """
+import sys, time
+from common.bus import Bus, BusConfig
+ep, pki, name = sys.argv[1:4]
+with Bus(BusConfig(connect=[ep], certs=pki, host=name, wait=True)) as bus:
+    sub = bus.subscribe_any("terresoro/r1/**")
+    seen, end = {}, time.monotonic() + 90
+    while time.monotonic() < end:
+        item = sub.get(timeout=0.2)
+        if item is not None:
+            seen.setdefault(*item)
+            if end - time.monotonic() > 4 and {"pose", "events/replay"} <= {k[13:] for k in seen}:
+                end = time.monotonic() + 4  # two more loops of the log: what else comes
+    for key, msg in sorted(seen.items()):
+        data = getattr(msg, "data", None) or {}
+        src = getattr(msg, "source", "") or "-"
+        print("seen", key, src, data.get("claimed_source", "-"), flush=True)
+    print("done", flush=True)
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_replay_as_a_host_of_a_secure_deployment_across_hosts(tmp_path):
+    """`terresoro replay` under `terresoro up` on its own namespace host and certificate:
+    the recorded pose reaches the desktop's host; the recorded gait command and estop
+    release do not (the `replay` role never puts them unless `[security] replay` says
+    so); the recorded planner's event arrives as the replay's (`events/replay`, its claim
+    kept). Before, the replay host's certificate could put none of the log's topics."""
+    from support.netlab import NetLab, unavailable
+
+    from agents.recorder.log_writer import LogWriter
+
+    why = unavailable()
+    if why:
+        pytest.skip(f"no netns: {why}")
+    t0 = 1_800_000_000.0
+    log = LogWriter(tmp_path / "run.mcap")
+    log.write("terresoro/r1/pose", Pose(x=0.1, y=0.2, theta=0.0, stamp=t0).encode(), t0)
+    cmd = GaitCommand(gait="B", states=[16, 7], cycles=1, source="planner", stamp=t0)
+    log.write("terresoro/r1/gait/command", cmd.encode(), t0 + 0.2)
+    release = Estop(reason="", active=False, source="planner", stamp=t0)
+    log.write("terresoro/r1/estop/release", release.encode(), t0 + 0.4)
+    ev = Event(kind="replan", message="", source="planner", stamp=t0)
+    log.write("terresoro/r1/events/planner", ev.encode(), t0 + 0.6)
+    log.close()
+    with NetLab(["desktop", "player"]) as net:
+        a = net.addr
+        path = tmp_path / "deployment.toml"
+        path.write_text(
+            f"""
+[security]
+certs = "pki"
+[hosts.desktop]
+address = "{a["desktop"]}"
+router = true
+[hosts.player]
+address = "{a["player"]}"
+connect = ["desktop"]
+[hosts.player.agents.replay]
+args = ["run.mcap", "--loop"]
+"""
+        )
+        pki = tmp_path / "pki"
+        certs.init_ca(pki)
+        dep = load_deployment(path)
+        for name, addr in dep.identities():
+            certs.issue(pki, name, ips=[addr, "127.0.0.1"])
+        ups = [net.terresoro(h, f"up-{h}", "up", str(path), "--host", h) for h in dep.hosts]
+        try:
+            watch = net.start(
+                "desktop", "watch",
+                [sys.executable, "-c", REPLAY_WATCH, f"tls/{a['desktop']}:7447", str(pki), "desktop"],
+            )  # fmt: skip
+            wait_until(lambda: "done" in watch.text() or not watch.alive(), timeout=150)
+        finally:
+            for p in ups:
+                net.kill(p, signal.SIGTERM)
+            for p in ups:
+                p.popen.wait(timeout=30)
+        print(watch.text())
+        seen = [line.split()[1:] for line in watch.text().splitlines() if line.startswith("seen")]
+        keys = {k: (src, claim) for k, src, claim in seen}
+        assert "terresoro/r1/pose" in keys, watch.text()
+        assert keys["terresoro/r1/events/replay"] == ("replay", "planner")
+        assert not {"gait/command", "estop/release", "events/planner"} & {k[13:] for k in keys}
