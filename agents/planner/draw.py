@@ -148,7 +148,8 @@ def _draw_ellipses(ax, planner: Planner, plan: GaitPlan, most: int = 40) -> None
     )  # fmt: skip
     if plan.mode == "risk" and not plan.fallback:
         p0 = plan.covariance[0]
-        checked = uncertainty.predict_covariance(p0, plan.steps, planner.library, plan.step_starts)
+        libs = _step_libraries(planner, plan)
+        checked = uncertainty.predict_covariance(p0, plan.steps, libs, plan.step_starts)
         ax.add_collection(
             LineCollection(
                 rings(checked), colors="#ff3cc8", linewidths=1.0, alpha=0.8,
@@ -157,14 +158,22 @@ def _draw_ellipses(ax, planner: Planner, plan: GaitPlan, most: int = 40) -> None
         )  # fmt: skip
 
 
+def _step_libraries(planner: Planner, plan: GaitPlan) -> list:
+    """The library each step was planned with: its surface's across surfaces, else the one."""
+    surfaces = list(getattr(plan, "surfaces", []) or [])
+    if not surfaces:
+        return [planner.library] * len(plan.steps)
+    return [planner.library_for(s) for s in surfaces]
+
+
 def _fine_path(planner: Planner, plan: GaitPlan, per_cycle: int = 6) -> np.ndarray:
     """Points along the plan's exact gait motions (``per_cycle`` per cycle)."""
     from common import se2
 
     g = np.asarray(plan.start, dtype=float)
     pts = [g[:2]]
-    for gait, n in plan.steps:
-        gt = planner.library[gait]
+    for (gait, n), lib in zip(plan.steps, _step_libraries(planner, plan), strict=True):
+        gt = lib[gait]
         s = np.arange(1, n * per_cycle + 1) / per_cycle
         rel = se2.exp(np.outer(s * gt.period, gt.twist))
         poses = se2.compose(g, rel)

@@ -364,3 +364,15 @@ def test_a_plan_pickles_with_its_covariance():
     back = pickle.loads(pickle.dumps(plan))
     assert back.covariance.tobytes() == plan.covariance.tobytes()
     assert back.steps == plan.steps and back.covariance.shape == (1 + plan.cycles, 3, 3)
+
+
+def test_the_plan_figure_draws_each_step_with_its_surfaces_gaits():
+    """plan --png's dense path follows each step's own library: it ends where the plan's
+    predicted poses end (drawn with the floor's gaits, the carpet steps would fall short)."""
+    from agents.planner.draw import _fine_path
+
+    w = patch_world([0.6, 0.0, 0.9, 1.0])
+    p = Planner(w, libraries(renamed(PUB, "mat"), renamed(PUB, "carpet", 0.6)))
+    plan = p.plan(START, GOAL, 0.05)
+    assert plan.ok and "carpet" in plan.surfaces
+    np.testing.assert_allclose(_fine_path(p, plan)[-1], plan.predicted[-1][:2], atol=1e-9)
