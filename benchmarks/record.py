@@ -1,20 +1,28 @@
-"""Recorder figures: sustained zero-loss recording rate, and replay at --rate 0.
+"""Recorder figures: the sustained zero-loss recording rate found by bisection, beside the
+bare MCAP writer's floor measured alternately in the same run, and where the time goes.
 
-Prints, for 100-byte messages (msgpack maps with stamp and seq):
-- floor: the bare ``mcap`` Writer (zstd chunks) writing the same payloads in this process;
-- record core: the recorder's core (``Recorder.handle``) fed in-process, no bus;
-- record: the highest publish rate (from a ladder) that the recorder agent, subscribed
-  through a real router, records with zero loss (every seq present, none dropped) and
-  keeps up with (done within 1 s of the publisher), with its ratio to the floor
-  (targets >= 0.8 of the floor and >= 50k msg/s). The publisher and the router share the
-  machine's 2 cores with the recorder here, while the floor has a core to itself;
+Prints, for 100-byte messages (msgpack maps with stamp and seq), with ``/proc/loadavg``:
+- floor: the bare ``mcap`` Writer (zstd chunks) writing the same payloads in this process,
+  measured before every probe of the bisection (alternating), its median used;
+- record core: the recorder's core fed in-process, no bus: ``Recorder.handle`` one by one
+  and ``Recorder.handle_batch`` (the bus path's batches);
+- record: the highest publish rate that the recorder, subscribed through a real router,
+  records with zero loss (every seq present) and keeps up with (done within 1 s of the
+  publisher), found by bisection between a rate that passed and one that failed until they
+  are within ``--resolution`` (5 %), with its ratio to the floor (targets >= 0.8 of the floor
+  and >= 50k msg/s). The publisher and the router share the machine's 2 cores with the
+  recorder, while the floor has a core to itself;
+- where the time goes at the sustained rate: the recorder's own timers (taking samples off
+  Zenoh's ring, reading headers, framing into the chunk, zstd + file write of chunks,
+  flushes), per message, and the CPU each thread of the recording process used (Zenoh's
+  receive threads push each sample into the ring in Rust: the "Zenoh callback"), beside the
+  router's and the publisher's CPU;
 - replay: ``Replayer`` at rate 0 publishing a 200k-message log on the bus, in msg/s
-  (target >= 100k), beside reading the same log without publishing;
-- replay timing at rate 1: lateness p50/p99/max of a 30 s-like log (200 Hz, 3 s) played
-  on the bus (target: every message within 2 ms of its schedule).
-About a minute.
+  (target >= 100k), beside reading the same log without publishing.
+Replay timing at rate 1 has its own benchmark, ``benchmarks/replay_timing.py``.
+About a minute and a half.
 
-    .venv/bin/python benchmarks/record.py
+    .venv/bin/python benchmarks/record.py [--seconds 2] [--resolution 0.05]
 """
 
 from __future__ import annotations
@@ -68,19 +76,60 @@ def floor(msgs: list[bytes], path: Path) -> float:
     return len(msgs) / (time.perf_counter() - t0)
 
 
-def core_rate(msgs: list[bytes], path: Path) -> float:
-    """The recorder's core fed in-process (what it costs beyond the writer, without Zenoh)."""
+def core_rate(msgs: list[bytes], path: Path, batched: bool = False) -> float:
+    """The recorder's core fed in-process (what it costs beyond the writer, without Zenoh):
+    ``handle`` per message, or ``handle_batch`` in the bus path's batches."""
+    from agents.recorder.agent import BATCH
     from agents.recorder.recorder import Recorder
 
     rec = Recorder(RecorderSettings(output=str(path), topics=[KEY]))
     rec.start()
     now = time.time()
     t0 = time.perf_counter()
-    handle = rec.handle
-    for p in msgs:
-        handle(KEY, p, now)
+    if batched:
+        items = [(KEY, p, now) for p in msgs]
+        for j in range(0, len(items), BATCH):
+            rec.handle_batch(items[j : j + BATCH])
+    else:
+        handle = rec.handle
+        for p in msgs:
+            handle(KEY, p, now)
     rec.stop()
     return len(msgs) / (time.perf_counter() - t0)
+
+
+def loadavg() -> str:
+    with open("/proc/loadavg") as f:
+        return " ".join(f.read().split()[:3])
+
+
+def _ticks(path: str) -> tuple[str, float]:
+    """(name, CPU seconds) of a /proc stat file (a process or a thread)."""
+    with open(path) as f:
+        text = f.read()
+    name = text[text.index("(") + 1 : text.rindex(")")]
+    rest = text[text.rindex(")") + 2 :].split()
+    return name, (int(rest[11]) + int(rest[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def thread_cpu() -> dict[str, float]:
+    """CPU seconds of this process's threads, summed by thread name (tid-less)."""
+    out: dict[str, float] = {}
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            name, cpu = _ticks(f"/proc/self/task/{tid}/stat")
+        except (OSError, ValueError):
+            continue
+        name = name.rstrip("0123456789-") or name  # rx-0, rx-1 -> rx
+        out[name] = out.get(name, 0.0) + cpu
+    return out
+
+
+def process_cpu(pid: int) -> float:
+    try:
+        return _ticks(f"/proc/{pid}/stat")[1]
+    except OSError:
+        return 0.0
 
 
 PUBLISHER = r"""
@@ -116,7 +165,10 @@ s.close()
 """
 
 
-def record_at(endpoint: str, rate: float, seconds: float, tmp: Path) -> tuple[bool, dict]:
+def record_at(
+    endpoint: str, rate: float, seconds: float, tmp: Path, router_pid: int
+) -> tuple[bool, dict]:
+    """Publish ``rate`` msg/s for ``seconds`` to a recorder in this process; (ok, figures)."""
     n = int(rate * seconds)
     out = tmp / f"rec_{int(rate)}.mcap"
     bus = Bus(BusConfig(connect=[endpoint]), agent="recorder")
@@ -130,12 +182,15 @@ def record_at(endpoint: str, rate: float, seconds: float, tmp: Path) -> tuple[bo
     )
     try:
         assert pub.stdout.readline().strip() == "ready"
+        agent.recorder.timings.reset()
+        cpu0, router0, pub0 = thread_cpu(), process_cpu(router_pid), process_cpu(pub.pid)
         pub.stdin.write("go\n")
         pub.stdin.flush()
         t0 = time.perf_counter()
         line = pub.stdout.readline().split()
         achieved = float(line[1]) if len(line) == 2 else 0.0
         t_pub = time.perf_counter() - t0
+        pub_cpu = process_cpu(pub.pid) - pub0
         deadline = time.perf_counter() + 1.0
         while agent.recorder.status()["messages"] < n and time.perf_counter() < deadline:
             time.sleep(0.01)
@@ -143,6 +198,7 @@ def record_at(endpoint: str, rate: float, seconds: float, tmp: Path) -> tuple[bo
         while agent.recorder.status()["messages"] < n and time.perf_counter() < deadline + 10:
             time.sleep(0.05)
         t_all = time.perf_counter() - t0
+        cpu1, router1 = thread_cpu(), process_cpu(router_pid)
         status = agent.close()
     finally:
         pub.wait(timeout=30)
@@ -156,9 +212,43 @@ def record_at(endpoint: str, rate: float, seconds: float, tmp: Path) -> tuple[bo
         "gaps": status["seq_gaps"],
         "rate_recorded": status["messages"] / t_all if t_all else 0.0,
         "t_pub": t_pub,
+        "t_all": t_all,
+        "timing": status["timing"],
+        "threads": {k: cpu1.get(k, 0.0) - cpu0.get(k, 0.0) for k in cpu1},
+        "router_cpu": router1 - router0,
+        "publisher_cpu": pub_cpu,
     }
     os.remove(out)
     return ok, info
+
+
+def where_time_goes(info: dict) -> None:
+    """Print the recorder's stage timers and the CPU of each thread for one probe."""
+    t, n = info["timing"], max(1, info["recorded"])
+    print(
+        f"  where the time goes at {info['rate']:.0f} msg/s ({n} messages, "
+        f"{t['batches']} batches, mean {t['mean_batch']:.0f}, deepest ring {t['max_batch']}):"
+    )
+    for stage, what in (
+        ("drain", "taking samples off Zenoh's ring (key, bytes, time)"),
+        ("header", "reading stamp/seq/source (msgspec)"),
+        ("write", "seq bookkeeping + framing into the chunk"),
+        ("chunk", f"zstd + file write of {t['chunks']} chunks"),
+        ("flush", f"{t['flushes']} periodic flushes"),
+    ):
+        print(f"    {stage:<7} {t[f'{stage}_us_per_msg']:6.3f} us/msg  {what}")
+    busy = sum(t[f"{s}_ns"] for s in ("drain", "header", "write", "chunk", "flush")) / 1e9
+    print(
+        f"    recorder's Python work {busy:.2f} s of {info['t_all']:.2f} s wall "
+        f"({busy / info['t_all']:.0%} of one core)"
+    )
+    threads = sorted(info["threads"].items(), key=lambda kv: -kv[1])
+    cpu = ", ".join(f"{name} {sec:.2f}" for name, sec in threads if sec >= 0.01)
+    print(f"    CPU s by thread of the recording process: {cpu}")
+    print(
+        f"    CPU s of the router process {info['router_cpu']:.2f}, of the publisher "
+        f"{info['publisher_cpu']:.2f} (2 cores: {2 * info['t_all']:.2f} CPU s in the window)"
+    )
 
 
 def replay_figures(endpoint: str, tmp: Path) -> None:
@@ -192,77 +282,97 @@ def replay_figures(endpoint: str, tmp: Path) -> None:
         )
         agent.close()
 
-        # Timing at rate 1: 200 Hz for 3 s, played by the command in its own process (as
-        # used; in this process the subscriber's worker would compete for the GIL).
-        path1 = tmp / "timing.mcap"
-        log = LogWriter(path1)
-        for i in range(600):
-            log.write(KEY, msgs[i], t + i * 0.005)
-        log.close()
-        p = subprocess.run(
-            [sys.executable, "-m", "agents.cli", "replay", str(path1), "--connect", endpoint],
-            cwd=ROOT,
-            capture_output=True,
-            text=True,
-            timeout=60,
-        )
-        line = p.stdout.strip().splitlines()[-1] if p.stdout.strip() else p.stderr
-        import re
-
-        m = re.search(r"max ([0-9.]+) ms", line)
-        verdict = "ok" if m and float(m.group(1)) <= 2.0 else "MISSED"
-        print(
-            f"replay timing at rate 1 (200 Hz, 3 s, `terresoro replay`): {line.split('; ')[-1]}"
-            f" (target max <= 2 ms: {verdict})"
-        )
     finally:
         bus.close()
         sub_bus.close()
 
 
+def bisect(endpoint, router_pid, msgs, tmp, seconds, resolution):
+    """Find the highest zero-loss rate; floor measured before every probe (alternating)."""
+    floors, probes = [], []
+    good, bad, rate = None, None, 100_000.0
+    while True:
+        floors.append(floor(msgs, tmp / "floor.mcap"))
+        ok, info = record_at(endpoint, rate, seconds, tmp, router_pid)
+        ok = ok and info["published_rate"] >= 0.97 * rate
+        probes.append((ok, info))
+        print(
+            f"  probe {rate:>9.0f} msg/s (publisher achieved {info['published_rate']:.0f}; "
+            f"floor just before {floors[-1]:.0f}): recorded {info['recorded']}/{info['n']}, "
+            f"seq gaps {info['gaps']}: {'zero loss' if ok else 'LOSS or lag'}  "
+            f"[load {loadavg()}]",
+            flush=True,
+        )
+        if ok:
+            good = info
+        else:
+            bad = rate
+        if bad is None:
+            rate *= 1.5
+        elif good is None:
+            rate /= 2
+            if rate < 5_000:
+                break
+        else:
+            if bad / good["rate"] <= 1 + resolution:
+                break
+            rate = (good["rate"] + bad) / 2
+    return good, floors
+
+
 def main() -> int:
+    import argparse
+    import statistics
+
     from support import RouterProcess
 
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=2.0, help="length of each probe")
+    ap.add_argument("--resolution", type=float, default=0.05, help="bisection stops here")
+    ap.add_argument("--no-replay", action="store_true", help="skip the replay figures")
+    args = ap.parse_args()
+    print(f"load at start: {loadavg()}")
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         msgs = payloads(200_000)
-        floors = [floor(msgs, tmp / "floor.mcap") for _ in range(2)]
-        f = max(floors)
-        print(f"floor: bare mcap Writer, 100-byte msgs:  {f:10.0f} msg/s")
+        f0 = floor(msgs, tmp / "floor.mcap")
         core = core_rate(msgs, tmp / "core.mcap")
+        core_b = core_rate(msgs, tmp / "core.mcap", batched=True)
+        f1 = floor(msgs, tmp / "floor.mcap")
         print(
-            f"record core without the bus (Recorder.handle): {core:10.0f} msg/s, "
-            f"ratio to floor {core / f:.2f}"
+            f"floor: bare mcap Writer, 100-byte msgs:  {f0:10.0f} / {f1:.0f} msg/s (before/after)"
         )
+        for name, r in (("Recorder.handle", core), ("Recorder.handle_batch", core_b)):
+            print(
+                f"record core without the bus ({name}): {r:10.0f} msg/s, ratio to floor "
+                f"{r / ((f0 + f1) / 2):.2f}"
+            )
         router = RouterProcess()
         router.start()
         try:
-            best = None
-            for rate in (50_000, 100_000, 140_000, 170_000, 200_000, 230_000, 260_000, 290_000):
-                ok, info = record_at(router.endpoint, rate, 2.0, tmp)
-                print(
-                    f"  record at {rate:>7} msg/s offered (publisher achieved "
-                    f"{info['published_rate']:.0f}): recorded {info['recorded']}/{info['n']}, "
-                    f"seq gaps {info['gaps']}: {'zero loss' if ok else 'LOSS or lag'}"
-                )
-                if ok:
-                    best = info
-                if not ok or info["published_rate"] < 0.95 * rate:
-                    break
-            # The machine is shared: measure the floor again after the ladder and use both.
-            f_after = max(floor(msgs, tmp / "floor.mcap") for _ in range(2))
-            f = (f + f_after) / 2
-            print(f"floor again after the ladder:            {f_after:10.0f} msg/s (mean {f:.0f})")
-            sustained = best["published_rate"] if best else 0.0
+            good, floors = bisect(
+                router.endpoint, router.proc.pid, msgs, tmp, args.seconds, args.resolution
+            )
+            f = statistics.median(floors)
+            sustained = good["published_rate"] if good else 0.0
             ratio = sustained / f
+            print(
+                f"floor over the bisection (bare mcap Writer, before each probe): median "
+                f"{f:.0f} msg/s, range {min(floors):.0f}-{max(floors):.0f}"
+            )
             print(
                 f"record: sustained zero-loss rate       {sustained:10.0f} msg/s  "
                 f"ratio to floor {ratio:.2f} (targets >= 0.8 and >= 50000: "
-                f"{'ok' if ratio >= 0.8 and sustained >= 50_000 else 'MISSED'})"
+                f"{'ok' if ratio >= 0.8 and sustained >= 50_000 else 'MISSED'})  "
+                f"[load {loadavg()}]"
             )
-            replay_figures(router.endpoint, tmp)
+            if good:
+                where_time_goes(good)
+            if not args.no_replay:
+                replay_figures(router.endpoint, tmp)
         finally:
             router.stop()
+    print(f"load at end: {loadavg()}")
     return 0
 
 

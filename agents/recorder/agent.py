@@ -13,7 +13,9 @@ is the ``terresoro replay`` process around one (agent ``replay``).
 
 from __future__ import annotations
 
+import logging
 import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from typing import Any
@@ -28,6 +30,8 @@ from common.codec import type_for_key
 from common.config import Config
 from common.keys import remap_robot
 
+log = logging.getLogger("terresoro.recorder")
+
 __all__ = [
     "BusRecorder",
     "BusReplayer",
@@ -41,6 +45,86 @@ __all__ = [
 
 # Samples held between Zenoh's thread and the writer: ~10 s of a busy bus at 10k msg/s.
 SUBSCRIPTION_QUEUE = 200_000
+# Samples taken off a subscription's ring in one go (one lock, one write call a batch);
+# at most ~0.1 MB of 100-byte messages, so a batch never holds the writer for long.
+BATCH = 1024
+
+
+class RawIntake:
+    """One raw subscription of the recorder, read in batches.
+
+    Zenoh's receive thread pushes each sample into a Rust ring of ``queue`` slots (no GIL,
+    no Python). The intake's worker blocks for one sample, takes whatever else is waiting
+    (up to :data:`BATCH`) without blocking, and hands the batch of
+    ``(key, payload, receive time)`` to ``sink``. Zenoh deletes a ring's samples when the
+    subscriber is undeclared, so :meth:`close` lets the worker empty the ring first.
+    """
+
+    def __init__(self, session: zenoh.Session, keyexpr: str, sink, *, queue: int, timings):
+        self.keyexpr = keyexpr
+        self.dropped = 0  # ring overflow is not seen here: the writer counts seq gaps
+        self.received = 0
+        self.callback_errors = 0
+        self._sink = sink
+        self._timings = timings
+        self._closing = threading.Event()
+        self._idle = threading.Event()
+        self._sub = session.declare_subscriber(keyexpr, zenoh.handlers.RingChannel(queue))
+        self._handler = self._sub.handler
+        self._worker = threading.Thread(target=self._run, name=f"rec:{keyexpr}", daemon=True)
+        self._worker.start()
+
+    def _run(self) -> None:
+        recv, try_recv = self._handler.recv, self._handler.try_recv
+        clock, ns = time.time, time.perf_counter_ns
+        timings = self._timings
+        while True:
+            try:
+                sample = try_recv()
+                if sample is None:
+                    self._idle.set()
+                    if self._closing.is_set():
+                        break
+                    # Blocks in Rust; close() wakes it by undeclaring (the ring is empty).
+                    sample = recv()
+                    self._idle.clear()
+            except zenoh.ZError:  # undeclared: nothing left in the ring
+                break
+            t0 = ns()
+            batch = [(str(sample.key_expr), sample.payload.to_bytes(), clock())]
+            append = batch.append
+            try:
+                while len(batch) < BATCH:
+                    sample = try_recv()
+                    if sample is None:
+                        break
+                    append((str(sample.key_expr), sample.payload.to_bytes(), clock()))
+            except zenoh.ZError:
+                pass  # undeclared mid-batch: write what was taken, then stop
+            timings.add_batch(len(batch), ns() - t0)
+            self.received += len(batch)
+            try:
+                self._sink(batch)
+            except Exception:
+                self.callback_errors += 1
+                log.exception("recording a batch from %s failed", self.keyexpr)
+
+    def close(self, timeout: float = 5.0) -> None:
+        """Write what the ring holds, then undeclare and stop the worker."""
+        self._closing.set()
+        # A busy worker stops by itself when it next finds the ring empty; an idle one is
+        # blocked in recv() on an empty ring (idle set), which undeclaring wakes. Bounded:
+        # a bus that never goes quiet must not hold the stop.
+        deadline = time.monotonic() + timeout
+        while self._worker.is_alive() and time.monotonic() < deadline:
+            if self._idle.wait(0.02):
+                break
+        try:
+            self._sub.undeclare()
+        except zenoh.ZError:
+            pass
+        if threading.current_thread() is not self._worker:
+            self._worker.join(timeout=2.0)
 
 
 def _covered(pattern: str, others: list[str]) -> bool:
@@ -106,7 +190,15 @@ class BusRecorder:
         for pattern in patterns:
             if _covered(pattern, patterns):
                 continue
-            self.subs.append(bus.subscribe_raw(pattern, self._on_sample, queue=SUBSCRIPTION_QUEUE))
+            self.subs.append(
+                RawIntake(
+                    bus.session,
+                    pattern,
+                    self.recorder.handle_batch,
+                    queue=SUBSCRIPTION_QUEUE,
+                    timings=self.recorder.timings,
+                )
+            )
         k = bus.keys
         bus.serve(k.service("recorder", "start"), self._on_start)
         bus.serve(k.service("recorder", "stop"), self._on_stop)
@@ -117,9 +209,6 @@ class BusRecorder:
 
     def queue_drops(self) -> int:
         return sum(s.dropped for s in self.subs)
-
-    def _on_sample(self, item) -> None:
-        self.recorder.handle(item.key, item.payload, item.received)
 
     def _tick(self) -> None:
         period = max(0.02, min(0.2, self.settings.flush_interval / 2))
@@ -149,7 +238,7 @@ class BusRecorder:
         """Drain the queues into the log, close it, and return the final status."""
         self._stop.set()
         for s in self.subs:
-            s.close()  # the worker drains what is queued before it exits
+            s.close()  # the worker writes what the ring holds before it is undeclared
         self.recorder.stop()
         self._ticker.join(timeout=2)
         return self.recorder.status()

@@ -22,12 +22,14 @@ from mcap.records import MessageIndex
 from mcap.writer import MCAP0_MAGIC, CompressionType, Writer
 
 from agents.recorder.schemas import SCHEMA_ENCODING, schema_for_key
+from agents.recorder.timings import PathTimings
 
 __all__ = [
     "MCAP_MAGIC",
     "LogWriter",
     "SeqTracker",
     "check_writable",
+    "read_headers",
     "read_stamp_seq",
     "split_path",
 ]
@@ -178,6 +180,45 @@ def read_header(payload: bytes) -> tuple[float, int, str]:
     return stamp, seq, source
 
 
+_HEADERS = msgspec.msgpack.Decoder(list[_Header])
+_ARRAY32 = struct.Struct(">BI")
+# First bytes of a msgpack map: fixmap, map16, map32.
+_MAP_MARKERS = frozenset([*range(0x80, 0x90), 0xDE, 0xDF])
+
+
+def read_headers(payloads: list[bytes]) -> list[tuple[float, int, str]]:
+    """:func:`read_header` of each payload, in one msgspec call for the whole list.
+
+    The payloads, put after a msgpack array header, are one array of maps: decoding it
+    costs a fraction of one call a payload. When a payload is not a map (or the array does
+    not decode) every payload is read on its own, with the same results as
+    :func:`read_header`.
+    """
+    markers = _MAP_MARKERS
+    for p in payloads:
+        if not p or p[0] not in markers:
+            return [read_header(p) for p in payloads]
+    try:
+        heads = _HEADERS.decode(_ARRAY32.pack(0xDD, len(payloads)) + b"".join(payloads))
+    except Exception:
+        return [read_header(p) for p in payloads]
+    out = []
+    append = out.append
+    for h in heads:
+        stamp, seq, source = h.stamp, h.seq, h.source
+        # type() and not isinstance(): a bool is an int, and is no stamp or seq.
+        if type(stamp) is not float:
+            stamp = float(stamp) if type(stamp) is int else 0.0
+        elif stamp - stamp != 0.0:  # NaN or infinite
+            stamp = 0.0
+        if type(seq) is not int:
+            seq = -1
+        if type(source) is not str:
+            source = ""
+        append((stamp, seq, source))
+    return out
+
+
 class SeqTracker:
     """Counts sequence gaps per publisher: messages it numbered that we never received.
 
@@ -279,8 +320,10 @@ class LogWriter:
         split_duration: float = 0.0,
         chunk_size: int = 1024 * 1024,
         metadata: dict[str, str] | None = None,
+        timings: PathTimings | None = None,
     ):
         self.path = check_writable(path)
+        self.timings = timings if timings is not None else PathTimings()
         self.split_size = int(split_size)
         self.split_duration = float(split_duration)
         self._splitting = bool(self.split_size or self.split_duration)
@@ -316,7 +359,7 @@ class LogWriter:
         self._writer = Writer(
             self._stream, chunk_size=self.chunk_size, compression=CompressionType.ZSTD
         )
-        _speed_up(self._writer)
+        self._fast = _speed_up(self._writer) and not self.splitting
         self._writer.start(profile=PROFILE, library=LIBRARY)
         self._channels.clear()
         self._schemas.clear()
@@ -413,11 +456,119 @@ class LogWriter:
         self.bytes_in += len(payload)
         self._dirty = True
 
+    def write_many(
+        self, items: list[tuple[str, bytes, float]], heads: list[tuple[float, int, str]]
+    ) -> None:
+        """Append ``(key, payload, log_time)`` items with their ``(stamp, seq, source)``
+        headers (from :func:`read_headers`), in order.
+
+        The same bytes as :meth:`write` for each, without its per-message calls: with the
+        fast chunk builder and no splitting, each record is framed straight into the open
+        chunk; what is per key (channel, message index) is looked up when the key changes
+        and what is per chunk (message count, time range, the Writer's statistics) is
+        handed over before the chunk is finished and at the end.
+        """
+        if not self._fast:
+            for (key, payload, log_time), (stamp, seq, source) in zip(items, heads, strict=True):
+                self.write(key, payload, log_time, stamp, seq, source)
+            return
+        if not items:
+            return
+        w = self._writer
+        builder = w._Writer__chunk_builder
+        counts = w._Writer__statistics.channel_message_counts
+        buf = builder._buf
+        pack = _MESSAGE_HEAD.pack
+        last = self.seq.last
+        chunk_size = self.chunk_size
+        if self._part_start is None:
+            self._part_start = items[0][2]
+        self._dirty = True
+        cur_key = append_index = None
+        cid = n = n_bytes = 0  # n: framed since the last hand-over to the builder
+        c_min = c_max = 0
+        try:
+            for (key, payload, log_time), (stamp, seq, source) in zip(items, heads, strict=True):
+                pub = (key, source)
+                if seq >= 0 and last.get(pub, -2) == seq - 1:
+                    last[pub] = seq
+                else:
+                    self.seq.see(key, seq, source)
+                if key != cur_key:
+                    cid = self._channels.get(key)
+                    if not cid:  # registering may finish a chunk: hand over first
+                        self._hand_over(builder, n, c_min, c_max)
+                        n = 0
+                        cid = self._channel(key)
+                    index = builder.message_indices.get(cid)
+                    if index is None:
+                        index = builder.message_indices[cid] = MessageIndex(
+                            channel_id=cid, records=[]
+                        )
+                    append_index = index.records.append
+                    cur_key = key
+                t = int(log_time * 1e9)
+                if n == 0:
+                    c_min = c_max = t
+                elif t > c_max:
+                    c_max = t
+                elif t < c_min:
+                    c_min = t
+                append_index((t, len(buf)))
+                size = len(payload)
+                buf += pack(
+                    _OP_MESSAGE,
+                    22 + size,
+                    cid,
+                    seq & 0xFFFFFFFF if seq >= 0 else 0,
+                    t,
+                    int(stamp * 1e9) if stamp > 0 else 0,
+                )
+                buf += payload
+                counts[cid] += 1
+                n += 1
+                n_bytes += size
+                if len(buf) > chunk_size:
+                    self._hand_over(builder, n, c_min, c_max)
+                    n = 0
+                    t0 = time.perf_counter_ns()
+                    w._Writer__finalize_chunk()
+                    self.timings.chunk_ns += time.perf_counter_ns() - t0
+                    self.timings.chunks += 1
+                    cur_key = None  # the builder's message indexes were cleared
+        finally:  # a failed chunk write (disk full) keeps the counts of what was framed
+            self._hand_over(builder, n, c_min, c_max)
+            self.bytes_in += n_bytes
+
+    def _hand_over(self, builder, n: int, t_min: int, t_max: int) -> None:
+        """Give the chunk builder and the Writer's statistics ``n`` messages framed by
+        :meth:`write_many` with log times ``t_min..t_max`` (ns)."""
+        if n == 0:
+            return
+        if builder.num_messages == 0:
+            builder.message_start_time, builder.message_end_time = t_min, t_max
+        else:
+            builder.message_start_time = min(builder.message_start_time, t_min)
+            builder.message_end_time = max(builder.message_end_time, t_max)
+        builder.num_messages += n
+        stats = self._writer._Writer__statistics
+        if stats.message_count == 0:
+            stats.message_start_time, stats.message_end_time = t_min, t_max
+        else:
+            stats.message_start_time = min(stats.message_start_time, t_min)
+            stats.message_end_time = max(stats.message_end_time, t_max)
+        stats.message_count += n
+        self.messages += n
+        self.part_messages += n
+
     def flush(self) -> bool:
         """Finish the open chunk and hand it to the OS; return whether anything was written."""
         if self._writer is None or not self._dirty:
             return False
+        t0 = time.perf_counter_ns()
         self._writer.flush()
+        self.timings.flush_ns += time.perf_counter_ns() - t0
+        self.timings.flushes += 1
         self._dirty = False
         return True
 

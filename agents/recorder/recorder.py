@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from agents.recorder.log_writer import LogWriter, check_writable, read_header
+from agents.recorder.log_writer import LogWriter, check_writable, read_header, read_headers
+from agents.recorder.timings import PathTimings
 from common.keys import PREFIX
 
 __all__ = ["RecorderSettings", "Recorder", "key_matches"]
@@ -99,6 +100,7 @@ class Recorder:
         self.write_errors = 0
         self.last_error = ""
         self._cache: dict[str, bool] = {}
+        self.timings = PathTimings()
 
     # -- control -------------------------------------------------------------------------------
     @property
@@ -122,6 +124,7 @@ class Recorder:
                     "frames": str(s.frames).lower(),
                     "started": repr(self.clock()),
                 },
+                timings=self.timings,
             )
             self._drops_at_start = self.queue_drops()
             self.started_at = self.clock()
@@ -202,6 +205,57 @@ class Recorder:
                 return False
         return True
 
+    def handle_batch(self, batch: list[tuple[str, bytes, float]]) -> int:
+        """Record ``(key, payload, received)`` samples, in order; return how many were kept.
+
+        The bus path: one header read (:func:`read_headers`), one lock and one
+        :meth:`LogWriter.write_many` for the run of samples, so that a message costs little
+        more than its framing. Frames (re-encoding, ``--frame-rate``) go through
+        :meth:`handle` one by one, in their place.
+        """
+        if self._log is None:
+            return 0
+        kind_of = self._cache.get
+        run: list[tuple[str, bytes, float]] = []
+        kept = 0
+        for item in batch:
+            kind = kind_of(item[0])
+            if kind is None:
+                kind = self._kind(item[0])
+            if kind == 1:
+                run.append(item)
+            elif kind == 2:
+                if run:  # what came before the frame is written first
+                    kept += self._write_run(run)
+                    run = []
+                kept += bool(self.handle(*item))
+            else:
+                self.excluded += 1
+        if run:
+            kept += self._write_run(run)
+        return kept
+
+    def _write_run(self, run: list[tuple[str, bytes, float]]) -> int:
+        timings = self.timings
+        t0 = time.perf_counter_ns()
+        heads = read_headers([item[1] for item in run])
+        t1 = time.perf_counter_ns()
+        chunk0 = timings.chunk_ns
+        with self._lock:
+            log = self._log
+            if log is None:
+                return 0
+            self.received += len(run)
+            try:
+                log.write_many(run, heads)
+            except Exception as e:  # disk full, file removed: count and say, keep going
+                self.write_errors += 1
+                self.last_error = f"{type(e).__name__}: {e}"
+                return 0
+        timings.header_ns += t1 - t0
+        timings.write_ns += time.perf_counter_ns() - t1 - (timings.chunk_ns - chunk0)
+        return len(run)
+
     def _frame(self, key: str, payload: bytes, stamp: float) -> bytes | None:
         s = self.settings
         if s.frame_rate > 0:
@@ -265,4 +319,5 @@ class Recorder:
             "last_error": self.last_error,
             "started": self.started_at,
             "stopped": self.stopped_at,
+            "timing": self.timings.as_dict(),
         }
