@@ -7,8 +7,8 @@ Prints, for 100-byte messages (msgpack maps with stamp and seq), with ``/proc/lo
 - record core: the recorder's core fed in-process, no bus: ``Recorder.handle`` one by one
   and ``Recorder.handle_batch`` (the bus path's batches);
 - record: the highest publish rate that the recorder, subscribed through a real router,
-  records with zero loss (every seq present) and keeps up with (done within 1 s of the
-  publisher), found by bisection between a rate that passed and one that failed until they
+  records with zero loss (every seq present) and keeps up with (done within ``--slack``, 0.2 s,
+  of the publisher), found by bisection between a rate that passed and one that failed until they
   are within ``--resolution`` (5 %), with its ratio to the floor (targets >= 0.8 of the floor
   and >= 50k msg/s). The publisher and the router share the machine's 2 cores with the
   recorder, while the floor has a core to itself;
@@ -22,7 +22,11 @@ Prints, for 100-byte messages (msgpack maps with stamp and seq), with ``/proc/lo
 Replay timing at rate 1 has its own benchmark, ``benchmarks/replay_timing.py``.
 About a minute and a half.
 
-    .venv/bin/python benchmarks/record.py [--seconds 2] [--resolution 0.05]
+    .venv/bin/python benchmarks/record.py [--seconds 2] [--slack 0.2] [--resolution 0.05]
+                                          [--old] [--no-replay]
+
+``--old`` bisects the recorder's path before issue 25 too (per-sample subscription and
+``Recorder.handle``), each probe again after a floor, for a before/after in one run.
 """
 
 from __future__ import annotations
@@ -165,14 +169,45 @@ s.close()
 """
 
 
+class OldPath:
+    """The recorder's bus path before issue 25, for comparison: ``common.bus``'s raw
+    subscription (one sample at a time off the ring, a ``Received`` record each) feeding
+    ``Recorder.handle`` one message at a time."""
+
+    def __init__(self, bus: Bus, settings: RecorderSettings):
+        from agents.recorder.recorder import Recorder
+
+        self.recorder = Recorder(settings)
+        self.recorder.start()
+        handle = self.recorder.handle
+        self.sub = bus.subscribe_raw(
+            KEY, lambda it: handle(it.key, it.payload, it.received), queue=200_000
+        )
+
+    def close(self) -> dict:
+        self.sub.close()
+        self.recorder.stop()
+        return self.recorder.status()
+
+
 def record_at(
-    endpoint: str, rate: float, seconds: float, tmp: Path, router_pid: int
+    endpoint: str,
+    rate: float,
+    seconds: float,
+    tmp: Path,
+    router_pid: int,
+    slack: float,
+    old: bool = False,
 ) -> tuple[bool, dict]:
-    """Publish ``rate`` msg/s for ``seconds`` to a recorder in this process; (ok, figures)."""
+    """Publish ``rate`` msg/s for ``seconds`` to a recorder in this process; (ok, figures).
+
+    Ok: every message recorded, no seq gap, and the last one written within ``slack`` s of
+    the publisher's end (a recorder that falls behind only catches up in a short probe)."""
     n = int(rate * seconds)
     out = tmp / f"rec_{int(rate)}.mcap"
     bus = Bus(BusConfig(connect=[endpoint]), agent="recorder")
-    agent = RecorderAgent(bus, RecorderSettings(output=str(out), topics=[KEY]))
+    settings = RecorderSettings(output=str(out), topics=[KEY])
+    agent = OldPath(bus, settings) if old else RecorderAgent(bus, settings)
     code = PUBLISHER.format(root=str(ROOT), endpoint=endpoint, key=KEY)
     pub = subprocess.Popen(
         [sys.executable, "-c", code, str(rate), str(n)],
@@ -191,7 +226,7 @@ def record_at(
         achieved = float(line[1]) if len(line) == 2 else 0.0
         t_pub = time.perf_counter() - t0
         pub_cpu = process_cpu(pub.pid) - pub0
-        deadline = time.perf_counter() + 1.0
+        deadline = time.perf_counter() + slack
         while agent.recorder.status()["messages"] < n and time.perf_counter() < deadline:
             time.sleep(0.01)
         kept_up = agent.recorder.status()["messages"] >= n
@@ -287,13 +322,13 @@ def replay_figures(endpoint: str, tmp: Path) -> None:
         sub_bus.close()
 
 
-def bisect(endpoint, router_pid, msgs, tmp, seconds, resolution):
+def bisect(endpoint, router_pid, msgs, tmp, args, old=False):
     """Find the highest zero-loss rate; floor measured before every probe (alternating)."""
     floors, probes = [], []
     good, bad, rate = None, None, 100_000.0
     while True:
         floors.append(floor(msgs, tmp / "floor.mcap"))
-        ok, info = record_at(endpoint, rate, seconds, tmp, router_pid)
+        ok, info = record_at(endpoint, rate, args.seconds, tmp, router_pid, args.slack, old)
         ok = ok and info["published_rate"] >= 0.97 * rate
         probes.append((ok, info))
         print(
@@ -314,7 +349,7 @@ def bisect(endpoint, router_pid, msgs, tmp, seconds, resolution):
             if rate < 5_000:
                 break
         else:
-            if bad / good["rate"] <= 1 + resolution:
+            if bad / good["rate"] <= 1 + args.resolution:
                 break
             rate = (good["rate"] + bad) / 2
     return good, floors
@@ -329,6 +364,10 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=2.0, help="length of each probe")
     ap.add_argument("--resolution", type=float, default=0.05, help="bisection stops here")
+    ap.add_argument("--slack", type=float, default=0.2, help="s after the publisher to be done in")
+    ap.add_argument(
+        "--old", action="store_true", help="also bisect the recorder's path before issue 25"
+    )
     ap.add_argument("--no-replay", action="store_true", help="skip the replay figures")
     args = ap.parse_args()
     print(f"load at start: {loadavg()}")
@@ -350,24 +389,27 @@ def main() -> int:
         router = RouterProcess()
         router.start()
         try:
-            good, floors = bisect(
-                router.endpoint, router.proc.pid, msgs, tmp, args.seconds, args.resolution
+            paths = [("recorder's bus path", False)] + (
+                [("old path (before issue 25)", True)] if args.old else []
             )
-            f = statistics.median(floors)
-            sustained = good["published_rate"] if good else 0.0
-            ratio = sustained / f
-            print(
-                f"floor over the bisection (bare mcap Writer, before each probe): median "
-                f"{f:.0f} msg/s, range {min(floors):.0f}-{max(floors):.0f}"
-            )
-            print(
-                f"record: sustained zero-loss rate       {sustained:10.0f} msg/s  "
-                f"ratio to floor {ratio:.2f} (targets >= 0.8 and >= 50000: "
-                f"{'ok' if ratio >= 0.8 and sustained >= 50_000 else 'MISSED'})  "
-                f"[load {loadavg()}]"
-            )
-            if good:
-                where_time_goes(good)
+            for name, old in paths:
+                print(f"{name}:")
+                good, floors = bisect(router.endpoint, router.proc.pid, msgs, tmp, args, old)
+                f = statistics.median(floors)
+                sustained = good["published_rate"] if good else 0.0
+                ratio = sustained / f
+                print(
+                    f"floor over the bisection (bare mcap Writer, before each probe): median "
+                    f"{f:.0f} msg/s, range {min(floors):.0f}-{max(floors):.0f}"
+                )
+                print(
+                    f"record ({name}): sustained zero-loss rate {sustained:10.0f} msg/s  "
+                    f"ratio to floor {ratio:.2f} (targets >= 0.8 and >= 50000: "
+                    f"{'ok' if ratio >= 0.8 and sustained >= 50_000 else 'MISSED'})  "
+                    f"[load {loadavg()}]"
+                )
+                if good and not old:
+                    where_time_goes(good)
             if not args.no_replay:
                 replay_figures(router.endpoint, tmp)
         finally:

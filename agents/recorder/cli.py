@@ -128,6 +128,12 @@ def _register_replay(sub: argparse._SubParsersAction, parent: argparse.ArgumentP
         metavar="S",
         help="wait up to S s for a subscriber before the first message (1.0)",
     )
+    p.add_argument(
+        "--timing-file",
+        metavar="JSON",
+        help="write the lateness figures and what the late messages were made of (a GC "
+        "pause, a blocking put, a late wake-up, a preempted spin) to this file",
+    )
     p.set_defaults(func=guarded(cmd_replay))
 
 
@@ -309,6 +315,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         exclude=[resolve_topic(t, log_robot(args)) for t in args.exclude],
         remap=parse_remap(args.remap_robot) if args.remap_robot else None,
         paused=args.paused,
+        timing_detail=bool(args.timing_file),
     )
     import sys
 
@@ -344,6 +351,11 @@ def cmd_replay(args: argparse.Namespace) -> int:
         f"({rate:.0f} msg/s), {report.loops} passes, {report.errors} errors{timing}",
         flush=True,
     )
+    if args.timing_file:
+        from agents.recorder.replay_timing import write_timing_file
+
+        r = agent.replay.replayer
+        write_timing_file(args.timing_file, r.detail, r.gc_pauses, r.timing_setup)
     return code
 
 

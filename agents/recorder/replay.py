@@ -9,6 +9,7 @@ measured so the timing claim ("within 2 ms of schedule at rate 1") is checked, n
 
 from __future__ import annotations
 
+import gc
 import os
 import threading
 import time
@@ -51,6 +52,7 @@ class ReplaySettings:
     exclude: list[str] = field(default_factory=list)
     remap: tuple[str, str] | None = None
     paused: bool = False
+    timing_detail: bool = False  # keep each message's schedule times and the GC pauses
 
 
 @dataclass
@@ -136,6 +138,13 @@ class Replayer:
         self._position_ns = int(self.t_begin * 1e9)  # log time of the last message sent
         self._stop = threading.Event()
         self._late: list[float] = []
+        # With timing_detail: (due, woke, put_start, put_end) of each scheduled message
+        # (monotonic s; woke 0 when it did not sleep) and (start, end, generation) of each
+        # garbage collection, so that a late message can be told apart: a GC pause, a
+        # blocking put, a late wake-up from the sleep, or the spin preempted.
+        self.detail: list[tuple[float, float, float, float]] = []
+        self.gc_pauses: list[tuple[float, float, int]] = []
+        self.timing_setup: dict = {}  # what was done for the schedule (see run())
         self.report = ReplayReport()
 
     # -- control (any thread) ------------------------------------------------------------------
@@ -196,6 +205,22 @@ class Replayer:
 
     def run(self) -> ReplayReport:
         """Replay until the end (or forever with ``loop``) or :meth:`stop`; return counters."""
+        if self.s.timing_detail:
+            gc.callbacks.append(self._on_gc)
+        try:
+            return self._run()
+        finally:
+            if self._on_gc in gc.callbacks:
+                gc.callbacks.remove(self._on_gc)
+
+    def _on_gc(self, phase: str, info: dict) -> None:
+        now = time.monotonic()
+        if phase == "start":
+            self._gc_start = now
+        else:
+            self.gc_pauses.append((self._gc_start, now, info.get("generation", -1)))
+
+    def _run(self) -> ReplayReport:
         t0 = time.monotonic()
         start = self.t_begin
         while not self._stop.is_set():
@@ -229,6 +254,7 @@ class Replayer:
         anchor_ns = 0
         monotonic = time.monotonic
         remapped: dict[str, str] = {}
+        detail = self.detail.append if self.s.timing_detail else None
         for log_ns, key, payload, _pub, _seq in iter_raw(self.path, self.keys, start_ns, end_ns):
             if self._attention:
                 outcome = self._interrupt()
@@ -241,10 +267,12 @@ class Replayer:
                     anchor_ns = log_ns
                 due = anchor_wall + (log_ns - anchor_ns) * 1e-9 / rate
                 wait = due - monotonic()
+                woke = 0.0
                 if wait > _SPIN:
                     # Sleep on the condition so control requests wake us, then spin.
                     with self._cond:
                         self._cond.wait(wait - _SPIN)
+                    woke = monotonic()
                     if self._seek_to is not None or self._paused or self._stop.is_set():
                         outcome = self._interrupt()
                         if outcome is not True:
@@ -259,12 +287,16 @@ class Replayer:
                 if out_key is None:
                     out_key = remapped[key] = remap_robot(key, *remap)
                 key = out_key
+            put_start = monotonic()
             try:
                 publish(key, payload)
             except Exception:
                 report.errors += 1
             if rate > 0:
-                late.append(monotonic() - due)
+                put_end = monotonic()
+                late.append(put_end - due)
+                if detail is not None:
+                    detail((due, woke, put_start, put_end))
             report.published += 1
             self._position_ns = log_ns
         return None

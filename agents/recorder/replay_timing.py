@@ -1,0 +1,89 @@
+"""What a replay's late messages were made of (``terresoro replay --timing-file``).
+
+Each scheduled message has four monotonic times (``Replayer.detail``): ``due``, ``woke``
+(when the sleep before it returned; 0 when it did not sleep), ``put_start`` and
+``put_end``; its lateness is ``put_end - due``. A late message is put in one class, the
+first that explains most of its lateness:
+
+- ``gc``: a garbage collection ran between its wake-up and the end of its put;
+- ``put``: the publish call itself took most of it (a blocking put);
+- ``wake``: the sleep returned after the due time (the scheduler woke the thread late);
+- ``spin``: it woke in time but the put started late (preempted while spinning, or the
+  GIL held by another thread).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["CAUSES", "explain", "write_timing_file"]
+
+CAUSES = ("gc", "put", "wake", "spin")
+
+
+def _cause(due, woke, put_start, put_end, gc_pauses) -> str:
+    late = put_end - due
+    begin = woke or due
+    if any(s < put_end and e > begin for s, e, _g in gc_pauses):
+        return "gc"
+    if put_end - put_start >= 0.5 * late:
+        return "put"
+    if woke and woke - due >= 0.5 * late:
+        return "wake"
+    return "spin"
+
+
+def explain(detail, gc_pauses, threshold: float = 0.5e-3) -> dict:
+    """Lateness figures and causes (seconds) of the messages later than ``threshold``.
+
+    Returns ``count``, ``p50``, ``p99``, ``max``; ``late`` (how many past the threshold)
+    and ``causes`` (how many of them each class explains); ``worst``: the latest message's
+    lateness split into ``wake`` (sleep overshoot past due), ``spin`` (due or wake-up to the
+    put's start), ``put`` (the call) and its class; ``put_max``, ``wake_overshoot_max``
+    (the latest any sleep returned, relative to its due time), ``gc_max`` (the longest
+    collection) and ``gc_count``.
+    """
+    if not detail:
+        return {"count": 0}
+    a = np.asarray(detail, dtype=float)
+    due, woke, put_start, put_end = a.T
+    late = put_end - due
+    slept = woke > 0
+    causes = dict.fromkeys(CAUSES, 0)
+    for i in np.flatnonzero(late > threshold):
+        causes[_cause(*a[i], gc_pauses)] += 1
+    i = int(np.argmax(late))
+    d, w, ps, pe = a[i]
+    worst = {
+        "late": float(pe - d),
+        "wake": float(max(0.0, w - d)) if w else 0.0,
+        "spin": float(ps - max(d, w)),
+        "put": float(pe - ps),
+        "cause": _cause(d, w, ps, pe, gc_pauses),
+    }
+    gc_len = [e - s for s, e, _g in gc_pauses]
+    return {
+        "count": int(a.shape[0]),
+        "p50": float(np.percentile(late, 50)),
+        "p99": float(np.percentile(late, 99)),
+        "max": float(late.max()),
+        "threshold": threshold,
+        "late": int((late > threshold).sum()),
+        "causes": causes,
+        "worst": worst,
+        "put_max": float((put_end - put_start).max()),
+        "put_p99": float(np.percentile(put_end - put_start, 99)),
+        "wake_overshoot_max": float((woke[slept] - due[slept]).max()) if slept.any() else 0.0,
+        "gc_max": float(max(gc_len, default=0.0)),
+        "gc_count": len(gc_len),
+    }
+
+
+def write_timing_file(path: str | Path, detail, gc_pauses, extra: dict | None = None) -> dict:
+    """Write :func:`explain`'s figures (and ``extra``) as JSON to ``path``; return them."""
+    out = {**explain(detail, gc_pauses), **(extra or {})}
+    Path(path).write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
+    return out

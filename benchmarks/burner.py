@@ -1,0 +1,53 @@
+"""A documented background load for the benchmarks that are judged "at load N".
+
+``Burner(n, seconds)`` starts ``n`` processes that each spin a pure-Python loop (one busy
+core each, no I/O, no memory) and end by themselves after ``seconds`` (bounded, whatever
+happens to the benchmark); leaving the ``with`` block ends them at once. On the 2-core
+machine ``n`` burners add about ``n`` to the load average once it has settled (it is a
+1-minute average: the benchmark prints ``/proc/loadavg`` beside each figure, and the
+run-queue length of the moment, which is what a thread waiting for a core meets).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+__all__ = ["Burner", "loadavg", "runnable"]
+
+_SPIN = "import time\nend = time.monotonic() + {s}\nwhile time.monotonic() < end:\n    pass\n"
+
+
+def loadavg() -> str:
+    """The 1, 5 and 15 minute load averages, as ``/proc/loadavg`` says."""
+    with open("/proc/loadavg") as f:
+        return " ".join(f.read().split()[:3])
+
+
+def runnable() -> int:
+    """Threads runnable right now, machine-wide (``procs_running`` of ``/proc/stat``)."""
+    with open("/proc/stat") as f:
+        for line in f:
+            if line.startswith("procs_running"):
+                return int(line.split()[1])
+    return 0
+
+
+class Burner:
+    """``n`` CPU-bound background processes for at most ``seconds`` (see the module)."""
+
+    def __init__(self, n: int, seconds: float = 300.0):
+        self.n, self.seconds = int(n), float(seconds)
+        self.procs: list[subprocess.Popen] = []
+
+    def __enter__(self) -> Burner:
+        code = _SPIN.format(s=self.seconds)
+        self.procs = [subprocess.Popen([sys.executable, "-c", code]) for _ in range(self.n)]
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for p in self.procs:
+            p.kill()
+        for p in self.procs:
+            p.wait()
+        self.procs = []

@@ -1,0 +1,156 @@
+"""Replay timing at rate 1: lateness p50/p99/max of ``terresoro replay`` at 200 Hz, what
+the late messages were made of, beside a baseline replayer run alternately in the same run.
+
+A log of 200 Hz messages (100-byte msgpack maps) is played by ``terresoro replay`` in its
+own process (as used) through a real router to a subscriber in this process. This tree
+writes ``--timing-file``: each late message (> 0.5 ms) is put in one class, a garbage
+collection (``gc.callbacks``), a blocking put (the publish call's own duration), a late
+wake-up from the sleep (the scheduler), or a preempted spin, and the worst one is split
+into its parts. The baseline is the replayer of ``--baseline REF`` (default ``main``),
+exported with ``git archive`` and run the same way; runs alternate baseline / this tree.
+
+``--burn N`` adds N CPU-bound processes (``benchmarks/burner.py``) for the whole run, as
+the "load 4" of the issue (``/proc/loadavg`` and the run queue are printed beside each
+figure). Target: max <= 2 ms at the load of the test.
+
+    .venv/bin/python benchmarks/replay_timing.py [--seconds 10] [--repeat 2] [--burn 4]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import msgpack  # noqa: E402
+from burner import Burner, loadavg, runnable  # noqa: E402
+
+from agents.recorder.log_writer import LogWriter  # noqa: E402
+from common.bus import Bus, BusConfig  # noqa: E402
+
+KEY = "terresoro/r1/bench"
+HZ = 200.0
+
+
+def make_log(path: Path, seconds: float) -> int:
+    n = int(seconds * HZ)
+    log = LogWriter(path)
+    t = time.time()
+    for i in range(n):
+        log.write(
+            KEY, msgpack.packb({"stamp": t + i / HZ, "seq": i, "data": b"x" * 60}), t + i / HZ
+        )
+    log.close()
+    return n
+
+
+def export(ref: str, dest: Path) -> Path | None:
+    """The tree of ``ref`` in ``dest`` (git archive), or None when git cannot give it."""
+    p = subprocess.run(
+        ["git", "-C", str(ROOT), "archive", "--format=tar", ref],
+        capture_output=True,
+    )
+    if p.returncode != 0:
+        print(f"baseline {ref!r}: git archive failed: {p.stderr.decode().strip()}")
+        return None
+    tar = dest / "base.tar"
+    tar.write_bytes(p.stdout)
+    with tarfile.open(tar) as t:
+        t.extractall(dest / "tree", filter="data")
+    return dest / "tree"
+
+
+def replay(tree: Path, log: Path, endpoint: str, timing: Path | None) -> dict:
+    cmd = [sys.executable, "-m", "agents.cli", "replay", str(log), "--connect", endpoint]
+    if timing is not None:
+        cmd += ["--timing-file", str(timing)]
+    env = {"PYTHONPATH": str(tree), "PATH": "/usr/bin:/bin"}
+    p = subprocess.run(cmd, cwd=tree, capture_output=True, text=True, timeout=120, env=env)
+    line = p.stdout.strip().splitlines()[-1] if p.stdout.strip() else p.stderr.strip()
+    m = re.search(r"p50 ([0-9.]+) ms, p99 ([0-9.]+) ms, max ([0-9.]+) ms", line)
+    if not m:
+        raise SystemExit(f"replay in {tree} printed no lateness: {line}")
+    out = {"p50": float(m[1]), "p99": float(m[2]), "max": float(m[3])}
+    if timing is not None:
+        out["detail"] = json.loads(timing.read_text())
+    return out
+
+
+def show(name: str, r: dict, load: str, run_q: int) -> None:
+    verdict = "ok" if r["max"] <= 2.0 else "MISSED"
+    print(
+        f"  {name:<22} p50 {r['p50']:.3f} ms  p99 {r['p99']:.3f} ms  max {r['max']:.3f} ms "
+        f"(target max <= 2 ms: {verdict})  [load {load}, runnable {run_q}]"
+    )
+    d = r.get("detail")
+    if d:
+        w = d["worst"]
+        causes = ", ".join(f"{k} {v}" for k, v in d["causes"].items())
+        print(
+            f"    late > {d['threshold'] * 1e3:.1f} ms: {d['late']} of {d['count']} ({causes}); "
+            f"worst {w['late'] * 1e3:.3f} ms = wake {w['wake'] * 1e3:.3f} + spin "
+            f"{w['spin'] * 1e3:.3f} + put {w['put'] * 1e3:.3f} ms ({w['cause']})"
+        )
+        print(
+            f"    put p99 {d['put_p99'] * 1e3:.3f} / max {d['put_max'] * 1e3:.3f} ms; sleep "
+            f"returned at most {d['wake_overshoot_max'] * 1e3:.3f} ms past due; "
+            f"{d['gc_count']} GC pauses, longest {d['gc_max'] * 1e3:.3f} ms; "
+            f"setup: {d.get('setup', {})}"
+        )
+
+
+def main() -> int:
+    from support import RouterProcess
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=10.0, help="length of the log (s)")
+    ap.add_argument("--repeat", type=int, default=2, help="runs of each, alternating")
+    ap.add_argument("--burn", type=int, default=0, help="CPU-bound background processes")
+    ap.add_argument("--baseline", default="main", help="git ref of the baseline replayer")
+    args = ap.parse_args()
+    print(f"load at start: {loadavg()}")
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        log = tmp / "timing.mcap"
+        n = make_log(log, args.seconds)
+        base = export(args.baseline, tmp)
+        router = RouterProcess()
+        router.start()
+        sub_bus = Bus(BusConfig(connect=[router.endpoint]))
+        sub = sub_bus.subscribe_raw(KEY, queue=100_000)
+        print(
+            f"replay at rate 1: {n} messages at {HZ:.0f} Hz ({args.seconds:g} s), "
+            f"`terresoro replay` to a subscriber through a router, {args.burn} burners"
+        )
+        try:
+            with Burner(args.burn, seconds=args.repeat * 2 * (args.seconds + 10) + 30):
+                if args.burn:
+                    time.sleep(2.0)  # let the burners take the cores before measuring
+                for k in range(args.repeat):
+                    runs = [("this tree", ROOT, tmp / f"t{k}.json")]
+                    if base is not None:
+                        runs.insert(0, (f"baseline {args.baseline}", base, None))
+                    for name, tree, timing in runs:
+                        r = replay(tree, log, router.endpoint, timing)
+                        show(name, r, loadavg(), runnable())
+        finally:
+            sub_bus.close()
+            router.stop()
+        print(f"subscriber got {sub.received} of {n * args.repeat * (2 if base else 1)}")
+    print(f"load at end: {loadavg()}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
