@@ -6,7 +6,8 @@ own process (as used) through a real router to a subscriber in this process. Thi
 writes ``--timing-file``: each late message (> 0.5 ms) is put in one class, a garbage
 collection (``gc.callbacks``), a blocking put (the publish call's own duration), a late
 wake-up from the sleep (the scheduler), or a preempted spin, and the worst one is split
-into its parts. The baseline is the replayer of ``--baseline REF`` (default ``main``),
+into its parts; this tree runs as it comes (a real-time policy for the schedule's thread
+where the OS allows it, ``common/realtime.py``) and with ``--no-realtime``. The baseline is the replayer of ``--baseline REF`` (default ``main``),
 exported with ``git archive`` and run the same way; runs alternate baseline / this tree.
 
 ``--burn N`` adds N CPU-bound processes (``benchmarks/burner.py``) for the whole run, as
@@ -71,10 +72,10 @@ def export(ref: str, dest: Path) -> Path | None:
     return dest / "tree"
 
 
-def replay(tree: Path, log: Path, endpoint: str, timing: Path | None) -> dict:
+def replay(tree: Path, log: Path, endpoint: str, timing: Path | None, flags=()) -> dict:
     cmd = [sys.executable, "-m", "agents.cli", "replay", str(log), "--connect", endpoint]
     if timing is not None:
-        cmd += ["--timing-file", str(timing)]
+        cmd += ["--timing-file", str(timing), *flags]
     env = {"PYTHONPATH": str(tree), "PATH": "/usr/bin:/bin"}
     p = subprocess.run(cmd, cwd=tree, capture_output=True, text=True, timeout=120, env=env)
     line = p.stdout.strip().splitlines()[-1] if p.stdout.strip() else p.stderr.strip()
@@ -90,7 +91,7 @@ def replay(tree: Path, log: Path, endpoint: str, timing: Path | None) -> dict:
 def show(name: str, r: dict, load: str, run_q: int) -> None:
     verdict = "ok" if r["max"] <= 2.0 else "MISSED"
     print(
-        f"  {name:<22} p50 {r['p50']:.3f} ms  p99 {r['p99']:.3f} ms  max {r['max']:.3f} ms "
+        f"  {name:<24} p50 {r['p50']:.3f} ms  p99 {r['p99']:.3f} ms  max {r['max']:.3f} ms "
         f"(target max <= 2 ms: {verdict})  [load {load}, runnable {run_q}]"
     )
     d = r.get("detail")
@@ -138,16 +139,19 @@ def main() -> int:
                 if args.burn:
                     time.sleep(2.0)  # let the burners take the cores before measuring
                 for k in range(args.repeat):
-                    runs = [("this tree", ROOT, tmp / f"t{k}.json")]
+                    runs = [
+                        ("this tree --no-realtime", ROOT, tmp / f"n{k}.json", ["--no-realtime"]),
+                        ("this tree", ROOT, tmp / f"t{k}.json", []),
+                    ]
                     if base is not None:
-                        runs.insert(0, (f"baseline {args.baseline}", base, None))
-                    for name, tree, timing in runs:
-                        r = replay(tree, log, router.endpoint, timing)
+                        runs.insert(0, (f"baseline {args.baseline}", base, None, []))
+                    for name, tree, timing, flags in runs:
+                        r = replay(tree, log, router.endpoint, timing, flags)
                         show(name, r, loadavg(), runnable())
         finally:
             sub_bus.close()
             router.stop()
-        print(f"subscriber got {sub.received} of {n * args.repeat * (2 if base else 1)}")
+        print(f"subscriber got {sub.received} of {n * args.repeat * (3 if base else 2)}")
     print(f"load at end: {loadavg()}")
     return 0
 

@@ -129,6 +129,12 @@ def _register_replay(sub: argparse._SubParsersAction, parent: argparse.ArgumentP
         help="wait up to S s for a subscriber before the first message (1.0)",
     )
     p.add_argument(
+        "--no-realtime",
+        action="store_true",
+        help="at rate > 0, do not ask for a real-time policy for the schedule's thread "
+        "(asked by default; granted to root, CAP_SYS_NICE or an rtprio limit)",
+    )
+    p.add_argument(
         "--timing-file",
         metavar="JSON",
         help="write the lateness figures and what the late messages were made of (a GC "
@@ -316,6 +322,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         remap=parse_remap(args.remap_robot) if args.remap_robot else None,
         paused=args.paused,
         timing_detail=bool(args.timing_file),
+        realtime=not args.no_realtime,
     )
     import sys
 
@@ -355,7 +362,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         from agents.recorder.replay_timing import write_timing_file
 
         r = agent.replay.replayer
-        write_timing_file(args.timing_file, r.detail, r.gc_pauses, r.timing_setup)
+        write_timing_file(args.timing_file, r.detail, r.gc_pauses, {"setup": r.timing_setup})
     return code
 
 

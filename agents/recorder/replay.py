@@ -22,12 +22,17 @@ from agents.recorder.fast_reader import iter_raw
 from agents.recorder.log_reader import LogError, open_summary
 from agents.recorder.recorder import key_matches
 from common.keys import remap_robot
+from common.realtime import prefer_this_thread, restore
 
 __all__ = ["ReplaySettings", "Replayer", "ReplayReport", "parse_remap", "Lateness"]
 
 # Sleep until this close to the due time, then spin: time.sleep overshoots by 50-100 us
 # when the machine is quiet and by milliseconds when it is not.
 _SPIN = 0.0015
+# With a real-time policy the wake-up comes within tens of microseconds even on a busy
+# machine (benchmarks/replay_timing.py), so a short spin is enough and a long one would
+# only keep a core from the rest.
+_SPIN_REALTIME = 0.0003
 
 
 def parse_remap(text: str) -> tuple[str, str]:
@@ -53,6 +58,9 @@ class ReplaySettings:
     remap: tuple[str, str] | None = None
     paused: bool = False
     timing_detail: bool = False  # keep each message's schedule times and the GC pauses
+    # At rate > 0: run the schedule's thread with a real-time policy when the OS allows it
+    # (common.realtime; `terresoro replay` asks for it unless --no-realtime).
+    realtime: bool = False
 
 
 @dataclass
@@ -145,6 +153,7 @@ class Replayer:
         self.detail: list[tuple[float, float, float, float]] = []
         self.gc_pauses: list[tuple[float, float, int]] = []
         self.timing_setup: dict = {}  # what was done for the schedule (see run())
+        self._spin = _SPIN
         self.report = ReplayReport()
 
     # -- control (any thread) ------------------------------------------------------------------
@@ -205,11 +214,28 @@ class Replayer:
 
     def run(self) -> ReplayReport:
         """Replay until the end (or forever with ``loop``) or :meth:`stop`; return counters."""
-        if self.s.timing_detail:
+        prio = None
+        self._spin = _SPIN
+        if self.s.rate > 0:
+            # What a late message was made of, measured (benchmarks/replay_timing.py): at
+            # load 4-5 on 2 cores, the thread waiting for a core (a sleep returning ms late,
+            # a put preempted), not GC (pauses under 2 ms, rare). So: a real-time policy
+            # where allowed, a 1 us timer slack, and the log's objects frozen out of the
+            # collector's way.
+            prio = prefer_this_thread(self.s.realtime)
+            if prio.realtime:
+                self._spin = _SPIN_REALTIME
+            gc.collect()
+            gc.freeze()
+            self.timing_setup = {"scheduling": prio.describe(), "spin_ms": self._spin * 1e3}
+        if self.s.timing_detail:  # after the collection above: only the pass's pauses
             gc.callbacks.append(self._on_gc)
         try:
             return self._run()
         finally:
+            if prio is not None:
+                restore(prio)
+                gc.unfreeze()
             if self._on_gc in gc.callbacks:
                 gc.callbacks.remove(self._on_gc)
 
@@ -255,6 +281,7 @@ class Replayer:
         monotonic = time.monotonic
         remapped: dict[str, str] = {}
         detail = self.detail.append if self.s.timing_detail else None
+        spin = self._spin
         for log_ns, key, payload, _pub, _seq in iter_raw(self.path, self.keys, start_ns, end_ns):
             if self._attention:
                 outcome = self._interrupt()
@@ -268,10 +295,10 @@ class Replayer:
                 due = anchor_wall + (log_ns - anchor_ns) * 1e-9 / rate
                 wait = due - monotonic()
                 woke = 0.0
-                if wait > _SPIN:
+                if wait > spin:
                     # Sleep on the condition so control requests wake us, then spin.
                     with self._cond:
-                        self._cond.wait(wait - _SPIN)
+                        self._cond.wait(wait - spin)
                     woke = monotonic()
                     if self._seek_to is not None or self._paused or self._stop.is_set():
                         outcome = self._interrupt()

@@ -1,0 +1,100 @@
+"""Scheduling for the threads that keep time (the replay's schedule, the camera's pose step).
+
+On a busy machine a thread that is runnable waits for a core behind every other runnable
+thread: milliseconds at a load of 4 on 2 cores, which is what the replay's and the
+camera's latency tails are made of (issue 25). :func:`prefer_this_thread` asks for what
+the OS allows this process:
+
+- a real-time policy (``SCHED_FIFO``, a low priority) for the calling thread, when the
+  process may have one: root, ``CAP_SYS_NICE``, or an ``rtprio`` limit (``ulimit -r``,
+  ``/etc/security/limits.conf``); the kernel still keeps 5 % of each core for the rest
+  (``sched_rt_runtime_us``), and the thread sleeps between messages or frames;
+- otherwise nothing can raise it above other processes without privilege, so it says so
+  (the figure is then the plain scheduler's);
+- in both cases a 1 us timer slack (``PR_SET_TIMERSLACK``, always allowed): sleeps return
+  within microseconds of their deadline, not the default 50 us.
+
+:func:`restore` puts the thread back as it was.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import os
+from dataclasses import dataclass
+
+__all__ = ["Priority", "prefer_this_thread", "restore"]
+
+_PR_SET_TIMERSLACK = 29
+_PR_GET_TIMERSLACK = 30
+REALTIME_PRIORITY = 10  # of 1..99: above every normal thread, below the kernel's own
+
+
+@dataclass
+class Priority:
+    """What :func:`prefer_this_thread` obtained, and what to restore."""
+
+    realtime: bool
+    detail: str
+    policy: int
+    param: int
+    timer_slack_ns: int  # before (restored), -1 when unknown
+
+    def describe(self) -> str:
+        return self.detail
+
+
+def _libc():
+    try:
+        return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+    except OSError:
+        return None
+
+
+def _timer_slack(libc, ns: int | None) -> int:
+    """Set the calling thread's timer slack to ``ns`` (None: only read); return the old."""
+    if libc is None:
+        return -1
+    old = libc.prctl(_PR_GET_TIMERSLACK, 0, 0, 0, 0)
+    if ns is not None:
+        libc.prctl(_PR_SET_TIMERSLACK, ctypes.c_ulong(ns), 0, 0, 0)
+    return old
+
+
+def prefer_this_thread(realtime: bool = True) -> Priority:
+    """Give the calling thread a real-time policy when allowed and a 1 us timer slack."""
+    libc = _libc()
+    slack = _timer_slack(libc, 1000)
+    if not hasattr(os, "sched_setscheduler"):
+        return Priority(False, "no scheduling policies on this OS", 0, 0, slack)
+    policy = os.sched_getscheduler(0)
+    param = os.sched_getparam(0).sched_priority
+    if not realtime:
+        return Priority(False, "normal scheduling (real time not asked for)", policy, param, slack)
+    prio = min(REALTIME_PRIORITY, os.sched_get_priority_max(os.SCHED_FIFO))
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+    except PermissionError:
+        return Priority(
+            False,
+            "normal scheduling: real time not permitted (needs root, CAP_SYS_NICE or an "
+            "rtprio limit, `ulimit -r`)",
+            policy,
+            param,
+            slack,
+        )
+    except OSError as e:
+        return Priority(False, f"normal scheduling: {e}", policy, param, slack)
+    return Priority(True, f"SCHED_FIFO {prio}", policy, param, slack)
+
+
+def restore(p: Priority) -> None:
+    """Give the calling thread back the policy and timer slack it had."""
+    if p.realtime:
+        try:
+            os.sched_setscheduler(0, p.policy, os.sched_param(p.param))
+        except OSError:
+            pass
+    if p.timer_slack_ns > 0:
+        _timer_slack(_libc(), p.timer_slack_ns)

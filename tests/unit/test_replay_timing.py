@@ -1,0 +1,80 @@
+"""Replay timing (issue 25): the schedule's thread asks for a real-time policy where the OS
+allows it and puts itself back; each late message is explained (GC, put, wake-up, spin)."""
+
+from __future__ import annotations
+
+import gc
+import json
+import os
+
+import msgpack
+import pytest
+
+from agents.recorder.log_writer import LogWriter
+from agents.recorder.replay import Replayer, ReplaySettings
+from agents.recorder.replay_timing import explain, write_timing_file
+from common.realtime import prefer_this_thread, restore
+
+T0 = 1_760_000_000.0
+
+
+def _log(path, n=30, period=0.005):
+    log = LogWriter(path)
+    for i in range(n):
+        log.write("terresoro/r1/bench", msgpack.packb({"stamp": T0, "seq": i}), T0 + i * period)
+    log.close()
+
+
+def test_explain_puts_each_late_message_in_its_class():
+    ms = 1e-3
+    detail = [
+        (1.0, 0.999, 1.0, 1.0 + 0.05 * ms),  # on time
+        (2.0, 1.999, 2.0, 2.0 + 3 * ms),  # the put took the 3 ms
+        (3.0, 3.0 + 2 * ms, 3.0 + 2 * ms, 3.0 + 2.1 * ms),  # woke 2 ms late
+        (4.0, 3.999, 4.0 + 1.5 * ms, 4.0 + 1.6 * ms),  # woke in time, put started late
+        (5.0, 4.999, 5.0 + 1 * ms, 5.0 + 1.1 * ms),  # ... during a collection
+        (6.0, 0.0, 6.0 + 0.9 * ms, 6.0 + 1 * ms),  # did not sleep: late from before
+    ]
+    gc_pauses = [(4.9995, 5.0008, 2)]
+    out = explain(detail, gc_pauses)
+    assert out["count"] == 6 and out["late"] == 5
+    assert out["causes"] == {"gc": 1, "put": 1, "wake": 1, "spin": 2}
+    w = out["worst"]
+    assert w["cause"] == "put" and w["put"] == pytest.approx(3 * ms)
+    assert out["max"] == pytest.approx(3 * ms) and out["gc_count"] == 1
+    assert out["wake_overshoot_max"] == pytest.approx(2 * ms)
+
+
+def test_prefer_this_thread_says_what_it_got_and_restores():
+    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    p = prefer_this_thread(realtime=True)
+    try:
+        if p.realtime:  # root, CAP_SYS_NICE or an rtprio limit
+            assert os.sched_getscheduler(0) == os.SCHED_FIFO and "SCHED_FIFO" in p.describe()
+        else:
+            assert "not permitted" in p.describe() or "normal" in p.describe()
+    finally:
+        restore(p)
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
+    q = prefer_this_thread(realtime=False)
+    restore(q)
+    assert not q.realtime and "not asked" in q.describe()
+
+
+def test_replay_keeps_the_detail_of_each_message_and_leaves_gc_as_it_was(tmp_path):
+    _log(tmp_path / "a.mcap")
+    got = []
+    s = ReplaySettings(rate=1.0, timing_detail=True, realtime=True)
+    r = Replayer(tmp_path / "a.mcap", lambda k, p: got.append(p), s)
+    frozen = gc.get_freeze_count()
+    report = r.run()
+    assert len(got) == 30 and len(r.detail) == 30
+    assert gc.get_freeze_count() == frozen and r._on_gc not in gc.callbacks
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER
+    for due, woke, put_start, put_end in r.detail:
+        assert put_end >= put_start >= due  # never early
+        assert woke == 0.0 or woke <= put_start
+    assert "scheduling" in r.timing_setup and r.timing_setup["spin_ms"] > 0
+    out = write_timing_file(tmp_path / "t.json", r.detail, r.gc_pauses, {"setup": r.timing_setup})
+    assert json.loads((tmp_path / "t.json").read_text())["count"] == 30 == out["count"]
+    assert out["max"] == pytest.approx(report.lateness.max)
