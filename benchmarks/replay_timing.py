@@ -31,7 +31,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import msgpack  # noqa: E402
@@ -70,6 +69,20 @@ def export(ref: str, dest: Path) -> Path | None:
     with tarfile.open(tar) as t:
         t.extractall(dest / "tree", filter="data")
     return dest / "tree"
+
+
+def start_router() -> tuple[str, subprocess.Popen]:
+    """A ``terresoro router`` on a free loopback port: (endpoint, process)."""
+    from localize import wait_port
+
+    from common.processes import free_port
+
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    quiet = {"cwd": ROOT, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    proc = subprocess.Popen([sys.executable, "-m", "agents.cli", "router", "--listen", ep], **quiet)
+    wait_port(port)
+    return ep, proc
 
 
 def replay(tree: Path, log: Path, endpoint: str, timing: Path | None, flags=()) -> dict:
@@ -112,8 +125,6 @@ def show(name: str, r: dict, load: str, run_q: int) -> None:
 
 
 def main() -> int:
-    from support import RouterProcess
-
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0, help="length of the log (s)")
     ap.add_argument("--repeat", type=int, default=2, help="runs of each, alternating")
@@ -126,9 +137,8 @@ def main() -> int:
         log = tmp / "timing.mcap"
         n = make_log(log, args.seconds)
         base = export(args.baseline, tmp)
-        router = RouterProcess()
-        router.start()
-        sub_bus = Bus(BusConfig(connect=[router.endpoint]))
+        endpoint, router = start_router()
+        sub_bus = Bus(BusConfig(connect=[endpoint]))
         sub = sub_bus.subscribe_raw(KEY, queue=100_000)
         print(
             f"replay at rate 1: {n} messages at {HZ:.0f} Hz ({args.seconds:g} s), "
@@ -146,11 +156,12 @@ def main() -> int:
                     if base is not None:
                         runs.insert(0, (f"baseline {args.baseline}", base, None, []))
                     for name, tree, timing, flags in runs:
-                        r = replay(tree, log, router.endpoint, timing, flags)
+                        r = replay(tree, log, endpoint, timing, flags)
                         show(name, r, loadavg(), runnable())
         finally:
             sub_bus.close()
-            router.stop()
+            router.terminate()
+            router.wait(timeout=10)
         print(f"subscriber got {sub.received} of {n * args.repeat * (3 if base else 2)}")
     print(f"load at end: {loadavg()}")
     return 0

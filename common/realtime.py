@@ -14,7 +14,9 @@ the OS allows this process:
 - in both cases a 1 us timer slack (``PR_SET_TIMERSLACK``, always allowed): sleeps return
   within microseconds of their deadline, not the default 50 us.
 
-:func:`restore` puts the thread back as it was.
+:func:`restore` puts the thread back as it was. :func:`prefer_threads` gives the same
+policy to other threads of the process by name, such as Zenoh's ``tx-N`` threads, which
+send what the preferred thread puts: a pose put in time waits for them otherwise.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import ctypes.util
 import os
 from dataclasses import dataclass
 
-__all__ = ["Priority", "prefer_this_thread", "restore"]
+__all__ = ["Priority", "prefer_threads", "prefer_this_thread", "restore"]
 
 _PR_SET_TIMERSLACK = 29
 _PR_GET_TIMERSLACK = 30
@@ -98,3 +100,26 @@ def restore(p: Priority) -> None:
             pass
     if p.timer_slack_ns > 0:
         _timer_slack(_libc(), p.timer_slack_ns)
+
+
+def prefer_threads(prefixes: tuple[str, ...], realtime: bool = True) -> list[str]:
+    """Give every thread of this process whose name starts with one of ``prefixes`` the
+    real-time policy (Linux; where allowed). Returns the names of the threads it gave it."""
+    if not realtime or not hasattr(os, "sched_setscheduler"):
+        return []
+    prio = min(REALTIME_PRIORITY, os.sched_get_priority_max(os.SCHED_FIFO))
+    done = []
+    try:
+        tids = os.listdir("/proc/self/task")
+    except OSError:
+        return []
+    for tid in tids:
+        try:
+            with open(f"/proc/self/task/{tid}/comm") as f:
+                name = f.read().strip()
+            if name.startswith(prefixes):
+                os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(prio))
+                done.append(name)
+        except OSError:  # gone, or not permitted: the thread keeps its policy
+            continue
+    return sorted(done)

@@ -21,14 +21,18 @@ import numpy as np
 from agents.camera.calibration import load_calibration
 from agents.camera.localizer import LocalizeError, Localizer
 from agents.camera.pose_rate import PoseRate
-from agents.camera.sources import SourceError, decode_frame, open_source
+from agents.camera.sources import DeviceSource, SourceError, decode_frame, open_source
 from agents.camera.world_detect import detect_world
 from common.agent_shell import AgentShell
 from common.messages import Event, Frame, MessageError
+from common.realtime import prefer_this_thread, prefer_threads
 
 log = logging.getLogger("terresoro.camera")
 
 __all__ = ["CameraAgent"]
+
+# The threads of this process's Zenoh runtime that send: given the pose thread's policy.
+ZENOH_SENDERS = ("tx-",)
 
 
 class CameraAgent(AgentShell[None]):
@@ -37,7 +41,19 @@ class CameraAgent(AgentShell[None]):
 
     name = "camera"
 
-    def __init__(self, cfg, options: None = None, *, bus=None):
+    def __init__(
+        self, cfg, options: None = None, *, bus=None, priority: bool = False, timing=False
+    ):
+        """``priority``: run the thread that localizes and publishes with a real-time
+        policy where the OS allows it (``common.realtime``; the command asks for it), when
+        the frames come at a pace (a device, the bus, a file with ``camera.realtime``): a
+        file read as fast as it decodes would keep a core from everything else.
+        ``timing``: keep ``(stamp, step start, step end, put end)`` of every frame (wall
+        clock, s) in :attr:`timing`, for ``terresoro camera --timing-file``."""
+        self.priority = priority
+        self.priority_got = ""  # what the OS gave the pose thread (empty: not asked)
+        self.timing: list[tuple[float, float, float, float]] | None = [] if timing else None
+        self._prio_thread: int | None = None
         self.cam = cfg.camera
         self.source_spec = self.cam.source
         self.cal = load_calibration(self.cam.calibration or None)
@@ -83,13 +99,31 @@ class CameraAgent(AgentShell[None]):
             "bad_frames": self.bad_frames,
             "malformed": self.malformed,
             "last_error": self.last_error,
+            "pose_thread": self.priority_got,
         }
 
     # -- per frame -------------------------------------------------------------------------
+    def _prefer(self) -> None:
+        """Once per thread that localizes: the real-time policy, when asked and allowed."""
+        ident = threading.get_ident()
+        if self._prio_thread != ident:
+            self._prio_thread = ident
+            got = prefer_this_thread(True)
+            self.priority_got = got.describe()
+            if got.realtime:
+                # Zenoh's tx threads send what this thread puts: a pose put in time would
+                # wait for them (benchmarks/capture.py: the tail was after the put).
+                tx = prefer_threads(ZENOH_SENDERS)
+                self.priority_got += f"; Zenoh's {', '.join(tx) or 'no tx threads'} too"
+            log.info("pose thread: %s", self.priority_got)
+
     def process(self, image: np.ndarray, stamp: float) -> None:
         """Localize one frame and publish its pose (and any events)."""
+        if self.priority:
+            self._prefer()
         with self._lock:
             self.frames += 1
+            t0 = time.time()
             try:
                 est = self.localizer.step(image, stamp)
             except LocalizeError as e:
@@ -97,8 +131,11 @@ class CameraAgent(AgentShell[None]):
                 return
             self._last_image = image
             if est is not None:
+                t1 = time.time()
                 self.pose_pub.put(est.to_message("camera"))
                 self.poses += 1
+                if self.timing is not None:
+                    self.timing.append((stamp, t0, t1, time.time()))
             warning = self.pose_rate.add(est is not None)
             if warning:
                 self.warning = warning
@@ -173,6 +210,8 @@ class CameraAgent(AgentShell[None]):
             self._source = open_source(
                 self.source_spec, self.cam, self.event, realtime=bool(self.cam.realtime)
             )
+            if not (self.cam.realtime or isinstance(self._source, DeviceSource)):
+                self.priority = False  # not paced: see __init__
 
     def run(self, stop: threading.Event) -> int:
         """Run until ``stop`` is set (or a file source ends). Returns an exit code."""

@@ -93,6 +93,17 @@ def _register_camera(sub: argparse._SubParsersAction, parent: argparse.ArgumentP
     )
     p.add_argument("--hd-source", help="second camera recording HD video (camera.hd_source)")
     p.add_argument("--hd-record", metavar="FILE", help="HD video file to write (camera.hd_record)")
+    p.add_argument(
+        "--no-priority",
+        action="store_true",
+        help="do not ask for a real-time policy for the thread that localizes and publishes "
+        "the pose (asked by default; granted to root, CAP_SYS_NICE or an rtprio limit)",
+    )
+    p.add_argument(
+        "--timing-file",
+        metavar="JSON",
+        help="at exit, write each pose's capture stamp, step start and end and put end",
+    )
     p.set_defaults(func=guarded(cmd_camera))
     csub = p.add_subparsers(dest="camera_command", metavar="{calibrate,pick}")
     return csub
@@ -271,7 +282,7 @@ def cmd_camera(args: argparse.Namespace) -> int:
     if args.hd_record:
         cfg.camera.hd_record = args.hd_record
     stop = install_stop_handlers()
-    agent = CameraAgent(cfg)
+    agent = CameraAgent(cfg, priority=not args.no_priority, timing=bool(args.timing_file))
     print(
         f"terresoro camera: source {agent.source_spec}, calibration "
         f"{agent.cal.path or agent.cal.name}, robot {cfg.bus.robot}",
@@ -286,6 +297,13 @@ def cmd_camera(args: argparse.Namespace) -> int:
             f"{st['lost_frames']} lost, {st['bad_frames']} bad, {st['malformed']} malformed",
             flush=True,
         )
+        if args.timing_file:
+            import json
+            from pathlib import Path
+
+            Path(args.timing_file).write_text(
+                json.dumps({"pose_thread": agent.priority_got, "poses": agent.timing})
+            )
         msg = few_poses_message(st["frames"], st["poses"])
         if msg:
             print(f"terresoro camera: warning: {msg}", file=sys.stderr, flush=True)
