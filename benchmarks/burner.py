@@ -13,7 +13,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
-__all__ = ["Burner", "loadavg", "runnable"]
+__all__ = ["Burner", "burners_for", "loadavg", "runnable"]
 
 _SPIN = "import time\nend = time.monotonic() + {s}\nwhile time.monotonic() < end:\n    pass\n"
 
@@ -31,6 +31,12 @@ def runnable() -> int:
             if line.startswith("procs_running"):
                 return int(line.split()[1])
     return 0
+
+
+def burners_for(load: float) -> int:
+    """How many burners bring the 1-minute load to about ``load`` (none when it is above):
+    the machine is shared, so "at load 4" is topped up, not added."""
+    return max(0, round(load - float(loadavg().split()[0])))
 
 
 class Burner:

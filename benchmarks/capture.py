@@ -41,7 +41,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from burner import Burner, loadavg, runnable  # noqa: E402
+from burner import Burner, burners_for, loadavg, runnable  # noqa: E402
 from localize import bounce, frames_for, stop  # noqa: E402
 from replay_timing import export, start_router  # noqa: E402
 
@@ -163,7 +163,7 @@ def main() -> int:
     args = ap.parse_args()
     print(f"load at start: {loadavg()}")
     if args.burn is None:  # the machine is shared: top its load up to --load
-        args.burn = max(0, round(args.load - float(loadavg().split()[0])))
+        args.burn = burners_for(args.load)
         print(f"--load {args.load:g}: {args.burn} burners on top of the load above")
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)

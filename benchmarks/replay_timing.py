@@ -10,11 +10,12 @@ into its parts; this tree runs as it comes (a real-time policy for the schedule'
 where the OS allows it, ``common/realtime.py``) and with ``--no-realtime``. The baseline is the replayer of ``--baseline REF`` (default ``main``),
 exported with ``git archive`` and run the same way; runs alternate baseline / this tree.
 
-``--burn N`` adds N CPU-bound processes (``benchmarks/burner.py``) for the whole run, as
-the "load 4" of the issue (``/proc/loadavg`` and the run queue are printed beside each
-figure). Target: max <= 2 ms at the load of the test.
+``--burn N`` adds N CPU-bound processes (``benchmarks/burner.py``) for the whole run;
+without it, ``--load L`` (default 4, the issue's "load 4") starts as many as bring the
+1-minute load to about L (the machine is shared). ``/proc/loadavg`` and the run queue are
+printed beside each figure. Target: max <= 2 ms at the load of the test.
 
-    .venv/bin/python benchmarks/replay_timing.py [--seconds 10] [--repeat 2] [--burn 4]
+    .venv/bin/python benchmarks/replay_timing.py [--seconds 10] [--repeat 2] [--load 4 | --burn N]
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import msgpack  # noqa: E402
-from burner import Burner, loadavg, runnable  # noqa: E402
+from burner import Burner, burners_for, loadavg, runnable  # noqa: E402
 
 from agents.recorder.log_writer import LogWriter  # noqa: E402
 from common.bus import Bus, BusConfig  # noqa: E402
@@ -128,10 +129,19 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0, help="length of the log (s)")
     ap.add_argument("--repeat", type=int, default=2, help="runs of each, alternating")
-    ap.add_argument("--burn", type=int, default=0, help="CPU-bound background processes")
+    ap.add_argument("--burn", type=int, default=None, help="CPU-bound background processes")
+    ap.add_argument(
+        "--load",
+        type=float,
+        default=4.0,
+        help="without --burn: burners to bring the 1-minute load to about this (4)",
+    )
     ap.add_argument("--baseline", default="main", help="git ref of the baseline replayer")
     args = ap.parse_args()
     print(f"load at start: {loadavg()}")
+    if args.burn is None:  # the machine is shared: top its load up to --load
+        args.burn = burners_for(args.load)
+        print(f"--load {args.load:g}: {args.burn} burners on top of the load above")
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         log = tmp / "timing.mcap"

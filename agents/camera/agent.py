@@ -16,6 +16,7 @@ import logging
 import threading
 import time
 
+import cv2
 import numpy as np
 
 from agents.camera.calibration import load_calibration
@@ -109,7 +110,10 @@ class CameraAgent(AgentShell[None]):
         if self._prio_thread != ident:
             self._prio_thread = ident
             got = prefer_this_thread(True)
-            self.priority_got = got.describe()
+            # The step on this thread alone: OpenCV's pool threads would keep their normal
+            # policy, and a step that waits for one waits behind the machine's load.
+            cv2.setNumThreads(1)
+            self.priority_got = got.describe() + "; OpenCV on this thread only"
             if got.realtime:
                 # Zenoh's tx threads send what this thread puts: a pose put in time would
                 # wait for them (benchmarks/capture.py: the tail was after the put).

@@ -352,3 +352,33 @@ def test_agent_on_a_video_file_with_a_world_file(bus_config, router, video, real
     span = got[-1].stamp - got[0].stamp
     if realtime:  # never early: 39 frame periods at least
         assert span >= (len(got) - 1) / 30.0 - 0.005, span
+
+
+@pytest.mark.system
+def test_paced_camera_prefers_its_pose_thread_and_times_each_pose(
+    bus_config, router, video, tmp_path
+):
+    """Issue 25: with frames at a pace (`--realtime`) the pose thread asks for a real-time
+    policy (granted or refused, it says which) and `--timing-file` splits each pose's
+    latency; a file read as fast as it decodes does not ask (it would keep a core)."""
+    path, poses, _ = video
+    runs = {}
+    for paced in (True, False):
+        timing = tmp_path / f"t{paced}.json"
+        proc = subprocess.run(
+            terresoro_cmd("camera", "--connect", router.endpoint, "--source", str(path))
+            + ["--timing-file", str(timing)]
+            + (["--realtime"] if paced else []),
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        runs[paced] = json.loads(timing.read_text())
+    paced = runs[True]
+    assert "SCHED_FIFO" in paced["pose_thread"] or "not permitted" in paced["pose_thread"]
+    assert runs[False]["pose_thread"] == ""
+    assert len(paced["poses"]) == len(poses)
+    for stamp, step_start, step_end, put_end in paced["poses"]:
+        assert stamp <= step_start <= step_end <= put_end
