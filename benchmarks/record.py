@@ -226,12 +226,12 @@ def record_at(
         achieved = float(line[1]) if len(line) == 2 else 0.0
         t_pub = time.perf_counter() - t0
         pub_cpu = process_cpu(pub.pid) - pub0
-        deadline = time.perf_counter() + slack
-        while agent.recorder.status()["messages"] < n and time.perf_counter() < deadline:
-            time.sleep(0.01)
-        kept_up = agent.recorder.status()["messages"] >= n
-        while agent.recorder.status()["messages"] < n and time.perf_counter() < deadline + 10:
-            time.sleep(0.05)
+        t_end = time.perf_counter()
+        log = agent.recorder._log  # its message count, read without building a status
+        while log.messages < n and time.perf_counter() < t_end + slack + 10:
+            time.sleep(0.005)
+        behind = time.perf_counter() - t_end
+        kept_up = log.messages >= n and behind <= slack
         t_all = time.perf_counter() - t0
         cpu1, router1 = thread_cpu(), process_cpu(router_pid)
         status = agent.close()
@@ -248,6 +248,7 @@ def record_at(
         "rate_recorded": status["messages"] / t_all if t_all else 0.0,
         "t_pub": t_pub,
         "t_all": t_all,
+        "behind": behind,
         "timing": status["timing"],
         "threads": {k: cpu1.get(k, 0.0) - cpu0.get(k, 0.0) for k in cpu1},
         "router_cpu": router1 - router0,
@@ -334,7 +335,8 @@ def bisect(endpoint, router_pid, msgs, tmp, args, old=False):
         print(
             f"  probe {rate:>9.0f} msg/s (publisher achieved {info['published_rate']:.0f}; "
             f"floor just before {floors[-1]:.0f}): recorded {info['recorded']}/{info['n']}, "
-            f"seq gaps {info['gaps']}: {'zero loss' if ok else 'LOSS or lag'}  "
+            f"seq gaps {info['gaps']}, done {info['behind']:.2f} s after the publisher: "
+            f"{'zero loss' if ok else 'LOSS or lag'}  "
             f"[load {loadavg()}]",
             flush=True,
         )
