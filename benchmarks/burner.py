@@ -10,10 +10,11 @@ run-queue length of the moment, which is what a thread waiting for a core meets)
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
-__all__ = ["Burner", "burners_for", "loadavg", "runnable"]
+__all__ = ["Burner", "burners_for", "loadavg", "runnable", "steal_ms"]
 
 _SPIN = "import time\nend = time.monotonic() + {s}\nwhile time.monotonic() < end:\n    pass\n"
 
@@ -31,6 +32,15 @@ def runnable() -> int:
             if line.startswith("procs_running"):
                 return int(line.split()[1])
     return 0
+
+
+def steal_ms() -> float:
+    """CPU time the hypervisor took from this virtual machine so far, all cores (ms; the
+    ``steal`` column of ``/proc/stat``, in ticks): no priority inside the machine helps a
+    thread while its core is not running at all."""
+    with open("/proc/stat") as f:
+        fields = f.readline().split()
+    return int(fields[8]) * 1000 / os.sysconf("SC_CLK_TCK")
 
 
 def burners_for(load: float) -> int:

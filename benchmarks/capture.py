@@ -7,7 +7,8 @@ and publishes ``pose`` through a real router to this process; latency = arrival 
 the frame's capture stamp (same clock). ``--burn N`` adds N CPU-bound processes for the
 whole run (``benchmarks/burner.py``); without it, ``--load L`` (default 4: the issue's
 "load 4") starts as many as bring the 1-minute load to about L (the machine is shared).
-``/proc/loadavg`` and the run queue are printed beside each figure.
+``/proc/loadavg``, the run queue and the hypervisor's ``steal`` time over the run are
+printed beside each figure.
 
 Three cameras, alternating, ``--repeat`` times: the baseline (``--baseline REF``, default
 ``main``, exported with ``git archive``), this tree with ``--no-priority``, and this tree as
@@ -41,7 +42,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from burner import Burner, burners_for, loadavg, runnable  # noqa: E402
+from burner import Burner, burners_for, loadavg, runnable, steal_ms  # noqa: E402
 from localize import bounce, frames_for, stop  # noqa: E402
 from replay_timing import export, start_router  # noqa: E402
 
@@ -118,12 +119,12 @@ def figures(arrivals: dict[float, float]) -> np.ndarray:
     return np.array([arrivals[s] - s for s in stamps]) * 1e3
 
 
-def show(name: str, lat: np.ndarray, arrivals, detail) -> None:
+def show(name: str, lat: np.ndarray, arrivals, detail, steal: float) -> None:
     p50, p99 = np.percentile(lat, [50, 99])
     print(
         f"  {name:<26} {len(lat)} poses  p50 {p50:.2f} ms  p99 {p99:.2f} ms  max "
         f"{lat.max():.2f} ms (target p99 < 5 ms: {'met' if p99 < 5 else 'NOT met'})  "
-        f"[load {loadavg()}, runnable {runnable()}]"
+        f"[load {loadavg()}, runnable {runnable()}, steal {steal:.0f} ms]"
     )
     if not detail:
         return
@@ -196,6 +197,7 @@ def main() -> int:
                     for name, tree, flags, timing, rt_router, rt_rx in runs:
                         if rt_router:
                             process_policy(router.pid, True)
+                        steal0 = steal_ms()
                         try:
                             arrivals, detail = run_camera(
                                 tree, folder, endpoint, flags, timing, rt_rx=rt_rx
@@ -207,7 +209,7 @@ def main() -> int:
                         if len(lat) == 0:
                             print(f"  {name}: no poses received")
                             continue
-                        show(name, lat, arrivals, detail)
+                        show(name, lat, arrivals, detail, steal_ms() - steal0)
         finally:
             stop(router)
     print(f"load at end: {loadavg()}")

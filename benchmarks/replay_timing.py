@@ -13,7 +13,8 @@ exported with ``git archive`` and run the same way; runs alternate baseline / th
 ``--burn N`` adds N CPU-bound processes (``benchmarks/burner.py``) for the whole run;
 without it, ``--load L`` (default 4, the issue's "load 4") starts as many as bring the
 1-minute load to about L (the machine is shared). ``/proc/loadavg`` and the run queue are
-printed beside each figure. Target: max <= 2 ms at the load of the test.
+printed beside each figure, and the time the hypervisor took from the machine during the
+run (``steal``: no priority helps while a core is not running at all). Target: max <= 2 ms at the load of the test.
 
     .venv/bin/python benchmarks/replay_timing.py [--seconds 10] [--repeat 2] [--load 4 | --burn N]
 """
@@ -35,7 +36,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import msgpack  # noqa: E402
-from burner import Burner, burners_for, loadavg, runnable  # noqa: E402
+from burner import Burner, burners_for, loadavg, runnable, steal_ms  # noqa: E402
 
 from agents.recorder.log_writer import LogWriter  # noqa: E402
 from common.bus import Bus, BusConfig  # noqa: E402
@@ -102,11 +103,12 @@ def replay(tree: Path, log: Path, endpoint: str, timing: Path | None, flags=()) 
     return out
 
 
-def show(name: str, r: dict, load: str, run_q: int) -> None:
+def show(name: str, r: dict, load: str, run_q: int, steal: float) -> None:
     verdict = "ok" if r["max"] <= 2.0 else "MISSED"
     print(
         f"  {name:<24} p50 {r['p50']:.3f} ms  p99 {r['p99']:.3f} ms  max {r['max']:.3f} ms "
-        f"(target max <= 2 ms: {verdict})  [load {load}, runnable {run_q}]"
+        f"(target max <= 2 ms: {verdict})  [load {load}, runnable {run_q}, "
+        f"steal {steal:.0f} ms]"
     )
     d = r.get("detail")
     if d:
@@ -166,8 +168,9 @@ def main() -> int:
                     if base is not None:
                         runs.insert(0, (f"baseline {args.baseline}", base, None, []))
                     for name, tree, timing, flags in runs:
+                        steal0 = steal_ms()
                         r = replay(tree, log, endpoint, timing, flags)
-                        show(name, r, loadavg(), runnable())
+                        show(name, r, loadavg(), runnable(), steal_ms() - steal0)
         finally:
             sub_bus.close()
             router.terminate()
