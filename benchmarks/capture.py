@@ -195,8 +195,9 @@ def main() -> int:
                         )
                         runs.append(("  + receiver RT", ROOT, [], tmp / f"a{k}.json", True, True))
                     for name, tree, flags, timing, rt_router, rt_rx in runs:
-                        if rt_router:
-                            process_policy(router.pid, True)
+                        if rt_router and not process_policy(router.pid, True):
+                            print(f"  {name}: real time not permitted here (needs root)")
+                            continue
                         steal0 = steal_ms()
                         try:
                             arrivals, detail = run_camera(
