@@ -9,6 +9,7 @@ measured so the timing claim ("within 2 ms of schedule at rate 1") is checked, n
 
 from __future__ import annotations
 
+import gc
 import os
 import threading
 import time
@@ -21,12 +22,17 @@ from agents.recorder.fast_reader import iter_raw
 from agents.recorder.log_reader import LogError, open_summary
 from agents.recorder.recorder import key_matches
 from common.keys import remap_robot
+from common.realtime import prefer_this_thread, restore
 
 __all__ = ["ReplaySettings", "Replayer", "ReplayReport", "parse_remap", "Lateness"]
 
 # Sleep until this close to the due time, then spin: time.sleep overshoots by 50-100 us
 # when the machine is quiet and by milliseconds when it is not.
 _SPIN = 0.0015
+# With a real-time policy the wake-up comes within tens of microseconds even on a busy
+# machine (benchmarks/replay_timing.py), so a short spin is enough and a long one would
+# only keep a core from the rest.
+_SPIN_REALTIME = 0.0003
 
 
 def parse_remap(text: str) -> tuple[str, str]:
@@ -51,6 +57,10 @@ class ReplaySettings:
     exclude: list[str] = field(default_factory=list)
     remap: tuple[str, str] | None = None
     paused: bool = False
+    timing_detail: bool = False  # keep each message's schedule times and the GC pauses
+    # At rate > 0: run the schedule's thread with a real-time policy when the OS allows it
+    # (common.realtime; `terresoro replay` asks for it unless --no-realtime).
+    realtime: bool = False
 
 
 @dataclass
@@ -136,6 +146,14 @@ class Replayer:
         self._position_ns = int(self.t_begin * 1e9)  # log time of the last message sent
         self._stop = threading.Event()
         self._late: list[float] = []
+        # With timing_detail: (due, woke, put_start, put_end) of each scheduled message
+        # (monotonic s; woke 0 when it did not sleep) and (start, end, generation) of each
+        # garbage collection, so that a late message can be told apart: a GC pause, a
+        # blocking put, a late wake-up from the sleep, or the spin preempted.
+        self.detail: list[tuple[float, float, float, float]] = []
+        self.gc_pauses: list[tuple[float, float, int]] = []
+        self.timing_setup: dict = {}  # what was done for the schedule (see run())
+        self._spin = _SPIN
         self.report = ReplayReport()
 
     # -- control (any thread) ------------------------------------------------------------------
@@ -196,6 +214,39 @@ class Replayer:
 
     def run(self) -> ReplayReport:
         """Replay until the end (or forever with ``loop``) or :meth:`stop`; return counters."""
+        prio = None
+        self._spin = _SPIN
+        if self.s.rate > 0:
+            # What a late message was made of, measured (benchmarks/replay_timing.py): at
+            # load 4-5 on 2 cores, the thread waiting for a core (a sleep returning ms late,
+            # a put preempted), not GC (pauses under 2 ms, rare). So: a real-time policy
+            # where allowed, a 1 us timer slack, and the log's objects frozen out of the
+            # collector's way.
+            prio = prefer_this_thread(self.s.realtime)
+            if prio.realtime:
+                self._spin = _SPIN_REALTIME
+            gc.collect()
+            gc.freeze()
+            self.timing_setup = {"scheduling": prio.describe(), "spin_ms": self._spin * 1e3}
+        if self.s.timing_detail:  # after the collection above: only the pass's pauses
+            gc.callbacks.append(self._on_gc)
+        try:
+            return self._run()
+        finally:
+            if prio is not None:
+                restore(prio)
+                gc.unfreeze()
+            if self._on_gc in gc.callbacks:
+                gc.callbacks.remove(self._on_gc)
+
+    def _on_gc(self, phase: str, info: dict) -> None:
+        now = time.monotonic()
+        if phase == "start":
+            self._gc_start = now
+        else:
+            self.gc_pauses.append((self._gc_start, now, info.get("generation", -1)))
+
+    def _run(self) -> ReplayReport:
         t0 = time.monotonic()
         start = self.t_begin
         while not self._stop.is_set():
@@ -229,6 +280,8 @@ class Replayer:
         anchor_ns = 0
         monotonic = time.monotonic
         remapped: dict[str, str] = {}
+        detail = self.detail.append if self.s.timing_detail else None
+        spin = self._spin
         for log_ns, key, payload, _pub, _seq in iter_raw(self.path, self.keys, start_ns, end_ns):
             if self._attention:
                 outcome = self._interrupt()
@@ -241,10 +294,12 @@ class Replayer:
                     anchor_ns = log_ns
                 due = anchor_wall + (log_ns - anchor_ns) * 1e-9 / rate
                 wait = due - monotonic()
-                if wait > _SPIN:
+                woke = 0.0
+                if wait > spin:
                     # Sleep on the condition so control requests wake us, then spin.
                     with self._cond:
-                        self._cond.wait(wait - _SPIN)
+                        self._cond.wait(wait - spin)
+                    woke = monotonic()
                     if self._seek_to is not None or self._paused or self._stop.is_set():
                         outcome = self._interrupt()
                         if outcome is not True:
@@ -259,12 +314,16 @@ class Replayer:
                 if out_key is None:
                     out_key = remapped[key] = remap_robot(key, *remap)
                 key = out_key
+            put_start = monotonic()
             try:
                 publish(key, payload)
             except Exception:
                 report.errors += 1
             if rate > 0:
-                late.append(monotonic() - due)
+                put_end = monotonic()
+                late.append(put_end - due)
+                if detail is not None:
+                    detail((due, woke, put_start, put_end))
             report.published += 1
             self._position_ns = log_ns
         return None
