@@ -48,7 +48,7 @@ def test_demo_on_a_strip_identifies_publishes_records_and_replans(tmp_path):
     for topic, data in _messages(run / "run.mcap"):
         if topic == "terresoro/r1/surface":
             surfaces.append(msgpack.unpackb(data))
-        elif topic == "terresoro/r1/events":
+        elif topic.startswith("terresoro/r1/events"):  # events/<agent> (the sender in the key)
             e = msgpack.unpackb(data)
             if e["kind"] == "surface_changed":
                 changes.append(e)
