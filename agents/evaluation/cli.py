@@ -54,6 +54,14 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         metavar="paper+threshold,risk+surprise+learn",
         help="exact PLANNER+REPLAN[+learn] combinations instead of the cross product",
     )
+    p.add_argument(
+        "--surfaces",
+        metavar="aware,one,truth",
+        help="on a world with surfaces, compare what the planner knows of the floor (or 'all'): "
+        "aware = a library per surface, identification on; one = the default surface's "
+        "library; truth = told the true surface (the ceiling). The four-limb robot needs "
+        "--gaits terresoro4_surfaces (docs/surfaces.md, Evaluation)",
+    )
     p.add_argument("--jobs", type=int, default=1, help="worker processes (1)")
     p.add_argument("--plot", metavar="PNG", help="draw the figures against the noise to PNG")
     p.add_argument("--progress", action="store_true", help="a progress line per row on stderr")

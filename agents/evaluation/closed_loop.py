@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agents.evaluation.surface_arms import TruthPlanner
 from agents.planner.planner import Planner
 from agents.planner.supervisor import Supervisor
 from agents.sim.body import Body, BodyKnobs
@@ -40,6 +41,7 @@ from common.config import Config
 from common.gaits import GaitLibrary
 from common.messages import GaitStatusKind, SupervisorMode
 from common.world import WorldMap
+from common.world_surfaces import Layer
 
 __all__ = ["RunResult", "run_once", "REACH_TOLERANCE", "IDLE_LIMIT"]
 
@@ -72,12 +74,23 @@ class RunResult:
     first_replan_cycle: int | None = None  # gait cycles run when the first re-plan came
     # share of measured cycles outside the plan's 1 - surprise_risk region (any policy)
     surprise_share: float = 0.0
+    # surfaces (issue 22): the supervisor's switches of the confident surface (its
+    # ``surface_changed`` events); where the map is wrong, the gait cycles completed when the
+    # hub first stood where the floor is not what the map says, and those from then to the
+    # first switch to the floor's surface there (None: never entered, or never switched)
+    surface_switches: int = 0
+    wrong_map_entry: int | None = None
+    switch_delay: int | None = None
+    arm: str = ""
 
 
 class _Run:
     """The in-process loop of one run."""
 
-    def __init__(self, world, library, model, planner, cfg: Config, seed, closed_loop, vision):
+    def __init__(
+        self, world, library, model, planner, cfg: Config, seed, closed_loop, vision,
+        truth_here=False,
+    ):  # fmt: skip
         self.world = world
         self.library = library
         self.cfg = cfg
@@ -98,6 +111,8 @@ class _Run:
             ssec.replan = "threshold"
             ssec.replan_on_error = False
             ssec.replan_interval = 0
+        if truth_here:  # the ceiling: every plan told the true surface under the hub
+            planner = TruthPlanner(planner, self.true_surface)
         self.sup = Supervisor(world, library, cfg.planner, ssec, planner=planner)
         self.t = 0.0
         self.queue: deque[messages.GaitCommand] = deque()
@@ -115,6 +130,10 @@ class _Run:
         self._costmap = planner.costmap
         self.events: list[messages.Event] = []
         self.first_replan: int | None = None
+        self.switches: list[tuple[int, str]] = []  # (cycles completed, surface switched to)
+        # (cycles completed, floor surface) when the hub first stood where the map is wrong
+        self.wrong_entry: tuple[int, str] | None = None
+        self._map_wrong = any(r.layer != Layer.BOTH for r in world.surfaces)
 
     # -- messages out of the supervisor -------------------------------------------------------
     def handle(self, outs) -> None:
@@ -127,6 +146,8 @@ class _Run:
                 self.events.append(m)
                 if self.first_replan is None:
                     self.first_replan = self.cycles
+            elif isinstance(m, messages.Event) and m.kind == "surface_changed":
+                self.switches.append((self.cycles, str(m.data.get("to", ""))))
             elif isinstance(m, messages.SupervisorStatus):
                 self.mode, self.reason = m.mode, m.reason
                 if m.mode == SupervisorMode.REACHED and self.reached_at is None:
@@ -138,6 +159,31 @@ class _Run:
     @property
     def goal_radius(self) -> float:
         return self.sup.goal[2] if self.sup.goal else self.world.goal_radius
+
+    def true_surface(self) -> str:
+        """The surface under the true hub, on the floor layer (what the body walks on)."""
+        x, y = float(self.body.pose[0]), float(self.body.pose[1])
+        return self.world.surface_at(x, y, layer="floor")
+
+    def _track_wrong_map(self) -> None:
+        """Note the first time the hub stands where the floor's surface is not the map's."""
+        if not self._map_wrong or self.wrong_entry is not None:
+            return
+        x, y = float(self.body.pose[0]), float(self.body.pose[1])
+        floor = self.world.surface_at(x, y, layer="floor")
+        if floor != self.world.surface_at(x, y, layer="map"):
+            self.wrong_entry = (self.cycles, floor)
+
+    def switch_delay(self) -> int | None:
+        """Cycles from the hub entering the wrong-map region to the first switch to its
+        floor surface (the cycle of the entry counts: a switch at the end of it is 1)."""
+        if self.wrong_entry is None:
+            return None
+        at, floor = self.wrong_entry
+        for cycles, to in self.switches:
+            if to == floor and cycles > at:
+                return cycles - at
+        return None
 
     def true_distance(self) -> float:
         gx, gy = self.world.goal
@@ -183,6 +229,7 @@ class _Run:
                 self.t += dur
                 self.body.transition(s, dur)
                 self._track_clearance()
+                self._track_wrong_map()
                 self.feed_pose()
                 self.handle(self.sup.on_gait_status(status("state", c, s), self.t))
             self.cycles += 1
@@ -254,6 +301,9 @@ class _Run:
             surprises=sum(
                 1 for e in self.events if e.kind == "replan" and e.data.get("reason") == "surprise"
             ),
+            surface_switches=len(self.switches),
+            wrong_map_entry=self.wrong_entry[0] if self.wrong_entry is not None else None,
+            switch_delay=self.switch_delay(),
         )
 
 
@@ -295,10 +345,14 @@ def run_once(
     closed_loop: bool = True,
     vision: bool = False,
     planner: Planner | None = None,
+    truth_here: bool = False,
 ) -> RunResult:
-    """One seeded closed (or open) loop; deterministic for (world, config, seed)."""
+    """One seeded closed (or open) loop; deterministic for (world, config, seed).
+    ``library`` may be a :class:`~common.gaits.GaitLibraries` (a library per surface);
+    ``truth_here``: every plan is told the true surface under the hub (the ceiling arm of
+    :mod:`agents.evaluation.surface_arms`)."""
     t0 = time.perf_counter()
     planner = planner or Planner(world, library, cfg.planner)
-    r = _Run(world, library, model, planner, cfg, seed, closed_loop, vision)
+    r = _Run(world, library, model, planner, cfg, seed, closed_loop, vision, truth_here)
     r.run(cfg.sim.eval_max_cycles)
     return r.result(seed, closed_loop, time.perf_counter() - t0)

@@ -20,10 +20,11 @@ from agents.evaluation.closed_loop import RunResult, run_once
 from agents.evaluation.json_rows import json_safe as _json_safe
 from agents.evaluation.json_rows import load_rows
 from agents.evaluation.summary import summarize
+from agents.evaluation.surface_arms import arm_config, arm_libraries, truth_world
 from agents.planner.planner import Planner
 from agents.sim.model import MotionModel, robot_model
 from common.config import Config
-from common.gaits import GaitLibrary
+from common.gaits import GaitLibraries, GaitLibrary
 from common.robot_gaits import planner_library
 from common.world import WorldMap, load_world
 
@@ -51,24 +52,35 @@ def evaluate(
     library: GaitLibrary | None = None,
     model: MotionModel | None = None,
     progress=None,
+    arm: str = "",
 ) -> list[RunResult]:
-    """``runs`` seeded runs (seeds ``seed .. seed+runs-1``) on one world."""
+    """``runs`` seeded runs (seeds ``seed .. seed+runs-1``) on one world. ``arm``: a surface
+    arm of :mod:`agents.evaluation.surface_arms` (``aware``, ``one``, ``truth``; it chooses
+    the library, the planner's world and identification; ``library`` is then ignored)."""
     world = load_world(world_name)
     if world.start is None or world.goal is None:
         raise ValueError(f"world {world_name!r} needs a start and a goal to be evaluated")
     cfg = world_clearance(cfg, world)
+    plan_world = world
+    if arm:
+        library = arm_libraries(arm, world, cfg)
+        cfg = arm_config(cfg, arm)
+        plan_world = truth_world(world) if arm == "truth" else world
     library = library or eval_library(cfg)
     model = model or sim_model(cfg)
-    check_library(library, cfg.robot.description())
-    planner = Planner(world, library, cfg.planner)
+    for lib in library if isinstance(library, GaitLibraries) else (library,):
+        check_library(lib, cfg.robot.description())
+    planner = Planner(plan_world, library, cfg.planner)
     out = []
     for k in range(runs):
         out.append(
             run_once(
                 world, library, model, cfg, seed + k,
                 closed_loop=closed_loop, vision=vision, planner=planner,
+                truth_here=arm == "truth",
             )
         )  # fmt: skip
+        out[-1].arm = arm
         if progress is not None:
             progress(out[-1])
     return out

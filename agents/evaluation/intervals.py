@@ -2,7 +2,8 @@
 
 - a rate (successes out of n runs): the Wilson score interval, which stays inside [0, 1]
   and is not empty at 0 or n successes;
-- a mean: mean +- t_{0.975, n-1} s / sqrt(n) (Student t).
+- a mean: mean +- t_{0.975, n-1} s / sqrt(n) (Student t);
+- a median: between two order statistics (distribution-free, binomial).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import math
 
 import numpy as np
 
-__all__ = ["wilson", "mean_interval", "Z95"]
+__all__ = ["wilson", "mean_interval", "median_interval", "Z95"]
 
 Z95 = 1.959963984540054
 
@@ -40,3 +41,18 @@ def mean_interval(values) -> tuple[float, float, float]:
         return m, m, m
     half = float(t.ppf(0.975, len(v) - 1)) * float(v.std(ddof=1)) / math.sqrt(len(v))
     return m, m - half, m + half
+
+
+def median_interval(values, z: float = Z95) -> tuple[float, float, float]:
+    """(median, low, high) of ``values``: the distribution-free interval between the order
+    statistics ``x_(l)`` and ``x_(n+1-l)``, ``l`` the binomial(n, 1/2) quantile at
+    ``Phi(-z)`` (at least 95% coverage at ``Z95``; the sample's range when ``n`` is small).
+    NaNs for no value; infinite values are left out."""
+    from scipy.stats import binom, norm
+
+    v = np.sort(np.asarray([x for x in values if math.isfinite(x)], dtype=float))
+    n = len(v)
+    if n == 0:
+        return math.nan, math.nan, math.nan
+    low = max(1, int(binom.ppf(float(norm.cdf(-z)), n, 0.5)))
+    return float(np.median(v)), float(v[low - 1]), float(v[n - low])

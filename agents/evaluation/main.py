@@ -10,6 +10,7 @@ import time
 from agents.evaluation.compare import compare
 from agents.evaluation.evaluate import check_library, eval_library, sim_model
 from agents.evaluation.json_rows import json_safe, load_rows
+from agents.evaluation.surface_report import surface_markdown, surface_table, surface_targets
 from agents.evaluation.sweep import run_cell, variants_from_args
 from agents.evaluation.table import format_markdown, format_table
 from common.config import Config
@@ -26,10 +27,12 @@ def eval_main(args, cfg: Config) -> int:
         print(format_markdown(rows) if args.markdown else format_table(rows))
         for line in compare(rows):
             print(line)
+        if any(r.get("arm") for r in rows):
+            print(surface_markdown(rows) if args.markdown else surface_table(rows))
+            for line in surface_targets(rows):
+                print(line)
         if args.plot:
-            from agents.evaluation.plot import plot_sweep
-
-            plot_sweep(rows, args.plot)
+            _plot(rows, args.plot)
             print(f"figure: {args.plot}")
         return 0
     worlds = args.world or ["world1"]
@@ -82,10 +85,25 @@ def eval_main(args, cfg: Config) -> int:
         print(format_table(rows))
         for line in compare(rows):
             print(line)
+        if any(r.get("arm") for r in rows):
+            print()
+            print(surface_table(rows))
+            for line in surface_targets(rows):
+                print(line)
     if args.plot:
-        from agents.evaluation.plot import plot_sweep
-
-        plot_sweep(rows, args.plot)
+        _plot(rows, args.plot)
         if not args.json:
             print(f"figure: {args.plot}")
     return 0
+
+
+def _plot(rows: list[dict], path: str) -> None:
+    """The surface arms' figure for ``--surfaces`` rows, else the sweep's against noise."""
+    if any(r.get("arm") for r in rows):
+        from agents.evaluation.surface_plot import plot_surface_eval
+
+        plot_surface_eval(rows, path)
+        return
+    from agents.evaluation.plot import plot_sweep
+
+    plot_sweep(rows, path)

@@ -6,14 +6,17 @@ threshold,surprise --noise 0.5,1,2,3``), closed loop and open loop where asked; 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from dataclasses import dataclass
 
 from agents.evaluation.evaluate import evaluate
 from agents.evaluation.summary import summarize
+from agents.evaluation.surface_arms import parse_arms
+from agents.evaluation.surface_summary import surface_figures
 from common.config import Config
 
-__all__ = ["Variant", "variants_from_args", "run_cell"]
+__all__ = ["Variant", "variants_from_args", "run_cell", "cell_row"]
 
 
 @dataclass(frozen=True)
@@ -25,6 +28,7 @@ class Variant:
     noise: float
     learn: bool = False
     closed_loop: bool = True
+    arm: str = ""  # a surface arm (agents.evaluation.surface_arms): aware, one, truth
 
     def config(self, cfg: Config) -> Config:
         c = copy.deepcopy(cfg)
@@ -36,7 +40,8 @@ class Variant:
 
     @property
     def label(self) -> str:
-        return f"{self.planner}+{self.replan}" + ("+learn" if self.learn else "")
+        label = f"{self.planner}+{self.replan}" + ("+learn" if self.learn else "")
+        return f"{label}/{self.arm}" if self.arm else label
 
 
 def _split(text, kind, choices=None):
@@ -52,7 +57,15 @@ def _split(text, kind, choices=None):
 
 def variants_from_args(args, cfg: Config) -> list[Variant]:
     """Every combination of --planner, --replan, --noise and --learn (defaults from cfg),
-    closed loop, plus open loop where asked."""
+    closed loop, plus open loop where asked; each for every arm of --surfaces."""
+    arms = getattr(args, "surfaces", None)
+    base = _variants(args, cfg)
+    if not arms:
+        return base
+    return [dataclasses.replace(v, arm=a) for v in base for a in parse_arms(arms)]
+
+
+def _variants(args, cfg: Config) -> list[Variant]:
     from agents.planner.lattice import MODES
     from agents.planner.replan_policy import REPLAN_POLICIES
 
@@ -67,8 +80,12 @@ def variants_from_args(args, cfg: Config) -> list[Variant]:
     default_learn = "on" if cfg.supervisor.learn_gaits else "off"
     learns = [v == "on" for v in _split(args.learn or default_learn, "learn", ("off", "on"))]
     sweep = any(
-        v is not None for v in (args.planner, args.replan, args.noise, args.learn, args.variants)
-    )
+        v is not None
+        for v in (
+            args.planner, args.replan, args.noise, args.learn, args.variants,
+            getattr(args, "surfaces", None),
+        )
+    )  # fmt: skip
     if args.open_loop and args.closed_loop:
         loops = [True, False]
     elif args.open_loop:
@@ -110,11 +127,19 @@ def run_cell(job):
     world, variant, cfg, runs, seed, vision = job
     res = evaluate(
         world, variant.config(cfg), runs, seed=seed,
-        closed_loop=variant.closed_loop, vision=vision,
+        closed_loop=variant.closed_loop, vision=vision, arm=variant.arm,
     )  # fmt: skip
-    row = summarize(res)
+    return cell_row(res, variant, cfg)
+
+
+def cell_row(results, variant: Variant, cfg: Config) -> dict:
+    """The table's row of one cell's runs: :func:`summarize` and the variant's settings;
+    with a surface arm, the arm, the robot and the surface figures too."""
+    row = summarize(results)
     row.update(
         variant=variant.label, planner=variant.planner, replan=variant.replan,
         noise=variant.noise, learn=variant.learn,
     )  # fmt: skip
+    if variant.arm:  # the surface arms' rows (today's rows keep their keys)
+        row.update(arm=variant.arm, robot=cfg.robot.description().name, **surface_figures(results))
     return row
