@@ -25,6 +25,7 @@ only the table and the figure again. The same cell from the command line:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import multiprocessing
 import sys
@@ -92,6 +93,16 @@ def _run_record(key, r) -> dict:
     return {"world": world, "noise": noise, "arm": arm} | {f: getattr(r, f) for f in fields}
 
 
+@contextlib.contextmanager
+def _pool(jobs: int):
+    """``imap`` over ``jobs`` worker processes (in this process for one)."""
+    if jobs <= 1:
+        yield map
+        return
+    with multiprocessing.get_context("fork").Pool(jobs) as pool:
+        yield pool.imap
+
+
 def run_all(args) -> list[dict]:
     """Every cell's runs, in chunks on ``--jobs`` workers; the rows in table order."""
     todo = cells(args.worlds, args.noise, ARMS)
@@ -107,8 +118,8 @@ def run_all(args) -> list[dict]:
     runs_out = open(args.runs_out, "w", encoding="utf-8") if args.runs_out else None
     t0 = time.perf_counter()
     done = 0
-    with multiprocessing.get_context("fork").Pool(max(1, args.jobs)) as pool:
-        for key, res in pool.imap(run_chunk, jobs):
+    with _pool(args.jobs) as imap:
+        for key, res in imap(run_chunk, jobs):
             results.setdefault(key, []).extend(res)
             done += 1
             if runs_out is not None:

@@ -131,7 +131,11 @@ def _success_verdict(aware: dict, one: dict) -> str:
     if ok:
         return f"success >= 95%, no collision where one falls short: met; {got}"
     gap = SUCCESS_TARGET - _f(aware["success"])
-    miss = f"{gap:.0%} short" if gap > 0 else f"{_collided(aware)} runs collided"
+    n = _collided(aware)
+    miss = ", ".join(
+        ([f"{gap:.0%} short"] if gap > 0 else [])
+        + ([f"{n} run{'s' if n > 1 else ''} collided"] if n else [])
+    )
     return f"success >= 95%, no collision where one falls short: NOT met ({miss}); {got}"
 
 
