@@ -31,38 +31,35 @@ def plot_surface_eval(rows: list[dict], path: str | Path) -> Path:
     noises = sorted({_f(r["noise"]) for r in rows})
     arms = [a for a in ARM_COLORS if any(r["arm"] == a for r in rows)]
     by = {(r["world"], _f(r["noise"]), r["arm"]): r for r in rows}
-    fig = new_figure(max(6.0, 1.1 * len(worlds) * len(noises) + 1.5), 6.0, dpi=110)
-    axes = fig.subplots(len(_PANELS), len(noises), squeeze=False, sharex=True)
+    panels = [(p, noise) for p in _PANELS for noise in noises]
+    fig = new_figure(max(6.0, 0.9 * len(worlds) + 2.0), 0.6 + 2.1 * len(panels), dpi=110)
+    axes = fig.subplots(len(panels), 1, squeeze=False, sharex=True)
     width = 0.8 / len(arms)
-    for col, noise in enumerate(noises):
-        for row, (key, ci, label, scale) in enumerate(_PANELS):
-            ax = axes[row][col]
-            for k, arm in enumerate(arms):
-                xs, ys, lo, hi = [], [], [], []
-                for i, w in enumerate(worlds):
-                    r = by.get((w, noise, arm))
-                    if r is None:
-                        continue
-                    y = _f(r.get(key)) * scale
-                    a, b = (_f(v) * scale for v in (r.get(ci) or (None, None)))
-                    xs.append(i + (k - (len(arms) - 1) / 2) * width)
-                    ys.append(y if math.isfinite(y) else 0.0)
-                    lo.append(max(0.0, y - a) if math.isfinite(y) and math.isfinite(a) else 0.0)
-                    hi.append(max(0.0, b - y) if math.isfinite(y) and math.isfinite(b) else 0.0)
-                ax.bar(
-                    xs, ys, width, yerr=[lo, hi], capsize=2, color=ARM_COLORS[arm],
-                    label=arm, error_kw={"elinewidth": 0.8},
-                )  # fmt: skip
-            if key == "success":
-                ax.axhline(0.95, color="k", lw=0.8, ls="--", label="target 95%")
-                ax.set_ylim(0, 1.05)
-            ax.set_xticks(range(len(worlds)), worlds, rotation=35, ha="right", fontsize=8)
-            ax.grid(axis="y", alpha=0.3)
-            if row == 0:
-                ax.set_title(f"gait noise x{noise:g}")
-            if col == 0:
-                ax.set_ylabel(label)
-    axes[0][0].legend(fontsize=7, loc="lower left")
+    for row, ((key, ci, label, scale), noise) in enumerate(panels):
+        ax = axes[row][0]
+        for k, arm in enumerate(arms):
+            xs, ys, lo, hi = [], [], [], []
+            for i, w in enumerate(worlds):
+                r = by.get((w, noise, arm))
+                if r is None:
+                    continue
+                y = _f(r.get(key)) * scale
+                a, b = (_f(v) * scale for v in (r.get(ci) or (None, None)))
+                xs.append(i + (k - (len(arms) - 1) / 2) * width)
+                ys.append(y if math.isfinite(y) else 0.0)
+                lo.append(max(0.0, y - a) if math.isfinite(y) and math.isfinite(a) else 0.0)
+                hi.append(max(0.0, b - y) if math.isfinite(y) and math.isfinite(b) else 0.0)
+            ax.bar(
+                xs, ys, width, yerr=[lo, hi], capsize=2, color=ARM_COLORS[arm],
+                label=arm, error_kw={"elinewidth": 0.8},
+            )  # fmt: skip
+        if key == "success":
+            ax.axhline(0.95, color="k", lw=0.8, ls="--", label="target 95%")
+            ax.set_ylim(0, 1.05)
+        ax.set_ylabel(f"{label}\ngait noise x{noise:g}", fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
+    axes[-1][0].set_xticks(range(len(worlds)), worlds, rotation=30, ha="right", fontsize=8)
+    axes[0][0].legend(fontsize=7, loc="lower left", ncol=len(arms) + 1)
     lo_runs, hi_runs = min(r["runs"] for r in rows), max(r["runs"] for r in rows)
     runs = f"{lo_runs}" if lo_runs == hi_runs else f"{lo_runs}-{hi_runs}"
     fig.suptitle(
