@@ -208,3 +208,13 @@ def test_the_docs_script_writes_table_json_and_figure(tmp_path):
     again = tmp_path / "again"
     assert mod.main(["--from-json", str(out.with_suffix(".json")), "--out", str(again)]) == 0
     assert again.with_suffix(".md").read_text() == md
+
+
+def test_the_docs_table_is_the_one_the_rows_give():
+    """docs/surfaces.md ("Evaluation") and docs/surface-eval.md show the table that
+    docs/surface-eval.json's rows make (rerun docs/make_surface_eval.py after a change)."""
+    rows = json.loads((ROOT / "docs/surface-eval.json").read_text())
+    table = surface_markdown(rows)
+    assert len(rows) == 54 and all(r["runs"] == 50 for r in rows)
+    assert table in (ROOT / "docs/surfaces.md").read_text()
+    assert (ROOT / "docs/surface-eval.md").read_text().startswith(table)
