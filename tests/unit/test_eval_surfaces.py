@@ -6,10 +6,12 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
+import re
+import subprocess
 
 import numpy as np
 import pytest
-from support import ROOT
+from support import ROOT, terresoro_cmd
 
 from agents.evaluation import intervals
 from agents.evaluation.closed_loop import RunResult
@@ -218,3 +220,26 @@ def test_the_docs_table_is_the_one_the_rows_give():
     assert len(rows) == 54 and all(r["runs"] == 50 for r in rows)
     assert table in (ROOT / "docs/surfaces.md").read_text()
     assert (ROOT / "docs/surface-eval.md").read_text().startswith(table)
+
+
+@pytest.mark.slow
+def test_eval_cli_compares_the_arms_and_refuses_what_it_cannot(tmp_path):
+    png = tmp_path / "arms.png"
+    res = subprocess.run(
+        terresoro_cmd(
+            "eval", "--world", "wrongmap3", "--robot-kind", "terresoro3", "--runs", "1",
+            "--surfaces", "all", "--plot", str(png),
+        ),
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    for arm in ARMS:
+        assert re.search(rf"wrongmap3 +paper\+threshold/{arm} +1 closed", res.stdout), res.stdout
+        assert re.search(rf"wrongmap3 +1 {arm} +1 ", res.stdout), res.stdout
+    assert "switch within 5 cycles of entering" in res.stdout
+    assert png.stat().st_size > 10_000
+    bad = subprocess.run(
+        terresoro_cmd("eval", "--world", "strip4", "--runs", "1", "--surfaces", "aware"),
+        cwd=ROOT, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert bad.returncode == 2 and "--gaits" in bad.stderr and "terresoro4_surfaces" in bad.stderr
