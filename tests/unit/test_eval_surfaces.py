@@ -243,3 +243,35 @@ def test_eval_cli_compares_the_arms_and_refuses_what_it_cannot(tmp_path):
         cwd=ROOT, capture_output=True, text=True, timeout=60,
     )  # fmt: skip
     assert bad.returncode == 2 and "--gaits" in bad.stderr and "terresoro4_surfaces" in bad.stderr
+
+
+@pytest.mark.slow
+def test_the_truth_arm_plans_on_the_floor_and_aware_learns_it():
+    """wrongmap3: told the truth, the first plan already crosses the band on carpet; the
+    aware arm's first plan believes the map (whiteboard) and a later one, after the switch,
+    plans the band as carpet."""
+    from agents.evaluation import closed_loop
+    from agents.evaluation.evaluate import sim_model
+    from agents.planner.planner import Planner
+    from common import messages
+
+    w = load_world("wrongmap3")
+    seen = {}
+    for arm in ("aware", "truth"):
+        cfg = arm_config(_cfg(), arm)
+        libs = arm_libraries(arm, w, cfg)
+        planner = Planner(truth_world(w) if arm == "truth" else w, libs, cfg.planner)
+        run = closed_loop._Run(
+            w, libs, sim_model(cfg), planner, cfg, 0, True, False, truth_here=arm == "truth"
+        )
+        plans, handle = [], run.handle
+        run.handle = lambda outs, h=handle, p=plans: (
+            p.extend(m for m in outs if isinstance(m, messages.Plan)),
+            h(outs),
+        )
+        run.run(cfg.sim.eval_max_cycles)
+        seen[arm] = [set(p.surfaces) for p in plans]
+    assert seen["truth"][0] == {"black_mat", "carpet"}
+    assert "whiteboard" not in set().union(*seen["truth"])
+    assert seen["aware"][0] == {"black_mat", "whiteboard"}
+    assert any("carpet" in s for s in seen["aware"][1:])
