@@ -8,7 +8,11 @@ seeds; :mod:`~agents.evaluation.table` prints the rows with 95% confidence inter
 (:mod:`agents.evaluation.intervals`), :mod:`~agents.evaluation.compare` the verdict,
 :mod:`~agents.evaluation.json_rows` writes and reads them as JSON lines and
 :mod:`~agents.evaluation.plot` draws them against the noise; :mod:`~agents.evaluation.main`
-is the command.
+is the command. On a world with surfaces, ``--surfaces`` compares what the planner knows of
+the floor (:mod:`~agents.evaluation.surface_arms`: ``aware``, ``one``, ``truth``), with the
+cell's surface figures (:mod:`~agents.evaluation.surface_summary`), their table and the
+issue's targets (:mod:`~agents.evaluation.surface_report`) and figure
+(:mod:`~agents.evaluation.surface_plot`).
 """
 
 from __future__ import annotations
