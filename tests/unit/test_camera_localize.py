@@ -55,6 +55,7 @@ def test_default_calibration_agrees_with_renderer(scene):
     np.testing.assert_allclose(cal.world_to_pixel(pts), cam.world_to_pixel(pts), atol=1e-9)
 
 
+@pytest.mark.slow  # over 2 s: the full suite runs it, the fast lane does not
 def test_accuracy_over_the_floor_with_occlusion(scene):
     """Position RMSE <= 2 mm, heading RMSE <= 0.5 deg at 640x480 over the 2 m x 1.1 m floor,
     with the tether laid over 1 or 2 markers on 20% of the frames."""

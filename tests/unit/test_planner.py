@@ -288,6 +288,7 @@ def test_random_obstacle_fields():
     assert counts["ok"] >= 0.9 * (trials - counts["goal_unreachable"])
 
 
+@pytest.mark.slow  # over 2 s: the full suite runs it, the fast lane does not
 def test_cli_plan_json_and_png(tmp_path, capsys):
     from agents.cli import main
 

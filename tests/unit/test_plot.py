@@ -144,6 +144,7 @@ def test_plot_run_draws_each_panel_where_the_run_was():
     assert not [ln for ln in bare_pos.lines if ln.get_label() == "position error"]
 
 
+@pytest.mark.slow  # over 2 s: the full suite runs it, the fast lane does not
 def test_errors_are_drawn_in_sim_time_in_a_simulated_run():
     msgs = _run_messages(sim_speed=20.0)
     run = collect(msgs)
@@ -170,6 +171,7 @@ def test_errors_are_drawn_in_sim_time_in_a_simulated_run():
     assert not robot_clock(collect(_run_messages())).simulated
 
 
+@pytest.mark.slow  # over 2 s: the full suite runs it, the fast lane does not
 def test_recorded_demo_run_is_plotted_in_sim_time():
     """The world1 demo log in tests/data (20x, sim_status events, no sim/truth)."""
     log = ROOT / "tests" / "data" / "supervisor_run.mcap"

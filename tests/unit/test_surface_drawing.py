@@ -42,6 +42,7 @@ def test_every_surface_has_one_fixed_colour():
     assert surface_rgba("carpet", 0.5)[3] == 0.5
 
 
+@pytest.mark.slow  # over 2 s: the full suite runs it, the fast lane does not
 def test_a_world_without_surfaces_gives_the_same_plan_png_pixel_for_pixel(monkeypatch):
     w = load_world("world1")
     lib = load_library("published")
