@@ -57,11 +57,16 @@ def cmd_demo(args: argparse.Namespace) -> int:
     if args.all and args.world:
         raise ValueError("give either --world or --all, not both")
     worlds = ["world1", "world2", "world3"] if args.all else [args.world or "world1"]
+    from agents.demo.demo import surfaces_label
     from agents.sim.floor import world_floor
     from common.world import load_world
 
+    label = ""
     for w in worlds:  # the sim walks on each surface a world names: it must have its model
-        world_floor(load_world(w), robot)
+        world = load_world(w)
+        world_floor(world, robot)
+        if world.has_surfaces and w == worlds[0]:
+            label = surfaces_label(world, setup.gaits)
     speed = args.speed if args.speed is not None else cfg.sim.demo_speed
     opts = DemoOptions(
         world=worlds[0],
@@ -77,5 +82,6 @@ def cmd_demo(args: argparse.Namespace) -> int:
         setup=setup.text,
         gaits=setup.gaits,
         model=setup.model,
+        label=label,
     )
     return demo_main(opts, worlds, cfg)

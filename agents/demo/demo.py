@@ -45,6 +45,7 @@ class DemoOptions:
     setup: str = ""  # what runs: robot, motion model, gait library (preflight)
     gaits: str = "published"  # the planner's gait library ([planner] gaits), for the labels
     model: str = "default"  # the simulated robot's model ([sim] model), for the labels
+    label: str = ""  # what the labels say instead, when the world's surfaces decide both
 
 
 def _short(name: str) -> str:
@@ -56,7 +57,20 @@ def _short(name: str) -> str:
 def run_label(opts: DemoOptions) -> str:
     """``gaits published, robot model default``: what the header, the summary and the
     figure title say the run used."""
+    if opts.label:
+        return opts.label
     return f"gaits {_short(opts.gaits)}, robot model {_short(opts.model)}"
+
+
+def surfaces_label(world, gaits: str) -> str:
+    """The label of a run on a world with surfaces: the planner takes every surface's library
+    of the file and the body walks each surface's model, so the label names them, not the
+    one library and model a world without surfaces runs on."""
+    return (
+        f"gaits {_short(gaits.split(':')[0])} per surface "
+        f"({', '.join(world.surface_names('map'))}), robot model per surface of the floor "
+        f"({', '.join(world.surface_names('floor'))})"
+    )
 
 
 def agent_commands(opts: DemoOptions, endpoint: str, board_port: int, mcap: Path) -> list:

@@ -58,3 +58,14 @@ def test_header_summary_and_title_name_gaits_and_robot_model():
     label = run_label(opts)
     assert "gaits my-gaits" in label and "robot model lopsided" in label
     assert "gaits published" in run_label(DemoOptions())
+
+
+def test_a_world_with_surfaces_is_labelled_by_its_surfaces():
+    from agents.demo.demo import surfaces_label
+
+    label = surfaces_label(load_world("wrongmap3"), "terresoro3:black_mat")
+    map_names = ", ".join(load_world("wrongmap3").surface_names("map"))
+    floor_names = ", ".join(load_world("wrongmap3").surface_names("floor"))
+    assert label.startswith("gaits terresoro3 per surface (") and "black_mat)" not in label[:16]
+    assert f"({map_names})" in label and f"floor ({floor_names})" in label
+    assert run_label(DemoOptions(label=label)) == label
