@@ -88,6 +88,7 @@ class _Run:
             drift=sc.drift,
             drift_time=sc.drift_time,
             seed=seed,
+            broken_limb=sc.broken_limb,  # as the sim agent's body ([sim] broken_limb)
         )
         # A world with surfaces: the body walks on each surface's model, as in the simulator.
         floor = world_floor(world, cfg.robot.description())
