@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -67,6 +68,8 @@ def main() -> None:
     ap.add_argument("--robot-kind", action="append", help="robot(s) (terresoro4, terresoro3)")
     ap.add_argument("--variants", help="comma-separated variant seeds: discover and eval each")
     ap.add_argument("--runs", type=int, default=20, help="--variants: eval runs per world")
+    ap.add_argument("--keep", help="--variants: keep each variant's library, discover output "
+                    "and eval rows in this folder (VARIANT/)")  # fmt: skip
     args = ap.parse_args()
     if args.variants:
         compare_variants(args, [int(v) for v in args.variants.split(",")])
@@ -117,7 +120,7 @@ def run(args, kind: str) -> None:
         print(f"{'total':<13} {wall:>8.1f}   (the command, start-up and shut-down included)")
 
 
-def _eval(lib: str, model: str, runs: int) -> dict:
+def _eval(lib: str, model: str, runs: int, keep: Path | None = None) -> dict:
     cmd = [sys.executable, "-m", "agents.cli", "eval", "--gaits", lib, "--robot-model", model,
            "--world", "world1", "--world", "world2", "--world", "world3", "--runs", str(runs),
            "--closed-loop", "--json"]  # fmt: skip
@@ -125,7 +128,20 @@ def _eval(lib: str, model: str, runs: int) -> dict:
     if res.returncode != 0:
         sys.exit(f"eval failed:\n{res.stdout[-2000:]}\n{res.stderr[-2000:]}")
     rows = [json.loads(x) for x in res.stdout.splitlines() if x.startswith("{")]
+    if keep is not None:
+        keep.write_text("".join(json.dumps(r) + "\n" for r in rows), encoding="utf-8")
     return {r["world"]: r for r in rows}
+
+
+def _failures(failures) -> str:
+    """The eval row's failures, counted by kind (the row lists them per run)."""
+    from collections import Counter
+
+    if isinstance(failures, dict):
+        return ", ".join(f"{k} {v}" for k, v in failures.items())
+    kinds = Counter(str(f.get("reason") or f.get("mode") or f) if isinstance(f, dict) else str(f)
+                    for f in failures)  # fmt: skip
+    return ", ".join(f"{k} x{n}" for k, n in kinds.most_common())
 
 
 def compare_variants(args, seeds: list[int]) -> None:
@@ -145,8 +161,15 @@ def compare_variants(args, seeds: list[int]) -> None:
             if res.returncode != 0:
                 sys.exit(f"discover failed:\n{res.stdout[-3000:]}\n{res.stderr[-3000:]}")
             solved = [ln.strip() for ln in res.stdout.splitlines() if "replaced:" in ln]
-            pub = _eval("published", model, args.runs)
-            disc = _eval(str(out / "library.toml"), model, args.runs)
+            keep = None
+            if args.keep:
+                keep = Path(args.keep) / model.replace(":", "-")
+                keep.mkdir(parents=True, exist_ok=True)
+                (keep / "discover.txt").write_text(res.stdout + res.stderr, encoding="utf-8")
+                shutil.copy(out / "library.toml", keep / "library.toml")
+            pub = _eval("published", model, args.runs, keep and keep / "published.jsonl")
+            disc = _eval(str(out / "library.toml"), model, args.runs,
+                         keep and keep / "discovered.jsonl")  # fmt: skip
         for w in ("world1", "world2", "world3"):
             a, b = pub[w], disc[w]
             ta, tb = (x.get("time_median") or float("nan") for x in (a, b))
@@ -154,7 +177,10 @@ def compare_variants(args, seeds: list[int]) -> None:
             ratios.append(r)
             print(f"{model:<14} {w:<7} {ta:>10.1f} "
                   f"({a['success']:>4.0%}) {tb:>10.1f} "
-                  f"({b['success']:>4.0%}) {r:>6.2f}  {len(solved)} solved from the data")  # fmt: skip
+                  f"({b['success']:>4.0%}) {r:>6.2f}  {len(solved)} solved from the data",
+                  flush=True)  # fmt: skip
+            if a.get("failures"):
+                print(f"{'':<14} published failed: {_failures(a['failures'])}", flush=True)
         for ln in solved:
             print(f"{'':<14} {ln}")
     known = [r for r in ratios if r == r]  # nan: the published library never reached it
