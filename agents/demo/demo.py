@@ -91,7 +91,7 @@ def agent_commands(opts: DemoOptions, endpoint: str, board_port: int, mcap: Path
         (
             "actuator",
             ["actuator", "--port", f"socket://127.0.0.1:{board_port}", "--dialect", opts.dialect,
-             *common, *_v1_heartbeat(opts)],
+             *common],
         ),
         ("planner", ["planner", "--world", opts.world, "--world-goal", *common]),
     ]  # fmt: skip
@@ -130,16 +130,6 @@ def preflight(cfg: Config) -> DemoSetup:
         gaits = f"{library.robot}:{library.surface or library.name}"
     given = cfg.sim.model not in ("", "default")
     return DemoSetup(text, gaits, cfg.sim.model if given else model.name)
-
-
-def _v1_heartbeat(opts: DemoOptions) -> list[str]:
-    """The v1 board relaxes its limbs after ``heartbeat_timeout`` s of its own clock without
-    a heartbeat, and the emulated board's clock runs ``speed`` times fast while the bridge
-    beats every 0.5 s of wall time: the timeout is given in board time, 2 s of wall time
-    (the v1 protocol's limit: 60 s)."""
-    if opts.dialect != "v1":
-        return []
-    return ["--set", f"actuator.heartbeat_timeout={min(2.0 * opts.speed, 60.0):g}"]
 
 
 def _say(opts: DemoOptions, text: str) -> None:

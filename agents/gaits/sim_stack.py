@@ -78,9 +78,6 @@ class SimStack:
         if a.frames:
             self.procs.start("camera", "camera", "--source", "bus", *self._common())
         bridge = ["actuator", "--port", f"socket://127.0.0.1:{board}", "--dialect", a.dialect]
-        if a.dialect == "v1":
-            # The emulated board's clock runs --speed times fast, its heartbeat timeout too.
-            bridge += ["--set", f"actuator.heartbeat_timeout={min(2.0 * a.speed, 60.0):g}"]
         self.procs.start("actuator", *bridge, *self._common())
         return self.endpoint
 

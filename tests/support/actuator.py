@@ -67,8 +67,8 @@ def bridge_for(url: str, dialect: str, rec: Recorder, speed: float = SPEED, **kw
         reconnect_interval=0.05,
         reconnect_max=0.2,
         heartbeat_interval=0.1,
-        # The board counts its own (fast) milliseconds: 2 s of wall time.
-        heartbeat_timeout=2.0 * speed,
+        # The board's watchdog counts wall time at any speed-up (emulator/v1_sketch.py).
+        heartbeat_timeout=2.0,
     )
     cfg.update(kw)
     return Bridge(BridgeConfig(**cfg), on_status=rec.status, on_event=rec.event).start()

@@ -241,8 +241,9 @@ def test_legacy_estop_stops_after_the_running_chunk_and_says_so(rig):
 
 
 def test_v1_heartbeat_loss_relaxes_the_board_and_fails_the_command(rig):
-    # The bridge beats every 5 s but the board wants one every 0.3 s (wall time).
-    board, _, bridge, rec = rig("v1", "tcp", heartbeat_interval=5.0, heartbeat_timeout=0.3 * 20)
+    # The bridge beats every 5 s but the board wants one every 0.3 s (wall time: the
+    # emulated board's watchdog counts wall time at any speed-up).
+    board, _, bridge, rec = rig("v1", "tcp", heartbeat_interval=5.0, heartbeat_timeout=0.3)
     bridge.submit(command("B", (16, 7, 5, 11, 14), cycles=200, command_id=1))
     wait_until(lambda: rec.final(1), what="heartbeat loss")
     assert rec.final(1).kind == "error" and "heartbeat" in rec.final(1).error

@@ -101,7 +101,8 @@ def test_the_demo_passes_the_robot_kind_to_every_agent(three_limb_files, monkeyp
     for name in ("sim", "camera", "planner", "actuator", "emulator"):
         assert "robot.kind=terresoro3" in cmds[name], name
     assert cmds["emulator"][cmds["emulator"].index("--dialect") + 1] == "v1"
-    assert "actuator.heartbeat_timeout=40" in cmds["actuator"]  # 2 s wall at 20x
+    # The emulated board's watchdog counts wall time: no heartbeat override at 20x.
+    assert not any("heartbeat" in a for a in cmds["actuator"])
     # The four-limb demo as before: legacy, no robot kind, no heartbeat override.
     four = dict(agent_commands(DemoOptions(), "tcp/127.0.0.1:1", 2, lib))
     assert four["actuator"][four["actuator"].index("--dialect") + 1] == "legacy"

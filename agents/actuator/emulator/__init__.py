@@ -13,7 +13,9 @@ told: a v1 board of three limbs emulates ``terresoro.ino`` built with
   of which 50 ms unspool, a 63-byte receive buffer that nothing reads during the boot delay
   or while a ``start`` runs (further bytes are lost), no interruption, no stop.
 - ``v1`` emulates ``firmware/terresoro/terresoro.ino`` through :class:`V1Firmware`, a
-  line-for-line model of the sketch's non-blocking loop.
+  line-for-line model of the sketch's non-blocking loop. Its heartbeat watchdog counts wall
+  time at any ``speed`` (a real board's ``millis()`` at 1x; the gait's timing is the fast
+  clock's), so a host's ``heartbeat_timeout`` is wall seconds whatever the speed-up.
 
 Output is paced at the serial baud rate (scaled by ``speed``). Faults for tests: drop or
 corrupt the next output bytes, go silent, reset. Transports: :class:`PtyServer` (a pty

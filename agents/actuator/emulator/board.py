@@ -86,7 +86,12 @@ class Board:
 
     # -- clock ------------------------------------------------------------------------------
     def millis(self) -> int:
+        """The board's clock: ms since boot, ``speed`` times the wall clock."""
         return int((time.monotonic() - self._t0) * 1000.0 * self.speed)
+
+    def wall_millis(self) -> int:
+        """Wall ms since boot: what ``millis()`` is at 1x, the v1 watchdog's clock."""
+        return int((time.monotonic() - self._t0) * 1000.0)
 
     def _wall(self, ms: float) -> float:
         return ms / 1000.0 / self.speed

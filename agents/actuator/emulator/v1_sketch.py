@@ -1,10 +1,23 @@
 """The project's sketch (the ``v1`` dialect, ``firmware/terresoro/terresoro.ino``), as the
 emulated board runs it: :class:`V1Firmware`, a line-for-line model of the sketch's
 non-blocking loop, and :func:`run_v1`, the loop that feeds it the board's bytes.
+
+Two clocks. On a real board both are ``millis()``; the emulator can run ``speed`` times
+fast, and then they part:
+
+- the gait's timing (``state_ms``, the ``st``/``cyc``/``done`` stamps) runs on the board's
+  clock, ``speed`` times the wall clock, so a tour at 20x takes a twentieth of the time;
+- the heartbeat watchdog (``heartbeat_ms`` since the last valid line) counts **wall**
+  milliseconds, as a real board's ``millis()`` would at 1x: the host beats in wall time (the
+  bridge every ``heartbeat_interval`` s), so ``heartbeat_timeout`` means the same wall
+  seconds at any speed-up and a host need not scale it. At 20x the limbs are relaxed
+  ``heartbeat_ms`` wall milliseconds after the host went quiet, while the board's own clock
+  (and the ``stopped`` reply's stamp) has gone on 20 times as far.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
@@ -38,7 +51,7 @@ class V1Firmware:
         self.index = 0
         self.state_start = 0
         self.state_ms = 450
-        self.last_rx = 0
+        self.last_rx = 0  # wall ms (the watchdog's clock, module doc) of the last valid line
         self.armed = False  # the heartbeat watchdog runs after the first valid command
 
     def boot(self, now: int) -> bytes:
@@ -63,7 +76,9 @@ class V1Firmware:
         self._limbs(state, now)
         return P.encode_v1_reply(P.V1Reply("st", self.run_id, (self.done, state, now)))
 
-    def on_line(self, line: bytes, now: int) -> bytes:
+    def on_line(self, line: bytes, now: int, wall: int | None = None) -> bytes:
+        """Answer one received line at board time ``now`` and wall time ``wall`` (ms; None:
+        ``now``, a board at 1x)."""
         line = bytes(line).rstrip(b"\r")
         if not line:
             return b""  # an empty line is no command (a host's stray line end)
@@ -73,7 +88,7 @@ class V1Firmware:
             known = cmd in ("verb", "args", "range") or (cmd == "syntax" and P.v1_line_id(line))
             rid = P.v1_line_id(line) if known else 0
             return P.encode_v1_reply(P.V1Reply("nack", rid, (), cmd))
-        self.last_rx = now
+        self.last_rx = now if wall is None else wall
         self.armed = True
         ack = P.encode_v1_reply(P.V1Reply("ack", cmd.id))
         a = cmd.args
@@ -105,9 +120,12 @@ class V1Firmware:
             return ack + self._begin_state(now)
         return P.encode_v1_reply(P.V1Reply("nack", cmd.id, (), "verb"))  # not reached
 
-    def poll(self, now: int) -> bytes:
+    def poll(self, now: int, wall: int | None = None) -> bytes:
+        """What the loop does at board time ``now``, the watchdog at wall time ``wall`` (ms;
+        None: ``now``)."""
+        wall = now if wall is None else wall
         out = b""
-        if self.armed and now - self.last_rx >= self.heartbeat_ms:
+        if self.armed and wall - self.last_rx >= self.heartbeat_ms:
             self.armed = False
             if self.running or self.limbs != 1:
                 out += self._relax("heartbeat", now)
@@ -123,11 +141,13 @@ class V1Firmware:
             out += self._begin_state(now)
         return out
 
-    def next_deadline(self, now: int) -> int | None:
-        """The next millis() at which ``poll`` has something to do (None: nothing planned)."""
+    def next_deadline(self, now: int, wall: int | None = None, speed: float = 1.0) -> int | None:
+        """The next board millis() at which ``poll`` has something to do (None: nothing
+        planned); the watchdog's wall deadline is turned into board time at ``speed``."""
         times = []
         if self.armed:
-            times.append(self.last_rx + self.heartbeat_ms)
+            left = self.last_rx + self.heartbeat_ms - (now if wall is None else wall)
+            times.append(now + math.ceil(max(left, 0) * speed))
         if self.running:
             times.append(self.state_start + self.state_ms)
         return min(times) if times else None
@@ -141,15 +161,15 @@ def run_v1(board: Board, fw: V1Firmware) -> None:
     overflow = False
     while True:
         now = board.millis()
-        board.send(fw.poll(now), paced=False)
-        deadline = fw.next_deadline(board.millis())
+        board.send(fw.poll(now, board.wall_millis()), paced=False)
+        deadline = fw.next_deadline(board.millis(), board.wall_millis(), board.speed)
         data = board.read_all(deadline)
         for b in data:
             if b == 0x0A:
                 if overflow:
                     out = P.encode_v1_reply(P.V1Reply("nack", 0, (), "toolong"))
                 else:
-                    out = fw.on_line(bytes(line), board.millis())
+                    out = fw.on_line(bytes(line), board.millis(), board.wall_millis())
                 line.clear()
                 overflow = False
                 board.send(out, paced=False)
