@@ -62,8 +62,9 @@ def test_a_board_at_20x_relaxes_a_heartbeat_timeout_of_wall_time():
             def ask(cid, verb, *args):
                 port.write(P.encode_v1_command(P.V1Command(cid, verb, args)))
                 wait_until(
-                    lambda: got.extend(replies.feed(port.read(256))) or any(
-                        r.verb == "ack" and r.id == cid for r in got
+                    lambda: (
+                        got.extend(replies.feed(port.read(256)))
+                        or any(r.verb == "ack" and r.id == cid for r in got)
                     ),
                     what=f"ack {cid}",
                 )
@@ -73,8 +74,10 @@ def test_a_board_at_20x_relaxes_a_heartbeat_timeout_of_wall_time():
             t_last = time.monotonic()  # just before the last line the board hears
             ask(3, "run", 0, 1000)  # 1000 cycles: runs until the watchdog stops it
             wait_until(
-                lambda: got.extend(replies.feed(port.read(256)))
-                or any(r.verb == "stopped" for r in got),
+                lambda: (
+                    got.extend(replies.feed(port.read(256)))
+                    or any(r.verb == "stopped" for r in got)
+                ),
                 timeout=5.0,
                 what="the watchdog's stop",
             )
