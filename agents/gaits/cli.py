@@ -143,6 +143,18 @@ def _register_synthesize(gsub: argparse._SubParsersAction, parent: argparse.Argu
         help="predict the authors' gaits (three_limb/gaits.json) on the same primitives and "
         "print them beside the synthesized ones, per cycle and per second",
     )
+    c.add_argument(
+        "--check-symmetry",
+        action="store_true",
+        help="check each gait derived by rotating T1's limbs against the best cycle for its "
+        "direction, and solve it from the data where it falls short (as discover does)",
+    )
+    c.add_argument(
+        "--cross-validate",
+        action="store_true",
+        help="predict R, T1.. from tours the selection did not see (leave one tour out; "
+        "with --check-symmetry each fold checks too), as discover does",
+    )
     c.add_argument("--json", action="store_true", help="print the solved gaits as JSON only")
     c.set_defaults(func=guarded(cmd_synthesize))
 
@@ -190,8 +202,10 @@ def synthesize_main(args, cfg) -> int:
     used = [t["source"] for t in prims.trials if t.get("used", True)]
     say(f"primitives: {args.primitives}" + (f" ({len(used)} trials used)" if used else ""))
     broken = getattr(args, "broken_limb", None)
+    _check_cross_validate(args, prims)
     result = synthesize(prims, cfg.synthesis, log=say, robot=robot, surface=surface,
                         broken_limb=broken)  # fmt: skip
+    checks = _selection_checks(args, prims, result, say)  # after _check_cross_validate
     out = Path(args.out)
     made_by = "terresoro gaits synthesize --primitives " + str(args.primitives)
     made_by += f" --surface {surface}" if surface else ""
@@ -207,17 +221,58 @@ def synthesize_main(args, cfg) -> int:
     rows = _compare_authors(args, prims, result)
     if args.json:
         doc = result.to_json()
+        doc.update(checks)
         if rows is not None:
             doc["authors"] = [r.to_json() for r in rows]
         print(json.dumps(doc))
         return 0
     print(format_gaits(result))
+    if checks.get("cross_validation"):
+        from agents.gaits.selection_checks import format_cross_validation
+
+        print()
+        print(format_cross_validation(checks["cross_validation"]))
     if rows is not None:
         from agents.gaits.authors import format_comparison
 
         print()
         print(format_comparison(rows, result.surface))
     return 0
+
+
+def _check_cross_validate(args, prims) -> None:
+    """``--cross-validate`` needs every tour's sample: refused before any solving."""
+    if not getattr(args, "cross_validate", False):
+        return
+    trials = 0 if prims.samples is None else prims.samples.shape[0]
+    from agents.gaits.holdout import MIN_TRIALS
+
+    if prims.samples is None:
+        raise ValueError(
+            f"--cross-validate: {args.primitives} holds no per-tour samples (a learned "
+            ".json keeps each edge's mean and covariance): give a reference-format .npz "
+            "(trials x edges), or run `gaits discover`, which learns them from its tours"
+        )
+    if trials < MIN_TRIALS:
+        raise ValueError(
+            f"--cross-validate: {args.primitives} holds the per-tour samples of {trials} "
+            f"tours; leaving one out needs at least {MIN_TRIALS}"
+        )
+
+
+def _selection_checks(args, prims, result, say) -> dict:
+    """``--check-symmetry`` and ``--cross-validate`` on ``result`` (in place, as discover
+    does them); the JSON keys they add: ``symmetry`` and ``cross_validation``."""
+    from agents.gaits.selection_checks import check_symmetry, cross_validate
+
+    doc: dict = {}
+    if getattr(args, "check_symmetry", False):
+        doc["symmetry"] = check_symmetry(prims, result, say)
+    if getattr(args, "cross_validate", False):
+        doc["cross_validation"] = cross_validate(
+            prims, result, say, symmetry=bool(getattr(args, "check_symmetry", False))
+        )
+    return doc
 
 
 def _robot_and_surface(args, cfg, prims):
@@ -272,6 +327,8 @@ def format_gaits(result) -> str:
             f"{m[0] * 100:>7.2f} {m[1] * 100:>7.2f} {math.degrees(m[2]):>8.2f} {g.cuts:>5}"
         )
     lines.append("motion per cycle: SE(2) product of the mean edge poses (body frame, y up)")
+    if any(g.in_sample is not None for g in result.gaits):
+        lines.append("(a cross-validated gait's motion: its prediction from held-out tours, below)")
     return "\n".join(lines)
 
 

@@ -535,15 +535,9 @@ def _check_symmetry(prims, result, state: _State, say: Say) -> None:
     """T2..TN derived by rotating T1's limbs, against the best cycle for their direction
     (agents/gaits/symmetry.py): replaced where they fall short as predicted, or where a
     measurement already did (``discover.json`` "solved")."""
-    from agents.gaits.symmetry import SHORTFALL, check_rotated
+    from agents.gaits.selection_checks import check_symmetry
 
-    if result.broken_limb:
-        return  # every direction was solved from the data already
-    forced = tuple(state.doc.get("solved", {}))
-    say(f"  symmetry: each rotated gait against the best cycle for its direction (replaced "
-        f"below {SHORTFALL:.0%} of its speed)")  # fmt: skip
-    for rep in check_rotated(prims, result, force=forced):
-        say("    " + rep.line())
+    check_symmetry(prims, result, say, force=tuple(state.doc.get("solved", {})))
 
 
 def _measured_symmetry(prims, result, state: _State, out: Path, say: Say) -> bool:
@@ -588,19 +582,9 @@ def _replace_gait(path: Path, gait) -> None:
 
 def _cross_validate(prims, result, say: Say) -> None:
     """The library's predictions from tours the selection did not see (agents/gaits/holdout.py)."""
-    from agents.gaits.holdout import MIN_TRIALS, apply_holdout, holdout
-    from agents.gaits.symmetry import check_rotated
+    from agents.gaits.selection_checks import cross_validate
 
-    trials = 0 if prims.samples is None else prims.samples.shape[0]
-    if trials < MIN_TRIALS:
-        say(f"  cross-validation: skipped ({trials} tours; it needs {MIN_TRIALS})")
-        return
-    say(f"  cross-validation over {trials} tours: select on {trials - 1}, predict the other")
-    # Each fold repeats the whole selection: the BILP, then the symmetry check.
-    adjust = None if result.broken_limb else (lambda train, r: check_rotated(train, r))
-    held = holdout(prims, result, adjust=adjust)
-    for line in apply_holdout(result, held, trials):
-        say("    " + line)
+    cross_validate(prims, result, say)
 
 
 Z_INTERVAL = 3.0  # a measured mean outside predicted +- 3 sigma (any axis) warns

@@ -46,6 +46,19 @@ class Replacement:
     measured: bool
     replace: bool
 
+    def to_json(self) -> dict:
+        """The entry of ``gaits synthesize --check-symmetry --json`` (SI: m/s)."""
+        return {
+            "label": self.label,
+            "rotated_states": list(self.rotated.states),
+            "direction_deg": self.rotated.expected_direction_deg,
+            "rotated_speed": self.rotated_speed,
+            "solved_states": list(self.solved.states),
+            "solved_speed": self.solved_speed,
+            "measured": self.measured,
+            "replaced": self.replace,
+        }
+
     def line(self) -> str:
         what = "measured" if self.measured else "predicted"
         verdict = (
