@@ -22,7 +22,11 @@ optimism (:func:`debias`), with an interval that holds the per-cycle spread over
 and the optimism's standard error. Unbiased is not exact: one-tour folds are noisy (on
 variant:3 over 12 seeded sets of five tours, R's bias +1.5 -> -0.1 deg a cycle, its rms
 error 1.8 -> 2.1 deg; T1's bias +0.29 -> +0.07 cm, rms 0.34 -> 0.29 cm); skipping an axis
-whose optimism the folds cannot tell from zero was tried and left half the bias. The folds select on
+whose optimism the folds cannot tell from zero was tried and left half the bias. When
+every fold picks the library's cycle the folds' optimism is zero by construction (in the
+linear approximation the mean over folds of mean_-k - x_k is nil), and
+:mod:`agents.gaits.selection_bootstrap` measures it instead (``apply_holdout(..., boot=)``).
+The folds select on
 ``T - 1`` tours, so the correction is a little larger than the optimism of ``T``. Cost: T more syntheses (a few seconds for 16 states).
 """
 
@@ -123,33 +127,49 @@ def debias(mean, cov, held: HeldOut, trials: int) -> tuple[np.ndarray, np.ndarra
     return np.asarray(mean, dtype=float) - opt, var
 
 
-def apply_holdout(result: Synthesis, held: dict[str, HeldOut], trials: int) -> list[str]:
+def apply_holdout(
+    result: Synthesis, held: dict[str, HeldOut], trials: int, boot: dict[str, HeldOut] | None = None
+) -> list[str]:
     """Predict the library's gaits without selection bias, in place: a gait the BILP chose
     (``source`` BILP: R, T1, and with a broken limb T2..TN) gets :func:`debias`'s mean and
     variance, its in-sample mean kept in ``in_sample``; a gait derived by rotating T1's limb
     bits was not selected on its own edges (its in-sample bias is measured near zero, and
     one-tour folds would only add their noise): its mean stays, with the variance of a
-    mean of ``trials`` cycles. Returns one line per gait saying what it did."""
+    mean of ``trials`` cycles. With ``boot`` (:func:`agents.gaits.selection_bootstrap.
+    bootstrap_optimism`) the optimism taken off is the bootstrap's, which sees the
+    selection's optimism when every fold picks the same cycle; the folds' is reported beside
+    it. Returns one line per gait saying what it did."""
     lines = []
     for label in result.labels:
         g = result.by_label(label)
         base_var = np.diagonal(np.asarray(g.cov, dtype=float)) / max(trials, 1)
         h = held.get(label)
-        if g.source != "BILP" or h is None or not h.folds:
+        b = (boot or {}).get(label)
+        if g.source != "BILP" or h is None or not (h.folds or (b is not None and b.folds)):
             g.predicted_var = base_var
             why = "derived by symmetry" if g.source != "BILP" else "no held-out tour"
             lines.append(f"{label}: in-sample prediction kept ({why})")
             continue
+        used = b if b is not None and b.folds else h
         g.in_sample = np.array(g.mean, dtype=float)
-        g.mean, g.predicted_var = debias(g.mean, g.cov, h, trials)
+        g.mean, g.predicted_var = debias(g.mean, g.cov, used, trials)
         g.prediction = (
-            f"the primitives' means less the selection's optimism, cross-validated over "
-            f"{h.folds} tours"
-        )
+            "the primitives' means less the selection's optimism, "
+            + (f"bootstrapped over {b.folds} replays of the selection" if used is b
+               else f"cross-validated over {h.folds} tours")
+        )  # fmt: skip
         o = h.optimism
-        lines.append(
+        line = (
             f"{label}: optimism of the selection ({o[0] * 100:+.2f}, {o[1] * 100:+.2f}) cm, "
             f"{math.degrees(o[2]):+.1f} deg a cycle over {h.folds} folds "
             f"({h.changed} chose other states)"
         )
+        if used is b:
+            o = b.optimism
+            line += (
+                f"; bootstrapped ({o[0] * 100:+.2f}, {o[1] * 100:+.2f}) cm, "
+                f"{math.degrees(o[2]):+.1f} deg over {b.folds} replays ({b.changed} chose "
+                f"other states): taken off"
+            )
+        lines.append(line)
     return lines

@@ -38,10 +38,14 @@ def check_symmetry(prims: Primitives, result: Synthesis, say: Say, force=()) -> 
     return [rep.to_json() for rep in reps]
 
 
-def cross_validate(prims: Primitives, result: Synthesis, say: Say, symmetry: bool = True):
+def cross_validate(
+    prims: Primitives, result: Synthesis, say: Say, symmetry: bool = True, bootstrap: bool = True
+):
     """The library's gaits predicted from tours the selection did not see, in place
     (:func:`agents.gaits.holdout.apply_holdout`); each fold repeats the whole selection (the
-    BILP, and the symmetry check when ``symmetry``). Returns the JSON document
+    BILP, and the symmetry check when ``symmetry``); with ``bootstrap`` the optimism taken off
+    is the selection's replayed on simulated tours (:mod:`agents.gaits.selection_bootstrap`),
+    the folds' reported beside it. Returns the JSON document
     ``{"tours", "gaits": {label: {...}}}``, or None (with a line saying why) when the table
     has fewer than :data:`~agents.gaits.holdout.MIN_TRIALS` tours."""
     from agents.gaits.holdout import MIN_TRIALS, apply_holdout, holdout
@@ -56,7 +60,14 @@ def cross_validate(prims: Primitives, result: Synthesis, say: Say, symmetry: boo
     if symmetry and not result.broken_limb:
         adjust = lambda train, r: check_rotated(train, r)  # noqa: E731
     held = holdout(prims, result, adjust=adjust)
-    for line in apply_holdout(result, held, trials):
+    boot = None
+    if bootstrap:
+        from agents.gaits.selection_bootstrap import REPLICATES, bootstrap_optimism
+
+        say(f"  the selection replayed on {REPLICATES} sets of {trials} simulated tours "
+            "(its optimism where every fold picks the same cycle)")  # fmt: skip
+        boot = bootstrap_optimism(prims, result, adjust=adjust)
+    for line in apply_holdout(result, held, trials, boot=boot):
         say("    " + line)
     gaits = {}
     for label in result.labels:
@@ -67,6 +78,8 @@ def cross_validate(prims: Primitives, result: Synthesis, say: Say, symmetry: boo
                  "corrected": g.in_sample is not None}  # fmt: skip
         if label in held:
             entry.update(held[label].to_json())
+        if boot is not None and label in boot:
+            entry["bootstrap"] = boot[label].to_json()
         gaits[label] = entry
     return {"tours": trials, "gaits": gaits}
 
