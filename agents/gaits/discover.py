@@ -602,7 +602,7 @@ def compare_library(result, library: Path, weights, say: Say) -> list[str]:
 
     lib = load_library(library)
     say(f"  {'gait':<5} {'states':<14} {'predicted dx, dy cm, dth deg':>30} "
-        f"{'cross-validated':>24} {'measured dx, dy cm, dth deg':>30}")  # fmt: skip
+        f"{'debiased':>24} {'measured dx, dy cm, dth deg':>30}")  # fmt: skip
     warnings = []
     for label in result.labels:
         g, m = result.by_label(label), lib[label]

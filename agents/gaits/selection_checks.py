@@ -87,8 +87,12 @@ def cross_validate(
 def format_cross_validation(doc: dict) -> str:
     """The text table of :func:`cross_validate`'s document (cm, deg per cycle)."""
     head = (f"{'label':<5} {'states':<18} {'in-sample dx, dy cm, dth deg':>30} "
-            f"{'cross-validated':>26} {'+- 1 sd':>22}")  # fmt: skip
-    lines = [f"predictions cross-validated over {doc['tours']} tours", head, "-" * len(head)]
+            f"{'debiased':>26} {'+- 1 sd':>22}")  # fmt: skip
+    title = f"predictions cross-validated over {doc['tours']} tours"
+    boot = [e["bootstrap"]["folds"] for e in doc["gaits"].values() if "bootstrap" in e]
+    if boot:
+        title += f", the optimism taken off bootstrapped over {boot[0]} replays"
+    lines = [title, head, "-" * len(head)]
 
     def fmt(v) -> str:
         return f"({v[0] * 100:.2f}, {v[1] * 100:.2f}, {math.degrees(v[2]):.1f})"

@@ -110,7 +110,7 @@ def test_cross_validate_predicts_the_chosen_gaits_from_held_out_tours(tmp_path, 
     # The text output: the gait table, then the cross-validated predictions.
     rc, out, _ = _run(capsys, "--primitives", src, "-o", out_file, "--cross-validate")
     assert rc == 0 and "predictions cross-validated over 5 tours" in out
-    assert out.index("objective") < out.index("cross-validated")
+    assert out.index("objective") < out.index("predictions cross-validated")
 
 
 def test_cross_validate_needs_the_tours_samples(table, tmp_path, capsys):
