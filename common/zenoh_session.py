@@ -167,6 +167,18 @@ def tls_settings(cfg: BusConfig) -> dict[str, Any]:
     }
 
 
+def _host_origin(cfg: BusConfig) -> str:
+    """Where this host's name came from, and how to give another, for a certificate error:
+    a user on a machine named otherwise than the deployment's host must see the assumption."""
+    if cfg.host:
+        return " ([bus] host)"
+    return (
+        " (this machine's hostname, assumed because [bus] host is not set: set it with "
+        "--set bus.host=NAME or [bus] host = NAME in terresoro.toml; issue a certificate "
+        "for a host with `terresoro certs issue DIR NAME`)"
+    )
+
+
 def _check_tls(cfg: BusConfig) -> None:
     """Refuse, with the reason, what the TLS handshake would refuse without saying why."""
     endpoints = [*cfg.connect, *cfg.listen]
@@ -183,7 +195,7 @@ def _check_tls(cfg: BusConfig) -> None:
     try:
         certs.check_certificate(certs.host_files(cfg.certs, cfg.host_name), cfg.host_name)
     except certs.CertError as e:
-        raise BusError(f"host {cfg.host_name!r}: {e}") from None
+        raise BusError(f"host {cfg.host_name!r}{_host_origin(cfg)}: {e}") from None
     plain = [e for e in endpoints if not e.startswith("tls/")]
     if plain:
         raise BusError(
