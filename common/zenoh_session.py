@@ -303,6 +303,26 @@ def _router_certificate(cfg: BusConfig, endpoint: str) -> tuple[str, int | None]
         return "", None  # not reachable now, or refused for another reason: Zenoh will say
 
 
+def _speaks_tls(endpoint: str) -> bool:
+    """Whether what listens at a ``tcp/`` endpoint answers a TLS hello (a TLS router that a
+    plain client was pointed at): a server hello (then perhaps an alert for the missing client
+    certificate) is TLS; a closed connection or bytes that are no TLS record are not."""
+    import ssl
+
+    host, _, port = endpoint.partition("/")[2].split("#")[0].rpartition(":")
+    ctx = ssl.create_default_context()
+    ctx.check_hostname = False
+    ctx.verify_mode = ssl.CERT_NONE
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=1.0) as raw:
+            with ctx.wrap_socket(raw, server_hostname=host.strip("[]") or None):
+                return True
+    except ssl.SSLError as e:
+        return "alert" in str(e).lower() or "certificate" in str(e).lower()
+    except (OSError, ValueError):
+        return False
+
+
 def _zenoh_text(e: Exception) -> str:
     # Zenoh appends the Rust source location; users need the sentence only.
     return re.sub(r"\s+at /\S+\.rs:\d+\.?", "", str(e)).rstrip(". ")
@@ -325,6 +345,13 @@ def _open_waiting(cfg: BusConfig) -> zenoh.Session:
         try:
             session = zenoh.open(zc)
         except zenoh.ZError as e:
+            tls = [ep for ep in cfg.connect if ep.startswith("tcp/") and _speaks_tls(ep)]
+            if tls:  # waiting would never end: the client speaks the wrong protocol
+                raise BusError(
+                    f"the router at {tls[0]} speaks TLS, not plain tcp: connect with "
+                    f"tls/{tls[0].partition('/')[2]} and this host's certificates "
+                    f"([bus] certs = DIR, made with `terresoro certs init/issue`)"
+                ) from None
             if not announced:
                 why = ""
                 if cfg.certs:
@@ -386,6 +413,13 @@ def open_session(cfg: BusConfig) -> zenoh.Session:
             why = next(filter(None, (_tls_reason(cfg, ep) for ep in cfg.connect)), "")
             if why:
                 text = f"{text} ({why})"
+        tls = [ep for ep in cfg.connect if ep.startswith("tcp/") and _speaks_tls(ep)]
+        if tls:
+            raise BusError(
+                f"the router at {tls[0]} speaks TLS, not plain tcp: connect with "
+                f"tls/{tls[0].partition('/')[2]} and this host's certificates ([bus] certs = "
+                f"DIR, made with `terresoro certs init/issue`)"
+            ) from None
         if cfg.mode == "client" or "connect" in text.lower():
             eps = ", ".join(cfg.connect) or "(none)"
             first = cfg.connect[0] if cfg.connect else "tcp/127.0.0.1:7447"
