@@ -46,7 +46,14 @@ import numpy as np
 
 from agents.planner.surface_bocpd import RunLengths
 
-__all__ = ["SurfaceModels", "SurfaceFilter", "SurfaceEstimate", "FilterOptions"]
+__all__ = [
+    "SurfaceModels",
+    "SurfaceFilter",
+    "SurfaceEstimate",
+    "FilterOptions",
+    "NoiseScale",
+    "MapTrust",
+]
 
 
 @dataclass
@@ -76,6 +83,18 @@ class FilterOptions:
       accumulated over ``model_cycles``.
     - ``model_cycles`` (10): cycles of drift the library's mean is taken to be off by.
     - ``max_run`` (100): run lengths kept apart (longer ones are merged).
+    - ``noise_scale`` (True): every model's cycle noise ``R + F`` is multiplied by one
+      scale ``lambda`` that the filter measures (:class:`NoiseScale`): the cycles' spread
+      about the best-fitting surface's tracked model, over about ``scale_cycles`` cycles,
+      with ``scale_prior`` cycles of prior at 1 (the library's noise), held in
+      ``[1, scale_max]``. The same scale for every surface, so it favours none; a robot
+      noisier than its library (noise 2: lambda about 4) no longer sees a cycle's noise as
+      evidence of another surface. False: lambda = 1 (the filter before).
+    - ``map_trust`` (True): the map's weight in a new segment's prior is ``map_weight``
+      times the map's measured reliability (:class:`MapTrust`): from 1, it falls while the
+      cycles fit the map's surface worse than the best one (the map has been wrong under
+      the robot) and comes back when they fit it again, over about ``trust_cycles`` cycles,
+      with ``trust_prior`` cycles of prior that the map is right. False: ``map_weight``.
     """
 
     hazard: float = 0.02
@@ -87,6 +106,13 @@ class FilterOptions:
     model_std: tuple[float, float, float] = (0.001, 0.001, 0.01)
     model_cycles: float = 10.0
     max_run: int = 100
+    noise_scale: bool = True
+    scale_cycles: float = 20.0
+    scale_prior: float = 5.0
+    scale_max: float = 16.0
+    map_trust: bool = True
+    trust_cycles: float = 20.0
+    trust_prior: float = 3.0
 
     def validate(self) -> None:
         """Raise ValueError naming the setting that is out of range."""
@@ -104,6 +130,91 @@ class FilterOptions:
             raise ValueError(f"model_cycles must be >= 0, got {self.model_cycles}")
         if int(self.max_run) < 1:
             raise ValueError(f"max_run must be >= 1, got {self.max_run}")
+        for name in ("scale_cycles", "trust_cycles"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 1):
+                raise ValueError(f"{name} must be >= 1 (cycles), got {v}")
+        for name in ("scale_prior", "trust_prior"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be > 0 (cycles), got {v}")
+        if not (math.isfinite(self.scale_max) and self.scale_max >= 1):
+            raise ValueError(f"scale_max must be >= 1, got {self.scale_max}")
+
+
+class NoiseScale:
+    """The scale ``lambda`` of every model's cycle noise, measured: the variance ratio of
+    the cycles about the model that explains them best.
+
+    A cycle ``x`` under a correct model scaled by ``lambda`` has ``d = x - m`` with
+    ``E[d d^T] = P- + lambda (R + F)``, so ``u = lambda d^T (P- + lambda (R + F))^-1 d / 3``
+    has mean ``lambda`` (its fixed point is the true ratio; ``P-`` small against ``R``).
+    ``lambda`` is the mean of ``u`` over the last cycles (forgetting ``1 - 1/cycles``) and
+    ``prior`` cycles at 1: the inverse-gamma posterior mean of a variance ratio with that
+    many pseudo-cycles, ``(prior + sum u) / (prior + n)``. The model is the surface whose
+    tracked models predicted the cycle best, so a change of floor (a jump that the new
+    surface's model explains) is not counted as noise; ``u`` is capped at 9 lambda (a
+    chi-square with 3 degrees of freedom passes 27 once in 10^5), so one odd cycle (a
+    slip, an unmodelled floor) moves it at most so far. Held in ``[1, scale_max]``: the
+    library's noise is the least the filter assumes (as before)."""
+
+    def __init__(self, cycles: float, prior: float, high: float):
+        self.rho, self.prior, self.high = 1.0 - 1.0 / cycles, prior, high
+        self.reset()
+
+    def reset(self) -> None:
+        self.n = 0.0
+        self.total = 0.0
+        self.value = 1.0
+
+    def update(self, ll: np.ndarray, maha: np.ndarray) -> float:
+        """One used cycle: per surface its predictive log-likelihood and Mahalanobis
+        distance squared at the current scale (NaN where unknown)."""
+        if not np.isfinite(ll).any():
+            return self.value
+        best = int(np.nanargmax(ll))
+        u = min(self.value * float(maha[best]) / 3.0, 9.0 * self.value)
+        self.n = self.rho * self.n + 1.0
+        self.total = self.rho * self.total + u
+        lam = (self.prior + self.total) / (self.prior + self.n)
+        self.value = float(min(max(lam, 1.0), self.high))
+        return self.value
+
+
+class MapTrust:
+    """How far the map's surface is to be believed: the probability that the map is right
+    under the robot, from 1, measured on the cycles.
+
+    A cycle agrees with the map by ``a = min(1, L_map / max_s L_s)``, the likelihood of the
+    map's surface against the best surface's (1 when the map's surface explains the cycle
+    as well as any, which is also the case where two surfaces cannot be told apart: no
+    evidence against the map). The reliability is the mean of ``a`` over the last cycles
+    (forgetting ``1 - 1/cycles``) with ``prior`` cycles at 1, the Beta posterior mean of a
+    map right with prior ``Beta(prior, 0)`` and fractional counts. Where the map is wrong
+    (a floor other than the map says) the cycles fit the map's surface worse, and the
+    map's pull on a new segment's surface (``map_weight``, which would have the new
+    segment be the map's surface) fades, so the surface the motion says is not held back
+    by ``log 1/q`` nats; where the map is right it stays 1 (the filter before)."""
+
+    def __init__(self, cycles: float, prior: float):
+        self.rho, self.prior = 1.0 - 1.0 / cycles, prior
+        self.reset()
+
+    def reset(self) -> None:
+        self.n = 0.0
+        self.agree = 0.0
+        self.value = 1.0
+
+    def update(self, ll: np.ndarray, surfaces: list[str], prior) -> float:
+        """One used cycle with the map's surface ``prior`` (a name; else no update)."""
+        if not isinstance(prior, str) or prior not in surfaces or not np.isfinite(ll).any():
+            return self.value
+        own = ll[surfaces.index(prior)]
+        a = 1.0 if not np.isfinite(own) else math.exp(min(0.0, own - np.nanmax(ll)))
+        self.n = self.rho * self.n + 1.0
+        self.agree = self.rho * self.agree + a
+        self.value = (self.prior + self.agree) / (self.prior + self.n)
+        return self.value
 
 
 class SurfaceModels:
@@ -175,7 +286,9 @@ class SurfaceEstimate:
     ``cycles_since_change`` (the most probable run length: cycles since the current
     segment began), ``cycle`` (updates so far), ``used`` (False: fewer than two surfaces
     have a model of this gait, the cycle told nothing), ``log_likelihood`` per surface of
-    the cycle under the most probable segment's models."""
+    the cycle under the most probable segment's models, ``noise_scale`` the measured
+    ``lambda`` the next cycle's models use (:class:`NoiseScale`) and ``map_trust`` the
+    map's measured reliability (:class:`MapTrust`)."""
 
     probabilities: dict[str, float]
     most_likely: str
@@ -185,6 +298,8 @@ class SurfaceEstimate:
     cycle: int = 0
     used: bool = True
     log_likelihood: dict[str, float] = field(default_factory=dict)
+    noise_scale: float = 1.0
+    map_trust: float = 1.0
 
 
 class SurfaceFilter:
@@ -199,6 +314,9 @@ class SurfaceFilter:
         self.surfaces = models.surfaces
         self._gaits = {st: k for k, st in enumerate(models.gaits)}
         self._runs = self._run_lengths()
+        o = self.options
+        self.scale = NoiseScale(o.scale_cycles, o.scale_prior, o.scale_max)
+        self.trust = MapTrust(o.trust_cycles, o.trust_prior)
         self.reset(start)
 
     def _run_lengths(self) -> RunLengths:
@@ -237,6 +355,8 @@ class SurfaceFilter:
         self.confident = surface if surface is not None else self.surfaces[0]
         self.cycle = 0
         self.run_length = 0
+        self.scale.reset()
+        self.trust.reset()
 
     def _prior(self, prior) -> np.ndarray:
         n = len(self.surfaces)
@@ -252,7 +372,7 @@ class SurfaceFilter:
             if m.sum() <= 0:
                 return q
             m = m / m.sum()
-        w = self.options.map_weight
+        w = self.options.map_weight * (self.trust.value if self.options.map_trust else 1.0)
         return (1 - w) * q + w * m
 
     def update(self, states, motion, prior=None) -> SurfaceEstimate:
@@ -268,7 +388,12 @@ class SurfaceFilter:
         used = g is not None and int(self._runs.known[:, g].sum()) >= 2
         ll = None
         if used:
-            ll = self._runs.update(g, x, o.hazard, q)
+            ll = self._runs.update(g, x, o.hazard, q, self.scale.value)
+            cycle_ll = self._runs.surface_ll
+            if o.noise_scale:
+                self.scale.update(cycle_ll, self._runs.surface_maha)
+            if o.map_trust:
+                self.trust.update(cycle_ll, self.surfaces, prior)
         else:
             self._runs.drift_only(o.hazard, q)
         post = self.p
@@ -292,4 +417,6 @@ class SurfaceFilter:
             cycle=self.cycle,
             used=used,
             log_likelihood=lls,
+            noise_scale=self.scale.value,
+            map_trust=self.trust.value,
         )
