@@ -47,6 +47,7 @@ class RunLengths:
         self.P = np.zeros((self.h, s, g, 3, 3))
         self.surface_ll = np.full(s, np.nan)
         self.surface_maha = np.full(s, np.nan)
+        self.fresh_ll = np.full(s, np.nan)
 
     def reset(self, p: np.ndarray) -> None:
         """One fresh segment per surface, weighted ``p``."""
@@ -70,7 +71,8 @@ class RunLengths:
         returns the predictive log-likelihood of each surface's growing hypotheses (H, S),
         NaN where unknown. Per surface, the cycle's predictive log-likelihood under its
         hypotheses (weighted by their prior weights) and the mean Mahalanobis distance
-        squared of the cycle are left in ``surface_ll`` and ``surface_maha`` (S,)."""
+        squared of the cycle are left in ``surface_ll`` and ``surface_maha`` (S,), and its
+        log-likelihood under each surface's library model (a new segment's) in ``fresh_ll``."""
         known = self.known[:, g]
         R = self.noise[None, :, g] * float(scale)
         # the growing hypotheses: predict, evidence, update (batched over H x S)
@@ -103,6 +105,7 @@ class RunLengths:
             mm = (self.w * np.where(self.w > 0, maha, 0.0)).sum(axis=0) / np.where(ws > 0, ws, 1.0)
         self.surface_ll = np.where(known, np.where(ws > 0, mixed, ll0), np.nan)
         self.surface_maha = np.where(known, np.where(ws > 0, mm, maha0), np.nan)
+        self.fresh_ll = np.where(known, ll0, np.nan)
 
     def drift_only(self, hazard: float, q: np.ndarray) -> None:
         """A cycle no surface has evidence from (an unknown gait): segments may still end."""

@@ -108,8 +108,10 @@ class FilterOptions:
     max_run: int = 100
     noise_scale: bool = True
     scale_cycles: float = 20.0
-    scale_prior: float = 5.0
+    scale_prior: float = 2.0
     scale_max: float = 16.0
+    scale_free: float = 2.0
+    confirm: int = 1
     map_trust: bool = True
     trust_cycles: float = 20.0
     trust_prior: float = 3.0
@@ -138,46 +140,72 @@ class FilterOptions:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be > 0 (cycles), got {v}")
+        if int(self.confirm) < 1:
+            raise ValueError(f"confirm must be >= 1 (updates), got {self.confirm}")
+        if not (math.isfinite(self.scale_free) and self.scale_free >= 0):
+            raise ValueError(f"scale_free must be >= 0, got {self.scale_free}")
         if not (math.isfinite(self.scale_max) and self.scale_max >= 1):
             raise ValueError(f"scale_max must be >= 1, got {self.scale_max}")
 
 
 class NoiseScale:
     """The scale ``lambda`` of every model's cycle noise, measured: the variance ratio of
-    the cycles about the model that explains them best.
+    the cycle-to-cycle differences of each gait against what the models say of them.
 
-    A cycle ``x`` under a correct model scaled by ``lambda`` has ``d = x - m`` with
-    ``E[d d^T] = P- + lambda (R + F)``, so ``u = lambda d^T (P- + lambda (R + F))^-1 d / 3``
-    has mean ``lambda`` (its fixed point is the true ratio; ``P-`` small against ``R``).
-    ``lambda`` is the mean of ``u`` over the last cycles (forgetting ``1 - 1/cycles``) and
-    ``prior`` cycles at 1: the inverse-gamma posterior mean of a variance ratio with that
-    many pseudo-cycles, ``(prior + sum u) / (prior + n)``. The model is the surface whose
-    tracked models predicted the cycle best, so a change of floor (a jump that the new
-    surface's model explains) is not counted as noise; ``u`` is capped at 9 lambda (a
-    chi-square with 3 degrees of freedom passes 27 once in 10^5), so one odd cycle (a
-    slip, an unmodelled floor) moves it at most so far. Held in ``[1, scale_max]``: the
-    library's noise is the least the filter assumes (as before)."""
+    Two cycles of gait ``g``, two of its cycles apart, on a surface whose model holds noise
+    ``R + F`` and drift ``Q`` differ by ``d = x_c - x_(c-2)`` with ``E[d d^T] = 2 lambda (R
+    + F) + 2 Q`` (the variogram at lag 2, as :mod:`agents.planner.surface_drift` fits it).
+    Not lag 1: two cycles in a row share the pose between them, whose error enters them
+    with opposite signs and would count three times where a cycle holds it twice. So
+    ``u = lambda d^T (2 lambda (R + F) + 2 Q)^-1 d / 3`` has mean ``lambda`` at the true
+    ratio (its fixed point). The difference needs no model of the mean: neither the drift nor a
+    model that is a little off (a library characterized elsewhere) is counted as noise, and
+    the tracked models, which follow part of the noise, do not hide it. The model is the
+    most probable surface's, the same ``lambda`` then scales every surface's models, so it
+    favours none. ``lambda`` is the mean of ``u`` over the last cycles (forgetting ``1 -
+    1/cycles``) with ``prior`` cycles at 1: the inverse-gamma posterior mean of a variance
+    ratio with that many pseudo-cycles, ``(prior + sum u) / (prior + n)``. ``u`` is capped
+    at 4 lambda (a chi-square with 3 degrees of freedom passes 12 once in 140): the one
+    difference that straddles a change of floor that went unseen, or a slip, moves it
+    little; the differences are taken between cycles on the same most probable surface only
+    (the robot that walks along a patch's edge crosses it again and again, and the cycles on
+    either side differ by the surfaces, not by noise). Held in
+    ``[1, scale_max]``: the library's noise is the least the filter assumes (as before)."""
 
-    def __init__(self, cycles: float, prior: float, high: float):
-        self.rho, self.prior, self.high = 1.0 - 1.0 / cycles, prior, high
+    def __init__(self, cycles: float, prior: float, high: float, free: float = 0.0):
+        self.rho, self.prior, self.high, self.free = 1.0 - 1.0 / cycles, prior, high, free
         self.reset()
 
     def reset(self) -> None:
         self.n = 0.0
         self.total = 0.0
+        self.measured = 1.0
         self.value = 1.0
+        self.last: dict[int, list[np.ndarray]] = {}
+        self.where: dict[int, int] = {}
 
-    def update(self, ll: np.ndarray, maha: np.ndarray) -> float:
-        """One used cycle: per surface its predictive log-likelihood and Mahalanobis
-        distance squared at the current scale (NaN where unknown)."""
-        if not np.isfinite(ll).any():
+    def update(
+        self, g: int, x: np.ndarray, surface: int, noise: np.ndarray, drift: np.ndarray
+    ) -> float:
+        """One used cycle of gait index ``g`` that moved by ``x``; ``noise`` (``R + F``) and
+        ``drift`` (``Q``) of the model of it on ``surface``, the most probable one."""
+        seen = self.last.get(g)
+        if seen is None or self.where.get(g) != surface:
+            seen = self.last[g] = []  # another surface: its cycles are no noise of this one
+            self.where[g] = surface
+        seen.append(x)
+        if len(seen) < 3:
             return self.value
-        best = int(np.nanargmax(ll))
-        u = min(self.value * float(maha[best]) / 3.0, 9.0 * self.value)
+        d = x - seen.pop(0)
+        d[2] = math.remainder(d[2], 2 * math.pi)
+        lam = self.measured
+        c = 2.0 * (lam * noise + drift)
+        u = min(lam * float(d @ np.linalg.solve(c, d)) / 3.0, 4.0 * lam)
         self.n = self.rho * self.n + 1.0
         self.total = self.rho * self.total + u
         lam = (self.prior + self.total) / (self.prior + self.n)
-        self.value = float(min(max(lam, 1.0), self.high))
+        self.measured = float(min(max(lam, 1.0), self.high))
+        self.value = self.measured if self.measured > self.free else 1.0
         return self.value
 
 
@@ -186,7 +214,9 @@ class MapTrust:
     under the robot, from 1, measured on the cycles.
 
     A cycle agrees with the map by ``a = min(1, L_map / max_s L_s)``, the likelihood of the
-    map's surface against the best surface's (1 when the map's surface explains the cycle
+    map's surface's library model (a new segment's, ``N(mu_s, P0_s + lambda (R_s + F))``:
+    the tracked models of a long segment have learnt the floor under them, whatever their
+    label) against the best surface's (1 when the map's surface explains the cycle
     as well as any, which is also the case where two surfaces cannot be told apart: no
     evidence against the map). The reliability is the mean of ``a`` over the last cycles
     (forgetting ``1 - 1/cycles``) with ``prior`` cycles at 1, the Beta posterior mean of a
@@ -315,7 +345,7 @@ class SurfaceFilter:
         self._gaits = {st: k for k, st in enumerate(models.gaits)}
         self._runs = self._run_lengths()
         o = self.options
-        self.scale = NoiseScale(o.scale_cycles, o.scale_prior, o.scale_max)
+        self.scale = NoiseScale(o.scale_cycles, o.scale_prior, o.scale_max, o.scale_free)
         self.trust = MapTrust(o.trust_cycles, o.trust_prior)
         self.reset(start)
 
@@ -355,8 +385,41 @@ class SurfaceFilter:
         self.confident = surface if surface is not None else self.surfaces[0]
         self.cycle = 0
         self.run_length = 0
+        self._held, self._held_by = 0, -1
         self.scale.reset()
         self.trust.reset()
+        # per run length: the map's surface (index, -1 none) and weight its segments were
+        # born with, so that a change of the map's trust re-weighs them (_retrust)
+        self._born = np.full(self._runs.h, -1)
+        self._born_w = np.zeros(self._runs.h)
+
+    def _map_weight(self) -> float:
+        return self.options.map_weight * (self.trust.value if self.options.map_trust else 1.0)
+
+    def _retrust(self, w_now: float) -> None:
+        """The map's trust is a latent of every segment's label prior: a segment born where
+        the map said ``m`` had ``q(s) = (1 - w)/S + w [s = m]`` with the weight ``w`` of
+        then; as the trust is learnt, each segment's weight takes the prior of now, ``w
+        *= q_now(s) / q_then(s)`` (exact for a trust known at last, not only for the
+        segments born after it was)."""
+        rows = np.flatnonzero((self._born >= 0) & (self._born_w != w_now))
+        if not len(rows):
+            return
+        n = len(self.surfaces)
+        eye = np.eye(n)[self._born[rows]]
+        then = (1 - self._born_w[rows, None]) / n + self._born_w[rows, None] * eye
+        now = (1 - w_now) / n + w_now * eye
+        self._runs.w[rows] *= now / then
+        self._runs.w /= self._runs.w.sum()
+        self._born_w[rows] = w_now
+
+    def _shift_born(self, prior, w_now: float) -> None:
+        """The run lengths moved on by one (as :class:`RunLengths` moves them): the new
+        segments of this cycle were born with the map's surface ``prior`` and ``w_now``."""
+        self._born[1:-1], self._born_w[1:-1] = self._born[:-2], self._born_w[:-2]
+        named = isinstance(prior, str) and prior in self.surfaces and self.options.map_weight
+        self._born[0] = self.surfaces.index(prior) if named else -1
+        self._born_w[0] = w_now
 
     def _prior(self, prior) -> np.ndarray:
         n = len(self.surfaces)
@@ -372,7 +435,7 @@ class SurfaceFilter:
             if m.sum() <= 0:
                 return q
             m = m / m.sum()
-        w = self.options.map_weight * (self.trust.value if self.options.map_trust else 1.0)
+        w = self._map_weight()
         return (1 - w) * q + w * m
 
     def update(self, states, motion, prior=None) -> SurfaceEstimate:
@@ -380,30 +443,40 @@ class SurfaceFilter:
         (``[dx, dy, dtheta]``, body frame of the cycle's start); ``prior``: the map's
         surface at the pose (a name) or probabilities per surface."""
         o = self.options
-        q = self._prior(prior)
         x = np.asarray(motion, dtype=float)
         if x.shape != (3,) or not np.all(np.isfinite(x)):
             raise ValueError(f"motion must be 3 finite numbers (dx m, dy m, dtheta rad), got {x}")
+        w_now = self._map_weight()
+        self._retrust(w_now)
+        q = self._prior(prior)
         g = self._gaits.get(tuple(int(v) for v in states))
         used = g is not None and int(self._runs.known[:, g].sum()) >= 2
         ll = None
         if used:
+            best = int(np.argmax(self.p))  # the most probable surface before the cycle
             ll = self._runs.update(g, x, o.hazard, q, self.scale.value)
-            cycle_ll = self._runs.surface_ll
-            if o.noise_scale:
-                self.scale.update(cycle_ll, self._runs.surface_maha)
+            if o.noise_scale and self._runs.known[best, g]:
+                self.scale.update(g, x, best, self._runs.noise[best, g], self._runs.drift[best, g])
             if o.map_trust:
-                self.trust.update(cycle_ll, self.surfaces, prior)
+                self.trust.update(self._runs.fresh_ll, self.surfaces, prior)
         else:
             self._runs.drift_only(o.hazard, q)
+        self._shift_born(prior, w_now)
         post = self.p
         self.cycle += 1
         best = int(np.argmax(post))
         self.run_length = self._runs.map_run_length()
         switched = False
         if self.surfaces[best] != self.confident and post[best] >= o.threshold:
-            self.confident = self.surfaces[best]
-            switched = True
+            # held for ``confirm`` updates in a row (a one-cycle spike is noise: below)
+            self._held = self._held + 1 if self._held_by == best else 1
+            self._held_by = best
+            if self._held >= o.confirm:
+                self.confident = self.surfaces[best]
+                switched = True
+                self._held, self._held_by = 0, -1
+        else:
+            self._held, self._held_by = 0, -1
         lls = {}
         if ll is not None:
             row = ll[min(max(self.run_length - 1, 0), len(ll) - 1)]

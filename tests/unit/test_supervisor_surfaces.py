@@ -122,12 +122,14 @@ def test_status_names_the_surface_of_the_next_step(make_planner, tmp_path):
     assert sup.status(0.0).surface in ("mat", "carpet")
 
 
-def test_no_switch_on_noise(make_planner, tmp_path):
-    """Mat everywhere, the robot as noisy as its library says (and 1 mm pose noise): over
-    about 500 cycles no switch (the change-point prior), though single cycles vary."""
+@pytest.mark.parametrize("noise", [1.0, 2.0])
+def test_no_switch_on_noise(make_planner, tmp_path, noise):
+    """Mat everywhere, the robot as noisy as its library says, and twice as noisy (and 1 mm
+    pose noise): over about 500 cycles no switch (the change-point prior, and at noise 2 the
+    filter's measured noise scale), though single cycles vary."""
     total = 0
     for seed in range(3):
-        sup, _, robot, log = _run(make_planner, tmp_path, "", seed)
+        sup, _, robot, log = _run(make_planner, tmp_path, "", seed, noise=noise)
         assert sup.mode == "reached"
         assert not _changes(log)
         assert all(m.confident == "mat" for m, _ in robot.identified)

@@ -159,3 +159,75 @@ def test_fixed_and_drift_agree_where_nothing_drifts():
     pa = [e.probabilities["mat"] for e in a]
     pb = [e.probabilities["mat"] for e in b]
     assert np.allclose(pa, pb, atol=1e-9)
+
+
+def _noisy_crossing(rng, noise, on_mat=150, on_carpet=40):
+    """A strip crossing at ``noise`` times the models' standard deviations: mat, carpet,
+    mat again (2 real changes, at cycles ``on_mat`` and ``on_mat + on_carpet``)."""
+    sd = np.array([NOISE, NOISE, 0.003]) * noise
+    parts = []
+    for mean, n in ((0.0067, on_mat), (0.0025, on_carpet), (0.0067, on_mat)):
+        parts.append(np.array([mean, 0.0, 0.0]) + rng.normal(0, 1, (n, 3)) * sd)
+    return np.concatenate(parts)
+
+
+def _crossing_filter(opts=None):
+    return SurfaceFilter(_models(mat=0.0067, carpet=0.0025), opts, start="mat")
+
+
+def _switch_cycles(est):
+    return [i for i, e in enumerate(est) if e.switched]
+
+
+@pytest.mark.parametrize("seed", [7, 8])
+def test_the_noise_scale_keeps_a_noisy_crossing_at_its_two_switches(seed):
+    """A robot three times as noisy as its models say (about the variance ratio of noise 2
+    on the simulator, where the pose's error adds to the gaits'): with the measured noise
+    scale a strip crossing makes its 2 switches, where it crosses; the same cycles with the
+    scale held at 1 (the filter before) switch back and forth on noise."""
+    xs = _noisy_crossing(np.random.default_rng(seed), 3.0)
+    fixed = _run(_crossing_filter(FilterOptions(noise_scale=False, map_trust=False)), xs)
+    learned = _run(_crossing_filter(), xs)
+    assert len(_switch_cycles(fixed)) >= 8
+    on, off = _switch_cycles(learned)
+    assert 150 <= on < 160 and 190 <= off < 200  # the crossing's, within a few cycles
+    # the variance ratio measured against the models' noise plus the floor: about 4.5
+    assert 3.0 < np.median([e.noise_scale for e in learned[30:]]) < 6.0
+
+
+def test_the_noise_scale_stays_at_one_where_the_models_are_right():
+    """Cycles as noisy as the models say, with a change of floor in them: the scale stays
+    near 1 (the change is not taken for noise) and the change is found within 5 cycles."""
+    xs = _noisy_crossing(np.random.default_rng(3), 1.0, on_mat=60, on_carpet=30)[:90]
+    est = _run(_crossing_filter(), xs)
+    (at,) = _switch_cycles(est)
+    assert 60 <= at < 65 and est[-1].confident == "carpet"
+    assert max(e.noise_scale for e in est) < 1.6
+
+
+def test_the_map_loses_weight_where_it_has_been_wrong():
+    """The map says carpet where the robot walks on the mat: the cycles fit the carpet's
+    model worse than the mat's and the map's reliability falls from 1; where the map says
+    mat it stays near 1; ``map_trust=False`` keeps the map's full weight."""
+    xs = _noisy_crossing(np.random.default_rng(4), 1.0, on_mat=40, on_carpet=0)[:40]
+    wrong = _run(_crossing_filter(), xs, prior="carpet")
+    right = _run(_crossing_filter(), xs, prior="mat")
+    held = _run(_crossing_filter(FilterOptions(map_trust=False)), xs, prior="carpet")
+    assert wrong[-1].map_trust < 0.3
+    assert right[-1].map_trust > 0.9
+    assert all(e.map_trust == 1.0 for e in held)
+    # the weaker map pulls a new segment less: the mat holds more of the posterior
+    assert wrong[-1].probabilities["mat"] >= held[-1].probabilities["mat"]
+
+
+def test_the_new_settings_are_checked():
+    for bad in (
+        {"scale_cycles": 0.5},
+        {"scale_prior": 0.0},
+        {"scale_max": 0.9},
+        {"trust_cycles": float("nan")},
+        {"trust_prior": -1.0},
+    ):
+        name = next(iter(bad))
+        with pytest.raises(ValueError, match=name):
+            SurfaceFilter(_models(), FilterOptions(**bad))
