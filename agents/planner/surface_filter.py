@@ -35,6 +35,14 @@ surface's probability passes ``threshold``; the hazard is what keeps noise from 
 it back and forth (a change costs ``log h`` that the cycles must pay back). The drift rate
 default is fitted on the real runs (:mod:`agents.planner.surface_drift`), and a model
 characterized from a run carries its own.
+
+Two things the filter measures as it goes (issue 22's evaluation): the noise the models do
+not hold (:class:`NoiseScale`: one scale ``lambda`` of every model's cycle noise, from the
+gaits' cycle-to-cycle differences, so a robot noisier than its library does not take its
+noise for another surface), and how far the map is to be believed (:class:`MapTrust`: the
+map's weight in every segment's label prior falls where the cycles fit the map's surface
+worse than another). ``docs/surfaces.md`` ("Noise the models do not hold") has the why and
+the measurements.
 """
 
 from __future__ import annotations
