@@ -98,6 +98,14 @@ class FilterOptions:
       ``[1, scale_max]``. The same scale for every surface, so it favours none; a robot
       noisier than its library (noise 2: lambda about 4) no longer sees a cycle's noise as
       evidence of another surface. False: lambda = 1 (the filter before).
+    - ``scale_free`` (2): a measured ratio up to this is left at 1. A wider model gives a
+      real change less evidence too, and under drifting models that evidence is bounded
+      (the old segment's models catch up with the new floor): widened by the 1.5-2 that
+      the pose's own error makes of a library measured without it, the supervisor's
+      5-cycle detections were lost (``docs/surfaces.md``).
+    - ``confirm`` (1): updates in a row another surface must hold ``threshold`` before the
+      switch. 2 removes one-cycle spikes on noise but also the real detections, which peak
+      at a change's first cycles (``docs/surfaces.md``); kept for experiments.
     - ``map_trust`` (True): the map's weight in a new segment's prior is ``map_weight``
       times the map's measured reliability (:class:`MapTrust`): from 1, it falls while the
       cycles fit the map's surface worse than the best one (the map has been wrong under
