@@ -45,8 +45,6 @@ class RunLengths:
         self.w = np.zeros((self.h, s))
         self.m = np.zeros((self.h, s, g, 3))
         self.P = np.zeros((self.h, s, g, 3, 3))
-        self.surface_ll = np.full(s, np.nan)
-        self.surface_maha = np.full(s, np.nan)
         self.fresh_ll = np.full(s, np.nan)
 
     def reset(self, p: np.ndarray) -> None:
@@ -69,18 +67,16 @@ class RunLengths:
         """One cycle of gait index ``g`` that moved by ``x``, every model's cycle noise
         ``R + F`` times ``scale`` (the noise the filter measures, ``surface_filter``);
         returns the predictive log-likelihood of each surface's growing hypotheses (H, S),
-        NaN where unknown. Per surface, the cycle's predictive log-likelihood under its
-        hypotheses (weighted by their prior weights) and the mean Mahalanobis distance
-        squared of the cycle are left in ``surface_ll`` and ``surface_maha`` (S,), and its
-        log-likelihood under each surface's library model (a new segment's) in ``fresh_ll``."""
+        NaN where unknown. The cycle's log-likelihood under each surface's library model (a
+        new segment's) is left in ``fresh_ll`` (S,), NaN where unknown."""
         known = self.known[:, g]
         R = self.noise[None, :, g] * float(scale)
         # the growing hypotheses: predict, evidence, update (batched over H x S)
         m, P = self.m[:, :, g], self.P[:, :, g] + self.drift[None, :, g]
-        ll, m2, P2, maha = _kalman(m, P, R, x)
+        ll, m2, P2 = _kalman(m, P, R, x)
         # the new segment of each surface: its model starts at the library's
-        ll0, m0, P0, maha0 = _kalman(self.mean0[None, :, g], self.p0[None, :, g], R, x)
-        self._per_surface(ll, maha, ll0[0], maha0[0], known)
+        ll0, m0, P0 = _kalman(self.mean0[None, :, g], self.p0[None, :, g], R, x)
+        self.fresh_ll = np.where(known, ll0[0], np.nan)
         ll, ll0 = _fill_unknown(ll, known), _fill_unknown(ll0, known)
         c = max(np.nanmax(ll[self.w > 0]) if (self.w > 0).any() else -np.inf, ll0.max())
         grow = self.w * (1.0 - hazard) * np.exp(ll - c)
@@ -92,20 +88,6 @@ class RunLengths:
         else:
             self.w /= total
         return ll
-
-    def _per_surface(self, ll, maha, ll0, maha0, known) -> None:
-        """``surface_ll``/``surface_maha``: each surface's hypotheses mixed by their weights
-        before this cycle (a surface with none: its fresh segment's); NaN where unknown."""
-        ws = self.w.sum(axis=0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            lw = np.log(self.w / np.where(ws > 0, ws, 1.0))
-            a = np.where(self.w > 0, lw + ll, -np.inf)
-            top = a.max(axis=0)
-            mixed = top + np.log(np.exp(a - np.where(np.isfinite(top), top, 0.0)).sum(axis=0))
-            mm = (self.w * np.where(self.w > 0, maha, 0.0)).sum(axis=0) / np.where(ws > 0, ws, 1.0)
-        self.surface_ll = np.where(known, np.where(ws > 0, mixed, ll0), np.nan)
-        self.surface_maha = np.where(known, np.where(ws > 0, mm, maha0), np.nan)
-        self.fresh_ll = np.where(known, ll0, np.nan)
 
     def drift_only(self, hazard: float, q: np.ndarray) -> None:
         """A cycle no surface has evidence from (an unknown gait): segments may still end."""
@@ -133,9 +115,8 @@ class RunLengths:
 
 
 def _kalman(m, P, R, x):
-    """Predictive log-likelihood of ``x`` under N(m, P + R), the updated (m, P) and the
-    Mahalanobis distance squared, batched over the leading axes; the heading's innovation
-    is wrapped."""
+    """Predictive log-likelihood of ``x`` under N(m, P + R) and the updated (m, P), batched
+    over the leading axes; the heading's innovation is wrapped."""
     S = P + R
     d = x - m
     d[..., 2] = np.remainder(d[..., 2] + np.pi, 2 * np.pi) - np.pi
@@ -146,7 +127,7 @@ def _kalman(m, P, R, x):
     m2 = m + np.einsum("...ij,...j->...i", K, d)
     P2 = P - K @ P
     P2 = 0.5 * (P2 + np.swapaxes(P2, -1, -2))
-    return ll, m2, P2, maha
+    return ll, m2, P2
 
 
 def _inv3(S):
