@@ -45,6 +45,7 @@ class RunLengths:
         self.w = np.zeros((self.h, s))
         self.m = np.zeros((self.h, s, g, 3))
         self.P = np.zeros((self.h, s, g, 3, 3))
+        self.fresh_ll = np.full(s, np.nan)
 
     def reset(self, p: np.ndarray) -> None:
         """One fresh segment per surface, weighted ``p``."""
@@ -60,17 +61,22 @@ class RunLengths:
         """The most probable run length (cycles since the segment began)."""
         return int(np.argmax(self.w.sum(axis=1)))
 
-    def update(self, g: int, x: np.ndarray, hazard: float, q: np.ndarray) -> np.ndarray:
-        """One cycle of gait index ``g`` that moved by ``x``; returns the predictive
-        log-likelihood of each surface's growing hypotheses (H, S), NaN where unknown."""
+    def update(
+        self, g: int, x: np.ndarray, hazard: float, q: np.ndarray, scale: float = 1.0
+    ) -> np.ndarray:
+        """One cycle of gait index ``g`` that moved by ``x``, every model's cycle noise
+        ``R + F`` times ``scale`` (the noise the filter measures, ``surface_filter``);
+        returns the predictive log-likelihood of each surface's growing hypotheses (H, S),
+        NaN where unknown. The cycle's log-likelihood under each surface's library model (a
+        new segment's) is left in ``fresh_ll`` (S,), NaN where unknown."""
         known = self.known[:, g]
+        R = self.noise[None, :, g] * float(scale)
         # the growing hypotheses: predict, evidence, update (batched over H x S)
         m, P = self.m[:, :, g], self.P[:, :, g] + self.drift[None, :, g]
-        ll, m2, P2 = _kalman(m, P, self.noise[None, :, g], x)
+        ll, m2, P2 = _kalman(m, P, R, x)
         # the new segment of each surface: its model starts at the library's
-        ll0, m0, P0 = _kalman(
-            self.mean0[None, :, g], self.p0[None, :, g], self.noise[None, :, g], x
-        )
+        ll0, m0, P0 = _kalman(self.mean0[None, :, g], self.p0[None, :, g], R, x)
+        self.fresh_ll = np.where(known, ll0[0], np.nan)
         ll, ll0 = _fill_unknown(ll, known), _fill_unknown(ll0, known)
         c = max(np.nanmax(ll[self.w > 0]) if (self.w > 0).any() else -np.inf, ll0.max())
         grow = self.w * (1.0 - hazard) * np.exp(ll - c)
