@@ -41,7 +41,7 @@ from agents.gaits.synthesis import Synthesis, cycle_edges, synthesize
 from common import se2
 from common.primitives import Primitives
 
-__all__ = ["HeldOut", "holdout", "debias", "apply_holdout", "MIN_TRIALS"]
+__all__ = ["HeldOut", "holdout", "debias", "apply_holdout", "replay_selection", "MIN_TRIALS"]
 
 MIN_TRIALS = 3  # two to select on (each edge needs a variance), one to predict
 
@@ -72,6 +72,19 @@ def _product(draws: np.ndarray) -> np.ndarray:
     return g
 
 
+def replay_selection(samples: np.ndarray, prims: Primitives, result: Synthesis, adjust=None):
+    """The whole selection (the BILP with ``result``'s weights, robot, surface and broken
+    limb, then ``adjust``: the symmetry check) run again on per-tour ``samples`` of
+    ``prims``' robot: what cross-validation and the bootstrap replay. Returns
+    ``(table, synthesis)``."""
+    train = Primitives.from_samples(samples, robot=prims.robot, surface=prims.surface)
+    r = synthesize(train, result.weights, robot=result.robot, surface=result.surface,
+                   broken_limb=result.broken_limb)  # fmt: skip
+    if adjust is not None:
+        adjust(train, r)
+    return train, r
+
+
 def holdout(prims: Primitives, result: Synthesis, say=None, adjust=None) -> dict[str, HeldOut]:
     """Leave-one-tour-out predictions of the labels of ``result`` (synthesized from
     ``prims`` with its weights, robot, surface and broken limb). ``adjust(train, r)``:
@@ -90,12 +103,7 @@ def holdout(prims: Primitives, result: Synthesis, say=None, adjust=None) -> dict
     diffs: dict[str, list[np.ndarray]] = {label: [] for label in result.labels}
     changed = dict.fromkeys(result.labels, 0)
     for k in range(s.shape[0]):
-        train = Primitives.from_samples(np.delete(s, k, axis=0), robot=prims.robot,
-                                        surface=prims.surface)  # fmt: skip
-        r = synthesize(train, result.weights, robot=result.robot, surface=result.surface,
-                       broken_limb=result.broken_limb)  # fmt: skip
-        if adjust is not None:
-            adjust(train, r)
+        _, r = replay_selection(np.delete(s, k, axis=0), prims, result, adjust)
         for label in result.labels:
             g = r.by_label(label)
             edges = cycle_edges(g.states, prims.n_states)

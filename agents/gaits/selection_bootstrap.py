@@ -34,8 +34,8 @@ import math
 
 import numpy as np
 
-from agents.gaits.holdout import HeldOut
-from agents.gaits.synthesis import Synthesis, cycle_edges, predict_cycle, synthesize
+from agents.gaits.holdout import HeldOut, replay_selection
+from agents.gaits.synthesis import Synthesis, cycle_edges, predict_cycle
 from common.primitives import Primitives
 
 __all__ = ["bootstrap_optimism", "REPLICATES"]
@@ -74,12 +74,7 @@ def bootstrap_optimism(
     diffs: dict[str, list[np.ndarray]] = {label: [] for label in result.labels}
     changed = dict.fromkeys(result.labels, 0)
     for b in range(replicates):
-        train = Primitives.from_samples(_simulated_tours(prims, rng), robot=prims.robot,
-                                        surface=prims.surface)  # fmt: skip
-        r = synthesize(train, result.weights, robot=result.robot, surface=result.surface,
-                       broken_limb=result.broken_limb)  # fmt: skip
-        if adjust is not None:
-            adjust(train, r)
+        _, r = replay_selection(_simulated_tours(prims, rng), prims, result, adjust)
         for label in result.labels:
             g = r.by_label(label)
             edges = cycle_edges(g.states, prims.n_states)
