@@ -67,7 +67,6 @@ PUBLISHES: dict[str, tuple[str, ...]] = {
     "record": (),
     "view": ("goal",),  # goals set from Foxglove (terresoro view --allow-goals)
 }
-ANYONE_PUBLISHES = ("estop", "events")
 
 
 class DeploymentError(ValueError):
