@@ -117,8 +117,8 @@ def test_clients_without_a_lab_certificate_cannot_connect(lab, tmp_path):
     zc.insert_json5("transport/link/tls", json.dumps({"root_ca_certificate": str(pki / "ca.pem")}))
     with pytest.raises(zenoh.ZError):
         zenoh.open(zc).close()
-    # Plain TCP to the TLS port.
-    with pytest.raises(BusError, match="cannot reach a Zenoh router"):
+    # Plain TCP to the TLS port: refused, and told that the router speaks TLS.
+    with pytest.raises(BusError, match="speaks TLS, not plain tcp"):
         Bus(BusConfig(connect=[endpoint.replace("tls/", "tcp/")]))
     # A certificate of another CA: refused, and the reason is found and told.
     other = tmp_path / "other"
@@ -173,7 +173,9 @@ def test_expired_and_wrong_host_certificates_are_refused_saying_so(lab, tmp_path
     past = dt.datetime.now(dt.UTC) - dt.timedelta(days=3)
     certs.issue(mine, "old", ips=["127.0.0.1"], days=1, not_before=past)
     cfg = BusConfig(connect=[endpoint], certs=str(mine), host="old")
-    with pytest.raises(BusError, match=r"host 'old': certificate .*old.pem expired on"):
+    with pytest.raises(
+        BusError, match=r"host 'old' \(\[bus\] host\): certificate .*old.pem expired on"
+    ):
         Bus(cfg)
     # Zenoh's handshake refuses it too (without our check, it just cannot connect).
     with pytest.raises(zenoh.ZError):
