@@ -125,7 +125,11 @@ def cmd_router(args: argparse.Namespace) -> int:
     stop = install_stop_handlers()
     try:
         session = open_session(bcfg)
-        print(f"terresoro router: listening on {', '.join(listen)}", flush=True)
+        line = f"terresoro router: listening on {', '.join(listen)}"
+        if denials is not None:
+            denials.say(line)
+        else:
+            print(line, flush=True)
         try:
             stop.wait()
         finally:

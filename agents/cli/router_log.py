@@ -96,13 +96,15 @@ class _Filter:
         self._out = os.fdopen(os.dup(self._orig), "w", buffering=1, errors="replace")
         os.dup2(write, fd)
         os.close(write)
+        self._lock = threading.Lock()
         self.log = log_factory(self._write)
         self._thread = threading.Thread(target=self._pump, args=(read,), daemon=True)
         self._thread.start()
 
     def _write(self, text: str) -> None:
-        self._out.write(text + "\n")
-        self._out.flush()
+        with self._lock:  # the pump's lines and the router's own (say) from two threads
+            self._out.write(text + "\n")
+            self._out.flush()
 
     def _pump(self, fd: int) -> None:
         with os.fdopen(fd, "r", errors="replace") as f:
@@ -124,6 +126,12 @@ class _Filter:
 class _Filters:
     def __init__(self, fds):
         self.filters = [_Filter(fd) for fd in fds]
+
+    def say(self, text: str) -> None:
+        """Print one of the router's own lines on its standard output, past the pipe: a
+        line printed into the pipe can land inside a line of Zenoh's that is still being
+        written, and then reads as Zenoh's (and is dropped with it)."""
+        self.filters[0]._write(text)
 
     def close(self) -> None:
         for f in self.filters:
