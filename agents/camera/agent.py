@@ -209,6 +209,10 @@ class CameraAgent(AgentShell[None]):
 
             self._hd = start_hd_recorder(self.cam.hd_source, self.cam.hd_record)
         if self.source_spec == "bus":
+            # Frames off the bus (the simulator's) arrive on Zenoh's receive thread, which
+            # carries everything else of this session too: no real-time policy for it (on a
+            # 2-core machine run as root it took cores from the other hosts' beats).
+            self.priority = False
             self.bus.subscribe("camera/frame", self.on_frame, on_error=self.on_malformed)
         else:
             self._source = open_source(
