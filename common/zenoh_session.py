@@ -204,27 +204,44 @@ def _check_tls(cfg: BusConfig) -> None:
         )
 
 
+def _address(endpoint: str) -> tuple[str, str]:
+    """``(host, port)`` of a ``proto/host:port[#options]`` endpoint (IPv6 brackets off)."""
+    host, _, port = endpoint.partition("/")[2].split("#")[0].rpartition(":")
+    return host.strip("[]"), port
+
+
+def _lab_handshake(cfg: BusConfig, endpoint: str):
+    """A TLS connection of Python's own to ``endpoint``, trusting the lab CA only and
+    offering this host's certificate (a context manager; raises ssl and OS errors)."""
+    import ssl
+
+    from common import tls as certs
+
+    host, port = _address(endpoint)
+    files = certs.host_files(cfg.certs, cfg.host_name)
+    ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT)
+    ctx.load_verify_locations(str(files.ca))
+    ctx.load_cert_chain(str(files.cert), str(files.key))
+    raw = socket.create_connection((host, int(port)), timeout=2.0)
+    try:
+        return ctx.wrap_socket(raw, server_hostname=host)
+    except BaseException:
+        raw.close()
+        raise
+
+
 def _tls_reason(cfg: BusConfig, endpoint: str) -> str:
     """Why a TLS connection to ``endpoint`` fails, found by a handshake of Python's own
     (Zenoh says only "unable to connect"); "" when it succeeds or tells nothing."""
     import ssl
 
-    from common import tls as certs
-
-    host, _, port = endpoint.partition("/")[2].split("#")[0].rpartition(":")
-    host = host.strip("[]")
-    files = certs.host_files(cfg.certs, cfg.host_name)
-    ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT)
     try:
-        ctx.load_verify_locations(str(files.ca))
-        ctx.load_cert_chain(str(files.cert), str(files.key))
-        with socket.create_connection((host, int(port)), timeout=2.0) as raw:
-            with ctx.wrap_socket(raw, server_hostname=host) as s:
-                s.settimeout(1.0)
-                try:
-                    s.recv(1)  # TLS 1.3: the server's verdict on our certificate comes now
-                except TimeoutError:
-                    return ""
+        with _lab_handshake(cfg, endpoint) as s:
+            s.settimeout(1.0)
+            try:
+                s.recv(1)  # TLS 1.3: the server's verdict on our certificate comes now
+            except TimeoutError:
+                return ""
     except ssl.SSLCertVerificationError as e:
         return f"the router's certificate was refused: {e.verify_message}"
     except ssl.SSLError as e:
@@ -284,19 +301,10 @@ def _router_certificate(cfg: BusConfig, endpoint: str) -> tuple[str, int | None]
 
     from cryptography import x509
 
-    from common import tls as certs
-
-    host, _, port = endpoint.partition("/")[2].split("#")[0].rpartition(":")
-    host = host.strip("[]")
-    files = certs.host_files(cfg.certs, cfg.host_name)
-    ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT)
     try:
-        ctx.load_verify_locations(str(files.ca))
-        ctx.load_cert_chain(str(files.cert), str(files.key))
-        with socket.create_connection((host, int(port)), timeout=2.0) as raw:
-            with ctx.wrap_socket(raw, server_hostname=host) as s:
-                der = s.getpeercert(binary_form=True)
-                return "", x509.load_der_x509_certificate(der).serial_number if der else None
+        with _lab_handshake(cfg, endpoint) as s:
+            der = s.getpeercert(binary_form=True)
+            return "", x509.load_der_x509_certificate(der).serial_number if der else None
     except ssl.SSLCertVerificationError as e:
         return e.verify_message or str(e), None
     except (OSError, ValueError):
@@ -309,13 +317,13 @@ def _speaks_tls(endpoint: str) -> bool:
     certificate) is TLS; a closed connection or bytes that are no TLS record are not."""
     import ssl
 
-    host, _, port = endpoint.partition("/")[2].split("#")[0].rpartition(":")
+    host, port = _address(endpoint)
     ctx = ssl.create_default_context()
     ctx.check_hostname = False
     ctx.verify_mode = ssl.CERT_NONE
     try:
-        with socket.create_connection((host.strip("[]"), int(port)), timeout=1.0) as raw:
-            with ctx.wrap_socket(raw, server_hostname=host.strip("[]") or None):
+        with socket.create_connection((host, int(port)), timeout=1.0) as raw:
+            with ctx.wrap_socket(raw, server_hostname=host or None):
                 return True
     except ssl.SSLError as e:
         return "alert" in str(e).lower() or "certificate" in str(e).lower()
