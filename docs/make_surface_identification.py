@@ -15,7 +15,15 @@ spliced). Prints (markdown):
 2. per kind of model (drift: the filter; fixed: the baseline; composed: from the
    primitives) and pair of surfaces: changes detected, median cycles to detection, the
    delays; false switches per 100 cycles and wrong cycles on the unspliced halves;
-3. with ``--sweep``: the same for the drift filter with each setting changed (robustness:
+3. how wrong a composed model is (:mod:`agents.gaits.identify_composed`): every shipped gait
+   run (A and D on the three surfaces, and B, E, J, M, Q, T each on its own surface) against
+   the gait composed from its surface's primitives, per axis in the cycles' spread, and the
+   NEES; the widening ``k`` (the mean NEES of A and D) against the shipped constant, and the
+   same mean on the six runs not used for it;
+4. composed models before and after the widening, beside the characterized ones (the
+   compact table of ``docs/surfaces.md``): changes missed, median delay, false switches per
+   100 cycles, wrong cycles;
+5. with ``--sweep``: the same for the drift filter with each setting changed (robustness:
    the defaults were not tuned on these runs).
 
 Writes ``--figure`` (docs/surface-identification.png): the posterior of the second surface
@@ -36,10 +44,19 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
+from agents.gaits.gait_cycles import gait_cycles  # noqa: E402
+from agents.gaits.identify_composed import (  # noqa: E402
+    COMPOSED_SCALE,
+    composition_error,
+    composition_scale,
+    markdown_table,
+)
 from agents.gaits.identify_splice import (  # noqa: E402
+    GAITS,
     HALF,
     SURFACES,
     load_runs,
+    primitives,
     splices,
     summary,
     unspliced,
@@ -137,13 +154,65 @@ def sweep_table(runs) -> str:
     return "\n".join(lines)
 
 
+COMPACT = {  # kind -> what it stands for in docs/surfaces.md's table
+    "drift": "characterized (the reference)",
+    "library": "characterized, as a library holds them",
+    "composed": "composed, as composed (before)",
+    "widened": f"composed, every model widened x{COMPOSED_SCALE:g} (after)",
+    "widened_own": f"composed, the other surfaces' widened x{COMPOSED_SCALE:g}, the own kept",
+}
+
+
+def compact_table(s: dict) -> str:
+    """Per kind of model, over the 24 splices and the 360 unspliced cycles: changes missed,
+    the median delay of the detected ones, wrong switches in splices, false switches per 100
+    cycles and wrong cycles."""
+    lines = [
+        "| models | changes missed | median delay | wrong switches in splices "
+        "| false switches / 100 cycles | wrong cycles |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for kind, label in COMPACT.items():
+        v = s[kind]
+        delays = [d for r in v["pairs"].values() for d in r["delays"]]
+        got = [d for d in delays if d is not None]
+        med = f"{np.median(got):g}" if got else "-"
+        wrong = sum(r["false_switches"] for r in v["pairs"].values())
+        lines.append(
+            f"| `{kind}`: {label} | {len(delays) - len(got)}/{len(delays)} | {med} | {wrong} "
+            f"| {v['false_switches_per_100']:.2f} | {v['wrong_cycles_pct']:.1f}% |"
+        )
+    return "\n".join(lines)
+
+
+def composition(three: Path) -> str:
+    """Every shipped gait run against its gait composed from its surface's table: the
+    table, the widening measured on gaits A and D, the mean NEES of the other runs."""
+    errs = []
+    for f in sorted((three / "gait_runs").glob("*/gait_*_L.npz")):
+        run = gait_cycles(f)
+        errs.append(composition_error(run, primitives(run.surface)))
+    errs.sort(key=lambda e: (e.gait not in GAITS, e.gait, e.surface))
+    ad = [e for e in errs if e.gait in GAITS]
+    rest = [e for e in errs if e.gait not in GAITS]
+    k = composition_scale(ad)
+    lines = [
+        markdown_table(errs),
+        "",
+        f"widening k = mean NEES of gaits A and D: {k:.2f} (shipped constant "
+        f"{COMPOSED_SCALE:g}); the {len(rest)} other runs, not used for k: "
+        f"{np.mean([e.nees for e in rest]):.2f}; median NEES {np.median([e.nees for e in errs]):.2f}",
+    ]
+    return "\n".join(lines)
+
+
 def figure(trials, path: Path) -> Path:
     fig = new_figure(11.0, 6.0, dpi=110)
     axes = fig.subplots(2, 3, sharey=True)
     by = {(t.kind, t.gait, t.first, t.second, t.half): t for t in trials}
     for ax, (g, a, b, h) in zip(axes.flat, SHOWN, strict=True):
         k = SURFACES.index(b)
-        for kind, style in (("drift", "-"), ("fixed", "--"), ("composed", ":")):
+        for kind, style in (("drift", "-"), ("fixed", "--"), ("composed", ":"), ("widened", "-.")):
             t = by[(kind, g, a, b, h)]
             ax.plot(np.arange(1, len(t.p) + 1), t.p[:, k], style, label=kind)
         t = by[("drift", g, a, b, h)]
@@ -156,7 +225,7 @@ def figure(trials, path: Path) -> Path:
     axes[0, 0].legend(fontsize=8, loc="center left")
     fig.suptitle(
         "Surface identification on spliced real runs: the filter with drifting "
-        "models, the fixed-model baseline, models composed from primitives"
+        "models, the fixed-model baseline, models composed from primitives (as composed, widened)"
     )
     return save_figure(fig, path)
 
@@ -176,10 +245,12 @@ def main(argv=None) -> int:
     print("cutting the six gait runs into cycles ...", file=sys.stderr, flush=True)
     runs = load_runs(three)
     print(drift_table(runs) + "\n")
+    print(composition(three) + "\n")
     print("splicing and filtering ...", file=sys.stderr, flush=True)
     sp, al = splices(runs), unspliced(runs)
     s = summary(sp, al)
     print(results_table(s) + "\n")
+    print(compact_table(s) + "\n")
     if args.sweep:
         print("sweeping the settings ...", file=sys.stderr, flush=True)
         print(sweep_table(runs) + "\n")

@@ -23,7 +23,12 @@ sample covariance of the cycles, which includes their drift; the filter's defaul
 ``drift_std``) and ``library_fixed`` (those held fixed: the fixed-model filter as a library
 gives it), ``composed`` (each gait composed from the surface's 56 learned primitives,
 ``agents/sim/models/terresoro3_<surface>.json``, with the drift filter) and
-``composed_fixed`` (those, with fixed models).
+``composed_fixed`` (those, with fixed models); ``widened`` and ``widened_fixed`` (the
+composed models with their covariance widened by the composed means' measured error,
+:func:`agents.gaits.identify_composed.composed_model`: what the shipped library's role
+``other`` gaits hold) and ``widened_own`` (the black mat's, the surface gaits A and D were
+synthesized for, left as composed and the others widened: the shipped library's mix, where
+a surface's own gaits keep the composed covariance that the planner uses).
 """
 
 from __future__ import annotations
@@ -37,17 +42,40 @@ import numpy as np
 
 from agents.gaits.gait_cycles import gait_cycles
 from agents.gaits.identify import models_from_runs
+from agents.gaits.identify_composed import COMPOSED_SCALE, composed_model
 from agents.gaits.prediction import predict_gait
 from agents.planner.surface_filter import FilterOptions, SurfaceFilter, SurfaceModels
 from common.primitives import load_primitives
 
-__all__ = ["SURFACES", "GAITS", "Trial", "load_runs", "splices", "unspliced", "summary"]
+__all__ = [
+    "SURFACES",
+    "GAITS",
+    "Trial",
+    "load_runs",
+    "splices",
+    "unspliced",
+    "summary",
+    "primitives",
+]
 
 SURFACES = ("black_mat", "carpet", "whiteboard")
 GAITS = ("A", "D")
 HALF = 30
-KINDS = ("drift", "fixed", "library", "library_fixed", "composed", "composed_fixed")
-DRIFTING = ("drift", "library", "composed")
+KINDS = (
+    "drift",
+    "fixed",
+    "library",
+    "library_fixed",
+    "composed",
+    "composed_fixed",
+    "widened",
+    "widened_fixed",
+    "widened_own",
+)
+DRIFTING = ("drift", "library", "composed", "widened", "widened_own")
+# The surface gaits A and D were synthesized for (three_limb/gaits.json): in ``widened_own``
+# its models stay as composed, as a surface's own gaits do in the shipped library.
+OWN = "black_mat"
 MODELS_DIR = Path(__file__).resolve().parents[2] / "agents/sim/models"
 
 
@@ -117,6 +145,10 @@ def _models(runs, gait: str, used: set[str], half: int, kind: str) -> SurfaceMod
             prim = _primitives(s)
             out[s] = {tuple(run.states): predict_gait(prim, run.states)}
             continue
+        if kind.startswith("widened"):
+            scale = 1.0 if kind == "widened_own" and s == OWN else COMPOSED_SCALE
+            out[s] = {tuple(run.states): composed_model(_primitives(s), run.states, scale)}
+            continue
         cycles = _halves(run, half)[1] if s in used else run.per_cycle
         if kind.startswith("library"):  # what a characterized library holds: mean, sample cov
             out[s] = {tuple(run.states): (cycles.mean(axis=0), np.cov(cycles, rowvar=False))}
@@ -126,6 +158,12 @@ def _models(runs, gait: str, used: set[str], half: int, kind: str) -> SurfaceMod
 
 
 _PRIMS: dict = {}
+
+
+def primitives(surface: str):
+    """The shipped table of ``surface`` (``agents/sim/models/terresoro3_<surface>.json``),
+    loaded once."""
+    return _primitives(surface)
 
 
 def _primitives(surface: str):
