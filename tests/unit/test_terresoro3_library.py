@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import copy
 import importlib.util
+import tomllib
 
 import numpy as np
+import pytest
 from support import ROOT
 
 from agents.gaits.synthesis import Weights, synthesize
@@ -64,3 +67,42 @@ def test_every_surface_holds_every_gait_the_others_composed_from_its_primitives(
             np.testing.assert_allclose(g.cov, 0.5 * (cov + cov.T), atol=1e-15)
         # the planner's gaits are the BILP's alone
         assert {g.role for g in [lib.rotation, *lib.translations]} == {"rotation", "translation"}
+
+
+def _own_only(data: dict) -> dict:
+    out = copy.deepcopy(data)
+    for lib in out["library"]:
+        lib["gait"] = [g for g in lib["gait"] if g.get("role") != "other"]
+    return out
+
+
+def test_widening_the_other_gaits_changes_their_covariance_and_note_alone():
+    mod = _script()
+    shipped = tomllib.loads((ROOT / "gaits/terresoro3.toml").read_text(encoding="utf-8"))
+    again = _own_only(shipped)
+    mod.other_gaits(again)  # the shipped scale: the file's own 'other' gaits
+    assert again == shipped
+    assert mod.OTHER_SCALE == 1.0
+    wide = _own_only(shipped)
+    mod.other_gaits(wide, scale=3.7)
+    n_other = 0
+    for lib, want in zip(wide["library"], shipped["library"], strict=True):
+        assert [g["name"] for g in lib["gait"]] == [g["name"] for g in want["gait"]]
+        for g, w in zip(lib["gait"], want["gait"], strict=True):
+            if w.get("role") != "other":
+                assert g == w  # every planned gait's entry as it was, to the byte
+                continue
+            n_other += 1
+            assert "not widened" in w["note"] and "widened x3.7" in g["note"]
+            assert {k: v for k, v in g.items() if k not in ("covariance", "note")} == {
+                k: v for k, v in w.items() if k not in ("covariance", "note")
+            }
+            np.testing.assert_allclose(g["covariance"], 3.7 * np.array(w["covariance"]), rtol=1e-14)
+    assert n_other == 18
+
+
+def test_the_script_refuses_a_scale_that_is_no_widening(capsys):
+    mod = _script()
+    with pytest.raises(SystemExit):
+        mod.main(["--widen-other", "0", "--check"])
+    assert "--widen-other must be > 0" in capsys.readouterr().err
