@@ -224,8 +224,8 @@ def figure(trials, path: Path) -> Path:
         ax.set_ylabel("P(second surface)")
     axes[0, 0].legend(fontsize=8, loc="center left")
     fig.suptitle(
-        "Surface identification on spliced real runs: the filter with drifting "
-        "models, the fixed-model baseline, models composed from primitives (as composed, widened)"
+        "Spliced real runs: characterized models drifting (drift) and fixed, models composed "
+        "from primitives as composed and widened"
     )
     return save_figure(fig, path)
 
