@@ -67,48 +67,36 @@ Behaviour.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from agents.planner import uncertainty
-from agents.planner.chunk_check import next_chunk_blocked
 from agents.planner.gait_stats import GaitStats
 from agents.planner.plan import GaitPlan
 from agents.planner.planner import Planner
-from agents.planner.prediction import CycleRecord, cycle_errors
+from agents.planner.prediction import CycleRecord
 from agents.planner.replan_policy import ReplanPolicy
+from agents.planner.supervisor_commands import CommandsMixin, _Command
 from agents.planner.supervisor_status import distance_to_goal, event, status_of
+from agents.planner.supervisor_stops import BUSY as _BUSY
+from agents.planner.supervisor_stops import PURSUING as _PURSUING
+from agents.planner.supervisor_stops import StopsMixin
+from agents.planner.supervisor_surfaces import SurfacesMixin
 from agents.planner.surface_tracking import SurfaceTracker, tracker_for
-from common import messages, se2
+from common import messages
 from common.config import PlannerSection, SupervisorSection
 from common.gaits import GaitLibraries, GaitLibrary
-from common.messages import EventLevel, GaitStatusKind, PlanReason, StopCause
+from common.messages import EventLevel, PlanReason
 from common.messages import SupervisorMode as Mode
 from common.world import WorldMap
 
 __all__ = ["Supervisor"]
 
-# Modes in which the supervisor pursues a goal (a pose inside an obstacle or no pose for too
-# long stops the robot), and those in which the same goal again is nothing new.
-_PURSUING = (Mode.EXECUTING, Mode.PLANNING)
-_BUSY = (Mode.EXECUTING, Mode.PLANNING, Mode.STOPPED)
 
-
-@dataclass
-class _Command:
-    command_id: int
-    gait: str
-    cycles: int
-    sent: float
-    last_heard: float
-    completed: int = 0
-    states: tuple[int, ...] = ()
-    surface: str = ""  # the library its states came from ("": the one library)
-
-
-class Supervisor:
-    """Event-driven closed-loop supervisor; see the module docstring for the API."""
+class Supervisor(CommandsMixin, StopsMixin, SurfacesMixin):
+    """Event-driven closed-loop supervisor; see the module docstring for the API. The
+    commands, the stops and the surfaces live in their mixins (``supervisor_commands``,
+    ``supervisor_stops``, ``supervisor_surfaces``)."""
 
     def __init__(
         self,
@@ -252,98 +240,6 @@ class Supervisor:
             self._resume(now, out)
         elif self.mode == Mode.PLANNING and self.command is None and not self.stops:
             self._replan_when_possible(self.pending or PlanReason.INITIAL, now, out)
-        return self._finish(out, now)
-
-    def on_gait_status(self, st: messages.GaitStatus, now: float) -> list[messages.Message]:
-        """Progress of the running command (statuses of other commands are ignored)."""
-        out: list[messages.Message] = []
-        cmd = self.command
-        if cmd is None:
-            return out
-        if st.command_id != cmd.command_id and not (st.command_id < 0 and st.gait == cmd.gait):
-            return out
-        cmd.last_heard = now
-        if st.kind == GaitStatusKind.ERROR:
-            self.command = None
-            self.command_failures += 1
-            delay = self.policy.retry_delay(self.command_failures)
-            self._event(
-                out,
-                now,
-                "gait_error",
-                f"gait command {cmd.command_id} failed: {st.error}"
-                + (f"; retrying in {delay:.1f} s" if delay else ""),
-                EventLevel.WARNING,
-            )
-            if self.mode == Mode.EXECUTING:
-                if delay:
-                    self.retry_at = now + delay
-                    self.reason = f"{self.command_failures} commands failed; retry in {delay:.1f} s"
-                else:
-                    self._plan(now, PlanReason.RECOVERY, out)
-            return self._finish(out, now)
-        if st.kind == GaitStatusKind.STOPPED:
-            self.command = None
-            if st.stop_cause == StopCause.SUPERVISOR_LOST:
-                # The bridge stopped because it could not hear us (its watchdog) or saw us
-                # leave; that we hear it now means the outage is over: no user go-ahead to
-                # wait for, re-plan from the measured pose.
-                self._event(
-                    out,
-                    now,
-                    "bridge_lost_us",
-                    f"the bridge stopped gait command {cmd.command_id} while it could not "
-                    f"hear the supervisor ({st.error}); re-planning from the measured pose",
-                    EventLevel.WARNING,
-                )
-                if self.mode == Mode.EXECUTING:
-                    self._replan_when_possible(PlanReason.RECOVERY, now, out)
-                return self._finish(out, now)
-            if not self.stops and self.mode == Mode.EXECUTING:
-                # The bridge has already relaxed the limbs: no estop of ours on top.
-                self._stop(
-                    "bridge_stopped", "the bridge stopped the gait command", now, out, publish=False
-                )
-            return self._finish(out, now)
-        finished = st.kind == GaitStatusKind.DONE or st.done
-        completed = cmd.cycles if finished else min(int(st.cycle), cmd.cycles)
-        while cmd.completed < completed:
-            cmd.completed += 1
-            self._cycle_completed(cmd, now, out)
-        if finished:
-            self.command = None
-            switch = False
-            if self.plan is not None and self.step_index < len(self.plan.steps):
-                if self.step_done >= self.plan.steps[self.step_index][1]:
-                    self.step_index += 1
-                    self.step_done = 0
-                    switch = True
-            self._after_chunk(now, switch, out)
-        return self._finish(out, now)
-
-    def on_estop(self, msg: messages.Estop, now: float) -> list[messages.Message]:
-        """An estop seen on the bus. Our own (same ``source``) are ignored."""
-        out: list[messages.Message] = []
-        if msg.source == self.source:
-            return out
-        if msg.active:
-            who = msg.source or "the bus"
-            self._stop("estop", f"estop from {who}: {msg.reason}", now, out, publish=False)
-        else:
-            self._clear("bridge_stopped", now, out, resume=False)
-            self._clear("estop", now, out)
-        return self._finish(out, now)
-
-    def on_bridge_alive(self, alive: bool, now: float) -> list[messages.Message]:
-        """Liveliness of the bridge (agent ``actuator``)."""
-        out: list[messages.Message] = []
-        previous = self.bridge_alive
-        self.bridge_alive = bool(alive)
-        if not alive and previous is not False:
-            self.command = None  # whatever was running is lost with the bridge
-            self._stop("bridge", "the bridge (agent actuator) is gone", now, out)
-        elif alive and previous is False:
-            self._clear("bridge", now, out)
         return self._finish(out, now)
 
     def on_world(self, world, now: float) -> list[messages.Message]:
@@ -512,157 +408,6 @@ class Supervisor:
         self.reason = f"plan {self.plan_id} ({reason}, {plan.cycles} cycles)"
         self._send_chunk(now, out)
 
-    def _send_chunk(self, now: float, out: list) -> None:
-        plan = self.plan
-        if plan is None or self.step_index >= len(plan.steps) or self.stops:
-            return
-        name = plan.steps[self.step_index][0]
-        cycles = self._next_chunk_cycles()
-        surface, gait = self._step_gait(self.step_index)
-        states = tuple(int(s) for s in gait.states)
-        cmd = _Command(self.next_command_id, name, int(cycles), now, now, 0, states, surface)
-        self.next_command_id += 1
-        self.command = cmd
-        out.append(
-            messages.GaitCommand(
-                gait=name,
-                states=[int(s) for s in gait.states],
-                cycles=cmd.cycles,
-                command_id=cmd.command_id,
-                state_duration=gait.state_duration,
-                plan_id=self.plan_id,
-                source=self.source,
-                stamp=now,
-            )
-        )
-
-    @property
-    def _surfaces(self) -> bool:
-        """Whether the planner plans with several surfaces' libraries."""
-        libraries = getattr(self.planner, "libraries", None)
-        return libraries is not None and len(libraries) > 1
-
-    @property
-    def planning_surface(self) -> str:
-        """The surface the next step is planned on (``""``: one library)."""
-        plan = self.plan
-        if plan is not None and plan.ok and self.step_index < len(getattr(plan, "surfaces", [])):
-            return plan.surfaces[self.step_index]
-        if self.tracker is not None and self.tracker.confident:
-            return self.tracker.confident
-        return self.library.surface if self._surfaces else ""
-
-    def _step_gait(self, index: int):
-        """``(surface, gait)`` of plan step ``index``: from the library of the step's surface
-        with several libraries, else from the plan's library (``surface`` ``""``)."""
-        name = self.plan.steps[index][0]
-        surfaces = getattr(self.plan, "surfaces", None) or []
-        if self._surfaces and index < len(surfaces):
-            return surfaces[index], self.planner.library_for(surfaces[index])[name]
-        return "", self.plan_library[name]
-
-    def _identify(self, start, cmd: _Command, now: float, out: list) -> None:
-        """One measured cycle of ``cmd`` from ``start`` to the measured pose: the surface
-        message, and on a confident change its event and a re-plan."""
-        got, switched = self.tracker.observe(
-            start, self.pose, cmd.states, cmd.gait, self.world, self.source, now
-        )
-        out.extend(got)
-        if switched and self.mode == Mode.EXECUTING and self.goal is not None:
-            self._replan_when_possible(PlanReason.SURFACE_CHANGED, now, out)
-
-    def _cycle_completed(self, cmd: _Command, now: float, out: list) -> None:
-        self.command_failures = 0
-        self.cycles_done += 1
-        if self.plan is None or not self.plan.ok:
-            return
-        self.step_done += 1
-        self.cycles_since_plan += 1
-        self.plan_cycle = min(self.plan_cycle + 1, len(self.plan.predicted) - 1)
-        pred = self.plan.predicted[self.plan_cycle]
-        pe = he = sur = None
-        meas = None
-        if self.pose is not None:
-            meas = tuple(float(v) for v in self.pose)
-            cov = self.plan.covariance
-            errors = cycle_errors(
-                self.pose,
-                pred,
-                cov[self.plan_cycle] if len(cov) > self.plan_cycle else None,
-                self.pose_cov,
-            )
-            pe, he, sur = errors.position, errors.heading, errors.surprise
-            self.position_error, self.heading_error = pe, he
-            if sur is not None:
-                self.surprise = sur
-                if self.policy.is_surprise(sur):
-                    self.surprised = True
-            # one library: stats per gait name, as before; several: per gait and surface
-            key = f"{cmd.gait}@{cmd.surface}" if cmd.surface else cmd.gait
-            last = self._last_cycle
-            self._last_cycle = (self.pose.copy(), key, cmd.states)
-            if last is not None and last[1] == key and last[2] == cmd.states:
-                self.gait_stats.add(key, se2.between(last[0], self.pose))
-                if self.tracker is not None:
-                    self._identify(last[0], cmd, now, out)
-        self.history.append(
-            CycleRecord(
-                self.plan_id,
-                self.plan_cycle,
-                cmd.gait,
-                tuple(float(v) for v in pred),
-                meas,
-                pe,
-                he,
-                now,
-                sur,
-            )
-        )
-
-    def _after_chunk(self, now: float, switch: bool, out: list) -> None:
-        if self.mode != Mode.EXECUTING:
-            return
-        if self.pending:
-            self._plan(now, self.pending, out)
-            return
-        if self.plan is None or self.step_index >= len(self.plan.steps):
-            if self.closed_loop:
-                self._plan(now, PlanReason.ERROR_THRESHOLD, out)
-            else:
-                d = self._distance_to_goal()
-                where = f"{d * 1000:.0f} mm" if d is not None else "an unknown distance"
-                self._fail(f"plan completed {where} from the goal (re-planning off)", now, out)
-            return
-        reason = self.policy.reason_after_chunk(
-            cycles_since_plan=self.cycles_since_plan,
-            surprised=self.surprised,
-            switch=switch,
-            position_error=self.position_error or 0.0,
-            next_chunk_blocked=self._next_chunk_blocked,
-        )
-        if reason is not None:
-            self._plan(now, reason, out)
-        else:
-            self._send_chunk(now, out)
-
-    def _next_chunk_cycles(self) -> int:
-        name, n = self.plan.steps[self.step_index]
-        return self.policy.chunk_cycles(n - self.step_done, self.cycles_since_plan)
-
-    def _next_chunk_blocked(self) -> bool:
-        """Whether the next chunk, run from the measured pose, would enter occupied cells."""
-        if self.pose is None or self.planner is None:
-            return False
-        gait = self._step_gait(self.step_index)[1]
-        return next_chunk_blocked(
-            self.pose,
-            gait,
-            self._next_chunk_cycles(),
-            self.planner.costmap,
-            self.psec,
-            self.pose_cov,
-        )
-
     def _reached(self, now: float, out: list) -> None:
         self.mode = Mode.REACHED
         d = self._distance_to_goal()
@@ -676,50 +421,6 @@ class Supervisor:
         self.reason = why
         self.pending = None
         self._event(out, now, "run_failed", why, EventLevel.ERROR, {"replans": self.replans})
-
-    def _stop(self, cause: str, text: str, now: float, out: list, publish: bool = True) -> None:
-        if cause in self.stops:
-            return
-        self.stops[cause] = text
-        if publish:
-            out.append(messages.Estop(reason=text, active=True, source=self.source, stamp=now))
-            self.estop_out = True
-        if self.mode in _BUSY:
-            self._last_cycle = None  # the robot may be moved while stopped
-            if self.command is not None:
-                self.command = None  # the stop relaxes the limbs; its cycles no longer count
-            if self.plan is not None and self.mode != Mode.STOPPED:
-                self.pending = self.pending or PlanReason.RECOVERY
-            self.mode = Mode.STOPPED
-            self.reason = text
-        self._event(out, now, "stopped", text, EventLevel.WARNING, {"cause": cause})
-
-    def _clear(self, cause: str, now: float, out: list, resume: bool = True) -> None:
-        if cause not in self.stops:
-            return
-        del self.stops[cause]
-        text = f"cleared: {cause}"
-        self._event(out, now, "stop_cleared", text, EventLevel.INFO, {"cause": cause})
-        if resume and not self.stops:
-            if self.mode == Mode.STOPPED:
-                self._resume(now, out)
-            elif self.mode == Mode.PLANNING and self.pending and self.command is None:
-                self._plan(now, self.pending, out)
-
-    def _resume(self, now: float, out: list) -> None:
-        if self.estop_out:
-            out.append(
-                messages.Estop(
-                    reason="supervisor resumes", active=False, source=self.source, stamp=now
-                )
-            )
-            self.estop_out = False
-        self.mode = Mode.PLANNING
-        self.reason = "resuming"
-        text = "every stop cause cleared; re-planning"
-        self._event(out, now, "resumed", text, EventLevel.INFO)
-        reason = PlanReason.RECOVERY if self.plans_made else (self.pending or PlanReason.INITIAL)
-        self._plan(now, reason, out)
 
     def _event(self, out, now, kind, text, level, data=None) -> None:
         out.append(event(self.source, now, kind, text, level, data))

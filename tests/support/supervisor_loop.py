@@ -10,7 +10,7 @@ from common.gaits import load_library
 
 LIB = load_library("published")
 
-__all__ = ["SimRobot", "run", "kinds"]
+__all__ = ["SimRobot", "loop", "run", "kinds"]
 
 
 class SimRobot:
@@ -38,53 +38,60 @@ class SimRobot:
         return messages.Pose(x=self.g[0] + n[0], y=self.g[1] + n[1], theta=self.g[2] + n[2] * 5)
 
 
-def run(sup, robot, world, max_cycles=2000):
-    """Drive the supervisor with the robot; the bridge's part is played here (statuses)."""
+def loop(sup, step, max_cycles=2000, *, goal, start_pose, after_cycle=None):
+    """The closed loop of ``sup`` to ``goal`` ``(x, y, radius)``, the bridge's part played
+    here (its statuses): ``step(cmd)`` moves the robot one cycle of gait command ``cmd`` and
+    returns its measured pose; ``start_pose`` is the pose before the first command;
+    ``after_cycle(messages)`` sees what each cycle's status returned. Returns every message
+    the supervisor put out, in order."""
     t = 0.0
     log: list[messages.Message] = []
-    collisions = 0
     log += sup.on_bridge_alive(True, t)
-    log += sup.on_pose(robot.measure(), t)
-    log += sup.set_goal((world.goal[0], world.goal[1], world.goal_radius), t)
+    log += sup.on_pose(start_pose, t)
+    log += sup.set_goal(goal, t)
     queue = [m for m in log if isinstance(m, messages.GaitCommand)]
     cycles = 0
     while queue and cycles < max_cycles:
         cmd = queue.pop(0)
         period = cmd.state_duration * len(cmd.states)
-        out = sup.on_gait_status(
-            messages.GaitStatus(
-                gait=cmd.gait,
-                cycle=0,
-                state=0,
-                done=False,
-                kind="accepted",
-                command_id=cmd.command_id,
-            ),
-            t,
-        )
+
+        def status(kind, c, done=False, cmd=cmd):
+            return messages.GaitStatus(
+                gait=cmd.gait, cycle=c, state=cmd.states[-1] if c else 0, done=done,
+                kind=kind, cycles=cmd.cycles, command_id=cmd.command_id,
+            )  # fmt: skip
+
+        out = sup.on_gait_status(status("accepted", 0), t)
         for c in range(1, cmd.cycles + 1):
-            robot.cycle(cmd.gait)
+            pose = step(cmd)
             cycles += 1
             t += period
-            if world.in_obstacle(robot.g[0], robot.g[1]):
-                collisions += 1
-            out += sup.on_pose(robot.measure(), t)
+            out += sup.on_pose(pose, t)
             last = c == cmd.cycles
-            out += sup.on_gait_status(
-                messages.GaitStatus(
-                    gait=cmd.gait,
-                    cycle=c,
-                    state=cmd.states[-1],
-                    done=last,
-                    kind="done" if last else "cycle",
-                    cycles=cmd.cycles,
-                    command_id=cmd.command_id,
-                ),
-                t,
-            )
+            got = sup.on_gait_status(status("done" if last else "cycle", c, last), t)
+            if after_cycle is not None:
+                after_cycle(got)
+            out += got
         out += sup.tick(t)
         log += out
         queue += [m for m in out if isinstance(m, messages.GaitCommand)]
+    return log
+
+
+def run(sup, robot, world, max_cycles=2000):
+    """Drive the supervisor with the robot (:func:`loop`); returns the log and the cycles
+    that ended inside an obstacle."""
+    collisions = 0
+
+    def step(cmd):
+        nonlocal collisions
+        robot.cycle(cmd.gait)
+        if world.in_obstacle(robot.g[0], robot.g[1]):
+            collisions += 1
+        return robot.measure()
+
+    goal = (world.goal[0], world.goal[1], world.goal_radius)
+    log = loop(sup, step, max_cycles, goal=goal, start_pose=robot.measure())
     return log, collisions
 
 

@@ -22,6 +22,7 @@ from agents.planner.planner import Planner
 from common import messages, se2
 from common.gaits import GaitLibraries, GaitLibrary, load_library
 from common.world import load_world
+from support.supervisor_loop import loop
 
 __all__ = [
     "two_surface_libraries",
@@ -165,38 +166,18 @@ def spy(planner):
 
 
 def drive(sup, robot: FloorRobot, max_cycles: int = 600):
-    """The closed loop of ``sup`` and ``robot`` to the world's goal, the bridge's statuses
-    played here; returns every message the supervisor put out, in order."""
-    world, t = robot.world, 0.0
-    log: list[messages.Message] = []
-    log += sup.on_bridge_alive(True, t)
-    log += sup.on_pose(robot.measure(), t)
-    log += sup.set_goal((world.goal[0], world.goal[1], world.goal_radius), t)
-    queue = [m for m in log if isinstance(m, messages.GaitCommand)]
-    cycles = 0
-    while queue and cycles < max_cycles:
-        cmd = queue.pop(0)
-        period = cmd.state_duration * len(cmd.states)
+    """The closed loop of ``sup`` and ``robot`` to the world's goal (the bridge's statuses
+    played by :func:`support.supervisor_loop.loop`); returns every message the supervisor
+    put out, in order, and keeps each ``Surface`` message with the floor's surface of its
+    cycle in ``robot.identified``."""
+    world = robot.world
 
-        def status(kind, c, done=False, cmd=cmd):
-            return messages.GaitStatus(
-                gait=cmd.gait, cycle=c, state=cmd.states[-1], done=done, kind=kind,
-                cycles=cmd.cycles, command_id=cmd.command_id,
-            )  # fmt: skip
+    def step(cmd):
+        robot.cycle(cmd.states)
+        return robot.measure()
 
-        out = sup.on_gait_status(status("accepted", 0), t)
-        for c in range(1, cmd.cycles + 1):
-            robot.cycle(cmd.states)
-            cycles += 1
-            t += period
-            out += sup.on_pose(robot.measure(), t)
-            last = c == cmd.cycles
-            got = sup.on_gait_status(status("done" if last else "cycle", c, last), t)
-            robot.identified += [
-                (m, robot.walked[-1]) for m in got if isinstance(m, messages.Surface)
-            ]
-            out += got
-        out += sup.tick(t)
-        log += out
-        queue += [m for m in out if isinstance(m, messages.GaitCommand)]
-    return log
+    def seen(got):
+        robot.identified += [(m, robot.walked[-1]) for m in got if isinstance(m, messages.Surface)]
+
+    goal = (world.goal[0], world.goal[1], world.goal_radius)
+    return loop(sup, step, max_cycles, goal=goal, start_pose=robot.measure(), after_cycle=seen)
