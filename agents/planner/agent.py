@@ -4,10 +4,12 @@ Subscribes to ``pose``, ``goal``, ``world``, ``gait/status`` and ``estop`` and w
 liveliness of the bridge (agent ``actuator``); feeds each into the supervisor with the
 current time and publishes whatever it returns (``plan``, ``gait/command``, ``estop``,
 ``supervisor/status``, ``events``, and ``surface`` when it identifies the surface).
-On a world with surfaces and a gait file with a library per surface (``planner_libraries``)
-the supervisor plans with every surface's library and identifies the surface after every
-cycle (``[supervisor] identify_surface``); otherwise it plans with the one library of
-``[sim] surface``, as always. Besides, it ticks the supervisor at 10 Hz (pose timeout)
+With a gait file of a library per surface (``planner_libraries``), on a world that names
+surfaces the supervisor plans with every surface's library and identifies the surface after
+every cycle (``[supervisor] identify_surface``); on a world that names none it plans with the
+one library of ``[sim] surface``, as always. A ``world`` message that brings surfaces (or
+takes them away) switches between the two (the supervisor's ``on_world``: event
+``surface_libraries``, a re-plan ``world_changed``). Besides, it ticks the supervisor at 10 Hz (pose timeout)
 and publishes ``supervisor/status`` at ``[supervisor] status_rate``. Malformed messages are
 counted and dropped; the agent keeps running. ``terresoro/<robot>/planner/status`` answers
 its counters.
@@ -21,7 +23,6 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-from agents.planner.planner import Planner
 from agents.planner.supervisor import Supervisor
 from common import messages
 from common.agent_shell import AgentShell
@@ -48,23 +49,18 @@ class PlannerOptions:
     duration: float = 0.0  # s before it ends by itself (0: run until stopped)
 
 
-def surface_libraries(world: WorldMap, gaits: str, robot):
-    """Every surface's library of ``gaits`` for ``robot`` when ``world`` names surfaces and
-    the file holds two or more; None otherwise (plan with one library, as always)."""
-    if not world.has_surfaces:
-        return None
+def file_libraries(gaits: str, robot):
+    """Every surface's library of ``gaits`` for ``robot`` when the file holds two or more;
+    None otherwise (one library serves every world)."""
     libraries = planner_libraries(gaits, robot)
-    if len(libraries) < 2:
-        return None
-    if not hasattr(Planner, "library_for"):
-        # the planner of this tree plans with one library (issue 22's planner not in yet)
-        log.warning(
-            "world %r names surfaces but this planner plans with one library: "
-            "no surface identification",
-            world.name,
-        )
-        return None
-    return libraries
+    return libraries if len(libraries) > 1 else None
+
+
+def surface_libraries(world: WorldMap, gaits: str, robot):
+    """What the planner starts with on ``world``: every surface's library of ``gaits`` for
+    ``robot`` when ``world`` names surfaces and the file holds two or more; None otherwise
+    (plan with one library, as always)."""
+    return file_libraries(gaits, robot) if world.has_surfaces else None
 
 
 class PlannerAgent(AgentShell[PlannerOptions]):
@@ -80,9 +76,17 @@ class PlannerAgent(AgentShell[PlannerOptions]):
         # the robot's library for its surface; another robot's library is refused here
         gaits, robot = opts.gaits or cfg.planner.gaits, cfg.robot.description()
         self.library = planner_library(gaits, robot, cfg.sim.surface)
-        self.libraries = surface_libraries(self.world, gaits, robot)
-        given = self.libraries if self.libraries is not None else self.library
-        self.sup = Supervisor(self.world, given, cfg.planner, cfg.supervisor, source=AGENT)
+        # the file's libraries per surface: the supervisor plans with them while the world
+        # names surfaces (a world message may bring or take them), else with self.library
+        self.libraries = file_libraries(gaits, robot)
+        self.sup = Supervisor(
+            self.world,
+            self.library,
+            cfg.planner,
+            cfg.supervisor,
+            source=AGENT,
+            libraries=self.libraries,
+        )
         self._lock = threading.Lock()
         self.malformed = 0
         self.errors = 0

@@ -12,6 +12,11 @@ as ``prior_cycles`` cycles:
 
 where ``R`` is the covariance of one pose measurement: the difference of two measured poses
 carries it twice, so it is taken out (the result is kept positive semi-definite).
+
+With a library per surface (issue 22) the statistics are kept per gait and surface, under
+the key ``gait@surface`` (:func:`surface_key`): :meth:`GaitStats.library` with ``surface``
+blends those of that surface into that surface's library, and :meth:`GaitStats.by_surface`
+reports them per surface.
 """
 
 from __future__ import annotations
@@ -22,7 +27,13 @@ import numpy as np
 
 from common.gaits import GaitLibrary
 
-__all__ = ["GaitStats"]
+__all__ = ["GaitStats", "surface_key"]
+
+
+def surface_key(gait: str, surface: str) -> str:
+    """The statistics key of ``gait`` measured on ``surface`` (``""``: the one library's,
+    the gait's name alone)."""
+    return f"{gait}@{surface}" if surface else gait
 
 
 @dataclasses.dataclass
@@ -83,16 +94,27 @@ class GaitStats:
             }
         return out
 
-    def library(self, library: GaitLibrary, prior_cycles: int) -> GaitLibrary:
-        """``library`` with every measured gait's mean and covariance blended in."""
+    def by_surface(self) -> dict[str, dict[str, dict]]:
+        """:meth:`report` per surface: ``{surface: {gait: figures}}`` of the keys
+        ``gait@surface`` (a key without a surface is under ``""``)."""
+        out: dict[str, dict[str, dict]] = {}
+        for key, figures in self.report().items():
+            gait, _, surface = key.partition("@")
+            out.setdefault(surface, {})[gait] = figures
+        return out
+
+    def library(self, library: GaitLibrary, prior_cycles: int, surface: str = "") -> GaitLibrary:
+        """``library`` with every measured gait's mean and covariance blended in; with
+        ``surface``, the gaits measured on that surface (keys ``gait@surface``)."""
         n0 = max(0, int(prior_cycles))
         out = library
         for g in library:
-            n = self.cycles(g.name)
+            key = surface_key(g.name, surface)
+            n = self.cycles(key)
             if n < 2:
                 continue
-            mean = (n0 * g.mean + n * self.mean(g.name)) / (n0 + n)
-            cov = (n0 * g.cov + (n - 1) * self.covariance(g.name)) / (n0 + n - 1)
+            mean = (n0 * g.mean + n * self.mean(key)) / (n0 + n)
+            cov = (n0 * g.cov + (n - 1) * self.covariance(key)) / (n0 + n - 1)
             note = f"{g.note}; blended with {n} measured cycles".lstrip("; ")
             out = out.with_gait(
                 dataclasses.replace(g, mean=mean, cov=0.5 * (cov + cov.T), note=note)

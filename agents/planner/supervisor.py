@@ -107,12 +107,18 @@ class Supervisor(CommandsMixin, StopsMixin, SurfacesMixin):
         *,
         planner: Planner | None = None,
         source: str = "planner",
+        libraries: GaitLibraries | None = None,
     ):
         # several surfaces' libraries: the planner holds them; self.library is its default's
         self._given = library
         if isinstance(library, GaitLibraries):
             library = planner.library if planner is not None else next(iter(library))
         self.library = library
+        # the gait file's libraries per surface: planned with while the world names surfaces,
+        # `library` while it names none (a world message switches, both ways)
+        self.surface_libraries = libraries if libraries is not None and len(libraries) > 1 else None
+        self._one_library = library
+        self.plan_libraries: GaitLibraries | None = None  # learned ones (several surfaces)
         self.psec = planner_section or PlannerSection()
         self.cfg = supervisor_section or SupervisorSection()
         self.policy = ReplanPolicy(self.cfg)
@@ -255,12 +261,14 @@ class Supervisor(CommandsMixin, StopsMixin, SurfacesMixin):
         if self.world is not None and _same_world(self.world, world):
             return out
         try:
-            self._set_world(world)
+            switched = self._set_world(world)
         except ValueError as e:  # e.g. too large for the cost map; keep the old world
             text = f"world {world.name!r} rejected: {e}"
             self._event(out, now, "world_rejected", text, EventLevel.ERROR)
             return self._finish(out, now)
         self._event(out, now, "world", f"new world {world.name!r}", EventLevel.INFO)
+        if switched:
+            self._libraries_event(world, now, out)
         if world.goal is not None:
             g = (float(world.goal[0]), float(world.goal[1]), float(world.goal_radius))
             if self.goal is None or g != self.goal:
@@ -314,15 +322,21 @@ class Supervisor(CommandsMixin, StopsMixin, SurfacesMixin):
         return status_of(self, now)
 
     # -- internals ---------------------------------------------------------------------------
-    def _set_world(self, world: WorldMap) -> None:
+    def _set_world(self, world: WorldMap) -> bool:
+        """Plan on ``world`` from now on; True when that switched between one library and
+        every surface's (``surface_libraries``; raises, keeping the old world, on a world the
+        libraries cannot plan on)."""
+        switched = False
         if self.planner is None:
-            self.planner = Planner(world, self._given, self.psec)
-            self.library = self.planner.library
-            self.plan_library = self.library
-            self.tracker = tracker_for(self.planner, self.cfg)
+            libs = self.surface_libraries
+            given = libs if libs is not None and world.has_surfaces else self._given
+            self._use_planner(Planner(world, given, self.psec))
         else:
-            self.planner.set_world(world)
+            switched = self._switch_libraries(world)
+            if not switched:
+                self.planner.set_world(world)
         self.world = world
+        return switched
 
     def _distance_to_goal(self) -> float | None:
         return distance_to_goal(self.pose, self.goal)
@@ -355,9 +369,8 @@ class Supervisor(CommandsMixin, StopsMixin, SurfacesMixin):
             self.replans += 1
         self.plans_made += 1
         planner = self.planner
-        if self.cfg.learn_gaits and self.gait_stats.report() and not self._surfaces:
-            self.plan_library = self.gait_stats.library(self.library, self.cfg.learn_prior_cycles)
-            planner = self.planner.with_library(self.plan_library)
+        if self.cfg.learn_gaits and self.gait_stats.report():
+            planner = self._learned_planner()
         args = (tuple(self.pose), self.goal[:2], self.goal[2], reason, self.pose_cov)
         if self.tracker is not None:
             # the identified surface where the robot stands (None before any cycle: the map)
@@ -371,18 +384,7 @@ class Supervisor(CommandsMixin, StopsMixin, SurfacesMixin):
         self.step_index = self.step_done = self.plan_cycle = self.cycles_since_plan = 0
         self.position_error = 0.0 if plan.ok else None
         self.heading_error = 0.0 if plan.ok else None
-        stats = self.gait_stats.report()
-        if stats:
-            self._event(
-                out,
-                now,
-                "gait_stats",
-                "measured cycles per gait: "
-                + ", ".join(f"{g} {d['cycles']}" for g, d in stats.items())
-                + (" (planning with them)" if self.cfg.learn_gaits else ""),
-                EventLevel.DEBUG,
-                stats,
-            )
+        self._gait_stats_event(now, out)
         if self.plans_made > 1:
             self._event(
                 out,

@@ -135,7 +135,7 @@ class CommandsMixin:
         name = self.plan.steps[index][0]
         surfaces = getattr(self.plan, "surfaces", None) or []
         if self._surfaces and index < len(surfaces):
-            return surfaces[index], self.planner.library_for(surfaces[index])[name]
+            return surfaces[index], self._plan_library_of(surfaces[index])[name]
         return "", self.plan_library[name]
 
     def _cycle_completed(self, cmd: _Command, now: float, out: list) -> None:
@@ -169,9 +169,10 @@ class CommandsMixin:
             last = self._last_cycle
             self._last_cycle = (self.pose.copy(), key, cmd.states)
             if last is not None and last[1] == key and last[2] == cmd.states:
-                self.gait_stats.add(key, se2.between(last[0], self.pose))
                 if self.tracker is not None:
                     self._identify(last[0], cmd, now, out)
+                # after the identification: several surfaces' cycles go to the one it holds
+                self._add_gait_stats(cmd, se2.between(last[0], self.pose))
         self.history.append(
             CycleRecord(
                 self.plan_id,

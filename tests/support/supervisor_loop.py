@@ -42,8 +42,9 @@ def loop(sup, step, max_cycles=2000, *, goal, start_pose, after_cycle=None):
     """The closed loop of ``sup`` to ``goal`` ``(x, y, radius)``, the bridge's part played
     here (its statuses): ``step(cmd)`` moves the robot one cycle of gait command ``cmd`` and
     returns its measured pose; ``start_pose`` is the pose before the first command;
-    ``after_cycle(messages)`` sees what each cycle's status returned. Returns every message
-    the supervisor put out, in order."""
+    ``after_cycle(messages, t)`` sees what each cycle's status returned, and what it returns
+    (messages of the supervisor's, e.g. of an ``on_world`` it called) joins the log. Returns
+    every message the supervisor put out, in order."""
     t = 0.0
     log: list[messages.Message] = []
     log += sup.on_bridge_alive(True, t)
@@ -69,9 +70,9 @@ def loop(sup, step, max_cycles=2000, *, goal, start_pose, after_cycle=None):
             out += sup.on_pose(pose, t)
             last = c == cmd.cycles
             got = sup.on_gait_status(status("done" if last else "cycle", c, last), t)
-            if after_cycle is not None:
-                after_cycle(got)
             out += got
+            if after_cycle is not None:
+                out += after_cycle(got, t) or []
         out += sup.tick(t)
         log += out
         queue += [m for m in out if isinstance(m, messages.GaitCommand)]

@@ -27,6 +27,7 @@ from support.supervisor_loop import loop
 __all__ = [
     "two_surface_libraries",
     "surface_world",
+    "world1_with_carpet",
     "FloorRobot",
     "SurfacePlannerStandIn",
     "spy",
@@ -62,22 +63,36 @@ def two_surface_libraries() -> GaitLibraries:
     return libs
 
 
-def surface_world(tmp: Path, layer: str = "both", name: str = "patch"):
-    """A 1.0 x 0.5 m floor of mat, no obstacle, start (0.1, 0.25, 0), goal (0.8, 0.25), and
-    a carpet strip across it at x 0.35..0.55 on ``layer`` (``floor``: the map does not know
-    it); ``layer=""``: no strip (mat everywhere)."""
+def surface_world(tmp: Path, layer: str = "both", name: str = "patch", floor: str = "mat"):
+    """A 1.0 x 0.5 m floor of ``floor``, no obstacle, start (0.1, 0.25, 0), goal (0.8, 0.25),
+    and a carpet strip across it at x 0.35..0.55 on ``layer`` (``floor``: the map does not
+    know it); ``layer=""``: no strip (mat everywhere); ``layer=""`` and ``floor=""``: a world
+    that names no surface at all."""
     text = (
         f'name = "{name}"\nwidth = 1.0\nheight = 0.5\nstart = [0.1, 0.25, 0.0]\n'
-        'goal = [0.8, 0.25]\ngoal_radius = 0.03\nsurface = "mat"\n'
+        "goal = [0.8, 0.25]\ngoal_radius = 0.03\n" + (f'surface = "{floor}"\n' if floor else "")
     )
     if layer:
         text += (
             '\n[[surface_region]]\nsurface = "carpet"\nrect = [0.35, -0.1, 0.55, 0.6]\n'
             f'layer = "{layer}"\n'
         )
-    path = tmp / f"{name}-{layer or 'none'}.toml"
+    path = tmp / f"{name}-{layer or 'none'}-{floor or 'nofloor'}.toml"
     path.write_text(text)
     return load_world(path)
+
+
+def world1_with_carpet(tmp: Path):
+    """``(world1, world1 with a carpet strip over a black_mat floor)``: the three-limb
+    robot's surfaces (the surface key goes before any table)."""
+    plain = load_world("world1")
+    path = tmp / "world1-carpet.toml"
+    path.write_text(
+        'surface = "black_mat"\n'
+        + open(plain.path).read()
+        + '\n[[surface_region]]\nsurface = "carpet"\nrect = [0.5, 0.0, 0.9, 1.2]\n'
+    )
+    return plain, load_world(path)
 
 
 class FloorRobot:
@@ -165,19 +180,20 @@ def spy(planner):
     return planner
 
 
-def drive(sup, robot: FloorRobot, max_cycles: int = 600):
+def drive(sup, robot: FloorRobot, max_cycles: int = 600, after_cycle=None):
     """The closed loop of ``sup`` and ``robot`` to the world's goal (the bridge's statuses
     played by :func:`support.supervisor_loop.loop`); returns every message the supervisor
     put out, in order, and keeps each ``Surface`` message with the floor's surface of its
-    cycle in ``robot.identified``."""
+    cycle in ``robot.identified``. ``after_cycle``: as :func:`~support.supervisor_loop.loop`'s."""
     world = robot.world
 
     def step(cmd):
         robot.cycle(cmd.states)
         return robot.measure()
 
-    def seen(got):
+    def seen(got, t):
         robot.identified += [(m, robot.walked[-1]) for m in got if isinstance(m, messages.Surface)]
+        return after_cycle(got, t) if after_cycle is not None else []
 
     goal = (world.goal[0], world.goal[1], world.goal_radius)
     return loop(sup, step, max_cycles, goal=goal, start_pose=robot.measure(), after_cycle=seen)

@@ -15,6 +15,7 @@ from support.surface_loop import (
     spy,
     surface_world,
     two_surface_libraries,
+    world1_with_carpet,
 )
 
 from agents.planner.planner import Planner
@@ -205,15 +206,8 @@ def test_the_agent_takes_every_surfaces_library_on_a_world_with_surfaces(tmp_pat
     from common.robot import load_robot
 
     three = load_robot("terresoro3")
-    plain = load_world("world1")
-    # world1 with a carpet strip over a black_mat floor (the surface key before any table)
-    world = tmp_path / "w.toml"
-    world.write_text(
-        'surface = "black_mat"\n'
-        + open(plain.path).read()
-        + '\n[[surface_region]]\nsurface = "carpet"\nrect = [0.5, 0.0, 0.9, 1.2]\n'
-    )
-    surfaced = load_world(world)
+    plain, surfaced = world1_with_carpet(tmp_path)
+    world = surfaced.path
     assert surface_libraries(plain, "published", three) is None  # no surfaces: one library
     four = load_robot("terresoro4")
     assert surface_libraries(surfaced, "published", four) is None  # a file of one library
