@@ -5,9 +5,10 @@ their progress, compares the measured pose with the plan's prediction after ever
 re-plans by policy, and stops the robot when something is unsafe.
 
 API. Construct ``Supervisor(world, library, planner_section, supervisor_section)`` (or pass a
-shared ``planner=`` to reuse its cost map across many runs). Then feed it events, each with the
-time ``now`` (seconds, any monotonic origin; the same inputs give the same outputs, bar
-the measured ``planning_time`` of plans):
+shared ``planner=`` to reuse its cost map across many runs; ``libraries=``, the gait file's
+libraries per surface, to plan with them while the world names surfaces). Then feed it
+events, each with the time ``now`` (seconds, any monotonic origin; the same inputs give the
+same outputs, bar the measured ``planning_time`` of plans):
 
 - ``set_goal(goal, now)``: a :class:`common.messages.Goal` or ``(x, y[, radius])``;
 - ``on_pose(pose, now)``: a measured :class:`common.messages.Pose`;
@@ -61,7 +62,12 @@ Behaviour.
   an event ``surface_changed`` and a re-plan from the measured pose (``surface_changed``,
   as soon as the running chunk ends) on the identified surface. ``SupervisorStatus.surface``
   is the surface of the next step. With one library none of this happens (no ``Surface``
-  message, the same commands as before); ``learn_gaits`` blends only a single library.
+  message, the same commands as before). Given the gait file's libraries (``libraries=``),
+  a world message that brings surfaces switches to every surface's library and one that
+  takes them away back to ``library`` (event ``surface_libraries``, the world's re-plan);
+  with several libraries the gait statistics are kept per surface, each cycle for the
+  surface confident at it, and ``learn_gaits`` blends each surface's into its library
+  (:mod:`agents.planner.supervisor_surfaces`).
 """
 
 from __future__ import annotations
