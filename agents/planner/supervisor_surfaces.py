@@ -39,7 +39,8 @@ __all__ = ["SurfacesMixin"]
 
 
 class SurfacesMixin:
-    """Several surfaces' libraries: the planning surface and identification."""
+    """Several surfaces' libraries: the planning surface, identification, a world that
+    gains or loses surfaces, and the gait statistics per surface."""
 
     @property
     def _surfaces(self) -> bool:
