@@ -47,6 +47,15 @@ file"). A file holds one robot's libraries, in one of two forms:
       ...
       [library.synthesis]          # optional record (not read)
 
+  Either form may state how its gaits' means drift within a run, for the surface filter
+  (``agents/planner/surface_filter.py``; absent: the filter's defaults, measured on the real
+  three-limb runs)::
+
+      [identification]             # optional, for every library of the file
+      drift_std = [0.00025, 0.00025, 0.004]  # m, m, rad: the mean's random walk per cycle
+      model_std = [0.001, 0.001, 0.01]       # m, m, rad: the library mean's own error
+      model_cycles = 10            # cycles of drift the library mean is taken to be off by
+
 Today's four-limb files load unchanged: one library for one unnamed surface of
 ``terresoro4``; a library of the paper's robot with no surface writes exactly as before.
 :func:`load_library` returns one library (``surface=`` picks one of several), and
@@ -92,6 +101,8 @@ DEFAULT_ROBOT = "terresoro4"  # the paper's robot: a file that names none is its
 _GAIT_KEYS = {"name", "label", "role", "states", "period", "motion", "covariance"}
 _GAIT_KEYS |= {"cycles_measured", "note"}
 _SECTION_KEYS = {"surface", "name", "description", "gait", "synthesis"}
+# [identification]: how the file's gait means drift within a run (module docstring)
+IDENTIFICATION_KEYS = ("drift_std", "model_std", "model_cycles")
 
 
 class GaitError(ValueError):
@@ -215,6 +226,8 @@ class GaitLibrary:
     path: str = ""
     robot: str = DEFAULT_ROBOT
     surface: str = ""
+    # the file's [identification] table (module docstring): {} = the filter's defaults
+    identification: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.validate()
@@ -286,7 +299,15 @@ class GaitLibrary:
         """A copy with ``gait`` added or replaced (same name)."""
         gaits = dict(self.gaits)
         gaits[gait.name] = gait
-        return GaitLibrary(self.name, gaits, self.description, self.path, self.robot, self.surface)
+        return GaitLibrary(
+            self.name,
+            gaits,
+            self.description,
+            self.path,
+            self.robot,
+            self.surface,
+            dict(self.identification),
+        )
 
     # -- files -------------------------------------------------------------------------------
     def to_toml(self) -> str:
@@ -307,6 +328,8 @@ class GaitLibrary:
                 data["robot"] = self.robot
             if self.surface:
                 data["surface"] = self.surface
+            if self.identification:
+                data["identification"] = _identification_table(self.identification)
         gaits = [gait_table(g) for g in self.gaits.values()]
         if gaits:
             data["gait"] = gaits
@@ -342,6 +365,8 @@ class GaitLibraries:
     description: str = ""
     # where each surface's library was read from (for the refusal of a second one)
     sources: dict[str, str] = field(default_factory=dict)
+    # the file's [identification] table, written with it (each library carries its own)
+    identification: dict = field(default_factory=dict)
 
     def add(self, lib: GaitLibrary, where: str = "") -> None:
         """Add ``lib``; refuses another robot's library and a second one for a surface."""
@@ -392,6 +417,8 @@ class GaitLibraries:
             data["robot"] = self.robot
         if self.description:
             data["description"] = self.description
+        if self.identification:
+            data["identification"] = _identification_table(self.identification)
         data["library"] = [lib.to_toml_data(section=True) for lib in libs]
         return data
 
@@ -402,6 +429,49 @@ class GaitLibraries:
 
 def _surface(s: str) -> str:
     return repr(s) if s else "(unnamed)"
+
+
+def _identification_table(ident: dict) -> dict:
+    """The ``[identification]`` table as written (plain floats, in the keys' order)."""
+    out: dict = {}
+    for k in IDENTIFICATION_KEYS:
+        if k in ident:
+            v = ident[k]
+            out[k] = float(v) if k == "model_cycles" else [float(a) for a in v]
+    return out
+
+
+def _identification(data: dict, p: Path) -> dict:
+    """The file's optional ``[identification]`` table, checked: ``drift_std`` and
+    ``model_std`` 3 numbers >= 0 (m, m, rad), ``model_cycles`` a number >= 0; {} if absent."""
+    t = data.get("identification")
+    if t is None:
+        return {}
+    where = f"gait library {p}: [identification]"
+    if not isinstance(t, dict):
+        raise GaitError(f"{where}: must be a table")
+    unknown = set(t) - set(IDENTIFICATION_KEYS)
+    if unknown:
+        raise GaitError(
+            f"{where}: unknown keys {sorted(unknown)} (it has {', '.join(IDENTIFICATION_KEYS)})"
+        )
+    out: dict = {}
+    for k in ("drift_std", "model_std"):
+        if k not in t:
+            continue
+        v = t[k]
+        ok = isinstance(v, list) and len(v) == 3
+        ok = ok and all(isinstance(a, (int, float)) and not isinstance(a, bool) for a in v)
+        if not ok or not all(math.isfinite(a) and a >= 0 for a in v):
+            raise GaitError(f"{where}: key {k!r} must be 3 numbers >= 0 (m, m, rad), got {v!r}")
+        out[k] = tuple(float(a) for a in v)
+    if "model_cycles" in t:
+        v = t["model_cycles"]
+        ok = isinstance(v, (int, float)) and not isinstance(v, bool)
+        if not ok or not (math.isfinite(v) and v >= 0):
+            raise GaitError(f"{where}: key 'model_cycles' must be a number >= 0, got {v!r}")
+        out["model_cycles"] = float(v)
+    return out
 
 
 LIBRARY_HEADER = (
@@ -518,7 +588,8 @@ def _surface_key(t: dict, where: str, required: bool) -> str:
 def _libraries_of(data: dict, p: Path) -> GaitLibraries:
     """Every library of one parsed file (module docstring's two forms)."""
     robot = _robot_key(data, p)
-    out = GaitLibraries(robot, description=str(data.get("description", "")))
+    ident = _identification(data, p)
+    out = GaitLibraries(robot, description=str(data.get("description", "")), identification=ident)
     if "library" in data:
         if "gait" in data:
             raise GaitError(
@@ -538,11 +609,15 @@ def _libraries_of(data: dict, p: Path) -> GaitLibraries:
             surface = _surface_key(t, where, required=True)
             where += f" (surface {surface!r})"
             name = str(t.get("name", surface))
-            out.add(_library(t, where, robot, name, surface, p), f"{p}, library #{k + 1}")
+            lib = _library(t, where, robot, name, surface, p)
+            lib.identification = dict(ident)
+            out.add(lib, f"{p}, library #{k + 1}")
         return out
     surface = _surface_key(data, f"gait library {p}", required=False)
     name = str(data.get("name", p.stem))
-    out.add(_library(data, f"gait library {p}", robot, name, surface, p), str(p))
+    lib = _library(data, f"gait library {p}", robot, name, surface, p)
+    lib.identification = dict(ident)
+    out.add(lib, str(p))
     return out
 
 

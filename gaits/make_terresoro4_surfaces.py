@@ -5,7 +5,8 @@
 
 The paper's robot was measured on one floor only, so its surfaces here are made up
 (:data:`agents.sim.floor.SYNTHETIC_SURFACES`): ``default`` (the simulator's default model),
-``slippery`` and ``lopsided`` (the variants of ``agents/sim/variants.py``). For each one the
+``slippery``, ``lopsided`` and ``rough`` (the variants of ``agents/sim/variants.py``; a new
+surface goes last, so the others' seeds and entries stay as they were). For each one the
 published gaits (``gaits/published.toml``: the same names, states and roles) are
 characterized on that surface's motion model as ``terresoro gaits characterize`` measures
 a gait (paper, Sec. "Gait Library"): each run for ``CYCLES`` cycles on the simulated body
@@ -14,6 +15,15 @@ their mean and covariance (ddof 1), the period ``len(states) x 0.45 s``. The def
 ``published`` library and everything that uses it are untouched; a planner given this file
 plans with each surface's gaits. ``--check`` compares instead of writing (exit 1 when the
 shipped file is not what this script makes).
+
+The file's ``[identification]`` table (:data:`IDENTIFICATION`) states what is true of its
+source for the surface filter: the simulator's surfaces do not drift (a variant's means are
+the same at every cycle of a run), so ``drift_std`` is 0, and a library mean is off only by
+its characterization's error, ``model_std``: the largest standard error of a mean over
+``CYCLES`` cycles here (``sqrt(Sigma_ii / 120)``: 0.25 mm in dx, dy on ``rough``, 2.0 mrad
+in the heading on ``slippery``). Without the table the filter would take the drift it
+measured on the real three-limb runs, which caps what a cycle can tell these surfaces apart
+by (docs/surfaces.md, "Decision: the drift prior belongs to the library").
 """
 
 from __future__ import annotations
@@ -38,6 +48,12 @@ from common.robot import load_robot  # noqa: E402
 OUT = ROOT / "gaits/terresoro4_surfaces.toml"
 CYCLES = 120  # as the paper characterizes a gait
 SEED = 2204  # one seed per surface and gait is derived from it
+# the drift prior of the synthetic surfaces (module docstring): no drift, the mean's error
+IDENTIFICATION = {
+    "drift_std": (0.0, 0.0, 0.0),
+    "model_std": (0.00025, 0.00025, 0.002),
+    "model_cycles": 0.0,
+}
 
 
 def characterized(surface: str, robot, base: GaitLibrary) -> GaitLibrary:
@@ -76,9 +92,12 @@ def libraries() -> GaitLibraries:
         robot=robot.name,
         description=(
             "The four-limb TerreSoRo's published gaits characterized on each synthetic "
-            "surface of the simulator (default, slippery, lopsided: not measured on a real "
-            "floor). Regenerate: python gaits/make_terresoro4_surfaces.py"
+            "surface of the simulator (default, slippery, lopsided, rough: not measured on a "
+            "real floor). The simulator's surfaces do not drift within a run: "
+            "[identification] says so (drift_std 0; model_std the characterization's error). "
+            "Regenerate: python gaits/make_terresoro4_surfaces.py"
         ),
+        identification=dict(IDENTIFICATION),
     )
     for s in SYNTHETIC_SURFACES:
         out.add(characterized(s, robot, base), f"surface {s}")

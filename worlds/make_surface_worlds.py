@@ -16,7 +16,10 @@ Per robot, three kinds (``docs/surfaces.md``, "Worlds"):
   the robot crosses onto it and off it again.
 - **wrongmap**: the map is wrong: over a band across the way the map says one surface
   (``layer = "map"``) where the floor is another (``layer = "floor"``, the same band): the
-  planner plans with the map's, the robot walks on the floor's and has to find out.
+  planner plans with the map's, the robot walks on the floor's and has to find out. For the
+  four-limb robot ``wrongmap4``'s floor is ``rough``, as far from the default as the real
+  carpet is from the mat, and ``wrongmap4_subtle`` keeps the pair it had before (slippery
+  under a map that says lopsided), which no detector can switch on within 5 cycles.
 
 Sized for each robot's speed (the three-limb robot's own gaits move 0.9 cm a cycle on the
 mat, 1.5 on the whiteboard, 1.7 on the carpet; the four-limb's published gaits 0.64 on the
@@ -133,7 +136,17 @@ WORLDS: dict[str, tuple] = {
     ),
     "wrongmap4": (
         "terresoro4",
-        "the map is wrong: over a band across the way it says lopsided where the floor is slippery",
+        "the map is wrong: over a band across the way it says lopsided where the floor is rough",
+        "default",
+        [_band(0.90, 1.10, "lopsided", "map"), _band(0.90, 1.10, "rough", "floor")],
+        (0.75, MID, 0.0),
+        (1.25, MID),
+    ),
+    "wrongmap4_subtle": (
+        "terresoro4",
+        "the map is wrong: over a band across the way it says lopsided where the floor is "
+        "slippery (a pair too alike for any detector to switch within 5 cycles: "
+        "docs/surface-eval-bound.py)",
         "default",
         [_band(0.90, 1.10, "lopsided", "map"), _band(0.90, 1.10, "slippery", "floor")],
         (0.75, MID, 0.0),

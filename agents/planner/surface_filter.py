@@ -48,7 +48,7 @@ the measurements.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -81,8 +81,9 @@ class FilterOptions:
     - ``drift`` (True): each (surface, gait) mean follows a random walk inside a segment
       (module docstring); False: the fixed-model filter, the models never move (baseline).
     - ``drift_std`` (0.25 mm, 0.25 mm, 0.004 rad): the drift per cycle of a model that
-      states none (a library's gait; a characterized run fits its own,
-      :mod:`agents.planner.surface_drift`). The medians of the fits on the six shipped runs
+      states none (a library's gait whose file has no ``[identification]`` table; a
+      characterized run fits its own, :mod:`agents.planner.surface_drift`; a library file
+      may state its own, :class:`SurfaceModels`' ``priors``). The medians of the fits on the six shipped runs
       of gaits A and D (``docs/make_surface_identification.py`` prints them): 0.26 mm in dx,
       0.13 mm in dy (the larger taken for both), 3.8 mrad in the heading.
     - ``model_std`` (1 mm, 1 mm, 0.01 rad): how far the segment's true mean may be from the
@@ -266,11 +267,27 @@ class MapTrust:
 class SurfaceModels:
     """Per surface, per gait (its states as a tuple), one cycle's mean motion and
     covariance (body frame of the cycle's start), and optionally the drift of that mean per
-    cycle (3x3; ``(mean, cov, drift)``; None: the filter's ``drift_std``)."""
+    cycle (3x3; ``(mean, cov, drift)``; None: the filter's ``drift_std``).
 
-    def __init__(self, models: dict[str, dict[tuple[int, ...], tuple]]):
+    ``priors`` (optional, per surface): the drift prior its models' source states, a dict
+    of any of ``drift_std``, ``model_std`` (3 numbers, m, m, rad) and ``model_cycles`` (a
+    library file's ``[identification]`` table, :mod:`common.gaits`): they take the place of
+    the filter's options of those names for that surface's models (a gait model's own
+    ``drift`` still wins over ``drift_std``). The filter's defaults were measured on the
+    real three-limb runs; the simulator's synthetic surfaces do not drift, and their library
+    says so (``gaits/terresoro4_surfaces.toml``)."""
+
+    def __init__(self, models: dict[str, dict[tuple[int, ...], tuple]], priors=None):
         if not models:
             raise ValueError("surface models: no surface given")
+        self.priors: dict[str, dict] = {}
+        for s, pr in (priors or {}).items():
+            if s not in models:
+                raise ValueError(f"surface models: a drift prior for unknown surface {s!r}")
+            unknown = set(pr) - {"drift_std", "model_std", "model_cycles"}
+            if unknown:
+                raise ValueError(f"surface models: {s}: unknown drift prior keys {sorted(unknown)}")
+            self.priors[s] = dict(pr)
         self.models: dict[str, dict] = {}
         self.drifts: dict[str, dict] = {}
         for s, g in models.items():
@@ -305,14 +322,25 @@ class SurfaceModels:
         """The per-cycle drift covariance of that model; None when it states none."""
         return self.drifts[surface].get(tuple(int(v) for v in states))
 
+    def prior(self, surface: str, options: FilterOptions) -> FilterOptions:
+        """``options`` with ``surface``'s stated drift prior (``priors``) in place."""
+        pr = self.priors.get(surface)
+        return replace(options, **pr) if pr else options
+
     @classmethod
     def from_libraries(cls, libraries, fallback=None) -> SurfaceModels:
         """Models from per-surface gait libraries (:class:`common.gaits.GaitLibraries`):
         every gait of every surface's library (role ``other`` included: that is what it is
         for), on every surface. A gait whose states a surface's library does not hold comes
         from ``fallback(surface, states)`` (e.g. the motion composed from that surface's
-        primitives) when given, else is left out."""
+        primitives) when given, else is left out. Each library's ``identification`` (its
+        file's ``[identification]`` table) is its surface's drift prior (``priors``)."""
         states = {tuple(g.states) for s in libraries.surfaces for g in libraries[s]}
+        priors = {
+            s: dict(libraries[s].identification)
+            for s in libraries.surfaces
+            if getattr(libraries[s], "identification", None)
+        }
         out: dict = {}
         for s in libraries.surfaces:
             own = {tuple(g.states): (g.mean, g.cov) for g in libraries[s]}
@@ -322,7 +350,7 @@ class SurfaceModels:
                 elif fallback is not None and (got := fallback(s, st)) is not None:
                     out.setdefault(s, {})[st] = got
             out.setdefault(s, {})
-        return cls(out)
+        return cls(out, priors)
 
 
 @dataclass
@@ -372,8 +400,10 @@ class SurfaceFilter:
         p0, drift = np.zeros((n_s, n_g, 3, 3)), np.zeros((n_s, n_g, 3, 3))
         known = np.zeros((n_s, n_g), bool)
         floor = np.diag(np.square(o.floor_std))
-        default_q = np.diag(np.square(o.drift_std))
         for i, s in enumerate(self.surfaces):
+            so = ms.prior(s, o)  # the surface's stated drift prior, else the options'
+            so.validate()
+            default_q = np.diag(np.square(so.drift_std))
             for st, j in self._gaits.items():
                 got = ms.model(s, st)
                 if got is None:
@@ -383,7 +413,7 @@ class SurfaceFilter:
                 if o.drift:
                     q = ms.drift(s, st)
                     drift[i, j] = default_q if q is None else q
-                    p0[i, j] = np.diag(np.square(o.model_std)) + o.model_cycles * drift[i, j]
+                    p0[i, j] = np.diag(np.square(so.model_std)) + so.model_cycles * drift[i, j]
         return RunLengths(mean0, p0, noise, drift, known, o.max_run)
 
     @property

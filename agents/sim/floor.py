@@ -12,7 +12,9 @@ the map may get wrong). The model of a surface:
   simulator's variants (:data:`SYNTHETIC_SURFACES`): ``default`` is the shipped default
   model (the floor of the reference trials), ``slippery`` and ``lopsided`` the variants of
   :mod:`agents.sim.variants` (less grip, more spread; a weaker limb 2, a stronger limb 4
-  and less grip). No real four-limb data of several surfaces exists: these are made up to
+  and less grip), ``rough`` the variant as distinct from the default as the real carpet is
+  from the real mat (more grip and a twist on every step). None of them drifts: a
+  variant's means are fixed, the same at every cycle of a run. No real four-limb data of several surfaces exists: these are made up to
   exercise the planner and the surface filter, and documented as such;
 - any other robot: its shipped ``models/<robot>_<surface>.json``.
 
@@ -36,6 +38,7 @@ SYNTHETIC_SURFACES: dict[str, str] = {
     "default": "default",
     "slippery": "slippery",
     "lopsided": "lopsided",
+    "rough": "rough",
 }
 
 

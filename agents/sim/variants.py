@@ -74,6 +74,19 @@ NAMED: dict[str, VariantParams] = {
         seed=107, sigma_p=0.0005, sigma_theta=0.002, limb_gains=(0.0, -0.15, 0.0, 0.15), grip=0.8
     ),
     "slippery": VariantParams(seed=102, sigma_p=0.0, sigma_theta=0.0, grip=0.7, noise=1.3),
+    # "rough": a synthetic floor as distinct from the default as the real carpet is from the
+    # real mat (issue 22, the four-limb wrong-map world): a pile that grips much more (grip
+    # 2.2: every step 2.2 times as far) and twists the body a little on every step (turn
+    # 0.008 rad a primitive: a translation gait's 3 primitives turn it 24 mrad more a
+    # cycle). The other synthetic surfaces are 0.05-0.94 nats a cycle apart
+    # (docs/surface-eval-bound.py), under the ~1.8 a switch within 5 cycles needs; this one
+    # is 2.5-13 nats a cycle from the default at noise 1, 2.1-6.5 at noise 2 (the real
+    # mat/carpet pair: 1.9-79). Mostly grip: a pose's 1 mm error hides a smaller change of
+    # step, and a stronger twist (0.025 rad, tried first) turned a robot whose hub straddles
+    # the edge in circles there (some states on each floor), each cycle a mixture that fits
+    # no model; more grip pushes it on into the band. No new spread (noise 1): the evidence
+    # is the means'.
+    "rough": VariantParams(seed=110, sigma_p=0.0, sigma_theta=0.0, grip=2.2, turn=0.008),
 }
 
 _SPEC = re.compile(r"^variant:(-?\d+)$")
