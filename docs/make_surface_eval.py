@@ -95,7 +95,7 @@ def _run_record(key, r) -> dict:
     world, noise, arm = key
     fields = (
         "seed", "success", "collisions", "cycles", "replans", "surface_switches",
-        "wrong_map_entry", "switch_delay", "reason", "final_distance",
+        "wrong_switches", "wrong_map_entry", "switch_delay", "reason", "final_distance",
     )  # fmt: skip
     return {"world": world, "noise": noise, "arm": arm} | {f: getattr(r, f) for f in fields}
 

@@ -79,6 +79,9 @@ class RunResult:
     # hub first stood where the floor is not what the map says, and those from then to the
     # first switch to the floor's surface there (None: never entered, or never switched)
     surface_switches: int = 0
+    # of those, the switches to a surface that was under the true hub neither at the start
+    # nor at the end of the cycle that made them (a switch onto the wrong surface)
+    wrong_switches: int = 0
     wrong_map_entry: int | None = None
     switch_delay: int | None = None
     arm: str = ""
@@ -132,6 +135,8 @@ class _Run:
         self.events: list[messages.Event] = []
         self.first_replan: int | None = None
         self.switches: list[tuple[int, str]] = []  # (cycles completed, surface switched to)
+        self.wrong_switches = 0  # switches to a surface not under the hub (RunResult)
+        self._cycle_floor = ""  # the floor's surface under the hub when the cycle began
         # (cycles completed, floor surface) when the hub first stood where the map is wrong
         self.wrong_entry: tuple[int, str] | None = None
         self._map_wrong = any(r.layer != Layer.BOTH for r in world.surfaces)
@@ -148,7 +153,9 @@ class _Run:
                 if self.first_replan is None:
                     self.first_replan = self.cycles
             elif isinstance(m, messages.Event) and m.kind == "surface_changed":
-                self.switches.append((self.cycles, str(m.data.get("to", ""))))
+                to = str(m.data.get("to", ""))
+                self.switches.append((self.cycles, to))
+                self.wrong_switches += to not in (self._cycle_floor, self.true_surface())
             elif isinstance(m, messages.SupervisorStatus):
                 self.mode, self.reason = m.mode, m.reason
                 if m.mode == SupervisorMode.REACHED and self.reached_at is None:
@@ -226,6 +233,7 @@ class _Run:
         )
         dur = cmd.state_duration or self.state_duration
         for c in range(cmd.cycles):
+            self._cycle_floor = self.true_surface()
             for s in cmd.states:
                 self.t += dur
                 self.body.transition(s, dur)
@@ -303,6 +311,7 @@ class _Run:
                 1 for e in self.events if e.kind == "replan" and e.data.get("reason") == "surprise"
             ),
             surface_switches=len(self.switches),
+            wrong_switches=self.wrong_switches,
             wrong_map_entry=self.wrong_entry[0] if self.wrong_entry is not None else None,
             switch_delay=self.switch_delay(),
         )

@@ -60,6 +60,13 @@ def _switch(r: dict) -> str:
     )
 
 
+def _wrong(r: dict) -> str:
+    """Wrong switches per 100 cycles (aware only; "-" for a row made before they were
+    counted)."""
+    v = r.get("wrong_switches_per_100")
+    return "-" if v is None or r.get("arm") != "aware" else f"{_f(v):.1f}"
+
+
 def _rows(rows):
     return [r for r in rows if r.get("arm")]
 
@@ -68,14 +75,16 @@ def surface_markdown(rows: list[dict]) -> str:
     """The Markdown table: one line per world, noise and arm."""
     out = [
         "| world | noise | arm | runs | success [95%] | collision-free [95%] | median cycles "
-        "[95%] | re-plans | switches | switch after entering the real surface (cycles) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "[95%] | re-plans | switches | wrong switches / 100 cycles | switch after entering "
+        "the real surface (cycles) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in _rows(rows):
         out.append(
             f"| {r['world']} | {_f(r['noise']):g} | {r['arm']} | {r['runs']} | "
             f"{_rate(r, 'success')} | {_rate(r, 'collision_free')} | {_median(r)} | "
-            f"{_f(r['replans_mean']):.1f} | {_f(r['switches_mean']):.1f} | {_switch(r)} |"
+            f"{_f(r['replans_mean']):.1f} | {_f(r['switches_mean']):.1f} | {_wrong(r)} | "
+            f"{_switch(r)} |"
         )
     return "\n".join(out)
 

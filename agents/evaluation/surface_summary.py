@@ -24,6 +24,8 @@ def surface_figures(results: list[RunResult]) -> dict:
     - ``cycles_success_median``: median gait cycles over the successful runs
       (distribution-free interval, :func:`~agents.evaluation.intervals.median_interval`);
     - ``switches_mean``: switches of the confident surface per run (Student t);
+      ``wrong_switches_per_100``: the switches to a surface under the hub neither at the
+      start nor at the end of the cycle that made them, per 100 gait cycles of the cell;
     - ``wrong_map_entered``: runs whose hub stood where the map is wrong;
       ``switch_delays``: per such run the cycles to the switch (None: no switch);
       ``switch_delay_median`` over the runs that switched, ``switch_missed`` the others,
@@ -43,6 +45,9 @@ def surface_figures(results: list[RunResult]) -> dict:
         "switches_mean": intervals.mean_interval([r.surface_switches for r in results])[0],
         "switches_ci": list(intervals.mean_interval([r.surface_switches for r in results])[1:]),
         "switches_max": max((r.surface_switches for r in results), default=0),
+        "wrong_switches_per_100": (
+            100.0 * sum(r.wrong_switches for r in results) / max(1, sum(r.cycles for r in results))
+        ),
         "wrong_map_entered": len(entered),
         "switch_delays": delays,
         "switch_delay_median": float(np.median(got)) if got else math.nan,

@@ -217,7 +217,11 @@ def test_the_docs_table_is_the_one_the_rows_give():
     docs/surface-eval.json's rows make (rerun docs/make_surface_eval.py after a change)."""
     rows = json.loads((ROOT / "docs/surface-eval.json").read_text())
     table = surface_markdown(rows)
-    assert len(rows) == 54 and all(r["runs"] == 50 for r in rows)
+    spec = importlib.util.spec_from_file_location("mse", ROOT / "docs/make_surface_eval.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    # every world of the script, noise 1 and 2, the three arms
+    assert len(rows) == 6 * len(mod.WORLDS) and all(r["runs"] == 50 for r in rows)
     assert table in (ROOT / "docs/surfaces.md").read_text()
     assert (ROOT / "docs/surface-eval.md").read_text().startswith(table)
 
