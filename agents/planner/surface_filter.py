@@ -33,8 +33,10 @@ with its library's mean and misses changes or makes false ones; it is kept as th
 baseline. The confident surface (what the supervisor plans with) changes only when another
 surface's probability passes ``threshold``; the hazard is what keeps noise from switching
 it back and forth (a change costs ``log h`` that the cycles must pay back). The drift rate
-default is fitted on the real runs (:mod:`agents.planner.surface_drift`), and a model
-characterized from a run carries its own.
+default is fitted on the real runs (:mod:`agents.planner.surface_drift`), a model
+characterized from a run carries its own, and a library file may state its surfaces' drift
+prior (its ``[identification]`` table, :class:`SurfaceModels`' ``priors``: the simulator's
+synthetic surfaces do not drift, and their library says so).
 
 Two things the filter measures as it goes (issue 22's evaluation): the noise the models do
 not hold (:class:`NoiseScale`: one scale ``lambda`` of every model's cycle noise, from the

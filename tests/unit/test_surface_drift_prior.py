@@ -231,3 +231,40 @@ def test_the_eval_table_states_the_bound_under_the_wrong_map_worlds():
     lines = EVAL.bound_lines(rows)
     assert len(lines) == 1 and lines[0].startswith("wrongmap4_subtle noise 1: the bound")
     assert "no detector switches within 5 cycles" in lines[0]
+
+
+def test_wrong_switches_are_counted_per_100_cycles_and_shown_for_aware_only():
+    from agents.evaluation.closed_loop import RunResult
+    from agents.evaluation.surface_report import surface_markdown
+    from agents.evaluation.surface_summary import surface_figures
+
+    def run(seed, cycles, switches, wrong):
+        return RunResult(
+            world="patch3_mat", seed=seed, closed_loop=True, success=True, reached=True,
+            mode="reached", reason="", collisions=0, replans=1, cycles=cycles,
+            time=cycles * 2.0, final_distance=0.01, surface_switches=switches,
+            wrong_switches=wrong,
+        )  # fmt: skip
+
+    f = surface_figures([run(0, 150, 6, 2), run(1, 50, 1, 0)])
+    assert f["wrong_switches_per_100"] == 1.0  # 2 wrong in 200 cycles
+    row = {"world": "patch3_mat", "noise": 1.0, "runs": 2, "success": 1.0, "success_ci": [0.3, 1.0]}
+    row |= {"collision_free": 1.0, "collision_free_ci": [0.3, 1.0], "replans_mean": 1.0}
+    row |= {"switches_mean": 3.5, "cycles_success_median": 100.0}
+    md = surface_markdown([row | {"arm": "aware"} | f, row | {"arm": "one"} | f])
+    assert "| 3.5 | 1.0 | - |" in md.splitlines()[2]  # aware: switches, wrong, no wrong map
+    assert "| 3.5 | - | - |" in md.splitlines()[3]  # the other arms: not counted
+    assert "| 3.5 | - | - |" in surface_markdown([row | {"arm": "aware"}])  # an old row
+
+
+def test_a_closed_loop_switch_onto_the_surface_under_the_hub_is_not_wrong():
+    from agents.evaluation.evaluate import evaluate
+    from agents.evaluation.sweep import Variant
+    from common.config import Config
+
+    cfg = Config()
+    cfg.robot.kind, cfg.planner.gaits = "terresoro4", "terresoro4_surfaces"
+    cfg = Variant("paper", "threshold", 1.0, arm="aware").config(cfg)
+    r = evaluate("wrongmap4", cfg, 1, seed=2, arm="aware")[0]
+    # the switch onto rough on the band is right: fewer wrong switches than switches
+    assert r.switch_delay is not None and r.wrong_switches < r.surface_switches, r
