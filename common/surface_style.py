@@ -40,6 +40,7 @@ SURFACE_COLORS: dict[str, str] = {
     "default": "#cdbf8a",  # sand
     "slippery": "#3cc0b4",  # teal
     "lopsided": "#9a7fd1",  # lavender
+    "rough": "#6b8e23",  # olive: a grippy floor (the four-limb robot goes 2.2x as far)
 }
 # Colours for any other surface name (none red: obstacles are red).
 _PALETTE = ("#6b8e23", "#4682b4", "#d2a000", "#8b5a8b", "#2e8b57", "#cd853f", "#708090")

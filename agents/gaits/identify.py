@@ -87,7 +87,8 @@ def _json_models(path: Path, data) -> dict:
         raise IdentifyError(f"{path}: a run without 'states' and 'per_cycle' ({e})") from None
 
 
-def _library_models(path: Path, surface: str) -> dict:
+def _library_models(path: Path, surface: str) -> tuple[dict, dict]:
+    """The library's gait models for ``surface`` and its ``[identification]`` drift prior."""
     try:
         libs = load_libraries(path)
     except (GaitError, OSError, ValueError) as e:
@@ -100,12 +101,12 @@ def _library_models(path: Path, surface: str) -> dict:
         raise IdentifyError(
             f"{path}: no library for surface {surface!r}; it has {', '.join(libs.surfaces)}"
         )
-    return {tuple(g.states): (g.mean, g.cov) for g in lib}
+    return {tuple(g.states): (g.mean, g.cov) for g in lib}, dict(lib.identification)
 
 
 def load_models(specs: list[tuple[str, Path]]) -> SurfaceModels:
     """The filter's models from ``[(surface, file), ...]`` (module docstring)."""
-    out = {}
+    out, priors = {}, {}
     for surface, path in specs:
         if not path.is_file():
             raise IdentifyError(f"--models {surface}={path}: no such file")
@@ -130,8 +131,10 @@ def load_models(specs: list[tuple[str, Path]]) -> SurfaceModels:
                     f"{path}: neither a gait library (TOML: {e}) nor `gaits characterize "
                     "--json` output"
                 ) from None
-            out[surface] = _library_models(path, surface)
-    return SurfaceModels(out)
+            out[surface], prior = _library_models(path, surface)
+            if prior:  # the drift the library states (None of it: the filter's defaults)
+                priors[surface] = prior
+    return SurfaceModels(out, priors)
 
 
 def identify(cycles, models: SurfaceModels, options: FilterOptions | None = None, start=None):

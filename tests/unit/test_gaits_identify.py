@@ -5,7 +5,7 @@ import json
 
 import numpy as np
 import pytest
-from support import REFERENCE
+from support import REFERENCE, ROOT
 
 from agents.cli import main
 from agents.recorder.log_writer import LogWriter
@@ -295,3 +295,24 @@ def test_raw_runs_joined_end_to_end(tmp_path, capsys):
     assert len(doc["cycles"]) == 60 and doc["cycles"][0]["gait"] == "D"
     assert [c["to"] for c in doc["changes"]][-1] == "carpet"
     assert 31 <= doc["changes"][-1]["cycle"] <= 36
+
+
+def test_a_library_file_gives_its_drift_prior(tmp_path):
+    """A library's ``[identification]`` table reaches the filter through --models (the
+    simulator's four-limb library says its surfaces do not drift); a file without one
+    leaves the filter's defaults."""
+    from agents.gaits.identify import load_models
+
+    shipped = ROOT / "gaits" / "terresoro4_surfaces.toml"
+    models = load_models([("default", shipped), ("slippery", shipped)])
+    assert set(models.priors) == {"default", "slippery"}
+    assert tuple(models.priors["slippery"]["drift_std"]) == (0.0, 0.0, 0.0)
+    plain = tmp_path / "plain.toml"
+    plain.write_text(
+        'robot = "terresoro3"\n[[library]]\nsurface = "default"\nname = "d"\n'
+        '[[library.gait]]\nname = "R"\nrole = "rotation"\nstates = [4, 2, 1]\nperiod = 1.0\n'
+        "motion = [0.0, 0.0, 0.05]\ncovariance = [[1e-6, 0, 0], [0, 1e-6, 0], [0, 0, 1e-4]]\n"
+        '[[library.gait]]\nname = "A"\nrole = "translation"\nstates = [6, 3]\nperiod = 1.0\n'
+        "motion = [0.01, 0.0, 0.0]\ncovariance = [[1e-6, 0, 0], [0, 1e-6, 0], [0, 0, 1e-4]]\n"
+    )
+    assert load_models([("default", plain)]).priors == {}
