@@ -65,7 +65,7 @@ def best_first(start, goal, radius, costmap, prim, grid, record, explored, chain
             break
         end = e.ends[act]
         closed.close(end)
-        n = tree.add(end, n, act)
+        n = tree.add(end, n, int(np.ravel_multi_index(act, e.valid.shape)))
     if not chain:
         found = grow(0)
         count = 1
@@ -80,7 +80,7 @@ def best_first(start, goal, radius, costmap, prim, grid, record, explored, chain
         if closed_table[ks[r]]:
             continue
         closed_table[ks[r]] = True
-        n = tree.add(ends[r], parent, tuple(int(v) for v in act[r]))
+        n = tree.add(ends[r], parent, act[r])
         found = grow(n)
         count += 1
     if found is None:
@@ -101,16 +101,27 @@ class _ClosedSet:
         self.ox, self.oy = costmap.origin_x, costmap.origin_y
         self.table = np.zeros(self.nx * self.ny * bins, dtype=bool)
 
-    def keys(self, x, y, t):
-        """The table index of each pose (x, y, theta)."""
+    def keys(self, x: np.ndarray, y: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """The table index of each pose (arrays x, y, theta)."""
         cell, bins, nx, ny = self.cell, self.bins, self.nx, self.ny
-        kx = np.clip(np.floor((x - self.ox) / cell).astype(np.int64), 0, nx - 1)
-        ky = np.clip(np.floor((y - self.oy) / cell).astype(np.int64), 0, ny - 1)
-        kb = np.floor((np.asarray(t) + math.pi) / (2 * math.pi) * bins).astype(np.int64) % bins
-        return (kx * ny + ky) * bins + kb
+        # Clipped and combined in floats (integers, exact below 2**53), converted once:
+        # the same indices as in integers, with half the calls.
+        kx = np.floor((x - self.ox) / cell)
+        np.maximum(kx, 0.0, out=kx)
+        np.minimum(kx, nx - 1, out=kx)
+        ky = np.floor((y - self.oy) / cell)
+        np.maximum(ky, 0.0, out=ky)
+        np.minimum(ky, ny - 1, out=ky)
+        kb = np.mod(np.floor((t + math.pi) / (2 * math.pi) * bins), bins)
+        kx *= ny
+        kx += ky
+        kx *= bins
+        kx += kb
+        return kx.astype(np.intp)
 
     def close(self, pose) -> None:
-        self.table[self.keys(pose[0], pose[1], pose[2])] = True
+        p = np.asarray(pose, dtype=float)
+        self.table[self.keys(p[0:1], p[1:2], p[2:3])] = True
 
 
 class _Tree:
@@ -121,7 +132,8 @@ class _Tree:
     def __init__(self, start):
         self.poses = [start]
         self.parents = [-1]
-        self.acts: list[tuple[int, int, int] | None] = [None]
+        # the candidate's flat index into its parent's (A, d, N_T) table
+        self.acts: list[int | None] = [None]
         self.tables: dict[int, Primitives] = {}
 
     def add(self, pose, parent: int, act) -> int:
@@ -135,7 +147,8 @@ class _Tree:
         out: list[tuple[str, list[tuple[str, int]]]] = []
         while n > 0:
             table = self.tables[self.parents[n]]
-            out = [(table.surface, table.actions(*self.acts[n]))] + out
+            a, i, j = np.unravel_index(self.acts[n], table.cand_shape)
+            out = [(table.surface, table.actions(a, i, j))] + out
             n = self.parents[n]
         return out
 
@@ -145,11 +158,11 @@ class _OpenList:
     the heap only the next-best one of each (popped by :func:`best_first` itself)."""
 
     def __init__(self):
-        # Successor lists: (values, ends, actions, keys, parent node), sorted by value.
-        self.succ: list[tuple[list, np.ndarray, np.ndarray, list, int]] = []
+        # Successor lists: (values, ends, flat actions, keys, parent node), sorted by value.
+        self.succ: list[tuple[list, np.ndarray, list, list, int]] = []
         self.heap: list[tuple[float, int, int]] = []
 
-    def push(self, vals: list, ends: np.ndarray, act: np.ndarray, keys: list, parent: int):
+    def push(self, vals: list, ends: np.ndarray, act: list, keys: list, parent: int):
         self.succ.append((vals, ends, act, keys, parent))
         heapq.heappush(self.heap, (vals[0], len(self.succ) - 1, 0))
 
@@ -160,22 +173,24 @@ def _successors(
     """Node ``n``'s expansion ``e`` into the search: the node of its best candidate within
     ``radius`` of the goal when there is one; else its lowest-C_go candidate per open bin
     enters the open list (and None)."""
-    a, i, j = np.nonzero(e.valid)
-    if not len(a):
+    flat = np.flatnonzero(e.valid)
+    if not len(flat):
         return None
-    ends = e.ends[a, i, j]
-    vals = (e.cgo if e.score is None else e.score)[a, i, j]
+    ends = e.ends.reshape(-1, 3)[flat]
+    vals = (e.cgo if e.score is None else e.score).reshape(-1)[flat]
     dist = np.hypot(ends[:, 0] - goal[0], ends[:, 1] - goal[1])
-    inside = np.nonzero(dist <= radius)[0]
+    inside = np.flatnonzero(dist <= radius)
     if len(inside):
         s = int(inside[np.argmin(vals[inside])])
-        return tree.add(ends[s], n, (int(a[s]), int(i[s]), int(j[s])))
+        return tree.add(ends[s], n, int(flat[s]))
     k = closed.keys(ends[:, 0], ends[:, 1], ends[:, 2])
-    order = np.argsort(vals, kind="stable")
+    # Bins already closed first (all their candidates go), then the lowest value per open
+    # bin, in value order (ties: the candidates' order): the same as deduplicating first.
+    keep = np.flatnonzero(~closed.table[k])
+    if not len(keep):
+        return None
+    order = keep[np.argsort(vals[keep], kind="stable")]
     _, first = np.unique(k[order], return_index=True)
-    sel = order[np.sort(first)]  # lowest value per bin, in value order
-    sel = sel[~closed.table[k[sel]]]
-    if len(sel):
-        act = np.stack([a[sel], i[sel], j[sel]], axis=1)
-        frontier.push(vals[sel].tolist(), ends[sel], act, k[sel].tolist(), n)
+    sel = order[np.sort(first)]
+    frontier.push(vals[sel].tolist(), ends[sel], flat[sel].tolist(), k[sel].tolist(), n)
     return None

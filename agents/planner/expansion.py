@@ -23,7 +23,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from agents.planner.costmap import CostMap
-from common import se2
 
 if TYPE_CHECKING:
     from agents.planner.lattice import Primitives
@@ -112,11 +111,19 @@ class SearchGrid:
 
     def cells(self, px: np.ndarray, py: np.ndarray) -> np.ndarray:
         """The flat padded index of each point's cell (the border off the grid)."""
-        col = np.floor((px - self.ox) / self.res).astype(np.int64)
-        row = np.floor((py - self.oy) / self.res).astype(np.int64)
-        np.clip(col, -1, self.w, out=col)
-        np.clip(row, -1, self.h, out=row)
-        return (row + 1) * self.stride + (col + 1)
+        # Clipped and combined in floats (integers, exact below 2**53), converted once:
+        # the same indices as in integers, with half the calls.
+        col = np.floor((px - self.ox) / self.res)
+        row = np.floor((py - self.oy) / self.res)
+        np.maximum(col, -1.0, out=col)
+        np.minimum(col, self.w, out=col)
+        np.maximum(row, -1.0, out=row)
+        np.minimum(row, self.h, out=row)
+        row += 1.0
+        row *= self.stride
+        row += col
+        row += 1.0
+        return row.astype(np.intp)
 
 
 def _padded(costmap: CostMap, key: tuple, make, owner=None) -> np.ndarray:
@@ -173,27 +180,32 @@ def expand(
         e = chance.flat()
         hit |= (e > 0) & (grid.margin[cell] - e < chance.slack_min)
     m = prim.n_rot_points
-    tr = prim.trans
+    shape = prim.cand_shape  # (A, d, N_T)
     rot_hit = hit[:m].reshape(prim.rot.shape[:2]).any(axis=1)
     if prim.n_r[0] == 0:
         rot_hit[0] = False  # n_R = 0 has no rotation segment
-    thit = hit[m:].reshape(tr.shape[:3])
+    thit = hit[m:].reshape(prim.trans.shape[:3])
     thit = np.logical_or.accumulate(thit, axis=-1)[..., prim.end_index]  # (A, d, N_T)
     thit |= rot_hit[:, None, None]
-    ei = prim.end_index
-    tx = px[m:].reshape(tr.shape[:3])
-    ty = py[m:].reshape(tr.shape[:3])
-    values = grid.cgo[cell[m:].reshape(tr.shape[:3])[..., ei]]
-    valid = ~thit & np.isfinite(values)
-    ends = np.stack(
-        [tx[..., ei], ty[..., ei], se2.wrap(g[2] + tr[..., ei, 2])],
-        axis=-1,
-    )
-    exp = Expansion(pose=g, ends=ends, valid=valid, cgo=np.where(valid, values, np.inf), prim=prim)
+    ends_at = prim.end_points  # the flat sample index of each candidate's end
+    values = grid.cgo[cell[ends_at]].reshape(shape)
+    valid = ~thit
+    valid &= values < np.inf  # C_go is never NaN: finite is below inf
+    ends = np.empty(shape + (3,))
+    ends[..., 0] = px[ends_at].reshape(shape)
+    ends[..., 1] = py[ends_at].reshape(shape)
+    # se2.wrap(g[2] + dtheta), inlined (the same operations, without its checks)
+    t = np.mod(g[2] + prim.end_theta + math.pi, 2.0 * math.pi)
+    t -= math.pi
+    ends[..., 2] = np.where(t <= -math.pi, t + 2.0 * math.pi, t)
+    cgo = values
+    cgo[~valid] = np.inf
+    exp = Expansion(pose=g, ends=ends, valid=valid, cgo=cgo, prim=prim)
     if grid.slow is not None:
-        exp.score = exp.cgo + _excess(g, prim, grid, cell[m:].reshape(tr.shape[:3]))
+        exp.score = exp.cgo + _excess(g, prim, grid, cell[m:].reshape(prim.trans.shape[:3]))
     if record:
-        exp.paths = np.stack([tx, ty], axis=-1)
+        tr = prim.trans
+        exp.paths = np.stack([px[m:].reshape(tr.shape[:3]), py[m:].reshape(tr.shape[:3])], axis=-1)
         exp.rot_paths = np.stack(
             [px[:m].reshape(prim.rot.shape[:2]), py[:m].reshape(prim.rot.shape[:2])], axis=-1
         )

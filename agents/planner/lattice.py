@@ -168,6 +168,12 @@ class Primitives:
         )  # fmt: skip
         self.trans_ds = np.hypot(*(trans[..., :2] - prev).transpose(3, 0, 1, 2))
         self.end_index = np.arange(1, nt + 1) * k - 1  # sub-sample index of each cycle end
+        # Each candidate's end among all the sample points (rotation points first), and its
+        # heading change: an expansion reads its ends straight from the transformed points.
+        self.cand_shape = trans.shape[:2] + (nt,)
+        tpos = np.arange(trans[..., 0].size).reshape(trans.shape[:3])[..., self.end_index]
+        self.end_points = (self.n_rot_points + tpos).ravel()
+        self.end_theta = np.ascontiguousarray(trans[..., self.end_index, 2])
         self.n_t = np.arange(1, nt + 1)
         self.scale = uncertainty.ellipse_scale(options.risk)
         self._tables = None  # risk mode: (A, Q) of every sample, built on first use
