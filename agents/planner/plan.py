@@ -5,6 +5,7 @@ Convertible to the bus message :class:`common.messages.Plan` and to plain JSON.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -12,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from common import messages, se2
-from common.gaits import GaitLibrary
+from common.gaits import Gait, GaitLibrary
 from common.messages import PlanStatus
 
 __all__ = [
@@ -85,16 +86,54 @@ def predict(start, steps: list[tuple[str, int]], library) -> np.ndarray:
     for gt, (_, n) in zip(gaits, steps, strict=True):
         if n > longest.get(id(gt), (gt, 0))[1]:
             longest[id(gt)] = (gt, n)
-    table = {
-        k: se2.exp(np.outer(np.arange(1, n + 1) * gt.period, gt.twist))
-        for k, (gt, n) in longest.items()
-    }
-    for gt, (_, n) in zip(gaits, steps, strict=True):
+    table = {k: _cycle_table(gt, n) for k, (gt, n) in longest.items()}
+    # se2.compose(g, rel) of every step from its start g, the previous step's end. Only
+    # the ends are chained one step at a time (the same operations on one pose); the
+    # poses in between are then composed all at once, each from its step's start and
+    # that start's cos and sin: element for element the arithmetic compose does.
+    rels, at, cs, sn, gs = [], [], [], [], []
+    for k, (gt, (_, n)) in enumerate(zip(gaits, steps, strict=True)):
         rel = table[id(gt)][:n]
-        poses = se2.compose(g, rel)
+        c, s = np.cos(g[..., 2]), np.sin(g[..., 2])
+        rels.append(rel)
+        at.append(np.full(n, k))
+        cs.append(c)
+        sn.append(s)
+        gs.append(g)
+        e = rel[-1]
+        t = np.mod(g[..., 2] + e[2] + math.pi, 2.0 * math.pi) - math.pi
+        g = np.array([g[..., 0] + c * e[0] - s * e[1], g[..., 1] + s * e[0] + c * e[1], t])
+        if t <= -math.pi:
+            g[2] = t + 2.0 * math.pi
+    if rels:
+        rel = np.concatenate(rels)
+        idx = np.concatenate(at)
+        c, s, g0 = np.asarray(cs)[idx], np.asarray(sn)[idx], np.asarray(gs)[idx]
+        poses = np.empty((len(rel), 3))
+        poses[:, 0] = g0[:, 0] + c * rel[:, 0] - s * rel[:, 1]
+        poses[:, 1] = g0[:, 1] + s * rel[:, 0] + c * rel[:, 1]
+        t = np.mod(g0[:, 2] + rel[:, 2] + math.pi, 2.0 * math.pi) - math.pi
+        poses[:, 2] = np.where(t <= -math.pi, t + 2.0 * math.pi, t)
         out.append(poses)
-        g = poses[-1]
     return np.concatenate(out, axis=0)
+
+
+# (id(gait), n) -> (gait, exp(xi * k * Q) for k = 1..n): a re-plan predicts with the same
+# gaits and mostly the same longest steps. The gait is kept with its rows so that a new
+# gait reusing a freed object's id is never served another's rows.
+_TABLES: dict[tuple[int, int], tuple[Gait, np.ndarray]] = {}
+
+
+def _cycle_table(gait: Gait, n: int) -> np.ndarray:
+    key = (id(gait), n)
+    hit = _TABLES.get(key)
+    if hit is None or hit[0] is not gait:
+        if len(_TABLES) >= 256:
+            _TABLES.clear()
+        rows = se2.exp(np.outer(np.arange(1, n + 1) * gait.period, gait.twist))
+        rows.flags.writeable = False
+        hit = _TABLES[key] = (gait, rows)
+    return hit[1]
 
 
 @dataclass
