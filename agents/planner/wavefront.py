@@ -3,8 +3,10 @@
 Paper, Sec. "Trajectory Planning": for a goal position ``x_goal`` the cost-to-go across the
 grid world is computed with an expanding wavefront. Here the wavefront runs on the
 8-connected graph of free cells (edge length one cell or sqrt(2) cells, in metres), outward
-from the goal's cell, as Dijkstra's algorithm in SciPy's compiled ``csgraph``; cells the
-front never reaches (walled off, or occupied) have C_go = inf.
+from the goal's cell, as Dijkstra's algorithm: walked in place in C where a compiler is at
+hand (:mod:`agents.planner.grid_dijkstra`), else on the graph stored for SciPy's
+``csgraph``, with the same result to the bit; cells the front never reaches (walled off, or
+occupied) have C_go = inf.
 
 :class:`Wavefront` keeps the free-cell graph of one cost map and the C_go of the last goal
 cells it was asked for, so re-planning with the same map and goal costs one table lookup.
@@ -25,6 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
+from agents.planner import grid_dijkstra
 from agents.planner.costmap import CostMap
 
 __all__ = ["Wavefront", "free_graph"]
@@ -67,13 +70,15 @@ def free_graph(
 
 class Wavefront:
     """Cost-to-go fields of one cost map, cached per goal cell (most recent ``keep``);
-    ``slowness``: per-cell factor of a floor of several surfaces (module docstring)."""
+    ``slowness``: per-cell factor of a floor of several surfaces (module docstring);
+    ``compiled``: use the compiled Dijkstra where it is available (False: SciPy's)."""
 
     def __init__(
         self,
         costmap: CostMap,
         keep: int = 4,
         slowness: np.ndarray | None = None,
+        compiled: bool = True,
     ):
         self.costmap = costmap
         self.slowness = slowness
@@ -82,6 +87,7 @@ class Wavefront:
         self._cache: OrderedDict[tuple[int, int], np.ndarray] = OrderedDict()
         self._keep = max(1, keep)
         self.computed = 0  # how many fields were computed (the rest came from the cache)
+        self.compiled = compiled
 
     def goal_cell(self, goal_xy) -> tuple[int, int]:
         row, col = self.costmap.cell_of(goal_xy[0], goal_xy[1])
@@ -92,6 +98,21 @@ class Wavefront:
         r, c = self.goal_cell(goal_xy)
         h, w = self._free.shape
         return 0 <= r < h and 0 <= c < w and bool(self._free[r, c])
+
+    def _dijkstra(self, r: int, c: int) -> np.ndarray:
+        """C_go from free cell (r, c): compiled when it can be, else SciPy's (the same
+        doubles, :mod:`agents.planner.grid_dijkstra`)."""
+        res = self.costmap.resolution
+        if self.compiled and grid_dijkstra.available():
+            return grid_dijkstra.grid_dijkstra(
+                self._free, (r, c), 1.0 * res, _SQRT2 * res, self.slowness
+            )
+        h, w = self._free.shape
+        if self._graph is None:
+            self._graph = free_graph(self._free, res, self.slowness)
+        field = dijkstra(self._graph, directed=False, indices=r * w + c).reshape(h, w)
+        field[~self._free] = np.inf
+        return field
 
     def cost_to_go(self, goal_xy) -> np.ndarray:
         """C_go (m) of every cell to the goal's cell: (H, W), inf where unreachable.
@@ -108,10 +129,7 @@ class Wavefront:
         if not (0 <= r < h and 0 <= c < w) or not self._free[r, c]:
             field = np.full((h, w), np.inf)
         else:
-            if self._graph is None:
-                self._graph = free_graph(self._free, self.costmap.resolution, self.slowness)
-            field = dijkstra(self._graph, directed=False, indices=r * w + c).reshape(h, w)
-            field[~self._free] = np.inf
+            field = self._dijkstra(r, c)
         field.flags.writeable = False
         self.computed += 1
         self._cache[key] = field
