@@ -20,6 +20,12 @@ Target: within 1.5x (issue 25; 2x before).
 
 ``--cpu`` times with the process's CPU time instead of the wall clock: on a machine shared
 with other jobs the wall clock also counts the time this process waited for a core.
+
+The cost-to-go's Dijkstra is the compiled one (:mod:`agents.planner.grid_dijkstra`) where
+it is available, which the first line says; ``--scipy`` times SciPy's instead (the same
+plans). ``--profile`` then prints where one full plan's and one re-plan's time goes, per
+world: cost map, cost-to-go, search (medians), and the functions cProfile finds costliest
+over ``--repeat`` plans of ``--profile-world``.
 """
 
 from __future__ import annotations
@@ -33,6 +39,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+import cProfile  # noqa: E402
+import io  # noqa: E402
+import os  # noqa: E402
+import pstats  # noqa: E402
 
 from scipy import ndimage  # noqa: E402
 
@@ -72,9 +83,15 @@ def main() -> int:
         action="store_true",
         help="skip risk mode (to time a checkout from before it: copy this file there)",
     )
+    ap.add_argument("--scipy", action="store_true", help="SciPy's Dijkstra, not the compiled")
+    ap.add_argument("--profile", action="store_true", help="where the time goes (see above)")
+    ap.add_argument("--profile-world", default="world1")
     args = ap.parse_args()
     if args.cpu:
         CLOCK[0] = time.process_time
+    if args.scipy:
+        os.environ["TERRESORO_NO_CC"] = "1"
+    print(dijkstra_line())
     lib = load_library("published")
     section = PlannerSection(resolution=args.resolution)
     clock = "CPU time" if args.cpu else "wall clock"
@@ -122,7 +139,70 @@ def main() -> int:
         f"{FULL_GOAL * 1e3:.0f} ms: {'met' if worst_full <= FULL_GOAL else 'missed'}, re-plan <= "
         f"{REPLAN_GOAL * 1e3:.0f} ms: {'met' if worst_replan <= REPLAN_GOAL else 'missed'}"
     )
+    if args.profile:
+        profile(lib, section, args)
     return 0 if args.paper_only else risk_beside_paper(lib, args)
+
+
+def dijkstra_line() -> str:
+    try:
+        from agents.planner import grid_dijkstra
+    except ImportError:  # a checkout from before it
+        return "cost-to-go: SciPy's csgraph Dijkstra"
+    if grid_dijkstra.available():
+        return "cost-to-go: the compiled Dijkstra (agents/planner/grid_dijkstra.c)"
+    return f"cost-to-go: SciPy's csgraph Dijkstra ({grid_dijkstra.why_not()})"
+
+
+def stages(p: Planner, w, repeat: int) -> tuple[float, float, float]:
+    """Medians of one full plan's stages: the cost map (``set_world``), the cost-to-go of
+    the goal, the search with it cached."""
+    clock = CLOCK[0]
+    out: list[list[float]] = [[], [], []]
+    for _ in range(repeat):
+        t0 = clock()
+        p.set_world(w)
+        t1 = clock()
+        p.cost_to_go(w.goal[:2])
+        t2 = clock()
+        p.plan(w.start, w.goal, w.goal_radius)
+        t3 = clock()
+        for i, v in enumerate((t1 - t0, t2 - t1, t3 - t2)):
+            out[i].append(v)
+    return tuple(statistics.median(v) for v in out)
+
+
+def profile(lib, section, args) -> None:
+    """Where the time goes: stages per world, then cProfile's costliest functions."""
+    print("\nwhere a full plan's time goes, medians (ms): cost map | cost-to-go | search")
+    for name in ("world1", "world2", "world3", "world4"):
+        w = load_world(name)
+        p = Planner(w, lib, section)
+        cm, cgo, search = stages(p, w, args.repeat)
+        plan = p.plan(w.start, w.goal, w.goal_radius)
+        per = search / max(1, plan.expansions) * 1e6
+        print(
+            f"{name:<8} {cm * 1e3:8.2f} | {cgo * 1e3:8.2f} | {search * 1e3:8.2f}"
+            f"  ({plan.search}, {plan.expansions} expansions, {per:.0f} us each)"
+        )
+    w = load_world(args.profile_world)
+    p = Planner(w, lib, section)
+    plan = p.plan(w.start, w.goal, w.goal_radius)
+    mid = tuple(plan.predicted[len(plan.predicted) // 3])
+    for what, fn in (
+        ("full plans", lambda: (p.set_world(w), p.plan(w.start, w.goal, w.goal_radius))),
+        ("re-plans", lambda: p.plan(mid, w.goal, w.goal_radius, "error_threshold")),
+    ):
+        prof = cProfile.Profile()
+        prof.enable()
+        for _ in range(args.repeat):
+            fn()
+        prof.disable()
+        out = io.StringIO()
+        pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(12)
+        body = out.getvalue()
+        print(f"\ncProfile, {args.repeat} {what} of {args.profile_world} (by own time):")
+        print(body[body.index("   ncalls") :].rstrip())
 
 
 def risk_beside_paper(lib, args) -> int:
