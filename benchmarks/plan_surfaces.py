@@ -14,7 +14,8 @@ turn so that all see the same load:
   (synthetic): the cost-to-go is weighted by slowness and the plan differs.
 
 The ``slow`` plan is another plan (another path, often more expansions), so its ratio is
-also the price of the longer search; ``equal`` isolates the machinery.
+also the price of the longer search; ``equal`` isolates the machinery. Below each world the
+re-plans' time per expansion, and the ratio of their expansions, split the two.
 
 Full plan = ``Planner.set_world`` (cost map, surface raster, caches emptied) + one plan;
 re-plan = a plan with the cost-to-go cached from the plan's own predicted pose a third of
@@ -125,6 +126,14 @@ def main() -> int:
             f" {slow.search}, {slow.expansions} expansions ({plans['one'].expansions} one);"
             f" re-plan {again['slow'].search}, {again['slow'].expansions} expansions"
             f" ({again['one'].search}, {again['one'].expansions} one)"
+        )
+        # A longer search is more work: the time per expansion tells the machinery's part.
+        per = {k: r[k] / max(1, again[k].expansions) * 1e6 for k in KINDS}
+        print(
+            f"{'':<8} re-plan per expansion: one {per['one']:.0f} us, equal {per['equal']:.0f}"
+            f" us ({per['equal'] / per['one']:.2f}x), slow {per['slow']:.0f} us"
+            f" ({per['slow'] / per['one']:.2f}x); expansions slow / one"
+            f" {again['slow'].expansions / max(1, again['one'].expansions):.2f}x"
         )
     print(
         f"worst ratio with surfaces / one surface {worst:.2f} (target {TARGET:g}x: "

@@ -215,8 +215,19 @@ class Planner:
     def _slowness(self, smap: SurfaceMap):
         if self.libraries is None or smap.single is not None:
             return None, ()
-        speeds = {n: surface_speed(self.libraries[n]) for n in smap.surfaces()}
+        speeds = {n: self._speed(self.libraries[n]) for n in smap.surfaces()}
         return smap.slowness(speeds), tuple(sorted(speeds.items()))
+
+    def _speed(self, library: GaitLibrary) -> float:
+        """:func:`surface_speed` of ``library``, kept per library object (every plan asks
+        twice, and it walks the library's translations)."""
+        memo = self.__dict__.setdefault("_speeds", {})
+        hit = memo.get(id(library))
+        if hit is None or hit[0] is not library:
+            if len(memo) >= 64:
+                memo.clear()
+            hit = memo[id(library)] = (library, surface_speed(library))
+        return hit[1]
 
     @staticmethod
     def _field(cache: OrderedDict, key: tuple, make) -> Wavefront:
