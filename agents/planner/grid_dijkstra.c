@@ -46,14 +46,14 @@ static void sift_down(int *heap, int *pos, const double *dist, int size, int k) 
     pos[v] = k;
 }
 
-/* free: h*w bytes (1 = free); slow: h*w factors or NULL; dist: h*w doubles, filled (inf
- * where unreached); heap, pos: h*w ints of scratch. Returns the number of cells settled,
- * or -1 when the source is off the grid or not free. */
+/* free: h*w bytes (1 = free) of a grid whose border cells (first and last row and column)
+ * are not free, so that no neighbour falls off it; slow: h*w factors or NULL; dist: h*w
+ * doubles, filled (inf where unreached); heap, pos: h*w ints of scratch. Returns the number
+ * of cells settled, or -1 when the source is off the grid or not free. */
 int grid_dijkstra(const unsigned char *free, const double *slow, int h, int w, int src,
                   double straight, double diagonal, double *dist, int *heap, int *pos) {
     const int n = h * w;
-    const int di[8] = {-1, -1, -1, 0, 0, 1, 1, 1};
-    const int dj[8] = {-1, 0, 1, -1, 1, -1, 0, 1};
+    const int off[8] = {-w - 1, -w, -w + 1, -1, 1, w - 1, w, w + 1};
     const double len_res[8] = {diagonal, straight, diagonal, straight,
                                straight, diagonal, straight, diagonal};
     int size = 0, settled = 0;
@@ -77,11 +77,8 @@ int grid_dijkstra(const unsigned char *free, const double *slow, int h, int w, i
         }
         settled++;
         const double du = dist[u];
-        const int ui = u / w, uj = u - ui * w;
         for (int t = 0; t < 8; t++) {
-            const int vi = ui + di[t], vj = uj + dj[t];
-            if (vi < 0 || vi >= h || vj < 0 || vj >= w) continue;
-            const int v = vi * w + vj;
+            const int v = u + off[t];
             if (!free[v] || pos[v] == -2) continue;
             double wt = len_res[t];
             if (slow) {

@@ -134,19 +134,26 @@ def grid_dijkstra(
     if fn is None:
         raise OSError(f"the compiled Dijkstra is not available: {why_not()}")
     h, w = free.shape
-    cells = np.ascontiguousarray(free, dtype=np.uint8)
-    slow = None if slowness is None else np.ascontiguousarray(slowness, dtype=np.float64)
-    if slow is not None and slow.shape != free.shape:
-        raise ValueError(f"slowness has shape {slow.shape}, the free cells {free.shape}")
-    dist = np.empty((h, w))
-    scratch = np.empty((2, h * w), dtype=np.intc)
+    # A border of cells that are not free around the grid: no neighbour test in C.
+    cells = np.zeros((h + 2, w + 2), dtype=np.uint8)
+    cells[1:-1, 1:-1] = free
+    slow = None
+    if slowness is not None:
+        if np.shape(slowness) != free.shape:
+            raise ValueError(
+                f"slowness has shape {np.shape(slowness)}, the free cells {free.shape}"
+            )
+        slow = np.zeros((h + 2, w + 2))
+        slow[1:-1, 1:-1] = slowness
+    dist = np.empty((h + 2, w + 2))
+    scratch = np.empty((2, (h + 2) * (w + 2)), dtype=np.intc)
     r, c = source
-    src = r * w + c if (0 <= r < h and 0 <= c < w) else -1
+    src = (r + 1) * (w + 2) + c + 1 if (0 <= r < h and 0 <= c < w) else -1
     fn(
         cells.ctypes.data,
         None if slow is None else slow.ctypes.data,
-        h,
-        w,
+        h + 2,
+        w + 2,
         src,
         float(straight),
         float(diagonal),
@@ -154,4 +161,4 @@ def grid_dijkstra(
         scratch[0].ctypes.data,
         scratch[1].ctypes.data,
     )
-    return dist
+    return dist[1:-1, 1:-1].copy()
