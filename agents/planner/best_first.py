@@ -23,17 +23,24 @@ if TYPE_CHECKING:
 
 __all__ = ["best_first"]
 
+_CHUNK = 16  # bins computed at a time as a successor list is popped
+
 
 def best_first(start, goal, radius, costmap, prim, grid, record, explored, chain, chance):
     """Best-first over the lattice by C_go; returns (steps | None, expansions). ``grid``:
     the search's blocked cells and C_go (:class:`agents.planner.expansion.SearchGrid`).
 
     The closed set is a flat boolean table over the discretised pose (``closed_cell`` m,
-    ``theta_bins`` headings): a pose whose bin was already expanded is not expanded again,
-    and of the candidates of one expansion that share a bin only the lowest-C_go one is kept.
+    ``theta_bins`` headings): a pose whose bin was already expanded is not expanded again.
     Successors enter the open list lazily: each expansion's candidates are sorted once and
-    only its next-best one sits in the heap, so the heap grows by O(1) per pop. The search
-    ends at the first generated pose within ``radius`` of the goal.
+    only its next-best one sits in the heap, so the heap grows by O(1) per pop. A candidate
+    whose bin is closed when it comes out is dropped, so of the candidates of one expansion
+    that share a bin only the lowest-C_go one can be expanded (the one that comes out first
+    closes the bin). The bins themselves are computed as a list is popped, ``_CHUNK`` at a
+    time: of the ~200-400 candidates of an expansion about one is ever popped on the shipped
+    worlds (issue 25: computing every bin, and keeping the lowest per bin, was most of a
+    best-first expansion's time). The search ends at the first generated pose within
+    ``radius`` of the goal.
 
     ``chain`` holds the greedy search's expansions (and the action it took from each): they
     become the first closed nodes, so the fallback starts where the greedy search left off
@@ -77,10 +84,13 @@ def best_first(start, goal, radius, costmap, prim, grid, record, explored, chain
         vals, ends, act, ks, parent = succ[x]
         if r + 1 < len(vals):
             heapq.heappush(heap, (vals[r + 1], x, r + 1))
+        if r >= len(ks):  # the next few candidates' bins
+            part = ends[len(ks) : len(ks) + _CHUNK]
+            ks.extend(closed.keys(part[:, 0], part[:, 1], part[:, 2]).tolist())
         if closed_table[ks[r]]:
             continue
         closed_table[ks[r]] = True
-        n = tree.add(ends[r], parent, act[r])
+        n = tree.add(ends[r], parent, int(act[r]))
         found = grow(n)
         count += 1
     if found is None:
@@ -158,11 +168,12 @@ class _OpenList:
     the heap only the next-best one of each (popped by :func:`best_first` itself)."""
 
     def __init__(self):
-        # Successor lists: (values, ends, flat actions, keys, parent node), sorted by value.
-        self.succ: list[tuple[list, np.ndarray, list, list, int]] = []
+        # Successor lists: (values, ends, flat actions, the bins computed so far, parent
+        # node), sorted by value.
+        self.succ: list[tuple[list, np.ndarray, np.ndarray, list, int]] = []
         self.heap: list[tuple[float, int, int]] = []
 
-    def push(self, vals: list, ends: np.ndarray, act: list, keys: list, parent: int):
+    def push(self, vals: list, ends: np.ndarray, act: np.ndarray, keys: list, parent: int):
         self.succ.append((vals, ends, act, keys, parent))
         heapq.heappush(self.heap, (vals[0], len(self.succ) - 1, 0))
 
@@ -171,8 +182,8 @@ def _successors(
     e: Expansion, n: int, goal, radius, tree: _Tree, closed: _ClosedSet, frontier: _OpenList
 ) -> int | None:
     """Node ``n``'s expansion ``e`` into the search: the node of its best candidate within
-    ``radius`` of the goal when there is one; else its lowest-C_go candidate per open bin
-    enters the open list (and None)."""
+    ``radius`` of the goal when there is one; else its candidates enter the open list,
+    sorted by value, their bins to be computed as they come out (and None)."""
     flat = np.flatnonzero(e.valid)
     if not len(flat):
         return None
@@ -183,14 +194,6 @@ def _successors(
     if len(inside):
         s = int(inside[np.argmin(vals[inside])])
         return tree.add(ends[s], n, int(flat[s]))
-    k = closed.keys(ends[:, 0], ends[:, 1], ends[:, 2])
-    # Bins already closed first (all their candidates go), then the lowest value per open
-    # bin, in value order (ties: the candidates' order): the same as deduplicating first.
-    keep = np.flatnonzero(~closed.table[k])
-    if not len(keep):
-        return None
-    order = keep[np.argsort(vals[keep], kind="stable")]
-    _, first = np.unique(k[order], return_index=True)
-    sel = order[np.sort(first)]
-    frontier.push(vals[sel].tolist(), ends[sel], flat[sel].tolist(), k[sel].tolist(), n)
+    order = np.argsort(vals, kind="stable")  # by value, ties in the candidates' order
+    frontier.push(vals[order].tolist(), ends[order], flat[order], [], n)
     return None
