@@ -23,8 +23,6 @@ if TYPE_CHECKING:
 
 __all__ = ["best_first"]
 
-_CHUNK = 16  # bins computed at a time as a successor list is popped
-
 
 def best_first(start, goal, radius, costmap, prim, grid, record, explored, chain, chance):
     """Best-first over the lattice by C_go; returns (steps | None, expansions). ``grid``:
@@ -36,10 +34,10 @@ def best_first(start, goal, radius, costmap, prim, grid, record, explored, chain
     only its next-best one sits in the heap, so the heap grows by O(1) per pop. A candidate
     whose bin is closed when it comes out is dropped, so of the candidates of one expansion
     that share a bin only the lowest-C_go one can be expanded (the one that comes out first
-    closes the bin). The bins themselves are computed as a list is popped, ``_CHUNK`` at a
-    time: of the ~200-400 candidates of an expansion about one is ever popped on the shipped
-    worlds (issue 25: computing every bin, and keeping the lowest per bin, was most of a
-    best-first expansion's time). The search ends at the first generated pose within
+    closes the bin). A candidate's bin is computed when it is popped: of the ~200-400
+    candidates of an expansion about one is ever popped on the shipped worlds (issue 25:
+    computing every bin, and keeping the lowest per bin, was most of a best-first
+    expansion's time). The search ends at the first generated pose within
     ``radius`` of the goal.
 
     ``chain`` holds the greedy search's expansions (and the action it took from each): they
@@ -78,19 +76,18 @@ def best_first(start, goal, radius, costmap, prim, grid, record, explored, chain
         count = 1
     # The open list is popped here, not in a method: most pops find their bin closed
     # already (about 70 per expansion on a long search), and a call for each costs ~15%.
-    heap, succ, closed_table = frontier.heap, frontier.succ, closed.table
+    heap, succ, closed_table, key_of = frontier.heap, frontier.succ, closed.table, closed.key_of
     while found is None and heap and count < budget:
         _, x, r = heapq.heappop(heap)
-        vals, ends, act, ks, parent = succ[x]
+        vals, ends, act, parent = succ[x]
         if r + 1 < len(vals):
             heapq.heappush(heap, (vals[r + 1], x, r + 1))
-        if r >= len(ks):  # the next few candidates' bins
-            part = ends[len(ks) : len(ks) + _CHUNK]
-            ks.extend(closed.keys(part[:, 0], part[:, 1], part[:, 2]).tolist())
-        if closed_table[ks[r]]:
+        end = ends[r]
+        k = key_of(float(end[0]), float(end[1]), float(end[2]))
+        if closed_table[k]:
             continue
-        closed_table[ks[r]] = True
-        n = tree.add(ends[r], parent, int(act[r]))
+        closed_table[k] = True
+        n = tree.add(end, parent, int(act[r]))
         found = grow(n)
         count += 1
     if found is None:
@@ -128,6 +125,14 @@ class _ClosedSet:
         kx *= bins
         kx += kb
         return kx.astype(np.intp)
+
+    def key_of(self, x: float, y: float, t: float) -> int:
+        """:meth:`keys` of one pose, in Python's floats: the same operations, so the same
+        index (a popped candidate's bin, one at a time: cheaper than a call of ``keys``)."""
+        kx = min(max(math.floor((x - self.ox) / self.cell), 0), self.nx - 1)
+        ky = min(max(math.floor((y - self.oy) / self.cell), 0), self.ny - 1)
+        kb = math.floor((t + math.pi) / (2 * math.pi) * self.bins) % self.bins
+        return (kx * self.ny + ky) * self.bins + kb
 
     def close(self, pose) -> None:
         p = np.asarray(pose, dtype=float)
@@ -168,13 +173,12 @@ class _OpenList:
     the heap only the next-best one of each (popped by :func:`best_first` itself)."""
 
     def __init__(self):
-        # Successor lists: (values, ends, flat actions, the bins computed so far, parent
-        # node), sorted by value.
-        self.succ: list[tuple[list, np.ndarray, np.ndarray, list, int]] = []
+        # Successor lists: (values, ends, flat actions, parent node), sorted by value.
+        self.succ: list[tuple[list, np.ndarray, np.ndarray, int]] = []
         self.heap: list[tuple[float, int, int]] = []
 
-    def push(self, vals: list, ends: np.ndarray, act: np.ndarray, keys: list, parent: int):
-        self.succ.append((vals, ends, act, keys, parent))
+    def push(self, vals: list, ends: np.ndarray, act: np.ndarray, parent: int):
+        self.succ.append((vals, ends, act, parent))
         heapq.heappush(self.heap, (vals[0], len(self.succ) - 1, 0))
 
 
@@ -195,5 +199,5 @@ def _successors(
         s = int(inside[np.argmin(vals[inside])])
         return tree.add(ends[s], n, int(flat[s]))
     order = np.argsort(vals, kind="stable")  # by value, ties in the candidates' order
-    frontier.push(vals[order].tolist(), ends[order], flat[order], [], n)
+    frontier.push(vals[order].tolist(), ends[order], flat[order], n)
     return None
