@@ -47,13 +47,22 @@ def _cache_dirs() -> list[Path]:
     return [Path(base) / "terresoro", Path(tempfile.gettempdir()) / f"terresoro-{os.getuid()}"]
 
 
+def _compiler() -> str:
+    """``$CC`` when set (and only it), else Python's own compiler, else ``cc``."""
+    if os.environ.get("CC"):
+        names = [os.environ["CC"].split()[0]]
+    else:
+        names = [(sysconfig.get_config_var("CC") or "cc").split()[0], "cc"]
+    for name in names:
+        if shutil.which(name):
+            return name
+    raise OSError(f"no C compiler ({' or '.join(repr(n) for n in names)} not on PATH)")
+
+
 def _compile(target: Path) -> None:
     """Build the library at ``target`` (through a temporary file renamed into place, so that
     two processes compiling at once never load half a file)."""
-    cc = os.environ.get("CC") or sysconfig.get_config_var("CC") or "cc"
-    cc = cc.split()[0]
-    if shutil.which(cc) is None:
-        raise OSError(f"no C compiler ({cc!r} is not on PATH)")
+    cc = _compiler()
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=target.parent, suffix=".so")
     os.close(fd)
