@@ -79,15 +79,16 @@ def best_first(start, goal, radius, costmap, prim, grid, record, explored, chain
     heap, succ, closed_table, key_of = frontier.heap, frontier.succ, closed.table, closed.key_of
     while found is None and heap and count < budget:
         _, x, r = heapq.heappop(heap)
-        vals, ends, act, parent = succ[x]
-        if r + 1 < len(vals):
-            heapq.heappush(heap, (vals[r + 1], x, r + 1))
-        end = ends[r]
+        vals, order, ends, act, parent = succ[x]
+        if r + 1 < len(order):
+            heapq.heappush(heap, (float(vals[order[r + 1]]), x, r + 1))
+        c = order[r]
+        end = ends[c]
         k = key_of(float(end[0]), float(end[1]), float(end[2]))
         if closed_table[k]:
             continue
         closed_table[k] = True
-        n = tree.add(end, parent, int(act[r]))
+        n = tree.add(end, parent, int(act[c]))
         found = grow(n)
         count += 1
     if found is None:
@@ -173,13 +174,14 @@ class _OpenList:
     the heap only the next-best one of each (popped by :func:`best_first` itself)."""
 
     def __init__(self):
-        # Successor lists: (values, ends, flat actions, parent node), sorted by value.
-        self.succ: list[tuple[list, np.ndarray, np.ndarray, int]] = []
+        # Successor lists: (values, their order, ends, flat actions, parent node); entry r
+        # of a list is candidate order[r] (nothing is gathered that is never popped).
+        self.succ: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]] = []
         self.heap: list[tuple[float, int, int]] = []
 
-    def push(self, vals: list, ends: np.ndarray, act: np.ndarray, parent: int):
-        self.succ.append((vals, ends, act, parent))
-        heapq.heappush(self.heap, (vals[0], len(self.succ) - 1, 0))
+    def push(self, vals, order, ends, act, parent: int):
+        self.succ.append((vals, order, ends, act, parent))
+        heapq.heappush(self.heap, (float(vals[order[0]]), len(self.succ) - 1, 0))
 
 
 def _successors(
@@ -199,5 +201,5 @@ def _successors(
         s = int(inside[np.argmin(vals[inside])])
         return tree.add(ends[s], n, int(flat[s]))
     order = np.argsort(vals, kind="stable")  # by value, ties in the candidates' order
-    frontier.push(vals[order].tolist(), ends[order], flat[order], n)
+    frontier.push(vals, order, ends, flat, n)
     return None
