@@ -29,11 +29,16 @@ def best_first(start, goal, radius, costmap, prim, grid, record, explored, chain
     the search's blocked cells and C_go (:class:`agents.planner.expansion.SearchGrid`).
 
     The closed set is a flat boolean table over the discretised pose (``closed_cell`` m,
-    ``theta_bins`` headings): a pose whose bin was already expanded is not expanded again,
-    and of the candidates of one expansion that share a bin only the lowest-C_go one is kept.
+    ``theta_bins`` headings): a pose whose bin was already expanded is not expanded again.
     Successors enter the open list lazily: each expansion's candidates are sorted once and
-    only its next-best one sits in the heap, so the heap grows by O(1) per pop. The search
-    ends at the first generated pose within ``radius`` of the goal.
+    only its next-best one sits in the heap, so the heap grows by O(1) per pop. A candidate
+    whose bin is closed when it comes out is dropped, so of the candidates of one expansion
+    that share a bin only the lowest-C_go one can be expanded (the one that comes out first
+    closes the bin). A candidate's bin is computed when it is popped: of the ~200-400
+    candidates of an expansion about one is ever popped on the shipped worlds (issue 25:
+    computing every bin, and keeping the lowest per bin, was most of a best-first
+    expansion's time). The search ends at the first generated pose within
+    ``radius`` of the goal.
 
     ``chain`` holds the greedy search's expansions (and the action it took from each): they
     become the first closed nodes, so the fallback starts where the greedy search left off
@@ -65,22 +70,25 @@ def best_first(start, goal, radius, costmap, prim, grid, record, explored, chain
             break
         end = e.ends[act]
         closed.close(end)
-        n = tree.add(end, n, act)
+        n = tree.add(end, n, int(np.ravel_multi_index(act, e.valid.shape)))
     if not chain:
         found = grow(0)
         count = 1
     # The open list is popped here, not in a method: most pops find their bin closed
     # already (about 70 per expansion on a long search), and a call for each costs ~15%.
-    heap, succ, closed_table = frontier.heap, frontier.succ, closed.table
+    heap, succ, closed_table, key_of = frontier.heap, frontier.succ, closed.table, closed.key_of
     while found is None and heap and count < budget:
         _, x, r = heapq.heappop(heap)
-        vals, ends, act, ks, parent = succ[x]
-        if r + 1 < len(vals):
-            heapq.heappush(heap, (vals[r + 1], x, r + 1))
-        if closed_table[ks[r]]:
+        vals, order, ends, act, parent = succ[x]
+        if r + 1 < len(order):
+            heapq.heappush(heap, (float(vals[order[r + 1]]), x, r + 1))
+        c = order[r]
+        end = ends[c]
+        k = key_of(float(end[0]), float(end[1]), float(end[2]))
+        if closed_table[k]:
             continue
-        closed_table[ks[r]] = True
-        n = tree.add(ends[r], parent, tuple(int(v) for v in act[r]))
+        closed_table[k] = True
+        n = tree.add(end, parent, int(act[c]))
         found = grow(n)
         count += 1
     if found is None:
@@ -101,16 +109,35 @@ class _ClosedSet:
         self.ox, self.oy = costmap.origin_x, costmap.origin_y
         self.table = np.zeros(self.nx * self.ny * bins, dtype=bool)
 
-    def keys(self, x, y, t):
-        """The table index of each pose (x, y, theta)."""
+    def keys(self, x: np.ndarray, y: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """The table index of each pose (arrays x, y, theta)."""
         cell, bins, nx, ny = self.cell, self.bins, self.nx, self.ny
-        kx = np.clip(np.floor((x - self.ox) / cell).astype(np.int64), 0, nx - 1)
-        ky = np.clip(np.floor((y - self.oy) / cell).astype(np.int64), 0, ny - 1)
-        kb = np.floor((np.asarray(t) + math.pi) / (2 * math.pi) * bins).astype(np.int64) % bins
-        return (kx * ny + ky) * bins + kb
+        # Clipped and combined in floats (integers, exact below 2**53), converted once:
+        # the same indices as in integers, with half the calls.
+        kx = np.floor((x - self.ox) / cell)
+        np.maximum(kx, 0.0, out=kx)
+        np.minimum(kx, nx - 1, out=kx)
+        ky = np.floor((y - self.oy) / cell)
+        np.maximum(ky, 0.0, out=ky)
+        np.minimum(ky, ny - 1, out=ky)
+        kb = np.mod(np.floor((t + math.pi) / (2 * math.pi) * bins), bins)
+        kx *= ny
+        kx += ky
+        kx *= bins
+        kx += kb
+        return kx.astype(np.intp)
+
+    def key_of(self, x: float, y: float, t: float) -> int:
+        """:meth:`keys` of one pose, in Python's floats: the same operations, so the same
+        index (a popped candidate's bin, one at a time: cheaper than a call of ``keys``)."""
+        kx = min(max(math.floor((x - self.ox) / self.cell), 0), self.nx - 1)
+        ky = min(max(math.floor((y - self.oy) / self.cell), 0), self.ny - 1)
+        kb = math.floor((t + math.pi) / (2 * math.pi) * self.bins) % self.bins
+        return (kx * self.ny + ky) * self.bins + kb
 
     def close(self, pose) -> None:
-        self.table[self.keys(pose[0], pose[1], pose[2])] = True
+        p = np.asarray(pose, dtype=float)
+        self.table[self.keys(p[0:1], p[1:2], p[2:3])] = True
 
 
 class _Tree:
@@ -121,7 +148,8 @@ class _Tree:
     def __init__(self, start):
         self.poses = [start]
         self.parents = [-1]
-        self.acts: list[tuple[int, int, int] | None] = [None]
+        # the candidate's flat index into its parent's (A, d, N_T) table
+        self.acts: list[int | None] = [None]
         self.tables: dict[int, Primitives] = {}
 
     def add(self, pose, parent: int, act) -> int:
@@ -135,7 +163,8 @@ class _Tree:
         out: list[tuple[str, list[tuple[str, int]]]] = []
         while n > 0:
             table = self.tables[self.parents[n]]
-            out = [(table.surface, table.actions(*self.acts[n]))] + out
+            a, i, j = np.unravel_index(self.acts[n], table.cand_shape)
+            out = [(table.surface, table.actions(a, i, j))] + out
             n = self.parents[n]
         return out
 
@@ -145,37 +174,32 @@ class _OpenList:
     the heap only the next-best one of each (popped by :func:`best_first` itself)."""
 
     def __init__(self):
-        # Successor lists: (values, ends, actions, keys, parent node), sorted by value.
-        self.succ: list[tuple[list, np.ndarray, np.ndarray, list, int]] = []
+        # Successor lists: (values, their order, ends, flat actions, parent node); entry r
+        # of a list is candidate order[r] (nothing is gathered that is never popped).
+        self.succ: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]] = []
         self.heap: list[tuple[float, int, int]] = []
 
-    def push(self, vals: list, ends: np.ndarray, act: np.ndarray, keys: list, parent: int):
-        self.succ.append((vals, ends, act, keys, parent))
-        heapq.heappush(self.heap, (vals[0], len(self.succ) - 1, 0))
+    def push(self, vals, order, ends, act, parent: int):
+        self.succ.append((vals, order, ends, act, parent))
+        heapq.heappush(self.heap, (float(vals[order[0]]), len(self.succ) - 1, 0))
 
 
 def _successors(
     e: Expansion, n: int, goal, radius, tree: _Tree, closed: _ClosedSet, frontier: _OpenList
 ) -> int | None:
     """Node ``n``'s expansion ``e`` into the search: the node of its best candidate within
-    ``radius`` of the goal when there is one; else its lowest-C_go candidate per open bin
-    enters the open list (and None)."""
-    a, i, j = np.nonzero(e.valid)
-    if not len(a):
+    ``radius`` of the goal when there is one; else its candidates enter the open list,
+    sorted by value, their bins to be computed as they come out (and None)."""
+    flat = np.flatnonzero(e.valid)
+    if not len(flat):
         return None
-    ends = e.ends[a, i, j]
-    vals = (e.cgo if e.score is None else e.score)[a, i, j]
+    ends = e.ends.reshape(-1, 3)[flat]
+    vals = (e.cgo if e.score is None else e.score).reshape(-1)[flat]
     dist = np.hypot(ends[:, 0] - goal[0], ends[:, 1] - goal[1])
-    inside = np.nonzero(dist <= radius)[0]
+    inside = np.flatnonzero(dist <= radius)
     if len(inside):
         s = int(inside[np.argmin(vals[inside])])
-        return tree.add(ends[s], n, (int(a[s]), int(i[s]), int(j[s])))
-    k = closed.keys(ends[:, 0], ends[:, 1], ends[:, 2])
-    order = np.argsort(vals, kind="stable")
-    _, first = np.unique(k[order], return_index=True)
-    sel = order[np.sort(first)]  # lowest value per bin, in value order
-    sel = sel[~closed.table[k[sel]]]
-    if len(sel):
-        act = np.stack([a[sel], i[sel], j[sel]], axis=1)
-        frontier.push(vals[sel].tolist(), ends[sel], act, k[sel].tolist(), n)
+        return tree.add(ends[s], n, int(flat[s]))
+    order = np.argsort(vals, kind="stable")  # by value, ties in the candidates' order
+    frontier.push(vals, order, ends, flat, n)
     return None
