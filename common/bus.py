@@ -34,6 +34,7 @@ from common import keys as keys_mod
 from common.codec import decode_for_key, type_for_key, type_for_topic
 from common.keys import Keys
 from common.messages import Message, MessageError
+from common.realtime import prefer_this_thread, prefer_threads
 from common.zenoh_session import BusConfig, BusError, open_session
 
 log = logging.getLogger("terresoro.bus")
@@ -47,6 +48,7 @@ __all__ = [
 ]
 
 _VERSION = "0.1.0"
+ZENOH_RECEIVERS = ("rx-",)  # Zenoh's threads that read links and fill the rings
 
 
 class TypedPublisher:
@@ -128,7 +130,17 @@ class Subscription:
     and ``source`` — caused by ring overflow or the network, and overflow of the :meth:`get`
     queue; raw subscriptions decode nothing, so their ring overflow is not counted and the
     consumer must check seq itself, as the recorder does), ``callback_errors``.
+
+    :meth:`close` delivers what the ring still holds before undeclaring (Zenoh deletes a
+    ring's samples on undeclare): a burst published just before an agent stops is handled,
+    not lost. ``realtime``: the worker thread, and Zenoh's receive threads that fill the
+    ring, run under a real-time policy where the OS allows it (:mod:`common.realtime`; the
+    control path's pose subscription, asked for through :class:`common.agent_shell.AgentShell`).
     """
+
+    #: How long :meth:`close` lets the worker empty the ring (a bus that never goes quiet
+    #: must not hold an agent's stop).
+    CLOSE_DRAIN_S = 2.0
 
     def __init__(
         self,
@@ -140,6 +152,7 @@ class Subscription:
         queue: int,
         on_error: Callable[[MessageError], None] | None = None,
         expected: type[Message] | None = None,
+        realtime: bool = False,
     ):
         self.keyexpr = keyexpr
         self._kind = kind  # "typed" | "any" | "raw"
@@ -155,6 +168,12 @@ class Subscription:
         self.dropped = 0
         self.callback_errors = 0
         self.last_error: str = ""
+        self.realtime = realtime
+        #: What the worker thread obtained (``realtime``): the policy, or why not.
+        self.thread_policy = ""
+        self._said = ""
+        self._closing = threading.Event()
+        self._idle = threading.Event()
         self._sub = session.declare_subscriber(keyexpr, zenoh.handlers.RingChannel(max(1, queue)))
         self._handler = self._sub.handler
         self._worker = threading.Thread(target=self._run, name=f"sub:{keyexpr}", daemon=True)
@@ -190,11 +209,22 @@ class Subscription:
         keyexpr = self.keyexpr
         wild = "*" in keyexpr  # events/**: the sample's own key names its sender
         decode = self._expected.decode if typed else None
+        recv, try_recv = self._handler.recv, self._handler.try_recv
+        quiet_since = None if not self.realtime else 0.0  # monotonic time of the last sample
         while True:
             try:
-                sample = self._handler.recv()
+                sample = try_recv()
+                if sample is None:
+                    self._idle.set()
+                    if self._closing.is_set():
+                        break  # close(): the ring is empty, everything was delivered
+                    # Blocks in Rust; close() wakes it by undeclaring (the ring is empty).
+                    sample = recv()
+                    self._idle.clear()
             except Exception:  # the channel closed: subscription undeclared
                 break
+            if quiet_since is not None:
+                quiet_since = self._keep_realtime(quiet_since)
             self.received += 1
             try:
                 if typed:
@@ -254,13 +284,42 @@ class Subscription:
             self._out.clear()
             return items
 
-    def close(self) -> None:
-        """Undeclare; the worker finishes the item in hand and stops."""
+    def _keep_realtime(self, last: float) -> float:
+        """The real-time policy for this worker and Zenoh's receive threads, on the first
+        sample after a silence of a second or more: the rx threads exist once a link does,
+        and a reconnected link brings new ones. Returns the time of this sample."""
+        now = time.monotonic()
+        if now - last >= 1.0:
+            got = prefer_this_thread(True)
+            self.thread_policy = got.describe()
+            if got.realtime:
+                rx = prefer_threads(ZENOH_RECEIVERS)
+                self.thread_policy += f"; Zenoh's {', '.join(rx) or 'no rx threads'} too"
+            if self.thread_policy != self._said:
+                self._said = self.thread_policy
+                log.info("subscription %s: %s", self.keyexpr, self.thread_policy)
+        return now
+
+    def close(self, timeout: float | None = None) -> None:
+        """Deliver what the ring holds, then undeclare; the worker stops.
+
+        Zenoh deletes the ring's samples on undeclare, so the worker empties it first (at
+        most ``timeout`` s, default :attr:`CLOSE_DRAIN_S`). Called from the worker itself (a
+        callback that closes its own subscription), it undeclares at once."""
+        self._closing.set()
+        me = threading.current_thread() is self._worker
+        if not me:
+            # A busy worker stops by itself when it next finds the ring empty; an idle one
+            # is blocked in recv() on an empty ring (idle set), which undeclaring wakes.
+            deadline = time.monotonic() + (self.CLOSE_DRAIN_S if timeout is None else timeout)
+            while self._worker.is_alive() and not self._idle.wait(0.01):
+                if time.monotonic() >= deadline:
+                    break
         try:
             self._sub.undeclare()
         except Exception:
             pass
-        if threading.current_thread() is not self._worker:
+        if not me:
             self._worker.join(timeout=2.0)
 
     def stats(self) -> dict[str, Any]:
@@ -271,6 +330,7 @@ class Subscription:
             "dropped": self.dropped,
             "callback_errors": self.callback_errors,
             "last_error": self.last_error,
+            **({"thread": self.thread_policy} if self.realtime else {}),
         }
 
 
@@ -293,6 +353,9 @@ class Bus:
         #: sets its agent's name before its publishers; a secure bus (``certs``) of no agent
         #: (a script, ``terresoro pub``) speaks as its host; else None, the plain ``events``.
         self.source: str | None = agent or (self.cfg.host_name if self.cfg.certs else None)
+        #: Topics whose subscriptions run real time (:class:`Subscription`'s ``realtime``):
+        #: the agent shell sets its agent's control path here before :meth:`subscribe`.
+        self.realtime_topics: frozenset[str] = frozenset()
         self._closeables: list[Any] = []
         self._publishers: dict[str, TypedPublisher] = {}
         self._lock = threading.Lock()
@@ -331,11 +394,14 @@ class Bus:
         *,
         queue: int | None = None,
         on_error: Callable[[MessageError], None] | None = None,
+        realtime: bool | None = None,
     ) -> Subscription:
         """Subscribe to ``topic`` of this robot, decoding into its message type.
 
         ``queue`` defaults to 1 (keep newest) for frames, poses and truth, 10000 otherwise.
-        ``events`` reads every agent's (``events/**``).
+        ``events`` reads every agent's (``events/**``). ``realtime`` (default: whether
+        ``topic`` is one of :attr:`realtime_topics`): the subscription's worker and Zenoh's
+        receive threads under a real-time policy where the OS allows it.
         """
         key = keys_mod.widen_events(self.keys.topic(topic))
         cls = type_for_key(key)
@@ -351,6 +417,7 @@ class Bus:
             queue=queue,
             on_error=on_error,
             expected=cls,
+            realtime=topic in self.realtime_topics if realtime is None else realtime,
         )
         self._closeables.append(sub)
         return sub
@@ -390,6 +457,10 @@ class Bus:
         )
         self._closeables.append(sub)
         return sub
+
+    def subscriptions(self) -> list[Subscription]:
+        """The subscriptions open on this bus."""
+        return [o for o in self._closeables if isinstance(o, Subscription)]
 
     # -- liveliness ------------------------------------------------------------------------
     def declare_alive(self, agent: str) -> None:
