@@ -52,6 +52,11 @@ class AgentShell(Generic[OptionsT]):
     #: False where the agent's own component already answers ``<name>/status`` (the
     #: recorder's and the replayer's, which tests drive on a bus of their own).
     serves_status: ClassVar[bool] = True
+    #: Topics on the agent's control path (the planner's ``pose``): their subscriptions'
+    #: worker threads and Zenoh's receive threads run real time where the OS allows it
+    #: (:mod:`common.realtime`), unless ``[bus] priority = false`` (``--no-priority``,
+    #: ``--set bus.priority=false``). What each obtained is in the status reply.
+    realtime_topics: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, cfg: Any, options: OptionsT | None = None, *, bus: Bus | None = None):
         self.cfg = cfg
@@ -62,6 +67,8 @@ class AgentShell(Generic[OptionsT]):
             # Its events go on events/<name>, the key a secure deployment lets only this
             # agent's host put on (common.keys); before setup() declares any publisher.
             self.bus.source = self.name
+            if self.realtime_topics and getattr(cfg.bus, "priority", True):
+                self.bus.realtime_topics = frozenset(self.realtime_topics)
 
     def open_bus(self) -> Bus | None:
         """The agent's bus, from ``cfg.bus``. An agent that needs none (a board emulator
@@ -104,7 +111,24 @@ class AgentShell(Generic[OptionsT]):
         self.started()
 
     def _status_reply(self, _request: dict) -> dict[str, Any]:
-        return self.status()
+        reply = self.status()
+        if self.realtime_topics and self.bus is not None:
+            reply.setdefault("realtime", self.realtime_status())
+        return reply
+
+    def realtime_status(self) -> dict[str, str]:
+        """Per real-time topic, what its subscription's thread obtained (the policy, or
+        why not: not permitted, turned off, no sample yet)."""
+        out: dict[str, str] = {}
+        wanted = self.bus.realtime_topics if self.bus is not None else frozenset()
+        for topic in self.realtime_topics:
+            if topic not in wanted:
+                out[topic] = "normal scheduling ([bus] priority = false)"
+                continue
+            key = self.bus.keys.topic(topic)
+            subs = [s for s in self.bus.subscriptions() if s.keyexpr == key and s.realtime]
+            out[topic] = next((s.thread_policy for s in subs if s.thread_policy), "no sample yet")
+        return out
 
     def close(self) -> None:
         """Tear the agent down and close its bus (the token goes with it). Idempotent."""

@@ -44,6 +44,9 @@ class BusSection:
     # With it, tls/ endpoints present certs/<host>.pem and accept only the lab CA's peers.
     certs: str = ""
     host: str = ""  # this host's name: its certificate and what `agents` shows ("" = hostname)
+    # The control path (the router's threads, the planner's pose subscription) real time
+    # where the OS allows it (common/realtime.py); false: the plain scheduler (--no-priority).
+    priority: bool = True
 
 
 @dataclass

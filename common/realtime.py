@@ -16,7 +16,15 @@ the OS allows this process:
 
 :func:`restore` puts the thread back as it was. :func:`prefer_threads` gives the same
 policy to other threads of the process by name, such as Zenoh's ``tx-N`` threads, which
-send what the preferred thread puts: a pose put in time waits for them otherwise.
+send what the preferred thread puts: a pose put in time waits for them otherwise, and
+:func:`keep_threads_preferred` keeps doing so for threads that come later (a router's).
+
+What a real-time thread cannot do is starve the machine: the project's real-time threads
+block between messages (a Zenoh ring, a socket, a timed sleep), and one that does not (a
+flood of poses, each handled at once) is held by the kernel to ``sched_rt_runtime_us`` of
+each ``sched_rt_period_us`` (950 ms of 1 s here), and from Linux 6.12 the fair server
+guarantees normal threads 50 ms of each second on every core. A flood then costs normal
+threads on that core up to 95 % of their time, not all of it, and the other core is free.
 """
 
 from __future__ import annotations
@@ -26,7 +34,14 @@ import ctypes.util
 import os
 from dataclasses import dataclass
 
-__all__ = ["Priority", "prefer_threads", "prefer_this_thread", "restore"]
+__all__ = [
+    "Priority",
+    "keep_threads_preferred",
+    "prefer_threads",
+    "prefer_this_thread",
+    "realtime_permitted",
+    "restore",
+]
 
 _PR_SET_TIMERSLACK = 29
 _PR_GET_TIMERSLACK = 30
@@ -102,9 +117,27 @@ def restore(p: Priority) -> None:
         _timer_slack(_libc(), p.timer_slack_ns)
 
 
-def prefer_threads(prefixes: tuple[str, ...], realtime: bool = True) -> list[str]:
+def realtime_permitted() -> bool:
+    """Whether this process may give its threads a real-time policy (tried on the calling
+    thread, which gets its own back at once)."""
+    if not hasattr(os, "sched_setscheduler"):
+        return False
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+    except OSError:
+        return False
+    os.sched_setscheduler(0, policy, param)
+    return True
+
+
+def prefer_threads(
+    prefixes: tuple[str, ...], realtime: bool = True, *, only_new: bool = False
+) -> list[str]:
     """Give every thread of this process whose name starts with one of ``prefixes`` the
-    real-time policy (Linux; where allowed). Returns the names of the threads it gave it."""
+    real-time policy (Linux; where allowed). Returns the names of the threads it gave it;
+    ``only_new``: only of those that did not have it yet (a router's new links bring new
+    threads: :func:`keep_threads_preferred` calls this every second)."""
     if not realtime or not hasattr(os, "sched_setscheduler"):
         return []
     prio = min(REALTIME_PRIORITY, os.sched_get_priority_max(os.SCHED_FIFO))
@@ -118,8 +151,22 @@ def prefer_threads(prefixes: tuple[str, ...], realtime: bool = True) -> list[str
             with open(f"/proc/self/task/{tid}/comm") as f:
                 name = f.read().strip()
             if name.startswith(prefixes):
+                if only_new and os.sched_getscheduler(int(tid)) == os.SCHED_FIFO:
+                    continue
                 os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(prio))
                 done.append(name)
         except OSError:  # gone, or not permitted: the thread keeps its policy
             continue
     return sorted(done)
+
+
+def keep_threads_preferred(prefixes: tuple[str, ...], stop, period: float = 1.0, on_new=None):
+    """Until ``stop`` (a :class:`threading.Event`) is set, give every ``period`` s the
+    real-time policy to the threads named ``prefixes`` that appeared since (a router's
+    ``rx-N`` come with each new link). ``on_new(names)`` hears of each that got it."""
+    while True:
+        new = prefer_threads(prefixes, only_new=True)
+        if new and on_new is not None:
+            on_new(new)
+        if stop.wait(period):
+            return

@@ -24,6 +24,14 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
         description="Run a real Zenoh router inside this process. Agents on this and other "
         "machines connect to it as clients (--connect tcp/<host>:7447).",
     )
+    p.add_argument(
+        "--no-priority",
+        action="store_true",
+        help="leave the router's forwarding threads (Zenoh's rx-N, tx-N) to the plain "
+        "scheduler; by default they run real time where the OS allows it (root, "
+        "CAP_SYS_NICE or an rtprio limit), so that a busy machine does not delay a pose "
+        "(also [bus] priority = false)",
+    )
     p.set_defaults(func=guarded(cmd_router))
 
     p = sub.add_parser(
@@ -92,6 +100,29 @@ def _bus(args, agent: str | None):
     return Bus(BusConfig.from_section(cfg.bus), agent=agent)
 
 
+ROUTER_FORWARDERS = ("rx-", "tx-")  # Zenoh's threads that read, route and send
+
+
+def _prefer_forwarding(stop: threading.Event, say) -> None:
+    """The router's forwarding threads real time where allowed (common/realtime.py), and
+    those of links that come later too; says what it got, never fails."""
+    from common.realtime import REALTIME_PRIORITY, keep_threads_preferred, realtime_permitted
+
+    if not realtime_permitted():
+        say(
+            "terresoro router: forwarding threads on normal scheduling (real time not "
+            "permitted: needs root, CAP_SYS_NICE or an rtprio limit, `ulimit -r`)"
+        )
+        return
+    say(f"terresoro router: forwarding threads (rx-N, tx-N) SCHED_FIFO {REALTIME_PRIORITY}")
+    threading.Thread(
+        target=keep_threads_preferred,
+        args=(ROUTER_FORWARDERS, stop),
+        name="realtime-keeper",
+        daemon=True,
+    ).start()
+
+
 def cmd_router(args: argparse.Namespace) -> int:
     """Run a Zenoh router until SIGINT/SIGTERM."""
     from common.lifecycle import install_stop_handlers, keep_large_buffers
@@ -130,6 +161,9 @@ def cmd_router(args: argparse.Namespace) -> int:
             denials.say(line)
         else:
             print(line, flush=True)
+        if not args.no_priority and cfg.bus.priority:
+            _say = denials.say if denials is not None else (lambda m: print(m, flush=True))
+            _prefer_forwarding(stop, _say)
         try:
             stop.wait()
         finally:

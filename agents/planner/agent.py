@@ -71,6 +71,7 @@ class PlannerAgent(AgentShell[PlannerOptions]):
     """The bus shell around one supervisor. All supervisor calls hold one lock."""
 
     name = AGENT
+    realtime_topics = ("pose",)  # the control path: common/agent_shell.py
 
     def __init__(self, cfg: Config, options: PlannerOptions | None = None, *, bus=None):
         opts = options or PlannerOptions()
