@@ -10,18 +10,21 @@ whole run (``benchmarks/burner.py``); without it, ``--load L`` (default 4: the i
 ``/proc/loadavg``, the run queue and the hypervisor's ``steal`` time over the run are
 printed beside each figure.
 
-Three cameras, alternating, ``--repeat`` times: the baseline (``--baseline REF``, default
-``main``, exported with ``git archive``), this tree with ``--no-priority``, and this tree as
-it comes (the thread that localizes and publishes under a real-time policy where the OS
-allows it, ``common/realtime.py``, and Zenoh's ``tx`` threads that send its puts).
-``--rest-realtime`` adds two diagnosis runs, with the router's threads real time, then the
-router's and the receiver's (what the parts of the path outside the camera add). This tree's camera writes
+Three paths, alternating, ``--repeat`` times, each camera -> router -> receiver made of one
+tree's parts: the baseline (``--baseline REF``, default ``main``, exported with ``git
+archive``: its router, its camera, a plain subscriber), this tree with priorities off
+(``terresoro router --no-priority``, ``camera --no-priority``, a plain subscriber), and this
+tree as it comes: the camera's pose thread and Zenoh's tx threads, the router's rx/tx
+threads and the receiver's subscription (``Bus.subscribe(..., realtime=True)``, what
+``AgentShell.realtime_topics`` gives the planner's pose subscription) under a real-time
+policy where the OS allows it (``common/realtime.py``). The receiver's threads go back to
+the plain scheduler after each run (Zenoh's rx threads are the process's, shared by the
+runs). This tree's camera writes
 ``--timing-file``, which splits each pose's latency into: capture -> step start (waiting
 for the thread), the pose step, the put, and put -> arrival (Zenoh's threads in both
 processes, the router and this process's subscriber). Target: p99 < 5 ms at load 4.
 
     .venv/bin/python benchmarks/capture.py [--load 4 | --burn N] [--frames 600] [--repeat 2]
-                                           [--rest-realtime]
 """
 
 from __future__ import annotations
@@ -48,7 +51,6 @@ from replay_timing import export, start_router  # noqa: E402
 
 from agents.sim.render import CameraModel  # noqa: E402
 from common.bus import Bus, BusConfig  # noqa: E402
-from common.realtime import prefer_this_thread, prefer_threads  # noqa: E402
 
 RATE_HZ = 30.0
 WARM_UP = 30  # poses left out at the start (the subscriber and the caches settle)
@@ -81,19 +83,16 @@ def process_policy(pid: int, realtime: bool) -> int:
 def run_camera(
     tree: Path, folder: Path, endpoint: str, flags: list[str], timing: Path | None, rt_rx=False
 ):
-    """One camera run; returns ({stamp: latency s}, camera timing or None). ``rt_rx``: this
-    process's receiving threads (Zenoh's rx, the subscription's worker) real time too."""
+    """One camera run; returns ({stamp: latency s}, camera timing or None, what the
+    receiver's thread got). ``rt_rx``: the receiving subscription real time (its worker and
+    Zenoh's rx threads), as the planner's pose subscription is."""
     bus = Bus(BusConfig(connect=[endpoint]))
     arrivals: dict[float, float] = {}
-    preferred = []
 
     def on_pose(p):
-        if rt_rx and not preferred:
-            preferred.append(prefer_this_thread(True))
-            prefer_threads(("rx-",))
         arrivals.setdefault(p.stamp, time.time())
 
-    bus.subscribe("pose", on_pose, queue=1000)
+    sub = bus.subscribe("pose", on_pose, queue=1000, realtime=rt_rx)
     cmd = [sys.executable, "-m", "agents.cli", "camera", "--connect", endpoint]
     cmd += ["--source", str(folder), "--realtime", "--set", f"camera.fps={RATE_HZ}", *flags]
     if timing is not None:
@@ -108,10 +107,9 @@ def run_camera(
     finally:
         bus.close()
         stop(agent)
-        if rt_rx:
-            process_policy(os.getpid(), False)
+        process_policy(os.getpid(), False)  # the next run's receiver starts plain
     detail = json.loads(timing.read_text()) if timing is not None and timing.exists() else None
-    return arrivals, detail
+    return arrivals, detail, sub.thread_policy
 
 
 def figures(arrivals: dict[float, float]) -> np.ndarray:
@@ -119,7 +117,7 @@ def figures(arrivals: dict[float, float]) -> np.ndarray:
     return np.array([arrivals[s] - s for s in stamps]) * 1e3
 
 
-def show(name: str, lat: np.ndarray, arrivals, detail, steal: float) -> None:
+def show(name: str, lat: np.ndarray, arrivals, detail, steal: float, rx: str = "") -> None:
     p50, p99 = np.percentile(lat, [50, 99])
     print(
         f"  {name:<26} {len(lat)} poses  p50 {p50:.2f} ms  p99 {p99:.2f} ms  max "
@@ -135,6 +133,7 @@ def show(name: str, lat: np.ndarray, arrivals, detail, steal: float) -> None:
     tail = a[total >= np.percentile(total, 99)]
     parts = ("wait for the thread", "pose step", "put", "put -> arrival")
     print(f"    pose thread: {detail['pose_thread'] or 'not asked'}")
+    print(f"    receiver: {rx or 'plain subscription'}")
     for j, what in enumerate(parts):
         col = a[:, j]
         print(
@@ -155,12 +154,6 @@ def main() -> int:
     ap.add_argument("--frames", type=int, default=600, help="frames a run (at 30 Hz)")
     ap.add_argument("--repeat", type=int, default=2, help="runs of each camera, alternating")
     ap.add_argument("--baseline", default="main", help="git ref of the baseline camera")
-    ap.add_argument(
-        "--rest-realtime",
-        action="store_true",
-        help="two more runs: this tree with the router's threads real time, then the router's "
-        "and this process's receiving threads (a diagnosis of the rest of the path; root)",
-    )
     args = ap.parse_args()
     print(f"load at start: {loadavg()}")
     if args.burn is None:  # the machine is shared: top its load up to --load
@@ -170,49 +163,37 @@ def main() -> int:
         tmp = Path(d)
         folder = make_folder(tmp, args.frames)
         base = export(args.baseline, tmp)
-        endpoint, router = start_router()
+        # (name, tree, router flags, camera flags, timing file, receiver real time)
+        paths = [
+            ("this tree, priorities off", ROOT, ["--no-priority"], ["--no-priority"], "n", False),
+            ("this tree", ROOT, [], [], "t", True),
+        ]
+        if base is not None:
+            paths.insert(0, (f"baseline {args.baseline}", base, [], [], None, False))
+        routers = {p[0]: start_router(p[1], p[2]) for p in paths}
         run_s = (args.frames + 2 * WARM_UP) / RATE_HZ + 10
         print(
             f"capture to pose: {args.frames} frames at {RATE_HZ:.0f} Hz a run, camera process "
-            f"-> router -> this process, {args.burn} burners"
+            f"-> router process -> this process, {args.burn} burners"
         )
         try:
-            with Burner(args.burn, seconds=args.repeat * 3 * run_s + 60):
+            with Burner(args.burn, seconds=args.repeat * len(paths) * run_s + 60):
                 if args.burn:
                     time.sleep(2.0)  # let the burners take the cores before measuring
                 for k in range(args.repeat):
-                    # (name, tree, flags, timing file, router real time, receiver real time)
-                    runs = [
-                        ("this tree --no-priority", ROOT, ["--no-priority"], tmp / f"n{k}.json"),
-                        ("this tree", ROOT, [], tmp / f"t{k}.json"),
-                    ]
-                    runs = [(*r, False, False) for r in runs]
-                    if base is not None:
-                        runs.insert(0, (f"baseline {args.baseline}", base, [], None, False, False))
-                    if args.rest_realtime:
-                        runs.append(
-                            ("this tree + router RT", ROOT, [], tmp / f"r{k}.json", True, False)
-                        )
-                        runs.append(("  + receiver RT", ROOT, [], tmp / f"a{k}.json", True, True))
-                    for name, tree, flags, timing, rt_router, rt_rx in runs:
-                        if rt_router and not process_policy(router.pid, True):
-                            print(f"  {name}: real time not permitted here (needs root)")
-                            continue
+                    for name, tree, _, flags, tag, rt_rx in paths:
+                        timing = tmp / f"{tag}{k}.json" if tag else None
                         steal0 = steal_ms()
-                        try:
-                            arrivals, detail = run_camera(
-                                tree, folder, endpoint, flags, timing, rt_rx=rt_rx
-                            )
-                        finally:
-                            if rt_router:
-                                process_policy(router.pid, False)
+                        arrivals, detail, rx = run_camera(
+                            tree, folder, routers[name][0], flags, timing, rt_rx=rt_rx
+                        )
                         lat = figures(arrivals)
                         if len(lat) == 0:
                             print(f"  {name}: no poses received")
                             continue
-                        show(name, lat, arrivals, detail, steal_ms() - steal0)
+                        show(name, lat, arrivals, detail, steal_ms() - steal0, rx)
         finally:
-            stop(router)
+            stop(*(proc for _, proc in routers.values()))
     print(f"load at end: {loadavg()}")
     return 0
 

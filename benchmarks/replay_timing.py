@@ -73,16 +73,18 @@ def export(ref: str, dest: Path) -> Path | None:
     return dest / "tree"
 
 
-def start_router() -> tuple[str, subprocess.Popen]:
-    """A ``terresoro router`` on a free loopback port: (endpoint, process)."""
+def start_router(tree: Path = ROOT, flags=()) -> tuple[str, subprocess.Popen]:
+    """``tree``'s ``terresoro router`` on a free loopback port: (endpoint, process)."""
     from localize import wait_port
 
     from common.processes import free_port
 
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
-    quiet = {"cwd": ROOT, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
-    proc = subprocess.Popen([sys.executable, "-m", "agents.cli", "router", "--listen", ep], **quiet)
+    env = {"PYTHONPATH": str(tree), "PATH": "/usr/bin:/bin"}
+    quiet = {"cwd": tree, "env": env, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    cmd = [sys.executable, "-m", "agents.cli", "router", "--listen", ep, *flags]
+    proc = subprocess.Popen(cmd, **quiet)
     wait_port(port)
     return ep, proc
 

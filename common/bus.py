@@ -48,7 +48,9 @@ __all__ = [
 ]
 
 _VERSION = "0.1.0"
-ZENOH_RECEIVERS = ("rx-",)  # Zenoh's threads that read links and fill the rings
+# Zenoh's threads on a sample's way into a subscriber's ring: rx-N read the links, app-N
+# work for the session too (per-thread CPU time while poses flow: both busy)
+ZENOH_RECEIVERS = ("rx-", "app-")
 
 
 class TypedPublisher:

@@ -27,7 +27,7 @@ def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -
     p.add_argument(
         "--no-priority",
         action="store_true",
-        help="leave the router's forwarding threads (Zenoh's rx-N, tx-N) to the plain "
+        help="leave the router's forwarding threads (Zenoh's rx-N, tx-N, acc-N, ...) to the plain "
         "scheduler; by default they run real time where the OS allows it (root, "
         "CAP_SYS_NICE or an rtprio limit), so that a busy machine does not delay a pose "
         "(also [bus] priority = false)",
@@ -100,7 +100,9 @@ def _bus(args, agent: str | None):
     return Bus(BusConfig.from_section(cfg.bus), agent=agent)
 
 
-ROUTER_FORWARDERS = ("rx-", "tx-")  # Zenoh's threads that read, route and send
+# Zenoh's threads: rx-N read and route, tx-N send, and acc-N was as busy as they while
+# poses flowed (per-thread CPU time); app-N and net-N are the session's, mostly asleep
+ROUTER_FORWARDERS = ("rx-", "tx-", "acc-", "app-", "net-")
 
 
 def _prefer_forwarding(stop: threading.Event, say) -> None:
@@ -114,7 +116,7 @@ def _prefer_forwarding(stop: threading.Event, say) -> None:
             "permitted: needs root, CAP_SYS_NICE or an rtprio limit, `ulimit -r`)"
         )
         return
-    say(f"terresoro router: forwarding threads (rx-N, tx-N) SCHED_FIFO {REALTIME_PRIORITY}")
+    say(f"terresoro router: forwarding threads (Zenoh's) SCHED_FIFO {REALTIME_PRIORITY}")
     threading.Thread(
         target=keep_threads_preferred,
         args=(ROUTER_FORWARDERS, stop),

@@ -10,18 +10,19 @@ import subprocess
 import pytest
 from support import ROOT, free_port, port_open, stop_processes, terresoro_cmd, wait_until
 
+from agents.cli.bus_commands import ROUTER_FORWARDERS
 from common.bus import Bus, BusConfig
 from common.realtime import realtime_permitted
 
 
 def _threads(pid: int) -> dict[str, int]:
-    """name -> scheduling policy of each forwarding thread of process ``pid``."""
+    """name/tid -> scheduling policy of each Zenoh thread of process ``pid``."""
     out = {}
     for tid in os.listdir(f"/proc/{pid}/task"):
         try:
             with open(f"/proc/{pid}/task/{tid}/comm") as f:
                 name = f.read().strip()
-            if name.startswith(("rx-", "tx-")):
+            if name.startswith(ROUTER_FORWARDERS):
                 out[f"{name}/{tid}"] = os.sched_getscheduler(int(tid))
         except OSError:
             continue
@@ -59,6 +60,6 @@ def test_router_forwarding_threads_real_time(flags):
     if flags:
         assert "forwarding threads" not in out
     elif realtime_permitted():
-        assert "forwarding threads (rx-N, tx-N) SCHED_FIFO" in out
+        assert "forwarding threads (Zenoh's) SCHED_FIFO" in out
     else:
         assert "forwarding threads on normal scheduling (real time not permitted" in out
