@@ -7,7 +7,9 @@ writes ``--timing-file``: each late message (> 0.5 ms) is put in one class, a ga
 collection (``gc.callbacks``), a blocking put (the publish call's own duration), a late
 wake-up from the sleep (the scheduler), or a preempted spin, and the worst one is split
 into its parts; this tree runs as it comes (a real-time policy for the schedule's thread
-where the OS allows it, ``common/realtime.py``) and with ``--no-realtime``. The baseline is the replayer of ``--baseline REF`` (default ``main``),
+where the OS allows it, ``common/realtime.py``, and Zenoh's tx threads that send its puts)
+and with ``--no-realtime``. Each miss (> 2 ms) is set beside the hypervisor's steal of each
+CPU around it (``/proc/stat`` sampled every 5 ms: ``burner.StealSampler``). The baseline is the replayer of ``--baseline REF`` (default ``main``),
 exported with ``git archive`` and run the same way; runs alternate baseline / this tree.
 
 ``--burn N`` adds N CPU-bound processes (``benchmarks/burner.py``) for the whole run;
@@ -36,7 +38,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import msgpack  # noqa: E402
-from burner import Burner, burners_for, loadavg, runnable, steal_ms  # noqa: E402
+from burner import Burner, StealSampler, burners_for, loadavg, runnable, steal_ms  # noqa: E402
 
 from agents.recorder.log_writer import LogWriter  # noqa: E402
 from common.bus import Bus, BusConfig  # noqa: E402
@@ -105,7 +107,25 @@ def replay(tree: Path, log: Path, endpoint: str, timing: Path | None, flags=()) 
     return out
 
 
-def show(name: str, r: dict, load: str, run_q: int, steal: float) -> None:
+def steal_beside(d: dict, sampler: StealSampler | None) -> str:
+    """The misses (> 2 ms) set beside the hypervisor's steal of each CPU around them."""
+    misses = [(due, late, cause) for due, late, cause in d.get("late_ones", []) if late > 2e-3]
+    if not misses or sampler is None:
+        return f"misses > 2 ms: {len(misses)}"
+    near = [sampler.around(due, 0.02, late + 0.02) for due, late, _c in misses]
+    stolen = sum(1 for n in near if n and max(n) > 0)
+    w_due, w_late, _ = max(misses, key=lambda m: m[1])
+    worst = sampler.around(w_due, 0.02, w_late + 0.02)
+    return (
+        f"misses > 2 ms: {len(misses)} ({', '.join(sorted({c for *_, c in misses}))}), "
+        f"{stolen} of them within 20 ms of steal; around the worst, steal per CPU "
+        f"{'/'.join(f'{x:.0f}' for x in worst)} ms"
+    )
+
+
+def show(
+    name: str, r: dict, load: str, run_q: int, steal: float, sampler: StealSampler | None = None
+) -> None:
     verdict = "ok" if r["max"] <= 2.0 else "MISSED"
     print(
         f"  {name:<24} p50 {r['p50']:.3f} ms  p99 {r['p99']:.3f} ms  max {r['max']:.3f} ms "
@@ -127,6 +147,7 @@ def show(name: str, r: dict, load: str, run_q: int, steal: float) -> None:
             f"{d['gc_count']} GC pauses, longest {d['gc_max'] * 1e3:.3f} ms; "
             f"setup: {d.get('setup', {})}"
         )
+        print(f"    {steal_beside(d, sampler)}")
 
 
 def main() -> int:
@@ -159,7 +180,10 @@ def main() -> int:
             f"`terresoro replay` to a subscriber through a router, {args.burn} burners"
         )
         try:
-            with Burner(args.burn, seconds=args.repeat * 2 * (args.seconds + 10) + 30):
+            with (
+                Burner(args.burn, seconds=args.repeat * 3 * (args.seconds + 10) + 30),
+                StealSampler() as sampler,
+            ):
                 if args.burn:
                     time.sleep(2.0)  # let the burners take the cores before measuring
                 for k in range(args.repeat):
@@ -172,7 +196,7 @@ def main() -> int:
                     for name, tree, timing, flags in runs:
                         steal0 = steal_ms()
                         r = replay(tree, log, endpoint, timing, flags)
-                        show(name, r, loadavg(), runnable(), steal_ms() - steal0)
+                        show(name, r, loadavg(), runnable(), steal_ms() - steal0, sampler)
         finally:
             sub_bus.close()
             router.terminate()

@@ -29,6 +29,7 @@ from common.bus import Bus, TypedPublisher
 from common.codec import type_for_key
 from common.config import Config
 from common.keys import EVENTS, Keys, base_topic, remap_robot
+from common.realtime import prefer_threads
 
 log = logging.getLogger("terresoro.recorder")
 
@@ -48,6 +49,7 @@ SUBSCRIPTION_QUEUE = 200_000
 # Samples taken off a subscription's ring in one go (one lock, one write call a batch);
 # at most ~0.1 MB of 100-byte messages, so a batch never holds the writer for long.
 BATCH = 1024
+ZENOH_SENDERS = ("tx-",)  # Zenoh's threads that send what a put hands them
 
 
 class RawIntake:
@@ -303,6 +305,7 @@ class BusReplayer:
             self.replayer.publish = self._publish
         else:
             self.replayer = Replayer(log, self._publish, settings)
+        self.replayer.on_realtime = _prefer_senders
         # Declared up front: a declaration costs milliseconds, which must not land on the
         # first message of each key (and subscribers see the publishers early).
         for key in self.replayer.keys[:1000]:
@@ -361,6 +364,13 @@ class BusReplayer:
     def close(self) -> None:
         for p in self._pubs.values():
             p.close()
+
+
+def _prefer_senders() -> str:
+    """Zenoh's tx threads real time too (the schedule's thread is): a put hands each sample
+    to them and would otherwise wait behind the machine's load for their lock."""
+    got = prefer_threads(ZENOH_SENDERS)
+    return ", ".join(got) or "no tx threads"
 
 
 @dataclass

@@ -35,6 +35,17 @@ _SPIN = 0.0015
 _SPIN_REALTIME = 0.0003
 
 
+def _thread_usage() -> dict[str, int] | None:
+    """The calling thread's involuntary context switches and page faults so far (Linux)."""
+    try:
+        import resource
+
+        r = resource.getrusage(resource.RUSAGE_THREAD)
+    except (ImportError, AttributeError, OSError):
+        return None
+    return {"preempted": r.ru_nivcsw, "minor_faults": r.ru_minflt, "major_faults": r.ru_majflt}
+
+
 def parse_remap(text: str) -> tuple[str, str]:
     """``"OLD=NEW"`` -> ``(old, new)``; ValueError naming the text when malformed."""
     old, sep, new = text.partition("=")
@@ -154,6 +165,9 @@ class Replayer:
         self.gc_pauses: list[tuple[float, float, int]] = []
         self.timing_setup: dict = {}  # what was done for the schedule (see run())
         self._spin = _SPIN
+        #: Called once the schedule's thread is real time (the bus's replayer gives Zenoh's
+        #: tx threads the policy too: a put would wait for them); returns what it did.
+        self.on_realtime: Callable[[], str] | None = None
         self.report = ReplayReport()
 
     # -- control (any thread) ------------------------------------------------------------------
@@ -228,11 +242,19 @@ class Replayer:
             gc.collect()
             gc.freeze()
             self.timing_setup = {"scheduling": prio.describe(), "spin_ms": self._spin * 1e3}
+            if prio.realtime and self.on_realtime is not None:
+                self.timing_setup["senders"] = self.on_realtime()
         if self.s.timing_detail:  # after the collection above: only the pass's pauses
             gc.callbacks.append(self._on_gc)
+        usage = _thread_usage()
         try:
             return self._run()
         finally:
+            if self.s.timing_detail and usage is not None:
+                # preempted (involuntary switches) or faulting: what the thread met
+                self.timing_setup["thread"] = {
+                    k: v - usage[k] for k, v in (_thread_usage() or usage).items()
+                }
             if prio is not None:
                 restore(prio)
                 gc.unfreeze()

@@ -58,6 +58,7 @@ def explain(detail, gc_pauses, threshold: float = 0.5e-3) -> dict:
     i = int(np.argmax(late))
     d, w, ps, pe = a[i]
     worst = {
+        "due": float(d),  # monotonic s: CLOCK_MONOTONIC is the machine's, not the process's
         "late": float(pe - d),
         "wake": float(max(0.0, w - d)) if w else 0.0,
         "spin": float(ps - max(d, w)),
@@ -72,6 +73,12 @@ def explain(detail, gc_pauses, threshold: float = 0.5e-3) -> dict:
         "max": float(late.max()),
         "threshold": threshold,
         "late": int((late > threshold).sum()),
+        # (due, lateness, cause) of the latest 100 past the threshold: to set beside what
+        # the machine did then (benchmarks/replay_timing.py: the hypervisor's steal)
+        "late_ones": [
+            [float(a[i, 0]), float(late[i]), _cause(*a[i], gc_pauses)]
+            for i in sorted(np.flatnonzero(late > threshold), key=lambda i: -late[i])[:100]
+        ],
         "causes": causes,
         "worst": worst,
         "put_max": float((put_end - put_start).max()),
