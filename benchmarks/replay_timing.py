@@ -107,20 +107,44 @@ def replay(tree: Path, log: Path, endpoint: str, timing: Path | None, flags=()) 
     return out
 
 
+def _where(late: float, sched: list[float]) -> str:
+    """Where a miss's time went, from the thread's schedstat since the put before it."""
+    if len(sched) < 2:
+        return "?"
+    on_cpu, waited = sched
+    if waited >= 0.5 * late:
+        return "waited for a CPU"
+    if on_cpu >= 0.5 * late:
+        return "lost while on a CPU"
+    return "asleep past due"
+
+
 def steal_beside(d: dict, sampler: StealSampler | None) -> str:
-    """The misses (> 2 ms) set beside the hypervisor's steal of each CPU around them."""
-    misses = [(due, late, cause) for due, late, cause in d.get("late_ones", []) if late > 2e-3]
-    if not misses or sampler is None:
-        return f"misses > 2 ms: {len(misses)}"
-    near = [sampler.around(due, 0.02, late + 0.02) for due, late, _c in misses]
-    stolen = sum(1 for n in near if n and max(n) > 0)
-    w_due, w_late, _ = max(misses, key=lambda m: m[1])
-    worst = sampler.around(w_due, 0.02, w_late + 0.02)
-    return (
-        f"misses > 2 ms: {len(misses)} ({', '.join(sorted({c for *_, c in misses}))}), "
-        f"{stolen} of them within 20 ms of steal; around the worst, steal per CPU "
-        f"{'/'.join(f'{x:.0f}' for x in worst)} ms"
-    )
+    """The misses (> 2 ms): where the thread's time went (its schedstat), and the
+    hypervisor's steal of each CPU around them."""
+    misses = [m for m in d.get("late_ones", []) if m[1] > 2e-3]
+    if not misses:
+        return "misses > 2 ms: 0"
+    where: dict[str, int] = {}
+    for m in misses:
+        w = _where(m[1], m[3:])
+        where[w] = where.get(w, 0) + 1
+    worst = max(misses, key=lambda m: m[1])
+    out = f"misses > 2 ms: {len(misses)} ({', '.join(f'{k} {v}' for k, v in where.items())})"
+    if len(worst) >= 5:
+        out += (
+            f"; the worst's thread since the put before: on a CPU {worst[3] * 1e3:.2f} ms, "
+            f"waiting for one {worst[4] * 1e3:.2f} ms"
+        )
+    if sampler is not None:
+        near = [sampler.around(m[0], 0.02, m[1] + 0.02) for m in misses]
+        stolen = sum(1 for n in near if n and max(n) > 0)
+        w = sampler.around(worst[0], 0.02, worst[1] + 0.02)
+        out += (
+            f"; {stolen} within 20 ms of steal, around the worst steal per CPU "
+            f"{'/'.join(f'{x:.0f}' for x in w)} ms"
+        )
+    return out
 
 
 def show(

@@ -362,7 +362,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
         from agents.recorder.replay_timing import write_timing_file
 
         r = agent.replay.replayer
-        write_timing_file(args.timing_file, r.detail, r.gc_pauses, {"setup": r.timing_setup})
+        write_timing_file(
+            args.timing_file, r.detail, r.gc_pauses, {"setup": r.timing_setup}, sched=r.sched
+        )
     return code
 
 

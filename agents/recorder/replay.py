@@ -35,6 +35,28 @@ _SPIN = 0.0015
 _SPIN_REALTIME = 0.0003
 
 
+class _SchedClock:
+    """The calling thread's ``/proc/thread-self/schedstat``: (ns on a CPU, ns waiting
+    runnable for one); (0, 0) where there is none. One pread a message (~5 us), after its
+    put, only with ``timing_detail``."""
+
+    def __init__(self):
+        try:
+            self._fd: int | None = os.open("/proc/thread-self/schedstat", os.O_RDONLY)
+        except OSError:
+            self._fd = None
+
+    def read(self) -> tuple[int, int]:
+        if self._fd is None:
+            return (0, 0)
+        on_cpu, waited, _slices = os.pread(self._fd, 96, 0).split()
+        return (int(on_cpu), int(waited))
+
+    def __del__(self):
+        if self._fd is not None:
+            os.close(self._fd)
+
+
 def _thread_usage() -> dict[str, int] | None:
     """The calling thread's involuntary context switches and page faults so far (Linux)."""
     try:
@@ -162,6 +184,12 @@ class Replayer:
         # garbage collection, so that a late message can be told apart: a GC pause, a
         # blocking put, a late wake-up from the sleep, or the spin preempted.
         self.detail: list[tuple[float, float, float, float]] = []
+        # and, beside each, the thread's own clock after its put (Linux schedstat, ns): time
+        # on a CPU and time waiting runnable for one. A late message whose lateness is
+        # neither was asleep past its due time (the wake-up itself came late: a halted
+        # virtual CPU the hypervisor ran late); one that was on a CPU the whole time lost
+        # it while running (the hypervisor took the CPU: steal, or interrupts).
+        self.sched: list[tuple[int, int]] = []
         self.gc_pauses: list[tuple[float, float, int]] = []
         self.timing_setup: dict = {}  # what was done for the schedule (see run())
         self._spin = _SPIN
@@ -303,6 +331,7 @@ class Replayer:
         monotonic = time.monotonic
         remapped: dict[str, str] = {}
         detail = self.detail.append if self.s.timing_detail else None
+        sched = _SchedClock() if detail is not None else None
         spin = self._spin
         for log_ns, key, payload, _pub, _seq in iter_raw(self.path, self.keys, start_ns, end_ns):
             if self._attention:
@@ -346,6 +375,8 @@ class Replayer:
                 late.append(put_end - due)
                 if detail is not None:
                     detail((due, woke, put_start, put_end))
+                    if sched is not None:
+                        self.sched.append(sched.read())
             report.published += 1
             self._position_ns = log_ns
         return None

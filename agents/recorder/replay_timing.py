@@ -10,6 +10,10 @@ first that explains most of its lateness:
 - ``wake``: the sleep returned after the due time (the scheduler woke the thread late);
 - ``spin``: it woke in time but the put started late (preempted while spinning, or the
   GIL held by another thread).
+
+With the thread's schedstat (``Replayer.sched``), each of the latest late messages also
+says how long the thread was on a CPU and waiting runnable for one since the put before:
+lateness that is neither was spent asleep past the due time.
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ def _cause(due, woke, put_start, put_end, gc_pauses) -> str:
     return "spin"
 
 
-def explain(detail, gc_pauses, threshold: float = 0.5e-3) -> dict:
+def explain(detail, gc_pauses, threshold: float = 0.5e-3, sched=None) -> dict:
     """Lateness figures and causes (seconds) of the messages later than ``threshold``.
 
     Returns ``count``, ``p50``, ``p99``, ``max``; ``late`` (how many past the threshold)
@@ -76,7 +80,7 @@ def explain(detail, gc_pauses, threshold: float = 0.5e-3) -> dict:
         # (due, lateness, cause) of the latest 100 past the threshold: to set beside what
         # the machine did then (benchmarks/replay_timing.py: the hypervisor's steal)
         "late_ones": [
-            [float(a[i, 0]), float(late[i]), _cause(*a[i], gc_pauses)]
+            [float(a[i, 0]), float(late[i]), _cause(*a[i], gc_pauses), *_between(sched, i)]
             for i in sorted(np.flatnonzero(late > threshold), key=lambda i: -late[i])[:100]
         ],
         "causes": causes,
@@ -89,8 +93,21 @@ def explain(detail, gc_pauses, threshold: float = 0.5e-3) -> dict:
     }
 
 
-def write_timing_file(path: str | Path, detail, gc_pauses, extra: dict | None = None) -> dict:
-    """Write :func:`explain`'s figures (and ``extra``) as JSON to ``path``; return them."""
-    out = {**explain(detail, gc_pauses), **(extra or {})}
+def _between(sched, i: int) -> list[float]:
+    """Seconds the thread spent on a CPU and waiting runnable for one between the put before
+    message ``i`` and its own (``Replayer.sched``); [] without them."""
+    if not sched or i == 0 or i >= len(sched):
+        return []
+    (c0, w0), (c1, w1) = sched[i - 1], sched[i]
+    return [(c1 - c0) * 1e-9, (w1 - w0) * 1e-9]
+
+
+def write_timing_file(
+    path: str | Path, detail, gc_pauses, extra: dict | None = None, sched=None
+) -> dict:
+    """Write :func:`explain`'s figures (and ``extra``) as JSON to ``path``; return them.
+    ``sched``: the thread's schedstat after each put (``Replayer.sched``): each late message
+    then says how long the thread was on a CPU and waiting for one since the previous put."""
+    out = {**explain(detail, gc_pauses, sched=sched), **(extra or {})}
     Path(path).write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
     return out

@@ -78,3 +78,37 @@ def test_replay_keeps_the_detail_of_each_message_and_leaves_gc_as_it_was(tmp_pat
     out = write_timing_file(tmp_path / "t.json", r.detail, r.gc_pauses, {"setup": r.timing_setup})
     assert json.loads((tmp_path / "t.json").read_text())["count"] == 30 == out["count"]
     assert out["max"] == pytest.approx(report.lateness.max)
+
+
+def test_each_late_message_says_where_its_thread_was():
+    ms, ns = 1e-3, 1_000_000
+    detail = [
+        (1.0, 0.999, 1.0, 1.0 + 0.05 * ms),  # on time
+        (2.0, 2.0 + 3 * ms, 2.0 + 3 * ms, 2.0 + 3.1 * ms),  # woke 3 ms late
+        (3.0, 2.999, 3.0 + 2 * ms, 3.0 + 2.1 * ms),  # woke in time, put started late
+    ]
+    # (ns on a CPU, ns waiting runnable) after each put: asleep through the first miss,
+    # waiting for a CPU through the second
+    sched = [(10 * ns, 0), (10 * ns + ns // 5, ns // 10), (11 * ns, 2 * ns)]
+    rows = {round(r[1] / ms, 1): r for r in explain(detail, [], sched=sched)["late_ones"]}
+    assert rows.keys() == {3.1, 2.1}
+    assert rows[3.1][2] == "wake" and rows[3.1][3:] == pytest.approx([0.2 * ms, 0.1 * ms])
+    assert rows[2.1][2] == "spin" and rows[2.1][3:] == pytest.approx([0.8 * ms, 1.9 * ms])
+    assert [len(r) for r in explain(detail, [])["late_ones"]] == [3, 3]  # without schedstat
+
+
+def test_replay_reads_its_threads_clock_and_calls_on_realtime(tmp_path):
+    _log(tmp_path / "a.mcap", n=10)
+    s = ReplaySettings(rate=1.0, timing_detail=True, realtime=True)
+    r = Replayer(tmp_path / "a.mcap", lambda k, p: None, s)
+    r.on_realtime = lambda: "tx-test"
+    r.run()
+    assert len(r.sched) == len(r.detail) == 10
+    if os.path.exists("/proc/thread-self/schedstat"):
+        on_cpu = [c for c, _w in r.sched]
+        assert on_cpu == sorted(on_cpu) and on_cpu[-1] > on_cpu[0]
+    if r.timing_setup["scheduling"].startswith("SCHED_FIFO"):
+        assert r.timing_setup["senders"] == "tx-test"
+    else:
+        assert "senders" not in r.timing_setup
+    assert set(r.timing_setup["thread"]) == {"preempted", "minor_faults", "major_faults"}
