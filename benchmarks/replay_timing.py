@@ -8,7 +8,7 @@ collection (``gc.callbacks``), a blocking put (the publish call's own duration),
 wake-up from the sleep (the scheduler), or a preempted spin, and the worst one is split
 into its parts; this tree runs as it comes (a real-time policy for the schedule's thread
 where the OS allows it, ``common/realtime.py``, and Zenoh's tx threads that send its puts)
-and with ``--no-realtime``. Each miss (> 2 ms) is set beside the hypervisor's steal of each
+and with ``--no-realtime``, and once more without a timing file, as the baseline runs. Each miss (> 2 ms) is set beside the hypervisor's steal of each
 CPU around it (``/proc/stat`` sampled every 5 ms: ``burner.StealSampler``). The baseline is the replayer of ``--baseline REF`` (default ``main``),
 exported with ``git archive`` and run the same way; runs alternate baseline / this tree.
 
@@ -116,7 +116,9 @@ def _where(late: float, sched: list[float]) -> str:
         return "waited for a CPU"
     if on_cpu >= 0.5 * late:
         return "lost while on a CPU"
-    return "asleep past due"
+    # The task clocks leave stolen time out (paravirt steal accounting): a thread the
+    # hypervisor stopped looks the same as one asleep past its due time.
+    return "asleep or stolen"
 
 
 def steal_beside(d: dict, sampler: StealSampler | None) -> str:
@@ -152,7 +154,7 @@ def show(
 ) -> None:
     verdict = "ok" if r["max"] <= 2.0 else "MISSED"
     print(
-        f"  {name:<24} p50 {r['p50']:.3f} ms  p99 {r['p99']:.3f} ms  max {r['max']:.3f} ms "
+        f"  {name:<26} p50 {r['p50']:.3f} ms  p99 {r['p99']:.3f} ms  max {r['max']:.3f} ms "
         f"(target max <= 2 ms: {verdict})  [load {load}, runnable {run_q}, "
         f"steal {steal:.0f} ms]"
     )
@@ -205,7 +207,7 @@ def main() -> int:
         )
         try:
             with (
-                Burner(args.burn, seconds=args.repeat * 3 * (args.seconds + 10) + 30),
+                Burner(args.burn, seconds=args.repeat * 4 * (args.seconds + 10) + 30),
                 StealSampler() as sampler,
             ):
                 if args.burn:
@@ -214,6 +216,8 @@ def main() -> int:
                     runs = [
                         ("this tree --no-realtime", ROOT, tmp / f"n{k}.json", ["--no-realtime"]),
                         ("this tree", ROOT, tmp / f"t{k}.json", []),
+                        # as the baseline runs: no timing file (its records cost each message)
+                        ("this tree, no timing file", ROOT, None, []),
                     ]
                     if base is not None:
                         runs.insert(0, (f"baseline {args.baseline}", base, None, []))
@@ -225,7 +229,7 @@ def main() -> int:
             sub_bus.close()
             router.terminate()
             router.wait(timeout=10)
-        print(f"subscriber got {sub.received} of {n * args.repeat * (3 if base else 2)}")
+        print(f"subscriber got {sub.received} of {n * args.repeat * (4 if base else 3)}")
     print(f"load at end: {loadavg()}")
     return 0
 

@@ -186,9 +186,10 @@ class Replayer:
         self.detail: list[tuple[float, float, float, float]] = []
         # and, beside each, the thread's own clock after its put (Linux schedstat, ns): time
         # on a CPU and time waiting runnable for one. A late message whose lateness is
-        # neither was asleep past its due time (the wake-up itself came late: a halted
-        # virtual CPU the hypervisor ran late); one that was on a CPU the whole time lost
-        # it while running (the hypervisor took the CPU: steal, or interrupts).
+        # neither was asleep past its due time (the wake-up itself came late) or stopped by
+        # the hypervisor; one that was on a CPU the whole time lost
+        # it while running (interrupts; stolen time is left out of the task clock, so a
+        # thread the hypervisor stopped looks like one asleep).
         self.sched: list[tuple[int, int]] = []
         self.gc_pauses: list[tuple[float, float, int]] = []
         self.timing_setup: dict = {}  # what was done for the schedule (see run())
