@@ -97,7 +97,8 @@ def _register_camera(sub: argparse._SubParsersAction, parent: argparse.ArgumentP
         "--no-priority",
         action="store_true",
         help="do not ask for a real-time policy for the thread that localizes and publishes "
-        "the pose (asked by default; granted to root, CAP_SYS_NICE or an rtprio limit)",
+        "the pose (asked by default; granted to root, CAP_SYS_NICE or an rtprio limit; "
+        "also [bus] priority = false)",
     )
     p.add_argument(
         "--timing-file",
@@ -282,7 +283,8 @@ def cmd_camera(args: argparse.Namespace) -> int:
     if args.hd_record:
         cfg.camera.hd_record = args.hd_record
     stop = install_stop_handlers()
-    agent = CameraAgent(cfg, priority=not args.no_priority, timing=bool(args.timing_file))
+    priority = not args.no_priority and cfg.bus.priority  # [bus] priority = false: off too
+    agent = CameraAgent(cfg, priority=priority, timing=bool(args.timing_file))
     print(
         f"terresoro camera: source {agent.source_spec}, calibration "
         f"{agent.cal.path or agent.cal.name}, robot {cfg.bus.robot}",

@@ -131,8 +131,9 @@ def _register_replay(sub: argparse._SubParsersAction, parent: argparse.ArgumentP
     p.add_argument(
         "--no-realtime",
         action="store_true",
-        help="at rate > 0, do not ask for a real-time policy for the schedule's thread "
-        "(asked by default; granted to root, CAP_SYS_NICE or an rtprio limit)",
+        help="at rate > 0, do not ask for a real-time policy for the schedule's thread and "
+        "Zenoh's tx threads (asked by default; granted to root, CAP_SYS_NICE or an rtprio "
+        "limit; also [bus] priority = false)",
     )
     p.add_argument(
         "--timing-file",
@@ -322,7 +323,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         remap=parse_remap(args.remap_robot) if args.remap_robot else None,
         paused=args.paused,
         timing_detail=bool(args.timing_file),
-        realtime=not args.no_realtime,
+        realtime=not args.no_realtime and cfg.bus.priority,  # [bus] priority = false too
     )
     import sys
 
