@@ -19,6 +19,11 @@ is a subclass of :class:`AgentShell` and lives the same way:
     undoes it all (subclass's :meth:`~AgentShell.teardown`, then the bus: undeclaring the
     token, so others see the agent go); idempotent.
 
+An agent's control path (:attr:`~AgentShell.realtime_topics`, the planner's ``pose``) runs
+real time where the OS allows it: the subscriptions of those topics get a worker thread and
+Zenoh's receive threads under ``SCHED_FIFO`` (:mod:`common.realtime`), unless ``[bus]
+priority = false``; the status reply's ``realtime`` says what each got.
+
 :func:`run_agent` is what every ``terresoro <agent>`` command calls: start, run until
 SIGINT/SIGTERM (:func:`common.lifecycle.install_stop_handlers`), close.
 """
