@@ -25,6 +25,7 @@ for the thread), the pose step, the put, and put -> arrival (Zenoh's threads in 
 processes, the router and this process's subscriber). Target: p99 < 5 ms at load 4.
 
     .venv/bin/python benchmarks/capture.py [--load 4 | --burn N] [--frames 600] [--repeat 2]
+    .venv/bin/python benchmarks/capture.py --flood
 """
 
 from __future__ import annotations
@@ -142,6 +143,73 @@ def show(name: str, lat: np.ndarray, arrivals, detail, steal: float, rx: str = "
         )
 
 
+_FLOOD_PUBLISHER = """
+import time
+from common.bus import Bus, BusConfig
+from common.messages import Pose
+bus = Bus(BusConfig(connect=[{ep!r}]))
+pub, end = bus.publisher("pose"), time.monotonic() + {seconds}
+while time.monotonic() < end:
+    pub.put(Pose(x=1.0, y=0.0, theta=0.0))
+bus.close()
+"""
+_SPINNER = (
+    "import time\nend = time.monotonic() + {seconds}\nwhile time.monotonic() < end:\n    pass\n"
+)
+
+
+def _cpu_ticks(path: str) -> int:
+    """utime + stime of a ``/proc/.../stat`` file (clock ticks)."""
+    with open(path) as f:
+        stat = f.read()
+    fields = stat[stat.index(")") + 2 :].split()
+    return int(fields[11]) + int(fields[12])
+
+
+def flood(seconds: float = 4.0) -> None:
+    """A flood of poses (as fast as a publisher puts) into a real-time subscription whose
+    handler is busy 1 ms a pose, with a normal CPU-bound process pinned to the same CPU:
+    how much of that CPU each gets (the kernel's rt throttle and fair server at work)."""
+    endpoint, router = start_router()
+    bus = Bus(BusConfig(connect=[endpoint]))
+    handled = [0]
+
+    def busy(_pose) -> None:  # a supervisor that takes 1 ms a pose
+        end = time.perf_counter() + 1e-3
+        while time.perf_counter() < end:
+            pass
+        handled[0] += 1
+
+    sub = bus.subscribe("pose", busy, realtime=True)
+    env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
+    spin = subprocess.Popen([sys.executable, "-c", _SPINNER.format(seconds=seconds + 3)])
+    code = _FLOOD_PUBLISHER.format(ep=endpoint, seconds=seconds + 2)
+    pub = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, env=env)
+    try:
+        deadline = time.monotonic() + 10
+        while not sub.thread_policy and time.monotonic() < deadline:
+            time.sleep(0.05)  # the first poses: the worker has taken its policy
+        cpu = sorted(os.sched_getaffinity(0))[0]
+        os.sched_setaffinity(spin.pid, {cpu})
+        os.sched_setaffinity(sub._worker.native_id, {cpu})
+        worker = f"/proc/self/task/{sub._worker.native_id}/stat"
+        w0, s0, t0 = _cpu_ticks(worker), _cpu_ticks(f"/proc/{spin.pid}/stat"), time.monotonic()
+        time.sleep(seconds)
+        w1, s1, t1 = _cpu_ticks(worker), _cpu_ticks(f"/proc/{spin.pid}/stat"), time.monotonic()
+    finally:
+        stop(pub, spin)
+        bus.close()
+        stop(router)
+        process_policy(os.getpid(), False)
+    share = 100 / os.sysconf("SC_CLK_TCK") / (t1 - t0)
+    print(
+        f"flood: over {t1 - t0:.1f} s on CPU {cpu}, the real-time subscription "
+        f"({sub.thread_policy or 'no policy'}) took {(w1 - w0) * share:.0f} % of it, a normal "
+        f"CPU-bound process pinned there {(s1 - s0) * share:.0f} %; {handled[0]} poses handled "
+        f"of {sub.received} received (the ring keeps the newest) [load {loadavg()}]"
+    )
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--burn", type=int, default=None, help="CPU-bound background processes")
@@ -154,7 +222,16 @@ def main() -> int:
     ap.add_argument("--frames", type=int, default=600, help="frames a run (at 30 Hz)")
     ap.add_argument("--repeat", type=int, default=2, help="runs of each camera, alternating")
     ap.add_argument("--baseline", default="main", help="git ref of the baseline camera")
+    ap.add_argument(
+        "--flood",
+        action="store_true",
+        help="instead: a flood of poses into a real-time subscription beside a normal process "
+        "pinned to its CPU (what the real-time threads leave the machine)",
+    )
     args = ap.parse_args()
+    if args.flood:
+        flood()
+        return 0
     print(f"load at start: {loadavg()}")
     if args.burn is None:  # the machine is shared: top its load up to --load
         args.burn = burners_for(args.load)
