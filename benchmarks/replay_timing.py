@@ -7,7 +7,9 @@ writes ``--timing-file``: each late message (> 0.5 ms) is put in one class, a ga
 collection (``gc.callbacks``), a blocking put (the publish call's own duration), a late
 wake-up from the sleep (the scheduler), or a preempted spin, and the worst one is split
 into its parts; this tree runs as it comes (a real-time policy for the schedule's thread
-where the OS allows it, ``common/realtime.py``) and with ``--no-realtime``. The baseline is the replayer of ``--baseline REF`` (default ``main``),
+where the OS allows it, ``common/realtime.py``, and Zenoh's tx threads that send its puts)
+and with ``--no-realtime``, and once more without a timing file, as the baseline runs. Each miss (> 2 ms) is set beside the hypervisor's steal of each
+CPU around it (``/proc/stat`` sampled every 5 ms: ``burner.StealSampler``). The baseline is the replayer of ``--baseline REF`` (default ``main``),
 exported with ``git archive`` and run the same way; runs alternate baseline / this tree.
 
 ``--burn N`` adds N CPU-bound processes (``benchmarks/burner.py``) for the whole run;
@@ -36,7 +38,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import msgpack  # noqa: E402
-from burner import Burner, burners_for, loadavg, runnable, steal_ms  # noqa: E402
+from burner import Burner, StealSampler, burners_for, loadavg, runnable, steal_ms  # noqa: E402
 
 from agents.recorder.log_writer import LogWriter  # noqa: E402
 from common.bus import Bus, BusConfig  # noqa: E402
@@ -73,16 +75,18 @@ def export(ref: str, dest: Path) -> Path | None:
     return dest / "tree"
 
 
-def start_router() -> tuple[str, subprocess.Popen]:
-    """A ``terresoro router`` on a free loopback port: (endpoint, process)."""
+def start_router(tree: Path = ROOT, flags=()) -> tuple[str, subprocess.Popen]:
+    """``tree``'s ``terresoro router`` on a free loopback port: (endpoint, process)."""
     from localize import wait_port
 
     from common.processes import free_port
 
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
-    quiet = {"cwd": ROOT, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
-    proc = subprocess.Popen([sys.executable, "-m", "agents.cli", "router", "--listen", ep], **quiet)
+    env = {"PYTHONPATH": str(tree), "PATH": "/usr/bin:/bin"}
+    quiet = {"cwd": tree, "env": env, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    cmd = [sys.executable, "-m", "agents.cli", "router", "--listen", ep, *flags]
+    proc = subprocess.Popen(cmd, **quiet)
     wait_port(port)
     return ep, proc
 
@@ -103,10 +107,54 @@ def replay(tree: Path, log: Path, endpoint: str, timing: Path | None, flags=()) 
     return out
 
 
-def show(name: str, r: dict, load: str, run_q: int, steal: float) -> None:
+def _where(late: float, sched: list[float]) -> str:
+    """Where a miss's time went, from the thread's schedstat since the put before it."""
+    if len(sched) < 2:
+        return "?"
+    on_cpu, waited = sched
+    if waited >= 0.5 * late:
+        return "waited for a CPU"
+    if on_cpu >= 0.5 * late:
+        return "lost while on a CPU"
+    # The task clocks leave stolen time out (paravirt steal accounting): a thread the
+    # hypervisor stopped looks the same as one asleep past its due time.
+    return "asleep or stolen"
+
+
+def steal_beside(d: dict, sampler: StealSampler | None) -> str:
+    """The misses (> 2 ms): where the thread's time went (its schedstat), and the
+    hypervisor's steal of each CPU around them."""
+    misses = [m for m in d.get("late_ones", []) if m[1] > 2e-3]
+    if not misses:
+        return "misses > 2 ms: 0"
+    where: dict[str, int] = {}
+    for m in misses:
+        w = _where(m[1], m[3:])
+        where[w] = where.get(w, 0) + 1
+    worst = max(misses, key=lambda m: m[1])
+    out = f"misses > 2 ms: {len(misses)} ({', '.join(f'{k} {v}' for k, v in where.items())})"
+    if len(worst) >= 5:
+        out += (
+            f"; the worst's thread since the put before: on a CPU {worst[3] * 1e3:.2f} ms, "
+            f"waiting for one {worst[4] * 1e3:.2f} ms"
+        )
+    if sampler is not None:
+        near = [sampler.around(m[0], 0.02, m[1] + 0.02) for m in misses]
+        stolen = sum(1 for n in near if n and max(n) > 0)
+        w = sampler.around(worst[0], 0.02, worst[1] + 0.02)
+        out += (
+            f"; {stolen} within 20 ms of steal, around the worst steal per CPU "
+            f"{'/'.join(f'{x:.0f}' for x in w)} ms"
+        )
+    return out
+
+
+def show(
+    name: str, r: dict, load: str, run_q: int, steal: float, sampler: StealSampler | None = None
+) -> None:
     verdict = "ok" if r["max"] <= 2.0 else "MISSED"
     print(
-        f"  {name:<24} p50 {r['p50']:.3f} ms  p99 {r['p99']:.3f} ms  max {r['max']:.3f} ms "
+        f"  {name:<26} p50 {r['p50']:.3f} ms  p99 {r['p99']:.3f} ms  max {r['max']:.3f} ms "
         f"(target max <= 2 ms: {verdict})  [load {load}, runnable {run_q}, "
         f"steal {steal:.0f} ms]"
     )
@@ -125,6 +173,7 @@ def show(name: str, r: dict, load: str, run_q: int, steal: float) -> None:
             f"{d['gc_count']} GC pauses, longest {d['gc_max'] * 1e3:.3f} ms; "
             f"setup: {d.get('setup', {})}"
         )
+        print(f"    {steal_beside(d, sampler)}")
 
 
 def main() -> int:
@@ -157,25 +206,30 @@ def main() -> int:
             f"`terresoro replay` to a subscriber through a router, {args.burn} burners"
         )
         try:
-            with Burner(args.burn, seconds=args.repeat * 2 * (args.seconds + 10) + 30):
+            with (
+                Burner(args.burn, seconds=args.repeat * 4 * (args.seconds + 10) + 30),
+                StealSampler() as sampler,
+            ):
                 if args.burn:
                     time.sleep(2.0)  # let the burners take the cores before measuring
                 for k in range(args.repeat):
                     runs = [
                         ("this tree --no-realtime", ROOT, tmp / f"n{k}.json", ["--no-realtime"]),
                         ("this tree", ROOT, tmp / f"t{k}.json", []),
+                        # as the baseline runs: no timing file (its records cost each message)
+                        ("this tree, no timing file", ROOT, None, []),
                     ]
                     if base is not None:
                         runs.insert(0, (f"baseline {args.baseline}", base, None, []))
                     for name, tree, timing, flags in runs:
                         steal0 = steal_ms()
                         r = replay(tree, log, endpoint, timing, flags)
-                        show(name, r, loadavg(), runnable(), steal_ms() - steal0)
+                        show(name, r, loadavg(), runnable(), steal_ms() - steal0, sampler)
         finally:
             sub_bus.close()
             router.terminate()
             router.wait(timeout=10)
-        print(f"subscriber got {sub.received} of {n * args.repeat * (3 if base else 2)}")
+        print(f"subscriber got {sub.received} of {n * args.repeat * (4 if base else 3)}")
     print(f"load at end: {loadavg()}")
     return 0
 

@@ -131,8 +131,9 @@ def _register_replay(sub: argparse._SubParsersAction, parent: argparse.ArgumentP
     p.add_argument(
         "--no-realtime",
         action="store_true",
-        help="at rate > 0, do not ask for a real-time policy for the schedule's thread "
-        "(asked by default; granted to root, CAP_SYS_NICE or an rtprio limit)",
+        help="at rate > 0, do not ask for a real-time policy for the schedule's thread and "
+        "Zenoh's tx threads (asked by default; granted to root, CAP_SYS_NICE or an rtprio "
+        "limit; also [bus] priority = false)",
     )
     p.add_argument(
         "--timing-file",
@@ -322,7 +323,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         remap=parse_remap(args.remap_robot) if args.remap_robot else None,
         paused=args.paused,
         timing_detail=bool(args.timing_file),
-        realtime=not args.no_realtime,
+        realtime=not args.no_realtime and cfg.bus.priority,  # [bus] priority = false too
     )
     import sys
 
@@ -362,7 +363,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
         from agents.recorder.replay_timing import write_timing_file
 
         r = agent.replay.replayer
-        write_timing_file(args.timing_file, r.detail, r.gc_pauses, {"setup": r.timing_setup})
+        write_timing_file(
+            args.timing_file, r.detail, r.gc_pauses, {"setup": r.timing_setup}, sched=r.sched
+        )
     return code
 
 

@@ -35,6 +35,39 @@ _SPIN = 0.0015
 _SPIN_REALTIME = 0.0003
 
 
+class _SchedClock:
+    """The calling thread's ``/proc/thread-self/schedstat``: (ns on a CPU, ns waiting
+    runnable for one); (0, 0) where there is none. One pread a message (~5 us), after its
+    put, only with ``timing_detail``."""
+
+    def __init__(self):
+        try:
+            self._fd: int | None = os.open("/proc/thread-self/schedstat", os.O_RDONLY)
+        except OSError:
+            self._fd = None
+
+    def read(self) -> tuple[int, int]:
+        if self._fd is None:
+            return (0, 0)
+        on_cpu, waited, _slices = os.pread(self._fd, 96, 0).split()
+        return (int(on_cpu), int(waited))
+
+    def __del__(self):
+        if self._fd is not None:
+            os.close(self._fd)
+
+
+def _thread_usage() -> dict[str, int] | None:
+    """The calling thread's involuntary context switches and page faults so far (Linux)."""
+    try:
+        import resource
+
+        r = resource.getrusage(resource.RUSAGE_THREAD)
+    except (ImportError, AttributeError, OSError):
+        return None
+    return {"preempted": r.ru_nivcsw, "minor_faults": r.ru_minflt, "major_faults": r.ru_majflt}
+
+
 def parse_remap(text: str) -> tuple[str, str]:
     """``"OLD=NEW"`` -> ``(old, new)``; ValueError naming the text when malformed."""
     old, sep, new = text.partition("=")
@@ -151,9 +184,19 @@ class Replayer:
         # garbage collection, so that a late message can be told apart: a GC pause, a
         # blocking put, a late wake-up from the sleep, or the spin preempted.
         self.detail: list[tuple[float, float, float, float]] = []
+        # and, beside each, the thread's own clock after its put (Linux schedstat, ns): time
+        # on a CPU and time waiting runnable for one. A late message whose lateness is
+        # neither was asleep past its due time (the wake-up itself came late) or stopped by
+        # the hypervisor; one that was on a CPU the whole time lost
+        # it while running (interrupts; stolen time is left out of the task clock, so a
+        # thread the hypervisor stopped looks like one asleep).
+        self.sched: list[tuple[int, int]] = []
         self.gc_pauses: list[tuple[float, float, int]] = []
         self.timing_setup: dict = {}  # what was done for the schedule (see run())
         self._spin = _SPIN
+        #: Called once the schedule's thread is real time (the bus's replayer gives Zenoh's
+        #: tx threads the policy too: a put would wait for them); returns what it did.
+        self.on_realtime: Callable[[], str] | None = None
         self.report = ReplayReport()
 
     # -- control (any thread) ------------------------------------------------------------------
@@ -228,11 +271,19 @@ class Replayer:
             gc.collect()
             gc.freeze()
             self.timing_setup = {"scheduling": prio.describe(), "spin_ms": self._spin * 1e3}
+            if prio.realtime and self.on_realtime is not None:
+                self.timing_setup["senders"] = self.on_realtime()
         if self.s.timing_detail:  # after the collection above: only the pass's pauses
             gc.callbacks.append(self._on_gc)
+        usage = _thread_usage()
         try:
             return self._run()
         finally:
+            if self.s.timing_detail and usage is not None:
+                # preempted (involuntary switches) or faulting: what the thread met
+                self.timing_setup["thread"] = {
+                    k: v - usage[k] for k, v in (_thread_usage() or usage).items()
+                }
             if prio is not None:
                 restore(prio)
                 gc.unfreeze()
@@ -281,6 +332,7 @@ class Replayer:
         monotonic = time.monotonic
         remapped: dict[str, str] = {}
         detail = self.detail.append if self.s.timing_detail else None
+        sched = _SchedClock() if detail is not None else None
         spin = self._spin
         for log_ns, key, payload, _pub, _seq in iter_raw(self.path, self.keys, start_ns, end_ns):
             if self._attention:
@@ -324,6 +376,8 @@ class Replayer:
                 late.append(put_end - due)
                 if detail is not None:
                     detail((due, woke, put_start, put_end))
+                    if sched is not None:
+                        self.sched.append(sched.read())
             report.published += 1
             self._position_ns = log_ns
         return None
