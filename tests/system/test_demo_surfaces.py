@@ -16,6 +16,7 @@ from mcap.reader import make_reader
 from support import ROOT, terresoro_cmd
 
 from agents.planner.planner import Planner
+from common.gaits import load_libraries
 
 WORLD = ROOT / "worlds" / "strip4.toml"
 GAITS = ROOT / "gaits" / "terresoro4_surfaces.toml"
@@ -57,7 +58,8 @@ def test_demo_on_a_strip_identifies_publishes_records_and_replans(tmp_path):
         elif topic == "terresoro/r1/supervisor/status":
             statuses.add(msgpack.unpackb(data).get("surface", ""))
     assert len(surfaces) > 20, text
-    names = {"default", "slippery", "lopsided"}
+    names = set(load_libraries(GAITS).surfaces)  # every surface of the file, no other
+    assert {"default", "slippery", "lopsided"} <= names
     assert all(set(s["probabilities"]) == names for s in surfaces)
     assert {s["map_surface"] for s in surfaces} >= {"default", "slippery"}
     # the strip is crossed: the robot is identified on it, with the event and a re-plan
