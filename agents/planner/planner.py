@@ -45,6 +45,7 @@ import numpy as np
 
 from agents.planner import uncertainty
 from agents.planner.costmap import CostMap, build_costmap
+from agents.planner.cross_surface import cross_surface_library
 from agents.planner.lattice import LatticeOptions, Primitives, SurfacePrimitives, search
 from agents.planner.plan import GaitPlan
 from agents.planner.surface_map import SurfaceMap, surface_map, surface_speed, uniform_map
@@ -133,12 +134,15 @@ class Planner:
         check_surfaces([surface], self.libraries.surfaces, "planner surface", self.libraries.robot)
         return self.libraries[surface or self.surface]
 
-    def _table(self, surface: str, mode: str) -> Primitives:
-        """The lattice table of ``surface``'s library in ``mode`` (built once)."""
-        key = (mode, surface)
+    def _table(self, surface: str, mode: str, cross: bool = False) -> Primitives:
+        """The lattice table of ``surface``'s library in ``mode`` (built once); ``cross``:
+        with the other surfaces' gaits it has models of (:mod:`.cross_surface`)."""
+        key = (mode, surface, "cross") if cross else (mode, surface)
         hit = self._tables.get(key)
         if hit is None:
             lib = self.library if self.libraries is None else self.libraries[surface]
+            if cross:
+                lib = cross_surface_library(self.libraries, surface)
             opts = dataclasses.replace(self._options, mode=mode)
             hit = self._tables[key] = Primitives(lib, opts, surface)
         return hit
@@ -209,7 +213,10 @@ class Planner:
         one = smap.single
         if one is not None:
             return self._table(one if self.libraries is not None else "", mode)
-        tables = {n: self._table(n, mode) for n in smap.names}
+        # several surfaces: each may use the others' gaits it has models of (no forced turn
+        # at every boundary); one surface, above, keeps its own gaits (today's plans). The
+        # slowness (C_go) stays each surface's own library's (cross_surface module doc).
+        tables = {n: self._table(n, mode, cross=True) for n in smap.names}
         return SurfacePrimitives(tables, smap, self.costmap)
 
     def _slowness(self, smap: SurfaceMap):
