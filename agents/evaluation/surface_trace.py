@@ -1,0 +1,178 @@
+"""Where a surface arm's cycles go: one closed loop traced command by command (issue 22).
+
+The surface table (``docs/surface-eval.md``) gives each arm's median cycles; this says what
+they were spent on. :func:`trace_run` runs one seeded closed loop of an arm exactly as
+``terresoro eval --surfaces ARM`` does (the same setup, the same seed gives the same run)
+and keeps, for every gait command the supervisor sent, the gait, the cycles run, the floor
+under the true hub when it began and ended, the distance the hub moved and the distance the
+gait's model predicted (``cycles * |(dx, dy)|`` of that gait in the library of the floor
+where it began: what a planner told the truth expects). :func:`summarize_trace` folds that
+into cycles per floor and gait, the rotation cycles, and realized over predicted distance
+per floor (does the library the planner trusts there move as the simulator does?).
+
+    python -m agents.evaluation.surface_trace WORLD ARM [--robot-kind K] [--gaits G]
+                                              [--noise N] [--seeds K] [--json]
+
+prints one line per run (``--json``: one JSON object a line).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.evaluation.closed_loop import _Run
+from agents.evaluation.evaluate import check_library, sim_model, world_clearance
+from agents.evaluation.surface_arms import arm_config, arm_libraries, truth_world
+from agents.planner.planner import Planner
+from common.config import Config
+from common.gaits import GaitLibraries
+from common.world import load_world
+
+__all__ = ["Step", "trace_run", "summarize_trace", "main"]
+
+# the gait file docs/make_surface_eval.py gives each robot (its libraries per surface)
+_TABLE_GAITS = {"terresoro3": "published", "terresoro4": "terresoro4_surfaces"}
+
+
+@dataclass
+class Step:
+    """One gait command as it ran."""
+
+    gait: str
+    cycles: int
+    floor_start: str  # the floor's surface under the true hub when the command began
+    floor_end: str
+    moved: float  # m, true hub displacement over the command
+    predicted: float  # m, cycles * |(dx, dy)| of the gait in floor_start's library (0: none)
+    rotation: bool  # the gait is its library's rotation gait
+
+
+class _TracedRun(_Run):
+    """The evaluator's loop, keeping a :class:`Step` per command."""
+
+    def __init__(self, *args, libraries, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.steps: list[Step] = []
+        self._libs = libraries
+
+    def _model(self, surface: str, gait: str):
+        libs = self._libs
+        lib = (
+            libs[surface] if isinstance(libs, GaitLibraries) and surface in libs.surfaces else None
+        )
+        if lib is None and not isinstance(libs, GaitLibraries):
+            lib = libs
+        if lib is None or gait not in lib:
+            return None, False
+        g = lib[gait]
+        return g, g.role == "rotation"
+
+    def run_command(self, cmd) -> None:
+        p0 = np.array(self.body.pose, dtype=float)
+        floor0, c0 = self.true_surface(), self.cycles
+        super().run_command(cmd)
+        p1 = np.array(self.body.pose, dtype=float)
+        n = self.cycles - c0
+        g, rot = self._model(floor0, cmd.gait)
+        predicted = n * float(np.hypot(g.mean[0], g.mean[1])) if g is not None else 0.0
+        moved = float(np.hypot(p1[0] - p0[0], p1[1] - p0[1]))
+        self.steps.append(Step(cmd.gait, n, floor0, self.true_surface(), moved, predicted, rot))
+
+
+def trace_run(world_name: str, cfg: Config, arm: str, seed: int):
+    """One closed loop of ``arm`` (``aware``, ``one``, ``truth``) on ``world_name`` with
+    ``cfg`` (as :func:`agents.evaluation.evaluate.evaluate` sets it up). Returns
+    (:class:`~agents.evaluation.closed_loop.RunResult`, [:class:`Step`])."""
+    world = load_world(world_name)
+    if world.start is None or world.goal is None:
+        raise ValueError(f"world {world_name!r} needs a start and a goal to be traced")
+    cfg = world_clearance(cfg, world)
+    library = arm_libraries(arm, world, cfg)
+    cfg = arm_config(cfg, arm)
+    for lib in library if isinstance(library, GaitLibraries) else (library,):
+        check_library(lib, cfg.robot.description())
+    plan_world = truth_world(world) if arm == "truth" else world
+    planner = Planner(plan_world, library, cfg.planner)
+    r = _TracedRun(
+        world, library, sim_model(cfg), planner, cfg, seed, True, False,
+        truth_here=arm == "truth", libraries=library,
+    )  # fmt: skip
+    r.run(cfg.sim.eval_max_cycles)
+    result = r.result(seed, True, 0.0)
+    result.arm = arm
+    return result, r.steps
+
+
+def summarize_trace(steps: list[Step]) -> dict:
+    """Cycles per floor and per ``floor:gait``, the rotation cycles, and per floor the
+    realized over the predicted distance of its translation commands."""
+    per_floor: collections.Counter = collections.Counter()
+    per_gait: collections.Counter = collections.Counter()
+    moved: collections.Counter = collections.Counter()
+    pred: collections.Counter = collections.Counter()
+    rotation = 0
+    for s in steps:
+        per_floor[s.floor_start] += s.cycles
+        per_gait[f"{s.floor_start}:{s.gait}"] += s.cycles
+        if s.rotation:
+            rotation += s.cycles
+        elif s.predicted > 0:
+            moved[s.floor_start] += s.moved
+            pred[s.floor_start] += s.predicted
+    ratio = {f: round(moved[f] / pred[f], 3) for f in pred if pred[f] > 0}
+    return {
+        "cycles_per_floor": dict(per_floor),
+        "cycles_per_gait": dict(sorted(per_gait.items())),
+        "rotation_cycles": rotation,
+        "moved_over_predicted": ratio,
+    }
+
+
+def main(argv=None) -> int:
+    """The command line of the module docstring."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("world")
+    ap.add_argument("arm", choices=["aware", "one", "truth"])
+    ap.add_argument("--robot-kind", default="terresoro3", help="[robot] kind (terresoro3)")
+    ap.add_argument(
+        "--gaits",
+        default="",
+        help="[planner] gaits (default: the robot's libraries per surface, as the table's)",
+    )
+    ap.add_argument("--noise", type=float, default=1.0, help="[sim] noise_scale (1)")
+    ap.add_argument("--seeds", type=int, default=5, help="seeds 0..K-1 (5)")
+    ap.add_argument("--json", action="store_true", help="one JSON object a run")
+    args = ap.parse_args(argv)
+    cfg = Config()  # the defaults, as docs/make_surface_eval.py's runs
+    cfg.robot.kind = args.robot_kind
+    cfg.planner.gaits = args.gaits or _TABLE_GAITS.get(args.robot_kind, cfg.planner.gaits)
+    cfg.sim.noise_scale = args.noise
+    cycles = []
+    for seed in range(args.seeds):
+        res, steps = trace_run(args.world, cfg, args.arm, seed)
+        row = {"seed": seed, "success": res.success, "cycles": res.cycles}
+        row.update(summarize_trace(steps))
+        cycles.append(res.cycles)
+        print(json.dumps(row) if args.json else _line(row), flush=True)
+    print(f"median cycles {float(np.median(cycles)):g} over {len(cycles)} runs", file=sys.stderr)
+    return 0
+
+
+def _line(row: dict) -> str:
+    gaits = ", ".join(f"{k} {v}" for k, v in row["cycles_per_gait"].items())
+    ratio = ", ".join(f"{k} {v:.2f}" for k, v in row["moved_over_predicted"].items())
+    ok = "ok" if row["success"] else "FAILED"
+    return (
+        f"seed {row['seed']}: {ok}, {row['cycles']} cycles ({row['rotation_cycles']} rotating); "
+        f"{gaits}; moved/predicted {ratio}"
+    )
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
