@@ -111,7 +111,8 @@ def trace_run(world_name: str, cfg: Config, arm: str, seed: int):
 
 def summarize_trace(steps: list[Step]) -> dict:
     """Cycles per floor and per ``floor:gait``, the rotation cycles, and per floor the
-    realized over the predicted distance of its translation commands."""
+    realized over the predicted distance of its translation commands that began and ended
+    on it (one that crosses a boundary walks two models)."""
     per_floor: collections.Counter = collections.Counter()
     per_gait: collections.Counter = collections.Counter()
     moved: collections.Counter = collections.Counter()
@@ -122,7 +123,7 @@ def summarize_trace(steps: list[Step]) -> dict:
         per_gait[f"{s.floor_start}:{s.gait}"] += s.cycles
         if s.rotation:
             rotation += s.cycles
-        elif s.predicted > 0:
+        elif s.predicted > 0 and s.floor_end == s.floor_start:  # one floor: one model
             moved[s.floor_start] += s.moved
             pred[s.floor_start] += s.predicted
     ratio = {f: round(moved[f] / pred[f], 3) for f in pred if pred[f] > 0}

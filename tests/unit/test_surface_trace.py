@@ -9,12 +9,13 @@ from common.config import Config
 def test_summarize_trace_folds_cycles_and_distances():
     steps = [
         Step("R", 10, "black_mat", "black_mat", 0.02, 0.065, True),
-        Step("T1", 12, "black_mat", "whiteboard", 0.10, 0.11, False),
-        Step("carpet_T1", 20, "whiteboard", "black_mat", 0.15, 0.15, False),
+        Step("T1", 12, "black_mat", "black_mat", 0.10, 0.11, False),
+        Step("T1", 12, "black_mat", "whiteboard", 0.05, 0.11, False),  # two floors: not counted
+        Step("carpet_T1", 20, "whiteboard", "whiteboard", 0.15, 0.15, False),
         Step("T1", 5, "whiteboard", "whiteboard", 0.05, 0.0, False),  # no model: not counted
     ]
     s = summarize_trace(steps)
-    assert s["cycles_per_floor"] == {"black_mat": 22, "whiteboard": 25}
+    assert s["cycles_per_floor"] == {"black_mat": 34, "whiteboard": 25}
     assert s["cycles_per_gait"]["whiteboard:carpet_T1"] == 20
     assert s["rotation_cycles"] == 10
     assert s["moved_over_predicted"] == {"black_mat": round(0.10 / 0.11, 3), "whiteboard": 1.0}
