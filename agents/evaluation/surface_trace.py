@@ -5,8 +5,8 @@ they were spent on. :func:`trace_run` runs one seeded closed loop of an arm exac
 ``terresoro eval --surfaces ARM`` does (the same setup, the same seed gives the same run)
 and keeps, for every gait command the supervisor sent, the gait, the cycles run, the floor
 under the true hub when it began and ended, the distance the hub moved and the distance the
-gait's model predicted (``cycles * |(dx, dy)|`` of that gait in the library of the floor
-where it began: what a planner told the truth expects). :func:`summarize_trace` folds that
+gait's model predicted (the translation of ``cycles`` cycles of that gait composed, in the
+library of the floor where it began: what a planner told the truth expects). :func:`summarize_trace` folds that
 into cycles per floor and gait, the rotation cycles, and realized over predicted distance
 per floor (does the library the planner trusts there move as the simulator does?).
 
@@ -44,13 +44,14 @@ _TABLE_GAITS = {"terresoro3": "published", "terresoro4": "terresoro4_surfaces"}
 class Step:
     """One gait command as it ran."""
 
-    gait: str
+    gait: str  # the name floor_start's library gives the states sent ("NAME?": none)
     cycles: int
     floor_start: str  # the floor's surface under the true hub when the command began
     floor_end: str
     moved: float  # m, true hub displacement over the command
-    predicted: float  # m, cycles * |(dx, dy)| of the gait in floor_start's library (0: none)
-    rotation: bool  # the gait is its library's rotation gait
+    predicted: float  # m, |translation| of the gait's cycles composed (floor_start's model
+    # of the states sent; 0: it has none)
+    rotation: bool  # a library's rotation gait (not a translation of floor_start's)
 
 
 class _TracedRun(_Run):
@@ -61,17 +62,23 @@ class _TracedRun(_Run):
         self.steps: list[Step] = []
         self._libs = libraries
 
-    def _model(self, surface: str, gait: str):
+    def _model(self, surface: str, states):
+        """The gait of ``states`` in ``surface``'s library (any role: another surface's gait
+        has its model there as ``other``; None when it has none), and whether ``states`` are
+        a rotation gait of some library and not this floor's translation. By states, not by
+        name: each surface names its own gaits R, T1..TN."""
         libs = self._libs
-        lib = (
-            libs[surface] if isinstance(libs, GaitLibraries) and surface in libs.surfaces else None
-        )
-        if lib is None and not isinstance(libs, GaitLibraries):
-            lib = libs
-        if lib is None or gait not in lib:
-            return None, False
-        g = lib[gait]
-        return g, g.role == "rotation"
+        every = list(libs) if isinstance(libs, GaitLibraries) else [libs]
+        key = tuple(int(v) for v in states)
+        rot = any(tuple(lib.rotation.states) == key for lib in every)
+        if isinstance(libs, GaitLibraries):
+            if surface not in libs.surfaces:
+                return None, rot
+            libs = libs[surface]
+        g = next((g for g in libs if tuple(g.states) == key), None)
+        # a rotation elsewhere that is this floor's translation (the mat's R, states 7 2, is
+        # the carpet's T2) walks as one here
+        return g, rot and (g is None or g.role != "translation")
 
     def run_command(self, cmd) -> None:
         p0 = np.array(self.body.pose, dtype=float)
@@ -79,10 +86,14 @@ class _TracedRun(_Run):
         super().run_command(cmd)
         p1 = np.array(self.body.pose, dtype=float)
         n = self.cycles - c0
-        g, rot = self._model(floor0, cmd.gait)
-        predicted = n * float(np.hypot(g.mean[0], g.mean[1])) if g is not None else 0.0
+        g, rot = self._model(floor0, cmd.states)
+        predicted = 0.0
+        if g is not None and n:  # n cycles composed (the chord, as ``moved`` is)
+            d = g.displacement(float(n))
+            predicted = float(np.hypot(d[0], d[1]))
         moved = float(np.hypot(p1[0] - p0[0], p1[1] - p0[1]))
-        self.steps.append(Step(cmd.gait, n, floor0, self.true_surface(), moved, predicted, rot))
+        name = g.name if g is not None else f"{cmd.gait}?"  # the floor's name for the states
+        self.steps.append(Step(name, n, floor0, self.true_surface(), moved, predicted, rot))
 
 
 def trace_run(world_name: str, cfg: Config, arm: str, seed: int):
