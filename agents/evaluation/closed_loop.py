@@ -115,8 +115,9 @@ class _Run:
             ssec.replan = "threshold"
             ssec.replan_on_error = False
             ssec.replan_interval = 0
+        self._truth = None
         if truth_here:  # the ceiling: every plan told the true surface under the hub
-            planner = TruthPlanner(planner, self.true_surface)
+            planner = self._truth = TruthPlanner(planner, self.true_surface)
         self.sup = Supervisor(world, library, cfg.planner, ssec, planner=planner)
         self.t = 0.0
         self.queue: deque[messages.GaitCommand] = deque()
@@ -245,6 +246,8 @@ class _Run:
             self.handle(
                 self.sup.on_gait_status(status(GaitStatusKind.CYCLE, c + 1, cmd.states[-1]), self.t)
             )
+            if self._truth is not None:  # the ceiling re-plans at a boundary (surface_arms)
+                self.handle(self._truth.boundary_replan(self.sup, self.t))
         self.handle(
             self.sup.on_gait_status(status("done", cmd.cycles, cmd.states[-1], True), self.t)
         )

@@ -12,7 +12,8 @@ the same seeds, the body always walking on the world's **floor** layer
   today's planner;
 - ``truth`` (the ceiling): the libraries per surface, the planner on the floor layer (the
   truth, not the map: :func:`truth_world`) and every plan's ``here`` the true surface under
-  the hub (:class:`TruthPlanner`); identification off.
+  the hub (:class:`TruthPlanner`), re-planning when the hub crosses onto another surface
+  (as ``aware`` does when it identifies one); identification off.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import dataclasses
 
 from common.config import Config
 from common.gaits import GaitLibraries, GaitLibrary
+from common.messages import PlanReason, SupervisorMode
 from common.robot_gaits import planner_libraries, planner_library
 from common.world import WorldMap
 from common.world_surfaces import Layer
@@ -91,15 +93,37 @@ def truth_world(world: WorldMap) -> WorldMap:
 class TruthPlanner:
     """A :class:`~agents.planner.planner.Planner` whose every plan is told ``here``, the
     true surface under the hub (``here_fn()``): the ceiling arm's planner. Everything else
-    is the wrapped planner's (shared across runs: its cost map and cost-to-go caches)."""
+    is the wrapped planner's (shared across runs: its cost map and cost-to-go caches).
+
+    :meth:`boundary_replan`: the ceiling also re-plans when the hub has crossed onto another
+    surface than its last plan was told, at the end of that cycle, as ``aware`` re-plans at a
+    confident switch (its ``surface_changed`` re-plan). Without it the ceiling re-planned on
+    the position error only and lost to ``aware`` for want of those re-plans (paired, 30
+    seeds: ``wrongmap4`` noise 1 aware faster in 21 of 30 runs, sign test p = 0.04; with a
+    re-plan every 6 cycles instead 14 of 27, p = 1; docs/surfaces.md, "Evaluation")."""
 
     def __init__(self, planner, here_fn):
         self._planner = planner
         self._here_fn = here_fn
+        self.told: str | None = None  # the surface the last plan was told
 
     def __getattr__(self, name):
         return getattr(self._planner, name)
 
     def plan(self, *args, here=None, **kwargs):
         """The wrapped planner's plan, ``here`` the true surface (whatever was asked)."""
-        return self._planner.plan(*args, here=self._here_fn(), **kwargs)
+        self.told = self._here_fn()
+        return self._planner.plan(*args, here=self.told, **kwargs)
+
+    def boundary_replan(self, supervisor, now: float) -> list:
+        """After a completed cycle: when the surface under the hub is not the one the last
+        plan was told and ``supervisor`` is executing, its re-plan for ``surface_changed``
+        (now, or when the running chunk ends, as for a switch); the messages it made."""
+        if self.told is None or self._here_fn() == self.told:
+            return []
+        if supervisor.mode != SupervisorMode.EXECUTING or supervisor.goal is None:
+            return []
+        out: list = []
+        # the supervisor's own path for a switch (agents.planner.supervisor_surfaces)
+        supervisor._replan_when_possible(PlanReason.SURFACE_CHANGED, now, out)
+        return out
