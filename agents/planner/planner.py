@@ -30,6 +30,10 @@ no library is refused (:class:`common.world_surfaces.SurfaceError`, naming both)
 serves any surface) plan exactly as with one library. ``plan(..., here=S)``: the robot was
 identified on ``S``; it overrides the map over the map's connected area of one surface under
 the start.
+On a map of several surfaces each surface's lattice table also holds the other surfaces'
+translation gaits its library has models of (:mod:`agents.planner.cross_surface`: no forced
+turn at every boundary); a map of one surface plans with that surface's own gaits.
+
 No Zenoh here: the agent, the evaluator and the tests all call this in-process.
 """
 
