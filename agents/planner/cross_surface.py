@@ -16,8 +16,8 @@ is a translation gait of the surface it comes from: a step on the whiteboard may
 the mat's gait, or the carpet's, predicted with the whiteboard's model of it, instead of
 turning. Every surface of the libraries lends its gaits, not only the map's: on ``strip3``
 (mat and whiteboard) the gait that crosses without turning is the carpet's T1 (states 6, 3;
-0.99 cm a cycle on the mat, 0.75 on the whiteboard, at 131 and 154 degrees), and with the
-map's two surfaces' gaits only the first plan is the old one, 156 cycles, against 84.
+0.99 cm a cycle on the mat, 0.75 on the whiteboard, at 131 and 154 degrees): lending only
+the map's two surfaces' gaits leaves the first plan at the old 156 cycles, against 84.
 
 The candidates are ranked as every other (C_go, plus the excess time across surfaces). The
 surface's **speed** for the cost-to-go stays its own library's fastest translation
@@ -41,8 +41,8 @@ __all__ = ["cross_surface_library", "foreign_translations"]
 
 def foreign_translations(libraries: GaitLibraries, surface: str, among=None) -> list[str]:
     """The names, in ``surface``'s library, of its role ``other`` gaits whose states are a
-    translation gait of another surface's library (of the surfaces ``among``, default all:
-    the planner passes those of the map) and none of ``surface``'s own gaits (a rotation's
+    translation gait of another surface's library (of the surfaces ``among``, default all,
+    which is what the planner uses) and none of ``surface``'s own gaits (a rotation's
     ``other`` model, e.g. the carpet's R on the mat, is no translation)."""
     own = libraries[surface]
     mine = {tuple(g.states) for g in own if g.role != "other"}
