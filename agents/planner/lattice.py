@@ -39,8 +39,10 @@ surface of the map, and every expansion uses the table of the surface of the cel
 step starts (``g_expand``'s), so each rotate-then-translate step is predicted, mean and
 covariance, with that surface's library even where it runs onto another surface (the
 supervisor measures the pose, and re-plans, long before such a step is over). Gaits are
-matched by name across surfaces (R, T1..TN): a surface's library that lacks a translation
-gait the others have simply offers no candidate of it there. Each step of the plan names
+matched by name across surfaces (R, T1..TN); besides its own, a surface's table holds the
+other surfaces' translation gaits that its library has a model of (role ``other``, lent by
+:mod:`agents.planner.cross_surface`, so a step need not turn at every boundary); a gait
+with no model on a surface offers no candidate there. Each step of the plan names
 its surface (``GaitPlan.surfaces``); consecutive steps of one gait merge only on one surface.
 A step predicted with its start's (fast) surface may run over a slow patch, which C_go at
 its end does not see: across surfaces the candidates are ranked by C_go plus the time their
