@@ -32,8 +32,12 @@ lint: $(VENV)/.installed-test
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
+# The unit tests (in-process) on both cores, then the system tests (processes, routers,
+# network hosts, each with its own ports and namespaces) one at a time: they time real
+# links and agents, which a second test on the same 2 cores would disturb.
 test: lint
-	$(BIN)/pytest
+	$(BIN)/pytest -n 2 -m "not system" tests/unit
+	$(BIN)/pytest -m system
 
 # Unit tests only (no processes, routers, network hosts or long runs), on both cores:
 # under a minute.
