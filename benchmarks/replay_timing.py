@@ -171,9 +171,53 @@ def show(
             f"    put p99 {d['put_p99'] * 1e3:.3f} / max {d['put_max'] * 1e3:.3f} ms; sleep "
             f"returned at most {d['wake_overshoot_max'] * 1e3:.3f} ms past due; "
             f"{d['gc_count']} GC pauses, longest {d['gc_max'] * 1e3:.3f} ms; "
-            f"setup: {d.get('setup', {})}"
+            f"setup: {_setup_shown(d)}"
         )
         print(f"    {steal_beside(d, sampler)}")
+        if "blocked" in d:
+            print(f"    {gil_line(d)}")
+
+
+def _setup_shown(d: dict) -> dict:
+    """The run's setup without its thread census (printed on its own line)."""
+    return {k: v for k, v in d.get("setup", {}).items() if k != "threads"}
+
+
+def gil_line(d: dict) -> str:
+    """The GIL test: messages whose thread blocked besides its sleep (a futex: the GIL, the
+    only other lock before the put), the late ones among them, and which threads of the
+    replay process ran at all while it replayed (CPU ms; Python's own marked)."""
+    misses = [
+        b
+        for m, b in zip(d.get("late_ones", []), d.get("late_blocks", []), strict=False)
+        if m[1] > 2e-3
+    ]
+    setup = d.get("setup", {})
+    threads = setup.get("threads", {})
+    busy = sorted(threads.items(), key=lambda kv: -kv[1]["cpu_ms"])
+    ran = ", ".join(
+        f"{name}{'*' if t['python'] else ''}{'' if t['threads'] == 1 else ' x' + str(t['threads'])} "
+        f"{t['cpu_ms']:.1f}"
+        for name, t in busy
+        if t["cpu_ms"] >= 0.05
+    )
+    return (
+        f"GIL (switch interval {setup.get('switch_interval_ms', float('nan')):g} ms): "
+        f"blocked besides the sleep before the put {d['blocked']} of {d['count']} "
+        f"({d['blocked_late']} of them late > 0.5 ms, the latest {d['blocked_max_late'] * 1e3:.2f} "
+        f"ms); misses > 2 ms that had blocked: {sum(1 for b in misses if b and b[0] > 0)} of "
+        f"{len(misses)}; blocked inside the put {d['put_blocked']} ({d['put_blocked_late']} "
+        f"late)\n    threads that ran (CPU ms, * Python's): {ran or '?'}"
+    )
+
+
+def gil_runs(tmp: Path, k: int) -> list:
+    """The GIL A/B/C: the switch interval as shipped, CPython's default, and shorter."""
+    return [
+        ("this tree (0.5 ms)", ROOT, tmp / f"g{k}.json", []),
+        ("switch interval 5 ms", ROOT, tmp / f"f{k}.json", ["--switch-interval", "5"]),
+        ("switch interval 0.1 ms", ROOT, tmp / f"s{k}.json", ["--switch-interval", "0.1"]),
+    ]
 
 
 def main() -> int:
@@ -188,6 +232,12 @@ def main() -> int:
         help="without --burn: burners to bring the 1-minute load to about this (4)",
     )
     ap.add_argument("--baseline", default="main", help="git ref of the baseline replayer")
+    ap.add_argument(
+        "--gil",
+        action="store_true",
+        help="the GIL test instead: this tree at its switch interval (0.5 ms) against "
+        "CPython's default 5 ms and 0.1 ms, alternating, each with a timing file",
+    )
     args = ap.parse_args()
     print(f"load at start: {loadavg()}")
     if args.burn is None:  # the machine is shared: top its load up to --load
@@ -213,13 +263,22 @@ def main() -> int:
                 if args.burn:
                     time.sleep(2.0)  # let the burners take the cores before measuring
                 for k in range(args.repeat):
-                    runs = [
-                        ("this tree --no-realtime", ROOT, tmp / f"n{k}.json", ["--no-realtime"]),
-                        ("this tree", ROOT, tmp / f"t{k}.json", []),
-                        # as the baseline runs: no timing file (its records cost each message)
-                        ("this tree, no timing file", ROOT, None, []),
-                    ]
-                    if base is not None:
+                    runs = (
+                        gil_runs(tmp, k)
+                        if args.gil
+                        else [
+                            (
+                                "this tree --no-realtime",
+                                ROOT,
+                                tmp / f"n{k}.json",
+                                ["--no-realtime"],
+                            ),
+                            ("this tree", ROOT, tmp / f"t{k}.json", []),
+                            # as the baseline runs: no timing file (its records cost each message)
+                            ("this tree, no timing file", ROOT, None, []),
+                        ]
+                    )
+                    if base is not None and not args.gil:
                         runs.insert(0, (f"baseline {args.baseline}", base, None, []))
                     for name, tree, timing, flags in runs:
                         steal0 = steal_ms()
@@ -229,7 +288,8 @@ def main() -> int:
             sub_bus.close()
             router.terminate()
             router.wait(timeout=10)
-        print(f"subscriber got {sub.received} of {n * args.repeat * (4 if base else 3)}")
+        runs_each = 3 if args.gil else (4 if base else 3)
+        print(f"subscriber got {sub.received} of {n * args.repeat * runs_each}")
     print(f"load at end: {loadavg()}")
     return 0
 

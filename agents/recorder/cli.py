@@ -34,6 +34,13 @@ def _nonneg(text: str) -> float:
     return v
 
 
+def _positive_ms(text: str) -> float:
+    v = _nonneg(text)
+    if not 0.001 <= v <= 1000:
+        raise argparse.ArgumentTypeError(f"{text!r} ms: must be within 0.001..1000 ms")
+    return v
+
+
 def register(sub: argparse._SubParsersAction, parent: argparse.ArgumentParser) -> None:
     """Add the recorder's subcommands."""
     _register_record(sub, parent)
@@ -134,6 +141,14 @@ def _register_replay(sub: argparse._SubParsersAction, parent: argparse.ArgumentP
         help="at rate > 0, do not ask for a real-time policy for the schedule's thread and "
         "Zenoh's tx threads (asked by default; granted to root, CAP_SYS_NICE or an rtprio "
         "limit; also [bus] priority = false)",
+    )
+    p.add_argument(
+        "--switch-interval",
+        type=_positive_ms,
+        default=0.5,
+        metavar="MS",
+        help="Python's GIL switch interval while replaying (0.5 ms; CPython's own is 5 ms): "
+        "how long the schedule's thread may wait for another thread to hand the GIL over",
     )
     p.add_argument(
         "--timing-file",
@@ -329,7 +344,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
     # Hand the GIL over within 0.5 ms (default 5 ms) so that the replay thread is never
     # kept waiting behind another thread of this process past its due time.
-    sys.setswitchinterval(0.0005)
+    sys.setswitchinterval(args.switch_interval * 1e-3)
     # The log and the filters are checked before any session opens.
     replayer = Replayer(args.file, lambda key, payload: None, settings)
     stop = install_stop_handlers()
@@ -364,7 +379,12 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
         r = agent.replay.replayer
         write_timing_file(
-            args.timing_file, r.detail, r.gc_pauses, {"setup": r.timing_setup}, sched=r.sched
+            args.timing_file,
+            r.detail,
+            r.gc_pauses,
+            {"setup": r.timing_setup},
+            sched=r.sched,
+            switches=r.switches,
         )
     return code
 

@@ -14,6 +14,13 @@ first that explains most of its lateness:
 With the thread's schedstat (``Replayer.sched``), each of the latest late messages also
 says how long the thread was on a CPU and waiting runnable for one since the put before:
 lateness that is neither was spent asleep past the due time.
+
+With the thread's voluntary switches before and after each put (``Replayer.switches``),
+each says whether the thread blocked on anything besides its one timed sleep: before the
+put (``blocked``: the GIL held by another thread of the process, the only other lock on
+that path) or inside it (``put_blocked``). A thread that waits for the GIL sleeps on a
+futex, which counts as a voluntary switch; one the kernel or the hypervisor wakes late
+does not. This is how the GIL hypothesis is tested rather than assumed.
 """
 
 from __future__ import annotations
@@ -40,7 +47,35 @@ def _cause(due, woke, put_start, put_end, gc_pauses) -> str:
     return "spin"
 
 
-def explain(detail, gc_pauses, threshold: float = 0.5e-3, sched=None) -> dict:
+def _blocks(switches, slept, i: int) -> list[int]:
+    """[blocks before the put beyond the sleep, blocks inside the put] of message ``i``."""
+    if not switches or i == 0 or i >= len(switches):
+        return []
+    before = switches[i][0] - switches[i - 1][1] - (1 if slept[i] else 0)
+    return [int(max(0, before)), int(switches[i][1] - switches[i][0])]
+
+
+def _block_figures(switches, slept, late, threshold: float) -> dict:
+    """How many messages (and late ones) blocked besides their sleep, before or in the put."""
+    if not switches or len(switches) != len(late):
+        return {}
+    rows = np.array([_blocks(switches, slept, i) or [0, 0] for i in range(len(late))])
+    before, in_put = rows[:, 0] > 0, rows[:, 1] > 0
+    is_late = late > threshold
+    return {
+        "blocked": int(before.sum()),  # messages that blocked before their put (the GIL)
+        "blocked_late": int((before & is_late).sum()),
+        "blocked_max_late": float(late[before].max()) if before.any() else 0.0,
+        "put_blocked": int(in_put.sum()),
+        "put_blocked_late": int((in_put & is_late).sum()),
+        # the same split for each of late_ones, in its order
+        "late_blocks": [
+            rows[i].tolist() for i in sorted(np.flatnonzero(is_late), key=lambda i: -late[i])[:100]
+        ],
+    }
+
+
+def explain(detail, gc_pauses, threshold: float = 0.5e-3, sched=None, switches=None) -> dict:
     """Lateness figures and causes (seconds) of the messages later than ``threshold``.
 
     Returns ``count``, ``p50``, ``p99``, ``max``; ``late`` (how many past the threshold)
@@ -90,6 +125,7 @@ def explain(detail, gc_pauses, threshold: float = 0.5e-3, sched=None) -> dict:
         "wake_overshoot_max": float((woke[slept] - due[slept]).max()) if slept.any() else 0.0,
         "gc_max": float(max(gc_len, default=0.0)),
         "gc_count": len(gc_len),
+        **_block_figures(switches, slept, late, threshold),
     }
 
 
@@ -103,11 +139,12 @@ def _between(sched, i: int) -> list[float]:
 
 
 def write_timing_file(
-    path: str | Path, detail, gc_pauses, extra: dict | None = None, sched=None
+    path: str | Path, detail, gc_pauses, extra: dict | None = None, sched=None, switches=None
 ) -> dict:
     """Write :func:`explain`'s figures (and ``extra``) as JSON to ``path``; return them.
     ``sched``: the thread's schedstat after each put (``Replayer.sched``): each late message
-    then says how long the thread was on a CPU and waiting for one since the previous put."""
-    out = {**explain(detail, gc_pauses, sched=sched), **(extra or {})}
+    then says how long the thread was on a CPU and waiting for one since the previous put;
+    ``switches`` (``Replayer.switches``): whether it blocked besides its sleep."""
+    out = {**explain(detail, gc_pauses, sched=sched, switches=switches), **(extra or {})}
     Path(path).write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
     return out
