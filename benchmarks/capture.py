@@ -141,6 +141,28 @@ def show(name: str, lat: np.ndarray, arrivals, detail, steal: float, rx: str = "
             f"    {what:<20} p50 {np.percentile(col, 50):6.2f}  p99 {np.percentile(col, 99):6.2f}"
             f"  max {col.max():6.2f} ms; in the 1 % tail: mean {tail[:, j].mean():6.2f} ms"
         )
+    if "blocks" in detail:
+        print(f"    {gil_line(detail, rows, a)}")
+
+
+def gil_line(detail: dict, rows: list, a: np.ndarray) -> str:
+    """The GIL test on the capture path: poses whose pose thread blocked during its step
+    and put (it drops the GIL in OpenCV and Zenoh and takes it back: a block is another
+    thread holding it, or a lock), and the camera process's threads that ran (CPU ms)."""
+    by_stamp = dict(zip((r[0] for r in detail["poses"]), detail["blocks"], strict=False))
+    blocks = np.array([by_stamp.get(r[0], 0) for r in rows][WARM_UP:])
+    step_put = a[:, 1] + a[:, 2]
+    slow = step_put >= np.percentile(step_put, 99)
+    ran = ", ".join(
+        f"{n}{'*' if t['python'] else ''} {t['cpu_ms']:.1f}"
+        for n, t in sorted(detail.get("threads", {}).items(), key=lambda kv: -kv[1]["cpu_ms"])
+        if t["cpu_ms"] >= 0.5
+    )
+    return (
+        f"GIL: pose thread blocked in step + put in {int((blocks > 0).sum())} of {len(blocks)} "
+        f"poses ({int((blocks[slow] > 0).sum())} of the {int(slow.sum())} slowest 1 %)\n"
+        f"    camera threads that ran (CPU ms, * Python's): {ran or '?'}"
+    )
 
 
 _FLOOD_PUBLISHER = """

@@ -211,6 +211,41 @@ def gil_line(d: dict) -> str:
     )
 
 
+def cyclictest(seconds: float, hist: Path) -> str:
+    """rt-tests' ``cyclictest`` (C, no Python, no GIL, memory locked) for ``seconds``: one
+    SCHED_FIFO 10 thread per CPU, pinned, waking every 5 ms (the replay's 200 Hz), the idle
+    states left as they are (``--laptop``, as for the replay). Returns its max wake-up
+    latency and the wake-ups later than 2 ms, per CPU; the same kind of late wake-up as the
+    replay's says the machine (the hypervisor) makes it, not Python."""
+    import shutil
+
+    if shutil.which("cyclictest") is None:
+        return "cyclictest: not installed (apt-get install rt-tests)"
+    cmd = ["cyclictest", "-t", "-a", "-p10", "-i5000", f"-D{int(seconds)}", "-q", "-m"]
+    cmd += ["--laptop", "-h", "20000", f"--histfile={hist}"]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=seconds + 30)
+    if p.returncode != 0 or not hist.exists():
+        return f"cyclictest failed: {p.stderr.strip()[:200]}"
+    total, maxes, over2 = [], [], None
+    for line in hist.read_text().splitlines():
+        if line.startswith("# Total:"):
+            total = [int(x) for x in line.split(":")[1].split()]
+        elif line.startswith("# Max Latencies:"):
+            maxes = [int(x) / 1e3 for x in line.split(":")[1].split()]
+        elif line and not line.startswith("#"):
+            bucket, *counts = (int(x) for x in line.split())
+            if bucket > 2000:
+                over2 = [a + b for a, b in zip(over2 or [0] * len(counts), counts, strict=True)]
+        elif line.startswith("# Histogram Overflows:"):
+            flows = [int(x) for x in line.split(":")[1].split()]
+            over2 = [a + b for a, b in zip(over2 or [0] * len(flows), flows, strict=True)]
+    over2 = over2 or [0] * len(maxes)
+    return (
+        f"max {' / '.join(f'{m:.3f}' for m in maxes)} ms (CPU 0 / 1); wake-ups > 2 ms "
+        f"{' / '.join(str(o) for o in over2)} of {' / '.join(str(t) for t in total)}"
+    )
+
+
 def gil_runs(tmp: Path, k: int) -> list:
     """The GIL A/B/C: the switch interval as shipped, CPython's default, and shorter."""
     return [
@@ -232,6 +267,12 @@ def main() -> int:
         help="without --burn: burners to bring the 1-minute load to about this (4)",
     )
     ap.add_argument("--baseline", default="main", help="git ref of the baseline replayer")
+    ap.add_argument(
+        "--platform",
+        action="store_true",
+        help="this tree's replay alternately with cyclictest (rt-tests: the same 200 Hz "
+        "SCHED_FIFO wake-ups in C, no Python), under the same load",
+    )
     ap.add_argument(
         "--gil",
         action="store_true",
@@ -280,6 +321,14 @@ def main() -> int:
                     )
                     if base is not None and not args.gil:
                         runs.insert(0, (f"baseline {args.baseline}", base, None, []))
+                    if args.platform:
+                        runs = [r for r in runs if r[0] == "this tree"]
+                        steal0 = steal_ms()
+                        ct = cyclictest(args.seconds, tmp / f"ct{k}.txt")
+                        print(
+                            f"  {'cyclictest (C)':<26} {ct}  [load {loadavg()}, runnable "
+                            f"{runnable()}, steal {steal_ms() - steal0:.0f} ms]"
+                        )
                     for name, tree, timing, flags in runs:
                         steal0 = steal_ms()
                         r = replay(tree, log, endpoint, timing, flags)
@@ -288,7 +337,7 @@ def main() -> int:
             sub_bus.close()
             router.terminate()
             router.wait(timeout=10)
-        runs_each = 3 if args.gil else (4 if base else 3)
+        runs_each = 3 if args.gil else 1 if args.platform else (4 if base else 3)
         print(f"subscriber got {sub.received} of {n * args.repeat * runs_each}")
     print(f"load at end: {loadavg()}")
     return 0

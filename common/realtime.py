@@ -19,6 +19,12 @@ policy to other threads of the process by name, such as Zenoh's ``tx-N`` threads
 send what the preferred thread puts: a pose put in time waits for them otherwise, and
 :func:`keep_threads_preferred` keeps doing so for threads that come later (a router's).
 
+Whether a thread waited for Python's GIL is measured, not assumed (issue 25):
+:func:`voluntary_switches` counts the times the calling thread blocked (a timed sleep is
+one; a thread that wakes while another holds the GIL blocks once more, on a futex), and
+:func:`thread_census` says which threads of the process ran at all, and which of them are
+Python's, between two calls.
+
 What a real-time thread cannot do is starve the machine: the project's real-time threads
 block between messages (a Zenoh ring, a socket, a timed sleep), and one that does not (a
 flood of poses, each handled at once) is held by the kernel to ``sched_rt_runtime_us`` of
@@ -36,6 +42,9 @@ from dataclasses import dataclass
 
 __all__ = [
     "Priority",
+    "census_delta",
+    "thread_census",
+    "voluntary_switches",
     "keep_threads_preferred",
     "prefer_threads",
     "prefer_this_thread",
@@ -170,3 +179,68 @@ def keep_threads_preferred(prefixes: tuple[str, ...], stop, period: float = 1.0,
             on_new(new)
         if stop.wait(period):
             return
+
+
+try:
+    from resource import RUSAGE_THREAD as _RUSAGE_THREAD
+    from resource import getrusage as _getrusage
+except ImportError:  # not Linux
+    _getrusage = None
+
+
+def voluntary_switches() -> int:
+    """The calling thread's voluntary context switches so far (Linux ``RUSAGE_THREAD``; 0
+    elsewhere): each time it blocked. ~1 us a call."""
+    if _getrusage is None:
+        return 0
+    return _getrusage(_RUSAGE_THREAD).ru_nvcsw
+
+
+def thread_census() -> dict[str, dict]:
+    """Every thread of this process (``/proc/self/task``): name -> threads, CPU ns so far,
+    voluntary switches, and whether Python's ``threading`` knows it (then named
+    ``python:<its name>``: in 3.11 they all carry the process's name); threads that share a
+    name are summed. Zenoh's threads run Python only for the callbacks the process declared,
+    through its ``pyo3-closure`` Python threads, so the Python rows are the ones that can
+    hold the GIL."""
+    import threading
+
+    python = {t.native_id: t.name for t in threading.enumerate()}
+    out: dict[str, dict] = {}
+    try:
+        tids = os.listdir("/proc/self/task")
+    except OSError:
+        return out
+    for tid in tids:
+        try:
+            with open(f"/proc/self/task/{tid}/comm") as f:
+                name = f.read().strip()
+            with open(f"/proc/self/task/{tid}/schedstat") as f:
+                cpu_ns = int(f.read().split()[0])
+            with open(f"/proc/self/task/{tid}/status") as f:
+                vol = next(int(ln.split()[1]) for ln in f if ln.startswith("voluntary_ctxt"))
+        except (OSError, StopIteration, ValueError):
+            continue  # gone meanwhile
+        if int(tid) in python:
+            name = f"python:{python[int(tid)]}"
+        row = out.setdefault(name, {"threads": 0, "cpu_ns": 0, "voluntary": 0, "python": False})
+        row["threads"] += 1
+        row["cpu_ns"] += cpu_ns
+        row["voluntary"] += vol
+        row["python"] = row["python"] or int(tid) in python
+    return out
+
+
+def census_delta(before: dict, after: dict) -> dict[str, dict]:
+    """What each thread name did between two :func:`thread_census` calls: threads, whether
+    Python's, CPU ms and voluntary switches in between."""
+    out = {}
+    for name, a in after.items():
+        b = before.get(name, {"cpu_ns": 0, "voluntary": 0})
+        out[name] = {
+            "threads": a["threads"],
+            "python": a["python"],
+            "cpu_ms": (a["cpu_ns"] - b["cpu_ns"]) / 1e6,
+            "voluntary": a["voluntary"] - b["voluntary"],
+        }
+    return out

@@ -26,7 +26,13 @@ from agents.camera.sources import DeviceSource, SourceError, decode_frame, open_
 from agents.camera.world_detect import detect_world
 from common.agent_shell import AgentShell
 from common.messages import Event, Frame, MessageError
-from common.realtime import prefer_this_thread, prefer_threads
+from common.realtime import (
+    census_delta,
+    prefer_this_thread,
+    prefer_threads,
+    thread_census,
+    voluntary_switches,
+)
 
 log = logging.getLogger("terresoro.camera")
 
@@ -54,6 +60,12 @@ class CameraAgent(AgentShell[None]):
         self.priority = priority
         self.priority_got = ""  # what the OS gave the pose thread (empty: not asked)
         self.timing: list[tuple[float, float, float, float]] | None = [] if timing else None
+        # With timing, beside each row: the pose thread's voluntary switches (blocks) during
+        # its step and put. OpenCV and Zenoh drop the GIL and take it back; a block there
+        # means another thread held it, or a lock (issue 25: the GIL test). And the threads
+        # of the process that ran from the first frame on (common.realtime.thread_census).
+        self.blocks: list[int] = []
+        self._census: dict | None = None
         self._prio_thread: int | None = None
         self.cam = cfg.camera
         self.source_spec = self.cam.source
@@ -127,6 +139,10 @@ class CameraAgent(AgentShell[None]):
             self._prefer()
         with self._lock:
             self.frames += 1
+            if self.timing is not None:
+                if self._census is None:
+                    self._census = thread_census()
+                sw0 = voluntary_switches()
             t0 = time.time()
             try:
                 est = self.localizer.step(image, stamp)
@@ -140,6 +156,7 @@ class CameraAgent(AgentShell[None]):
                 self.poses += 1
                 if self.timing is not None:
                     self.timing.append((stamp, t0, t1, time.time()))
+                    self.blocks.append(voluntary_switches() - sw0)
             warning = self.pose_rate.add(est is not None)
             if warning:
                 self.warning = warning
@@ -152,6 +169,10 @@ class CameraAgent(AgentShell[None]):
             if not self._world_sent and self.cam.publish_world and not self.cam.world_file:
                 self._publish_world(detect_world(image, self.cal, self.cam).to_message())
                 self._world_sent = True
+
+    def threads_ran(self) -> dict:
+        """With timing: what each thread of this process did since the first frame."""
+        return census_delta(self._census, thread_census()) if self._census else {}
 
     def _bad(self, reason: str) -> None:
         self.bad_frames += 1

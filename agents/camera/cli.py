@@ -304,7 +304,14 @@ def cmd_camera(args: argparse.Namespace) -> int:
             from pathlib import Path
 
             Path(args.timing_file).write_text(
-                json.dumps({"pose_thread": agent.priority_got, "poses": agent.timing})
+                json.dumps(
+                    {
+                        "pose_thread": agent.priority_got,
+                        "poses": agent.timing,
+                        "blocks": agent.blocks,  # the pose thread's, per pose: the GIL test
+                        "threads": agent.threads_ran(),
+                    }
+                )
             )
         msg = few_poses_message(st["frames"], st["poses"])
         if msg:

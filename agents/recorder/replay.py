@@ -23,7 +23,13 @@ from agents.recorder.fast_reader import iter_raw
 from agents.recorder.log_reader import LogError, open_summary
 from agents.recorder.recorder import key_matches
 from common.keys import remap_robot
-from common.realtime import prefer_this_thread, restore
+from common.realtime import (
+    census_delta,
+    prefer_this_thread,
+    restore,
+    thread_census,
+    voluntary_switches,
+)
 
 __all__ = ["ReplaySettings", "Replayer", "ReplayReport", "parse_remap", "Lateness"]
 
@@ -56,71 +62,6 @@ class _SchedClock:
     def __del__(self):
         if self._fd is not None:
             os.close(self._fd)
-
-
-def _voluntary_switches() -> int:
-    """The calling thread's voluntary context switches so far (Linux ``RUSAGE_THREAD``; 0
-    elsewhere). A thread blocks once per timed sleep; any more between two puts means it
-    blocked on something else, such as the GIL held by another thread (issue 25)."""
-    try:
-        return _getrusage(_RUSAGE_THREAD).ru_nvcsw
-    except (NameError, OSError):
-        return 0
-
-
-try:
-    from resource import RUSAGE_THREAD as _RUSAGE_THREAD
-    from resource import getrusage as _getrusage
-except ImportError:  # not Linux
-    pass
-
-
-def thread_census() -> dict[str, dict]:
-    """Every thread of this process (Linux ``/proc/self/task``): name -> CPU ns so far,
-    voluntary switches, and whether Python created it (``threading``); threads that share a
-    name are summed. Taken before and after a replay, it says which threads ran beside the
-    schedule's and could have held the GIL."""
-    # Python's threads all carry the process's name in 3.11: label them by threading's.
-    python = {t.native_id: t.name for t in threading.enumerate()}
-    out: dict[str, dict] = {}
-    try:
-        tids = os.listdir("/proc/self/task")
-    except OSError:
-        return out
-    for tid in tids:
-        try:
-            with open(f"/proc/self/task/{tid}/comm") as f:
-                name = f.read().strip()
-            if int(tid) in python:
-                name = f"python:{python[int(tid)]}"
-            with open(f"/proc/self/task/{tid}/schedstat") as f:
-                cpu_ns = int(f.read().split()[0])
-            with open(f"/proc/self/task/{tid}/status") as f:
-                vol = next(int(line.split()[1]) for line in f if line.startswith("voluntary_ctxt"))
-        except (OSError, StopIteration, ValueError):
-            continue
-        row = out.setdefault(name, {"threads": 0, "cpu_ns": 0, "voluntary": 0, "python": False})
-        row["threads"] += 1
-        row["cpu_ns"] += cpu_ns
-        row["voluntary"] += vol
-        row["python"] = row["python"] or int(tid) in python
-    # Zenoh's threads call Python only for the callbacks this process declared (queryables,
-    # liveliness): their CPU time says how busy they were, not that they held the GIL.
-    return out
-
-
-def _census_delta(before: dict, after: dict) -> dict[str, dict]:
-    """What each thread name did between two :func:`thread_census` calls."""
-    out = {}
-    for name, a in after.items():
-        b = before.get(name, {"cpu_ns": 0, "voluntary": 0})
-        out[name] = {
-            "threads": a["threads"],
-            "python": a["python"],
-            "cpu_ms": (a["cpu_ns"] - b["cpu_ns"]) / 1e6,
-            "voluntary": a["voluntary"] - b["voluntary"],
-        }
-    return out
 
 
 def _thread_usage() -> dict[str, int] | None:
@@ -358,7 +299,7 @@ class Replayer:
                     k: v - usage[k] for k, v in (_thread_usage() or usage).items()
                 }
             if census is not None:
-                self.timing_setup["threads"] = _census_delta(census, thread_census())
+                self.timing_setup["threads"] = census_delta(census, thread_census())
             if prio is not None:
                 restore(prio)
                 gc.unfreeze()
@@ -409,7 +350,7 @@ class Replayer:
         detail = self.detail.append if self.s.timing_detail else None
         sched = _SchedClock() if detail is not None else None
         switches = self.switches.append if detail is not None else None
-        nvcsw = _voluntary_switches
+        nvcsw = voluntary_switches
         before = 0
         spin = self._spin
         for log_ns, key, payload, _pub, _seq in iter_raw(self.path, self.keys, start_ns, end_ns):

@@ -112,3 +112,64 @@ def test_replay_reads_its_threads_clock_and_calls_on_realtime(tmp_path):
     else:
         assert "senders" not in r.timing_setup
     assert set(r.timing_setup["thread"]) == {"preempted", "minor_faults", "major_faults"}
+
+
+def test_explain_counts_blocks_besides_the_sleep():
+    ms = 1e-3
+    detail = [
+        (1.0, 0.999, 1.0, 1.0 + 0.05 * ms),  # slept, on time
+        (2.0, 2.0 + 3 * ms, 2.0 + 3 * ms, 2.0 + 3.1 * ms),  # slept, then waited (the GIL)
+        (3.0, 3.0 + 2 * ms, 3.0 + 2 * ms, 3.0 + 2.1 * ms),  # slept, woke late, no other wait
+        (4.0, 3.999, 4.0, 4.0 + 2 * ms),  # slept; the put blocked
+    ]
+    # voluntary switches before and after each put: a sleep is one
+    switches = [(10, 10), (13, 13), (14, 14), (15, 16)]
+    out = explain(detail, [], switches=switches)
+    assert out["blocked"] == 1 and out["blocked_late"] == 1
+    assert out["blocked_max_late"] == pytest.approx(3.1 * ms)
+    assert out["put_blocked"] == 1 and out["put_blocked_late"] == 1
+    # in late_ones' order (latest first): 3.1 ms (GIL), 2.1 ms (woke late), 2 ms (put)
+    assert out["late_blocks"] == [[2, 0], [0, 0], [0, 1]]
+    assert "blocked" not in explain(detail, [])  # without the counts
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/task"), reason="needs Linux /proc")
+def test_replay_sees_a_python_thread_holding_the_gil(tmp_path):
+    """The GIL test's instrument: another Python thread that keeps the GIL makes the
+    schedule's thread block on it after its sleeps (counted), and the census names that
+    thread as Python's and busy; without it, no message blocks besides its sleep."""
+    import sys
+    import threading
+
+    _log(tmp_path / "a.mcap", n=40)
+    old = sys.getswitchinterval()
+    stop = threading.Event()
+
+    def hog():
+        while not stop.is_set():
+            sum(range(50))
+
+    def replay():
+        s = ReplaySettings(rate=1.0, timing_detail=True, realtime=False)
+        r = Replayer(tmp_path / "a.mcap", lambda k, p: None, s)
+        r.run()
+        return r, explain(r.detail, r.gc_pauses, switches=r.switches)
+
+    try:
+        sys.setswitchinterval(0.005)  # CPython's default: a waiter waits up to 5 ms
+        quiet, out_quiet = replay()
+        t = threading.Thread(target=hog, name="gil-hog")
+        t.start()
+        try:
+            busy, out_busy = replay()
+        finally:
+            stop.set()
+            t.join()
+    finally:
+        sys.setswitchinterval(old)
+    assert out_quiet["blocked"] <= 2  # a stray wait at most (the machine is shared)
+    assert out_busy["blocked"] >= 10 and out_busy["blocked_max_late"] > 1e-3
+    hog_row = busy.timing_setup["threads"]["python:gil-hog"]
+    assert hog_row["python"] and hog_row["cpu_ms"] > 50
+    assert busy.timing_setup["switch_interval_ms"] == pytest.approx(5.0)
+    assert "python:gil-hog" not in quiet.timing_setup["threads"]
