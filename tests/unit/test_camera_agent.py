@@ -382,3 +382,6 @@ def test_paced_camera_prefers_its_pose_thread_and_times_each_pose(
     assert len(paced["poses"]) == len(poses)
     for stamp, step_start, step_end, put_end in paced["poses"]:
         assert stamp <= step_start <= step_end <= put_end
+    # the GIL test's figures (issue 25): the pose thread's blocks per pose, the threads
+    assert len(paced["blocks"]) == len(paced["poses"]) and min(paced["blocks"]) >= 0
+    assert paced["threads"]["python:MainThread"]["cpu_ms"] > 0
