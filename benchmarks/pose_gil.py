@@ -4,7 +4,9 @@ while another subscription of the same process, a normal thread, runs Python for
 per message at 100 Hz (a handler outside any lock: the worst a planner's other handlers
 could do). Python's switch interval is what the pose thread may wait for that thread to
 hand the GIL over; the runs alternate CPython's 5 ms (what an agent runs with today) and
-0.5 ms (what ``terresoro replay`` sets), and a run with no busy handler.
+0.5 ms (what ``terresoro replay`` sets), the same handler on a real-time thread (then the
+GIL's holder is not preempted by the load while the pose thread waits for it), and no
+busy handler. The publisher puts each pose right after a goal: the worst case.
 
 Per pose: latency (arrival - the publisher's stamp, same clock) and the pose thread's
 blocks besides its wait for the sample (voluntary switches: a wake-up that finds the GIL
@@ -71,26 +73,36 @@ def main() -> int:
     ap.add_argument("--burn", type=int, default=4, help="CPU-bound background processes")
     args = ap.parse_args()
     print(f"load at start: {loadavg()}")
-    busy_on = [False]
+    busy_on = [""]  # which goal subscription burns: "normal", "realtime" or none
 
-    def busy(_goal) -> None:  # 2 ms of Python a message, no lock
-        if busy_on[0]:
-            end = time.perf_counter() + 2e-3
-            while time.perf_counter() < end:
-                pass
+    def busy(which: str):
+        def handler(_goal) -> None:  # 2 ms of Python a message, no lock
+            if busy_on[0] == which:
+                end = time.perf_counter() + 2e-3
+                while time.perf_counter() < end:
+                    pass
+
+        return handler
 
     endpoint, router = start_router()
     bus = Bus(BusConfig(connect=[endpoint]))
     probe = PoseProbe()
     bus.subscribe("pose", probe, realtime=True)
-    bus.subscribe("goal", busy)
+    bus.subscribe("goal", busy("normal"))
+    # the same handler on a real-time thread: the GIL's holder is then never preempted by
+    # the load while the pose thread waits for it (the priority inversion, tested)
+    bus.subscribe("goal", busy("realtime"), realtime=True)
     env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
-    total = args.repeat * 3 * (args.seconds + 1) + 5
+    total = args.repeat * 5 * (args.seconds + 1) + 5
     code = _PUBLISHER.format(ep=endpoint, seconds=total)
     pub = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, env=env)
     old = sys.getswitchinterval()
-    runs = [("busy handler, 5 ms", True, 0.005), ("busy handler, 0.5 ms", True, 0.0005)]
-    runs.append(("no busy handler, 5 ms", False, 0.005))
+    runs = [("busy handler, 5 ms", "normal", 0.005), ("busy handler, 0.5 ms", "normal", 0.0005)]
+    runs += [
+        ("busy handler rt, 0.5 ms", "realtime", 0.0005),
+        ("busy handler rt, 5 ms", "realtime", 0.005),
+    ]
+    runs.append(("no busy handler, 5 ms", "", 0.005))
     try:
         with Burner(args.burn, seconds=total + 10):
             time.sleep(3.0)  # the burners take the cores; the subscriptions settle
@@ -122,7 +134,7 @@ def show(name: str, rows: np.ndarray, steal: float) -> None:
     p50, p99 = np.percentile(lat, [50, 99])
     tail = lat >= p99
     print(
-        f"  {name:<22} {len(lat)} poses  p50 {p50:.2f} ms  p99 {p99:.2f} ms  max "
+        f"  {name:<24} {len(lat)} poses  p50 {p50:.2f} ms  p99 {p99:.2f} ms  max "
         f"{lat.max():.2f} ms; pose thread blocked besides its wait in {int((blocks > 0).sum())} "
         f"({int((blocks[tail] > 0).sum())} of the {int(tail.sum())} in the 1 % tail)  "
         f"[load {loadavg()}, runnable {runnable()}, steal {steal:.0f} ms]"

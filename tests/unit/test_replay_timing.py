@@ -173,3 +173,40 @@ def test_replay_sees_a_python_thread_holding_the_gil(tmp_path):
     assert hog_row["python"] and hog_row["cpu_ms"] > 50
     assert busy.timing_setup["switch_interval_ms"] == pytest.approx(5.0)
     assert "python:gil-hog" not in quiet.timing_setup["threads"]
+
+
+def test_switch_interval_flag_defaults_to_half_a_millisecond_and_checks_its_range(capsys):
+    from agents.cli import build_parser
+
+    args = build_parser().parse_args(["replay", "x.mcap"])
+    assert args.switch_interval == 0.5  # as the command always set it
+    assert (
+        build_parser().parse_args(["replay", "x.mcap", "--switch-interval", "5"]).switch_interval
+        == 5
+    )
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["replay", "x.mcap", "--switch-interval", "0"])
+    assert "--switch-interval" in capsys.readouterr().err
+
+
+@pytest.mark.system
+def test_replay_command_writes_the_gil_test_into_its_timing_file(router, tmp_path):
+    import subprocess
+
+    from support import ROOT, terresoro_cmd
+
+    _log(tmp_path / "a.mcap", n=40)
+    timing = tmp_path / "t.json"
+    proc = subprocess.run(
+        terresoro_cmd("replay", str(tmp_path / "a.mcap"), "--connect", router.endpoint)
+        + ["--wait-subscribers", "0", "--switch-interval", "5", "--timing-file", str(timing)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    out = json.loads(timing.read_text())
+    assert out["setup"]["switch_interval_ms"] == pytest.approx(5.0)
+    assert out["blocked"] >= 0 and len(out["late_blocks"]) == out["late"] or out["late"] > 100
+    assert out["setup"]["threads"]["python:MainThread"]["cpu_ms"] > 0
