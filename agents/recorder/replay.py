@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import gc
 import os
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -22,7 +23,13 @@ from agents.recorder.fast_reader import iter_raw
 from agents.recorder.log_reader import LogError, open_summary
 from agents.recorder.recorder import key_matches
 from common.keys import remap_robot
-from common.realtime import prefer_this_thread, restore
+from common.realtime import (
+    census_delta,
+    prefer_this_thread,
+    restore,
+    thread_census,
+    voluntary_switches,
+)
 
 __all__ = ["ReplaySettings", "Replayer", "ReplayReport", "parse_remap", "Lateness"]
 
@@ -191,6 +198,10 @@ class Replayer:
         # it while running (interrupts; stolen time is left out of the task clock, so a
         # thread the hypervisor stopped looks like one asleep).
         self.sched: list[tuple[int, int]] = []
+        # and the thread's voluntary switches just before and just after each put: a sleep
+        # is one; more before the put means it blocked on another lock (the GIL), inside
+        # the put that the put blocked.
+        self.switches: list[tuple[int, int]] = []
         self.gc_pauses: list[tuple[float, float, int]] = []
         self.timing_setup: dict = {}  # what was done for the schedule (see run())
         self._spin = _SPIN
@@ -276,6 +287,9 @@ class Replayer:
         if self.s.timing_detail:  # after the collection above: only the pass's pauses
             gc.callbacks.append(self._on_gc)
         usage = _thread_usage()
+        census = thread_census() if self.s.timing_detail else None
+        if census is not None:
+            self.timing_setup["switch_interval_ms"] = sys.getswitchinterval() * 1e3
         try:
             return self._run()
         finally:
@@ -284,6 +298,8 @@ class Replayer:
                 self.timing_setup["thread"] = {
                     k: v - usage[k] for k, v in (_thread_usage() or usage).items()
                 }
+            if census is not None:
+                self.timing_setup["threads"] = census_delta(census, thread_census())
             if prio is not None:
                 restore(prio)
                 gc.unfreeze()
@@ -333,6 +349,9 @@ class Replayer:
         remapped: dict[str, str] = {}
         detail = self.detail.append if self.s.timing_detail else None
         sched = _SchedClock() if detail is not None else None
+        switches = self.switches.append if detail is not None else None
+        nvcsw = voluntary_switches
+        before = 0
         spin = self._spin
         for log_ns, key, payload, _pub, _seq in iter_raw(self.path, self.keys, start_ns, end_ns):
             if self._attention:
@@ -366,6 +385,8 @@ class Replayer:
                 if out_key is None:
                     out_key = remapped[key] = remap_robot(key, *remap)
                 key = out_key
+            if switches is not None:
+                before = nvcsw()
             put_start = monotonic()
             try:
                 publish(key, payload)
@@ -376,6 +397,7 @@ class Replayer:
                 late.append(put_end - due)
                 if detail is not None:
                     detail((due, woke, put_start, put_end))
+                    switches((before, nvcsw()))
                     if sched is not None:
                         self.sched.append(sched.read())
             report.published += 1

@@ -112,3 +112,101 @@ def test_replay_reads_its_threads_clock_and_calls_on_realtime(tmp_path):
     else:
         assert "senders" not in r.timing_setup
     assert set(r.timing_setup["thread"]) == {"preempted", "minor_faults", "major_faults"}
+
+
+def test_explain_counts_blocks_besides_the_sleep():
+    ms = 1e-3
+    detail = [
+        (1.0, 0.999, 1.0, 1.0 + 0.05 * ms),  # slept, on time
+        (2.0, 2.0 + 3 * ms, 2.0 + 3 * ms, 2.0 + 3.1 * ms),  # slept, then waited (the GIL)
+        (3.0, 3.0 + 2 * ms, 3.0 + 2 * ms, 3.0 + 2.1 * ms),  # slept, woke late, no other wait
+        (4.0, 3.999, 4.0, 4.0 + 2 * ms),  # slept; the put blocked
+    ]
+    # voluntary switches before and after each put: a sleep is one
+    switches = [(10, 10), (13, 13), (14, 14), (15, 16)]
+    out = explain(detail, [], switches=switches)
+    assert out["blocked"] == 1 and out["blocked_late"] == 1
+    assert out["blocked_max_late"] == pytest.approx(3.1 * ms)
+    assert out["put_blocked"] == 1 and out["put_blocked_late"] == 1
+    # in late_ones' order (latest first): 3.1 ms (GIL), 2.1 ms (woke late), 2 ms (put)
+    assert out["late_blocks"] == [[2, 0], [0, 0], [0, 1]]
+    assert "blocked" not in explain(detail, [])  # without the counts
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/task"), reason="needs Linux /proc")
+def test_replay_sees_a_python_thread_holding_the_gil(tmp_path):
+    """The GIL test's instrument: another Python thread that keeps the GIL makes the
+    schedule's thread block on it after its sleeps (counted), and the census names that
+    thread as Python's and busy; without it, no message blocks besides its sleep."""
+    import sys
+    import threading
+
+    _log(tmp_path / "a.mcap", n=40)
+    old = sys.getswitchinterval()
+    stop = threading.Event()
+
+    def hog():
+        while not stop.is_set():
+            sum(range(50))
+
+    def replay():
+        s = ReplaySettings(rate=1.0, timing_detail=True, realtime=False)
+        r = Replayer(tmp_path / "a.mcap", lambda k, p: None, s)
+        r.run()
+        return r, explain(r.detail, r.gc_pauses, switches=r.switches)
+
+    try:
+        sys.setswitchinterval(0.005)  # CPython's default: a waiter waits up to 5 ms
+        quiet, out_quiet = replay()
+        t = threading.Thread(target=hog, name="gil-hog")
+        t.start()
+        try:
+            busy, out_busy = replay()
+        finally:
+            stop.set()
+            t.join()
+    finally:
+        sys.setswitchinterval(old)
+    assert out_quiet["blocked"] <= 2  # a stray wait at most (the machine is shared)
+    assert out_busy["blocked"] >= 10 and out_busy["blocked_max_late"] > 1e-3
+    hog_row = busy.timing_setup["threads"]["python:gil-hog"]
+    assert hog_row["python"] and hog_row["cpu_ms"] > 50
+    assert busy.timing_setup["switch_interval_ms"] == pytest.approx(5.0)
+    assert "python:gil-hog" not in quiet.timing_setup["threads"]
+
+
+def test_switch_interval_flag_defaults_to_half_a_millisecond_and_checks_its_range(capsys):
+    from agents.cli import build_parser
+
+    args = build_parser().parse_args(["replay", "x.mcap"])
+    assert args.switch_interval == 0.5  # as the command always set it
+    assert (
+        build_parser().parse_args(["replay", "x.mcap", "--switch-interval", "5"]).switch_interval
+        == 5
+    )
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["replay", "x.mcap", "--switch-interval", "0"])
+    assert "--switch-interval" in capsys.readouterr().err
+
+
+@pytest.mark.system
+def test_replay_command_writes_the_gil_test_into_its_timing_file(router, tmp_path):
+    import subprocess
+
+    from support import ROOT, terresoro_cmd
+
+    _log(tmp_path / "a.mcap", n=40)
+    timing = tmp_path / "t.json"
+    proc = subprocess.run(
+        terresoro_cmd("replay", str(tmp_path / "a.mcap"), "--connect", router.endpoint)
+        + ["--wait-subscribers", "0", "--switch-interval", "5", "--timing-file", str(timing)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    out = json.loads(timing.read_text())
+    assert out["setup"]["switch_interval_ms"] == pytest.approx(5.0)
+    assert out["blocked"] >= 0 and len(out["late_blocks"]) == out["late"] or out["late"] > 100
+    assert out["setup"]["threads"]["python:MainThread"]["cpu_ms"] > 0
