@@ -109,6 +109,14 @@ class FilterOptions:
     - ``confirm`` (1): updates in a row another surface must hold ``threshold`` before the
       switch. 2 removes one-cycle spikes on noise but also the real detections, which peak
       at a change's first cycles (``docs/surfaces.md``); kept for experiments.
+    - ``boundary_hazard`` (0.5): the probability that a segment ends at a cycle over which
+      the map's surface changed (``update(..., crossed=True)``: the robot walked over one
+      of the map's boundaries), times the map's measured reliability (``map_trust``),
+      never below ``hazard``. The map that is right says where the floor changes; with the
+      everywhere-hazard alone the first cycles on the new surface had to pay ``log 1/h``
+      (3.9 nats) before the switch, which a gait that tells the two surfaces apart poorly
+      takes many cycles to gather (``docs/surfaces.md``, "Where `aware` lost its cycles").
+      0: the map's boundaries are not used (the filter before).
     - ``map_trust`` (True): the map's weight in a new segment's prior is ``map_weight``
       times the map's measured reliability (:class:`MapTrust`): from 1, it falls while the
       cycles fit the map's surface worse than the best one (the map has been wrong under
@@ -131,6 +139,8 @@ class FilterOptions:
     scale_max: float = 16.0
     scale_free: float = 2.0
     confirm: int = 1
+    boundary_hazard: float = 0.9
+    boundary_mixed: bool = True
     map_trust: bool = True
     trust_cycles: float = 20.0
     trust_prior: float = 3.0
@@ -139,6 +149,8 @@ class FilterOptions:
         """Raise ValueError naming the setting that is out of range."""
         if not 0.0 < self.hazard < 1.0:
             raise ValueError(f"hazard must be in (0, 1), got {self.hazard}")
+        if not 0.0 <= self.boundary_hazard < 1.0:
+            raise ValueError(f"boundary_hazard must be in [0, 1), got {self.boundary_hazard}")
         if not 0.5 < self.threshold < 1.0:
             raise ValueError(f"threshold must be in (0.5, 1), got {self.threshold}")
         if not 0.0 <= self.map_weight <= 1.0:
@@ -486,10 +498,20 @@ class SurfaceFilter:
         w = self._map_weight()
         return (1 - w) * q + w * m
 
-    def update(self, states, motion, prior=None) -> SurfaceEstimate:
+    def _hazard(self, crossed: bool) -> float:
+        """The change probability of this cycle: ``hazard``, or over one of the map's
+        boundaries ``boundary_hazard`` times the map's trust (never less)."""
+        o = self.options
+        if not crossed or not o.boundary_hazard:
+            return o.hazard
+        trust = self.trust.value if o.map_trust else 1.0
+        return max(o.hazard, o.boundary_hazard * trust)
+
+    def update(self, states, motion, prior=None, crossed: bool = False) -> SurfaceEstimate:
         """One completed cycle of gait ``states`` that moved the robot by ``motion``
         (``[dx, dy, dtheta]``, body frame of the cycle's start); ``prior``: the map's
-        surface at the pose (a name) or probabilities per surface."""
+        surface at the pose (a name) or probabilities per surface; ``crossed``: the map's
+        surface at the cycle's end is not the one at its start (``boundary_hazard``)."""
         o = self.options
         x = np.asarray(motion, dtype=float)
         if x.shape != (3,) or not np.all(np.isfinite(x)):
@@ -497,18 +519,22 @@ class SurfaceFilter:
         w_now = self._map_weight()
         self._retrust(w_now)
         q = self._prior(prior)
+        hazard = self._hazard(crossed)
         g = self._gaits.get(tuple(int(v) for v in states))
         used = g is not None and int(self._runs.known[:, g].sum()) >= 2
+        # A cycle over one of the map's boundaries walked part on each floor: it is evidence
+        # of neither model (it may even fit the old floor's best), only of the change.
+        used = used and not (crossed and o.boundary_hazard and o.boundary_mixed)
         ll = None
         if used:
             best = int(np.argmax(self.p))  # the most probable surface before the cycle
-            ll = self._runs.update(g, x, o.hazard, q, self.scale.value)
+            ll = self._runs.update(g, x, hazard, q, self.scale.value)
             if o.noise_scale and self._runs.known[best, g]:
                 self.scale.update(g, x, best, self._runs.noise[best, g], self._runs.drift[best, g])
             if o.map_trust:
                 self.trust.update(self._runs.fresh_ll, self.surfaces, prior)
         else:
-            self._runs.drift_only(o.hazard, q)
+            self._runs.drift_only(hazard, q)
         self._shift_born(prior, w_now)
         post = self.p
         self.cycle += 1

@@ -73,6 +73,7 @@ class SurfaceTracker:
         self.filter = SurfaceFilter(SurfaceModels.from_libraries(libraries), _options(cfg))
         self.started = False
         self.last: SurfaceEstimate | None = None
+        self.last_map = ""  # the map's surface at the last update's end ("": none yet)
 
     @property
     def confident(self) -> str:
@@ -90,6 +91,7 @@ class SurfaceTracker:
         """Be sure of ``surface`` (an unknown one: the default)."""
         self.filter.reset(surface if surface in self.surfaces else self.default)
         self.started = True
+        self.last_map = ""
 
     def update(self, start_pose, end_pose, states, world) -> tuple[SurfaceEstimate, str]:
         """One completed cycle of gait ``states`` from measured pose ``start_pose`` to
@@ -99,7 +101,15 @@ class SurfaceTracker:
         if not self.started:
             self.start(self.map_surface(world, a[0], a[1]) or self.default)
         prior = self.map_surface(world, b[0], b[1])
-        est = self.filter.update(tuple(int(s) for s in states), se2.between(a, b), prior or None)
+        # Over one of the map's boundaries a change is expected (FilterOptions.boundary_hazard):
+        # since the last update, not this cycle's start, for the cycle that crossed may be one
+        # the supervisor did not hand over (the first after a gait switch).
+        before = self.last_map or self.map_surface(world, a[0], a[1])
+        crossed = bool(prior) and bool(before) and prior != before
+        self.last_map = prior
+        est = self.filter.update(
+            tuple(int(s) for s in states), se2.between(a, b), prior or None, crossed=crossed
+        )
         self.last = est
         return est, prior
 
