@@ -1,0 +1,130 @@
+"""A cycle over one of the map's boundaries (issue 22, docs/surfaces.md "Where `aware` lost
+its cycles"): the filter takes it as a change (``boundary_hazard`` times the map's trust) and
+not as evidence (it walked part on each floor); the tracker flags it from the map's surface
+at its last update."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from support.surface_loop import two_surface_libraries
+
+from agents.planner.surface_filter import FilterOptions, SurfaceFilter, SurfaceModels
+from agents.planner.surface_tracking import SurfaceTracker
+from common.config import SupervisorSection
+
+A = (6, 3)
+COV = np.diag([0.003**2, 0.003**2, 0.02**2])  # wide models: one cycle tells little
+
+
+def _models():
+    # two surfaces whose gait differs by 5 mm a cycle against 3 mm of noise: about a nat a
+    # cycle, a weak gait (the whiteboard's T3 on patch3_carpet's mat and carpet)
+    return SurfaceModels(
+        {"mat": {A: ([0.010, 0.0, 0.0], COV)}, "carpet": {A: ([0.015, 0.0, 0.0], COV)}}
+    )
+
+
+def test_a_crossing_cycle_is_a_change_to_the_maps_surface_and_no_evidence():
+    f = SurfaceFilter(_models(), start="mat")
+    for _ in range(20):
+        f.update(A, [0.010, 0.0, 0.0], "mat")
+    # the crossing cycle fits the mat's (the floor it left) exactly
+    est = f.update(A, [0.010, 0.0, 0.0], "carpet", crossed=True)
+    assert not est.used
+    # the change prior: 0.9 x trust 1, the map's carpet weighted 0.8 (+ 0.2 / 2)
+    assert est.probabilities["carpet"] == pytest.approx(0.9 * 0.9, abs=0.02)
+    # the next cycles on the carpet pass the threshold at once
+    est = f.update(A, [0.015, 0.0, 0.0], "carpet")
+    assert est.confident == "carpet" and est.switched
+
+
+def test_without_the_boundary_the_same_cycles_take_many_more_to_switch():
+    def cycles_to_switch(opts, crossed):
+        f = SurfaceFilter(_models(), opts, start="mat")
+        for _ in range(20):
+            f.update(A, [0.010, 0.0, 0.0], "mat")
+        f.update(A, [0.010, 0.0, 0.0], "carpet", crossed=crossed)
+        for n in range(1, 60):
+            if f.update(A, [0.015, 0.0, 0.0], "carpet").confident == "carpet":
+                return n
+        return 60
+
+    assert cycles_to_switch(FilterOptions(), True) == 1
+    assert cycles_to_switch(FilterOptions(), False) > 5  # 9 here
+    # boundary_hazard 0: the flag is ignored, the filter before
+    assert cycles_to_switch(FilterOptions(boundary_hazard=0.0), True) == cycles_to_switch(
+        FilterOptions(), False
+    )
+
+
+def test_boundary_hazard_off_is_bit_for_bit_the_filter_without_the_flag():
+    rng = np.random.default_rng(3)
+    off = SurfaceFilter(_models(), FilterOptions(boundary_hazard=0.0), start="mat")
+    plain = SurfaceFilter(_models(), start="mat")
+    for k in range(40):
+        x = [0.0125 + rng.normal(0, 0.003), rng.normal(0, 0.003), rng.normal(0, 0.02)]
+        prior = "carpet" if k >= 20 else "mat"
+        a = off.update(A, x, prior, crossed=k == 20)
+        b = plain.update(A, x, prior)
+        assert a.probabilities == pytest.approx(b.probabilities, abs=0.0)
+
+
+def test_the_maps_trust_scales_the_boundary_hazard():
+    f = SurfaceFilter(_models(), start="mat")
+    f.trust.value = 0.25  # the map has been wrong under the robot
+    est = f.update(A, [0.010, 0.0, 0.0], "carpet", crossed=True)
+    w = 0.8 * 0.25  # the map's weight in the new segment's label
+    assert est.probabilities["carpet"] == pytest.approx(0.9 * 0.25 * (w + (1 - w) / 2), abs=0.02)
+
+
+def test_boundary_hazard_is_checked():
+    with pytest.raises(ValueError, match="boundary_hazard"):
+        FilterOptions(boundary_hazard=1.0).validate()
+    with pytest.raises(ValueError, match="boundary_hazard"):
+        FilterOptions(boundary_hazard=-0.1).validate()
+
+
+@dataclasses.dataclass
+class _World:
+    """A map: carpet for x >= 0.5, the default elsewhere."""
+
+    has_surfaces: bool = True
+
+    def surface_at(self, x, y):
+        return "carpet" if x >= 0.5 else "mat"
+
+
+def _tracker():
+    libs = two_surface_libraries()
+    return SurfaceTracker(libs, SupervisorSection(), default=libs.surfaces[0]), libs
+
+
+def test_the_tracker_flags_a_crossing_since_its_last_update():
+    tracker, libs = _tracker()
+    if set(libs.surfaces) != {"mat", "carpet"}:
+        pytest.skip(f"the test's map names mat and carpet, the libraries {libs.surfaces}")
+    seen = []
+    orig = tracker.filter.update
+
+    def spy(states, motion, prior=None, crossed=False):
+        seen.append((prior, crossed))
+        return orig(states, motion, prior, crossed=crossed)
+
+    tracker.filter.update = spy
+    states = tuple(libs["mat"].translations[0].states)
+    world = _World()
+    poses = [(0.40, 0.0, 0.0), (0.45, 0.0, 0.0), (0.48, 0.0, 0.0), (0.52, 0.0, 0.0)]
+    for a, b in zip(poses, poses[1:], strict=False):
+        tracker.update(a, b, states, world)
+    # a cycle the supervisor did not hand over (0.52 -> 0.56) and then one on the carpet
+    # from 0.56: no crossing in it, but one since the last update (at 0.52: already carpet)
+    tracker.update((0.56, 0.0, 0.0), (0.60, 0.0, 0.0), states, world)
+    assert seen == [("mat", False), ("mat", False), ("carpet", True), ("carpet", False)]
+    # the last update was on the mat; the next one ends on the carpet: a crossing, though
+    # its own start (a skipped cycle later) is on the carpet already
+    tracker.update((0.60, 0.0, 0.0), (0.40, 0.0, 0.0), states, world)
+    tracker.update((0.55, 0.0, 0.0), (0.58, 0.0, 0.0), states, world)
+    assert seen[-2:] == [("mat", True), ("carpet", True)]
