@@ -117,6 +117,10 @@ class FilterOptions:
       (3.9 nats) before the switch, which a gait that tells the two surfaces apart poorly
       takes many cycles to gather (``docs/surfaces.md``, "Where `aware` lost its cycles").
       0: the map's boundaries are not used (the filter before).
+    - ``boundary_mixed`` (True): that cycle is not evidence for any surface (as a cycle of a
+      gait no two surfaces know): it walked part on each floor, so it fits neither model and
+      often the old floor's best (on ``patch3_carpet``'s edges the carpet's model explained
+      the first cycle back on the mat 3 nats better than the mat's). False: it is.
     - ``map_trust`` (True): the map's weight in a new segment's prior is ``map_weight``
       times the map's measured reliability (:class:`MapTrust`): from 1, it falls while the
       cycles fit the map's surface worse than the best one (the map has been wrong under

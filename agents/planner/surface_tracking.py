@@ -21,7 +21,11 @@ The filter starts, at the first measured cycle, sure of the map's surface at the
 start (the planner's default surface where the world names none): the robot is where the
 map says until its motion says otherwise. A cycle right after a gait switch is not used
 (it carries the switch's own transition, which no gait model holds), as for the gait
-statistics. With one library the supervisor makes no tracker: nothing to identify.
+statistics. A cycle that ends where the map's surface is not the one at the last update's
+end (the robot walked over one of the map's boundaries, in this cycle or in one not handed
+over) is flagged ``crossed``: the filter takes it as a likely change to the map's surface
+and not as evidence (``FilterOptions.boundary_hazard``, ``boundary_mixed``). With one
+library the supervisor makes no tracker: nothing to identify.
 """
 
 from __future__ import annotations
