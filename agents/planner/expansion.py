@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy import ndimage
 
 from agents.planner.costmap import CostMap
 
@@ -94,11 +95,18 @@ class SearchGrid:
             costmap, ("cgo", id(cgo)), lambda: np.pad(cgo, 1, constant_values=np.inf).ravel(), cgo
         )
         self.slow = None  # per cell v_max / v_s of a floor of several surfaces
+        self.far = None  # per cell, how far (cells) the nearest slower cell is
         if slowness is not None:
             self.slow = _padded(
                 costmap,
                 ("slow", id(slowness)),
                 lambda: np.pad(slowness, 1, mode="edge").ravel(),
+                slowness,
+            )
+            self.far = _padded(
+                costmap,
+                ("far", id(slowness)),
+                lambda: np.pad(far_from_slower(slowness), 1, mode="edge").ravel(),
                 slowness,
             )
         self.margin = None
@@ -138,6 +146,20 @@ def _padded(costmap: CostMap, key: tuple, make, owner=None) -> np.ndarray:
     return hit[1]
 
 
+def far_from_slower(slowness: np.ndarray) -> np.ndarray:
+    """Per cell (H, W) the chessboard distance, in cells, to the nearest cell slower than
+    it (``slowness`` above its own; inf where there is none, on the slowest surface). A
+    step from a cell whose distance exceeds its samples' reach has no sample on a slower
+    cell, so :func:`_excess` is 0 there without reading a sample (issue 25)."""
+    out = np.full(slowness.shape, np.inf)
+    for level in np.unique(slowness)[:-1]:
+        mine = slowness == level
+        # distance of every cell to the nearest zero: the cells slower than ``level``
+        d = ndimage.distance_transform_cdt(slowness <= level, metric="chessboard")
+        out[mine] = d[mine]
+    return out
+
+
 def _excess(g, prim: Primitives, grid: SearchGrid, cells: np.ndarray):
     """Per candidate (A, d, N_T): the time, in metres at the fastest surface's speed, that
     its translation loses on cells slower than the one it starts from (and is predicted
@@ -145,7 +167,13 @@ def _excess(g, prim: Primitives, grid: SearchGrid, cells: np.ndarray):
     between consecutive samples as predicted. 0 when no sample is on a slower cell."""
     col = min(max(math.floor((g[0] - grid.ox) / grid.res), -1), grid.w)
     row = min(max(math.floor((g[1] - grid.oy) / grid.res), -1), grid.h)
-    s0 = grid.slow[(row + 1) * grid.stride + col + 1]
+    at = (row + 1) * grid.stride + col + 1
+    # No sample's cell is further (chessboard, in cells) from the start's than the table's
+    # reach / res + 1 (the clipping to the grid only brings cells closer): beyond that the
+    # nearest slower cell is out of every sample's reach, and the sum is 0.
+    if grid.far[at] > prim.trans_reach / grid.res + 1.0:
+        return 0.0
+    s0 = grid.slow[at]
     slow = grid.slow[cells]
     if slow.max() <= s0:
         return 0.0
@@ -202,7 +230,9 @@ def expand(
     cgo[~valid] = np.inf
     exp = Expansion(pose=g, ends=ends, valid=valid, cgo=cgo, prim=prim)
     if grid.slow is not None:
-        exp.score = exp.cgo + _excess(g, prim, grid, cell[m:].reshape(prim.trans.shape[:3]))
+        excess = _excess(g, prim, grid, cell[m:].reshape(prim.trans.shape[:3]))
+        # C_go + 0.0 is C_go (inf stays inf): the same values without a copy
+        exp.score = exp.cgo if isinstance(excess, float) else exp.cgo + excess
     if record:
         tr = prim.trans
         exp.paths = np.stack([px[m:].reshape(tr.shape[:3]), py[m:].reshape(tr.shape[:3])], axis=-1)

@@ -169,6 +169,9 @@ class Primitives:
             axis=2,
         )  # fmt: skip
         self.trans_ds = np.hypot(*(trans[..., :2] - prev).transpose(3, 0, 1, 2))
+        # How far from g_expand any translation sample lies (m): beyond it no sample reads
+        # a cell (the excess time's shortcut, agents.planner.expansion._excess).
+        self.trans_reach = float(np.hypot(trans[..., 0], trans[..., 1]).max())
         self.end_index = np.arange(1, nt + 1) * k - 1  # sub-sample index of each cycle end
         # Each candidate's end among all the sample points (rotation points first), and its
         # heading change: an expansion reads its ends straight from the transformed points.
