@@ -30,8 +30,9 @@ def best_first(start, goal, radius, costmap, prim, grid, record, explored, chain
 
     The closed set is a flat boolean table over the discretised pose (``closed_cell`` m,
     ``theta_bins`` headings): a pose whose bin was already expanded is not expanded again.
-    Successors enter the open list lazily: each expansion's candidates are sorted once and
-    only its next-best one sits in the heap, so the heap grows by O(1) per pop. A candidate
+    Successors enter the open list lazily: only each expansion's next-best candidate sits
+    in the heap (found by an argmin when the one before it is popped, not by a sort), so
+    the heap grows by O(1) per pop. A candidate
     whose bin is closed when it comes out is dropped, so of the candidates of one expansion
     that share a bin only the lowest-C_go one can be expanded (the one that comes out first
     closes the bin). A candidate's bin is computed when it is popped: of the ~200-400
@@ -79,11 +80,18 @@ def best_first(start, goal, radius, costmap, prim, grid, record, explored, chain
     heap, succ, closed_table, key_of = frontier.heap, frontier.succ, closed.table, closed.key_of
     while found is None and heap and count < budget:
         _, x, r = heapq.heappop(heap)
-        vals, order, ends, act, parent = succ[x]
-        if r + 1 < len(order):
-            heapq.heappush(heap, (float(vals[order[r + 1]]), x, r + 1))
-        c = order[r]
-        end = ends[c]
+        rest, order, ends, act, parent = succ[x]
+        if order is None:  # r is the candidate itself; the next is the least left
+            c = r
+            rest[c] = math.inf
+            nxt = int(rest.argmin())
+            if rest[nxt] < math.inf:  # every value is finite: inf is a popped one
+                heapq.heappush(heap, (float(rest[nxt]), x, nxt))
+        else:  # a list with an infinite value: sorted once, r its rank
+            if r + 1 < len(order):
+                heapq.heappush(heap, (float(rest[order[r + 1]]), x, r + 1))
+            c = order[r]
+        end = ends[act[c]]
         k = key_of(float(end[0]), float(end[1]), float(end[2]))
         if closed_table[k]:
             continue
@@ -170,18 +178,25 @@ class _Tree:
 
 
 class _OpenList:
-    """The open list, filled lazily: per expansion its successors sorted by C_go, and in
-    the heap only the next-best one of each (popped by :func:`best_first` itself)."""
+    """The open list, filled lazily: per expansion its successors' values, and in the heap
+    only the next-best one of each, in C_go order (popped by :func:`best_first` itself)."""
 
     def __init__(self):
-        # Successor lists: (values, their order, ends, flat actions, parent node); entry r
-        # of a list is candidate order[r] (nothing is gathered that is never popped).
-        self.succ: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]] = []
+        # Successor lists: (values left, None or their stable order, the expansion's ends
+        # (all candidates), the valid candidates' flat actions, parent node); value k is
+        # candidate act[k], at ends[act[k]] (nothing is gathered that is never popped).
+        # Heap entries (value, list, k or rank): one per list, so the third never decides.
+        self.succ: list[tuple] = []
         self.heap: list[tuple[float, int, int]] = []
 
     def push(self, vals, order, ends, act, parent: int):
+        """A list of successors: ``vals`` (owned: its popped entries become inf), and
+        ``order`` None (the heap holds the candidate, the argmin) or its stable sort (the
+        heap holds the rank, 0)."""
         self.succ.append((vals, order, ends, act, parent))
-        heapq.heappush(self.heap, (float(vals[order[0]]), len(self.succ) - 1, 0))
+        first = int(vals.argmin()) if order is None else 0
+        head = vals[first] if order is None else vals[order[0]]
+        heapq.heappush(self.heap, (float(head), len(self.succ) - 1, first))
 
 
 def _successors(
@@ -193,13 +208,24 @@ def _successors(
     flat = np.flatnonzero(e.valid)
     if not len(flat):
         return None
-    ends = e.ends.reshape(-1, 3)[flat]
-    vals = (e.cgo if e.score is None else e.score).reshape(-1)[flat]
-    dist = np.hypot(ends[:, 0] - goal[0], ends[:, 1] - goal[1])
-    inside = np.flatnonzero(dist <= radius)
-    if len(inside):
-        s = int(inside[np.argmin(vals[inside])])
-        return tree.add(ends[s], n, int(flat[s]))
-    order = np.argsort(vals, kind="stable")  # by value, ties in the candidates' order
+    ends = e.ends.reshape(-1, 3)
+    score = e.cgo if e.score is None else e.score
+    vals = score.reshape(-1)[flat]
+    # No end is further from the pose than the table's end reach: a goal beyond it and
+    # the radius (with room for rounding) has no candidate within the radius.
+    g = e.pose
+    if math.hypot(g[0] - goal[0], g[1] - goal[1]) <= radius + e.prim.end_reach + 1e-6:
+        dist = np.hypot(ends[flat, 0] - goal[0], ends[flat, 1] - goal[1])
+        inside = np.flatnonzero(dist <= radius)
+        if len(inside):
+            s = int(inside[np.argmin(vals[inside])])
+            return tree.add(ends[flat[s]], n, int(flat[s]))
+    # The list comes out by value, ties in the candidates' order (a stable sort's order):
+    # the least left, the first of equals, is its argmin with the popped ones set to inf.
+    # About one candidate of a list is ever popped, so an argmin per pop is cheaper than
+    # a sort per list. A list with an infinite value (a surface of speed 0) is sorted.
+    # (C_go of a valid candidate is finite; C_go + excess is unless a surface has speed 0)
+    finite = score is e.cgo or vals.max() < math.inf
+    order = None if finite else np.argsort(vals, kind="stable")
     frontier.push(vals, order, ends, flat, n)
     return None

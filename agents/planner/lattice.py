@@ -179,6 +179,10 @@ class Primitives:
         tpos = np.arange(trans[..., 0].size).reshape(trans.shape[:3])[..., self.end_index]
         self.end_points = (self.n_rot_points + tpos).ravel()
         self.end_theta = np.ascontiguousarray(trans[..., self.end_index, 2])
+        # How far from g_expand any candidate's end lies (m): best-first's goal test
+        # reads no end of an expansion further than this and the radius from the goal.
+        ends_xy = trans[..., self.end_index, :2]
+        self.end_reach = float(np.hypot(ends_xy[..., 0], ends_xy[..., 1]).max())
         self.n_t = np.arange(1, nt + 1)
         self.scale = uncertainty.ellipse_scale(options.risk)
         self._tables = None  # risk mode: (A, Q) of every sample, built on first use

@@ -1,0 +1,76 @@
+"""The planner's speed shortcuts across surfaces leave every number as it was (issue 25):
+the distance to the nearest slower cell (:func:`agents.planner.expansion.far_from_slower`)
+that lets an expansion skip the excess-time sum. (The best-first open list's argmin per pop
+is checked by the plans themselves: ``benchmarks/plan_fingerprint.py`` and the pinned plans.)"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from agents.planner import expansion
+from agents.planner.expansion import SearchGrid, far_from_slower
+from agents.planner.planner import Planner
+from common.gaits import GaitLibraries, load_library
+from common.world import load_world
+
+
+def test_far_from_slower_is_the_chessboard_distance_to_a_slower_cell():
+    rng = np.random.default_rng(3)
+    slow = rng.choice([1.0, 1.25, 2.0], size=(17, 23), p=[0.7, 0.2, 0.1])
+    far = far_from_slower(slow)
+    rows, cols = np.indices(slow.shape)
+    for r in range(slow.shape[0]):
+        for c in range(slow.shape[1]):
+            slower = slow > slow[r, c]
+            if not slower.any():
+                assert far[r, c] == math.inf
+                continue
+            d = np.maximum(abs(rows - r), abs(cols - c))[slower].min()
+            assert far[r, c] == d, (r, c)
+
+
+def _surface_planner(speed=0.6):
+    import dataclasses
+
+    from common.world_surfaces import region_from_table
+
+    pub = load_library("published")
+    libs = GaitLibraries(robot=pub.robot)
+    for name, v in (("mat", 1.0), ("carpet", speed)):
+        gaits = {}
+        for g in pub:
+            if g.role == "translation" and v != 1.0:
+                m = g.mean.copy()
+                m[:2] *= v
+                g = dataclasses.replace(g, mean=m)
+            gaits[g.name] = g
+        libs.add(type(pub)(name, gaits, robot=pub.robot, surface=name))
+    w = load_world("world2")
+    rect = [0.35 * w.width, 0.25 * w.height, 0.65 * w.width, 0.75 * w.height]
+    region = region_from_table({"surface": "carpet", "rect": rect}, "test patch")
+    return Planner(dataclasses.replace(w, surface="mat", surfaces=[region]), libs), w
+
+
+def test_the_excess_shortcut_skips_only_where_every_sample_is_on_no_slower_cell():
+    """At poses all over the floor, every heading: the excess with the shortcut equals the
+    full sum (the shortcut's table replaced by zeros, which never skips)."""
+    p, w = _surface_planner()
+    slow = p._slowness(p.surface_map)[0]
+    cgo = p.cost_to_go(w.goal[:2])
+    grid = SearchGrid(p.costmap, cgo, p.costmap.threshold, False, slow)
+    full = SearchGrid(p.costmap, cgo, p.costmap.threshold, False, slow)
+    full.far = np.zeros_like(grid.far)
+    prim = p._lattice(p.surface_map, "paper")
+    rng = np.random.default_rng(5)
+    skipped = summed = 0
+    for _ in range(400):
+        g = np.array([rng.uniform(0, w.width), rng.uniform(0, w.height), rng.uniform(-3, 3)])
+        here = prim.at(g[0], g[1])
+        a = expansion.expand(g, here, grid, False)
+        b = expansion.expand(g, here, full, False)
+        assert np.array_equal(a.score, b.score)
+        skipped += a.score is a.cgo
+        summed += b.score is not b.cgo
+    assert skipped and summed  # both branches were taken
