@@ -177,8 +177,12 @@ def _excess(g, prim: Primitives, grid: SearchGrid, cells: np.ndarray):
     slow = grid.slow[cells]
     if slow.max() <= s0:
         return 0.0
-    extra = np.maximum(slow - s0, 0.0) * prim.trans_ds
-    return np.cumsum(extra, axis=-1)[..., prim.end_index]
+    # In place on the gathered copy: the same operations element for element
+    slow -= s0
+    np.maximum(slow, 0.0, out=slow)
+    slow *= prim.trans_ds
+    np.cumsum(slow, axis=-1, out=slow)
+    return slow[..., prim.end_index]
 
 
 def expand(

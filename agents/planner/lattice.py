@@ -484,7 +484,9 @@ def _greedy(start, goal, radius, costmap, cgo, prim, grid, chance, explored):
         chain.append([e, None])
         if record:
             explored.append(e)
-        if e.score is None:
+        # No excess anywhere (score is C_go): the first least C_go, as with one surface, is
+        # the ranked argmin below too when it lowers C_go, and no candidate does otherwise.
+        if e.score is None or e.score is e.cgo:
             flat = int(np.argmin(e.cgo))
             best = float(e.cgo.flat[flat])
             if not math.isfinite(best) or best >= current - 1e-12:
