@@ -83,6 +83,7 @@ class SearchGrid:
         slowness: np.ndarray | None = None,
     ):
         h, w = costmap.shape
+        self._costmap = costmap
         self.h, self.w, self.stride = h, w, w + 2
         self.res = costmap.resolution
         self.ox, self.oy = costmap.origin_x, costmap.origin_y
@@ -95,18 +96,13 @@ class SearchGrid:
             costmap, ("cgo", id(cgo)), lambda: np.pad(cgo, 1, constant_values=np.inf).ravel(), cgo
         )
         self.slow = None  # per cell v_max / v_s of a floor of several surfaces
-        self.far = None  # per cell, how far (cells) the nearest slower cell is
+        self._slowness = slowness
+        self._near: dict[int, np.ndarray] = {}  # id(table) -> near_slower at its reach
         if slowness is not None:
             self.slow = _padded(
                 costmap,
                 ("slow", id(slowness)),
                 lambda: np.pad(slowness, 1, mode="edge").ravel(),
-                slowness,
-            )
-            self.far = _padded(
-                costmap,
-                ("far", id(slowness)),
-                lambda: np.pad(far_from_slower(slowness), 1, mode="edge").ravel(),
                 slowness,
             )
         self.margin = None
@@ -116,6 +112,24 @@ class SearchGrid:
                 ("margin",),
                 lambda: np.pad(costmap.margin(), 1, constant_values=-np.inf).ravel(),
             )
+
+    def near(self, prim: Primitives) -> np.ndarray:
+        """Per padded cell, whether a cell slower than it lies within reach of ``prim``'s
+        translation samples (:func:`near_slower` at ``floor(trans_reach / res + 1)``
+        cells: a sample's cell is never further, chessboard, from its expansion's, and the
+        clipping to the grid only brings cells closer). Kept with the cost map per radius."""
+        hit = self._near.get(id(prim))
+        if hit is None:
+            slowness = self._slowness
+            radius = math.floor(prim.trans_reach / self.res + 1.0)
+            hit = _padded(
+                self._costmap,
+                ("near", id(slowness), radius),
+                lambda: np.pad(near_slower(slowness, radius), 1, mode="edge").ravel(),
+                slowness,
+            )
+            self._near[id(prim)] = hit
+        return hit
 
     def cells(self, px: np.ndarray, py: np.ndarray) -> np.ndarray:
         """The flat padded index of each point's cell (the border off the grid)."""
@@ -146,17 +160,18 @@ def _padded(costmap: CostMap, key: tuple, make, owner=None) -> np.ndarray:
     return hit[1]
 
 
-def far_from_slower(slowness: np.ndarray) -> np.ndarray:
-    """Per cell (H, W) the chessboard distance, in cells, to the nearest cell slower than
-    it (``slowness`` above its own; inf where there is none, on the slowest surface). A
-    step from a cell whose distance exceeds its samples' reach has no sample on a slower
-    cell, so :func:`_excess` is 0 there without reading a sample (issue 25)."""
-    out = np.full(slowness.shape, np.inf)
-    for level in np.unique(slowness)[:-1]:
+def near_slower(slowness: np.ndarray, radius: int) -> np.ndarray:
+    """Per cell (H, W bool), whether a cell slower than it (``slowness`` above its own)
+    lies within ``radius`` cells, chessboard distance. A step from a cell where none does,
+    within its samples' reach, has no sample on a slower cell, so :func:`_excess` is 0
+    there without reading a sample (issue 25). One maximum filter per surface speed."""
+    out = np.zeros(slowness.shape, dtype=bool)
+    for level in np.unique(slowness)[:-1]:  # the slowest surface has none slower
         mine = slowness == level
-        # distance of every cell to the nearest zero: the cells slower than ``level``
-        d = ndimage.distance_transform_cdt(slowness <= level, metric="chessboard")
-        out[mine] = d[mine]
+        near = ndimage.maximum_filter(
+            slowness > level, size=2 * radius + 1, mode="constant", cval=False
+        )
+        out[mine] = near[mine]
     return out
 
 
@@ -168,10 +183,8 @@ def _excess(g, prim: Primitives, grid: SearchGrid, cells: np.ndarray):
     col = min(max(math.floor((g[0] - grid.ox) / grid.res), -1), grid.w)
     row = min(max(math.floor((g[1] - grid.oy) / grid.res), -1), grid.h)
     at = (row + 1) * grid.stride + col + 1
-    # No sample's cell is further (chessboard, in cells) from the start's than the table's
-    # reach / res + 1 (the clipping to the grid only brings cells closer): beyond that the
-    # nearest slower cell is out of every sample's reach, and the sum is 0.
-    if grid.far[at] > prim.trans_reach / grid.res + 1.0:
+    # No slower cell within the samples' reach (SearchGrid.near): the sum is 0
+    if not grid.near(prim)[at]:
         return 0.0
     s0 = grid.slow[at]
     slow = grid.slow[cells]

@@ -5,30 +5,25 @@ is checked by the plans themselves: ``benchmarks/plan_fingerprint.py`` and the p
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from agents.planner import expansion
-from agents.planner.expansion import SearchGrid, far_from_slower
+from agents.planner.expansion import SearchGrid, near_slower
 from agents.planner.planner import Planner
 from common.gaits import GaitLibraries, load_library
 from common.world import load_world
 
 
-def test_far_from_slower_is_the_chessboard_distance_to_a_slower_cell():
+def test_near_slower_is_a_slower_cell_within_the_chessboard_radius():
     rng = np.random.default_rng(3)
     slow = rng.choice([1.0, 1.25, 2.0], size=(17, 23), p=[0.7, 0.2, 0.1])
-    far = far_from_slower(slow)
     rows, cols = np.indices(slow.shape)
-    for r in range(slow.shape[0]):
-        for c in range(slow.shape[1]):
-            slower = slow > slow[r, c]
-            if not slower.any():
-                assert far[r, c] == math.inf
-                continue
-            d = np.maximum(abs(rows - r), abs(cols - c))[slower].min()
-            assert far[r, c] == d, (r, c)
+    for radius in (0, 1, 3, 8):
+        near = near_slower(slow, radius)
+        for r in range(slow.shape[0]):
+            for c in range(slow.shape[1]):
+                ball = np.maximum(abs(rows - r), abs(cols - c)) <= radius
+                assert near[r, c] == bool((slow[ball] > slow[r, c]).any()), (radius, r, c)
 
 
 def _surface_planner(speed=0.6):
@@ -61,7 +56,7 @@ def test_the_excess_shortcut_skips_only_where_every_sample_is_on_no_slower_cell(
     cgo = p.cost_to_go(w.goal[:2])
     grid = SearchGrid(p.costmap, cgo, p.costmap.threshold, False, slow)
     full = SearchGrid(p.costmap, cgo, p.costmap.threshold, False, slow)
-    full.far = np.zeros_like(grid.far)
+    full.near = lambda prim: np.ones(grid.slow.shape, dtype=bool)
     prim = p._lattice(p.surface_map, "paper")
     rng = np.random.default_rng(5)
     skipped = summed = 0
