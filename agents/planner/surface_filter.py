@@ -55,6 +55,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from agents.planner.surface_bocpd import RunLengths
+from agents.planner.surface_region_trust import RegionTrust
 
 __all__ = [
     "SurfaceModels",
@@ -126,6 +127,15 @@ class FilterOptions:
       cycles fit the map's surface worse than the best one (the map has been wrong under
       the robot) and comes back when they fit it again, over about ``trust_cycles`` cycles,
       with ``trust_prior`` cycles of prior that the map is right. False: ``map_weight``.
+    - ``region_trust`` (True): the map's weight and the boundary hazard per map region
+      (:mod:`agents.planner.surface_region_trust`): a region whose surface the filter has
+      identified with confidence as the map says moves toward ``region_weight`` and
+      ``region_hazard`` (0.99, 0.99: the change at its boundary is taken on the map at
+      once), one identified as another surface toward no weight and ``hazard``, with
+      ``region_prior`` cycles (2) of no evidence; a region never identified with confidence
+      has the weight and hazard above (the filter before). ``update(..., region=KEY)``
+      names the region (else the map's surface label is the region). False: the filter
+      before bit for bit.
     """
 
     hazard: float = 0.02
@@ -148,6 +158,10 @@ class FilterOptions:
     map_trust: bool = True
     trust_cycles: float = 20.0
     trust_prior: float = 3.0
+    region_trust: bool = True
+    region_weight: float = 0.99
+    region_hazard: float = 0.99
+    region_prior: float = 2.0
 
     def validate(self) -> None:
         """Raise ValueError naming the setting that is out of range."""
@@ -159,6 +173,12 @@ class FilterOptions:
             raise ValueError(f"threshold must be in (0.5, 1), got {self.threshold}")
         if not 0.0 <= self.map_weight <= 1.0:
             raise ValueError(f"map_weight must be in [0, 1], got {self.map_weight}")
+        if not 0.0 <= self.region_weight <= 1.0:
+            raise ValueError(f"region_weight must be in [0, 1], got {self.region_weight}")
+        if not 0.0 <= self.region_hazard < 1.0:
+            raise ValueError(f"region_hazard must be in [0, 1), got {self.region_hazard}")
+        if not (math.isfinite(self.region_prior) and self.region_prior > 0):
+            raise ValueError(f"region_prior must be > 0 (cycles), got {self.region_prior}")
         for name in ("floor_std", "drift_std", "model_std"):
             v = getattr(self, name)
             if len(v) != 3 or any(not (math.isfinite(a) and a >= 0) for a in v):
@@ -379,8 +399,9 @@ class SurfaceEstimate:
     segment began), ``cycle`` (updates so far), ``used`` (False: fewer than two surfaces
     have a model of this gait, the cycle told nothing), ``log_likelihood`` per surface of
     the cycle under the most probable segment's models, ``noise_scale`` the measured
-    ``lambda`` the next cycle's models use (:class:`NoiseScale`) and ``map_trust`` the
-    map's measured reliability (:class:`MapTrust`)."""
+    ``lambda`` the next cycle's models use (:class:`NoiseScale`), ``map_trust`` the
+    map's measured reliability (:class:`MapTrust`) and ``map_weight`` the map's weight in
+    this cycle's new segments (its region's, ``FilterOptions.region_trust``)."""
 
     probabilities: dict[str, float]
     most_likely: str
@@ -392,6 +413,7 @@ class SurfaceEstimate:
     log_likelihood: dict[str, float] = field(default_factory=dict)
     noise_scale: float = 1.0
     map_trust: float = 1.0
+    map_weight: float = 0.0
 
 
 class SurfaceFilter:
@@ -409,6 +431,7 @@ class SurfaceFilter:
         o = self.options
         self.scale = NoiseScale(o.scale_cycles, o.scale_prior, o.scale_max, o.scale_free)
         self.trust = MapTrust(o.trust_cycles, o.trust_prior)
+        self.regions = RegionTrust(o.region_prior)
         self.reset(start)
 
     def _run_lengths(self) -> RunLengths:
@@ -452,21 +475,34 @@ class SurfaceFilter:
         self._held, self._held_by = 0, -1
         self.scale.reset()
         self.trust.reset()
-        # per run length: the map's surface (index, -1 none) and weight its segments were
-        # born with, so that a change of the map's trust re-weighs them (_retrust)
+        self.regions.reset()
+        # per run length: the map's surface (index, -1 none), region and weight its segments
+        # were born with, so that a change of the map's trust re-weighs them (_retrust)
         self._born = np.full(self._runs.h, -1)
         self._born_w = np.zeros(self._runs.h)
+        self._born_key: list = [None] * self._runs.h
 
-    def _map_weight(self) -> float:
-        return self.options.map_weight * (self.trust.value if self.options.map_trust else 1.0)
+    def _map_weight(self, key=None) -> float:
+        """The map's weight in a new segment's label prior, in region ``key``."""
+        o = self.options
+        w0 = o.map_weight * (self.trust.value if o.map_trust else 1.0)
+        if not o.region_trust:
+            return w0
+        return self.regions.weight(key, w0, o.region_weight)
 
-    def _retrust(self, w_now: float) -> None:
+    def _retrust(self) -> None:
         """The map's trust is a latent of every segment's label prior: a segment born where
         the map said ``m`` had ``q(s) = (1 - w)/S + w [s = m]`` with the weight ``w`` of
         then; as the trust is learnt, each segment's weight takes the prior of now, ``w
         *= q_now(s) / q_then(s)`` (exact for a trust known at last, not only for the
-        segments born after it was)."""
-        rows = np.flatnonzero((self._born >= 0) & (self._born_w != w_now))
+        segments born after it was). With ``region_trust`` each segment takes the weight of
+        now of the region it was born in."""
+        born = np.flatnonzero(self._born >= 0)
+        if not len(born):
+            return
+        target = np.array([self._map_weight(self._born_key[r]) for r in born])
+        moved = target != self._born_w[born]
+        rows, w_now = born[moved], target[moved][:, None]
         if not len(rows):
             return
         n = len(self.surfaces)
@@ -475,17 +511,20 @@ class SurfaceFilter:
         now = (1 - w_now) / n + w_now * eye
         self._runs.w[rows] *= now / then
         self._runs.w /= self._runs.w.sum()
-        self._born_w[rows] = w_now
+        self._born_w[rows] = w_now[:, 0]
 
-    def _shift_born(self, prior, w_now: float) -> None:
+    def _shift_born(self, prior, w_now: float, key) -> None:
         """The run lengths moved on by one (as :class:`RunLengths` moves them): the new
-        segments of this cycle were born with the map's surface ``prior`` and ``w_now``."""
+        segments of this cycle were born with the map's surface ``prior``, ``w_now`` and in
+        region ``key``."""
         self._born[1:-1], self._born_w[1:-1] = self._born[:-2], self._born_w[:-2]
+        self._born_key[1:-1] = self._born_key[:-2]
+        self._born_key[0] = key
         named = isinstance(prior, str) and prior in self.surfaces and self.options.map_weight
         self._born[0] = self.surfaces.index(prior) if named else -1
         self._born_w[0] = w_now
 
-    def _prior(self, prior) -> np.ndarray:
+    def _prior(self, prior, w: float) -> np.ndarray:
         n = len(self.surfaces)
         q = np.full(n, 1.0 / n)
         if prior is None or not self.options.map_weight:
@@ -499,31 +538,39 @@ class SurfaceFilter:
             if m.sum() <= 0:
                 return q
             m = m / m.sum()
-        w = self._map_weight()
         return (1 - w) * q + w * m
 
-    def _hazard(self, crossed: bool) -> float:
+    def _hazard(self, crossed: bool, key=None) -> float:
         """The change probability of this cycle: ``hazard``, or over one of the map's
-        boundaries ``boundary_hazard`` times the map's trust (never less)."""
+        boundaries ``boundary_hazard`` times the map's trust (never less), moved by the
+        trust of the region entered, ``key`` (``region_trust``)."""
         o = self.options
         if not crossed or not o.boundary_hazard:
             return o.hazard
         trust = self.trust.value if o.map_trust else 1.0
-        return max(o.hazard, o.boundary_hazard * trust)
+        h0 = max(o.hazard, o.boundary_hazard * trust)
+        if not o.region_trust:
+            return h0
+        return self.regions.hazard(key, h0, o.region_hazard, o.hazard)
 
-    def update(self, states, motion, prior=None, crossed: bool = False) -> SurfaceEstimate:
+    def update(
+        self, states, motion, prior=None, crossed: bool = False, region=None
+    ) -> SurfaceEstimate:
         """One completed cycle of gait ``states`` that moved the robot by ``motion``
         (``[dx, dy, dtheta]``, body frame of the cycle's start); ``prior``: the map's
         surface at the pose (a name) or probabilities per surface; ``crossed``: the map's
-        surface at the cycle's end is not the one at its start (``boundary_hazard``)."""
+        surface at the cycle's end is not the one at its start (``boundary_hazard``);
+        ``region``: a key of the map region at the cycle's end (``region_trust``; None: the
+        map's surface label ``prior`` is the region)."""
         o = self.options
         x = np.asarray(motion, dtype=float)
         if x.shape != (3,) or not np.all(np.isfinite(x)):
             raise ValueError(f"motion must be 3 finite numbers (dx m, dy m, dtheta rad), got {x}")
-        w_now = self._map_weight()
-        self._retrust(w_now)
-        q = self._prior(prior)
-        hazard = self._hazard(crossed)
+        key = region if region is not None else (prior if isinstance(prior, str) else None)
+        self._retrust()
+        w_now = self._map_weight(key)
+        q = self._prior(prior, w_now)
+        hazard = self._hazard(crossed, key)
         g = self._gaits.get(tuple(int(v) for v in states))
         used = g is not None and int(self._runs.known[:, g].sum()) >= 2
         # A cycle over one of the map's boundaries walked part on each floor: it is evidence
@@ -539,7 +586,7 @@ class SurfaceFilter:
                 self.trust.update(self._runs.fresh_ll, self.surfaces, prior)
         else:
             self._runs.drift_only(hazard, q)
-        self._shift_born(prior, w_now)
+        self._shift_born(prior, w_now, key)
         post = self.p
         self.cycle += 1
         best = int(np.argmax(post))
@@ -555,6 +602,9 @@ class SurfaceFilter:
                 self._held, self._held_by = 0, -1
         else:
             self._held, self._held_by = 0, -1
+        if used and o.region_trust:
+            c = self.surfaces.index(self.confident)
+            self.regions.update(key, prior, self.confident, float(post[c]), o.threshold)
         lls = {}
         if ll is not None:
             row = ll[min(max(self.run_length - 1, 0), len(ll) - 1)]
@@ -570,4 +620,5 @@ class SurfaceFilter:
             log_likelihood=lls,
             noise_scale=self.scale.value,
             map_trust=self.trust.value,
+            map_weight=w_now,
         )

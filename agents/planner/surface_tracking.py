@@ -24,8 +24,14 @@ map says until its motion says otherwise. A cycle right after a gait switch is n
 statistics. A cycle that ends where the map's surface is not the one at the last update's
 end (the robot walked over one of the map's boundaries, in this cycle or in one not handed
 over) is flagged ``crossed``: the filter takes it as a likely change to the map's surface
-and not as evidence (``FilterOptions.boundary_hazard``, ``boundary_mixed``). With one
-library the supervisor makes no tracker: nothing to identify.
+and not as evidence (``FilterOptions.boundary_hazard``, ``boundary_mixed``). Each cycle
+names the map region at its end (:meth:`SurfaceTracker.map_region`: the index of the
+world's surface region, the last one containing the point as ``surface_at`` takes it, -1 the
+floor outside every region), whose trust the filter keeps apart
+(``FilterOptions.region_trust``): a region rather than the label, because a map is right or
+wrong where it was drawn (a band labelled whiteboard that is carpet says nothing of a
+whiteboard patch elsewhere). With one library the supervisor makes no tracker: nothing to
+identify.
 """
 
 from __future__ import annotations
@@ -91,6 +97,20 @@ class SurfaceTracker:
             return ""
         return world.surface_at(float(x), float(y)) or self.default
 
+    @staticmethod
+    def map_region(world, x: float, y: float) -> int | None:
+        """The map region at ``(x, y)``: the index in ``world.surfaces`` of the last region
+        on the map layer containing it (the one whose surface ``surface_at`` gives), -1 the
+        floor outside every region, None when the world has no surfaces."""
+        regions = getattr(world, "surfaces", None)  # a map without regions: the label's
+        if world is None or regions is None or not world.has_surfaces:
+            return None
+        for k in range(len(regions) - 1, -1, -1):
+            r = regions[k]
+            if r.on("map") and bool(r.contains(float(x), float(y))):
+                return k
+        return -1
+
     def start(self, surface: str) -> None:
         """Be sure of ``surface`` (an unknown one: the default)."""
         self.filter.reset(surface if surface in self.surfaces else self.default)
@@ -112,7 +132,11 @@ class SurfaceTracker:
         crossed = bool(prior) and bool(before) and prior != before
         self.last_map = prior
         est = self.filter.update(
-            tuple(int(s) for s in states), se2.between(a, b), prior or None, crossed=crossed
+            tuple(int(s) for s in states),
+            se2.between(a, b),
+            prior or None,
+            crossed=crossed,
+            region=self.map_region(world, b[0], b[1]) if prior else None,
         )
         self.last = est
         return est, prior

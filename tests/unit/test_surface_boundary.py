@@ -109,9 +109,9 @@ def test_the_tracker_flags_a_crossing_since_its_last_update():
     seen = []
     orig = tracker.filter.update
 
-    def spy(states, motion, prior=None, crossed=False):
+    def spy(states, motion, prior=None, crossed=False, region=None):
         seen.append((prior, crossed))
-        return orig(states, motion, prior, crossed=crossed)
+        return orig(states, motion, prior, crossed=crossed, region=region)
 
     tracker.filter.update = spy
     states = tuple(libs["mat"].translations[0].states)
