@@ -129,9 +129,9 @@ class FilterOptions:
       with ``trust_prior`` cycles of prior that the map is right. False: ``map_weight``.
     - ``region_trust`` (True): the map's weight and the boundary hazard per map region
       (:mod:`agents.planner.surface_region_trust`): a region whose surface the filter has
-      identified with confidence as the map says moves toward ``region_weight`` and
-      ``region_hazard`` (0.99, 0.99: the change at its boundary is taken on the map at
-      once), one identified as another surface toward no weight and ``hazard``, with
+      identified with confidence as the map says moves toward ``region_weight`` and, at a
+      boundary between two confirmed regions, ``region_hazard`` (0.99, 0.99: the change is
+      taken on the map at once); one identified as another surface toward no weight, with
       ``region_prior`` cycles (2) of no evidence; a region never identified with confidence
       has the weight and hazard above (the filter before). ``update(..., region=KEY)``
       names the region (else the map's surface label is the region). False: the filter
@@ -480,27 +480,32 @@ class SurfaceFilter:
         # were born with, so that a change of the map's trust re-weighs them (_retrust)
         self._born = np.full(self._runs.h, -1)
         self._born_w = np.zeros(self._runs.h)
-        self._born_key: list = [None] * self._runs.h
+        self._born_cd = np.zeros((self._runs.h, 2))
+        self._last_key = None  # the region of the last update's end
 
-    def _map_weight(self, key=None) -> float:
-        """The map's weight in a new segment's label prior, in region ``key``."""
+    def _map_weight(self, cd=(0.0, 0.0)) -> float:
+        """The map's weight in a new segment's label prior, in a region confirmed and
+        disproved by ``cd`` (:meth:`RegionTrust.fractions`)."""
         o = self.options
         w0 = o.map_weight * (self.trust.value if o.map_trust else 1.0)
         if not o.region_trust:
             return w0
-        return self.regions.weight(key, w0, o.region_weight)
+        return RegionTrust.move(w0, o.region_weight, 0.0, *cd)
 
     def _retrust(self) -> None:
         """The map's trust is a latent of every segment's label prior: a segment born where
         the map said ``m`` had ``q(s) = (1 - w)/S + w [s = m]`` with the weight ``w`` of
         then; as the trust is learnt, each segment's weight takes the prior of now, ``w
         *= q_now(s) / q_then(s)`` (exact for a trust known at last, not only for the
-        segments born after it was). With ``region_trust`` each segment takes the weight of
-        now of the region it was born in."""
+        segments born after it was). With ``region_trust`` a segment keeps how far its
+        region was confirmed when it was born: what a region's cycles proved is a prior of
+        the segments born there after, not a reason to re-weigh the one the robot is in
+        (that made the floor's segment stickier at a wrong map's band: ``wrongmap4``'s
+        switch came later in 17 of 50 runs at noise 2)."""
         born = np.flatnonzero(self._born >= 0)
         if not len(born):
             return
-        target = np.array([self._map_weight(self._born_key[r]) for r in born])
+        target = np.array([self._map_weight(self._born_cd[r]) for r in born])
         moved = target != self._born_w[born]
         rows, w_now = born[moved], target[moved][:, None]
         if not len(rows):
@@ -513,13 +518,13 @@ class SurfaceFilter:
         self._runs.w /= self._runs.w.sum()
         self._born_w[rows] = w_now[:, 0]
 
-    def _shift_born(self, prior, w_now: float, key) -> None:
+    def _shift_born(self, prior, w_now: float, cd) -> None:
         """The run lengths moved on by one (as :class:`RunLengths` moves them): the new
-        segments of this cycle were born with the map's surface ``prior``, ``w_now`` and in
-        region ``key``."""
+        segments of this cycle were born with the map's surface ``prior``, ``w_now`` and
+        their region's fractions ``cd``."""
         self._born[1:-1], self._born_w[1:-1] = self._born[:-2], self._born_w[:-2]
-        self._born_key[1:-1] = self._born_key[:-2]
-        self._born_key[0] = key
+        self._born_cd[1:-1] = self._born_cd[:-2]
+        self._born_cd[0] = cd
         named = isinstance(prior, str) and prior in self.surfaces and self.options.map_weight
         self._born[0] = self.surfaces.index(prior) if named else -1
         self._born_w[0] = w_now
@@ -542,8 +547,12 @@ class SurfaceFilter:
 
     def _hazard(self, crossed: bool, key=None) -> float:
         """The change probability of this cycle: ``hazard``, or over one of the map's
-        boundaries ``boundary_hazard`` times the map's trust (never less), moved by the
-        trust of the region entered, ``key`` (``region_trust``)."""
+        boundaries ``boundary_hazard`` times the map's trust (never less), moved toward
+        ``region_hazard`` as far as both the region left and the region entered (``key``)
+        are confirmed (``region_trust``): the floor surely changes there only when the map
+        is right on both sides. Leaving a band the map has wrong (``wrongmap4``: the robot
+        whose hub stands on its edge goes out and in) is then no sure change back, which
+        would forget the band's evidence at each step out."""
         o = self.options
         if not crossed or not o.boundary_hazard:
             return o.hazard
@@ -551,7 +560,7 @@ class SurfaceFilter:
         h0 = max(o.hazard, o.boundary_hazard * trust)
         if not o.region_trust:
             return h0
-        return self.regions.hazard(key, h0, o.region_hazard, o.hazard)
+        return max(o.hazard, self.regions.hazard(self._last_key, key, h0, o.region_hazard))
 
     def update(
         self, states, motion, prior=None, crossed: bool = False, region=None
@@ -568,7 +577,8 @@ class SurfaceFilter:
             raise ValueError(f"motion must be 3 finite numbers (dx m, dy m, dtheta rad), got {x}")
         key = region if region is not None else (prior if isinstance(prior, str) else None)
         self._retrust()
-        w_now = self._map_weight(key)
+        cd = self.regions.fractions(key) if o.region_trust else (0.0, 0.0)
+        w_now = self._map_weight(cd)
         q = self._prior(prior, w_now)
         hazard = self._hazard(crossed, key)
         g = self._gaits.get(tuple(int(v) for v in states))
@@ -586,7 +596,8 @@ class SurfaceFilter:
                 self.trust.update(self._runs.fresh_ll, self.surfaces, prior)
         else:
             self._runs.drift_only(hazard, q)
-        self._shift_born(prior, w_now, key)
+        self._shift_born(prior, w_now, cd)
+        self._last_key = key
         post = self.p
         self.cycle += 1
         best = int(np.argmax(post))

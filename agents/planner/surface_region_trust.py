@@ -15,13 +15,20 @@ surface's posterior at least ``threshold``):
 
 With ``n0`` cycles of prior that say nothing, ``c_r = A_r / (A_r + D_r + n0)`` (confirmed)
 and ``d_r = D_r / (A_r + D_r + n0)`` (disproved). The map's weight ``w`` of a new segment's
-label prior and the boundary hazard ``H`` at a crossing into region ``r`` move from the
-filter's of today (``w0 = map_weight * trust``, ``H0 = max(h, boundary_hazard * trust)``)
-toward ``region_weight`` and ``region_hazard`` as it is confirmed and toward none (``0`` and
-``h``) as it is disproved:
+label prior in region ``r`` moves from the filter's of today (``w0 = map_weight * trust``)
+toward ``region_weight`` as it is confirmed and toward 0 as it is disproved; the boundary
+hazard ``H`` of a crossing from region ``l`` into ``r`` moves from today's (``H0 = max(h,
+boundary_hazard * trust)``) toward ``region_hazard`` as far as both sides are confirmed:
 
     w_r = w0 + (region_weight - w0) c_r - w0 d_r
-    H_r = H0 + (region_hazard - H0) c_r - (H0 - h) d_r
+    H_lr = H0 + (region_hazard - H0) min(c_l, c_r)
+
+A segment keeps the ``c_r, d_r`` of its birth (the filter's ``_retrust`` re-weighs it for
+the whole map's trust only): what a region proved is a prior of the segments born there
+after, not a reason to re-weigh the one the robot is in. Both were measured on
+``wrongmap4``, whose robot often stands on the band's edge and steps out and in: re-weighing
+the floor's segment as its region was confirmed, and a sure change back at each step out of
+the band, made the switch later (``docs/surfaces.md``).
 
 A region never seen with confidence (``A_r = D_r = 0``) gets today's ``w0`` and ``H0``:
 the first crossing of every boundary, and every wrong map's first entry, are the filter
@@ -31,7 +38,8 @@ surface past the threshold at the crossing itself (``H q_m`` with ``q_m = (1 - w
 0.92 for three surfaces), which is what the ``--floor-lag 1`` oracle of
 ``docs/surfaces.md`` does and the waiting for a cycle of motion cannot. The cycles after it
 still move the posterior: a confirmed region that turns out wrong (the floor was changed)
-gathers ``D_r`` and loses its weight.
+gathers ``D_r`` and loses its weight. The crossing cycle itself is still no evidence
+(``boundary_mixed``), and only cycles with evidence are counted.
 """
 
 from __future__ import annotations
@@ -71,14 +79,22 @@ class RegionTrust:
         side = self.agree if confident == map_surface else self.disagree
         side[key] = side.get(key, 0.0) + 1.0
 
+    @staticmethod
+    def move(base: float, high: float, low: float, c: float, d: float) -> float:
+        """``base`` moved toward ``high`` by the confirmed fraction ``c`` and toward ``low``
+        by the disproved ``d``: the map's weight (``low`` 0) or the boundary hazard (``low``
+        the everywhere-hazard) of a region."""
+        return base + (high - base) * c - (base - low) * d
+
     def weight(self, key: Hashable | None, w0: float, high: float) -> float:
         """The map's weight in region ``key``: ``w0`` moved toward ``high`` as confirmed,
         toward 0 as disproved."""
-        c, d = self.fractions(key)
-        return w0 + (high - w0) * c - w0 * d
+        return self.move(w0, high, 0.0, *self.fractions(key))
 
-    def hazard(self, key: Hashable | None, h0: float, high: float, low: float) -> float:
-        """The boundary hazard into region ``key``: ``h0`` moved toward ``high`` as
-        confirmed, toward ``low`` (the everywhere-hazard) as disproved."""
-        c, d = self.fractions(key)
-        return max(low, h0 + (high - h0) * c - (h0 - low) * d)
+    def hazard(self, left, entered, h0: float, high: float) -> float:
+        """The boundary hazard from region ``left`` into region ``entered``: ``h0`` moved
+        toward ``high`` as far as both are confirmed (the floor surely changes at a
+        boundary only where the map is right on both sides; a region that proved wrong
+        keeps ``h0``: its boundary is still where the floor changes, to another surface)."""
+        c = min(self.fractions(left)[0], self.fractions(entered)[0])
+        return self.move(h0, high, 0.0, c, 0.0)

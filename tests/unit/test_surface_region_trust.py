@@ -84,6 +84,20 @@ def test_a_region_that_proved_wrong_is_believed_less_at_its_next_crossing():
     assert f.regions.fractions(-1)[0] > 0.9
 
 
+def test_leaving_a_region_that_is_not_confirmed_is_no_sure_change():
+    # the band (region 0) the map has wrong, the floor outside (-1) confirmed: stepping out
+    # of the band is today's boundary hazard, not the confirmed one
+    f = SurfaceFilter(_models(), start="mat")
+    for _ in range(20):
+        f.update(A, MAT, "mat", region=-1)
+    f.update(A, MAT, "carpet", crossed=True, region=0)
+    f.update(A, MAT, "carpet", region=0)
+    assert f.regions.fractions(-1)[0] > 0.9 and f.regions.fractions(0)[0] == 0
+    assert f._hazard(True, -1) == pytest.approx(0.9 * f.trust.value)
+    g = SurfaceFilter(_models(), FilterOptions(region_trust=False), start="mat")
+    assert f._hazard(True, -1) == pytest.approx(g._hazard(True, -1), rel=0.05)
+
+
 def test_without_a_region_the_label_is_the_region():
     f, est = _patch_walk(FilterOptions())
     g = SurfaceFilter(_models(), start="mat")
@@ -105,7 +119,10 @@ def test_region_trust_counts_only_confident_cycles():
     t.update(0, "carpet", "mat", 0.95, 0.9)
     assert t.fractions(0) == pytest.approx((0.25, 0.25))
     assert t.weight(0, 0.8, 0.99) == pytest.approx(0.8 + 0.19 * 0.25 - 0.8 * 0.25)
-    assert t.hazard(0, 0.9, 0.99, 0.02) == pytest.approx(0.9 + 0.09 * 0.25 - 0.88 * 0.25)
+    t.update(1, "mat", "mat", 0.95, 0.9)
+    t.update(1, "mat", "mat", 0.95, 0.9)  # region 1: c = 0.5
+    assert t.hazard(1, 0, 0.9, 0.99) == pytest.approx(0.9 + 0.09 * 0.25)  # the lesser side
+    assert t.hazard(1, 2, 0.9, 0.99) == 0.9  # into a region never seen: today's
     assert t.fractions(None) == (0.0, 0.0)
 
 
