@@ -43,8 +43,10 @@ not hold (:class:`NoiseScale`: one scale ``lambda`` of every model's cycle noise
 gaits' cycle-to-cycle differences, so a robot noisier than its library does not take its
 noise for another surface), and how far the map is to be believed (:class:`MapTrust`: the
 map's weight in every segment's label prior falls where the cycles fit the map's surface
-worse than another). ``docs/surfaces.md`` ("Noise the models do not hold") has the why and
-the measurements.
+worse than another), and per map region how far the map has proved right there
+(:mod:`agents.planner.surface_region_trust`: a region confirmed is taken on the map at its
+boundary). ``docs/surfaces.md`` ("Noise the models do not hold", "Trust per map region")
+has the why and the measurements.
 """
 
 from __future__ import annotations
@@ -127,11 +129,14 @@ class FilterOptions:
       cycles fit the map's surface worse than the best one (the map has been wrong under
       the robot) and comes back when they fit it again, over about ``trust_cycles`` cycles,
       with ``trust_prior`` cycles of prior that the map is right. False: ``map_weight``.
-    - ``region_trust`` (True): the map's weight and the boundary hazard per map region
+    - ``region_trust`` (False; an option, measured in ``docs/surfaces.md``, "Trust per map
+      region": off by default because a switch on the map at the crossing comes at the
+      cycle that walked the old floor, which the supervisor's tests refuse): the map's weight and the boundary hazard per map region
       (:mod:`agents.planner.surface_region_trust`): a region whose surface the filter has
-      identified with confidence as the map says moves toward ``region_weight`` and, at a
-      boundary between two confirmed regions, ``region_hazard`` (0.99, 0.99: the change is
-      taken on the map at once); one identified as another surface toward no weight, with
+      identified with confidence as the map says moves, at a crossing into it, toward
+      ``region_weight`` and (between two confirmed regions) ``region_hazard`` (0.99, 0.99:
+      the change is taken on the map at once); one identified as another surface toward no
+      weight at every cycle in it, with
       ``region_prior`` cycles (2) of no evidence; a region never identified with confidence
       has the weight and hazard above (the filter before). ``update(..., region=KEY)``
       names the region (else the map's surface label is the region). False: the filter
@@ -158,7 +163,7 @@ class FilterOptions:
     map_trust: bool = True
     trust_cycles: float = 20.0
     trust_prior: float = 3.0
-    region_trust: bool = True
+    region_trust: bool = False
     region_weight: float = 0.99
     region_hazard: float = 0.99
     region_prior: float = 2.0
@@ -578,6 +583,11 @@ class SurfaceFilter:
         key = region if region is not None else (prior if isinstance(prior, str) else None)
         self._retrust()
         cd = self.regions.fractions(key) if o.region_trust else (0.0, 0.0)
+        if not crossed:
+            # confirmed only says the map is right where the robot crossed into the region:
+            # a region as large as the floor may still be wrong further on (the supervisor's
+            # map-is-wrong test: a carpet the map calls mat, inside the confirmed floor)
+            cd = (0.0, cd[1])
         w_now = self._map_weight(cd)
         q = self._prior(prior, w_now)
         hazard = self._hazard(crossed, key)

@@ -16,11 +16,13 @@ surface's posterior at least ``threshold``):
 With ``n0`` cycles of prior that say nothing, ``c_r = A_r / (A_r + D_r + n0)`` (confirmed)
 and ``d_r = D_r / (A_r + D_r + n0)`` (disproved). The map's weight ``w`` of a new segment's
 label prior in region ``r`` moves from the filter's of today (``w0 = map_weight * trust``)
-toward ``region_weight`` as it is confirmed and toward 0 as it is disproved; the boundary
+toward ``region_weight`` as it is confirmed (for the segments born at a crossing into it
+only: that the map was right where the robot came in says nothing of a wrong patch further
+inside a region as large as the floor) and toward 0 as it is disproved (at every cycle); the boundary
 hazard ``H`` of a crossing from region ``l`` into ``r`` moves from today's (``H0 = max(h,
 boundary_hazard * trust)``) toward ``region_hazard`` as far as both sides are confirmed:
 
-    w_r = w0 + (region_weight - w0) c_r - w0 d_r
+    w_r = w0 + (region_weight - w0) c_r [crossed] - w0 d_r
     H_lr = H0 + (region_hazard - H0) min(c_l, c_r)
 
 A segment keeps the ``c_r, d_r`` of its birth (the filter's ``_retrust`` re-weighs it for

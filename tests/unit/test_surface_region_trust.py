@@ -17,6 +17,7 @@ from common.world_surfaces import SurfaceRegion
 A = (6, 3)
 COV = np.diag([0.003**2, 0.003**2, 0.02**2])  # about a nat a cycle: a weak gait
 MAT, CARPET = [0.010, 0.0, 0.0], [0.015, 0.0, 0.0]
+ON = FilterOptions(region_trust=True)  # an option, off by default (docs/surfaces.md)
 
 
 def _models():
@@ -43,7 +44,7 @@ def _patch_walk(options):
 
 
 def test_a_confirmed_region_is_taken_on_the_map_at_the_crossing():
-    f, est = _patch_walk(FilterOptions())
+    f, est = _patch_walk(ON)
     assert not est.used  # the crossing cycle is still no evidence
     assert est.switched and est.confident == "carpet"
     assert est.map_weight > 0.95
@@ -55,7 +56,7 @@ def test_a_confirmed_region_is_taken_on_the_map_at_the_crossing():
 
 def test_a_region_never_confirmed_is_the_filter_before_bit_for_bit():
     rng = np.random.default_rng(5)
-    on = SurfaceFilter(_models())  # uniform: cycles midway between never make it confident
+    on = SurfaceFilter(_models(), ON)  # uniform: cycles midway between never make it confident
     off = SurfaceFilter(_models(), FilterOptions(region_trust=False))
     for k in range(40):
         x = [0.0125 + rng.normal(0, 0.001), rng.normal(0, 0.003), rng.normal(0, 0.02)]
@@ -69,7 +70,7 @@ def test_a_region_never_confirmed_is_the_filter_before_bit_for_bit():
 
 def test_a_region_that_proved_wrong_is_believed_less_at_its_next_crossing():
     # region 1: the map says carpet, the floor is the mat (wrongmap's band)
-    f = SurfaceFilter(_models(), start="mat")
+    f = SurfaceFilter(_models(), ON, start="mat")
     for _ in range(20):
         f.update(A, MAT, "mat", region=-1)
     first, rest = _visit(f, MAT, "carpet", 1, 30)
@@ -87,7 +88,7 @@ def test_a_region_that_proved_wrong_is_believed_less_at_its_next_crossing():
 def test_leaving_a_region_that_is_not_confirmed_is_no_sure_change():
     # the band (region 0) the map has wrong, the floor outside (-1) confirmed: stepping out
     # of the band is today's boundary hazard, not the confirmed one
-    f = SurfaceFilter(_models(), start="mat")
+    f = SurfaceFilter(_models(), ON, start="mat")
     for _ in range(20):
         f.update(A, MAT, "mat", region=-1)
     f.update(A, MAT, "carpet", crossed=True, region=0)
@@ -99,8 +100,8 @@ def test_leaving_a_region_that_is_not_confirmed_is_no_sure_change():
 
 
 def test_without_a_region_the_label_is_the_region():
-    f, est = _patch_walk(FilterOptions())
-    g = SurfaceFilter(_models(), start="mat")
+    f, est = _patch_walk(ON)
+    g = SurfaceFilter(_models(), ON, start="mat")
     for _ in range(20):
         g.update(A, MAT, "mat")
     for prior, motion in (("carpet", CARPET), ("mat", MAT)):
@@ -109,6 +110,27 @@ def test_without_a_region_the_label_is_the_region():
             g.update(A, motion, prior)
     est2 = g.update(A, CARPET, "carpet", crossed=True)
     assert est2.switched and est2.map_weight == pytest.approx(est.map_weight)
+
+
+def test_region_trust_is_off_by_default_and_then_the_filter_before():
+    assert FilterOptions().region_trust is False
+    f, est = _patch_walk(FilterOptions())
+    assert not est.switched and not f.regions.agree
+
+
+def test_a_confirmed_large_region_is_not_believed_inside_it_only_at_its_crossings():
+    # the map says mat everywhere (region -1), a carpet the map does not know inside it
+    # (the supervisor's map-is-wrong case): the confirmed floor must not hold the switch
+    def switch_after(options):
+        f = SurfaceFilter(_models(), options, start="mat")
+        for _ in range(30):
+            f.update(A, MAT, "mat", region=-1)
+        for n in range(1, 60):
+            if f.update(A, CARPET, "mat", region=-1).confident == "carpet":
+                return n
+        return 60
+
+    assert switch_after(ON) == switch_after(FilterOptions())
 
 
 def test_region_trust_counts_only_confident_cycles():
