@@ -1,16 +1,19 @@
 """The planner's speed shortcuts across surfaces leave every number as it was (issue 25):
-the distance to the nearest slower cell (:func:`agents.planner.expansion.far_from_slower`)
+the distance to the nearest slower cell (:func:`agents.planner.expansion.near_slower`)
 that lets an expansion skip the excess-time sum. (The best-first open list's argmin per pop
 is checked by the plans themselves: ``benchmarks/plan_fingerprint.py`` and the pinned plans.)"""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
+from support.surface_libraries import libraries, renamed
 
 from agents.planner import expansion
 from agents.planner.expansion import SearchGrid, near_slower
 from agents.planner.planner import Planner
-from common.gaits import GaitLibraries, load_library
+from common.gaits import load_library
 from common.world import load_world
 
 
@@ -27,21 +30,10 @@ def test_near_slower_is_a_slower_cell_within_the_chessboard_radius():
 
 
 def _surface_planner(speed=0.6):
-    import dataclasses
-
     from common.world_surfaces import region_from_table
 
     pub = load_library("published")
-    libs = GaitLibraries(robot=pub.robot)
-    for name, v in (("mat", 1.0), ("carpet", speed)):
-        gaits = {}
-        for g in pub:
-            if g.role == "translation" and v != 1.0:
-                m = g.mean.copy()
-                m[:2] *= v
-                g = dataclasses.replace(g, mean=m)
-            gaits[g.name] = g
-        libs.add(type(pub)(name, gaits, robot=pub.robot, surface=name))
+    libs = libraries(renamed(pub, "mat"), renamed(pub, "carpet", speed))
     w = load_world("world2")
     rect = [0.35 * w.width, 0.25 * w.height, 0.65 * w.width, 0.75 * w.height]
     region = region_from_table({"surface": "carpet", "rect": rect}, "test patch")

@@ -9,6 +9,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from support.surface_libraries import libraries, renamed
 
 from agents.evaluation.evaluate import world_clearance
 from agents.planner.plan import GaitPlan
@@ -22,28 +23,6 @@ from common.world_surfaces import SurfaceError, region_from_table
 PUB = load_library("published")
 SHIPPED = ["world1", "world2", "world3", "world4", "narrow1", "narrow2", "narrow3"]
 START, GOAL = (0.2, 0.5, 0.0), (1.4, 0.5)
-
-
-def renamed(lib: GaitLibrary, surface: str, speed: float = 1.0, drop=()) -> GaitLibrary:
-    """``lib`` as the library of ``surface``, its translations ``speed`` times as far per
-    cycle (the same heading change), without the gaits named in ``drop``."""
-    gaits = {}
-    for g in lib:
-        if g.name in drop:
-            continue
-        if g.role == "translation" and speed != 1.0:
-            m = g.mean.copy()
-            m[:2] *= speed
-            g = dataclasses.replace(g, mean=m)
-        gaits[g.name] = g
-    return GaitLibrary(surface, gaits, robot=lib.robot, surface=surface)
-
-
-def libraries(*libs: GaitLibrary) -> GaitLibraries:
-    out = GaitLibraries(robot=PUB.robot)
-    for lib in libs:
-        out.add(lib)
-    return out
 
 
 def patch_world(rect, surface="carpet", floor="mat", layer="both") -> WorldMap:
