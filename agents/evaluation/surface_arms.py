@@ -123,7 +123,5 @@ class TruthPlanner:
             return []
         if supervisor.mode != SupervisorMode.EXECUTING or supervisor.goal is None:
             return []
-        out: list = []
         # the supervisor's own path for a switch (agents.planner.supervisor_surfaces)
-        supervisor._replan_when_possible(PlanReason.SURFACE_CHANGED, now, out)
-        return out
+        return supervisor.request_replan(PlanReason.SURFACE_CHANGED, now)

@@ -347,6 +347,13 @@ class Supervisor(CommandsMixin, StopsMixin, SurfacesMixin):
     def _distance_to_goal(self) -> float | None:
         return distance_to_goal(self.pose, self.goal)
 
+    def request_replan(self, reason: PlanReason, now: float) -> list[messages.Message]:
+        """Re-plan for ``reason`` from outside (an evaluation arm told the true surface): now
+        if the robot can take a command, else when the running chunk ends; the messages."""
+        out: list[messages.Message] = []
+        self._replan_when_possible(reason, now, out)
+        return out
+
     def _replan_when_possible(self, reason: PlanReason, now: float, out: list) -> None:
         """Plan now if the robot can take a command, else when the running chunk ends."""
         if self.command is not None or self.stops:

@@ -17,9 +17,9 @@ class _Supervisor:
     def __init__(self, mode=SupervisorMode.EXECUTING, goal=(1.0, 0.5, 0.05)):
         self.mode, self.goal, self.asked = mode, goal, []
 
-    def _replan_when_possible(self, reason, now, out):
+    def request_replan(self, reason, now):
         self.asked.append((reason, now))
-        out.append("replanned")
+        return ["replanned"]
 
 
 def test_plans_are_told_the_true_surface_and_a_crossing_replans():
