@@ -227,6 +227,10 @@ class SupervisorSection:
     surface_hazard: float = 0.02
     # share of a change's prior that follows the map's surface at the pose (0: ignore the map)
     surface_map_weight: float = 0.8
+    # a map region the robot has identified as the map says is believed at its boundary at
+    # once: the switch comes at the crossing (docs/surfaces.md, "Trust per map region");
+    # off: every crossing waits for a cycle of motion on the new floor
+    surface_region_trust: bool = True
 
     def check(self) -> None:
         """Raise ConfigError naming the key for a surface setting out of range (called by

@@ -130,9 +130,9 @@ class FilterOptions:
       cycles fit the map's surface worse than the best one (the map has been wrong under
       the robot) and comes back when they fit it again, over about ``trust_cycles`` cycles,
       with ``trust_prior`` cycles of prior that the map is right. False: ``map_weight``.
-    - ``region_trust`` (False; an option, measured in ``docs/surfaces.md``, "Trust per map
-      region": off by default because a switch on the map at the crossing comes at the
-      cycle that walked the old floor, which the supervisor's tests refuse): the map's weight and the boundary hazard per map region
+    - ``region_trust`` (True; ``[supervisor] surface_region_trust``; measured in
+      ``docs/surfaces.md``, "Trust per map region"): the map's weight and the boundary
+      hazard per map region
       (:mod:`agents.planner.surface_region_trust`): a region whose surface the filter has
       identified with confidence as the map says moves, at a crossing into it, toward
       ``region_weight`` and (between two confirmed regions) ``region_hazard`` (0.99, 0.99:
@@ -164,7 +164,7 @@ class FilterOptions:
     map_trust: bool = True
     trust_cycles: float = 20.0
     trust_prior: float = 3.0
-    region_trust: bool = False
+    region_trust: bool = True
     region_weight: float = 0.99
     region_hazard: float = 0.99
     region_prior: float = 2.0

@@ -59,6 +59,7 @@ def _options(cfg: SupervisorSection) -> FilterOptions:
         hazard=cfg.surface_hazard,
         threshold=cfg.surface_threshold,
         map_weight=cfg.surface_map_weight,
+        region_trust=cfg.surface_region_trust,
     )
 
 

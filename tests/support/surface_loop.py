@@ -107,6 +107,8 @@ class FloorRobot:
         self.walked: list[str] = []  # the floor's surface of every cycle
         # every Surface message with the floor's surface of the cycle it came after
         self.identified: list[tuple[messages.Surface, str]] = []
+        self.landed: list[str] = []  # the floor's surface under the hub after every cycle
+        self.landed_at: list[str] = []  # ... of the cycle each of ``identified`` came after
 
     def gait_on(self, surface: str, states):
         states = tuple(int(s) for s in states)
@@ -118,6 +120,7 @@ class FloorRobot:
         self.walked.append(surface)
         d = self.rng.multivariate_normal(g.mean, g.cov * self.noise**2)
         self.g = se2.compose(self.g, d)
+        self.landed.append(self.world.surface_at(self.g[0], self.g[1], layer="floor") or "mat")
 
     def measure(self) -> messages.Pose:
         n = self.rng.normal(0, self.pose_noise, 3)
@@ -192,7 +195,9 @@ def drive(sup, robot: FloorRobot, max_cycles: int = 600, after_cycle=None):
         return robot.measure()
 
     def seen(got, t):
-        robot.identified += [(m, robot.walked[-1]) for m in got if isinstance(m, messages.Surface)]
+        got_surfaces = [m for m in got if isinstance(m, messages.Surface)]
+        robot.identified += [(m, robot.walked[-1]) for m in got_surfaces]
+        robot.landed_at += [robot.landed[-1]] * len(got_surfaces)
         return after_cycle(got, t) if after_cycle is not None else []
 
     goal = (world.goal[0], world.goal[1], world.goal_radius)

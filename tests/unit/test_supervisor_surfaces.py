@@ -71,11 +71,15 @@ def test_a_real_change_is_identified_switched_and_replanned_for(make_planner, tm
     on_carpet = next(i for i, (_, floor) in enumerate(robot.identified) if floor == "carpet")
     switched_at = next(i for i, (m, _) in enumerate(robot.identified) if m.switched)
     assert 0 <= switched_at - on_carpet <= 5
-    # every switch goes to the floor the robot was on then (the boundary may be crossed
-    # back and forth for real), and the last one is back to the mat after the strip
-    for m, floor in robot.identified:
+    # every switch goes to the floor the robot walked in that cycle (motion evidence) or to
+    # the one under it at the cycle's end, where the next cycle is walked and the re-plan
+    # starts (a boundary the map has proved is taken on the map at the crossing:
+    # docs/surfaces.md, "Trust per map region"); never to a floor it was not on. The
+    # boundary may be crossed back and forth for real; the last switch is back to the mat
+    # after the strip
+    for (m, floor), landed in zip(robot.identified, robot.landed_at, strict=True):
         if m.switched:
-            assert m.confident == floor
+            assert m.confident in (floor, landed), (m.confident, floor, landed)
     assert changes[-1].data["to"] == "mat"
     # each switch is followed by a re-plan on the identified surface, from the measured pose
     plans = kinds(log, messages.Plan)

@@ -8,16 +8,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from agents.planner import surface_tracking
 from agents.planner.surface_filter import FilterOptions, SurfaceFilter, SurfaceModels
 from agents.planner.surface_region_trust import RegionTrust
 from agents.planner.surface_tracking import SurfaceTracker
+from common.config import SupervisorSection
 from common.world import Obstacle, WorldMap
 from common.world_surfaces import SurfaceRegion
 
 A = (6, 3)
 COV = np.diag([0.003**2, 0.003**2, 0.02**2])  # about a nat a cycle: a weak gait
 MAT, CARPET = [0.010, 0.0, 0.0], [0.015, 0.0, 0.0]
-ON = FilterOptions(region_trust=True)  # an option, off by default (docs/surfaces.md)
+ON = FilterOptions(region_trust=True)  # the default (docs/surfaces.md)
 
 
 def _models():
@@ -112,10 +114,15 @@ def test_without_a_region_the_label_is_the_region():
     assert est2.switched and est2.map_weight == pytest.approx(est.map_weight)
 
 
-def test_region_trust_is_off_by_default_and_then_the_filter_before():
-    assert FilterOptions().region_trust is False
-    f, est = _patch_walk(FilterOptions())
+def test_region_trust_is_on_by_default_and_off_is_the_filter_before():
+    assert FilterOptions().region_trust is True
+    assert SupervisorSection().surface_region_trust is True
+    f, est = _patch_walk(FilterOptions(region_trust=False))
     assert not est.switched and not f.regions.agree
+    # the config key reaches the tracker's filter
+    off = SupervisorSection(surface_region_trust=False)
+    assert surface_tracking._options(off).region_trust is False
+    assert surface_tracking._options(SupervisorSection()).region_trust is True
 
 
 def test_a_confirmed_large_region_is_not_believed_inside_it_only_at_its_crossings():
@@ -130,7 +137,7 @@ def test_a_confirmed_large_region_is_not_believed_inside_it_only_at_its_crossing
                 return n
         return 60
 
-    assert switch_after(ON) == switch_after(FilterOptions())
+    assert switch_after(ON) == switch_after(FilterOptions(region_trust=False))
 
 
 def test_region_trust_counts_only_confident_cycles():
