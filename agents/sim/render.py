@@ -3,8 +3,10 @@
 Pure numpy + OpenCV, no bus. The simulator publishes these frames on ``camera/frame`` and
 the camera agent's tests and the Monte Carlo evaluator localize them in-process.
 
-What a frame shows (paper, Sec. "Localization"): a dark rubber mat with texture and uneven
-lighting, pink obstacles, a green goal cross, the orange body with its N limbs (four for the
+What a frame shows (paper, Sec. "Localization"): the floor with texture and uneven lighting
+(a dark rubber mat; on a world with surfaces its **floor layer**, each surface with its look
+of :mod:`agents.sim.floor_look`: a whiteboard near white and glossy, a carpet brown with fine
+texture; a ``map``-only region is not on the floor and is not drawn), pink obstacles, a green goal cross, the orange body with its N limbs (four for the
 paper's robot; limb 1 along the body's +x, the others 360/N degrees apart counter-clockwise;
 a curled limb drawn short and round; limb bits from :func:`common.robot.state_bits`, limb 1
 the most significant), the blue markers on the hub (the camera's layout, or the robot
@@ -25,8 +27,8 @@ API:
   ``uint8 (h, w, 3)``; ``robot`` (a :class:`common.robot.Robot`, default the paper's
   four-limb robot) gives the limb count and the marker layout.
 
-Speed: the static scene (mat, obstacles, goal) is drawn and blurred once per
-(world, camera) and cached; each frame copies it, draws the robot and tether, blurs the
+Speed: the static scene (floor, obstacles, goal) is drawn and blurred once per
+(world, camera) and cached (the key holds the world's geometry and its surfaces); each frame copies it, draws the robot and tether, blurs the
 robot's neighbourhood and adds noise taken at a random offset from a precomputed noise
 bank, which keeps a 640x480 frame at a few milliseconds on one core.
 
@@ -38,6 +40,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import zlib
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,6 +48,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from agents.sim.floor_look import floor_coverage, floor_look, look_image
 from common.calibration_file import DEFAULT_CALIBRATION, read_calibration_file
 from common.world import Polygon
 
@@ -250,25 +254,59 @@ def _world_key(world) -> bytes:
     return repr(parts).encode()
 
 
+def _surfaces_key(world) -> bytes:
+    """The floor layer's part of the cache key: the floor's surface and every floor region
+    (surface, layer, outline), so that the same world with other surfaces is another
+    scene."""
+    if world is None or not world.has_surfaces:
+        return b""
+    parts = [world.surface]
+    parts += [(r.surface, r.layer.value, r.corners().tolist()) for r in world.surfaces]
+    return repr(parts).encode()
+
+
+def _floor(world, camera: CameraModel, rng) -> np.ndarray:
+    """The floor layer as the camera sees it (:mod:`agents.sim.floor_look`), float32 BGR:
+    each surface's look under the one lighting gradient, blended at the boundaries."""
+    h, w = camera.height, camera.width
+    yy, xx = np.mgrid[0:h, 0:w]
+    r2 = ((xx - w * 0.45) / w) ** 2 + ((yy - h * 0.55) / h) ** 2
+    light = 1.15 - 0.55 * r2
+    floor = floor_look(world.surface if world is not None else "")
+    # The floor's own surface takes the scene's seed first: a world without regions draws
+    # the texture it always did (the mat's bytes of before).
+    img = look_image(floor, light, r2, rng)
+    if world is None or not any(r.on("floor") for r in world.surfaces):
+        return img
+    seed = int(rng.integers(0, 2**32))
+    out = np.zeros_like(img)
+    for name, alpha in floor_coverage(world, camera.pixel_to_world, w, h):
+        look = floor_look(name)
+        if look is floor:
+            part = img  # the floor's own texture runs on under a region of the same look
+        else:
+            part = look_image(
+                look, light, r2, np.random.default_rng([seed, zlib.crc32(name.encode())])
+            )
+        out += alpha[..., None] * part  # the shares sum to 1: edges blend the two looks
+    return out
+
+
 def _background(world, camera: CameraModel, blur: float) -> dict:
-    key = hashlib.sha1(_world_key(world) + camera.key() + repr(blur).encode()).digest()
+    # The seed comes from the world's geometry and the camera, as before; the cache key also
+    # holds the floor's surfaces (else a scene of the same world without them would be reused).
+    seed_key = hashlib.sha1(_world_key(world) + camera.key() + repr(blur).encode()).digest()
+    key = hashlib.sha1(seed_key + _surfaces_key(world)).digest()
     hit = _cache.get(key)
     if hit is not None:
         _cache.move_to_end(key)
         return hit
     h, w = camera.height, camera.width
-    seed = int.from_bytes(key[:4], "little")
+    seed = int.from_bytes(seed_key[:4], "little")
     rng = np.random.default_rng(seed)
-    # Mat: grey rubber with coarse texture and a lighting gradient (brighter at the centre).
-    tex = cv2.resize(rng.normal(0, 6, (h // 8 + 1, w // 8 + 1)), (w, h))
-    tex += rng.normal(0, 2.5, (h, w))
-    yy, xx = np.mgrid[0:h, 0:w]
-    r2 = ((xx - w * 0.45) / w) ** 2 + ((yy - h * 0.55) / h) ** 2
-    light = 1.15 - 0.55 * r2
-    img = np.empty((h, w, 3), np.float32)
-    for c in range(3):
-        img[..., c] = (COLORS["mat"][c] + tex) * light
-    img = np.clip(img, 0, 255).astype(np.uint8)
+    # The floor: each surface's look (the mat: grey rubber with coarse texture) under a
+    # lighting gradient (brighter at the centre).
+    img = np.clip(_floor(world, camera, rng), 0, 255).astype(np.uint8)
     # Outside the floor: a darker surround, so the floor edge is visible.
     if world is not None:
         floor = camera.world_to_pixel(
@@ -396,7 +434,8 @@ def render_frame(
 ) -> np.ndarray:
     """Render one overhead frame (BGR ``uint8``, ``camera.height`` x ``camera.width``).
 
-    - ``world``: a :class:`common.world.WorldMap` (obstacles, goal) or None for a bare mat.
+    - ``world``: a :class:`common.world.WorldMap` (obstacles, goal, the floor's surfaces) or
+      None for a bare mat.
     - ``pose``: the hub pose (x m, y m, theta rad) in the world frame.
     - ``state``: robot state 1..2^N; curled limbs (bit 1) are drawn curled.
     - ``camera``: the :class:`CameraModel` (default: the shipped sim camera).
