@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["FloorLook", "LOOKS", "floor_look", "look_image", "floor_coverage"]
+__all__ = ["FloorLook", "LOOKS", "floor_look", "look_image", "region_masks"]
 
 
 @dataclass(frozen=True)
@@ -128,31 +128,55 @@ def look_image(look: FloorLook, light: np.ndarray, r2: np.ndarray, rng) -> np.nd
     return img
 
 
-_SUPER = 2  # supersampling of the surface boundaries (anti-aliased edges)
+_SUPER = 4  # supersampling of the region outlines (anti-aliased edges)
 
 
-def floor_coverage(world, pixel_to_world, width: int, height: int) -> list[tuple[str, np.ndarray]]:
-    """The floor layer of ``world`` in the image: ``[(surface, alpha)]``, ``alpha`` the
-    float32 (height, width) share of each pixel on that surface (summing to 1), the floor's
-    own surface first. Each pixel's surface is the simulator's rule
-    (:func:`common.world_surfaces.surface_raster` on layer ``"floor"``: the region listed
-    last wins), sampled ``_SUPER`` x ``_SUPER`` times a pixel so that edges are anti-aliased.
-    ``pixel_to_world`` maps (n, 2) pixels to (n, 2) world metres."""
-    from common.world_surfaces import surface_raster
-
-    S = _SUPER
-    off = (np.arange(S) + 0.5) / S - 0.5  # sub-pixel centres; pixel centres are integers
-    us = (np.arange(width)[:, None] + off[None, :]).ravel()
-    vs = (np.arange(height)[:, None] + off[None, :]).ravel()
-    uu, vv = np.meshgrid(us, vs)
-    xy = pixel_to_world(np.column_stack([uu.ravel(), vv.ravel()]))
-    names, index = surface_raster(world.surface, world.surfaces, "floor", xy[:, 0], xy[:, 1])
-    index = index.reshape(height * S, width * S)
+def region_masks(world, world_to_pixel, width: int, height: int) -> list[tuple[str, np.ndarray]]:
+    """The floor layer's regions of ``world`` in the image, in file order (the last one
+    painted last: it wins, :mod:`common.world_surfaces`): ``[(surface, alpha)]``, ``alpha``
+    the float32 (height, width) share of each pixel the region covers. ``map``-only regions
+    are not on the floor and are left out. The outline is projected through
+    ``world_to_pixel`` ((n, 2) metres -> (n, 2) pixels): a homography maps straight edges to
+    straight edges, so filling the projected polygon (``_SUPER`` x ``_SUPER`` samples a pixel,
+    averaged) is the region's exact image. Outlines are first clipped to the floor grown by
+    half a metre (beyond it nothing is walked on, and far points could project behind the
+    camera)."""
     out = []
-    for k, name in enumerate(names):
-        hit = (index == k).astype(np.float32)
-        if not hit.any():
+    W, H = float(world.width), float(world.height)
+    S = _SUPER
+    for r in world.surfaces:
+        if not r.on("floor"):
             continue
-        alpha = cv2.resize(hit, (width, height), interpolation=cv2.INTER_AREA)
-        out.append((name, alpha))
+        pts = _clip_box(np.asarray(r.corners(), float), -0.5, -0.5, W + 0.5, H + 0.5)
+        if len(pts) < 3:
+            continue
+        px = (world_to_pixel(pts) + 0.5) * S - 0.5  # pixel centres are integers at both scales
+        big = np.zeros((height * S, width * S), np.uint8)
+        cv2.fillPoly(big, [np.round(px * 16).astype(np.int32).reshape(-1, 1, 2)], 255,
+                     cv2.LINE_8, 4)  # fmt: skip
+        alpha = cv2.resize(big, (width, height), interpolation=cv2.INTER_AREA)
+        if alpha.any():
+            out.append((r.surface, alpha.astype(np.float32) / 255.0))
     return out
+
+
+def _clip_box(pts: np.ndarray, x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
+    """Polygon ``pts`` (n, 2) clipped to the box (Sutherland-Hodgman)."""
+    poly = [tuple(p) for p in pts]
+    for axis, bound, keep_below in ((0, x0, False), (0, x1, True), (1, y0, False), (1, y1, True)):
+        if not poly:
+            break
+
+        def inside(p, axis=axis, bound=bound, keep_below=keep_below):
+            return p[axis] <= bound if keep_below else p[axis] >= bound
+
+        out = []
+        for k, cur in enumerate(poly):
+            prev = poly[k - 1]
+            if inside(cur) != inside(prev):
+                t = (bound - prev[axis]) / (cur[axis] - prev[axis])
+                out.append(tuple(prev[i] + t * (cur[i] - prev[i]) for i in range(2)))
+            if inside(cur):
+                out.append(cur)
+        poly = out
+    return np.array(poly, float).reshape(-1, 2)

@@ -48,7 +48,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from agents.sim.floor_look import floor_coverage, floor_look, look_image
+from agents.sim.floor_look import floor_look, look_image, region_masks
 from common.calibration_file import DEFAULT_CALIBRATION, read_calibration_file
 from common.world import Polygon
 
@@ -255,13 +255,16 @@ def _world_key(world) -> bytes:
 
 
 def _surfaces_key(world) -> bytes:
-    """The floor layer's part of the cache key: the floor's surface and every floor region
-    (surface, layer, outline), so that the same world with other surfaces is another
-    scene."""
+    """The floor layer's part of the cache key: the floor's surface and every region
+    (surface, layer, outline) with their looks, so that the same world with other surfaces
+    (or a surface with another look) is another scene."""
     if world is None or not world.has_surfaces:
         return b""
-    parts = [world.surface]
-    parts += [(r.surface, r.layer.value, r.corners().tolist()) for r in world.surfaces]
+    parts = [world.surface, floor_look(world.surface)]
+    parts += [
+        (r.surface, r.layer.value, r.corners().tolist(), floor_look(r.surface))
+        for r in world.surfaces
+    ]
     return repr(parts).encode()
 
 
@@ -279,17 +282,20 @@ def _floor(world, camera: CameraModel, rng) -> np.ndarray:
     if world is None or not any(r.on("floor") for r in world.surfaces):
         return img
     seed = int(rng.integers(0, 2**32))
-    out = np.zeros_like(img)
-    for name, alpha in floor_coverage(world, camera.pixel_to_world, w, h):
+    base, parts = img, {}
+    for name, alpha in region_masks(world, camera.world_to_pixel, w, h):
         look = floor_look(name)
-        if look is floor:
-            part = img  # the floor's own texture runs on under a region of the same look
-        else:
-            part = look_image(
-                look, light, r2, np.random.default_rng([seed, zlib.crc32(name.encode())])
+        if name not in parts:  # the floor's own texture runs on under a region of its look
+            parts[name] = (
+                base
+                if look is floor
+                else look_image(
+                    look, light, r2, np.random.default_rng([seed, zlib.crc32(name.encode())])
+                )
             )
-        out += alpha[..., None] * part  # the shares sum to 1: edges blend the two looks
-    return out
+        a = alpha[..., None]
+        img = img + a * (parts[name] - img)  # painted over: the last region wins
+    return img
 
 
 def _background(world, camera: CameraModel, blur: float) -> dict:
