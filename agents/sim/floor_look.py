@@ -14,7 +14,9 @@ blue markers S >= 120, pink obstacles and green goal S >= 80; the orange body, a
 renderer's tests segment it, S >= 150): a floor is low in saturation (S at most 65 on OpenCV's
 0-255 scale before sensor noise), and the shipped looks' hues (warm greys and browns, OpenCV
 hue 10-20) lie far from the goal's green (45-85), the markers' blue (100-130) and the
-obstacles' pink (145-178), so that not even the sensor noise puts a floor pixel in a range.
+obstacles' pink (145-178), so that the sensor noise puts at most a stray pixel in a range
+(as on the mat of before, whose darkest noisy pixels reach the goal's range about once a
+frame), never a blob the camera keeps.
 ``tests/unit/test_floor_look.py`` checks each look's pixels against every range. The looks,
 and why each is so:
 
