@@ -25,7 +25,7 @@ and why each is so:
 | ``black_mat`` | 58, 60, 62 | coarse 6 over 8 px blotches, fine 2.5 (grey levels), matte | the renderer's mat of before, pixel for pixel (a world that names no region renders as it always did); the three-limb robot's real mat is black rubber |
 | ``default`` | the mat's | the mat's | the four-limb robot's floor of the reference trials is the dark rubber mat the renderer always drew |
 | ``whiteboard`` | 186, 189, 191 | coarse 1.5 over 40 px (faint smudges), fine 0.8; glossy: +35 grey levels in a broad highlight | a white melamine board: near white (V 95-255: 255 under the highlight), smooth, shiny under the ceiling light; S under 12 |
-| ``carpet`` | 92, 103, 118 | coarse 3 % over 3 px, fine 7 % (multiplicative), matte | a muted warm brown (S about 56, hue 13) with fine high-frequency fibres; the texture scales the colour, as a darker fibre is a darker brown, not a more saturated one |
+| ``carpet`` | 92, 103, 118 | coarse 3 % over 3 px, fine 7 % (multiplicative), matte | a muted warm brown (S about 56, hue 13) with fine high-frequency fibres; the texture scales the colour, as a darker fibre is a darker brown, not a more saturated one. First tried at S 69 (BGR 86, 100, 118), whose darkest pixels reached S 75, too near the ranges' 80 |
 | ``slippery`` | 144, 147, 150 | coarse 2 over 24 px, fine 1; glossy: +18 | synthetic: a polished light grey vinyl, smooth and a little shiny (a warm grey: a bluish one would sit at the markers' hue) |
 | ``lopsided`` | 104, 121, 134 | coarse 7 % over 16 px, fine 2 % (multiplicative), matte | synthetic: a worn tan linoleum with broad uneven patches |
 | ``rough`` | 96, 104, 112 | coarse 3 % over 2 px, fine 9 % (multiplicative), matte | synthetic: a grainy warm grey anti-slip rubber |
