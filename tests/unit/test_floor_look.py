@@ -14,7 +14,7 @@ from agents.camera.calibration import load_calibration
 from agents.camera.markers import find_blobs
 from agents.camera.world_detect import detect_world
 from agents.sim.floor_look import LOOKS, FloorLook, floor_look
-from agents.sim.render import CameraModel, render_frame
+from agents.sim.render import COLORS, CameraModel, render_frame
 from common.config import CameraSection
 from common.world import WorldMap
 
@@ -104,3 +104,4 @@ def test_other_names_get_muted_looks_of_their_own():
         hsv = cv2.cvtColor(np.uint8([[lk.bgr]]), cv2.COLOR_BGR2HSV)[0, 0]
         assert hsv[1] <= 35 and 100 <= hsv[2] <= 160, (n, hsv)
     assert floor_look("black_mat") is floor_look("default") is floor_look("")
+    assert floor_look("black_mat").bgr == COLORS["mat"]  # the renderer's mat colour of before
