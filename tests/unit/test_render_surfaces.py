@@ -26,6 +26,8 @@ R3 = load_robot("terresoro3")
 
 # SHA-256 of frames rendered by agents/sim/render.py as of commit 9bb2089 (before the floor
 # layer was drawn), with the same calls as _golden_frames: the mat must keep its bytes.
+# Made with these versions: another OpenCV or numpy may round a blur or a draw otherwise.
+BEFORE_VERSIONS = {"opencv": "5.1.0", "numpy": "2.4.6"}
 BEFORE = {
     "world1": "2b5a289a44016320bc2a4522a462bec58229f45f87341a77f6b23e4d0bdefc10",
     "world1 surface=default": "2b5a289a44016320bc2a4522a462bec58229f45f87341a77f6b23e4d0bdefc10",
@@ -65,6 +67,9 @@ def _golden_frames() -> dict[str, np.ndarray]:
 
 
 def test_a_world_without_regions_renders_as_before_byte_for_byte():
+    now = {"opencv": cv2.__version__, "numpy": np.__version__}
+    if now != BEFORE_VERSIONS:
+        pytest.skip(f"the pinned frames were made with {BEFORE_VERSIONS}, this is {now}")
     got = {k: hashlib.sha256(v.tobytes()).hexdigest() for k, v in _golden_frames().items()}
     assert got == BEFORE
 
