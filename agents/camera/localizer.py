@@ -15,12 +15,16 @@ Per frame:
 1. Segment (:func:`agents.camera.markers.find_blobs`) in a window around the predicted
    markers when tracking (the whole image otherwise, or when the window finds too few).
 2. Pixels -> floor metres through the calibration (undistortion, then ``H^-1``).
-3. Identities by the nearest-neighbour rule: each marker of the last pose takes the
-   nearest blob within ``gate`` metres (greedy, closest pairs first), only when the blob's
-   next-nearest marker is at least ``AMBIGUITY`` times further. Evidence of a partly
-   covered marker (a blob much smaller than that marker's reference, dark pixels beside it:
-   the tether) sets it aside only while enough others remain to check each other, never
-   below two markers: under compression a 3-pixel blob's area is not evidence enough.
+3. Identities by the nearest-neighbour rule (:mod:`agents.camera.identities`): each marker
+   of the last pose takes the nearest blob within ``gate`` metres (greedy, closest pairs
+   first), only when the blob's next-nearest marker is at least ``AMBIGUITY`` times
+   further. When two or more pass but blobs are left over (the hub moved by a third of the
+   markers' spacing since the last frame), the rule is applied again against the markers
+   those predict in this frame (their fit), so that every blob that fits is used.
+   Evidence of a partly covered marker (a blob much smaller than that marker's reference,
+   dark pixels beside it: the tether) sets it aside only while enough others remain to
+   check each other, never below two markers: under compression a 3-pixel blob's area is
+   not evidence enough.
 4. Arun's fit (:func:`agents.camera.rigid.planar_fit`) of the layout to the matched markers;
    while more than two remain, a marker further than ``max_residual`` from the fit is
    dropped and the fit repeated; two that disagree with the layout give no pose. Missing
@@ -32,7 +36,8 @@ Per frame:
    re-acquire by step 3; every frame without a track also tries a whole-image
    acquisition: every assignment of 3 or more blobs to the layout is fitted and
    the best taken only if it fits within ``max_residual``, so a re-acquired marker keeps
-   its identity.
+   its identity; a partly covered marker is set aside from it as in step 3 (against the
+   blobs' median area).
 
 The layout: ``[camera] marker_layout``, else the calibration's when it has as many markers
 as the robot (``robot``, a :class:`common.robot.Robot`; the paper's four-limb robot when
@@ -56,6 +61,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agents.camera.calibration import Calibration
+from agents.camera.identities import nearest_neighbour, rematch
 from agents.camera.markers import Blob, find_blobs
 from agents.camera.rigid import planar_fit
 from common.messages import Event, Pose
@@ -367,24 +373,14 @@ class Localizer:
         n = len(tr.markers)
         if not blobs:
             return None
-        gate = self.gate
-        pairs = []
-        for j, ((bx, by), *_) in enumerate(blobs):
-            d = sorted(
-                (math.hypot(mx - bx, my - by), i) for i, (mx, my) in enumerate(tr.marker_list)
+        pts = [b[0] for b in blobs]
+        match = nearest_neighbour(pts, tr.marker_list, self.gate, self.AMBIGUITY)
+        if 2 <= sum(j >= 0 for j in match) < min(n, len(blobs)):
+            # Blobs left out as ambiguous against the last pose (the hub moved by a third of
+            # the markers' spacing): the rule again, against where the others put them.
+            match = rematch(
+                pts, match, self.layout_list, self.gate, self.AMBIGUITY, self.max_residual
             )
-            # Unambiguous only: the next-nearest marker clearly further than the nearest.
-            if d[0][0] <= gate and (len(d) < 2 or d[1][0] >= self.AMBIGUITY * d[0][0]):
-                pairs.append((d[0][0], d[0][1], j))
-        pairs.sort()
-        # Greedy nearest neighbour, closest pairs first.
-        match = [-1] * n
-        used = set()
-        for _, i, j in pairs:
-            if match[i] >= 0 or j in used:
-                continue
-            match[i] = j
-            used.add(j)
         matched = [i for i in range(n) if match[i] >= 0]
         if not matched:
             return None
@@ -392,20 +388,27 @@ class Localizer:
             return (
                 self._one_marker(matched[0], blobs[match[matched[0]]], stamp) if allow_one else None
             )
-        # Evidence that a marker is partly covered (its centroid biased): a blob far smaller
-        # than its marker's reference, or dark pixels (the tether) beside it. Such markers
-        # are set aside only while enough others remain: dark ones while three clean ones
-        # remain, small ones while two do. Under compression the area of a 3-pixel blob
-        # jumps by a quarter from frame to frame, so area alone never takes the track below
-        # two markers; with two left, the fit's residual (their distance against the
-        # layout's) is the test.
-        areas = tr.areas
-        ratios = sorted(blobs[match[i]][1] / max(areas[i], 1e-9) for i in matched)
-        scale = min(1.0, ratios[len(ratios) // 2])
-        whole = [i for i in matched if blobs[match[i]][1] >= self.partial_area * scale * areas[i]]
-        clean = [i for i in whole if not blobs[match[i]][2]]
-        ids = clean if len(clean) >= 3 else whole if len(whole) >= 2 else matched
+        ids = self._set_aside(matched, [blobs[match[i]] for i in matched], tr.areas)
         return self._fit(ids, [blobs[match[i]] for i in ids], stamp)
+
+    def _set_aside(self, ids, measured, areas) -> list[int]:
+        """The markers ``ids`` (their blobs ``measured``) to fit, partly covered ones set
+        aside. Evidence that a marker is partly covered (its centroid biased): a blob far
+        smaller than its marker's reference ``areas[i]`` (NaN: the median of ``measured``'s,
+        as on an acquisition), or dark pixels (the tether) beside it. Such markers are set
+        aside only while enough others remain: dark ones while three clean ones remain,
+        small ones while two do. Under compression the area of a 3-pixel blob jumps by a
+        quarter from frame to frame, so area alone never takes the track below two markers;
+        with two left, the fit's residual (their distance against the layout's) is the
+        test."""
+        median = sorted(b[1] for b in measured)[len(measured) // 2]
+        ref = [median if math.isnan(areas[i]) else areas[i] for i in ids]
+        ratios = sorted(b[1] / max(r, 1e-9) for b, r in zip(measured, ref, strict=True))
+        scale = min(1.0, ratios[len(ratios) // 2])
+        keep = [b[1] >= self.partial_area * scale * r for b, r in zip(measured, ref, strict=True)]
+        whole = [i for i, k in zip(ids, keep, strict=True) if k]
+        clean = [i for i, k, b in zip(ids, keep, measured, strict=True) if k and not b[2]]
+        return clean if len(clean) >= 3 else whole if len(whole) >= 2 else list(ids)
 
     def _one_marker(self, i: int, measured, stamp) -> PoseEstimate:
         """One marker left (``measured``: its blob as :meth:`_to_world` gives it): move the
@@ -546,7 +549,11 @@ class Localizer:
             return None
         self.stats.acquisitions += 1
         _, lids, bids = best
-        return self._fit(list(lids), [blobs[j] for j in bids], stamp)
+        # The same evidence of partly covered markers as the track's, against the
+        # acquired blobs' median area (no reference yet).
+        by_id = dict(zip(lids, bids, strict=True))
+        ids = self._set_aside(list(lids), [blobs[j] for j in bids], [math.nan] * n)
+        return self._fit(ids, [blobs[by_id[i]] for i in ids], stamp)
 
     def _learn_layout(self, blobs, stamp) -> PoseEstimate | None:
         """No layout configured: take the first frame with exactly four markers as the body
