@@ -375,7 +375,7 @@ class Localizer:
             return None
         pts = [b[0] for b in blobs]
         match = nearest_neighbour(pts, tr.marker_list, self.gate, self.AMBIGUITY)
-        if 2 <= sum(j >= 0 for j in match) < min(n, len(blobs)):
+        if 2 <= n - match.count(-1) < min(n, len(blobs)):
             # Blobs left out as ambiguous against the last pose (the hub moved by a third of
             # the markers' spacing): the rule again, against where the others put them.
             match = rematch(
@@ -401,13 +401,18 @@ class Localizer:
         quarter from frame to frame, so area alone never takes the track below two markers;
         with two left, the fit's residual (their distance against the layout's) is the
         test."""
-        median = sorted(b[1] for b in measured)[len(measured) // 2]
-        ref = [median if math.isnan(areas[i]) else areas[i] for i in ids]
+        ref = [areas[i] for i in ids]
+        if any(math.isnan(r) for r in ref):  # no reference yet (an acquisition)
+            median = sorted(b[1] for b in measured)[len(measured) // 2]
+            ref = [median if math.isnan(r) else r for r in ref]
         ratios = sorted(b[1] / max(r, 1e-9) for b, r in zip(measured, ref, strict=True))
-        scale = min(1.0, ratios[len(ratios) // 2])
-        keep = [b[1] >= self.partial_area * scale * r for b, r in zip(measured, ref, strict=True)]
-        whole = [i for i, k in zip(ids, keep, strict=True) if k]
-        clean = [i for i, k, b in zip(ids, keep, measured, strict=True) if k and not b[2]]
+        floor = self.partial_area * min(1.0, ratios[len(ratios) // 2])
+        whole, clean = [], []
+        for i, b, r in zip(ids, measured, ref, strict=True):
+            if b[1] >= floor * r:
+                whole.append(i)
+                if not b[2]:
+                    clean.append(i)
         return clean if len(clean) >= 3 else whole if len(whole) >= 2 else list(ids)
 
     def _one_marker(self, i: int, measured, stamp) -> PoseEstimate:
