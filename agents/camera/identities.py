@@ -7,9 +7,9 @@ takes the nearest blob within ``gate`` (closest pairs first), only when the blob
 next-nearest marker is at least ``ambiguity`` times further, so that a blob halfway between
 two markers gives no identity rather than a wrong one.
 
-Against the *last* pose that rule fails on every blob once the markers have moved by a
-third of their spacing since the last frame: the nearest marker is then no longer twice as
-near as the next. The three-limb hub's six markers are 31 mm apart, so 10 mm of motion
+Against the *last* pose that rule leaves most blobs out once the markers have moved by a
+third of their spacing since the last frame: a blob's nearest marker is then no longer
+twice as near as the next. The three-limb hub's six markers are 31 mm apart, so 10 mm of motion
 (a fast wander, a dropped frame) is enough; on such frames the rule kept two or three of six
 clean blobs, and the pose rested on them (heading off by up to 4.5 deg when one of them was
 partly covered). :func:`rematch` is the second pass: when two or more markers did pass,
