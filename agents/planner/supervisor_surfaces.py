@@ -60,13 +60,40 @@ class SurfacesMixin:
 
     def _identify(self, start, cmd: _Command, now: float, out: list) -> None:
         """One measured cycle of ``cmd`` from ``start`` to the measured pose: the surface
-        message, and on a confident change its event and a re-plan."""
+        message, and on a confident change its event and a re-plan (dropped again when the
+        surface switches back before it is made: :meth:`_switched_back`)."""
+        before = self.tracker.confident
         got, switched = self.tracker.observe(
             start, self.pose, cmd.states, cmd.gait, self.world, self.source, now
         )
         out.extend(got)
-        if switched and self.mode == Mode.EXECUTING and self.goal is not None:
-            self._replan_when_possible(PlanReason.SURFACE_CHANGED, now, out)
+        if not switched or self.mode != Mode.EXECUTING or self.goal is None:
+            return
+        if self._switched_back():
+            return
+        if self.pending is None and self.command is not None:
+            # the re-plan waits for the running chunk: remember what it was asked against
+            self._surface_pending = (self.plan_id, before)
+        self._replan_when_possible(PlanReason.SURFACE_CHANGED, now, out)
+
+    def _switched_back(self) -> bool:
+        """Whether the confident surface is back to the one the current plan was made on
+        before the re-plan its switch asked for was made (a switch and its switch back
+        within one chunk, on noise or on a robot stepping over an edge and back): the
+        re-plan is dropped (True), the plan goes on as it was. Measured on
+        ``patch3_carpet`` at noise 2 (``docs/surfaces.md``, "Switched back before the
+        re-plan"): such re-plans opened with 7-11 cycles of rotation on average, against 4
+        for the others. A change that holds is re-planned for as before."""
+        asked = getattr(self, "_surface_pending", None)
+        self._surface_pending = None
+        if asked is None or self.pending != PlanReason.SURFACE_CHANGED:
+            return False
+        plan_id, left = asked
+        if plan_id != self.plan_id or self.tracker.confident != left:
+            self._surface_pending = asked  # another surface again: the re-plan stands
+            return False
+        self.pending = None
+        return True
 
     # -- a world that gains or loses surfaces ------------------------------------------------
     def _use_planner(self, planner) -> None:
