@@ -232,6 +232,8 @@ class Supervisor(CommandsMixin, StopsMixin, SurfacesMixin):
             return out
         self.pose = p
         self.pose_time = now
+        if self.tracker is not None:  # the map's surfaces walked within a cycle (issue 22)
+            self.tracker.note_pose(self.world, p)
         self._clear("pose_timeout", now, out, resume=False)
         if self.planner is not None:
             inside = bool(self.planner.costmap.obstacle_at(p[0], p[1]))

@@ -470,14 +470,16 @@ class SurfaceFilter:
         return max(o.hazard, self.regions.hazard(self._last_key, key, h0, o.region_hazard))
 
     def update(
-        self, states, motion, prior=None, crossed: bool = False, region=None
+        self, states, motion, prior=None, crossed: bool = False, region=None, mixed: bool = False
     ) -> SurfaceEstimate:
         """One completed cycle of gait ``states`` that moved the robot by ``motion``
         (``[dx, dy, dtheta]``, body frame of the cycle's start); ``prior``: the map's
         surface at the pose (a name) or probabilities per surface; ``crossed``: the map's
         surface at the cycle's end is not the one at its start (``boundary_hazard``);
         ``region``: a key of the map region at the cycle's end (``region_trust``; None: the
-        map's surface label ``prior`` is the region)."""
+        map's surface label ``prior`` is the region); ``mixed``: the cycle began and ended on
+        one surface of the map but stood on another in between (no change expected, and,
+        with ``boundary_mixed``, no evidence either, as a crossing cycle)."""
         o = self.options
         x = np.asarray(motion, dtype=float)
         if x.shape != (3,) or not np.all(np.isfinite(x)):
@@ -497,7 +499,7 @@ class SurfaceFilter:
         used = g is not None and int(self._runs.known[:, g].sum()) >= 2
         # A cycle over one of the map's boundaries walked part on each floor: it is evidence
         # of neither model (it may even fit the old floor's best), only of the change.
-        used = used and not (crossed and o.boundary_hazard and o.boundary_mixed)
+        used = used and not ((crossed or mixed) and o.boundary_hazard and o.boundary_mixed)
         ll = None
         if used:
             best = int(np.argmax(self.p))  # the most probable surface before the cycle

@@ -85,6 +85,7 @@ class SurfaceTracker:
         self.started = False
         self.last: SurfaceEstimate | None = None
         self.last_map = ""  # the map's surface at the last update's end ("": none yet)
+        self.between: set[str] = set()  # the map's surfaces at the poses since the last update
 
     @property
     def confident(self) -> str:
@@ -118,6 +119,15 @@ class SurfaceTracker:
         self.started = True
         self.last_map = ""
 
+    def note_pose(self, world, pose) -> None:
+        """A measured pose between two updates (the supervisor hands over every one): the
+        map's surface there, so that a cycle which began and ended on one surface of the map
+        but stood on another in between (a robot turning on a patch's edge) is known to
+        have walked part on each floor (``update``'s ``mixed``)."""
+        s = self.map_surface(world, pose[0], pose[1])
+        if s:
+            self.between.add(s)
+
     def update(self, start_pose, end_pose, states, world) -> tuple[SurfaceEstimate, str]:
         """One completed cycle of gait ``states`` from measured pose ``start_pose`` to
         ``end_pose``: the estimate and the map's surface at ``end_pose`` (its prior)."""
@@ -131,12 +141,15 @@ class SurfaceTracker:
         # the supervisor did not hand over (the first after a gait switch).
         before = self.last_map or self.map_surface(world, a[0], a[1])
         crossed = bool(prior) and bool(before) and prior != before
-        self.last_map = prior
+        # on another surface of the map at a pose in between: the cycle is a mixture too
+        mixed = bool(prior) and any(s != prior for s in self.between)
+        self.last_map, self.between = prior, set()
         est = self.filter.update(
             tuple(int(s) for s in states),
             se2.between(a, b),
             prior or None,
             crossed=crossed,
+            mixed=mixed,
             region=self.map_region(world, b[0], b[1]) if prior else None,
         )
         self.last = est

@@ -109,9 +109,9 @@ def test_the_tracker_flags_a_crossing_since_its_last_update():
     seen = []
     orig = tracker.filter.update
 
-    def spy(states, motion, prior=None, crossed=False, region=None):
+    def spy(states, motion, prior=None, crossed=False, region=None, **kw):
         seen.append((prior, crossed))
-        return orig(states, motion, prior, crossed=crossed, region=region)
+        return orig(states, motion, prior, crossed=crossed, region=region, **kw)
 
     tracker.filter.update = spy
     states = tuple(libs["mat"].translations[0].states)
@@ -128,3 +128,67 @@ def test_the_tracker_flags_a_crossing_since_its_last_update():
     tracker.update((0.60, 0.0, 0.0), (0.40, 0.0, 0.0), states, world)
     tracker.update((0.55, 0.0, 0.0), (0.58, 0.0, 0.0), states, world)
     assert seen[-2:] == [("mat", True), ("carpet", True)]
+
+
+def test_a_cycle_that_stood_on_another_surface_in_between_is_no_evidence():
+    """A cycle that began and ended on the mat of the map but stood on the carpet in between
+    (a robot turning on a patch's edge; on ``patch3_carpet`` at noise 2 such cycles made 22
+    of 39 false switches) is, like a crossing cycle, no evidence; unlike it, no change."""
+    f, plain, blind = (SurfaceFilter(_models(), start="mat") for _ in range(3))
+    for _ in range(20):
+        for g in (f, plain, blind):
+            g.update(A, [0.010, 0.0, 0.0], "mat")
+    # a cycle that fits the carpet's model: evidence for it when not mixed
+    est = f.update(A, [0.016, 0.0, 0.0], "mat", mixed=True)
+    ref = plain.update(A, [0.016, 0.0, 0.0], "mat")
+    assert ref.used and ref.probabilities["carpet"] > 2 * est.probabilities["carpet"]
+    assert not est.used
+    # no change expected either: as a cycle of a gait no surface knows (the everywhere-hazard)
+    unknown = blind.update((9, 9), [0.016, 0.0, 0.0], "mat")
+    assert est.probabilities == pytest.approx(unknown.probabilities, abs=1e-12)
+    # boundary_mixed False: it is evidence, as before
+    off = SurfaceFilter(_models(), FilterOptions(boundary_mixed=False), start="mat")
+    for _ in range(20):
+        off.update(A, [0.010, 0.0, 0.0], "mat")
+    assert off.update(A, [0.016, 0.0, 0.0], "mat", mixed=True).used
+
+
+def test_the_tracker_flags_a_pose_on_another_surface_between_two_updates():
+    tracker, libs = _tracker()
+    if set(libs.surfaces) != {"mat", "carpet"}:
+        pytest.skip(f"the test's map names mat and carpet, the libraries {libs.surfaces}")
+    seen = []
+    orig = tracker.filter.update
+
+    def spy(states, motion, prior=None, crossed=False, region=None, mixed=False):
+        seen.append((prior, crossed, mixed))
+        return orig(states, motion, prior, crossed=crossed, region=region, mixed=mixed)
+
+    tracker.filter.update = spy
+    states = tuple(libs["mat"].translations[0].states)
+    world = _World()
+    tracker.update((0.40, 0.0, 0.0), (0.44, 0.0, 0.0), states, world)
+    # the poses the supervisor measured within the next cycle: out over the edge and back
+    for x in (0.46, 0.51, 0.47):
+        tracker.note_pose(world, (x, 0.0, 0.0))
+    tracker.update((0.44, 0.0, 0.0), (0.47, 0.0, 0.0), states, world)
+    # within the next one, the mat only
+    for x in (0.45, 0.46):
+        tracker.note_pose(world, (x, 0.0, 0.0))
+    tracker.update((0.47, 0.0, 0.0), (0.46, 0.0, 0.0), states, world)
+    assert seen == [("mat", False, False), ("mat", False, True), ("mat", False, False)]
+
+
+def test_the_supervisor_hands_every_measured_pose_to_the_tracker(tmp_path):
+    from support.surface_loop import SurfacePlannerStandIn, surface_world
+
+    from agents.planner.supervisor import Supervisor
+
+    libs = two_surface_libraries()
+    world = surface_world(tmp_path, "both")  # a carpet strip at x 0.35..0.55
+    sup = Supervisor(None, libs, planner=SurfacePlannerStandIn(world, libs))
+    assert sup.tracker is not None
+    sup.on_pose((0.30, 0.25, 0.0), 0.0)
+    assert sup.tracker.between == {"mat"}
+    sup.on_pose((0.45, 0.25, 0.0), 0.1)
+    assert sup.tracker.between == {"mat", "carpet"}
