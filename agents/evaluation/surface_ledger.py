@@ -72,6 +72,7 @@ class Cycle:
     scale: float = 1.0  # the filter's noise scale after the cycle (SurfaceEstimate.noise_scale)
     p_after: float = 1.0  # the confident surface's posterior after the cycle
     mixed: bool = False  # the true hub stood on more than one floor at the cycle's states
+    updated: bool = False  # the tracker took the cycle (not the first after a gait change)
 
 
 class _LedgerRun(_TracedRun):
@@ -106,6 +107,7 @@ class _LedgerRun(_TracedRun):
             return real(st, now)
         tr, cmd = self.sup.tracker, self.sup.command
         before = tr.confident if tr is not None else ""
+        count = tr.filter.cycle if tr is not None and tr.started else -1
         region, confirmed = None, 0.0
         if tr is not None and self.sup.pose is not None:
             p = self.sup.pose
@@ -130,6 +132,7 @@ class _LedgerRun(_TracedRun):
             self.cycles, fs, fe, step, before, after, switched, false, region, confirmed, rot
         )
         cyc.mixed = len(self._floors | {fs}) > 1
+        cyc.updated = tr is not None and tr.started and tr.filter.cycle != count
         self._floors = set()
         if tr is not None and tr.last is not None:
             cyc.scale = float(tr.last.noise_scale)

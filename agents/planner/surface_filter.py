@@ -140,8 +140,10 @@ class FilterOptions:
       weight at every cycle in it, with
       ``region_prior`` cycles (2) of no evidence; a region never identified with confidence
       has the weight and hazard above (the filter before). ``update(..., region=KEY)``
-      names the region (else the map's surface label is the region). False: the filter
-      before bit for bit.
+      names the region (else the map's surface label is the region). A cycle that stood
+      on another surface's regions within it (``update(..., mixed=KEYS)``) is no evidence
+      where each of those regions and its own are confirmed to ``mixed_confirmed`` (0.5).
+      False: the filter before bit for bit.
     """
 
     hazard: float = 0.02
@@ -168,6 +170,7 @@ class FilterOptions:
     region_weight: float = 0.99
     region_hazard: float = 0.99
     region_prior: float = 2.0
+    mixed_confirmed: float = 0.5
 
     def validate(self) -> None:
         """Raise ValueError naming the setting that is out of range."""
@@ -183,6 +186,8 @@ class FilterOptions:
             raise ValueError(f"region_weight must be in [0, 1], got {self.region_weight}")
         if not 0.0 <= self.region_hazard < 1.0:
             raise ValueError(f"region_hazard must be in [0, 1), got {self.region_hazard}")
+        if not 0.0 <= self.mixed_confirmed <= 1.0:
+            raise ValueError(f"mixed_confirmed must be in [0, 1], got {self.mixed_confirmed}")
         if not (math.isfinite(self.region_prior) and self.region_prior > 0):
             raise ValueError(f"region_prior must be > 0 (cycles), got {self.region_prior}")
         for name in ("floor_std", "drift_std", "model_std"):
@@ -469,17 +474,32 @@ class SurfaceFilter:
             return h0
         return max(o.hazard, self.regions.hazard(self._last_key, key, h0, o.region_hazard))
 
+    def _mixed_known(self, mixed, key) -> bool:
+        """Whether a cycle that stood on the regions ``mixed`` of another surface within it
+        (and began and ended in region ``key``) is a known mixture, no evidence: where
+        ``region_trust`` has confirmed every one of those regions to ``mixed_confirmed``
+        (the map proved right on both sides of that edge, so the cycle walked part on each
+        of two known floors: on ``patch3_carpet`` at noise 2, 22 of 39 false switches came
+        from such cycles of a robot turning on the patch's edge). Where a region is not
+        confirmed the cycle stays evidence, as before: a robot standing on a wrong map's
+        band's edge (``wrongmap4``) learns the band's floor from those cycles."""
+        o = self.options
+        if not mixed or not (o.region_trust and o.boundary_hazard and o.boundary_mixed):
+            return False
+        return min(self.regions.fractions(k)[0] for k in (*mixed, key)) >= o.mixed_confirmed
+
     def update(
-        self, states, motion, prior=None, crossed: bool = False, region=None, mixed: bool = False
+        self, states, motion, prior=None, crossed: bool = False, region=None, mixed=()
     ) -> SurfaceEstimate:
         """One completed cycle of gait ``states`` that moved the robot by ``motion``
         (``[dx, dy, dtheta]``, body frame of the cycle's start); ``prior``: the map's
         surface at the pose (a name) or probabilities per surface; ``crossed``: the map's
         surface at the cycle's end is not the one at its start (``boundary_hazard``);
         ``region``: a key of the map region at the cycle's end (``region_trust``; None: the
-        map's surface label ``prior`` is the region); ``mixed``: the cycle began and ended on
-        one surface of the map but stood on another in between (no change expected, and,
-        with ``boundary_mixed``, no evidence either, as a crossing cycle)."""
+        map's surface label ``prior`` is the region); ``mixed``: the keys of the regions of
+        another surface of the map the robot stood on within the cycle, which began and
+        ended on one (no change expected; no evidence either, as a crossing cycle, where
+        ``region_trust`` has confirmed every region it touched: :meth:`_mixed_known`)."""
         o = self.options
         x = np.asarray(motion, dtype=float)
         if x.shape != (3,) or not np.all(np.isfinite(x)):
@@ -499,7 +519,8 @@ class SurfaceFilter:
         used = g is not None and int(self._runs.known[:, g].sum()) >= 2
         # A cycle over one of the map's boundaries walked part on each floor: it is evidence
         # of neither model (it may even fit the old floor's best), only of the change.
-        used = used and not ((crossed or mixed) and o.boundary_hazard and o.boundary_mixed)
+        used = used and not (crossed and o.boundary_hazard and o.boundary_mixed)
+        used = used and not self._mixed_known(mixed, key)
         ll = None
         if used:
             best = int(np.argmax(self.p))  # the most probable surface before the cycle

@@ -85,7 +85,8 @@ class SurfaceTracker:
         self.started = False
         self.last: SurfaceEstimate | None = None
         self.last_map = ""  # the map's surface at the last update's end ("": none yet)
-        self.between: set[str] = set()  # the map's surfaces at the poses since the last update
+        # the map's (surface, region) at the poses since the last update
+        self.between: set[tuple[str, int | None]] = set()
 
     @property
     def confident(self) -> str:
@@ -121,12 +122,13 @@ class SurfaceTracker:
 
     def note_pose(self, world, pose) -> None:
         """A measured pose between two updates (the supervisor hands over every one): the
-        map's surface there, so that a cycle which began and ended on one surface of the map
-        but stood on another in between (a robot turning on a patch's edge) is known to
-        have walked part on each floor (``update``'s ``mixed``)."""
+        map's surface and region there, so that a cycle which began and ended on one surface
+        of the map but stood on another's region in between (a robot turning on a patch's
+        edge) is known to have walked part on each floor (the filter's ``mixed``: no
+        evidence where region trust has confirmed both sides)."""
         s = self.map_surface(world, pose[0], pose[1])
         if s:
-            self.between.add(s)
+            self.between.add((s, self.map_region(world, pose[0], pose[1])))
 
     def update(self, start_pose, end_pose, states, world) -> tuple[SurfaceEstimate, str]:
         """One completed cycle of gait ``states`` from measured pose ``start_pose`` to
@@ -142,7 +144,9 @@ class SurfaceTracker:
         before = self.last_map or self.map_surface(world, a[0], a[1])
         crossed = bool(prior) and bool(before) and prior != before
         # on another surface of the map at a pose in between: the cycle is a mixture too
-        mixed = bool(prior) and any(s != prior for s in self.between)
+        # (a region key as the filter takes it: the label where the world lists no regions)
+        mixed = {s if r is None else r for s, r in self.between if prior and s != prior}
+        mixed = tuple(sorted(mixed, key=str))
         self.last_map, self.between = prior, set()
         est = self.filter.update(
             tuple(int(s) for s in states),

@@ -130,27 +130,44 @@ def test_the_tracker_flags_a_crossing_since_its_last_update():
     assert seen[-2:] == [("mat", True), ("carpet", True)]
 
 
-def test_a_cycle_that_stood_on_another_surface_in_between_is_no_evidence():
-    """A cycle that began and ended on the mat of the map but stood on the carpet in between
-    (a robot turning on a patch's edge; on ``patch3_carpet`` at noise 2 such cycles made 22
-    of 39 false switches) is, like a crossing cycle, no evidence; unlike it, no change."""
-    f, plain, blind = (SurfaceFilter(_models(), start="mat") for _ in range(3))
-    for _ in range(20):
-        for g in (f, plain, blind):
-            g.update(A, [0.010, 0.0, 0.0], "mat")
+def _walked(n=20, **options):
+    f = SurfaceFilter(_models(), FilterOptions(**options), start="mat")
+    for _ in range(n):
+        f.update(A, [0.010, 0.0, 0.0], "mat", region=-1)
+    return f
+
+
+def test_a_cycle_that_stood_on_a_confirmed_region_in_between_is_no_evidence():
+    """A cycle that began and ended on the mat of the map but stood on the carpet patch (map
+    region 0) in between, a robot turning on the patch's edge: where region trust has
+    confirmed both sides, it is no evidence, as a crossing cycle, and no change either (on
+    ``patch3_carpet`` at noise 2 such cycles made 22 of 39 false switches)."""
+    f, plain, blind = _walked(), _walked(), _walked()
+    for g in (f, plain, blind):
+        g.regions.agree[0] = 10.0  # the patch, identified as carpet for 10 cycles
+    assert f.regions.fractions(-1)[0] > 0.5  # the floor confirmed by the 20 cycles
     # a cycle that fits the carpet's model: evidence for it when not mixed
-    est = f.update(A, [0.016, 0.0, 0.0], "mat", mixed=True)
-    ref = plain.update(A, [0.016, 0.0, 0.0], "mat")
+    est = f.update(A, [0.016, 0.0, 0.0], "mat", region=-1, mixed=(0,))
+    ref = plain.update(A, [0.016, 0.0, 0.0], "mat", region=-1)
     assert ref.used and ref.probabilities["carpet"] > 2 * est.probabilities["carpet"]
     assert not est.used
     # no change expected either: as a cycle of a gait no surface knows (the everywhere-hazard)
-    unknown = blind.update((9, 9), [0.016, 0.0, 0.0], "mat")
+    unknown = blind.update((9, 9), [0.016, 0.0, 0.0], "mat", region=-1)
     assert est.probabilities == pytest.approx(unknown.probabilities, abs=1e-12)
-    # boundary_mixed False: it is evidence, as before
-    off = SurfaceFilter(_models(), FilterOptions(boundary_mixed=False), start="mat")
-    for _ in range(20):
-        off.update(A, [0.010, 0.0, 0.0], "mat")
-    assert off.update(A, [0.016, 0.0, 0.0], "mat", mixed=True).used
+
+
+def test_a_cycle_mixed_with_a_region_not_confirmed_stays_evidence():
+    """Where the map is not proved right on the other side (a wrong map's band, never
+    identified as the map says: ``wrongmap4``'s robot on the band's edge learns the band's
+    floor from those cycles), or region trust is off, a mixed cycle is evidence as before."""
+    f = _walked()
+    assert f.update(A, [0.016, 0.0, 0.0], "mat", region=-1, mixed=(0,)).used
+    for options in ({"region_trust": False}, {"boundary_mixed": False}):
+        g = _walked(**options)
+        g.regions.agree[0] = 10.0
+        assert g.update(A, [0.016, 0.0, 0.0], "mat", region=-1, mixed=(0,)).used
+    with pytest.raises(ValueError, match="mixed_confirmed"):
+        FilterOptions(mixed_confirmed=1.5).validate()
 
 
 def test_the_tracker_flags_a_pose_on_another_surface_between_two_updates():
@@ -160,7 +177,7 @@ def test_the_tracker_flags_a_pose_on_another_surface_between_two_updates():
     seen = []
     orig = tracker.filter.update
 
-    def spy(states, motion, prior=None, crossed=False, region=None, mixed=False):
+    def spy(states, motion, prior=None, crossed=False, region=None, mixed=()):
         seen.append((prior, crossed, mixed))
         return orig(states, motion, prior, crossed=crossed, region=region, mixed=mixed)
 
@@ -176,7 +193,8 @@ def test_the_tracker_flags_a_pose_on_another_surface_between_two_updates():
     for x in (0.45, 0.46):
         tracker.note_pose(world, (x, 0.0, 0.0))
     tracker.update((0.47, 0.0, 0.0), (0.46, 0.0, 0.0), states, world)
-    assert seen == [("mat", False, False), ("mat", False, True), ("mat", False, False)]
+    # the region the mixed cycle stood on (a map without a list of regions: its label)
+    assert seen == [("mat", False, ()), ("mat", False, ("carpet",)), ("mat", False, ())]
 
 
 def test_the_supervisor_hands_every_measured_pose_to_the_tracker(tmp_path):
@@ -189,6 +207,6 @@ def test_the_supervisor_hands_every_measured_pose_to_the_tracker(tmp_path):
     sup = Supervisor(None, libs, planner=SurfacePlannerStandIn(world, libs))
     assert sup.tracker is not None
     sup.on_pose((0.30, 0.25, 0.0), 0.0)
-    assert sup.tracker.between == {"mat"}
+    assert sup.tracker.between == {("mat", -1)}
     sup.on_pose((0.45, 0.25, 0.0), 0.1)
-    assert sup.tracker.between == {"mat", "carpet"}
+    assert sup.tracker.between == {("mat", -1), ("carpet", 0)}
