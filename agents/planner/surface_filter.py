@@ -140,10 +140,16 @@ class FilterOptions:
       weight at every cycle in it, with
       ``region_prior`` cycles (2) of no evidence; a region never identified with confidence
       has the weight and hazard above (the filter before). ``update(..., region=KEY)``
-      names the region (else the map's surface label is the region). A cycle that stood
-      on another surface's regions within it (``update(..., mixed=KEYS)``) is no evidence
-      where each of those regions and its own are confirmed to ``mixed_confirmed`` (0.5).
-      False: the filter before bit for bit.
+      names the region (else the map's surface label is the region). False: the filter
+      before bit for bit.
+    - ``mixed_cycles`` (False; tried and left off, ``docs/surfaces.md``, "`patch3_carpet`
+      at noise 2 with region trust on"): a cycle that stood on another surface's regions
+      within it (``update(..., mixed=KEYS)``, a robot turning on a patch's edge) is no
+      evidence where each of those regions and its own are confirmed to
+      ``mixed_confirmed`` (0.5). It took the false switches on ``patch3_carpet`` at noise 2
+      from 0.78 to 0.52 a run and no cycle off its median (117 either way), and
+      ``patch3_whiteboard`` at noise 1 was slower with it (median 175 -> 207.5, faster in
+      12 of 33 seeds, p = 0.16).
     """
 
     hazard: float = 0.02
@@ -170,6 +176,7 @@ class FilterOptions:
     region_weight: float = 0.99
     region_hazard: float = 0.99
     region_prior: float = 2.0
+    mixed_cycles: bool = False
     mixed_confirmed: float = 0.5
 
     def validate(self) -> None:
@@ -475,7 +482,7 @@ class SurfaceFilter:
         return max(o.hazard, self.regions.hazard(self._last_key, key, h0, o.region_hazard))
 
     def _mixed_known(self, mixed, key) -> bool:
-        """Whether a cycle that stood on the regions ``mixed`` of another surface within it
+        """(``mixed_cycles``, off by default.) Whether a cycle that stood on the regions ``mixed`` of another surface within it
         (and began and ended in region ``key``) is a known mixture, no evidence: where
         ``region_trust`` has confirmed every one of those regions to ``mixed_confirmed``
         (the map proved right on both sides of that edge, so the cycle walked part on each
@@ -484,7 +491,8 @@ class SurfaceFilter:
         confirmed the cycle stays evidence, as before: a robot standing on a wrong map's
         band's edge (``wrongmap4``) learns the band's floor from those cycles."""
         o = self.options
-        if not mixed or not (o.region_trust and o.boundary_hazard and o.boundary_mixed):
+        on = o.mixed_cycles and o.region_trust and o.boundary_hazard and o.boundary_mixed
+        if not mixed or not on:
             return False
         return min(self.regions.fractions(k)[0] for k in (*mixed, key)) >= o.mixed_confirmed
 
@@ -498,8 +506,8 @@ class SurfaceFilter:
         ``region``: a key of the map region at the cycle's end (``region_trust``; None: the
         map's surface label ``prior`` is the region); ``mixed``: the keys of the regions of
         another surface of the map the robot stood on within the cycle, which began and
-        ended on one (no change expected; no evidence either, as a crossing cycle, where
-        ``region_trust`` has confirmed every region it touched: :meth:`_mixed_known`)."""
+        ended on one (with ``mixed_cycles``, no evidence where ``region_trust`` has
+        confirmed every region it touched: :meth:`_mixed_known`; no change expected)."""
         o = self.options
         x = np.asarray(motion, dtype=float)
         if x.shape != (3,) or not np.all(np.isfinite(x)):

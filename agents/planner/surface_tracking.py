@@ -124,8 +124,9 @@ class SurfaceTracker:
         """A measured pose between two updates (the supervisor hands over every one): the
         map's surface and region there, so that a cycle which began and ended on one surface
         of the map but stood on another's region in between (a robot turning on a patch's
-        edge) is known to have walked part on each floor (the filter's ``mixed``: no
-        evidence where region trust has confirmed both sides)."""
+        edge) is known to have walked part on each floor (the filter's ``mixed``: with
+        ``FilterOptions.mixed_cycles``, no evidence where region trust has confirmed both
+        sides)."""
         s = self.map_surface(world, pose[0], pose[1])
         if s:
             self.between.add((s, self.map_region(world, pose[0], pose[1])))

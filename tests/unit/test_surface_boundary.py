@@ -138,11 +138,12 @@ def _walked(n=20, **options):
 
 
 def test_a_cycle_that_stood_on_a_confirmed_region_in_between_is_no_evidence():
-    """A cycle that began and ended on the mat of the map but stood on the carpet patch (map
-    region 0) in between, a robot turning on the patch's edge: where region trust has
-    confirmed both sides, it is no evidence, as a crossing cycle, and no change either (on
-    ``patch3_carpet`` at noise 2 such cycles made 22 of 39 false switches)."""
-    f, plain, blind = _walked(), _walked(), _walked()
+    """``mixed_cycles`` (off by default: docs/surfaces.md says why): a cycle that began and
+    ended on the mat of the map but stood on the carpet patch (map region 0) in between, a
+    robot turning on the patch's edge, is no evidence where region trust has confirmed both
+    sides, as a crossing cycle, and no change either (on ``patch3_carpet`` at noise 2 such
+    cycles made 22 of 39 false switches)."""
+    f, plain, blind = (_walked(mixed_cycles=True) for _ in range(3))
     for g in (f, plain, blind):
         g.regions.agree[0] = 10.0  # the patch, identified as carpet for 10 cycles
     assert f.regions.fractions(-1)[0] > 0.5  # the floor confirmed by the 20 cycles
@@ -160,10 +161,11 @@ def test_a_cycle_mixed_with_a_region_not_confirmed_stays_evidence():
     """Where the map is not proved right on the other side (a wrong map's band, never
     identified as the map says: ``wrongmap4``'s robot on the band's edge learns the band's
     floor from those cycles), or region trust is off, a mixed cycle is evidence as before."""
-    f = _walked()
+    f = _walked(mixed_cycles=True)
     assert f.update(A, [0.016, 0.0, 0.0], "mat", region=-1, mixed=(0,)).used
-    for options in ({"region_trust": False}, {"boundary_mixed": False}):
-        g = _walked(**options)
+    on = {"mixed_cycles": True}
+    for options in ({**on, "region_trust": False}, {**on, "boundary_mixed": False}, {}):
+        g = _walked(**options)  # {}: the default, mixed_cycles off
         g.regions.agree[0] = 10.0
         assert g.update(A, [0.016, 0.0, 0.0], "mat", region=-1, mixed=(0,)).used
     with pytest.raises(ValueError, match="mixed_confirmed"):
