@@ -81,9 +81,10 @@ class SurfacesMixin:
         before the re-plan its switch asked for was made (a switch and its switch back
         within one chunk, on noise or on a robot stepping over an edge and back): the
         re-plan is dropped (True), the plan goes on as it was. Measured on
-        ``patch3_carpet`` at noise 2 (``docs/surfaces.md``, "Switched back before the
-        re-plan"): such re-plans opened with 7-11 cycles of rotation on average, against 4
-        for the others. A change that holds is re-planned for as before."""
+        ``patch3_carpet`` at noise 2 (``docs/surfaces.md``, "`patch3_carpet` at noise 2
+        with region trust on"): 75 of 408 switch re-plans in 50 runs were such, and opened
+        with 7.8 cycles of rotation on average against 4.4 for the others. A change that
+        holds to the chunk's end is re-planned for as before."""
         asked = getattr(self, "_surface_pending", None)
         self._surface_pending = None
         if asked is None or self.pending != PlanReason.SURFACE_CHANGED:

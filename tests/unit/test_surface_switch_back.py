@@ -1,8 +1,8 @@
 """A switch and its switch back within one chunk make no re-plan (issue 22, ``patch3_carpet``
-at noise 2; docs/surfaces.md, "Switched back before the re-plan"): the re-plan a switch
-asks for waits for the running chunk, and when the confident surface is back to the one the
-plan was made on by then, it is dropped. A switch that holds to the chunk's end is
-re-planned for as before."""
+at noise 2; docs/surfaces.md, "`patch3_carpet` at noise 2 with region trust on"): the
+re-plan a switch asks for waits for the running chunk, and when the confident surface is
+back to the one the plan was made on by then, it is dropped. A switch that holds to the
+chunk's end is re-planned for as before."""
 
 from __future__ import annotations
 
