@@ -176,6 +176,12 @@ def ledger_summary(cycles: list[Cycle], confirmed_at: float = 0.5) -> dict:
     each. A crossing into a region whose ``c_r`` was under ``confirmed_at`` is a first
     crossing (region trust moves the boundary hazard halfway at ``c = 0.5``)."""
     out = dict.fromkeys(("late_first", "late_confirmed", "false", "stale", "other", "crossing"), 0)
+    # every cycle walked with another library than the floor's (``truth`` has them too: a
+    # plan's step predicted on one floor and walked on another, a chunk before a re-plan)
+    out["wrong_library"] = sum(
+        1 for c in cycles if c.step and c.step != c.floor_start and c.floor_start == c.floor_end
+    )
+    out["rotation"] = sum(c.rotation for c in cycles)
     last_floor, first = None, True  # the floor before the last crossing; was it unconfirmed
     in_false = False  # the belief at the cycle's start came from a false switch
     for c in cycles:
@@ -201,17 +207,28 @@ def ledger_summary(cycles: list[Cycle], confirmed_at: float = 0.5) -> dict:
 
 
 def _replan_rotations(cycles: list[Cycle]) -> dict:
-    """The surface re-plans and the rotation cycles that open the plan after each."""
-    n, rot = 0, 0
+    """The surface re-plans and the rotation cycles that open the plan after each; of those,
+    the re-plans made on a false switch (the last switch of the chunk went to a floor the
+    hub was not on, and the belief is still not the floor) and their rotation cycles."""
+    n = rot = n_false = rot_false = 0
     for k, c in enumerate(cycles):
         if c.replan != "surface_changed":
             continue
-        n += 1
+        opening = 0
         for nxt in cycles[k + 1 :]:
             if not nxt.rotation:
                 break
-            rot += 1
-    return {"surface_replans": n, "rotation_after_replans": rot}
+            opening += 1
+        n, rot = n + 1, rot + opening
+        chunk = [x for x in cycles[max(0, k - 2) : k + 1] if x.switched]
+        if chunk and chunk[-1].false_switch and c.after != c.floor_end:
+            n_false, rot_false = n_false + 1, rot_false + opening
+    return {
+        "surface_replans": n,
+        "rotation_after_replans": rot,
+        "false_replans": n_false,
+        "rotation_after_false_replans": rot_false,
+    }
 
 
 def main(argv=None) -> int:
@@ -238,8 +255,10 @@ def main(argv=None) -> int:
         if args.truth:
             tres, tcyc = ledger_run(args.world, cfg, "truth", seed)
             row["truth"] = tres.cycles if tres.success else None
-            row["truth_rotation_after_replans"] = _replan_rotations(tcyc)["rotation_after_replans"]
-            row["truth_surface_replans"] = _replan_rotations(tcyc)["surface_replans"]
+            got = ledger_summary(tcyc)  # truth identifies nothing: its belief is ""
+            for k in ("wrong_library", "crossing", "surface_replans", "rotation_after_replans"):
+                row[f"truth_{k}"] = got[k]
+            row["truth_rotation"] = got["rotation"]
         if args.cycles:
             row["ledger"] = [asdict(c) for c in cyc]
         rows.append(row)

@@ -57,3 +57,6 @@ def test_the_summary_sorts_wrong_library_cycles_by_cause():
     assert (s["late_first"], s["late_confirmed"], s["false"], s["stale"]) == (2, 1, 2, 1)
     assert (s["switches"], s["false_switches"]) == (3, 1)
     assert (s["surface_replans"], s["rotation_after_replans"]) == (1, 1)
+    # that re-plan came on the false switch of its cycle, the belief not the floor
+    assert (s["false_replans"], s["rotation_after_false_replans"]) == (1, 1)
+    assert (s["wrong_library"], s["rotation"]) == (6, 1)
