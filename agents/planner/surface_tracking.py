@@ -85,6 +85,8 @@ class SurfaceTracker:
         self.started = False
         self.last: SurfaceEstimate | None = None
         self.last_map = ""  # the map's surface at the last update's end ("": none yet)
+        # the map's (surface, region) at the poses since the last update
+        self.between: set[tuple[str, int | None]] = set()
 
     @property
     def confident(self) -> str:
@@ -118,6 +120,17 @@ class SurfaceTracker:
         self.started = True
         self.last_map = ""
 
+    def note_pose(self, world, pose) -> None:
+        """A measured pose between two updates (the supervisor hands over every one): the
+        map's surface and region there, so that a cycle which began and ended on one surface
+        of the map but stood on another's region in between (a robot turning on a patch's
+        edge) is known to have walked part on each floor (the filter's ``mixed``: with
+        ``FilterOptions.mixed_cycles``, no evidence where region trust has confirmed both
+        sides)."""
+        s = self.map_surface(world, pose[0], pose[1])
+        if s:
+            self.between.add((s, self.map_region(world, pose[0], pose[1])))
+
     def update(self, start_pose, end_pose, states, world) -> tuple[SurfaceEstimate, str]:
         """One completed cycle of gait ``states`` from measured pose ``start_pose`` to
         ``end_pose``: the estimate and the map's surface at ``end_pose`` (its prior)."""
@@ -131,12 +144,17 @@ class SurfaceTracker:
         # the supervisor did not hand over (the first after a gait switch).
         before = self.last_map or self.map_surface(world, a[0], a[1])
         crossed = bool(prior) and bool(before) and prior != before
-        self.last_map = prior
+        # on another surface of the map at a pose in between: the cycle is a mixture too
+        # (a region key as the filter takes it: the label where the world lists no regions)
+        mixed = {s if r is None else r for s, r in self.between if prior and s != prior}
+        mixed = tuple(sorted(mixed, key=str))
+        self.last_map, self.between = prior, set()
         est = self.filter.update(
             tuple(int(s) for s in states),
             se2.between(a, b),
             prior or None,
             crossed=crossed,
+            mixed=mixed,
             region=self.map_region(world, b[0], b[1]) if prior else None,
         )
         self.last = est

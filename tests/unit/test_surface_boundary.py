@@ -109,9 +109,9 @@ def test_the_tracker_flags_a_crossing_since_its_last_update():
     seen = []
     orig = tracker.filter.update
 
-    def spy(states, motion, prior=None, crossed=False, region=None):
+    def spy(states, motion, prior=None, crossed=False, region=None, **kw):
         seen.append((prior, crossed))
-        return orig(states, motion, prior, crossed=crossed, region=region)
+        return orig(states, motion, prior, crossed=crossed, region=region, **kw)
 
     tracker.filter.update = spy
     states = tuple(libs["mat"].translations[0].states)
@@ -128,3 +128,87 @@ def test_the_tracker_flags_a_crossing_since_its_last_update():
     tracker.update((0.60, 0.0, 0.0), (0.40, 0.0, 0.0), states, world)
     tracker.update((0.55, 0.0, 0.0), (0.58, 0.0, 0.0), states, world)
     assert seen[-2:] == [("mat", True), ("carpet", True)]
+
+
+def _walked(n=20, **options):
+    f = SurfaceFilter(_models(), FilterOptions(**options), start="mat")
+    for _ in range(n):
+        f.update(A, [0.010, 0.0, 0.0], "mat", region=-1)
+    return f
+
+
+def test_a_cycle_that_stood_on_a_confirmed_region_in_between_is_no_evidence():
+    """``mixed_cycles`` (off by default: docs/surfaces.md says why): a cycle that began and
+    ended on the mat of the map but stood on the carpet patch (map region 0) in between, a
+    robot turning on the patch's edge, is no evidence where region trust has confirmed both
+    sides, as a crossing cycle, and no change either (on ``patch3_carpet`` at noise 2 such
+    cycles made 22 of 39 false switches)."""
+    f, plain, blind = (_walked(mixed_cycles=True) for _ in range(3))
+    for g in (f, plain, blind):
+        g.regions.agree[0] = 10.0  # the patch, identified as carpet for 10 cycles
+    assert f.regions.fractions(-1)[0] > 0.5  # the floor confirmed by the 20 cycles
+    # a cycle that fits the carpet's model: evidence for it when not mixed
+    est = f.update(A, [0.016, 0.0, 0.0], "mat", region=-1, mixed=(0,))
+    ref = plain.update(A, [0.016, 0.0, 0.0], "mat", region=-1)
+    assert ref.used and ref.probabilities["carpet"] > 2 * est.probabilities["carpet"]
+    assert not est.used
+    # no change expected either: as a cycle of a gait no surface knows (the everywhere-hazard)
+    unknown = blind.update((9, 9), [0.016, 0.0, 0.0], "mat", region=-1)
+    assert est.probabilities == pytest.approx(unknown.probabilities, abs=1e-12)
+
+
+def test_a_cycle_mixed_with_a_region_not_confirmed_stays_evidence():
+    """Where the map is not proved right on the other side (a wrong map's band, never
+    identified as the map says: ``wrongmap4``'s robot on the band's edge learns the band's
+    floor from those cycles), or region trust is off, a mixed cycle is evidence as before."""
+    f = _walked(mixed_cycles=True)
+    assert f.update(A, [0.016, 0.0, 0.0], "mat", region=-1, mixed=(0,)).used
+    on = {"mixed_cycles": True}
+    for options in ({**on, "region_trust": False}, {**on, "boundary_mixed": False}, {}):
+        g = _walked(**options)  # {}: the default, mixed_cycles off
+        g.regions.agree[0] = 10.0
+        assert g.update(A, [0.016, 0.0, 0.0], "mat", region=-1, mixed=(0,)).used
+    with pytest.raises(ValueError, match="mixed_confirmed"):
+        FilterOptions(mixed_confirmed=1.5).validate()
+
+
+def test_the_tracker_flags_a_pose_on_another_surface_between_two_updates():
+    tracker, libs = _tracker()
+    if set(libs.surfaces) != {"mat", "carpet"}:
+        pytest.skip(f"the test's map names mat and carpet, the libraries {libs.surfaces}")
+    seen = []
+    orig = tracker.filter.update
+
+    def spy(states, motion, prior=None, crossed=False, region=None, mixed=()):
+        seen.append((prior, crossed, mixed))
+        return orig(states, motion, prior, crossed=crossed, region=region, mixed=mixed)
+
+    tracker.filter.update = spy
+    states = tuple(libs["mat"].translations[0].states)
+    world = _World()
+    tracker.update((0.40, 0.0, 0.0), (0.44, 0.0, 0.0), states, world)
+    # the poses the supervisor measured within the next cycle: out over the edge and back
+    for x in (0.46, 0.51, 0.47):
+        tracker.note_pose(world, (x, 0.0, 0.0))
+    tracker.update((0.44, 0.0, 0.0), (0.47, 0.0, 0.0), states, world)
+    # within the next one, the mat only
+    for x in (0.45, 0.46):
+        tracker.note_pose(world, (x, 0.0, 0.0))
+    tracker.update((0.47, 0.0, 0.0), (0.46, 0.0, 0.0), states, world)
+    # the region the mixed cycle stood on (a map without a list of regions: its label)
+    assert seen == [("mat", False, ()), ("mat", False, ("carpet",)), ("mat", False, ())]
+
+
+def test_the_supervisor_hands_every_measured_pose_to_the_tracker(tmp_path):
+    from support.surface_loop import SurfacePlannerStandIn, surface_world
+
+    from agents.planner.supervisor import Supervisor
+
+    libs = two_surface_libraries()
+    world = surface_world(tmp_path, "both")  # a carpet strip at x 0.35..0.55
+    sup = Supervisor(None, libs, planner=SurfacePlannerStandIn(world, libs))
+    assert sup.tracker is not None
+    sup.on_pose((0.30, 0.25, 0.0), 0.0)
+    assert sup.tracker.between == {("mat", -1)}
+    sup.on_pose((0.45, 0.25, 0.0), 0.1)
+    assert sup.tracker.between == {("mat", -1), ("carpet", 0)}
