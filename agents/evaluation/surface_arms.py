@@ -97,7 +97,9 @@ class TruthPlanner:
 
     :meth:`boundary_replan`: the ceiling also re-plans when the hub has crossed onto another
     surface than its last plan was told, at the end of that cycle, as ``aware`` re-plans at a
-    confident switch (its ``surface_changed`` re-plan). Without it the ceiling re-planned on
+    confident switch (its ``surface_changed`` re-plan), and drops that re-plan when the hub is
+    back on the told surface before it is made, as ``aware`` drops a switch's and its switch
+    back's. Without it the ceiling re-planned on
     the position error only and lost to ``aware`` for want of those re-plans (paired, 30
     seeds: ``wrongmap4`` noise 1 aware faster in 21 of 30 runs, sign test p = 0.04; with a
     re-plan every 6 cycles instead 14 of 27, p = 1; docs/surfaces.md, "Evaluation")."""
@@ -119,7 +121,14 @@ class TruthPlanner:
         """After a completed cycle: when the surface under the hub is not the one the last
         plan was told and ``supervisor`` is executing, its re-plan for ``surface_changed``
         (now, or when the running chunk ends, as for a switch); the messages it made."""
-        if self.told is None or self._here_fn() == self.told:
+        if self.told is None:
+            return []
+        if self._here_fn() == self.told:
+            # back on the surface the plan was told before the re-plan for leaving it was
+            # made: dropped, as ``aware`` drops the re-plan of a switch and its switch back
+            # within one chunk (supervisor_surfaces._switched_back): the ceiling keeps every
+            # rule of ``aware`` that does not need identification
+            supervisor.withdraw_replan(PlanReason.SURFACE_CHANGED)
             return []
         if supervisor.mode != SupervisorMode.EXECUTING or supervisor.goal is None:
             return []

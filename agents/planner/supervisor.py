@@ -356,6 +356,15 @@ class Supervisor(CommandsMixin, StopsMixin, SurfacesMixin):
         self._replan_when_possible(reason, now, out)
         return out
 
+    def withdraw_replan(self, reason: PlanReason) -> bool:
+        """Drop a re-plan for ``reason`` that waits for the running chunk (an evaluation arm
+        told the true surface, whose hub is back on the surface its plan was told, as a
+        switch and its switch back drop theirs: ``supervisor_surfaces``); whether one was."""
+        if self.pending != reason:
+            return False
+        self.pending = None
+        return True
+
     def _replan_when_possible(self, reason: PlanReason, now: float, out: list) -> None:
         """Plan now if the robot can take a command, else when the running chunk ends."""
         if self.command is not None or self.stops:
