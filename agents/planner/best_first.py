@@ -144,8 +144,9 @@ class _ClosedSet:
         return (kx * self.ny + ky) * self.bins + kb
 
     def close(self, pose) -> None:
-        p = np.asarray(pose, dtype=float)
-        self.table[self.keys(p[0:1], p[1:2], p[2:3])] = True
+        # key_of, not keys: the same index without a dozen NumPy calls on one element
+        # (~19 us a pose; the start and every greedy node handed over are closed so)
+        self.table[self.key_of(float(pose[0]), float(pose[1]), float(pose[2]))] = True
 
 
 class _Tree:
@@ -205,7 +206,7 @@ def _successors(
     """Node ``n``'s expansion ``e`` into the search: the node of its best candidate within
     ``radius`` of the goal when there is one; else its candidates enter the open list,
     sorted by value, their bins to be computed as they come out (and None)."""
-    flat = np.flatnonzero(e.valid)
+    flat = e.valid.ravel().nonzero()[0]  # np.flatnonzero without its wrapper
     if not len(flat):
         return None
     ends = e.ends.reshape(-1, 3)
@@ -225,7 +226,7 @@ def _successors(
     # About one candidate of a list is ever popped, so an argmin per pop is cheaper than
     # a sort per list. A list with an infinite value (a surface of speed 0) is sorted.
     # (C_go of a valid candidate is finite; C_go + excess is unless a surface has speed 0)
-    finite = score is e.cgo or vals.max() < math.inf
+    finite = score is e.cgo or e.finite or vals.max() < math.inf
     order = None if finite else np.argsort(vals, kind="stable")
     frontier.push(vals, order, ends, flat, n)
     return None

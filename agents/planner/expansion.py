@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy import ndimage
 
+from agents.planner import excess_time
 from agents.planner.costmap import CostMap
 
 if TYPE_CHECKING:
@@ -45,6 +46,9 @@ class Expansion:
     # across surfaces: C_go + the time the candidate's path loses on slower surfaces than
     # the one it is predicted on (None: one surface, C_go alone ranks the candidates)
     score: np.ndarray | None = None
+    # whether every valid candidate's score is finite (known so where no surface has speed
+    # 0; False: not known, best-first looks)
+    finite: bool = False
 
 
 @dataclass
@@ -98,12 +102,22 @@ class SearchGrid:
         self.slow = None  # per cell v_max / v_s of a floor of several surfaces
         self._slowness = slowness
         self._near: dict[int, np.ndarray] = {}  # id(table) -> near_slower at its reach
+        self.slow_finite = False  # every factor finite: C_go + excess is where C_go is
+        self._sums: dict[int, _ExcessSum] = {}  # id(table) -> what its excess reads
         if slowness is not None:
             self.slow = _padded(
                 costmap,
                 ("slow", id(slowness)),
                 lambda: np.pad(slowness, 1, mode="edge").ravel(),
                 slowness,
+            )
+            self.slow_finite = bool(
+                _padded(
+                    costmap,
+                    ("slow finite", id(slowness)),
+                    lambda: np.array(np.isfinite(slowness).all()),
+                    slowness,
+                )
             )
         self.margin = None
         if risk:
@@ -131,8 +145,16 @@ class SearchGrid:
             self._near[id(prim)] = hit
         return hit
 
-    def cells(self, px: np.ndarray, py: np.ndarray) -> np.ndarray:
-        """The flat padded index of each point's cell (the border off the grid)."""
+    def excess_sum(self, prim: Primitives) -> _ExcessSum:
+        """What this search reads for the excess time of ``prim``'s expansions."""
+        hit = self._sums.get(id(prim))
+        if hit is None:
+            hit = self._sums[id(prim)] = _ExcessSum(self, prim)
+        return hit
+
+    def cells(self, px: np.ndarray, py: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The flat padded index of each point's cell (the border off the grid), into
+        ``out`` (``intp``) when given."""
         # Clipped and combined in floats (integers, exact below 2**53), converted once:
         # the same indices as in integers, with half the calls.
         col = np.floor((px - self.ox) / self.res)
@@ -145,7 +167,10 @@ class SearchGrid:
         row *= self.stride
         row += col
         row += 1.0
-        return row.astype(np.intp)
+        if out is None:
+            return row.astype(np.intp)
+        out[...] = row  # the same conversion, into memory whose address is known
+        return out
 
 
 def _padded(costmap: CostMap, key: tuple, make, owner=None) -> np.ndarray:
@@ -175,19 +200,41 @@ def near_slower(slowness: np.ndarray, radius: int) -> np.ndarray:
     return out
 
 
-def _excess(g, prim: Primitives, grid: SearchGrid, cells: np.ndarray):
+class _ExcessSum:
+    """What one search reads for the excess time of one lattice table's expansions: the
+    table's :meth:`SearchGrid.near`, and with the compiled sum (:mod:`.excess_time`) its
+    kernel and the cell indices and sums it reads and writes, whose addresses are taken
+    once (``ctypes.data`` costs about as much as the call). Per search, so that no two
+    searches share the memory."""
+
+    def __init__(self, grid: SearchGrid, prim: Primitives):
+        self.near = grid.near(prim)
+        self.kernel = _kernel(prim, grid.slow)
+        self.cells = self.out = None
+        if self.kernel is not None:
+            self.cells = np.empty(prim.points_x.size, dtype=np.intp)
+            self.out = np.empty(self.kernel.shape)
+            # the translation samples' cells follow the rotation samples'
+            self.cells_at = self.cells.ctypes.data + prim.n_rot_points * self.cells.itemsize
+            self.out_at = self.out.ctypes.data
+
+
+def _excess(g, prim: Primitives, grid: SearchGrid, cell: np.ndarray, xs: _ExcessSum):
     """Per candidate (A, d, N_T): the time, in metres at the fastest surface's speed, that
     its translation loses on cells slower than the one it starts from (and is predicted
     with): the sum over its samples of ``ds (s_cell - s_start)+``, ``ds`` the distance
-    between consecutive samples as predicted. 0 when no sample is on a slower cell."""
+    between consecutive samples as predicted. 0 when no sample is on a slower cell.
+    ``cell``: every sample's cell (``xs.cells`` with the compiled sum)."""
     col = min(max(math.floor((g[0] - grid.ox) / grid.res), -1), grid.w)
     row = min(max(math.floor((g[1] - grid.oy) / grid.res), -1), grid.h)
     at = (row + 1) * grid.stride + col + 1
     # No slower cell within the samples' reach (SearchGrid.near): the sum is 0
-    if not grid.near(prim)[at]:
+    if not xs.near[at]:
         return 0.0
     s0 = grid.slow[at]
-    slow = grid.slow[cells]
+    if xs.kernel is not None:  # compiled: the same sums (agents.planner.excess_time)
+        return xs.out if xs.kernel(xs.cells_at, float(s0), xs.out_at) else 0.0
+    slow = grid.slow[cell[prim.n_rot_points :].reshape(prim.trans.shape[:3])]
     if slow.max() <= s0:
         return 0.0
     # In place on the gathered copy: the same operations element for element
@@ -196,6 +243,22 @@ def _excess(g, prim: Primitives, grid: SearchGrid, cells: np.ndarray):
     slow *= prim.trans_ds
     np.cumsum(slow, axis=-1, out=slow)
     return slow[..., prim.end_index]
+
+
+def _kernel(prim: Primitives, slow: np.ndarray) -> excess_time.ExcessTime | None:
+    """The compiled excess sum of ``prim``'s samples over the padded slowness table ``slow``
+    (kept on the table per slowness array, which the cost map keeps per world); None
+    where it cannot be built."""
+    memo = prim.__dict__.setdefault("_excess_kernels", {})
+    hit = memo.get(id(slow))
+    if hit is None or hit[0] is not slow:
+        kernel = None
+        if excess_time.available():
+            kernel = excess_time.ExcessTime(slow, prim.trans_ds, prim.options.samples)
+        if len(memo) >= 8:
+            memo.clear()
+        hit = memo[id(slow)] = (slow, kernel)
+    return hit[1]
 
 
 def expand(
@@ -217,7 +280,8 @@ def expand(
     qx, qy = prim.points_x, prim.points_y
     px = g[0] + c * qx - s * qy
     py = g[1] + s * qx + c * qy
-    cell = grid.cells(px, py)
+    xs = None if grid.slow is None else grid.excess_sum(prim)
+    cell = grid.cells(px, py, None if xs is None else xs.cells)
     hit = grid.blocked[cell]
     if chance is not None:
         # The chance constraint on top of the paper's test: only where a sample has a
@@ -246,10 +310,11 @@ def expand(
     cgo = values
     cgo[~valid] = np.inf
     exp = Expansion(pose=g, ends=ends, valid=valid, cgo=cgo, prim=prim)
-    if grid.slow is not None:
-        excess = _excess(g, prim, grid, cell[m:].reshape(prim.trans.shape[:3]))
+    if xs is not None:
+        excess = _excess(g, prim, grid, cell, xs)
         # C_go + 0.0 is C_go (inf stays inf): the same values without a copy
         exp.score = exp.cgo if isinstance(excess, float) else exp.cgo + excess
+        exp.finite = grid.slow_finite
     if record:
         tr = prim.trans
         exp.paths = np.stack([px[m:].reshape(tr.shape[:3]), py[m:].reshape(tr.shape[:3])], axis=-1)

@@ -492,9 +492,8 @@ def _greedy(start, goal, radius, costmap, cgo, prim, grid, chance, explored):
             if not math.isfinite(best) or best >= current - 1e-12:
                 break  # dead end, or no progress (a cycle would follow)
         else:  # across surfaces: of the candidates that lower C_go, the least score
-            ranked = np.where(e.cgo < current - 1e-12, e.score, np.inf)
-            flat = int(np.argmin(ranked))
-            if not math.isfinite(float(ranked.flat[flat])):
+            flat = _least_lowering(e, current - 1e-12)
+            if flat < 0:
                 break
             best = float(e.cgo.flat[flat])
         a, i, j = (int(v) for v in np.unravel_index(flat, e.cgo.shape))
@@ -506,6 +505,21 @@ def _greedy(start, goal, radius, costmap, cgo, prim, grid, chance, explored):
             reached = True
             break
     return steps, expansions, reached, chain
+
+
+def _least_lowering(e: Expansion, below: float) -> int:
+    """The flat index of the first least score among the candidates whose C_go is below
+    ``below`` (-1 when none has a finite score). Usually the least score of all is below it:
+    a score is never under its C_go (the excess is >= 0), so that candidate lowers C_go,
+    and every other one that does scores no less, none before it equally (it is the first
+    least): the same index without ranking the others."""
+    score = e.score.reshape(-1)
+    flat = int(score.argmin())
+    if score[flat] < below:  # False for NaN: argmin finds a NaN first
+        return flat
+    ranked = np.where(e.cgo.reshape(-1) < below, score, np.inf)
+    flat = int(ranked.argmin())
+    return flat if math.isfinite(float(ranked[flat])) else -1
 
 
 def _plan(start, groups, p0, prim, expansions, search_kind, explored, base):

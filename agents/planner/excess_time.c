@@ -1,0 +1,66 @@
+/* The excess time of every candidate of one expansion across surfaces.
+ *
+ * The compiled half of agents/planner/excess_time.py (read its docstring first): the same
+ * numbers as its NumPy reference, bit for bit. For each row r (a rotation count and a
+ * translation gait) of n samples, and each cycle end c (every step-th sample):
+ *
+ *     out[r, c] = sum over k <= c*step + step-1 of max(slow[cells[r, k]] - s0, 0) * ds[r, k]
+ *
+ * summed in sample order, as numpy.cumsum does (the first term itself, then one addition
+ * per sample), each difference, product and sum rounded once. Compile without -ffast-math
+ * and with -ffp-contract=off (no fused multiply-add), so that each is rounded as in NumPy.
+ * Four rows are summed side by side: their additions do not wait on each other.
+ */
+
+#include <stdint.h>
+
+/* max(v, 0) as numpy.maximum (a NaN stays NaN); the sign of a zero never reaches a score:
+ * C_go + 0.0 and C_go + -0.0 are both C_go. */
+static inline double rate(double v) { return (v > 0.0 || v != v) ? v : 0.0; }
+
+/* cells: rows*n flat indices into slow (the padded slowness table); ds: rows*n distances;
+ * out: rows*(n/step) sums. Returns the number of rows with a term that is not 0. */
+int excess_time(const intptr_t *cells, const double *slow, double s0, const double *ds,
+                double *out, int rows, int n, int step) {
+    const int ends = n / step;
+    int touched = 0;
+    int r = 0;
+    for (; r + 4 <= rows; r += 4) {
+        const intptr_t *c0 = cells + (intptr_t)r * n, *c1 = c0 + n, *c2 = c1 + n, *c3 = c2 + n;
+        const double *d0 = ds + (intptr_t)r * n, *d1 = d0 + n, *d2 = d1 + n, *d3 = d2 + n;
+        double *o0 = out + (intptr_t)r * ends, *o1 = o0 + ends, *o2 = o1 + ends, *o3 = o2 + ends;
+        double a0 = rate(slow[c0[0]] - s0) * d0[0], a1 = rate(slow[c1[0]] - s0) * d1[0];
+        double a2 = rate(slow[c2[0]] - s0) * d2[0], a3 = rate(slow[c3[0]] - s0) * d3[0];
+        int nz0 = a0 != 0.0, nz1 = a1 != 0.0, nz2 = a2 != 0.0, nz3 = a3 != 0.0;
+        for (int k = 1; k <= n; k++) {
+            if (k % step == 0) {
+                const int e = k / step - 1;
+                o0[e] = a0, o1[e] = a1, o2[e] = a2, o3[e] = a3;
+            }
+            if (k == n) break;
+            const double p0 = rate(slow[c0[k]] - s0) * d0[k];
+            const double p1 = rate(slow[c1[k]] - s0) * d1[k];
+            const double p2 = rate(slow[c2[k]] - s0) * d2[k];
+            const double p3 = rate(slow[c3[k]] - s0) * d3[k];
+            nz0 |= p0 != 0.0, nz1 |= p1 != 0.0, nz2 |= p2 != 0.0, nz3 |= p3 != 0.0;
+            a0 = a0 + p0, a1 = a1 + p1, a2 = a2 + p2, a3 = a3 + p3;
+        }
+        touched += nz0 + nz1 + nz2 + nz3;
+    }
+    for (; r < rows; r++) {
+        const intptr_t *c = cells + (intptr_t)r * n;
+        const double *d = ds + (intptr_t)r * n;
+        double *o = out + (intptr_t)r * ends;
+        double a = rate(slow[c[0]] - s0) * d[0];
+        int nz = a != 0.0;
+        for (int k = 1; k <= n; k++) {
+            if (k % step == 0) o[k / step - 1] = a;
+            if (k == n) break;
+            const double p = rate(slow[c[k]] - s0) * d[k];
+            nz |= p != 0.0;
+            a = a + p;
+        }
+        touched += nz;
+    }
+    return touched;
+}

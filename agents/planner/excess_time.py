@@ -1,0 +1,154 @@
+"""The excess time of an expansion's candidates across surfaces, compiled when a C compiler is
+at hand (issue 25).
+
+Across surfaces a candidate is ranked by ``C_go`` plus the time its translation loses on
+cells slower than the one it starts from (:func:`agents.planner.expansion._excess`): per
+candidate ``(n_R, i, n_T)`` the sum over its samples of ``ds (s_cell - s_start)+``, summed in
+sample order. NumPy's ``cumsum`` runs that sum at about 4 ns a sample (each addition waits
+on the one before), ~6 us of the ~10 us an expansion near a slower surface spent on it, and
+the slow-carpet re-plans of world2 and world4 pay it on most of their expansions.
+:func:`excess_time` (``excess_time.c`` beside this file) sums four rows side by side in one
+call, with every difference, product and sum rounded as NumPy rounds it: the same doubles
+bit for bit (``tests/unit/test_excess_time.py`` checks it against the NumPy sum, and
+``benchmarks/plan_fingerprint.py --check`` the plans).
+
+The library is built like the compiled Dijkstra's (:mod:`agents.planner.grid_dijkstra`:
+the system's ``cc``, the user's cache, named by the source's hash, ``TERRESORO_NO_CC=1``
+asks for NumPy); where it cannot be, :func:`available` is False and the expansion sums with
+NumPy, which gives the same plans more slowly.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import threading
+from pathlib import Path
+
+import numpy as np
+
+from agents.planner.grid_dijkstra import _FLAGS, _cache_dirs, _compiler
+
+__all__ = ["available", "excess_time", "why_not"]
+
+_SOURCE = Path(__file__).with_suffix(".c")
+_lock = threading.Lock()
+_state: dict = {}  # "fn": the loaded function, or "why": why there is none
+
+
+def _compile(target: Path) -> None:
+    """Build the library at ``target`` (through a temporary file renamed into place)."""
+    cc = _compiler()
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, suffix=".so")
+    os.close(fd)
+    try:
+        run = subprocess.run(
+            [cc, *_FLAGS, "-o", tmp, str(_SOURCE)], capture_output=True, text=True, timeout=60
+        )
+        if run.returncode != 0:
+            raise OSError(f"{cc} failed: {run.stderr.strip()[:300]}")
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _load():
+    if os.environ.get("TERRESORO_NO_CC"):
+        raise OSError("TERRESORO_NO_CC is set")
+    digest = hashlib.sha256(_SOURCE.read_bytes() + " ".join(_FLAGS).encode()).hexdigest()[:16]
+    tag = f"{sys.implementation.cache_tag}-{sysconfig.get_platform()}"
+    name = f"excess_time-{digest}-{tag}.so"
+    errors = []
+    for folder in _cache_dirs():
+        path = folder / name
+        try:
+            if not path.exists():
+                _compile(path)
+            lib = ctypes.CDLL(str(path))
+        except (OSError, subprocess.SubprocessError) as exc:
+            errors.append(f"{folder}: {exc}")
+            continue
+        fn = lib.excess_time
+        fn.restype = ctypes.c_int
+        ptr = ctypes.c_void_p
+        fn.argtypes = [ptr, ptr, ctypes.c_double, ptr, ptr, ctypes.c_int, ctypes.c_int]
+        fn.argtypes += [ctypes.c_int]
+        return fn
+    raise OSError("; ".join(errors))
+
+
+def _function():
+    with _lock:
+        if not _state:
+            try:
+                _state["fn"] = _load()
+            except OSError as exc:
+                _state["why"] = str(exc)
+        return _state.get("fn")
+
+
+def available() -> bool:
+    """Whether the compiled sum can be used (compiled and loaded on first call)."""
+    return _function() is not None
+
+
+def why_not() -> str:
+    """Why the compiled sum is not used ("" when it is)."""
+    _function()
+    return _state.get("why", "")
+
+
+class ExcessTime:
+    """The compiled sum for one padded slowness table and one lattice table's sample
+    distances ``ds`` (rows of samples, every ``step``-th the end of a cycle): their
+    addresses are taken once (each ``ctypes.data`` costs about a microsecond, as much as
+    the call). The caller keeps both arrays alive as long as this."""
+
+    def __init__(self, slow: np.ndarray, ds: np.ndarray, step: int):
+        fn = _function()
+        if fn is None:
+            raise OSError(f"the compiled excess time is not available: {why_not()}")
+        self._fn = fn
+        self._slow = np.ascontiguousarray(slow, dtype=float)  # kept alive with its address
+        self._ds = np.ascontiguousarray(ds, dtype=float)
+        self.rows = int(np.prod(ds.shape[:-1]))
+        self.n = int(ds.shape[-1])
+        self.step = int(step)
+        if self.step < 1 or self.n % self.step:
+            raise ValueError(
+                f"{self.n} samples a row is not a whole number of {step}-sample cycles"
+            )
+        self.shape = ds.shape[:-1] + (self.n // self.step,)  # of the sums
+        self._slow_at, self._ds_at = self._slow.ctypes.data, self._ds.ctypes.data
+
+    def __call__(self, cells_at: int, s0: float, out_at: int) -> bool:
+        """Sum every row of the samples whose flat cell indices (``intp``, ``ds``'s shape,
+        C order) start at address ``cells_at`` into the doubles (:attr:`shape`) at
+        ``out_at``; True when some term is not 0 (else the sums are zeros)."""
+        fn = self._fn
+        return (
+            fn(cells_at, self._slow_at, s0, self._ds_at, out_at, self.rows, self.n, self.step) > 0
+        )
+
+
+def excess_time(cells: np.ndarray, slow: np.ndarray, s0: float, ds: np.ndarray, step: int):
+    """Per row of ``cells`` (flat indices into ``slow``, shape ``ds.shape``) the running sum
+    of ``max(slow[cells] - s0, 0) * ds`` at every ``step``-th sample: the same doubles as
+    ``np.cumsum(np.maximum(slow[cells] - s0, 0) * ds, axis=-1)[..., step-1::step]``
+    (checks its arguments; the planner calls :class:`ExcessTime` itself)."""
+    kernel = ExcessTime(slow, ds, step)
+    cells = np.ascontiguousarray(cells, dtype=np.intp)
+    if cells.shape != np.shape(ds):
+        raise ValueError(f"cells have shape {cells.shape}, the distances {np.shape(ds)}")
+    if cells.size and (cells.min() < 0 or cells.max() >= kernel._slow.size):
+        raise ValueError(f"a cell index is outside the slowness table of {kernel._slow.size}")
+    out = np.empty(kernel.shape)
+    kernel(cells.ctypes.data, float(s0), out.ctypes.data)
+    return out
