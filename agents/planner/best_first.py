@@ -172,8 +172,9 @@ class _Tree:
         out: list[tuple[str, list[tuple[str, int]]]] = []
         while n > 0:
             table = self.tables[self.parents[n]]
-            a, i, j = np.unravel_index(self.acts[n], table.cand_shape)
-            out = [(table.surface, table.actions(a, i, j))] + out
+            _, d, nt = table.cand_shape
+            a, ij = divmod(self.acts[n], d * nt)  # np.unravel_index's, in Python's ints
+            out = [(table.surface, table.actions(a, *divmod(ij, nt)))] + out
             n = self.parents[n]
         return out
 

@@ -19,9 +19,22 @@
 static inline double rate(double v) { return (v > 0.0 || v != v) ? v : 0.0; }
 
 /* cells: rows*n flat indices into slow (the padded slowness table); ds: rows*n distances;
- * out: rows*(n/step) sums. Returns the number of rows with a term that is not 0. */
-int excess_time(const intptr_t *cells, const double *slow, double s0, const double *ds,
-                double *out, int rows, int n, int step) {
+ * out: rows*(n/step) sums. In one struct, so that a call from Python passes two arguments
+ * (ctypes converts each, ~0.05 us apiece). */
+struct excess_args {
+    const intptr_t *cells;
+    const double *slow;
+    const double *ds;
+    double *out;
+    int rows, n, step;
+};
+
+/* Returns the number of rows with a term that is not 0. */
+int excess_time(const struct excess_args *args, double s0) {
+    const intptr_t *cells = args->cells;
+    const double *slow = args->slow, *ds = args->ds;
+    double *out = args->out;
+    const int rows = args->rows, n = args->n, step = args->step;
     const int ends = n / step;
     int touched = 0;
     int r = 0;

@@ -77,9 +77,7 @@ def _load():
             continue
         fn = lib.excess_time
         fn.restype = ctypes.c_int
-        ptr = ctypes.c_void_p
-        fn.argtypes = [ptr, ptr, ctypes.c_double, ptr, ptr, ctypes.c_int, ctypes.c_int]
-        fn.argtypes += [ctypes.c_int]
+        fn.argtypes = [ctypes.c_void_p, ctypes.c_double]
         return fn
     raise OSError("; ".join(errors))
 
@@ -105,11 +103,26 @@ def why_not() -> str:
     return _state.get("why", "")
 
 
+class _Args(ctypes.Structure):
+    """``struct excess_args`` of ``excess_time.c``."""
+
+    _fields_ = [
+        ("cells", ctypes.c_void_p),
+        ("slow", ctypes.c_void_p),
+        ("ds", ctypes.c_void_p),
+        ("out", ctypes.c_void_p),
+        ("rows", ctypes.c_int),
+        ("n", ctypes.c_int),
+        ("step", ctypes.c_int),
+    ]
+
+
 class ExcessTime:
     """The compiled sum for one padded slowness table and one lattice table's sample
-    distances ``ds`` (rows of samples, every ``step``-th the end of a cycle): their
-    addresses are taken once (each ``ctypes.data`` costs about a microsecond, as much as
-    the call). The caller keeps both arrays alive as long as this."""
+    distances ``ds`` (rows of samples, every ``step``-th the end of a cycle), reading cell
+    indices from and writing sums to memory given once (:meth:`bind`): a call passes only
+    ``s0``, since each ``ctypes.data`` costs about a microsecond and each argument ctypes
+    converts ~0.05 us, against ~1.5 us for the sums of a whole expansion."""
 
     def __init__(self, slow: np.ndarray, ds: np.ndarray, step: int):
         fn = _function()
@@ -126,23 +139,41 @@ class ExcessTime:
                 f"{self.n} samples a row is not a whole number of {step}-sample cycles"
             )
         self.shape = ds.shape[:-1] + (self.n // self.step,)  # of the sums
-        self._slow_at, self._ds_at = self._slow.ctypes.data, self._ds.ctypes.data
 
-    def __call__(self, cells_at: int, s0: float, out_at: int) -> bool:
-        """Sum every row of the samples whose flat cell indices (``intp``, ``ds``'s shape,
-        C order) start at address ``cells_at`` into the doubles (:attr:`shape`) at
-        ``out_at``; True when some term is not 0 (else the sums are zeros)."""
-        fn = self._fn
-        return (
-            fn(cells_at, self._slow_at, s0, self._ds_at, out_at, self.rows, self.n, self.step) > 0
+    def bind(self, cells: np.ndarray, offset: int, out: np.ndarray):
+        """A function of ``s0`` that sums the rows whose flat cell indices are
+        ``cells[offset:]`` (``intp``, C order, ``ds``'s size) into ``out`` (:attr:`shape`)
+        and returns True when some term is not 0 (else the sums are zeros). ``cells`` is
+        read at each call; both arrays are kept alive by the function."""
+        if cells.dtype != np.intp or not cells.flags.c_contiguous:
+            raise ValueError("cells must be a C-contiguous intp array")
+        if cells.size - offset != self.rows * self.n:
+            raise ValueError(f"{cells.size - offset} cells for {self.rows * self.n} samples")
+        if out.shape != self.shape or out.dtype != float or not out.flags.c_contiguous:
+            raise ValueError(f"out must be C-contiguous doubles of shape {self.shape}")
+        args = _Args(
+            cells.ctypes.data + offset * cells.itemsize,
+            self._slow.ctypes.data,
+            self._ds.ctypes.data,
+            out.ctypes.data,
+            self.rows,
+            self.n,
+            self.step,
         )
+        at, fn = ctypes.addressof(args), self._fn
+        keep = (self, cells, out, args)
+
+        def call(s0: float, _keep=keep) -> bool:
+            return fn(at, s0) > 0
+
+        return call
 
 
 def excess_time(cells: np.ndarray, slow: np.ndarray, s0: float, ds: np.ndarray, step: int):
     """Per row of ``cells`` (flat indices into ``slow``, shape ``ds.shape``) the running sum
     of ``max(slow[cells] - s0, 0) * ds`` at every ``step``-th sample: the same doubles as
     ``np.cumsum(np.maximum(slow[cells] - s0, 0) * ds, axis=-1)[..., step-1::step]``
-    (checks its arguments; the planner calls :class:`ExcessTime` itself)."""
+    (checks its arguments; the planner binds :class:`ExcessTime` itself)."""
     kernel = ExcessTime(slow, ds, step)
     cells = np.ascontiguousarray(cells, dtype=np.intp)
     if cells.shape != np.shape(ds):
@@ -150,5 +181,5 @@ def excess_time(cells: np.ndarray, slow: np.ndarray, s0: float, ds: np.ndarray, 
     if cells.size and (cells.min() < 0 or cells.max() >= kernel._slow.size):
         raise ValueError(f"a cell index is outside the slowness table of {kernel._slow.size}")
     out = np.empty(kernel.shape)
-    kernel(cells.ctypes.data, float(s0), out.ctypes.data)
+    kernel.bind(cells.ravel(), 0, out)(float(s0))
     return out

@@ -17,6 +17,7 @@ is below the least slack allowed.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -202,21 +203,18 @@ def near_slower(slowness: np.ndarray, radius: int) -> np.ndarray:
 
 class _ExcessSum:
     """What one search reads for the excess time of one lattice table's expansions: the
-    table's :meth:`SearchGrid.near`, and with the compiled sum (:mod:`.excess_time`) its
-    kernel and the cell indices and sums it reads and writes, whose addresses are taken
-    once (``ctypes.data`` costs about as much as the call). Per search, so that no two
-    searches share the memory."""
+    table's :meth:`SearchGrid.near`, and with the compiled sum (:mod:`.excess_time`) the
+    kernel bound to the cell indices it reads (``cells``, which :func:`expand` fills) and
+    the sums it writes (``out``). Those two are the thread's own (kept with the kernel),
+    so that no two searches at once share them; a search uses them one expansion at a
+    time."""
 
     def __init__(self, grid: SearchGrid, prim: Primitives):
         self.near = grid.near(prim)
-        self.kernel = _kernel(prim, grid.slow)
-        self.cells = self.out = None
-        if self.kernel is not None:
-            self.cells = np.empty(prim.points_x.size, dtype=np.intp)
-            self.out = np.empty(self.kernel.shape)
-            # the translation samples' cells follow the rotation samples'
-            self.cells_at = self.cells.ctypes.data + prim.n_rot_points * self.cells.itemsize
-            self.out_at = self.out.ctypes.data
+        self.cells = self.out = self.sum = None
+        bound = _bound(prim, grid.slow)
+        if bound is not None:
+            self.cells, self.out, self.sum = bound
 
 
 def _excess(g, prim: Primitives, grid: SearchGrid, cell: np.ndarray, xs: _ExcessSum):
@@ -232,8 +230,8 @@ def _excess(g, prim: Primitives, grid: SearchGrid, cell: np.ndarray, xs: _Excess
     if not xs.near[at]:
         return 0.0
     s0 = grid.slow[at]
-    if xs.kernel is not None:  # compiled: the same sums (agents.planner.excess_time)
-        return xs.out if xs.kernel(xs.cells_at, float(s0), xs.out_at) else 0.0
+    if xs.sum is not None:  # compiled: the same sums (agents.planner.excess_time)
+        return xs.out if xs.sum(float(s0)) else 0.0
     slow = grid.slow[cell[prim.n_rot_points :].reshape(prim.trans.shape[:3])]
     if slow.max() <= s0:
         return 0.0
@@ -245,10 +243,11 @@ def _excess(g, prim: Primitives, grid: SearchGrid, cell: np.ndarray, xs: _Excess
     return slow[..., prim.end_index]
 
 
-def _kernel(prim: Primitives, slow: np.ndarray) -> excess_time.ExcessTime | None:
-    """The compiled excess sum of ``prim``'s samples over the padded slowness table ``slow``
-    (kept on the table per slowness array, which the cost map keeps per world); None
-    where it cannot be built."""
+def _bound(prim: Primitives, slow: np.ndarray):
+    """(cells, out, sum): the compiled excess sum of ``prim``'s samples over the padded
+    slowness table ``slow``, bound to this thread's buffers (kept on the table per slowness
+    array, which the cost map keeps per world: a re-plan binds nothing); None where the
+    sum cannot be compiled."""
     memo = prim.__dict__.setdefault("_excess_kernels", {})
     hit = memo.get(id(slow))
     if hit is None or hit[0] is not slow:
@@ -257,8 +256,21 @@ def _kernel(prim: Primitives, slow: np.ndarray) -> excess_time.ExcessTime | None
             kernel = excess_time.ExcessTime(slow, prim.trans_ds, prim.options.samples)
         if len(memo) >= 8:
             memo.clear()
-        hit = memo[id(slow)] = (slow, kernel)
-    return hit[1]
+        hit = memo[id(slow)] = (slow, kernel, {})
+    _, kernel, threads = hit
+    if kernel is None:
+        return None
+    me = threading.get_ident()
+    bound = threads.get(me)
+    if bound is None:
+        cells = np.empty(prim.points_x.size, dtype=np.intp)
+        out = np.empty(kernel.shape)
+        # the translation samples' cells follow the rotation samples'
+        bound = cells, out, kernel.bind(cells, prim.n_rot_points, out)
+        if len(threads) >= 8:  # threads come and go: keep a few
+            threads.clear()
+        threads[me] = bound
+    return bound
 
 
 def expand(

@@ -277,14 +277,17 @@ class SurfacePrimitives:
         self.surface = first.surface
         self._floor = self._by_index[0] or first
         self._cm = costmap
+        self._ox, self._oy, self._res = costmap.origin_x, costmap.origin_y, costmap.resolution
+        self._h, self._w = self.index.shape
+        # the index as bytes when it fits: one step's lookup without a NumPy scalar
+        small = len(self._by_index) < 256
+        self._flat = self.index.astype(np.uint8).tobytes() if small else self.index.ravel()
 
     def at(self, x: float, y: float) -> Primitives:
-        cm = self._cm
-        col = math.floor((x - cm.origin_x) / cm.resolution)
-        row = math.floor((y - cm.origin_y) / cm.resolution)
-        h, w = self.index.shape
-        if 0 <= row < h and 0 <= col < w:
-            return self._by_index[self.index[row, col]]
+        col = math.floor((x - self._ox) / self._res)
+        row = math.floor((y - self._oy) / self._res)
+        if 0 <= row < self._h and 0 <= col < self._w:
+            return self._by_index[self._flat[row * self._w + col]]
         return self._floor
 
     def library_for(self, surface: str) -> GaitLibrary:

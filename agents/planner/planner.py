@@ -179,6 +179,7 @@ class Planner:
             self.surface_map = uniform_map("")
         self._fields: OrderedDict[tuple, Wavefront] = OrderedDict()  # surface map variants
         self._risk_fields: OrderedDict[tuple, Wavefront] = OrderedDict()
+        self._map_memo: dict[tuple, tuple] = {}  # (id(map), mode) -> _for_map's answer
         self.costmap_time = time.perf_counter() - t0
 
     def with_library(self, library: GaitLibrary | GaitLibraries) -> Planner:
@@ -187,6 +188,7 @@ class Planner:
         other = copy.copy(self)
         other._tables = {}
         other._margin_memo = None
+        other._map_memo = {}
         other._set_libraries(library)
         if other.libraries is not None:
             check_surfaces(
@@ -222,6 +224,20 @@ class Planner:
         # slowness (C_go) stays each surface's own library's (cross_surface module doc).
         tables = {n: self._table(n, mode, cross=True) for n in smap.names}
         return SurfacePrimitives(tables, smap, self.costmap)
+
+    def _for_map(self, smap: SurfaceMap, mode: str):
+        """(lattice table(s), slowness, cost-to-go wavefront) of a plan on ``smap`` in
+        ``mode``, kept per map: a re-plan on the same map asks again, and across surfaces
+        the three cost ~15 us a plan (the tables and speeds change only with the
+        libraries, the map with the world; both empty this)."""
+        key = (id(smap), mode)
+        hit = self._map_memo.get(key)
+        if hit is None or hit[0] is not smap:
+            if len(self._map_memo) >= 8:
+                self._map_memo.clear()
+            hit = (smap, self._lattice(smap, mode), self._slowness(smap)[0])
+            hit = self._map_memo[key] = hit + (self._wavefront_for(smap),)
+        return hit[1:]
 
     def _slowness(self, smap: SurfaceMap):
         if self.libraries is None or smap.single is not None:
@@ -345,18 +361,18 @@ class Planner:
         p0 = self.pose_cov if start_cov is None else np.asarray(start_cov, dtype=float)
         smap = self._plan_map(start, here)
         mode = self._options.mode
-        prim = self._lattice(smap, mode)
+        # slow: the same array as the cost-to-go's (kept by smap)
+        prim, slow, wavefront = self._for_map(smap, mode)
         cgo = None
         if mode == "risk":
             cgo = self._risk_cost_to_go(goal[:2], start, p0, smap)
         if cgo is None:
-            cgo = self._wavefront_for(smap).cost_to_go(goal[:2])
-        slow = self._slowness(smap)[0]  # the same array as the cost-to-go's (kept by smap)
+            cgo = wavefront.cost_to_go(goal[:2])
         plan = search(start, goal[:2], radius, self.costmap, cgo, prim, reason, p0, slow)
         if mode == "risk" and plan.no_plan_reason.startswith("lattice_exhausted"):
             why = plan.no_plan_reason
-            cgo = self._wavefront_for(smap).cost_to_go(goal[:2])
-            paper = self._lattice(smap, "paper")
+            cgo = wavefront.cost_to_go(goal[:2])
+            paper = self._for_map(smap, "paper")[0]
             plan = search(start, goal[:2], radius, self.costmap, cgo, paper, reason, p0, slow)
             plan.fallback = f"the chance constraint left no plan ({why}); planned as the paper"
         plan.planning_time = time.perf_counter() - t0
