@@ -108,7 +108,9 @@ class _Args(ctypes.Structure):
 
     _fields_ = [
         ("cells", ctypes.c_void_p),
-        ("slow", ctypes.c_void_p),
+        ("level_of", ctypes.c_void_p),
+        ("levels", ctypes.c_void_p),
+        ("nlevels", ctypes.c_int),
         ("ds", ctypes.c_void_p),
         ("out", ctypes.c_void_p),
         ("rows", ctypes.c_int),
@@ -117,19 +119,41 @@ class _Args(ctypes.Structure):
     ]
 
 
-class ExcessTime:
-    """The compiled sum for one padded slowness table and one lattice table's sample
-    distances ``ds`` (rows of samples, every ``step``-th the end of a cycle), reading cell
-    indices from and writing sums to memory given once (:meth:`bind`): a call passes only
-    ``s0``, since each ``ctypes.data`` costs about a microsecond and each argument ctypes
-    converts ~0.05 us, against ~1.5 us for the sums of a whole expansion."""
+MAX_LEVELS = 256  # a cell's level is one byte
 
-    def __init__(self, slow: np.ndarray, ds: np.ndarray, step: int):
+
+def levels_of(slow: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(levels, level_of): the distinct values of ``slow`` in increasing order and, per
+    element, the index of its own (``uint8``), so that ``levels[level_of]`` is ``slow``
+    exactly; None with more than :data:`MAX_LEVELS` values (or a NaN)."""
+    slow = np.asarray(slow, dtype=float)
+    levels = np.unique(slow)
+    if len(levels) > MAX_LEVELS or np.isnan(levels).any():
+        return None
+    level_of = np.zeros(slow.shape, dtype=np.uint8)
+    for v in levels[:-1]:  # the number of levels below each value: its own index
+        level_of += slow > v
+    return levels, level_of
+
+
+class ExcessTime:
+    """The compiled sum for one slowness table, as :func:`levels_of` (``levels``, and
+    ``level_of`` per padded cell), and one lattice table's sample distances ``ds`` (rows of
+    samples, every ``step``-th the end of a cycle), reading cell indices from and writing
+    sums to memory given once (:meth:`bind`): a call passes only ``s0``, since each
+    ``ctypes.data`` costs about a microsecond and each argument ctypes converts ~0.05 us,
+    against ~1.5 us for the sums of a whole expansion."""
+
+    def __init__(self, levels: np.ndarray, level_of: np.ndarray, ds: np.ndarray, step: int):
         fn = _function()
         if fn is None:
             raise OSError(f"the compiled excess time is not available: {why_not()}")
         self._fn = fn
-        self._slow = np.ascontiguousarray(slow, dtype=float)  # kept alive with its address
+        # kept alive with their addresses
+        self._levels = np.ascontiguousarray(levels, dtype=float)
+        self._level_of = np.ascontiguousarray(level_of, dtype=np.uint8).ravel()
+        if not 1 <= len(self._levels) <= MAX_LEVELS:
+            raise ValueError(f"{len(self._levels)} slowness levels (1 to {MAX_LEVELS})")
         self._ds = np.ascontiguousarray(ds, dtype=float)
         self.rows = int(np.prod(ds.shape[:-1]))
         self.n = int(ds.shape[-1])
@@ -139,12 +163,14 @@ class ExcessTime:
                 f"{self.n} samples a row is not a whole number of {step}-sample cycles"
             )
         self.shape = ds.shape[:-1] + (self.n // self.step,)  # of the sums
+        self.cells = self._level_of.size  # a cell index must be below this
 
     def bind(self, cells: np.ndarray, offset: int, out: np.ndarray):
         """A function of ``s0`` that sums the rows whose flat cell indices are
-        ``cells[offset:]`` (``intp``, C order, ``ds``'s size) into ``out`` (:attr:`shape`)
-        and returns True when some term is not 0 (else the sums are zeros). ``cells`` is
-        read at each call; both arrays are kept alive by the function."""
+        ``cells[offset:]`` (``intp``, C order, ``ds``'s size, each below :attr:`cells`)
+        into ``out`` (:attr:`shape`) and returns True when some term is not 0 (else the
+        sums are zeros). ``cells`` is read at each call; both arrays are kept alive by the
+        function."""
         if cells.dtype != np.intp or not cells.flags.c_contiguous:
             raise ValueError("cells must be a C-contiguous intp array")
         if cells.size - offset != self.rows * self.n:
@@ -153,7 +179,9 @@ class ExcessTime:
             raise ValueError(f"out must be C-contiguous doubles of shape {self.shape}")
         args = _Args(
             cells.ctypes.data + offset * cells.itemsize,
-            self._slow.ctypes.data,
+            self._level_of.ctypes.data,
+            self._levels.ctypes.data,
+            len(self._levels),
             self._ds.ctypes.data,
             out.ctypes.data,
             self.rows,
@@ -174,12 +202,15 @@ def excess_time(cells: np.ndarray, slow: np.ndarray, s0: float, ds: np.ndarray, 
     of ``max(slow[cells] - s0, 0) * ds`` at every ``step``-th sample: the same doubles as
     ``np.cumsum(np.maximum(slow[cells] - s0, 0) * ds, axis=-1)[..., step-1::step]``
     (checks its arguments; the planner binds :class:`ExcessTime` itself)."""
-    kernel = ExcessTime(slow, ds, step)
+    lv = levels_of(slow)
+    if lv is None:
+        raise ValueError(f"slowness has more than {MAX_LEVELS} distinct values (or a NaN)")
+    kernel = ExcessTime(*lv, ds, step)
     cells = np.ascontiguousarray(cells, dtype=np.intp)
     if cells.shape != np.shape(ds):
         raise ValueError(f"cells have shape {cells.shape}, the distances {np.shape(ds)}")
-    if cells.size and (cells.min() < 0 or cells.max() >= kernel._slow.size):
-        raise ValueError(f"a cell index is outside the slowness table of {kernel._slow.size}")
+    if cells.size and (cells.min() < 0 or cells.max() >= kernel.cells):
+        raise ValueError(f"a cell index is outside the slowness table of {kernel.cells}")
     out = np.empty(kernel.shape)
     kernel.bind(cells.ravel(), 0, out)(float(s0))
     return out

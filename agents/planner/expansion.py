@@ -106,20 +106,9 @@ class SearchGrid:
         self.slow_finite = False  # every factor finite: C_go + excess is where C_go is
         self._sums: dict[int, _ExcessSum] = {}  # id(table) -> what its excess reads
         if slowness is not None:
-            self.slow = _padded(
-                costmap,
-                ("slow", id(slowness)),
-                lambda: np.pad(slowness, 1, mode="edge").ravel(),
-                slowness,
-            )
-            self.slow_finite = bool(
-                _padded(
-                    costmap,
-                    ("slow finite", id(slowness)),
-                    lambda: np.array(np.isfinite(slowness).all()),
-                    slowness,
-                )
-            )
+            self._slow = _padded(costmap, ("slow", id(slowness)), lambda: _Slow(slowness), slowness)
+            self.slow = self._slow.padded
+            self.slow_finite = self._slow.finite
         self.margin = None
         if risk:
             self.margin = _padded(
@@ -145,6 +134,11 @@ class SearchGrid:
             )
             self._near[id(prim)] = hit
         return hit
+
+    def slow_levels(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """:func:`agents.planner.excess_time.levels_of` of the padded slowness (what the
+        compiled excess sum reads), kept with the cost map."""
+        return self._slow.levels()
 
     def excess_sum(self, prim: Primitives) -> _ExcessSum:
         """What this search reads for the excess time of ``prim``'s expansions."""
@@ -172,6 +166,22 @@ class SearchGrid:
             return row.astype(np.intp)
         out[...] = row  # the same conversion, into memory whose address is known
         return out
+
+
+class _Slow:
+    """A slowness field as the search reads it, kept with the cost map: padded like the
+    other tables (``mode="edge"``), whether every factor is finite, and on first use its
+    levels for the compiled excess sum."""
+
+    def __init__(self, slowness: np.ndarray):
+        self.padded = np.pad(slowness, 1, mode="edge").ravel()
+        self.finite = bool(np.isfinite(slowness).all())
+        self._levels = None
+
+    def levels(self):
+        if self._levels is None:
+            self._levels = (excess_time.levels_of(self.padded),)
+        return self._levels[0]
 
 
 def _padded(costmap: CostMap, key: tuple, make, owner=None) -> np.ndarray:
@@ -212,7 +222,7 @@ class _ExcessSum:
     def __init__(self, grid: SearchGrid, prim: Primitives):
         self.near = grid.near(prim)
         self.cells = self.out = self.sum = None
-        bound = _bound(prim, grid.slow)
+        bound = _bound(prim, grid)
         if bound is not None:
             self.cells, self.out, self.sum = bound
 
@@ -243,17 +253,20 @@ def _excess(g, prim: Primitives, grid: SearchGrid, cell: np.ndarray, xs: _Excess
     return slow[..., prim.end_index]
 
 
-def _bound(prim: Primitives, slow: np.ndarray):
+def _bound(prim: Primitives, grid: SearchGrid):
     """(cells, out, sum): the compiled excess sum of ``prim``'s samples over the padded
     slowness table ``slow``, bound to this thread's buffers (kept on the table per slowness
     array, which the cost map keeps per world: a re-plan binds nothing); None where the
     sum cannot be compiled."""
+    slow = grid.slow
     memo = prim.__dict__.setdefault("_excess_kernels", {})
     hit = memo.get(id(slow))
     if hit is None or hit[0] is not slow:
         kernel = None
         if excess_time.available():
-            kernel = excess_time.ExcessTime(slow, prim.trans_ds, prim.options.samples)
+            lv = grid.slow_levels()
+            if lv is not None:
+                kernel = excess_time.ExcessTime(*lv, prim.trans_ds, prim.options.samples)
         if len(memo) >= 8:
             memo.clear()
         hit = memo[id(slow)] = (slow, kernel, {})
