@@ -14,6 +14,7 @@
  * Four rows are summed side by side: their additions do not wait on each other.
  */
 
+#include <math.h>
 #include <stdint.h>
 
 /* max(v, 0) as numpy.maximum (a NaN stays NaN); the sign of a zero never reaches a score:
@@ -33,6 +34,11 @@ struct excess_args {
     const double *ds;
     double *out;
     int rows, n, step;
+    /* the padded grid, for excess_time_at: whether a slower cell is within the samples'
+     * reach of each cell (1 byte a cell), its origin, cell size and shape (unpadded) */
+    const unsigned char *near;
+    double ox, oy, res;
+    int w, h;
 };
 
 /* Returns the number of rows with a term that is not 0. */
@@ -86,4 +92,19 @@ int excess_time(const struct excess_args *args, double s0) {
         touched += nz;
     }
     return touched;
+}
+
+/* The sums of an expansion from (gx, gy): -1 when no slower cell is within reach of its
+ * cell (nothing summed: every sum is 0), -2 for a position that is not a number, else as
+ * excess_time with s0 its cell's slowness. Its cell as agents/planner/expansion.py finds
+ * it: floor((g - origin) / res) clipped to one cell off the grid, in the padded grid. */
+int excess_time_at(const struct excess_args *args, double gx, double gy) {
+    double col = floor((gx - args->ox) / args->res);
+    double row = floor((gy - args->oy) / args->res);
+    if (col != col || row != row) return -2;
+    col = col < -1.0 ? -1.0 : (col > args->w ? args->w : col);
+    row = row < -1.0 ? -1.0 : (row > args->h ? args->h : row);
+    const intptr_t at = ((intptr_t)row + 1) * (args->w + 2) + (intptr_t)col + 1;
+    if (!args->near[at]) return -1;
+    return excess_time(args, args->levels[args->level_of[at]]);
 }

@@ -49,7 +49,10 @@ def _compile(target: Path) -> None:
     os.close(fd)
     try:
         run = subprocess.run(
-            [cc, *_FLAGS, "-o", tmp, str(_SOURCE)], capture_output=True, text=True, timeout=60
+            [cc, *_FLAGS, "-o", tmp, str(_SOURCE), "-lm"],
+            capture_output=True,
+            text=True,
+            timeout=60,
         )
         if run.returncode != 0:
             raise OSError(f"{cc} failed: {run.stderr.strip()[:300]}")
@@ -75,10 +78,11 @@ def _load():
         except (OSError, subprocess.SubprocessError) as exc:
             errors.append(f"{folder}: {exc}")
             continue
-        fn = lib.excess_time
-        fn.restype = ctypes.c_int
+        fn, at = lib.excess_time, lib.excess_time_at
+        fn.restype = at.restype = ctypes.c_int
         fn.argtypes = [ctypes.c_void_p, ctypes.c_double]
-        return fn
+        at.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
+        return fn, at
     raise OSError("; ".join(errors))
 
 
@@ -116,6 +120,12 @@ class _Args(ctypes.Structure):
         ("rows", ctypes.c_int),
         ("n", ctypes.c_int),
         ("step", ctypes.c_int),
+        ("near", ctypes.c_void_p),
+        ("ox", ctypes.c_double),
+        ("oy", ctypes.c_double),
+        ("res", ctypes.c_double),
+        ("w", ctypes.c_int),
+        ("h", ctypes.c_int),
     ]
 
 
@@ -165,18 +175,29 @@ class ExcessTime:
         self.shape = ds.shape[:-1] + (self.n // self.step,)  # of the sums
         self.cells = self._level_of.size  # a cell index must be below this
 
-    def bind(self, cells: np.ndarray, offset: int, out: np.ndarray):
-        """A function of ``s0`` that sums the rows whose flat cell indices are
-        ``cells[offset:]`` (``intp``, C order, ``ds``'s size, each below :attr:`cells`)
-        into ``out`` (:attr:`shape`) and returns True when some term is not 0 (else the
-        sums are zeros). ``cells`` is read at each call; both arrays are kept alive by the
-        function."""
+    def bind(self, cells: np.ndarray, offset: int, out: np.ndarray, grid=None):
+        """A function that sums the rows whose flat cell indices are ``cells[offset:]``
+        (``intp``, C order, ``ds``'s size, each below :attr:`cells`) into ``out``
+        (:attr:`shape`); ``cells`` is read at each call, and the function keeps both
+        arrays alive. Without ``grid`` it takes ``s0`` and returns whether some term is not
+        0 (else the sums are zeros). With ``grid`` = (near, ox, oy, res, w, h), the padded
+        grid's table of whether a slower cell is within the samples' reach and the grid's
+        origin, cell size and shape, it takes the expansion's position ``(gx, gy)``, reads
+        ``s0`` at its cell and returns False, summing nothing, where no slower cell is near
+        (the cell as :func:`agents.planner.expansion._excess` finds it)."""
         if cells.dtype != np.intp or not cells.flags.c_contiguous:
             raise ValueError("cells must be a C-contiguous intp array")
         if cells.size - offset != self.rows * self.n:
             raise ValueError(f"{cells.size - offset} cells for {self.rows * self.n} samples")
         if out.shape != self.shape or out.dtype != float or not out.flags.c_contiguous:
             raise ValueError(f"out must be C-contiguous doubles of shape {self.shape}")
+        near, geometry = None, (0.0, 0.0, 1.0, 0, 0)
+        if grid is not None:
+            near, *geometry = grid
+            near = np.ascontiguousarray(near, dtype=np.bool_).ravel()
+            w, h = int(geometry[3]), int(geometry[4])
+            if near.size != self.cells or near.size != (w + 2) * (h + 2):
+                raise ValueError(f"near has {near.size} cells for a padded {h} x {w} grid")
         args = _Args(
             cells.ctypes.data + offset * cells.itemsize,
             self._level_of.ctypes.data,
@@ -187,14 +208,26 @@ class ExcessTime:
             self.rows,
             self.n,
             self.step,
+            None if near is None else near.ctypes.data,
+            *geometry,
         )
-        at, fn = ctypes.addressof(args), self._fn
-        keep = (self, cells, out, args)
+        at = ctypes.addressof(args)
+        keep = (self, cells, out, args, near)
+        fn, fn_at = self._fn
+        if grid is None:
 
-        def call(s0: float, _keep=keep) -> bool:
-            return fn(at, s0) > 0
+            def call(s0: float, _keep=keep) -> bool:
+                return fn(at, s0) > 0
 
-        return call
+            return call
+
+        def call_at(gx: float, gy: float, _keep=keep) -> bool:
+            got = fn_at(at, gx, gy)
+            if got == -2:
+                raise ValueError(f"expansion position ({gx}, {gy}) is not a number")
+            return got > 0
+
+        return call_at
 
 
 def excess_time(cells: np.ndarray, slow: np.ndarray, s0: float, ds: np.ndarray, step: int):

@@ -222,7 +222,7 @@ class _ExcessSum:
     def __init__(self, grid: SearchGrid, prim: Primitives):
         self.near = grid.near(prim)
         self.cells = self.out = self.sum = None
-        bound = _bound(prim, grid)
+        bound = _bound(prim, grid, self.near)
         if bound is not None:
             self.cells, self.out, self.sum = bound
 
@@ -233,6 +233,8 @@ def _excess(g, prim: Primitives, grid: SearchGrid, cell: np.ndarray, xs: _Excess
     with): the sum over its samples of ``ds (s_cell - s_start)+``, ``ds`` the distance
     between consecutive samples as predicted. 0 when no sample is on a slower cell.
     ``cell``: every sample's cell (``xs.cells`` with the compiled sum)."""
+    if xs.sum is not None:  # compiled, the near test too: the same sums (.excess_time)
+        return xs.out if xs.sum(g[0], g[1]) else 0.0
     col = min(max(math.floor((g[0] - grid.ox) / grid.res), -1), grid.w)
     row = min(max(math.floor((g[1] - grid.oy) / grid.res), -1), grid.h)
     at = (row + 1) * grid.stride + col + 1
@@ -240,8 +242,6 @@ def _excess(g, prim: Primitives, grid: SearchGrid, cell: np.ndarray, xs: _Excess
     if not xs.near[at]:
         return 0.0
     s0 = grid.slow[at]
-    if xs.sum is not None:  # compiled: the same sums (agents.planner.excess_time)
-        return xs.out if xs.sum(float(s0)) else 0.0
     slow = grid.slow[cell[prim.n_rot_points :].reshape(prim.trans.shape[:3])]
     if slow.max() <= s0:
         return 0.0
@@ -253,11 +253,11 @@ def _excess(g, prim: Primitives, grid: SearchGrid, cell: np.ndarray, xs: _Excess
     return slow[..., prim.end_index]
 
 
-def _bound(prim: Primitives, grid: SearchGrid):
-    """(cells, out, sum): the compiled excess sum of ``prim``'s samples over the padded
-    slowness table ``slow``, bound to this thread's buffers (kept on the table per slowness
-    array, which the cost map keeps per world: a re-plan binds nothing); None where the
-    sum cannot be compiled."""
+def _bound(prim: Primitives, grid: SearchGrid, near: np.ndarray):
+    """(cells, out, sum): the compiled excess sum of ``prim``'s samples over the search's
+    padded slowness, with its ``near`` table, bound to this thread's buffers (kept on the
+    table per slowness array and near table, which the cost map keeps per world: a re-plan
+    binds nothing); None where the sum cannot be compiled."""
     slow = grid.slow
     memo = prim.__dict__.setdefault("_excess_kernels", {})
     hit = memo.get(id(slow))
@@ -273,17 +273,18 @@ def _bound(prim: Primitives, grid: SearchGrid):
     _, kernel, threads = hit
     if kernel is None:
         return None
-    me = threading.get_ident()
-    bound = threads.get(me)
-    if bound is None:
+    key = (threading.get_ident(), id(near))
+    bound = threads.get(key)
+    if bound is None or bound[0] is not near:
         cells = np.empty(prim.points_x.size, dtype=np.intp)
         out = np.empty(kernel.shape)
         # the translation samples' cells follow the rotation samples'
-        bound = cells, out, kernel.bind(cells, prim.n_rot_points, out)
+        geometry = (near, grid.ox, grid.oy, grid.res, grid.w, grid.h)
+        bound = near, cells, out, kernel.bind(cells, prim.n_rot_points, out, geometry)
         if len(threads) >= 8:  # threads come and go: keep a few
             threads.clear()
-        threads[me] = bound
-    return bound
+        threads[key] = bound
+    return bound[1:]
 
 
 def expand(

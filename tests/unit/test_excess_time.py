@@ -78,7 +78,7 @@ def test_expansions_across_surfaces_are_the_same_with_and_without_it(monkeypatch
         for _ in range(300)
     ]
     got = [expansion.expand(g, prim.at(g[0], g[1]), compiled, False) for g in poses]
-    monkeypatch.setattr(expansion, "_bound", lambda prim, grid: None)
+    monkeypatch.setattr(expansion, "_bound", lambda prim, grid, near: None)
     plain = SearchGrid(p.costmap, cgo, p.costmap.threshold, False, slow)
     summed = 0
     for g, a in zip(poses, got, strict=True):
