@@ -191,12 +191,14 @@ class _OpenList:
         self.succ: list[tuple] = []
         self.heap: list[tuple[float, int, int]] = []
 
-    def push(self, vals, order, ends, act, parent: int):
+    def push(self, vals, order, ends, act, parent: int, first: int | None = None):
         """A list of successors: ``vals`` (owned: its popped entries become inf), and
-        ``order`` None (the heap holds the candidate, the argmin) or its stable sort (the
-        heap holds the rank, 0)."""
+        ``order`` None (the heap holds the candidate, the argmin, ``first`` when known) or
+        its stable sort (the heap holds the rank, 0). ``act[k]``: candidate k's flat
+        index in the expansion (a ``range`` when the list is all of them)."""
         self.succ.append((vals, order, ends, act, parent))
-        first = int(vals.argmin()) if order is None else 0
+        if first is None:
+            first = int(vals.argmin()) if order is None else 0
         head = vals[first] if order is None else vals[order[0]]
         heapq.heappush(self.heap, (float(head), len(self.succ) - 1, first))
 
@@ -207,27 +209,43 @@ def _successors(
     """Node ``n``'s expansion ``e`` into the search: the node of its best candidate within
     ``radius`` of the goal when there is one; else its candidates enter the open list,
     sorted by value, their bins to be computed as they come out (and None)."""
-    flat = e.valid.ravel().nonzero()[0]  # np.flatnonzero without its wrapper
-    if not len(flat):
-        return None
-    ends = e.ends.reshape(-1, 3)
     score = e.cgo if e.score is None else e.score
-    vals = score.reshape(-1)[flat]
+    ends = e.ends.reshape(-1, 3)
+    if score is e.cgo or e.finite:
+        # Every valid candidate's value is finite and every other's inf (C_go is inf where
+        # not valid): the list is all of them, in their order, the invalid ones never
+        # popped (an argmin finds inf only when nothing finite is left). The same order
+        # as the valid ones alone, without finding and gathering them.
+        vals = score.reshape(-1).copy()  # owned: popped entries become inf
+        first = int(vals.argmin())
+        if vals[first] == math.inf:
+            return None  # no valid candidate
+        flat = None
+    else:
+        flat = e.valid.ravel().nonzero()[0]  # np.flatnonzero without its wrapper
+        if not len(flat):
+            return None
+        vals = score.reshape(-1)[flat]
     # No end is further from the pose than the table's end reach: a goal beyond it and
     # the radius (with room for rounding) has no candidate within the radius.
     g = e.pose
     if math.hypot(g[0] - goal[0], g[1] - goal[1]) <= radius + e.prim.end_reach + 1e-6:
-        dist = np.hypot(ends[flat, 0] - goal[0], ends[flat, 1] - goal[1])
+        valid = e.valid.ravel().nonzero()[0] if flat is None else flat
+        mine = vals[valid] if flat is None else vals
+        dist = np.hypot(ends[valid, 0] - goal[0], ends[valid, 1] - goal[1])
         inside = np.flatnonzero(dist <= radius)
         if len(inside):
-            s = int(inside[np.argmin(vals[inside])])
-            return tree.add(ends[flat[s]], n, int(flat[s]))
+            s = int(inside[np.argmin(mine[inside])])
+            return tree.add(ends[valid[s]], n, int(valid[s]))
+    if flat is None:
+        frontier.push(vals, None, ends, range(len(vals)), n, first)
+        return None
     # The list comes out by value, ties in the candidates' order (a stable sort's order):
     # the least left, the first of equals, is its argmin with the popped ones set to inf.
     # About one candidate of a list is ever popped, so an argmin per pop is cheaper than
     # a sort per list. A list with an infinite value (a surface of speed 0) is sorted.
     # (C_go of a valid candidate is finite; C_go + excess is unless a surface has speed 0)
-    finite = score is e.cgo or e.finite or vals.max() < math.inf
+    finite = vals.max() < math.inf
     order = None if finite else np.argsort(vals, kind="stable")
     frontier.push(vals, order, ends, flat, n)
     return None
