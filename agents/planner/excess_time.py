@@ -21,6 +21,7 @@ NumPy, which gives the same plans more slowly.
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 import os
 import subprocess
@@ -178,13 +179,14 @@ class ExcessTime:
     def bind(self, cells: np.ndarray, offset: int, out: np.ndarray, grid=None):
         """A function that sums the rows whose flat cell indices are ``cells[offset:]``
         (``intp``, C order, ``ds``'s size, each below :attr:`cells`) into ``out``
-        (:attr:`shape`); ``cells`` is read at each call, and the function keeps both
-        arrays alive. Without ``grid`` it takes ``s0`` and returns whether some term is not
-        0 (else the sums are zeros). With ``grid`` = (near, ox, oy, res, w, h), the padded
-        grid's table of whether a slower cell is within the samples' reach and the grid's
-        origin, cell size and shape, it takes the expansion's position ``(gx, gy)``, reads
-        ``s0`` at its cell and returns False, summing nothing, where no slower cell is near
-        (the cell as :func:`agents.planner.expansion._excess` finds it)."""
+        (:attr:`shape`); ``cells`` is read at each call. Without ``grid`` it takes ``s0``
+        and returns whether some term is not 0 (else the sums are zeros). With ``grid`` = (near, ox, oy, res, w, h), the padded grid's table
+        of whether a slower cell is within the samples' reach and the grid's origin, cell
+        size and shape, it takes the expansion's position ``(gx, gy)``, reads ``s0`` at
+        its cell and returns the number of rows with a term that is not 0, or -1, summing
+        nothing, where no slower cell is near (the cell as
+        :func:`agents.planner.expansion._excess` finds it), or -2 for a position that is
+        not a number. The function keeps the arrays alive."""
         if cells.dtype != np.intp or not cells.flags.c_contiguous:
             raise ValueError("cells must be a C-contiguous intp array")
         if cells.size - offset != self.rows * self.n:
@@ -221,12 +223,8 @@ class ExcessTime:
 
             return call
 
-        def call_at(gx: float, gy: float, _keep=keep) -> bool:
-            got = fn_at(at, gx, gy)
-            if got == -2:
-                raise ValueError(f"expansion position ({gx}, {gy}) is not a number")
-            return got > 0
-
+        call_at = functools.partial(fn_at, at)  # no Python frame: ~0.1 us less a call
+        call_at.keep = keep  # the struct and the arrays it points to live as long as it
         return call_at
 
 

@@ -233,8 +233,8 @@ def _excess(g, prim: Primitives, grid: SearchGrid, cell: np.ndarray, xs: _Excess
     with): the sum over its samples of ``ds (s_cell - s_start)+``, ``ds`` the distance
     between consecutive samples as predicted. 0 when no sample is on a slower cell.
     ``cell``: every sample's cell (``xs.cells`` with the compiled sum)."""
-    if xs.sum is not None:  # compiled, the near test too: the same sums (.excess_time)
-        return xs.out if xs.sum(g[0], g[1]) else 0.0
+    if xs.sum is not None:  # compiled, the near test too (expand calls it itself)
+        return xs.out if xs.sum(g[0], g[1]) > 0 else 0.0
     col = min(max(math.floor((g[0] - grid.ox) / grid.res), -1), grid.w)
     row = min(max(math.floor((g[1] - grid.oy) / grid.res), -1), grid.h)
     at = (row + 1) * grid.stride + col + 1
@@ -337,7 +337,13 @@ def expand(
     cgo[~valid] = np.inf
     exp = Expansion(pose=g, ends=ends, valid=valid, cgo=cgo, prim=prim)
     if xs is not None:
-        excess = _excess(g, prim, grid, cell, xs)
+        if xs.sum is not None:  # compiled, the near test too: the same sums (.excess_time)
+            got = xs.sum(g[0], g[1])
+            if got == -2:
+                raise ValueError(f"expansion pose {g!r} is not a number")
+            excess = xs.out if got > 0 else 0.0
+        else:
+            excess = _excess(g, prim, grid, cell, xs)
         # C_go + 0.0 is C_go (inf stays inf): the same values without a copy
         exp.score = exp.cgo if isinstance(excess, float) else exp.cgo + excess
         exp.finite = grid.slow_finite

@@ -87,3 +87,26 @@ def test_expansions_across_surfaces_are_the_same_with_and_without_it(monkeypatch
         assert np.array_equal(a.score.view(np.int64), b.score.view(np.int64))
         summed += a.score is not a.cgo
     assert summed > 10  # many poses had a slower sample
+
+
+def test_the_sum_at_a_position_reads_its_cell_and_skips_where_no_slower_cell_is_near():
+    # a 3 x 4 grid, padded to 5 x 6: slowness 2 on the right half, near everywhere but
+    # the top-left real cell
+    h, w, res = 3, 4, 0.5
+    slow = np.ones((h + 2, w + 2))
+    slow[:, 3:] = 2.0
+    near = np.ones((h + 2, w + 2), dtype=bool)
+    near[1, 1] = False
+    levels, level_of = excess_time.levels_of(slow.ravel())
+    ds = np.full((2, 4), 0.1)
+    kernel = excess_time.ExcessTime(levels, level_of, ds, 2)
+    cells = np.zeros(3 + 8, dtype=np.intp)  # 3 rotation samples' cells first
+    cells[3:] = [4, 5, 10, 11, 16, 17, 22, 23]
+    out = np.empty(kernel.shape)
+    at = kernel.bind(cells, 3, out, (near.ravel(), 0.0, 0.0, res, w, h))
+    assert at(0.2, 0.2) == -1  # cell (0, 0): nothing near, nothing summed
+    want = _numpy(cells[3:].reshape(2, 4), slow.ravel(), 1.0, ds, 2)
+    assert at(0.7, 0.2) == 2 and np.array_equal(out, want)  # cell (0, 1), slowness 1
+    assert at(1.7, 1.2) == 0  # cell (2, 3) is on the slow half: no slower sample
+    assert at(-5.0, 9.0) == 2  # off the grid: the border cell (padded) beside it
+    assert at(float("nan"), 0.0) == -2
