@@ -92,7 +92,7 @@ def best_first(start, goal, radius, costmap, prim, grid, record, explored, chain
                 heapq.heappush(heap, (float(rest[order[r + 1]]), x, r + 1))
             c = order[r]
         end = ends[act[c]]
-        k = key_of(float(end[0]), float(end[1]), float(end[2]))
+        k = key_of(*end.tolist())  # Python's floats, as float() of each
         if closed_table[k]:
             continue
         closed_table[k] = True
@@ -228,8 +228,8 @@ def _successors(
         vals = score.reshape(-1)[flat]
     # No end is further from the pose than the table's end reach: a goal beyond it and
     # the radius (with room for rounding) has no candidate within the radius.
-    g = e.pose
-    if math.hypot(g[0] - goal[0], g[1] - goal[1]) <= radius + e.prim.end_reach + 1e-6:
+    gx, gy = float(e.pose[0]), float(e.pose[1])
+    if math.hypot(gx - goal[0], gy - goal[1]) <= radius + e.prim.end_reach + 1e-6:
         valid = e.valid.ravel().nonzero()[0] if flat is None else flat
         mine = vals[valid] if flat is None else vals
         dist = np.hypot(ends[valid, 0] - goal[0], ends[valid, 1] - goal[1])

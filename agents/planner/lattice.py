@@ -284,8 +284,10 @@ class SurfacePrimitives:
         self._flat = self.index.astype(np.uint8).tobytes() if small else self.index.ravel()
 
     def at(self, x: float, y: float) -> Primitives:
-        col = math.floor((x - self._ox) / self._res)
-        row = math.floor((y - self._oy) / self._res)
+        # in Python's floats (a pose's NumPy scalars cost ~3x as much a step): the same
+        # doubles, the same cell
+        col = math.floor((float(x) - self._ox) / self._res)
+        row = math.floor((float(y) - self._oy) / self._res)
         if 0 <= row < self._h and 0 <= col < self._w:
             return self._by_index[self._flat[row * self._w + col]]
         return self._floor
