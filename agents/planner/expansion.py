@@ -267,7 +267,7 @@ def _bound(prim: Primitives, grid: SearchGrid, near: np.ndarray):
             lv = grid.slow_levels()
             if lv is not None:
                 kernel = excess_time.ExcessTime(*lv, prim.trans_ds, prim.options.samples)
-        if len(memo) >= 8:
+        if len(memo) >= 4:  # a world's map and its variants; an old world's go
             memo.clear()
         hit = memo[id(slow)] = (slow, kernel, {})
     _, kernel, threads = hit
