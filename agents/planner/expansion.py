@@ -126,10 +126,12 @@ class SearchGrid:
         if hit is None:
             slowness = self._slowness
             radius = math.floor(prim.trans_reach / self.res + 1.0)
+            lv = self._slow.levels()  # the padded table's: its values are the field's
+            levels = None if lv is None else lv[0]
             hit = _padded(
                 self._costmap,
                 ("near", id(slowness), radius),
-                lambda: np.pad(near_slower(slowness, radius), 1, mode="edge").ravel(),
+                lambda: np.pad(near_slower(slowness, radius, levels), 1, mode="edge").ravel(),
                 slowness,
             )
             self._near[id(prim)] = hit
@@ -170,18 +172,19 @@ class SearchGrid:
 
 class _Slow:
     """A slowness field as the search reads it, kept with the cost map: padded like the
-    other tables (``mode="edge"``), whether every factor is finite, and on first use its
-    levels for the compiled excess sum."""
+    other tables (``mode="edge"``), its levels for the compiled excess sum
+    (:func:`.excess_time.levels_of`) and whether every factor is finite."""
 
     def __init__(self, slowness: np.ndarray):
         self.padded = np.pad(slowness, 1, mode="edge").ravel()
-        self.finite = bool(np.isfinite(slowness).all())
-        self._levels = None
+        self._levels = excess_time.levels_of(self.padded)
+        if self._levels is not None:  # the levels are every value: finite when they are
+            self.finite = bool(np.isfinite(self._levels[0]).all())
+        else:
+            self.finite = bool(np.isfinite(slowness).all())
 
     def levels(self):
-        if self._levels is None:
-            self._levels = (excess_time.levels_of(self.padded),)
-        return self._levels[0]
+        return self._levels
 
 
 def _padded(costmap: CostMap, key: tuple, make, owner=None) -> np.ndarray:
@@ -196,13 +199,15 @@ def _padded(costmap: CostMap, key: tuple, make, owner=None) -> np.ndarray:
     return hit[1]
 
 
-def near_slower(slowness: np.ndarray, radius: int) -> np.ndarray:
+def near_slower(slowness: np.ndarray, radius: int, levels=None) -> np.ndarray:
     """Per cell (H, W bool), whether a cell slower than it (``slowness`` above its own)
     lies within ``radius`` cells, chessboard distance. A step from a cell where none does,
     within its samples' reach, has no sample on a slower cell, so :func:`_excess` is 0
-    there without reading a sample (issue 25). One maximum filter per surface speed."""
+    there without reading a sample (issue 25). One maximum filter per surface speed;
+    ``levels``: ``np.unique(slowness)`` when known."""
     out = np.zeros(slowness.shape, dtype=bool)
-    for level in np.unique(slowness)[:-1]:  # the slowest surface has none slower
+    levels = np.unique(slowness) if levels is None else levels
+    for level in levels[:-1]:  # the slowest surface has none slower
         mine = slowness == level
         near = ndimage.maximum_filter(
             slowness > level, size=2 * radius + 1, mode="constant", cval=False

@@ -166,6 +166,11 @@ class Planner:
                 self.libraries.robot,
             )
             floor = self._default_surface(world)
+        # The old map's plan tables go first (they hold the old cost map): freed only at
+        # the end, the rebuild's grid-sized temporaries were served differently by the
+        # allocator and rasterizing took twice as long (not so with MALLOC_MMAP_THRESHOLD_
+        # fixed)
+        self._map_memo = {}
         costmap = build_costmap(world, s.resolution, s.decay_length, s.occupied_threshold)
         self.costmap = costmap
         self.wavefront = Wavefront(costmap)
