@@ -231,18 +231,25 @@ class Planner:
         return SurfacePrimitives(tables, smap, self.costmap)
 
     def _for_map(self, smap: SurfaceMap, mode: str):
-        """(lattice table(s), slowness, cost-to-go wavefront) of a plan on ``smap`` in
-        ``mode``, kept per map: a re-plan on the same map asks again, and across surfaces
-        the three cost ~15 us a plan (the tables and speeds change only with the
-        libraries, the map with the world; both empty this)."""
+        """(lattice table(s), slowness, a function giving the cost-to-go wavefront) of a plan
+        on ``smap`` in ``mode``, kept per map: a re-plan on the same map asks again, and
+        across surfaces the three cost ~15 us a plan (the tables and speeds change only
+        with the libraries, the map with the world; both empty this). The wavefront is
+        made when first asked (risk mode asks only when its own cost-to-go fails)."""
         key = (id(smap), mode)
         hit = self._map_memo.get(key)
         if hit is None or hit[0] is not smap:
             if len(self._map_memo) >= 8:
                 self._map_memo.clear()
-            hit = (smap, self._lattice(smap, mode), self._slowness(smap)[0])
-            hit = self._map_memo[key] = hit + (self._wavefront_for(smap),)
-        return hit[1:]
+            hit = [smap, self._lattice(smap, mode), self._slowness(smap)[0], None]
+            self._map_memo[key] = hit
+
+        def wavefront() -> Wavefront:
+            if hit[3] is None:
+                hit[3] = self._wavefront_for(smap)
+            return hit[3]
+
+        return hit[1], hit[2], wavefront
 
     def _slowness(self, smap: SurfaceMap):
         if self.libraries is None or smap.single is not None:
@@ -372,11 +379,11 @@ class Planner:
         if mode == "risk":
             cgo = self._risk_cost_to_go(goal[:2], start, p0, smap)
         if cgo is None:
-            cgo = wavefront.cost_to_go(goal[:2])
+            cgo = wavefront().cost_to_go(goal[:2])
         plan = search(start, goal[:2], radius, self.costmap, cgo, prim, reason, p0, slow)
         if mode == "risk" and plan.no_plan_reason.startswith("lattice_exhausted"):
             why = plan.no_plan_reason
-            cgo = wavefront.cost_to_go(goal[:2])
+            cgo = wavefront().cost_to_go(goal[:2])
             paper = self._for_map(smap, "paper")[0]
             plan = search(start, goal[:2], radius, self.costmap, cgo, paper, reason, p0, slow)
             plan.fallback = f"the chance constraint left no plan ({why}); planned as the paper"
