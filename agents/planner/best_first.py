@@ -92,7 +92,7 @@ def best_first(start, goal, radius, costmap, prim, grid, record, explored, chain
                 heapq.heappush(heap, (float(rest[order[r + 1]]), x, r + 1))
             c = order[r]
         end = ends[act[c]]
-        k = key_of(float(end[0]), float(end[1]), float(end[2]))
+        k = key_of(*end.tolist())  # Python's floats, as float() of each
         if closed_table[k]:
             continue
         closed_table[k] = True
@@ -144,8 +144,9 @@ class _ClosedSet:
         return (kx * self.ny + ky) * self.bins + kb
 
     def close(self, pose) -> None:
-        p = np.asarray(pose, dtype=float)
-        self.table[self.keys(p[0:1], p[1:2], p[2:3])] = True
+        # key_of, not keys: the same index without a dozen NumPy calls on one element
+        # (~19 us a pose; the start and every greedy node handed over are closed so)
+        self.table[self.key_of(float(pose[0]), float(pose[1]), float(pose[2]))] = True
 
 
 class _Tree:
@@ -171,8 +172,9 @@ class _Tree:
         out: list[tuple[str, list[tuple[str, int]]]] = []
         while n > 0:
             table = self.tables[self.parents[n]]
-            a, i, j = np.unravel_index(self.acts[n], table.cand_shape)
-            out = [(table.surface, table.actions(a, i, j))] + out
+            _, d, nt = table.cand_shape
+            a, ij = divmod(self.acts[n], d * nt)  # np.unravel_index's, in Python's ints
+            out = [(table.surface, table.actions(a, *divmod(ij, nt)))] + out
             n = self.parents[n]
         return out
 
@@ -189,12 +191,14 @@ class _OpenList:
         self.succ: list[tuple] = []
         self.heap: list[tuple[float, int, int]] = []
 
-    def push(self, vals, order, ends, act, parent: int):
+    def push(self, vals, order, ends, act, parent: int, first: int | None = None):
         """A list of successors: ``vals`` (owned: its popped entries become inf), and
-        ``order`` None (the heap holds the candidate, the argmin) or its stable sort (the
-        heap holds the rank, 0)."""
+        ``order`` None (the heap holds the candidate, the argmin, ``first`` when known) or
+        its stable sort (the heap holds the rank, 0). ``act[k]``: candidate k's flat
+        index in the expansion (a ``range`` when the list is all of them)."""
         self.succ.append((vals, order, ends, act, parent))
-        first = int(vals.argmin()) if order is None else 0
+        if first is None:
+            first = int(vals.argmin()) if order is None else 0
         head = vals[first] if order is None else vals[order[0]]
         heapq.heappush(self.heap, (float(head), len(self.succ) - 1, first))
 
@@ -205,27 +209,43 @@ def _successors(
     """Node ``n``'s expansion ``e`` into the search: the node of its best candidate within
     ``radius`` of the goal when there is one; else its candidates enter the open list,
     sorted by value, their bins to be computed as they come out (and None)."""
-    flat = np.flatnonzero(e.valid)
-    if not len(flat):
-        return None
-    ends = e.ends.reshape(-1, 3)
     score = e.cgo if e.score is None else e.score
-    vals = score.reshape(-1)[flat]
+    ends = e.ends.reshape(-1, 3)
+    if score is e.cgo or e.finite:
+        # Every valid candidate's value is finite and every other's inf (C_go is inf where
+        # not valid): the list is all of them, in their order, the invalid ones never
+        # popped (an argmin finds inf only when nothing finite is left). The same order
+        # as the valid ones alone, without finding and gathering them.
+        vals = score.reshape(-1).copy()  # owned: popped entries become inf
+        first = int(vals.argmin())
+        if vals[first] == math.inf:
+            return None  # no valid candidate
+        flat = None
+    else:
+        flat = e.valid.ravel().nonzero()[0]  # np.flatnonzero without its wrapper
+        if not len(flat):
+            return None
+        vals = score.reshape(-1)[flat]
     # No end is further from the pose than the table's end reach: a goal beyond it and
     # the radius (with room for rounding) has no candidate within the radius.
-    g = e.pose
-    if math.hypot(g[0] - goal[0], g[1] - goal[1]) <= radius + e.prim.end_reach + 1e-6:
-        dist = np.hypot(ends[flat, 0] - goal[0], ends[flat, 1] - goal[1])
+    gx, gy = float(e.pose[0]), float(e.pose[1])
+    if math.hypot(gx - goal[0], gy - goal[1]) <= radius + e.prim.end_reach + 1e-6:
+        valid = e.valid.ravel().nonzero()[0] if flat is None else flat
+        mine = vals[valid] if flat is None else vals
+        dist = np.hypot(ends[valid, 0] - goal[0], ends[valid, 1] - goal[1])
         inside = np.flatnonzero(dist <= radius)
         if len(inside):
-            s = int(inside[np.argmin(vals[inside])])
-            return tree.add(ends[flat[s]], n, int(flat[s]))
+            s = int(inside[np.argmin(mine[inside])])
+            return tree.add(ends[valid[s]], n, int(valid[s]))
+    if flat is None:
+        frontier.push(vals, None, ends, range(len(vals)), n, first)
+        return None
     # The list comes out by value, ties in the candidates' order (a stable sort's order):
     # the least left, the first of equals, is its argmin with the popped ones set to inf.
     # About one candidate of a list is ever popped, so an argmin per pop is cheaper than
     # a sort per list. A list with an infinite value (a surface of speed 0) is sorted.
     # (C_go of a valid candidate is finite; C_go + excess is unless a surface has speed 0)
-    finite = score is e.cgo or vals.max() < math.inf
+    finite = vals.max() < math.inf
     order = None if finite else np.argsort(vals, kind="stable")
     frontier.push(vals, order, ends, flat, n)
     return None

@@ -277,14 +277,19 @@ class SurfacePrimitives:
         self.surface = first.surface
         self._floor = self._by_index[0] or first
         self._cm = costmap
+        self._ox, self._oy, self._res = costmap.origin_x, costmap.origin_y, costmap.resolution
+        self._h, self._w = self.index.shape
+        # the index as bytes when it fits: one step's lookup without a NumPy scalar
+        small = len(self._by_index) < 256
+        self._flat = self.index.astype(np.uint8).tobytes() if small else self.index.ravel()
 
     def at(self, x: float, y: float) -> Primitives:
-        cm = self._cm
-        col = math.floor((x - cm.origin_x) / cm.resolution)
-        row = math.floor((y - cm.origin_y) / cm.resolution)
-        h, w = self.index.shape
-        if 0 <= row < h and 0 <= col < w:
-            return self._by_index[self.index[row, col]]
+        # in Python's floats (a pose's NumPy scalars cost ~3x as much a step): the same
+        # doubles, the same cell
+        col = math.floor((float(x) - self._ox) / self._res)
+        row = math.floor((float(y) - self._oy) / self._res)
+        if 0 <= row < self._h and 0 <= col < self._w:
+            return self._by_index[self._flat[row * self._w + col]]
         return self._floor
 
     def library_for(self, surface: str) -> GaitLibrary:
@@ -492,9 +497,8 @@ def _greedy(start, goal, radius, costmap, cgo, prim, grid, chance, explored):
             if not math.isfinite(best) or best >= current - 1e-12:
                 break  # dead end, or no progress (a cycle would follow)
         else:  # across surfaces: of the candidates that lower C_go, the least score
-            ranked = np.where(e.cgo < current - 1e-12, e.score, np.inf)
-            flat = int(np.argmin(ranked))
-            if not math.isfinite(float(ranked.flat[flat])):
+            flat = _least_lowering(e, current - 1e-12)
+            if flat < 0:
                 break
             best = float(e.cgo.flat[flat])
         a, i, j = (int(v) for v in np.unravel_index(flat, e.cgo.shape))
@@ -506,6 +510,21 @@ def _greedy(start, goal, radius, costmap, cgo, prim, grid, chance, explored):
             reached = True
             break
     return steps, expansions, reached, chain
+
+
+def _least_lowering(e: Expansion, below: float) -> int:
+    """The flat index of the first least score among the candidates whose C_go is below
+    ``below`` (-1 when none has a finite score). Usually the least score of all is below it:
+    a score is never under its C_go (the excess is >= 0), so that candidate lowers C_go,
+    and every other one that does scores no less, none before it equally (it is the first
+    least): the same index without ranking the others."""
+    score = e.score.reshape(-1)
+    flat = int(score.argmin())
+    if score[flat] < below:  # False for NaN: argmin finds a NaN first
+        return flat
+    ranked = np.where(e.cgo.reshape(-1) < below, score, np.inf)
+    flat = int(ranked.argmin())
+    return flat if math.isfinite(float(ranked[flat])) else -1
 
 
 def _plan(start, groups, p0, prim, expansions, search_kind, explored, base):
