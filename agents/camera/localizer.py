@@ -56,107 +56,34 @@ from __future__ import annotations
 import itertools
 import math
 from collections import deque
-from dataclasses import dataclass, field
 
 import numpy as np
 
+from agents.camera.ambiguity import (
+    AMBIGUITY_NOISE,
+    ambiguity_table,
+    layout_symmetry,
+    rank_assignments,
+)
 from agents.camera.calibration import Calibration
+from agents.camera.estimate import LocalizerStats, PoseEstimate
+from agents.camera.estimate import Track as _Track
 from agents.camera.identities import nearest_neighbour, rematch
 from agents.camera.markers import Blob, find_blobs
 from agents.camera.rigid import planar_fit
-from common.messages import Event, Pose
+from common.messages import Event
 
-__all__ = ["LocalizeError", "PoseEstimate", "Localizer", "layout_symmetry"]
-
-SYMMETRY_TOLERANCE = 0.002  # m: a layout turned by 360/k deg this close to itself is k-fold
-
-
-def layout_symmetry(layout, tolerance: float = SYMMETRY_TOLERANCE) -> int:
-    """The rotational order k of a marker layout about its centroid: the largest k for which
-    the layout turned by 360/k degrees lands within ``tolerance`` of itself (1: asymmetric,
-    one frame tells the markers apart)."""
-    pts = np.asarray(layout, dtype=float)
-    pts = pts - pts.mean(axis=0)
-    for k in range(len(pts), 1, -1):
-        a = 2.0 * math.pi / k
-        rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
-        gap = np.linalg.norm((pts @ rot.T)[:, None] - pts[None], axis=2).min(axis=1).max()
-        if gap <= tolerance:
-            return k
-    return 1
+__all__ = [
+    "LocalizeError",
+    "PoseEstimate",
+    "Localizer",
+    "LocalizerStats",
+    "layout_symmetry",
+]
 
 
 class LocalizeError(ValueError):
     """A frame the localizer cannot use (wrong size, not an image); the text says why."""
-
-
-@dataclass
-class PoseEstimate:
-    """A measured hub pose (m, m, rad) with its frame's capture ``stamp``.
-
-    ``markers_seen``: markers measured in this frame; ``reconstructed``: identities (0-based)
-    of the markers filled in from the pose; ``quality``: RMS fit residual (m);
-    ``markers``: world positions of all markers (measured or reconstructed);
-    ``markers_px``: per marker, the centroid (u, v) in image pixels of the blob it was
-    measured from, ``[]`` for a reconstructed one.
-    """
-
-    x: float
-    y: float
-    theta: float
-    stamp: float
-    markers_seen: int
-    reconstructed: list[int]
-    quality: float
-    markers: np.ndarray
-    markers_px: list[list[float]] = field(default_factory=list)
-    seq: int = -1
-
-    def to_message(self, source: str = "camera") -> Pose:
-        return Pose(
-            x=self.x,
-            y=self.y,
-            theta=self.theta,
-            stamp=self.stamp,
-            markers_seen=self.markers_seen,
-            reconstructed=list(self.reconstructed),
-            quality=self.quality,
-            source=source,
-            markers_px=self.markers_px,
-        )
-
-    def to_dict(self) -> dict:
-        return {
-            "stamp": self.stamp,
-            "seq": self.seq,
-            "x": self.x,
-            "y": self.y,
-            "theta": self.theta,
-            "markers_seen": self.markers_seen,
-            "reconstructed": list(self.reconstructed),
-            "quality": self.quality,
-        }
-
-
-@dataclass
-class _Track:
-    pose: tuple[float, float, float]  # x, y, theta
-    markers: np.ndarray  # (n, 2) world
-    areas: list[float]  # reference blob area per marker (px^2)
-    stamp: float = 0.0
-    marker_list: list[tuple[float, float]] = field(default_factory=list)  # = markers
-
-
-@dataclass
-class LocalizerStats:
-    frames: int = 0
-    poses: int = 0
-    lost_frames: int = 0
-    reconstructed_frames: int = 0
-    degraded_frames: int = 0  # poses from one marker (markers_seen 1)
-    acquisitions: int = 0
-    window_misses: int = 0
-    events: list[str] = field(default_factory=list)
 
 
 class Localizer:
@@ -195,6 +122,7 @@ class Localizer:
         self.initial_heading = float(initial_heading)
         self._ref_heading = self.initial_heading
         self.symmetry = 1  # rotational order of the layout (module doc)
+        self._ambiguous: dict = {}  # id set -> rival assignments (ambiguity_table)
         self.layout: np.ndarray | None = None
         self.layout_list: list[tuple[float, float]] = []
         if layout:
@@ -212,6 +140,14 @@ class Localizer:
         self._two_marker_frames = 0  # consecutive frames tracked on two markers only
         self._one_marker_frames = 0  # consecutive frames with one marker (flagged poses)
         self.lost = False
+        # The heading of the last pose published on two or more markers (before the first:
+        # the robot's placement), which an ambiguous pose is checked against.
+        self._sure_heading = self.initial_heading
+        self._sure_markers: list | None = None  # ... and its markers (world), None before
+        self.withheld: PoseEstimate | None = None  # the last ambiguous pose not published
+        self._withholding = False  # in a spell of withheld poses (one event per spell)
+        self._fitted: tuple[list[int], list] = ([], [])  # the last fit's ids and blobs
+        self._acquired: tuple[list[int], list] = ([], [])  # the last acquisition's
         self.events: deque[Event] = deque(maxlen=100)
         self.stats = LocalizerStats()
         self._mpp = calibration.metres_per_pixel()
@@ -220,6 +156,7 @@ class Localizer:
         self.layout = layout
         self.layout_list = [(float(x), float(y)) for x, y in layout]
         self.symmetry = layout_symmetry(layout)
+        self._ambiguous = ambiguity_table(tuple(self.layout_list))
 
     # -- public ----------------------------------------------------------------------------
     def reset(self) -> None:
@@ -247,6 +184,8 @@ class Localizer:
         # The heading an acquisition of a symmetric layout stays nearest to: the last pose's
         # before this frame (a wrong two-marker fit of this frame must not move it).
         self._ref_heading = self.track.pose[2] if self.track is not None else self.initial_heading
+        before = self.track
+        searched = False
         if self.track is not None:
             allow_one = not self.lost and self._one_marker_frames < self.ONE_MARKER_MAX_FRAMES
             est = self._track_step(self._blobs_near_track(image), stamp, allow_one)
@@ -255,6 +194,7 @@ class Localizer:
         if est is None or est.markers_seen < 2:
             # Lost, or down to one marker: look for the whole layout in the whole image.
             alt = self._acquire(self._blobs(image), stamp)
+            searched = True
             if alt is not None:
                 est = alt
         elif self.layout is not None and est.markers_seen < min(3, len(self.layout)):
@@ -264,6 +204,10 @@ class Localizer:
             self._two_marker_frames += 1
         if est is not None and est.markers_seen >= 3:
             self._two_marker_frames = 0
+            if frozenset(self._fitted[0]) in self._ambiguous:
+                est = self._settle(image, est, stamp, before, searched)
+                if est is None:
+                    return self._withhold(stamp)
         if est is None:
             self.stats.lost_frames += 1
             if not self.lost:
@@ -287,9 +231,13 @@ class Localizer:
                     stamp,
                 )
         else:
-            if self.lost or self._one_marker_frames:
+            if self.lost or self._one_marker_frames or self.withheld is not None:
                 self._event("tracking_reacquired", "markers identified again", "info", stamp)
             self._one_marker_frames = 0
+            self._sure_heading = est.theta
+            self._sure_markers = self.track.marker_list
+            self.withheld = None
+            self._withholding = False
         self.lost = False
         self.stats.poses += 1
         if est.reconstructed:
@@ -312,8 +260,83 @@ class Localizer:
                 turned = abs(math.remainder(alt.theta - est.theta, 2 * math.pi))
                 if apart > self.gate / 2 or turned > math.radians(10):
                     return alt
+                # It agrees, on more markers: the track missed some (a window miss, an
+                # identity the rule left out). Its blobs are set aside against the track's
+                # reference areas, as tracking would, before they are taken.
+                lids, found = self._acquired
+                ids = self._set_aside(lids, found, tracked.areas)
+                if len(ids) > est.markers_seen:
+                    self.track = tracked
+                    by_id = dict(zip(lids, found, strict=True))
+                    more = self._fit(ids, [by_id[i] for i in ids], stamp)
+                    if more is not None and more.markers_seen > est.markers_seen:
+                        self.stats.two_marker_upgrades += 1
+                        return more
         self.track = tracked
         return est
+
+    def _settle(self, image, est: PoseEstimate, stamp, before, searched: bool):
+        """``est`` was fitted on a subset of markers that other assignments fit within
+        ``AMBIGUITY_NOISE`` (``ambiguity_table``): re-check it against the motion since the
+        last sure pose (the last published on two or more markers). Of the fit and its
+        rivals (the same blobs under the other assignments, within ``max_residual``), the
+        one that moves the markers least from that pose (the largest distance of a blob
+        from its marker there) is taken, the identities corrected when it is a rival; it is
+        sure when every rival moves them at least ``AMBIGUITY`` times as far (the
+        nearest-neighbour rule's ratio, for the whole assignment). Before the first pose:
+        the heading nearest ``initial_heading``, sure by ``SURE_MARGIN``. When none is sure, the whole image is searched (unless this frame's
+        acquisition already did) for a fit on a subset that is not ambiguous. Returns the
+        settled pose (``ambiguous`` True, or the search's, which is not ambiguous), or None
+        when nothing settled it: the pose is kept in ``withheld`` and the track follows it
+        (the next frame's identities come from it), but it is not published as sure."""
+        ids, measured = self._fitted
+        best, sure = rank_assignments(
+            ids,
+            [b[0] for b in measured],
+            est.theta,
+            self._ambiguous[frozenset(ids)],
+            self.layout_list,
+            self.max_residual,
+            self._sure_markers,
+            self._sure_heading,
+            self.AMBIGUITY,
+        )
+        if best != list(ids):
+            self.track = before
+            est = self._fit(best, measured, stamp)
+            self.stats.ambiguity_corrections += 1
+        est.ambiguous = True
+        if sure:
+            self.stats.ambiguous_poses += 1
+            return est
+        if not searched:
+            self.stats.ambiguity_searches += 1
+            kept = self.track
+            self._ref_heading = self._sure_heading
+            alt = self._acquire(self._blobs(image), stamp)
+            if alt is not None and frozenset(self._fitted[0]) not in self._ambiguous:
+                return alt
+            self.track = kept
+        self.withheld = est
+        return None
+
+    def _withhold(self, stamp) -> None:
+        """The frame's pose is ambiguous and unsettled (:meth:`_settle`): no pose."""
+        self.stats.ambiguous_withheld += 1
+        if not self._withholding:  # once per spell, as tracking_lost
+            self._withholding = True
+            est = self.withheld
+            self._event(
+                "pose_ambiguous",
+                f"the {est.markers_seen} markers in view fit another assignment within "
+                f"{1000 * AMBIGUITY_NOISE:.0f} mm at another heading (30 deg apart on the "
+                "three-limb hub), and the motion since the last sure pose does not tell "
+                "which: no pose until more markers show",
+                "warning",
+                stamp,
+                {"theta": est.theta, "markers_seen": est.markers_seen},
+            )
+        return None
 
     def take_events(self) -> list[Event]:
         """Events queued since the last call (tracking lost / re-acquired)."""
@@ -446,6 +469,7 @@ class Localizer:
         ``max_residual`` and more than two remain; update the track."""
         layout = self.layout_list
         ids = list(ids)
+        measured = list(measured)
         world_pts = [b[0] for b in measured]
         areas = [b[1] for b in measured]
         pixels = [b[3] for b in measured]
@@ -457,7 +481,7 @@ class Localizer:
                 break
             if len(ids) <= 2:
                 return None  # two markers that disagree with the layout: trust neither
-            del ids[worst], world_pts[worst], areas[worst], pixels[worst]
+            del ids[worst], world_pts[worst], areas[worst], pixels[worst], measured[worst]
         markers = [fit.apply(x, y) for x, y in layout]
         for k, i in enumerate(ids):
             markers[i] = world_pts[k]
@@ -477,6 +501,7 @@ class Localizer:
             fill = float(np.median(known)) if known else 0.0
             ref = [fill if math.isnan(r) else r for r in ref]
         self.track = _Track((fit.tx, fit.ty, fit.theta), np.array(markers), ref, stamp, markers)
+        self._fitted = (ids, measured)
         seen = set(ids)
         px: list[list[float]] = [[] for _ in range(n)]
         for k, i in enumerate(ids):
@@ -557,6 +582,7 @@ class Localizer:
         # The same evidence of partly covered markers as the track's, against the
         # acquired blobs' median area (no reference yet).
         by_id = dict(zip(lids, bids, strict=True))
+        self._acquired = (list(lids), [blobs[j] for j in bids])
         ids = self._set_aside(list(lids), [blobs[j] for j in bids], [math.nan] * n)
         return self._fit(ids, [blobs[by_id[i]] for i in ids], stamp)
 

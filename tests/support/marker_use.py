@@ -13,10 +13,20 @@ it shows is not among the markers the pose was measured from (the localizer may 
 a partly covered marker, never a clean one).
 
 Two motions: ``wander``, the surfaces test's (about 7 mm and 2.9 deg a frame, pulled back to
-its centre), and ``gait``, the gait runs' pace (up to 4.5 mm and 4 deg a frame).
+its centre), and ``gait``, the gait runs' pace (up to 4.5 mm and 4 deg a frame). Two kinds of
+occlusion: ``tether`` (above), and ``edge``: the path's centre on the image's border, so the
+frame's edge cuts off part of the hub as it wanders in and out (the tether as above too).
 
-Run ``python tests/support/marker_use.py [FRAMES_PER_PATH] [PATHS]`` for the table of both
-robots (the localizer of the tree on ``PYTHONPATH``).
+A pose **rests on an ambiguous subset** when the markers it was measured from are one of
+the layout's subsets that another assignment fits within 1 mm
+(:func:`agents.camera.ambiguity.ambiguous_subsets`: the three-limb hub's triples such as
+0, 3, 4, whose rival is 30 deg off); a pose is **wrong** when its heading is off by more
+than 5 deg. A localizer that withholds an unsettled ambiguous pose (``Localizer.withheld``)
+gives no pose on that frame; its error is kept as ``withheld_err``.
+
+Run ``python tests/support/marker_use.py [FRAMES_PER_PATH] [PATHS] [--ambiguity]`` for the
+table of both robots (the localizer of the tree on ``PYTHONPATH``); ``--ambiguity`` prints
+the layouts' ambiguous subsets and the rows with the frame-edge paths.
 """
 
 from __future__ import annotations
@@ -28,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agents.camera.ambiguity import ambiguous_subsets
 from agents.camera.calibration import load_calibration
 from agents.camera.localizer import Localizer
 from agents.camera.markers import find_blobs
@@ -39,6 +50,28 @@ W, H = 2.0412288, 1.1481912
 NEAR_PX = 1.5  # a blob this close to a marker's true projection shows that marker
 CLEAN_AREA = 0.6  # of the median shown blob's area: smaller is partly hidden
 MOTIONS = ("wander", "gait")
+OCCLUSIONS = ("tether", "edge")
+WRONG_DEG = 5.0  # a pose's heading off by more than this is wrong
+AMBIGUITY_NOISE = 0.001  # m: another assignment fitting this closely is a rival
+
+
+def ambiguous_ids(layout, tolerance: float = AMBIGUITY_NOISE) -> set[frozenset]:
+    """The id sets of three or more markers of ``layout`` that another assignment fits
+    within ``tolerance`` (two markers always are: their reversal)."""
+    sizes = range(3, len(layout))
+    return set(ambiguous_subsets([tuple(p) for p in layout], sizes, tolerance))
+
+
+def edge_centre(rng, cam) -> tuple[float, float]:
+    """A point on a random side of the image's border, up to 20 mm inside it (the hub's outer
+    markers are 35 mm from its centre): the frame's edge cuts the hub."""
+    side = int(rng.integers(0, 4))
+    t = rng.uniform(0.15, 0.85)
+    u, v = [(t * cam.width, 0.0), (t * cam.width, cam.height), (0.0, t * cam.height),
+            (cam.width, t * cam.height)][side]  # fmt: skip
+    edge = cam.pixel_to_world([(u, v)])[0]
+    inward = cam.pixel_to_world([(cam.width / 2, cam.height / 2)])[0] - edge
+    return tuple(edge + inward / np.linalg.norm(inward) * rng.uniform(0.0, 0.02))
 
 
 def plain_mat() -> WorldMap:
@@ -99,6 +132,18 @@ class FrameUse:
     used: list[int] | None
     pos_err: float = math.nan
     head_err: float = math.nan
+    ambiguous: bool = False  # the pose rests on an ambiguous subset (module doc)
+    withheld_err: float = math.nan  # rad: the heading error of a withheld ambiguous pose
+
+    @property
+    def wrong(self) -> bool:
+        """A pose whose heading is off by more than ``WRONG_DEG``."""
+        return self.used is not None and math.degrees(self.head_err) > WRONG_DEG
+
+    @property
+    def withheld(self) -> bool:
+        """No pose because the localizer withheld an ambiguous one."""
+        return not math.isnan(self.withheld_err)
 
     @property
     def short(self) -> bool:
@@ -123,15 +168,20 @@ def surfaces_frames(robot, centre, seed: int, n: int):
         yield pose, render_frame(world, pose, state, cam, rng, robot=robot, **kw)
 
 
-def frame_use(est, img, pose, layout, cfg, cam) -> FrameUse:
+def frame_use(est, img, pose, layout, cfg, cam, ambiguous=frozenset(), withheld=None) -> FrameUse:
     """Judge the localizer's estimate ``est`` of ``img`` (None: no pose) against the truth
-    ``pose``."""
+    ``pose``; ``ambiguous``: the layout's ambiguous id sets (:func:`ambiguous_ids`);
+    ``withheld``: the ambiguous pose the localizer withheld on this frame, if any."""
     shown, clean = shown_markers(img, cam, pose, layout, cfg)
     if est is None:
-        return FrameUse(shown, clean, None)
+        use = FrameUse(shown, clean, None)
+        if withheld is not None:
+            use.withheld_err = abs(math.remainder(withheld.theta - pose[2], 2 * math.pi))
+        return use
     used = [i for i, p in enumerate(est.to_message().markers_px) if p]
     err = abs(math.remainder(est.theta - pose[2], 2 * math.pi))
-    return FrameUse(shown, clean, used, math.hypot(est.x - pose[0], est.y - pose[1]), err)
+    pos = math.hypot(est.x - pose[0], est.y - pose[1])
+    return FrameUse(shown, clean, used, pos, err, frozenset(used) in ambiguous)
 
 
 def shown_markers(img, cam, pose, layout, cfg) -> tuple[list[int], list[int]]:
@@ -155,16 +205,28 @@ def shown_markers(img, cam, pose, layout, cfg) -> tuple[list[int], list[int]]:
     return shown, clean
 
 
-def measure(robot, motion: str = "wander", paths: int = 10, frames: int = 40, seed: int = 0):
-    """``paths`` paths of ``frames`` frames each about a random centre of the mat: a list of
-    :class:`FrameUse`, and the localizer's own time per frame (s, the median)."""
+def measure(
+    robot,
+    motion: str = "wander",
+    paths: int = 10,
+    frames: int = 40,
+    seed: int = 0,
+    occlusion: str = "tether",
+):
+    """``paths`` paths of ``frames`` frames each about a random centre of the mat (on the
+    image's border for ``occlusion`` ``edge``): a list of :class:`FrameUse`, and the
+    localizer's own time per frame (s, the median)."""
     world, cam, cal, cfg = plain_mat(), CameraModel.default(), load_calibration(), CameraSection()
     layout = robot_marker_layout(cam.marker_layout, robot)
+    ambiguous = ambiguous_ids(layout)
     rng = np.random.default_rng(seed)
     out: list[FrameUse] = []
     step_s: list[float] = []
     for _ in range(paths):
-        centre = (rng.uniform(0.25, W - 0.25), rng.uniform(0.25, H - 0.25))
+        if occlusion == "edge":
+            centre = edge_centre(rng, cam)
+        else:
+            centre = (rng.uniform(0.25, W - 0.25), rng.uniform(0.25, H - 0.25))
         path = (wander if motion == "wander" else gait_pace)(rng, centre, frames)
         loc = Localizer(cal, cfg, robot=robot, initial_heading=float(path[0][2]))
         for k, pose in enumerate(path):
@@ -174,7 +236,8 @@ def measure(robot, motion: str = "wander", paths: int = 10, frames: int = 40, se
             t0 = time.perf_counter()
             est = loc.step(img, float(k))
             step_s.append(time.perf_counter() - t0)
-            out.append(frame_use(est, img, pose, layout, cfg, cam))
+            held = getattr(loc, "withheld", None) if est is None else None
+            out.append(frame_use(est, img, pose, layout, cfg, cam, ambiguous, held))
     return out, float(np.median(step_s))
 
 
@@ -202,6 +265,14 @@ def summary(frames: list[FrameUse]) -> dict:
         "short_pos_rmse": mm * _rmse([f.pos_err for f in short]),
         "short_head_rmse": deg * _rmse([f.head_err for f in short]),
         "short_head_max": deg * max((f.head_err for f in short), default=math.nan),
+        "ambiguous": sum(f.ambiguous for f in posed) / len(frames),
+        "wrong": sum(f.wrong for f in frames) / len(frames),
+        "wrong_ambiguous": sum(f.wrong and f.ambiguous for f in frames) / len(frames),
+        "withheld": sum(f.withheld for f in frames) / len(frames),
+        "withheld_wrong": sum(
+            f.withheld and math.degrees(f.withheld_err) > WRONG_DEG for f in frames
+        )
+        / len(frames),  # fmt: skip
     }
 
 
@@ -217,15 +288,61 @@ def line(name: str, s: dict, step_s: float) -> str:
     )
 
 
+def ambiguity_line(s: dict) -> str:
+    """The ambiguity columns of ``summary`` ``s``: shares of all frames."""
+    return (
+        f"    on an ambiguous subset {100 * s['ambiguous']:5.1f} %  wrong (> {WRONG_DEG:g} deg) "
+        f"{100 * s['wrong']:5.1f} % (on an ambiguous subset {100 * s['wrong_ambiguous']:5.1f} %)"
+        f"  withheld {100 * s['withheld']:5.1f} % (of which wrong {100 * s['withheld_wrong']:.1f}"
+        " %)"
+    )
+
+
+def subsets_table(robot) -> list[str]:
+    """One line per size: the layout's ambiguous subsets within 1 mm and 4 mm (the
+    localizer's ``max_residual``), their residuals and the rivals' turns."""
+    layout = [tuple(p) for p in robot.marker_layout]
+    out = []
+    for tol in (AMBIGUITY_NOISE, 0.004):
+        table = ambiguous_subsets(layout, (2, 3, 4), tol)
+        for k in (2, 3, 4):
+            subs = {s: a for s, a in table.items() if len(s) == k}
+            alts = [x for a in subs.values() for x in a]
+            total = math.comb(len(layout), k)
+            if not alts:
+                out.append(f"{robot.name} k={k} within {1000 * tol:.0f} mm: 0 of {total}")
+                continue
+            turns = sorted({round(math.degrees(abs(x.turn)), 1) for x in alts})
+            res = [1000 * x.residual for x in alts]
+            out.append(
+                f"{robot.name} k={k} within {1000 * tol:.0f} mm: {len(subs)} of {total} subsets"
+                f" ({', '.join(str(tuple(sorted(s))) for s in list(subs)[:6])}"
+                f"{', ...' if len(subs) > 6 else ''}), {len(alts)} rivals, residual "
+                f"{min(res):.2f}-{max(res):.2f} mm, |turn| {', '.join(map(str, turns[:6]))} deg"
+            )
+    return out
+
+
 def main(argv: list[str]) -> None:
     from common.robot import load_robot
 
+    amb = "--ambiguity" in argv
+    argv = [a for a in argv if a != "--ambiguity"]
     frames = int(argv[0]) if argv else 40
     paths = int(argv[1]) if len(argv) > 1 else 10
-    for robot in (load_robot("terresoro3"), load_robot()):
-        for motion in MOTIONS:
-            got, step_s = measure(robot, motion, paths, frames)
-            print(line(f"{robot.name} {motion}", summary(got), step_s), flush=True)
+    robots = (load_robot("terresoro3"), load_robot())
+    if amb:
+        for robot in robots:
+            print("\n".join(subsets_table(robot)))
+    for robot in robots:
+        for occlusion in OCCLUSIONS if amb else ("tether",):
+            for motion in MOTIONS:
+                got, step_s = measure(robot, motion, paths, frames, occlusion=occlusion)
+                name = f"{robot.name} {motion}" + (f" {occlusion}" if amb else "")
+                s = summary(got)
+                print(line(name, s, step_s), flush=True)
+                if amb:
+                    print(ambiguity_line(s), flush=True)
 
 
 if __name__ == "__main__":
