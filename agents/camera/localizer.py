@@ -28,7 +28,18 @@ Per frame:
 4. Arun's fit (:func:`agents.camera.rigid.planar_fit`) of the layout to the matched markers;
    while more than two remain, a marker further than ``max_residual`` from the fit is
    dropped and the fit repeated; two that disagree with the layout give no pose. Missing
-   markers are reconstructed from the pose.
+   markers are reconstructed from the pose. While only two markers are tracked, a
+   whole-image acquisition every ``TWO_MARKER_CHECK_EVERY`` frames checks the track: taken
+   when it disagrees, or when it agrees on more markers (set aside as the track would).
+4b. A fit on an ambiguous subset (:mod:`agents.camera.ambiguity`: three or more markers
+   that another assignment fits within ``AMBIGUITY_NOISE``, such as the three-limb hub's
+   0, 3, 4 and 0, 2, 3 at 29.8 deg) is re-checked against the motion since the last sure
+   pose (the last published on two or more markers): of its assignment and the rivals,
+   the one that moves the markers least is taken, sure when every rival moves them at
+   least ``AMBIGUITY`` times as far. Unsure, the whole image is searched for a subset that
+   is not ambiguous; failing that the frame gives no pose (``withheld`` keeps it, a
+   ``pose_ambiguous`` event once per spell): the Pose message has no field to say "maybe
+   30 deg off". ``PoseEstimate.ambiguous`` marks the settled ones.
 5. One marker left: a pose that follows it with the heading held, flagged
    ``markers_seen`` 1 (a ``tracking_degraded`` event), for at most
    ``ONE_MARKER_MAX_FRAMES`` frames.
@@ -53,12 +64,12 @@ of step 3 keeps identities as for any layout.
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections import deque
 
 import numpy as np
 
+from agents.camera.acquisition import best_assignment
 from agents.camera.ambiguity import (
     AMBIGUITY_NOISE,
     ambiguity_table,
@@ -520,70 +531,31 @@ class Localizer:
 
     # -- acquisition -----------------------------------------------------------------------
     def _acquire(self, blobs, stamp) -> PoseEstimate | None:
-        """Every assignment of 3 or more of the (up to 8 largest) blobs to the layout, pruned
-        by pairwise distances while it is built; among the fits within ``max_residual`` (those
-        that explain more markers first) the best wins: the smallest RMS, or for a symmetric
-        layout the heading nearest the track's (module doc). None (the track untouched) when
-        no assignment fits."""
+        """The whole-image search (:func:`agents.camera.acquisition.best_assignment`: every
+        assignment of 3 or more of the largest blobs to the layout, more markers first, then
+        the smallest RMS, or for a symmetric layout the heading nearest ``_ref_heading``),
+        then the fit of what it finds, partly covered markers set aside. None (the track
+        untouched) when no assignment fits."""
         if self.layout is None:
             return self._learn_layout(blobs, stamp)
-        layout = self.layout_list
-        n = len(layout)
-        if len(blobs) < min(3, n):
-            return None
-        pts = [b[0] for b in blobs[:8]]
-        m = len(pts)
-        layout_d = [[math.dist(p, q) for q in layout] for p in layout]
-        blob_d = [[math.dist(p, q) for q in pts] for p in pts]
-        tol = 2.5 * self.max_residual
-        best = None
-
-        def assignments(lids, bids):
-            # Blob choices for layout markers ``lids`` in the order of
-            # itertools.permutations, skipping any whose pairwise distances already disagree.
-            k = len(bids)
-            if k == len(lids):
-                yield tuple(bids)
-                return
-            lk = lids[k]
-            for j in range(m):
-                if j in bids:
-                    continue
-                row = blob_d[j]
-                lrow = layout_d[lk]
-                if all(abs(row[bids[q]] - lrow[lids[q]]) <= tol for q in range(k)):
-                    bids.append(j)
-                    yield from assignments(lids, bids)
-                    bids.pop()
-
-        # A symmetric layout fits equally well at k headings: continuity picks among them.
-        ref = self._ref_heading
-
-        def score(fit) -> float:
-            if self.symmetry == 1:
-                return fit.rms
-            return abs(math.remainder(fit.theta - ref, 2 * math.pi))
-
-        for r in range(min(n, m), min(3, n) - 1, -1):
-            for lids in itertools.combinations(range(n), r):
-                body = [layout[i] for i in lids]
-                for bids in assignments(lids, []):
-                    fit = planar_fit(body, [pts[j] for j in bids])
-                    if max(fit.residuals) <= self.max_residual and (
-                        best is None or score(fit) < best[0]
-                    ):
-                        best = (score(fit), lids, bids)
-            if best is not None:
-                break  # prefer assignments that explain more markers
-        if best is None:
+        found = best_assignment(
+            [b[0] for b in blobs],
+            self.layout_list,
+            self.max_residual,
+            self.symmetry,
+            self._ref_heading,
+        )
+        if found is None:
             return None
         self.stats.acquisitions += 1
-        _, lids, bids = best
+        lids, bids = found
         # The same evidence of partly covered markers as the track's, against the
         # acquired blobs' median area (no reference yet).
         by_id = dict(zip(lids, bids, strict=True))
         self._acquired = (list(lids), [blobs[j] for j in bids])
-        ids = self._set_aside(list(lids), [blobs[j] for j in bids], [math.nan] * n)
+        ids = self._set_aside(
+            list(lids), [blobs[j] for j in bids], [math.nan] * len(self.layout_list)
+        )
         return self._fit(ids, [blobs[by_id[i]] for i in ids], stamp)
 
     def _learn_layout(self, blobs, stamp) -> PoseEstimate | None:

@@ -150,3 +150,26 @@ def test_a_triple_after_a_small_turn_is_settled_by_the_motion(cal, turn):
             got.append(_deg(est.theta - pose[2]))
     assert max(got) < 1.0
     assert loc.stats.ambiguous_poses == 10 and loc.stats.ambiguous_withheld == 0
+
+
+# -- the two-marker check ----------------------------------------------------------------------
+def test_the_two_marker_check_takes_more_markers_when_it_agrees(cal):
+    """A track on two markers (0 and 1; the others under fingers), then a frame with all six:
+    the every-fifth-frame whole-image check finds six that agree with the track. Before: it
+    kept the two-marker pose (it only took a search that disagreed). Now: the six, set
+    aside against the track's reference areas as tracking would (none is covered here)."""
+    cam = CameraModel.default()
+    rng = np.random.default_rng(4)
+    pose = (0.8, 0.45, math.radians(40))
+    loc = Localizer(cal, CFG, robot=R3, initial_heading=pose[2])
+    full = render_frame(MAT, pose, 1, cam, rng, tether=False, robot=R3)
+    assert loc.step(full, 0.0).markers_seen == 6
+    two = _covered(cam, pose, render_frame(MAT, pose, 1, cam, rng, tether=False, robot=R3),
+                   (2, 3, 4, 5))  # fmt: skip
+    est = loc.step(two, 1.0)
+    assert est.markers_seen == 2
+    again = render_frame(MAT, pose, 1, cam, rng, tether=False, robot=R3)
+    checked = loc._check_two_marker_track(again, est, 2.0)
+    assert checked.markers_seen == 6, "the search's six markers agree with the track: take them"
+    assert _deg(checked.theta - pose[2]) < 0.5
+    assert loc.stats.two_marker_upgrades == 1
