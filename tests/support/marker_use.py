@@ -266,6 +266,8 @@ def summary(frames: list[FrameUse]) -> dict:
         "short_head_rmse": deg * _rmse([f.head_err for f in short]),
         "short_head_max": deg * max((f.head_err for f in short), default=math.nan),
         "ambiguous": sum(f.ambiguous for f in posed) / len(frames),
+        "two": sum(len(f.used) == 2 for f in posed) / len(frames),  # pairs: always ambiguous
+        "two_wrong": sum(len(f.used) == 2 and f.wrong for f in posed) / len(frames),
         "wrong": sum(f.wrong for f in frames) / len(frames),
         "wrong_ambiguous": sum(f.wrong and f.ambiguous for f in frames) / len(frames),
         "withheld": sum(f.withheld for f in frames) / len(frames),
@@ -291,7 +293,8 @@ def line(name: str, s: dict, step_s: float) -> str:
 def ambiguity_line(s: dict) -> str:
     """The ambiguity columns of ``summary`` ``s``: shares of all frames."""
     return (
-        f"    on an ambiguous subset {100 * s['ambiguous']:5.1f} %  wrong (> {WRONG_DEG:g} deg) "
+        f"    on an ambiguous subset {100 * s['ambiguous']:5.1f} % (on two markers "
+        f"{100 * s['two']:.1f} %, wrong {100 * s['two_wrong']:.1f} %)  wrong (> {WRONG_DEG:g} deg) "
         f"{100 * s['wrong']:5.1f} % (on an ambiguous subset {100 * s['wrong_ambiguous']:5.1f} %)"
         f"  withheld {100 * s['withheld']:5.1f} % (of which wrong {100 * s['withheld_wrong']:.1f}"
         " %)"
