@@ -71,6 +71,8 @@ class PoseEstimate:
 
 @dataclass
 class Track:
+    """The last pose the next frame's markers are identified against."""
+
     pose: tuple[float, float, float]  # x, y, theta
     markers: np.ndarray  # (n, 2) world
     areas: list[float]  # reference blob area per marker (px^2)
@@ -80,6 +82,8 @@ class Track:
 
 @dataclass
 class LocalizerStats:
+    """The localizer's counters since it was made (``events``: every event's kind)."""
+
     frames: int = 0
     poses: int = 0
     lost_frames: int = 0
