@@ -36,6 +36,7 @@ __all__ = [
     "ambiguity_table",
     "ambiguous_subsets",
     "rank_assignments",
+    "settle_tie",
     "symmetry_maps",
 ]
 
@@ -191,3 +192,32 @@ def rank_assignments(
     else:
         sure = all(c[0] >= ratio * best for c in cands[1:])
     return cands[0][1], sure
+
+
+def settle_tie(candidates, last_markers, last_heading: float | None, ratio: float) -> int | None:
+    """Which of two or more candidate assignments that fit one frame about as well (the
+    whole-image search's winner and its rival, :func:`agents.camera.acquisition.is_tie`) to
+    believe: the index into ``candidates`` of the one that is sure, or None when none is.
+
+    ``candidates``: ``(labels, points, theta)`` each, the layout marker id of each blob, the
+    blobs' world (x, y) and the fit's heading. As :func:`rank_assignments`: each is scored
+    by the motion since the last sure pose, the largest distance of a blob from its marker
+    in ``last_markers`` (world, per marker id), sure when every other moves them at least
+    ``ratio`` times as far; with no last pose (None) by the turn from ``last_heading`` (the
+    robot's placement), sure by ``SURE_MARGIN``; with neither, none is sure."""
+    if last_markers is not None:
+        moved = [
+            max(math.dist(p, last_markers[i]) for p, i in zip(pts, labels, strict=True))
+            for labels, pts, _ in candidates
+        ]
+    elif last_heading is not None:
+        moved = [abs(math.remainder(th - last_heading, 2 * math.pi)) for _, _, th in candidates]
+    else:
+        return None
+    best = min(range(len(moved)), key=moved.__getitem__)
+    others = [m for k, m in enumerate(moved) if k != best]
+    if last_markers is not None:
+        sure = all(m >= ratio * moved[best] for m in others)
+    else:
+        sure = all(m - moved[best] >= SURE_MARGIN for m in others)
+    return best if sure else None

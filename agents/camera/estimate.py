@@ -96,4 +96,11 @@ class LocalizerStats:
     ambiguity_searches: int = 0  # whole-image searches for an ambiguity motion left open
     ambiguous_withheld: int = 0  # frames whose ambiguous pose nothing settled: no pose
     two_marker_upgrades: int = 0  # two-marker checks that took more markers, agreeing
+    # whole-image searches whose winner a rival at another pose fitted about as well (the
+    # four-limb layout turned 180 deg), those settled by the motion or the placement, those
+    # settled for the rival, and frames withheld on identities no frame had settled yet
+    acquisition_ties: int = 0
+    acquisition_ties_settled: int = 0
+    acquisition_ties_rival: int = 0
+    tie_withheld: int = 0
     events: list[str] = field(default_factory=list)

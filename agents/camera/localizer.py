@@ -49,6 +49,15 @@ Per frame:
    the best taken only if it fits within ``max_residual``, so a re-acquired marker keeps
    its identity; a partly covered marker is set aside from it as in step 3 (against the
    blobs' median area).
+7. A near-symmetric layout's tie (:func:`agents.camera.acquisition.is_tie`): the four-limb
+   layout fits itself turned 180 deg within 2.24 mm, so when a marker is cut by the image's
+   edge or the tether the search's smallest RMS can be the 180-deg rival's. When the
+   rival's RMS is under ``AMBIGUITY`` times the winner's, the motion since the last sure
+   pose settles it (the markers of one move at least ``AMBIGUITY`` times less), or before
+   the first sure pose the placement (``initial_heading``, when the caller gives it; by
+   ``SURE_MARGIN``). Otherwise the track follows the winner but is ``unsettled``: its
+   poses are withheld (``withheld``, a ``pose_ambiguous`` event), and every frame searches
+   the whole image until an acquisition is sure.
 
 The layout: ``[camera] marker_layout``, else the calibration's when it has as many markers
 as the robot (``robot``, a :class:`common.robot.Robot`; the paper's four-limb robot when
@@ -69,12 +78,13 @@ from collections import deque
 
 import numpy as np
 
-from agents.camera.acquisition import best_assignment
+from agents.camera.acquisition import is_tie, search
 from agents.camera.ambiguity import (
     AMBIGUITY_NOISE,
     ambiguity_table,
     layout_symmetry,
     rank_assignments,
+    settle_tie,
 )
 from agents.camera.calibration import Calibration
 from agents.camera.estimate import LocalizerStats, PoseEstimate
@@ -117,7 +127,7 @@ class Localizer:
         *,
         source: str = "camera",
         robot=None,
-        initial_heading: float = 0.0,
+        initial_heading: float | None = None,
     ):
         self.cal = calibration
         self.cfg = config
@@ -130,7 +140,11 @@ class Localizer:
         layout = config.marker_layout or calibration.marker_layout
         if robot is not None and not config.marker_layout and len(layout) != robot.marker_count:
             layout = [list(p) for p in robot.marker_layout]  # the camera's is another robot's
-        self.initial_heading = float(initial_heading)
+        # The robot's placement (rad), when the caller knows it: it settles a first
+        # acquisition that its rival ties (``placed``); unknown, the symmetric layout's
+        # continuity starts from 0 as before and a tie waits for a frame that settles it.
+        self.placed = initial_heading is not None
+        self.initial_heading = float(initial_heading) if self.placed else 0.0
         self._ref_heading = self.initial_heading
         self.symmetry = 1  # rotational order of the layout (module doc)
         self._ambiguous: dict = {}  # id set -> rival assignments (ambiguity_table)
@@ -159,6 +173,10 @@ class Localizer:
         self._withholding = False  # in a spell of withheld poses (one event per spell)
         self._fitted: tuple[list[int], list] = ([], [])  # the last fit's ids and blobs
         self._acquired: tuple[list[int], list] = ([], [])  # the last acquisition's
+        self._acquired_sure = True  # the last acquisition's winner was not tied (_acquire)
+        # The track's identities came from an acquisition that its rival tied and nothing
+        # settled: its poses are withheld until an acquisition is sure (step 7).
+        self.unsettled = False
         self.events: deque[Event] = deque(maxlen=100)
         self.stats = LocalizerStats()
         self._mpp = calibration.metres_per_pixel()
@@ -173,6 +191,7 @@ class Localizer:
     def reset(self) -> None:
         """Forget the track (the next frame acquires from scratch)."""
         self.track = None
+        self.unsettled = False
 
     def check_frame(self, image) -> None:
         """Raise LocalizeError unless ``image`` is a BGR uint8 frame of the calibrated size."""
@@ -202,23 +221,31 @@ class Localizer:
             est = self._track_step(self._blobs_near_track(image), stamp, allow_one)
             if est is None:
                 self.stats.window_misses += 1
-        if est is None or est.markers_seen < 2:
-            # Lost, or down to one marker: look for the whole layout in the whole image.
+        if est is None or est.markers_seen < 2 or self.unsettled:
+            # Lost, down to one marker, or on identities a tie left open: look for the whole
+            # layout in the whole image.
+            kept = self.track
             alt = self._acquire(self._blobs(image), stamp)
             searched = True
-            if alt is not None:
+            if alt is not None and (self._acquired_sure or not self.unsettled or est is None):
                 est = alt
+                self.unsettled = not self._acquired_sure
+            else:
+                self.track = kept
         elif self.layout is not None and est.markers_seen < min(3, len(self.layout)):
             # A full acquisition costs a whole-image search: every few frames is enough.
             if self._two_marker_frames % self.TWO_MARKER_CHECK_EVERY == 0:
                 est = self._check_two_marker_track(image, est, stamp)
             self._two_marker_frames += 1
+        if est is not None and self.unsettled:
+            self.withheld = est
+            return self._withhold(stamp, self._tie_message())
         if est is not None and est.markers_seen >= 3:
             self._two_marker_frames = 0
             if frozenset(self._fitted[0]) in self._ambiguous:
                 est = self._settle(image, est, stamp, before, searched)
                 if est is None:
-                    return self._withhold(stamp)
+                    return self._withhold(stamp, self._subset_message())
         if est is None:
             self.stats.lost_frames += 1
             if not self.lost:
@@ -266,7 +293,7 @@ class Localizer:
         blobs = self._blobs(image)
         if len(blobs) >= 3:
             alt = self._acquire(blobs, stamp)
-            if alt is not None and alt.markers_seen >= 3:
+            if alt is not None and alt.markers_seen >= 3 and self._acquired_sure:
                 apart = math.hypot(alt.x - est.x, alt.y - est.y)
                 turned = abs(math.remainder(alt.theta - est.theta, 2 * math.pi))
                 if apart > self.gate / 2 or turned > math.radians(10):
@@ -325,29 +352,49 @@ class Localizer:
             kept = self.track
             self._ref_heading = self._sure_heading
             alt = self._acquire(self._blobs(image), stamp)
-            if alt is not None and frozenset(self._fitted[0]) not in self._ambiguous:
+            if (
+                alt is not None
+                and self._acquired_sure
+                and frozenset(self._fitted[0]) not in self._ambiguous
+            ):
                 return alt
             self.track = kept
         self.withheld = est
         return None
 
-    def _withhold(self, stamp) -> None:
-        """The frame's pose is ambiguous and unsettled (:meth:`_settle`): no pose."""
+    def _withhold(self, stamp, message: str) -> None:
+        """The frame's pose is ambiguous and unsettled (:meth:`_settle`, or an acquisition
+        its rival tied): no pose."""
         self.stats.ambiguous_withheld += 1
+        if self.unsettled:
+            self.stats.tie_withheld += 1
         if not self._withholding:  # once per spell, as tracking_lost
             self._withholding = True
             est = self.withheld
             self._event(
                 "pose_ambiguous",
-                f"the {est.markers_seen} markers in view fit another assignment within "
-                f"{1000 * AMBIGUITY_NOISE:.0f} mm at another heading (30 deg apart on the "
-                "three-limb hub), and the motion since the last sure pose does not tell "
-                "which: no pose until more markers show",
+                message,
                 "warning",
                 stamp,
                 {"theta": est.theta, "markers_seen": est.markers_seen},
             )
         return None
+
+    def _subset_message(self) -> str:
+        return (
+            f"the {self.withheld.markers_seen} markers in view fit another assignment within "
+            f"{1000 * AMBIGUITY_NOISE:.0f} mm at another heading (30 deg apart on the "
+            "three-limb hub), and the motion since the last sure pose does not tell "
+            "which: no pose until more markers show"
+        )
+
+    def _tie_message(self) -> str:
+        return (
+            "the markers in view fit the layout about as well at another pose (the "
+            "four-limb layout fits itself turned 180 deg within 2.24 mm; a marker cut by "
+            "the image's edge or the tether tips the balance), and neither the motion since "
+            "the last sure pose nor the placement tells which: no pose until a frame does"
+        )
 
     def take_events(self) -> list[Event]:
         """Events queued since the last call (tracking lost / re-acquired)."""
@@ -538,7 +585,7 @@ class Localizer:
         untouched) when no assignment fits."""
         if self.layout is None:
             return self._learn_layout(blobs, stamp)
-        found = best_assignment(
+        found = search(
             [b[0] for b in blobs],
             self.layout_list,
             self.max_residual,
@@ -548,7 +595,10 @@ class Localizer:
         if found is None:
             return None
         self.stats.acquisitions += 1
-        lids, bids = found
+        lids, bids = found.best.lids, found.best.bids
+        self._acquired_sure = True
+        if self.symmetry == 1 and is_tie(found, self.AMBIGUITY):
+            lids, bids = self._break_tie(found, blobs)
         # The same evidence of partly covered markers as the track's, against the
         # acquired blobs' median area (no reference yet).
         by_id = dict(zip(lids, bids, strict=True))
@@ -557,6 +607,29 @@ class Localizer:
             list(lids), [blobs[j] for j in bids], [math.nan] * len(self.layout_list)
         )
         return self._fit(ids, [blobs[by_id[i]] for i in ids], stamp)
+
+    def _break_tie(self, found, blobs) -> tuple[tuple, tuple]:
+        """The search's winner and its rival fit this frame about as well (``is_tie``: the
+        four-limb layout fits itself turned 180 deg within 2.24 mm, and a marker cut by the
+        image's edge or the tether biases the RMS by as much): the one the motion since the
+        last sure pose, or before the first the placement (``initial_heading``, when
+        given), prefers (:func:`agents.camera.ambiguity.settle_tie`). Neither says: the
+        winner, with ``_acquired_sure`` False (the caller withholds its poses)."""
+        self.stats.acquisition_ties += 1
+        cands = [found.best, found.rival]
+        pick = settle_tie(
+            [(a.lids, [blobs[j][0] for j in a.bids], a.fit.theta) for a in cands],
+            self._sure_markers,
+            self._sure_heading if self.placed else None,
+            self.AMBIGUITY,
+        )
+        if pick is None:
+            self._acquired_sure = False
+            return found.best.lids, found.best.bids
+        self.stats.acquisition_ties_settled += 1
+        if pick == 1:
+            self.stats.acquisition_ties_rival += 1
+        return cands[pick].lids, cands[pick].bids
 
     def _learn_layout(self, blobs, stamp) -> PoseEstimate | None:
         """No layout configured: take the first frame with exactly four markers as the body
