@@ -26,7 +26,8 @@ gives no pose on that frame; its error is kept as ``withheld_err``.
 
 Run ``python tests/support/marker_use.py [FRAMES_PER_PATH] [PATHS] [--ambiguity]`` for the
 table of both robots (the localizer of the tree on ``PYTHONPATH``); ``--ambiguity`` prints
-the layouts' ambiguous subsets and the rows with the frame-edge paths.
+the layouts' ambiguous subsets and the rows with the frame-edge paths (and the four-limb
+robot's again with no placement given, as the camera agent runs).
 """
 
 from __future__ import annotations
@@ -212,10 +213,12 @@ def measure(
     frames: int = 40,
     seed: int = 0,
     occlusion: str = "tether",
+    placed: bool = True,
 ):
     """``paths`` paths of ``frames`` frames each about a random centre of the mat (on the
     image's border for ``occlusion`` ``edge``): a list of :class:`FrameUse`, and the
-    localizer's own time per frame (s, the median)."""
+    localizer's own time per frame (s, the median). ``placed``: the localizer is told the
+    path's first heading (``initial_heading``); False: not (the camera agent's default)."""
     world, cam, cal, cfg = plain_mat(), CameraModel.default(), load_calibration(), CameraSection()
     layout = robot_marker_layout(cam.marker_layout, robot)
     ambiguous = ambiguous_ids(layout)
@@ -228,7 +231,8 @@ def measure(
         else:
             centre = (rng.uniform(0.25, W - 0.25), rng.uniform(0.25, H - 0.25))
         path = (wander if motion == "wander" else gait_pace)(rng, centre, frames)
-        loc = Localizer(cal, cfg, robot=robot, initial_heading=float(path[0][2]))
+        placement = {"initial_heading": float(path[0][2])} if placed else {}
+        loc = Localizer(cal, cfg, robot=robot, **placement)
         for k, pose in enumerate(path):
             kw = tether_over(cam, pose, layout, rng)
             state = int(rng.integers(1, robot.n_states + 1))
@@ -346,6 +350,12 @@ def main(argv: list[str]) -> None:
                 print(line(name, s, step_s), flush=True)
                 if amb:
                     print(ambiguity_line(s), flush=True)
+    if amb:  # the four-limb edge rows again, the placement not given
+        for motion in MOTIONS:
+            got, step_s = measure(robots[1], motion, paths, frames, occlusion="edge", placed=False)
+            s = summary(got)
+            print(line(f"{robots[1].name} {motion} edge unplaced", s, step_s), flush=True)
+            print(ambiguity_line(s), flush=True)
 
 
 if __name__ == "__main__":
