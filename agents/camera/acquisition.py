@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 from agents.camera.rigid import PlanarFit, planar_fit
 
-__all__ = ["best_assignment", "search", "is_tie", "Assignment", "Found", "MAX_BLOBS"]
+__all__ = ["best_assignment", "search", "is_tie", "apart", "Assignment", "Found", "MAX_BLOBS"]
 
 MAX_BLOBS = 8  # the largest blobs tried (the search grows as their permutations)
 # Another assignment is at another pose when its heading is this far from the winner's, or
@@ -63,7 +63,8 @@ def is_tie(found: Found, ratio: float) -> bool:
     return found.rival.fit.rms < ratio * found.best.fit.rms
 
 
-def _apart(a: PlanarFit, b: PlanarFit) -> bool:
+def apart(a: PlanarFit, b: PlanarFit) -> bool:
+    """Whether two fits are at different poses (``RIVAL_TURN`` or ``RIVAL_SHIFT`` apart)."""
     turned = abs(math.remainder(a.theta - b.theta, 2 * math.pi))
     return turned > RIVAL_TURN or math.hypot(a.tx - b.tx, a.ty - b.ty) > RIVAL_SHIFT
 
@@ -126,6 +127,6 @@ def search(points, layout, max_residual: float, symmetry: int, ref_heading: floa
         if fits:  # prefer assignments that explain more markers
             fits.sort(key=lambda f: f[0])  # stable: the first found wins a tie, as before
             best = fits[0][1]
-            rival = next((a for _, a in fits[1:] if _apart(a.fit, best.fit)), None)
+            rival = next((a for _, a in fits[1:] if apart(a.fit, best.fit)), None)
             return Found(best, rival)
     return None

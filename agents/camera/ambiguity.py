@@ -9,7 +9,10 @@ markers that fits within a tolerance, the layout's own rotational symmetry left 
 continuity resolves that one, as the localizer's module doc says), :func:`ambiguity_table`
 is the localizer's cached table of the subsets of three or more markers within
 ``AMBIGUITY_NOISE``, and :func:`rank_assignments` re-checks a fit on one against the motion
-since the last sure pose (the nearest-neighbour rule's ratio, for a whole assignment).
+since the last sure pose (the nearest-neighbour rule's ratio, for a whole assignment);
+:func:`settle_tie` does the same for the whole-image search's winner and its rival when
+they fit one frame about as well (the four-limb layout's 180-deg turn), or by the
+placement before the first sure pose.
 
 Figures (``python tests/support/marker_use.py --ambiguity``): the three-limb layout, 6 of
 its 20 triples within 1 mm (0.47 mm, rivals at 29.8, 90.2 and 149.8 deg), none of its

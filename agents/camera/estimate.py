@@ -102,5 +102,6 @@ class LocalizerStats:
     acquisition_ties: int = 0
     acquisition_ties_settled: int = 0
     acquisition_ties_rival: int = 0
+    acquisition_clean_changed: int = 0  # searches whose clean markers chose another pose
     tie_withheld: int = 0
     events: list[str] = field(default_factory=list)

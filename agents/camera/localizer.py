@@ -52,7 +52,9 @@ Per frame:
 7. A near-symmetric layout's tie (:func:`agents.camera.acquisition.is_tie`): the four-limb
    layout fits itself turned 180 deg within 2.24 mm, so when a marker is cut by the image's
    edge or the tether the search's smallest RMS can be the 180-deg rival's. When the
-   rival's RMS is under ``AMBIGUITY`` times the winner's, the motion since the last sure
+   winner's partly covered markers are set aside (step 3's evidence) and three or more
+   remain, the search is repeated on those. When the rival's RMS is then under
+   ``AMBIGUITY`` times the winner's, the motion since the last sure
    pose settles it (the markers of one move at least ``AMBIGUITY`` times less), or before
    the first sure pose the placement (``initial_heading``, when the caller gives it; by
    ``SURE_MARGIN``). Otherwise the track follows the winner but is ``unsettled``: its
@@ -78,7 +80,7 @@ from collections import deque
 
 import numpy as np
 
-from agents.camera.acquisition import is_tie, search
+from agents.camera.acquisition import Assignment, Found, apart, is_tie, search
 from agents.camera.ambiguity import (
     AMBIGUITY_NOISE,
     ambiguity_table,
@@ -595,8 +597,10 @@ class Localizer:
         if found is None:
             return None
         self.stats.acquisitions += 1
-        lids, bids = found.best.lids, found.best.bids
         self._acquired_sure = True
+        if self.symmetry == 1:  # the near-symmetric rival (module doc, step 7)
+            found = self._search_clean(found, blobs)
+        lids, bids = found.best.lids, found.best.bids
         if self.symmetry == 1 and is_tie(found, self.AMBIGUITY):
             lids, bids = self._break_tie(found, blobs)
         # The same evidence of partly covered markers as the track's, against the
@@ -607,6 +611,37 @@ class Localizer:
             list(lids), [blobs[j] for j in bids], [math.nan] * len(self.layout_list)
         )
         return self._fit(ids, [blobs[by_id[i]] for i in ids], stamp)
+
+    def _search_clean(self, found, blobs):
+        """The search again on the winner's blobs that the fit will keep, when setting its
+        partly covered ones aside (:meth:`_set_aside`) leaves three or more: a marker under
+        the tether can be biased by 4-6 mm, enough for the four-limb layout's 180-deg rival
+        to fit best or alone, while three clean ones fit that rival no closer than 2.56 mm.
+        Returns the search's :class:`agents.camera.acquisition.Found` on those blobs (their
+        indices into ``blobs``), or ``found`` when nothing is set aside."""
+        best = found.best
+        ids = self._set_aside(
+            list(best.lids), [blobs[j] for j in best.bids], [math.nan] * len(self.layout_list)
+        )
+        if not 3 <= len(ids) < len(best.lids):
+            return found
+        kept = [best.bids[best.lids.index(i)] for i in ids]
+        again = search(
+            [blobs[j][0] for j in kept],
+            self.layout_list,
+            self.max_residual,
+            self.symmetry,
+            self._ref_heading,
+        )
+        if again is None:
+            return found
+
+        def back(a):
+            return None if a is None else Assignment(a.lids, tuple(kept[j] for j in a.bids), a.fit)
+
+        if apart(again.best.fit, best.fit):
+            self.stats.acquisition_clean_changed += 1
+        return Found(back(again.best), back(again.rival))
 
     def _break_tie(self, found, blobs) -> tuple[tuple, tuple]:
         """The search's winner and its rival fit this frame about as well (``is_tie``: the

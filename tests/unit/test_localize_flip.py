@@ -87,6 +87,33 @@ def test_settle_tie_by_motion_by_placement_or_not_at_all():
     assert settle_tie([a, b], None, None, 2.0) is None  # nothing to tell them apart
 
 
+def test_a_marker_under_the_tether_does_not_choose_the_rival():
+    """Four blobs, one flagged under the tether and biased 6 mm toward where the 180-deg rival
+    puts it: on all four only the rival fits within ``max_residual`` (no tie to see), so the
+    search took it and the pose, on the three clean markers with the rival's identities
+    (2.6 mm off, within the limit), was published 179 deg off. Now the search is repeated
+    on the markers the fit keeps, where the truth wins by far."""
+    th = 0.4
+    c, s = math.cos(th), math.sin(th)
+    pts = [(1.0 + c * x - s * y, 0.5 + s * x + c * y) for x, y in L4]
+    found = search(pts, L4, 0.004, 1, 0.0)
+    rival_at = dict(
+        zip(
+            found.rival.bids, [found.rival.fit.apply(*L4[i]) for i in found.rival.lids], strict=True
+        )
+    )
+    v = np.subtract(rival_at[0], pts[0])
+    pts[0] = tuple(np.add(pts[0], 0.006 * v / np.linalg.norm(v)))
+    alone = search(pts, L4, 0.004, 1, 0.0)
+    assert _deg(alone.best.fit.theta - th) > 150 and alone.rival is None  # the premise
+    blobs = [(p, 20.0, k == 0, [0.0, 0.0]) for k, p in enumerate(pts)]
+    loc = Localizer(load_calibration(), CFG, robot=R4)
+    est = loc._acquire(blobs, 0.0)
+    assert est is not None and est.markers_seen == 3 and est.reconstructed == [0]
+    assert _deg(est.theta - th) < 0.5 and loc._acquired_sure
+    assert loc.stats.acquisition_clean_changed == 1
+
+
 # -- rendered frames -------------------------------------------------------------------------
 @pytest.mark.parametrize("seed", [0, 3])
 def test_a_placed_robot_starting_at_the_border_is_not_flipped(seed):
