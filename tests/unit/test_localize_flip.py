@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 import pytest
+from support import marker_use
 
 from agents.camera.acquisition import Found, is_tie, search
 from agents.camera.ambiguity import SURE_MARGIN, settle_tie
@@ -174,3 +175,13 @@ def test_the_markers_are_where_the_layout_puts_them():
     cam = CameraModel.default()
     v = cam.world_to_pixel(marker_points(_edge_path()[0], R4.marker_layout))[:, 1]
     assert v[2] < -3.0 and abs(v[1]) < 1.0 and min(v[0], v[3]) > 3.0
+
+
+@pytest.mark.parametrize("placed", [True, False])
+def test_no_flipped_pose_on_the_frame_edge_paths(placed):
+    """The frame-edge wander paths of ``tests/support/marker_use.py`` (its first 6 of seed 0;
+    paths 3, 4 and 5 began flipped before and stayed so: 85 of those 240 frames over 150 deg
+    off): no pose over 10 deg off, placed or not (4.9 deg at most now)."""
+    got, _ = marker_use.measure(R4, "wander", paths=6, frames=40, occlusion="edge", placed=placed)
+    errs = [math.degrees(f.head_err) for f in got if f.used is not None]
+    assert len(errs) > 150 and max(errs) < 10.0, max(errs)
