@@ -12,9 +12,9 @@ call, with every difference, product and sum rounded as NumPy rounds it: the sam
 bit for bit (``tests/unit/test_excess_time.py`` checks it against the NumPy sum, and
 ``benchmarks/plan_fingerprint.py --check`` the plans).
 
-The library is built like the compiled Dijkstra's (:mod:`agents.planner.grid_dijkstra`:
-the system's ``cc``, the user's cache, named by the source's hash, ``TERRESORO_NO_CC=1``
-asks for NumPy); where it cannot be, :func:`available` is False and the expansion sums with
+The library is built as the compiled Dijkstra's is (:mod:`agents.planner.c_library`: the
+system's ``cc``, the user's cache, named by the source's hash, ``TERRESORO_NO_CC=1`` asks
+for NumPy); where it cannot be, :func:`available` is False and the expansion sums with
 NumPy, which gives the same plans more slowly.
 """
 
@@ -22,18 +22,12 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import hashlib
-import os
-import subprocess
-import sys
-import sysconfig
-import tempfile
 import threading
 from pathlib import Path
 
 import numpy as np
 
-from agents.planner.grid_dijkstra import _FLAGS, _cache_dirs, _compiler
+from agents.planner import c_library
 
 __all__ = ["available", "excess_time", "why_not"]
 
@@ -42,49 +36,13 @@ _lock = threading.Lock()
 _state: dict = {}  # "fn": the loaded function, or "why": why there is none
 
 
-def _compile(target: Path) -> None:
-    """Build the library at ``target`` (through a temporary file renamed into place)."""
-    cc = _compiler()
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, suffix=".so")
-    os.close(fd)
-    try:
-        run = subprocess.run(
-            [cc, *_FLAGS, "-o", tmp, str(_SOURCE), "-lm"],
-            capture_output=True,
-            text=True,
-            timeout=60,
-        )
-        if run.returncode != 0:
-            raise OSError(f"{cc} failed: {run.stderr.strip()[:300]}")
-        os.replace(tmp, target)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 def _load():
-    if os.environ.get("TERRESORO_NO_CC"):
-        raise OSError("TERRESORO_NO_CC is set")
-    digest = hashlib.sha256(_SOURCE.read_bytes() + " ".join(_FLAGS).encode()).hexdigest()[:16]
-    tag = f"{sys.implementation.cache_tag}-{sysconfig.get_platform()}"
-    name = f"excess_time-{digest}-{tag}.so"
-    errors = []
-    for folder in _cache_dirs():
-        path = folder / name
-        try:
-            if not path.exists():
-                _compile(path)
-            lib = ctypes.CDLL(str(path))
-        except (OSError, subprocess.SubprocessError) as exc:
-            errors.append(f"{folder}: {exc}")
-            continue
-        fn, at = lib.excess_time, lib.excess_time_at
-        fn.restype = at.restype = ctypes.c_int
-        fn.argtypes = [ctypes.c_void_p, ctypes.c_double]
-        at.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
-        return fn, at
-    raise OSError("; ".join(errors))
+    lib = c_library.load(_SOURCE)
+    fn, at = lib.excess_time, lib.excess_time_at
+    fn.restype = at.restype = ctypes.c_int
+    fn.argtypes = [ctypes.c_void_p, ctypes.c_double]
+    at.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
+    return fn, at
 
 
 def _function():

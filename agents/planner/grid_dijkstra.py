@@ -14,7 +14,7 @@ checks the equality on every shipped world, with and without slowness.
 
 The library is compiled once per machine with the system's ``cc`` into the user's cache
 (``$XDG_CACHE_HOME/terresoro``, else ``~/.cache/terresoro``, else the temporary folder),
-named by the hash of the source, and loaded with ctypes. Where that fails (no compiler, a
+named by the hash of the source, and loaded with ctypes (:mod:`agents.planner.c_library`). Where that fails (no compiler, a
 read-only home) :func:`available` is False, :func:`why_not` says why, and the wavefront uses
 SciPy, which gives the same plans more slowly. ``TERRESORO_NO_CC=1`` asks for SciPy.
 """
@@ -22,88 +22,29 @@ SciPy, which gives the same plans more slowly. ``TERRESORO_NO_CC=1`` asks for Sc
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-import shutil
-import subprocess
-import sys
-import sysconfig
-import tempfile
 import threading
 from pathlib import Path
 
 import numpy as np
 
+from agents.planner import c_library
+
 __all__ = ["available", "grid_dijkstra", "why_not"]
 
 _SOURCE = Path(__file__).with_suffix(".c")
-_FLAGS = ["-O2", "-shared", "-fPIC", "-fno-fast-math", "-ffp-contract=off"]
 _lock = threading.Lock()
 _state: dict = {}  # "lib": the loaded library, or "why": why there is none
-
-
-def _cache_dirs() -> list[Path]:
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return [Path(base) / "terresoro", Path(tempfile.gettempdir()) / f"terresoro-{os.getuid()}"]
-
-
-def _compiler() -> str:
-    """``$CC`` when set (and only it), else Python's own compiler, else ``cc``."""
-    if os.environ.get("CC"):
-        names = [os.environ["CC"].split()[0]]
-    else:
-        names = [(sysconfig.get_config_var("CC") or "cc").split()[0], "cc"]
-    for name in names:
-        if shutil.which(name):
-            return name
-    raise OSError(f"no C compiler ({' or '.join(repr(n) for n in names)} not on PATH)")
-
-
-def _compile(target: Path) -> None:
-    """Build the library at ``target`` (through a temporary file renamed into place, so that
-    two processes compiling at once never load half a file)."""
-    cc = _compiler()
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, suffix=".so")
-    os.close(fd)
-    try:
-        run = subprocess.run(
-            [cc, *_FLAGS, "-o", tmp, str(_SOURCE), "-lm"],
-            capture_output=True,
-            text=True,
-            timeout=60,
-        )
-        if run.returncode != 0:
-            raise OSError(f"{cc} failed: {run.stderr.strip()[:300]}")
-        os.replace(tmp, target)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+_cache_dirs = c_library.cache_dirs  # where the library is built (a test points it elsewhere)
 
 
 def _load():
-    if os.environ.get("TERRESORO_NO_CC"):
-        raise OSError("TERRESORO_NO_CC is set")
-    digest = hashlib.sha256(_SOURCE.read_bytes() + " ".join(_FLAGS).encode()).hexdigest()[:16]
-    tag = f"{sys.implementation.cache_tag}-{sysconfig.get_platform()}"
-    name = f"grid_dijkstra-{digest}-{tag}.so"
-    errors = []
-    for folder in _cache_dirs():
-        path = folder / name
-        try:
-            if not path.exists():
-                _compile(path)
-            lib = ctypes.CDLL(str(path))
-        except (OSError, subprocess.SubprocessError) as exc:
-            errors.append(f"{folder}: {exc}")
-            continue
-        fn = lib.grid_dijkstra
-        fn.restype = ctypes.c_int
-        ptr = ctypes.c_void_p
-        fn.argtypes = [ptr, ptr, ctypes.c_int, ctypes.c_int, ctypes.c_int]
-        fn.argtypes += [ctypes.c_double, ctypes.c_double, ptr, ptr, ptr]
-        return fn
-    raise OSError("; ".join(errors))
+    lib = c_library.load(_SOURCE, _cache_dirs())
+    fn = lib.grid_dijkstra
+    fn.restype = ctypes.c_int
+    ptr = ctypes.c_void_p
+    fn.argtypes = [ptr, ptr, ctypes.c_int, ctypes.c_int, ctypes.c_int]
+    fn.argtypes += [ctypes.c_double, ctypes.c_double, ptr, ptr, ptr]
+    return fn
 
 
 def _function():
