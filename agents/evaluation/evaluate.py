@@ -64,17 +64,8 @@ def evaluate(
     world = load_world(world_name)
     if world.start is None or world.goal is None:
         raise ValueError(f"world {world_name!r} needs a start and a goal to be evaluated")
-    cfg = world_clearance(cfg, world)
-    plan_world = world
-    if arm:
-        library = arm_libraries(arm, world, cfg)
-        cfg = arm_config(cfg, arm)
-        plan_world = truth_world(world) if arm == "truth" else world
-    library = library or eval_library(cfg)
+    cfg, library, planner = arm_planner(world, cfg, arm, library)
     model = model or sim_model(cfg)
-    for lib in library if isinstance(library, GaitLibraries) else (library,):
-        check_library(lib, cfg.robot.description())
-    planner = Planner(plan_world, library, cfg.planner)
     out = []
     for k in range(runs):
         out.append(
@@ -88,6 +79,23 @@ def evaluate(
         if progress is not None:
             progress(out[-1])
     return out
+
+
+def arm_planner(world: WorldMap, cfg: Config, arm: str = "", library=None):
+    """``(cfg, library, planner)`` for runs on ``world``: ``cfg`` with the world's clearance
+    (:func:`world_clearance`) and, for a surface ``arm``, its settings, library and the
+    planner's world (:mod:`agents.evaluation.surface_arms`; ``library`` is then ignored),
+    else ``library`` or :func:`eval_library`; every library checked against the robot."""
+    cfg = world_clearance(cfg, world)
+    plan_world = world
+    if arm:
+        library = arm_libraries(arm, world, cfg)
+        cfg = arm_config(cfg, arm)
+        plan_world = truth_world(world) if arm == "truth" else world
+    library = library or eval_library(cfg)
+    for lib in library if isinstance(library, GaitLibraries) else (library,):
+        check_library(lib, cfg.robot.description())
+    return cfg, library, Planner(plan_world, library, cfg.planner)
 
 
 def sim_model(cfg: Config) -> MotionModel:

@@ -41,12 +41,9 @@ import statistics
 import sys
 from dataclasses import asdict, dataclass
 
-from agents.evaluation.evaluate import check_library, sim_model, world_clearance
-from agents.evaluation.surface_arms import arm_config, arm_libraries, truth_world
+from agents.evaluation.evaluate import arm_planner, sim_model
 from agents.evaluation.surface_trace import _TABLE_GAITS, _TracedRun
-from agents.planner.planner import Planner
 from common.config import Config
-from common.gaits import GaitLibraries
 from common.messages import GaitStatusKind
 from common.world import load_world
 
@@ -153,13 +150,7 @@ def ledger_run(world_name: str, cfg: Config, arm: str, seed: int, veto_false: bo
     """One closed loop of ``arm`` on ``world_name`` as ``terresoro eval`` runs it (the same
     seed gives the same run as the table's); returns (RunResult, [:class:`Cycle`])."""
     world = load_world(world_name)
-    cfg = world_clearance(cfg, world)
-    library = arm_libraries(arm, world, cfg)
-    cfg = arm_config(cfg, arm)
-    for lib in library if isinstance(library, GaitLibraries) else (library,):
-        check_library(lib, cfg.robot.description())
-    plan_world = truth_world(world) if arm == "truth" else world
-    planner = Planner(plan_world, library, cfg.planner)
+    cfg, library, planner = arm_planner(world, cfg, arm)
     r = _LedgerRun(
         world, library, sim_model(cfg), planner, cfg, seed, True, False,
         truth_here=arm == "truth", libraries=library, veto_false=veto_false,

@@ -38,9 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from agents.evaluation.closed_loop import _Run
-from agents.evaluation.evaluate import check_library, sim_model, world_clearance
-from agents.evaluation.surface_arms import arm_config, arm_libraries, truth_world
-from agents.planner.planner import Planner
+from agents.evaluation.evaluate import arm_planner, sim_model
 from agents.planner.surface_tracking import SurfaceTracker
 from common import messages
 from common.config import Config
@@ -152,13 +150,7 @@ def trace_run(world_name: str, cfg: Config, arm: str, seed: int, floor_lag: int 
     world = load_world(world_name)
     if world.start is None or world.goal is None:
         raise ValueError(f"world {world_name!r} needs a start and a goal to be traced")
-    cfg = world_clearance(cfg, world)
-    library = arm_libraries(arm, world, cfg)
-    cfg = arm_config(cfg, arm)
-    for lib in library if isinstance(library, GaitLibraries) else (library,):
-        check_library(lib, cfg.robot.description())
-    plan_world = truth_world(world) if arm == "truth" else world
-    planner = Planner(plan_world, library, cfg.planner)
+    cfg, library, planner = arm_planner(world, cfg, arm)
     r = _TracedRun(
         world, library, sim_model(cfg), planner, cfg, seed, True, False,
         truth_here=arm == "truth", libraries=library, floor_lag=floor_lag,
