@@ -81,7 +81,7 @@ def plain_mat() -> WorldMap:
 
 
 def wander(rng, centre, n: int, spread: float = 0.02):
-    """The surfaces test's motion (``test_localize_surfaces._wander``): small steps of
+    """The surfaces test's motion (``test_localize_surfaces``): small steps of
     ``spread / 4`` per axis, a turn of about 0.05 rad a frame, pulled back to ``centre``."""
     pose = np.array([centre[0], centre[1], rng.uniform(-math.pi, math.pi)])
     out = []

@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 import pytest
+from support.marker_use import tether_over, wander
 
 from agents.camera.calibration import load_calibration
 from agents.camera.localizer import Localizer
@@ -55,45 +56,15 @@ def _angle_err(a: float, b: float) -> float:
     return abs(math.remainder(a - b, 2 * math.pi))
 
 
-def _wander(rng, centre, n: int, spread: float = 0.02):
-    """Poses around ``centre`` (x, y): small continuous steps, a slow full turn, and a pull
-    back so that the hub stays within ``spread`` of the centre."""
-    pose = np.array([centre[0], centre[1], rng.uniform(-math.pi, math.pi)])
-    out = []
-    for _ in range(n):
-        pull = (np.asarray(centre) - pose[:2]) * 0.2
-        pose = pose + [*(pull + rng.normal(0, spread * 0.25, 2)), 0.05 + rng.normal(0, 0.01)]
-        out.append(pose.copy())
-    return out
-
-
-def _occlusion(cam, pose, layout, rng):
-    """Tether keyword arguments laying the tether over one or two neighbouring markers on
-    20 % of the frames (the existing tests' occlusions), else the plain tether."""
-    if rng.random() >= 0.2:
-        return {}
-    n = len(layout)
-    i = int(rng.integers(0, n))
-    which = [i] if rng.random() < 0.5 else [i, (i + 1) % n]
-    mk = marker_points(pose, layout)
-    hub = cam.world_to_pixel([pose[:2]])[0]
-    last = cam.world_to_pixel([mk[which[-1]]])[0]
-    return {
-        "tether_via": [tuple(mk[j]) for j in which],
-        "tether_anchor": tuple(hub + 1000.0 * (last - hub)),
-        "tether_width": 0.012,
-    }
-
-
 def _localize(world, cam, cal, robot, centre, n: int, seed: int) -> dict:
     """Errors of the localizer over ``n`` frames of ``world`` with the hub around ``centre``."""
     rng = np.random.default_rng(seed)
     layout = robot_marker_layout(cam.marker_layout, robot)
-    path = _wander(rng, centre, n)
+    path = wander(rng, centre, n)
     loc = Localizer(cal, CameraSection(), robot=robot, initial_heading=float(path[0][2]))
     pos, head, px, lost, swaps = [], [], [], 0, 0
     for k, pose in enumerate(path):
-        kw = _occlusion(cam, pose, layout, rng)
+        kw = tether_over(cam, pose, layout, rng)
         state = int(rng.integers(1, robot.n_states + 1))
         img = render_frame(world, pose, state, cam, rng, robot=robot, **kw)
         est = loc.step(img, float(k))
