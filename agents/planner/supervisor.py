@@ -162,6 +162,8 @@ class Supervisor(CommandsMixin, StopsMixin, SurfacesMixin):
         self.command: _Command | None = None
         self.next_command_id = 1
         self.pending: PlanReason | None = None
+        # a surface switch's waiting re-plan: (plan_id, the surface before the switch)
+        self._surface_pending: tuple[int, str] | None = None
         self.stops: dict[str, str] = {}
         self.estop_out = False  # we published an active estop that is not released yet
         self.bridge_alive: bool | None = None

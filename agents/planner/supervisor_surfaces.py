@@ -85,7 +85,7 @@ class SurfacesMixin:
         with region trust on"): 75 of 408 switch re-plans in 50 runs were such, and opened
         with 7.8 cycles of rotation on average against 4.4 for the others. A change that
         holds to the chunk's end is re-planned for as before."""
-        asked = getattr(self, "_surface_pending", None)
+        asked = self._surface_pending
         self._surface_pending = None
         if asked is None or self.pending != PlanReason.SURFACE_CHANGED:
             return False
@@ -93,8 +93,7 @@ class SurfacesMixin:
         if plan_id != self.plan_id or self.tracker.confident != left:
             self._surface_pending = asked  # another surface again: the re-plan stands
             return False
-        self.pending = None
-        return True
+        return self.withdraw_replan(PlanReason.SURFACE_CHANGED)
 
     # -- a world that gains or loses surfaces ------------------------------------------------
     def _use_planner(self, planner) -> None:
