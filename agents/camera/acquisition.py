@@ -2,7 +2,7 @@
 
 Paper, Sec. "Localization": the pose is the rigid fit of the layout to the identified
 markers. With no last pose to identify them by nearest neighbour (the first frame, a lost
-track, a check of a doubtful one), :func:`best_assignment` tries every assignment of three
+track, a check of a doubtful one), :func:`search` tries every assignment of three
 or more of the blobs to the layout's markers, pruned by pairwise distances while it is built
 (a pair of blobs whose distance is not their markers' within 2.5 ``max_residual`` ends the
 branch), and fits each (:func:`agents.camera.rigid.planar_fit`). Among the fits within
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 from agents.camera.rigid import PlanarFit, planar_fit
 
-__all__ = ["best_assignment", "search", "is_tie", "apart", "Assignment", "Found", "MAX_BLOBS"]
+__all__ = ["search", "is_tie", "apart", "Assignment", "Found", "MAX_BLOBS"]
 
 MAX_BLOBS = 8  # the largest blobs tried (the search grows as their permutations)
 # Another assignment is at another pose when its heading is this far from the winner's, or
@@ -67,12 +67,6 @@ def apart(a: PlanarFit, b: PlanarFit) -> bool:
     """Whether two fits are at different poses (``RIVAL_TURN`` or ``RIVAL_SHIFT`` apart)."""
     turned = abs(math.remainder(a.theta - b.theta, 2 * math.pi))
     return turned > RIVAL_TURN or math.hypot(a.tx - b.tx, a.ty - b.ty) > RIVAL_SHIFT
-
-
-def best_assignment(points, layout, max_residual: float, symmetry: int, ref_heading: float):
-    """``(lids, bids)`` of :func:`search`'s winner, or None."""
-    found = search(points, layout, max_residual, symmetry, ref_heading)
-    return None if found is None else (found.best.lids, found.best.bids)
 
 
 def search(points, layout, max_residual: float, symmetry: int, ref_heading: float):

@@ -580,7 +580,7 @@ class Localizer:
 
     # -- acquisition -----------------------------------------------------------------------
     def _acquire(self, blobs, stamp) -> PoseEstimate | None:
-        """The whole-image search (:func:`agents.camera.acquisition.best_assignment`: every
+        """The whole-image search (:func:`agents.camera.acquisition.search`: every
         assignment of 3 or more of the largest blobs to the layout, more markers first, then
         the smallest RMS, or for a symmetric layout the heading nearest ``_ref_heading``),
         then the fit of what it finds, partly covered markers set aside. None (the track
