@@ -120,6 +120,7 @@ def test_port_missing_at_start_is_retried_until_it_appears(dialect):
         bridge.close()
 
 
+@pytest.mark.slow  # about a second of real time on the serial line (make test runs it)
 @BOTH
 def test_unplugged_mid_run_reports_reconnects_and_does_not_resume(rig, dialect):
     board, server, bridge, rec = rig(dialect, "tcp")
@@ -183,6 +184,7 @@ def test_corrupted_bytes_mid_run_never_hang_the_command(rig, dialect):
     assert rec.final(2).kind == "done"
 
 
+@pytest.mark.slow  # about a second of real time on the serial line (make test runs it)
 @BOTH
 def test_silent_board_fails_the_command_after_the_deadline(rig, dialect):
     board, _, bridge, rec = rig(dialect, "tcp", reply_timeout=0.5)
@@ -198,6 +200,7 @@ def test_silent_board_fails_the_command_after_the_deadline(rig, dialect):
     assert rec.final(7).kind == "done"
 
 
+@pytest.mark.slow  # about a second of real time on the serial line (make test runs it)
 @pytest.mark.parametrize("transport", ["pty", "tcp"])
 def test_v1_estop_relaxes_all_limbs_within_50_ms(rig, transport):
     # Real time here: the board runs at 1x so 50 ms mean 50 ms.
@@ -319,6 +322,7 @@ def test_legacy_define_over_the_receive_buffer_is_refused(rig):
     assert b"define" not in board.received
 
 
+@pytest.mark.slow  # about a second of real time on the serial line (make test runs it)
 @BOTH
 def test_watchdog_stops_the_robot_when_the_supervisor_falls_silent(rig, dialect):
     # Board at 20x: a 3-state cycle is 68 ms of wall time on legacy; the watchdog 0.3 s.
@@ -361,6 +365,7 @@ def test_watchdog_stops_the_robot_when_the_supervisor_falls_silent(rig, dialect)
     assert bridge.stats()["watchdog_trips"] == 1
 
 
+@pytest.mark.slow  # about a second of real time on the serial line (make test runs it)
 def test_watchdog_is_unarmed_without_a_supervisor_and_can_be_disarmed(rig):
     _, _, bridge, rec = rig("v1", "tcp", watchdog=0.1)
     # No heartbeat ever (a tool driving the bridge directly): commands run to the end.

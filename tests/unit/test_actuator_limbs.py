@@ -134,6 +134,7 @@ def three_limb():
     board.close()
 
 
+@pytest.mark.slow  # a whole tour on the emulated board in real time (make test runs it)
 def test_the_bridge_runs_a_whole_three_limb_tour_on_the_emulated_board(three_limb):
     """The 8-state digraph's Euler tour (56 edges, 57 states) as one sequence: chunked to
     the v1 board's 20 states, every edge once, in order, on a board of three limbs."""

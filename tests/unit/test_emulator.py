@@ -44,6 +44,7 @@ def read_until(port, marker: bytes, timeout=5.0) -> bytes:
     return data
 
 
+@pytest.mark.slow  # the legacy board's boot delay in real time (make test runs it)
 def test_legacy_boot_banner_and_delay_in_real_time(legacy):
     # Real timing at 1/5 scale: the banner, then 5 s of deafness, then the first reply.
     board, port = legacy(speed=5.0)
